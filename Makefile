@@ -1,0 +1,26 @@
+# Two entry points for a newcomer: `make demo` and `make test` (see README).
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+PIP := $(PY) -m pip
+
+.PHONY: demo test install install-test clean
+
+$(VENV)/bin/python:
+	$(PYTHON) -m venv $(VENV)
+	$(PIP) install --quiet --upgrade pip
+
+install: $(VENV)/bin/python
+	$(PIP) install --quiet -e .
+
+install-test: $(VENV)/bin/python
+	$(PIP) install --quiet -e ".[test]"
+
+demo: install
+	$(VENV)/bin/guardian demo
+
+test: install-test
+	$(PY) -m pytest
+
+clean:
+	rm -rf $(VENV) build *.egg-info
