@@ -1,0 +1,1 @@
+"""The ASP meta-encodings the compiler targets (shipped as engine.encodings)."""

@@ -1,0 +1,34 @@
+"""guardian's norm engine: deontic agent programs compiled to ASP and solved with clingo.
+
+>>> import engine
+>>> program = engine.load("norm n: forbid a(x).\\naction a(x).")
+>>> program.solve(mode="cas")["x"].cas
+[[]]
+"""
+
+from engine.diagnostics import (
+    GuardianError,
+    NormError,
+    NormSemanticError,
+    NormSyntaxError,
+    SolveLimitError,
+    StateError,
+    StatusSetError,
+)
+from engine.program import Answer, AgentAnswer, CheckResult, Program, Violation, load
+
+__all__ = [
+    "load",
+    "Program",
+    "Answer",
+    "AgentAnswer",
+    "CheckResult",
+    "Violation",
+    "GuardianError",
+    "NormError",
+    "NormSyntaxError",
+    "NormSemanticError",
+    "StateError",
+    "StatusSetError",
+    "SolveLimitError",
+]

@@ -1,0 +1,425 @@
+"""AST -> ASP over the meta-encoding ``encodings/fss.lp``.
+
+The compiler emits, per norm file and mode (per-agent or joint), the program-specific rules
+the meta-encoding reads: domains, preconditions, rule instances, action-constraint and
+invariant violations, effects. Rules whose bodies carry status literals are emitted once per
+part (least status set, feasible status sets, check), each reading status atoms through that
+part's visibility predicate. Everything else is emitted once in ``base``.
+
+Fractional params in comparisons are compiled exactly: both sides are expanded into
+polynomials and multiplied by the least common denominator of their coefficients.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from fractions import Fraction
+from importlib import resources
+from typing import Iterable
+
+from engine.diagnostics import NormSemanticError
+from engine.language import ast
+from engine.language.checks import SymbolTable, bound_by
+
+OP_CONST = {"F": "f", "P": "p", "O": "o", "Do": "do"}
+CONST_OP = {v: k for k, v in OP_CONST.items()}
+NEGATED = {"=": "!=", "!=": "=", "<": ">=", "<=": ">", ">": "<=", ">=": "<"}
+JOINT = "joint"
+
+
+@dataclass(frozen=True)
+class Part:
+    """Names one part of the encoding uses for status atoms and derived violations."""
+
+    st: str
+    stv: str
+    fire: str
+    acv: str
+    icv: str | None
+    nx: str | None
+    add: str | None
+    delete: str | None
+    guard: str | None
+
+
+PARTS = {
+    "lss": Part("_lss", "_lssv", "_lss_fire", "_lss_acv", None, None, None, None, None),
+    "fss": Part("_st", "_stv", "_fss_fire", "_acv", "_icv", "_nx_", "_add", "_del", "_active"),
+    "check": Part("_in", "_inv", "_chk_fire", "_chk_acv", "_chk_icv", "_chk_nx_", "_chk_add", "_chk_del", "_chk"),
+}
+
+
+@dataclass
+class RuleInfo:
+    """Where a compiled rule came from: for explanations and text output."""
+
+    kind: str  # norm | constraint | invariant
+    name: str
+    title: str | None
+    variables: tuple[str, ...]
+    location: str
+    head: str = ""
+
+
+@dataclass
+class Compiled:
+    parts: dict[str, list[str]] = field(default_factory=dict)
+    info: dict[str, RuleInfo] = field(default_factory=dict)
+    joint: bool = False
+
+    def program(self, names: Iterable[str]) -> str:
+        return "\n".join(line for name in names for line in [f"#program {name}."] + self.parts.get(name, []))
+
+    def text(self) -> str:
+        """The generated program (without the meta-encoding), for people to read."""
+        return self.program(self.parts)
+
+
+def meta_encoding() -> str:
+    return resources.files("engine.encodings").joinpath("fss.lp").read_text(encoding="utf-8")
+
+
+class Compiler:
+    def __init__(self, normfile: ast.NormFile, table: SymbolTable, joint: bool = False) -> None:
+        self.file = normfile
+        self.table = table
+        self.joint = joint
+        self.out = Compiled(parts={"base": [], "lss": [], "fss": [], "check": []}, joint=joint)
+
+    def emit(self, part: str, line: str) -> None:
+        self.out.parts[part].append(line)
+
+    # ------------------------------------------------------------ entry point
+    def run(self) -> Compiled:
+        self.emit("base", "#defined _act/2.")
+        if self.joint:
+            self.emit("base", f"_act({JOINT},A) :- _dom(A,_).")
+        else:
+            self.emit("base", "_act(G,A) :- _dom(A,G).")
+        for item in self.file.items:
+            handler = getattr(self, f"_{type(item).__name__.lower()}", None)
+            if handler is not None:
+                handler(item)
+        return self.out
+
+    # ------------------------------------------------------------ items
+    def _define(self, item: ast.Define) -> None:
+        head = self.atom(item.head)
+        body = self.state_body(item.body)
+        self.emit("base", f"{head} :- {body}." if body else f"{head}.")
+
+    def _action(self, item: ast.Action) -> None:
+        head = self.atom(item.head)
+        agent = self.term(item.head.args[0])
+        domain = self.state_body(item.domain)
+        self.emit("base", f"_dom({head},{agent}) :- {domain}." if domain else f"_dom({head},{agent}).")
+        requires = self.state_body(item.requires)
+        self.emit("base", f"_pre({head}) :- " + ", ".join(filter(None, [f"_dom({head},_)", requires])) + ".")
+        head_vars = _names(ast.term_vars(a) for a in item.head.args)
+        for group in item.effects:
+            needs = _names(ast.term_vars(a) for atom in group.adds + group.deletes for a in atom.args)
+            needs |= _names(ast.literal_vars(lit) for lit in group.when)
+            context = [f"_dom({head},_)"]
+            if not needs <= head_vars:
+                context += [self.state_body(item.domain), requires]
+            context.append(self.state_body(group.when))
+            body = ", ".join(filter(None, context))
+            for kind, atoms in (("_eff_add", group.adds), ("_eff_del", group.deletes)):
+                for atom in atoms:
+                    self.emit("base", f"{kind}({head},{self.atom(atom)}) :- {body}.")
+
+    def _norm(self, item: ast.Norm) -> None:
+        variables = _ordered_vars(list(item.action.args), item.body)
+        rid = self._register("norm", item.name, item.title, variables, item.span,
+                             f"{_op_word(item.op)} {_show_atom(item.action)}")
+        head = self.atom(item.action)
+        group = JOINT if self.joint else self.term(item.action.args[0])
+        domain = self._domain_binding(item)
+        signature = f"{rid},{group},{OP_CONST[item.op]},{head},{_tuple(variables)}"
+        status = [lit for lit in item.body if isinstance(lit, ast.StatusLiteral)]
+        if not status:
+            body = ", ".join(filter(None, [domain, self.state_body(item.body)]))
+            self.emit("base", f"_fire({signature}) :- {body}." if body else f"_fire({signature}).")
+            return
+        for name, part in PARTS.items():
+            body = ", ".join(filter(None, [domain, self.body(item.body, part, group)]))
+            self.emit(name, f"{part.fire}({signature}) :- {body}.")
+
+    def _constraint(self, item: ast.Constraint) -> None:
+        variables = _ordered_vars([], item.body + ((ast.StateLiteral(item.head),) if item.head else ()))
+        rid = self._register("constraint", item.name, item.title, variables, item.span)
+        do_atoms = [lit.atom for lit in item.body if isinstance(lit, ast.StatusLiteral)]
+        if item.head is not None:
+            do_atoms.append(item.head)
+        groups = [JOINT] if self.joint else list(dict.fromkeys(self.term(a.args[0]) for a in do_atoms))
+        for name, part in PARTS.items():
+            if name == "lss" and item.head is not None:
+                continue  # Closure checks denial action constraints only (Algorithm 1)
+            for group in groups:
+                body = [self.body(item.body, part, group)]
+                if item.head is not None:
+                    body.append(f"not {part.stv}(do,{group},{self.atom(item.head)})")
+                self.emit(name, f"{part.acv}({rid},{group},{_tuple(variables)}) :- {', '.join(filter(None, body))}.")
+
+    def _invariant(self, item: ast.Invariant) -> None:
+        head_literals = () if item.head is None else (
+            (item.head,) if isinstance(item.head, ast.Comparison) else (ast.StateLiteral(item.head),))
+        variables = _ordered_vars([], item.body + head_literals)
+        rid = self._register("invariant", item.name, item.title, variables, item.span)
+        now = [self.state_body(item.body)]
+        if item.head is not None:
+            now.append(self._violated_head(item.head, None, None))
+        self.emit("base", f"_ic_now_viol({rid},{_tuple(variables)}) :- {', '.join(filter(None, now))}.")
+        if not self._mentions_affected(item):
+            return  # actions cannot change it: it holds after conc iff it holds now
+        for name in ("fss", "check"):
+            part = PARTS[name]
+            group = "_G"
+            body = [f"{part.guard}({group})", self.state_body(item.body, part, group)]
+            if item.head is not None:
+                body.append(self._violated_head(item.head, part, group))
+            self.emit(name, f"{part.icv}({rid},{group},{_tuple(variables)}) :- {', '.join(filter(None, body))}.")
+        for signature in sorted(self._affected_in(item)):
+            self._next_state(signature)
+
+    def _objective(self, item: ast.Objective) -> None:
+        # Objectives are compiled by engine.pareto (Pareto issue); recorded here for `check`.
+        self._register("objective", item.name, item.title, (), item.span)
+
+    # ------------------------------------------------------------ conc (condition 8)
+    def _next_state(self, signature: tuple[str, int]) -> None:
+        name, arity = signature
+        args = ",".join(f"_X{i}" for i in range(arity))
+        atom = f"{name}({args})" if arity else name
+        key = f"_next_{name}_{arity}"
+        if key in self.out.info:
+            return
+        self.out.info[key] = RuleInfo("next", name, None, (), "")
+        for part_name in ("fss", "check"):
+            part = PARTS[part_name]
+            nx = f"{part.nx}{name}_{arity}"
+            inner = f"_G,{args}" if arity else "_G"
+            self.emit(part_name, f"{nx}({inner}) :- {part.guard}(_G), {atom}, not {part.delete}(_G,{atom}).")
+            self.emit(part_name, f"{nx}({inner}) :- {part.add}(_G,{atom}).")
+
+    def _mentions_affected(self, item: ast.Invariant) -> bool:
+        return bool(self._affected_in(item))
+
+    def _affected_in(self, item: ast.Invariant) -> set[tuple[str, int]]:
+        atoms = [lit.atom for lit in item.body if isinstance(lit, ast.StateLiteral)]
+        if isinstance(item.head, ast.Atom):
+            atoms.append(item.head)
+        return {a.signature for a in atoms if a.signature in self.table.affected}
+
+    def _violated_head(self, head: ast.Atom | ast.Comparison, part: Part | None, group: str | None) -> str:
+        if isinstance(head, ast.Comparison):
+            return self.comparison(ast.Comparison(NEGATED[head.op], head.left, head.right, head.span))
+        return "not " + self.state_atom(head, part, group)
+
+    # ------------------------------------------------------------ bodies
+    def body(self, literals: tuple[ast.Literal, ...], part: Part, group: str) -> str:
+        return ", ".join(self.literal(lit, part, group) for lit in literals)
+
+    def state_body(self, literals: tuple[ast.Literal, ...], part: Part | None = None, group: str | None = None) -> str:
+        return ", ".join(self.literal(lit, part, group) for lit in literals)
+
+    def literal(self, lit: ast.Literal, part: Part | None, group: str | None) -> str:
+        if isinstance(lit, ast.Comparison):
+            return self.comparison(lit)
+        if isinstance(lit, ast.StatusLiteral):
+            assert part is not None and group is not None
+            return f"{part.stv}({OP_CONST[lit.op]},{group},{self.atom(lit.atom)})"
+        text = self.state_atom(lit.atom, part, group)
+        return f"not {text}" if lit.negated else text
+
+    def state_atom(self, atom: ast.Atom, part: Part | None, group: str | None) -> str:
+        """A state atom; in the next state (``part`` given) an affected predicate reads ``conc``."""
+        if part is not None and part.nx and atom.signature in self.table.affected:
+            args = ",".join([group or "_G"] + [self.term(a) for a in atom.args])
+            return f"{part.nx}{atom.name}_{len(atom.args)}({args})"
+        return self.atom(atom)
+
+    def _domain_binding(self, item: ast.Norm) -> str:
+        """Head variables the body leaves free range over the declared domain of the action."""
+        head_vars = _names(ast.term_vars(a) for a in item.action.args)
+        if head_vars <= bound_by(item.body, set()):
+            return ""
+        return f"_dom({self.atom(item.action)},_)"
+
+    # ------------------------------------------------------------ terms
+    def atom(self, atom: ast.Atom) -> str:
+        if not atom.args:
+            return atom.name
+        return f"{atom.name}({','.join(self.term(a) for a in atom.args)})"
+
+    def term(self, term: ast.Term) -> str:
+        if isinstance(term, ast.Var):
+            return term.name
+        if isinstance(term, ast.Anon):
+            return "_"
+        if isinstance(term, ast.Const):
+            if term.name in self.table.params:
+                return self._int_param(term)
+            return term.name
+        if isinstance(term, ast.Num):
+            return str(term.value.numerator)
+        if isinstance(term, ast.Str):
+            return term.value
+        if isinstance(term, ast.Func):
+            return f"{term.name}({','.join(self.term(a) for a in term.args)})"
+        if isinstance(term, ast.BinOp):
+            return f"({self.term(term.left)}{term.op}{self.term(term.right)})"
+        if isinstance(term, ast.Neg):
+            return f"-({self.term(term.operand)})"
+        raise TypeError(term)
+
+    def _int_param(self, term: ast.Const) -> str:
+        value = self.table.params[term.name]
+        if value.denominator != 1:
+            raise NormSemanticError(
+                f"param '{term.name}' = {float(value):g} is fractional and used outside a comparison",
+                term.span, source=self._source(term),
+                hint="fractional params can only be compared (`W < lambda * V`); use an integer here")
+        return str(value.numerator)
+
+    def comparison(self, lit: ast.Comparison) -> str:
+        if not (_has_fraction(lit.left, self.table) or _has_fraction(lit.right, self.table)):
+            return f"{self.term(lit.left)}{lit.op}{self.term(lit.right)}"
+        try:
+            poly = _sub(_poly(lit.left, self.table), _poly(lit.right, self.table))
+        except _NotPolynomial as err:
+            raise NormSemanticError(
+                "a fractional param is used with division or modulo", err.span or lit.span,
+                source=self._source(lit),
+                hint="exact comparison needs + - * only around fractional params") from None
+        scale = math.lcm(*(c.denominator for c in poly.values())) if poly else 1
+        left = [(m, c * scale) for m, c in poly.items() if c > 0]
+        right = [(m, -c * scale) for m, c in poly.items() if c < 0]
+        return f"{_render_poly(left)}{lit.op}{_render_poly(right)}"
+
+    # ------------------------------------------------------------ symbol table
+    def _register(self, kind: str, name: str, title: str | None, variables: tuple[str, ...], span, head="") -> str:
+        rid = name
+        location = f"{span.filename}:{span.line}" if span else ""
+        self.out.info[rid] = RuleInfo(kind, name, title, variables, location, head)
+        return rid
+
+    def _source(self, node) -> str | None:
+        span = getattr(node, "span", None)
+        return self.file.sources.get(span.filename) if span else None
+
+
+# ---------------------------------------------------------------- polynomials for exact comparisons
+
+
+class _NotPolynomial(Exception):
+    def __init__(self, span=None) -> None:
+        super().__init__()
+        self.span = span
+
+
+Monomial = tuple[str, ...]
+
+
+def _has_fraction(term: ast.Term, table: SymbolTable) -> bool:
+    if isinstance(term, ast.Const):
+        value = table.params.get(term.name)
+        return value is not None and value.denominator != 1
+    if isinstance(term, ast.BinOp):
+        return _has_fraction(term.left, table) or _has_fraction(term.right, table)
+    if isinstance(term, ast.Neg):
+        return _has_fraction(term.operand, table)
+    return False
+
+
+def _poly(term: ast.Term, table: SymbolTable) -> dict[Monomial, Fraction]:
+    if isinstance(term, ast.Var):
+        return {(term.name,): Fraction(1)}
+    if isinstance(term, ast.Num):
+        return {(): term.value}
+    if isinstance(term, ast.Const) and term.name in table.params:
+        return {(): table.params[term.name]}
+    if isinstance(term, ast.Neg):
+        return {m: -c for m, c in _poly(term.operand, table).items()}
+    if isinstance(term, ast.BinOp) and term.op in "+-":
+        right = _poly(term.right, table)
+        if term.op == "-":
+            right = {m: -c for m, c in right.items()}
+        return _add(_poly(term.left, table), right)
+    if isinstance(term, ast.BinOp) and term.op == "*":
+        left, right = _poly(term.left, table), _poly(term.right, table)
+        product: dict[Monomial, Fraction] = {}
+        for ml, cl in left.items():
+            for mr, cr in right.items():
+                key = tuple(sorted(ml + mr))
+                product[key] = product.get(key, Fraction(0)) + cl * cr
+        return {m: c for m, c in product.items() if c}
+    if _has_fraction(term, table):
+        raise _NotPolynomial(getattr(term, "span", None))
+    # An opaque integer subterm (division, modulo, function): keep it whole.
+    return {(_opaque(term, table),): Fraction(1)}
+
+
+def _opaque(term: ast.Term, table: SymbolTable) -> str:
+    compiler = Compiler(ast.NormFile(()), table)
+    return compiler.term(term)
+
+
+def _add(a: dict[Monomial, Fraction], b: dict[Monomial, Fraction]) -> dict[Monomial, Fraction]:
+    out = dict(a)
+    for m, c in b.items():
+        out[m] = out.get(m, Fraction(0)) + c
+    return {m: c for m, c in out.items() if c}
+
+
+def _sub(a, b):
+    return _add(a, {m: -c for m, c in b.items()})
+
+
+def _render_poly(terms: list[tuple[Monomial, Fraction]]) -> str:
+    if not terms:
+        return "0"
+    parts = []
+    for monomial, coefficient in sorted(terms):
+        factors = ([str(coefficient.numerator)] if coefficient != 1 or not monomial else []) + list(monomial)
+        parts.append("*".join(factors))
+    return "+".join(parts)
+
+
+# ---------------------------------------------------------------- small helpers
+
+
+def _names(groups) -> set[str]:
+    return {v.name for group in groups for v in group}
+
+
+def _ordered_vars(head_args: list[ast.Term], body: Iterable[ast.Literal]) -> tuple[str, ...]:
+    seen: dict[str, None] = {}
+    for arg in head_args:
+        for var in ast.term_vars(arg):
+            seen.setdefault(var.name)
+    for literal in body:
+        for var in ast.literal_vars(literal):
+            seen.setdefault(var.name)
+    return tuple(seen)
+
+
+def _tuple(variables: tuple[str, ...]) -> str:
+    if not variables:
+        return "()"
+    if len(variables) == 1:
+        return f"({variables[0]},)"
+    return f"({','.join(variables)})"
+
+
+def _op_word(op: str) -> str:
+    return {"F": "forbid", "P": "permit", "O": "oblige", "Do": "do"}[op]
+
+
+def _show_atom(atom: ast.Atom) -> str:
+    return Compiler(ast.NormFile(()), SymbolTable()).atom(atom)
+
+
+def compile_file(normfile: ast.NormFile, table: SymbolTable, joint: bool = False) -> Compiled:
+    return Compiler(normfile, table, joint).run()

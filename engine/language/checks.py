@@ -1,0 +1,402 @@
+"""Static checks on a parsed norm file: every mistake found here becomes a diagnostic.
+
+Checks: parameters (duplicates, unknown names in arithmetic), declared actions (agent
+argument, duplicates, norms/literals about undeclared actions), predicate arities, safety of
+variables, fractional numbers outside params, stratified definitions, unique item names.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Iterable, Iterator
+
+import networkx as nx
+
+from engine.diagnostics import NormSemanticError, Span
+from engine.language import ast
+
+ORDERING = {"<", "<=", ">", ">="}
+
+
+@dataclass
+class SymbolTable:
+    """What the checks learned about the file; the compiler reads it."""
+
+    params: dict[str, Fraction] = field(default_factory=dict)
+    actions: dict[tuple[str, int], ast.Action] = field(default_factory=dict)
+    predicates: dict[tuple[str, int], Span | None] = field(default_factory=dict)
+    defined: set[tuple[str, int]] = field(default_factory=set)
+    affected: set[tuple[str, int]] = field(default_factory=set)
+    names: dict[str, ast.Item] = field(default_factory=dict)
+
+
+class Checker:
+    def __init__(self, normfile: ast.NormFile, overrides: dict[str, Fraction] | None = None) -> None:
+        self.file = normfile
+        self.overrides = dict(overrides or {})
+        self.table = SymbolTable()
+
+    # ------------------------------------------------------------ entry point
+    def run(self) -> SymbolTable:
+        self._params()
+        self._actions()
+        for item in self.file.items:
+            self._item_names(item)
+        self._predicates()
+        for item in self.file.items:
+            self._status_placement(item)
+            self._numbers_and_params(item)
+            self._safety(item)
+            self._action_references(item)
+        self._stratification()
+        return self.table
+
+    def error(self, message: str, span: Span | None, hint: str | None = None, notes=()) -> NormSemanticError:
+        source = self.file.sources.get(span.filename) if span else None
+        return NormSemanticError(message, span, hint=hint, source=source, notes=tuple(notes))
+
+    # ------------------------------------------------------------ params
+    def _params(self) -> None:
+        for param in self.file.of_type(ast.Param):
+            if param.name in self.table.params:
+                raise self.error(f"param '{param.name}' is declared twice", param.span,
+                                 hint="keep one declaration; override values with --param name=value")
+            self.table.params[param.name] = param.value
+        for name, value in self.overrides.items():
+            if name not in self.table.params:
+                known = ", ".join(sorted(self.table.params)) or "none"
+                raise self.error(f"unknown param '{name}' in override", None,
+                                 hint=f"the file declares: {known}")
+            self.table.params[name] = Fraction(value)
+
+    # ------------------------------------------------------------ actions
+    def _actions(self) -> None:
+        for action in self.file.of_type(ast.Action):
+            head = action.head
+            if not head.args:
+                raise self.error(f"action '{head.name}' has no agent argument", head.span,
+                                 hint=f"the first argument is the acting agent: `action {head.name}(A) for agent(A).`")
+            if head.signature in self.table.actions:
+                first = self.table.actions[head.signature].span
+                raise self.error(f"action {head.name}/{len(head.args)} is declared twice", head.span,
+                                 notes=[f"first declared at {_where(first)}"],
+                                 hint="declare each action once; use several `for` conditions to widen its domain")
+            self.table.actions[head.signature] = action
+            for group in action.effects:
+                for atom in group.adds + group.deletes:
+                    self.table.affected.add(atom.signature)
+
+    def _action_references(self, item: ast.Item) -> None:
+        for atom, span in _action_atoms(item):
+            if atom.signature in self.table.actions:
+                continue
+            same_name = [s for s in self.table.actions if s[0] == atom.name]
+            if same_name:
+                hint = f"'{atom.name}' is declared with {same_name[0][1]} argument(s)"
+            else:
+                close = difflib.get_close_matches(atom.name, [s[0] for s in self.table.actions], n=1)
+                hint = f"did you mean '{close[0]}'?" if close else \
+                    f"declare it first: `action {atom.name}(Agent, ...) for ... requires ... .`"
+            raise self.error(f"'{atom.name}/{len(atom.args)}' is not a declared action", atom.span or span, hint=hint)
+
+    def _status_placement(self, item: ast.Item) -> None:
+        """Status literals belong in norm bodies; only `do` in action constraints; none elsewhere."""
+        if isinstance(item, (ast.Norm, ast.Objective)):
+            return
+        for literal in _all_literals(item):
+            if not isinstance(literal, ast.StatusLiteral):
+                continue
+            if isinstance(item, ast.Constraint):
+                if literal.op != "Do":
+                    raise self.error("action constraints can only test `do` atoms", literal.span,
+                                     hint="write a norm to react to permissions, obligations or prohibitions")
+                continue
+            where = {ast.Define: "a definition", ast.Action: "an action declaration",
+                     ast.Invariant: "an invariant"}[type(item)]
+            raise self.error(f"status literal in {where}", literal.span,
+                             hint="definitions, action domains, preconditions, effects and invariants speak "
+                             "about the state only; status literals go in norm bodies and action constraints")
+
+    # ------------------------------------------------------------ names
+    def _item_names(self, item: ast.Item) -> None:
+        name = getattr(item, "name", None)
+        if name is None or isinstance(item, ast.Param):
+            return
+        if name in self.table.names:
+            first = self.table.names[name].span
+            raise self.error(f"the name '{name}' is used twice", item.span,
+                             notes=[f"first used at {_where(first)}"],
+                             hint="norms, invariants, constraints and objectives need distinct names")
+        self.table.names[name] = item
+
+    # ------------------------------------------------------------ predicate arities
+    def _predicates(self) -> None:
+        action_names = {name for name, _ in self.table.actions}
+        for atom in _state_atoms(self.file):
+            if atom.name in action_names:
+                raise self.error(f"'{atom.name}' is an action, used here as a state condition", atom.span,
+                                 hint=f"to test whether it is done, write `done {atom.name}(...)`")
+            self._arity(atom)
+        for define in self.file.of_type(ast.Define):
+            self.table.defined.add(define.head.signature)
+            if define.head.signature in self.table.affected:
+                raise self.error(f"'{define.head.name}' is defined by a rule and also changed by an action effect",
+                                 define.head.span,
+                                 hint="effects may only add or delete state facts; change the facts it is derived from")
+
+    def _arity(self, atom: ast.Atom) -> None:
+        for (name, arity), span in self.table.predicates.items():
+            if name == atom.name and arity != len(atom.args):
+                raise self.error(f"'{atom.name}' is used with {len(atom.args)} argument(s) here "
+                                 f"and with {arity} elsewhere", atom.span,
+                                 notes=[f"used with {arity} at {_where(span)}"],
+                                 hint="a predicate has one arity; rename one of them")
+        self.table.predicates.setdefault(atom.signature, atom.span)
+
+    # ------------------------------------------------------------ numbers and params
+    def _numbers_and_params(self, item: ast.Item) -> None:
+        for literal in _all_literals(item):
+            if isinstance(literal, ast.Comparison):
+                ordering = literal.op in ORDERING
+                for side in (literal.left, literal.right):
+                    self._check_term(side, arithmetic=ordering and isinstance(side, ast.Const))
+            else:
+                for arg in literal.atom.args:
+                    self._check_term(arg, arithmetic=False)
+        for atom in _item_atoms(item):
+            for arg in atom.args:
+                self._check_term(arg, arithmetic=False)
+
+    def _check_term(self, term: ast.Term, arithmetic: bool) -> None:
+        if isinstance(term, ast.Num) and term.value.denominator != 1:
+            raise self.error(f"fractional number {float(term.value):g} in a rule", term.span,
+                             hint="declare it as a param (`param lambda = 1.1.`) and use its name")
+        if isinstance(term, ast.Const) and arithmetic and term.name not in self.table.params:
+            raise self.error(f"unknown param '{term.name}'", term.span,
+                             hint=f"declare it: `param {term.name} = ... .` (or use a variable)")
+        if isinstance(term, ast.Func):
+            for arg in term.args:
+                self._check_term(arg, arithmetic=False)
+        elif isinstance(term, ast.BinOp):
+            self._check_term(term.left, arithmetic=True)
+            self._check_term(term.right, arithmetic=True)
+        elif isinstance(term, ast.Neg):
+            self._check_term(term.operand, arithmetic=True)
+
+    # ------------------------------------------------------------ safety
+    def _safety(self, item: ast.Item) -> None:
+        if isinstance(item, ast.Define):
+            bound = self._bind(item.body, set())
+            self._require(_atom_vars(item.head), bound, "the defined atom")
+        elif isinstance(item, ast.Action):
+            self._action_safety(item)
+        elif isinstance(item, ast.Norm):
+            head_vars = {v.name for v in _atom_vars(item.action)}
+            body_bound = bound_by(item.body, set())
+            # Head variables the body leaves free range over the action's declared domain.
+            start = head_vars if not head_vars <= body_bound else set()
+            self._bind(item.body, start)
+            self._no_anon(item.action, "a norm's action")
+        elif isinstance(item, (ast.Invariant, ast.Constraint)):
+            bound = self._bind(item.body, set())
+            if isinstance(item.head, ast.Atom):
+                self._require(_atom_vars(item.head), bound, "the constraint's head")
+            elif isinstance(item.head, ast.Comparison):
+                self._require(ast.literal_vars(item.head), bound, "the constraint's head")
+            if isinstance(item, ast.Constraint) and not _has_do(item):
+                raise self.error(f"action constraint '{item.name}' has no `do` literal", item.span,
+                                 hint="action constraints speak about actions done (`do a(X)`); "
+                                 "a condition on states only is an `invariant`")
+        elif isinstance(item, ast.Objective):
+            for element in item.elements:
+                body = (element.literal,) + element.conditions
+                bound = self._bind(body, set())
+                if element.weight is not None:
+                    self._require(ast.term_vars(element.weight), bound, "the weight")
+
+    def _action_safety(self, action: ast.Action) -> None:
+        head_vars = list(_atom_vars(action.head))
+        bound = self._bind(action.domain, set())
+        if head_vars and not action.domain:
+            raise self.error(f"action '{action.head.name}' has variables but no `for` domain", action.head.span,
+                             hint="say which ground actions exist: `action a(D) for drone(D) ...`")
+        self._require(head_vars, bound, "the action's arguments",
+                      hint="every argument must appear in a positive `for` condition")
+        self._no_anon(action.head, "an action's head")
+        bound = self._bind(action.requires, bound)
+        for group in action.effects:
+            inner = self._bind(group.when, bound)
+            for atom in group.adds + group.deletes:
+                self._require(_atom_vars(atom), inner, "an effect",
+                              hint="bind it in the head, `for`, `requires` or the effect's own `when`")
+                self._no_anon(atom, "an effect")
+
+    def _bind(self, literals: Iterable[ast.Literal], start: set[str]) -> set[str]:
+        literals = tuple(literals)
+        bound = bound_by(literals, start)
+        for literal in literals:
+            for var in ast.literal_vars(literal):
+                if var.name not in bound:
+                    raise self._unsafe(var, literal)
+            if isinstance(literal, ast.Comparison):
+                for side in (literal.left, literal.right):
+                    if _contains_anon(side):
+                        raise self.error("'_' cannot be used in a comparison", literal.span,
+                                         hint="name the variable and bind it in a positive condition")
+            elif isinstance(literal, ast.StatusLiteral) or not literal.negated:
+                pass
+        return bound
+
+    def _require(self, variables: Iterable[ast.Var], bound: set[str], where: str, hint: str | None = None) -> None:
+        for var in variables:
+            if var.name not in bound:
+                raise self.error(f"unsafe variable {var.name} in {where}", var.span,
+                                 hint=hint or f"{var.name} must appear in a positive condition, e.g. `p({var.name})`")
+
+    def _unsafe(self, var: ast.Var, literal: ast.Literal) -> NormSemanticError:
+        if isinstance(literal, ast.StateLiteral) and literal.negated:
+            why = "it appears only under `not`"
+        elif isinstance(literal, ast.Comparison):
+            why = "it appears only in a comparison"
+        else:
+            why = "it appears only inside arithmetic"
+        return self.error(f"unsafe variable {var.name}: {why}", var.span,
+                          hint=f"bind {var.name} in a positive condition such as `p({var.name})`, "
+                          f"or assign it with `{var.name} = ...`")
+
+    def _no_anon(self, atom: ast.Atom, where: str) -> None:
+        for arg in atom.args:
+            if _contains_anon(arg):
+                raise self.error(f"'_' cannot appear in {where}", atom.span, hint="use a named variable")
+
+    # ------------------------------------------------------------ stratification
+    def _stratification(self) -> None:
+        graph = nx.DiGraph()
+        for define in self.file.of_type(ast.Define):
+            for literal in define.body:
+                if isinstance(literal, ast.StateLiteral):
+                    negative = literal.negated
+                    edge = (define.head.signature, literal.atom.signature)
+                    graph.add_edge(*edge, negative=graph.edges[edge]["negative"] | negative
+                                   if graph.has_edge(*edge) else negative)
+        for component in nx.strongly_connected_components(graph):
+            sub = graph.subgraph(component)
+            if any(data["negative"] for _, _, data in sub.edges(data=True)):
+                name = sorted(component)[0]
+                define = next(d for d in self.file.of_type(ast.Define) if d.head.signature in component)
+                raise self.error(f"definitions of {', '.join(f'{n}/{a}' for n, a in sorted(component))} "
+                                 "depend on each other through `not`", define.span,
+                                 hint=f"{name[0]} must not depend negatively on itself; "
+                                 "split it into layers (stratify the definitions)")
+
+
+# ---------------------------------------------------------------- helpers
+
+
+def _where(span: Span | None) -> str:
+    return f"{span.filename}:{span.line}:{span.column}" if span else "?"
+
+
+def _atom_vars(atom: ast.Atom) -> Iterator[ast.Var]:
+    for arg in atom.args:
+        yield from ast.term_vars(arg)
+
+
+def _contains_anon(term: ast.Term) -> bool:
+    if isinstance(term, ast.Anon):
+        return True
+    if isinstance(term, ast.Func):
+        return any(_contains_anon(a) for a in term.args)
+    if isinstance(term, ast.BinOp):
+        return _contains_anon(term.left) or _contains_anon(term.right)
+    if isinstance(term, ast.Neg):
+        return _contains_anon(term.operand)
+    return False
+
+
+def bound_by(literals: tuple[ast.Literal, ...], start: set[str]) -> set[str]:
+    """Variables bound by positive literals and by assignments ``X = expr``, to a fixpoint."""
+    bound = set(start)
+    for literal in literals:
+        if isinstance(literal, ast.StatusLiteral) or (isinstance(literal, ast.StateLiteral) and not literal.negated):
+            for arg in literal.atom.args:
+                bound.update(v.name for v in ast.binding_vars(arg))
+    changed = True
+    while changed:
+        changed = False
+        for literal in literals:
+            if isinstance(literal, ast.Comparison) and literal.op == "=":
+                for target, expr in ((literal.left, literal.right), (literal.right, literal.left)):
+                    if isinstance(target, ast.Var) and target.name not in bound and \
+                            all(v.name in bound for v in ast.term_vars(expr)):
+                        bound.add(target.name)
+                        changed = True
+    return bound
+
+
+def _all_literals(item: ast.Item) -> Iterator[ast.Literal]:
+    if isinstance(item, (ast.Define, ast.Norm, ast.Invariant, ast.Constraint)):
+        yield from item.body
+        if isinstance(item, ast.Invariant) and isinstance(item.head, ast.Comparison):
+            yield item.head
+    elif isinstance(item, ast.Action):
+        yield from item.domain
+        yield from item.requires
+        for group in item.effects:
+            yield from group.when
+    elif isinstance(item, ast.Objective):
+        for element in item.elements:
+            yield element.literal
+            yield from element.conditions
+
+
+def _item_atoms(item: ast.Item) -> Iterator[ast.Atom]:
+    """Atoms that are not inside a literal (heads, effects)."""
+    if isinstance(item, ast.Define):
+        yield item.head
+    elif isinstance(item, ast.Action):
+        yield item.head
+        for group in item.effects:
+            yield from group.adds
+            yield from group.deletes
+    elif isinstance(item, ast.Norm):
+        yield item.action
+    elif isinstance(item, (ast.Invariant, ast.Constraint)) and isinstance(item.head, ast.Atom):
+        yield item.head
+
+
+def _state_atoms(normfile: ast.NormFile) -> Iterator[ast.Atom]:
+    for item in normfile.items:
+        for literal in _all_literals(item):
+            if isinstance(literal, ast.StateLiteral):
+                yield literal.atom
+        if isinstance(item, ast.Define):
+            yield item.head
+        elif isinstance(item, ast.Action):
+            for group in item.effects:
+                yield from group.adds
+                yield from group.deletes
+        elif isinstance(item, ast.Invariant) and isinstance(item.head, ast.Atom):
+            yield item.head
+
+
+def _action_atoms(item: ast.Item) -> Iterator[tuple[ast.Atom, Span | None]]:
+    if isinstance(item, ast.Norm):
+        yield item.action, item.span
+    if isinstance(item, ast.Constraint) and item.head is not None:
+        yield item.head, item.span
+    for literal in _all_literals(item):
+        if isinstance(literal, ast.StatusLiteral):
+            yield literal.atom, literal.span
+
+
+def _has_do(constraint: ast.Constraint) -> bool:
+    return constraint.head is not None or any(
+        isinstance(lit, ast.StatusLiteral) and lit.op == "Do" for lit in constraint.body)
+
+
+def check(normfile: ast.NormFile, overrides: dict[str, Fraction] | None = None) -> SymbolTable:
+    """Run every static check; raise :class:`NormSemanticError` on the first problem."""
+    return Checker(normfile, overrides).run()

@@ -1,0 +1,407 @@
+"""Norm text -> AST (frozen dataclasses), with includes expanded and errors in words."""
+
+from __future__ import annotations
+
+from fractions import Fraction
+from functools import lru_cache
+from pathlib import Path
+
+from lark import Lark, Token, Transformer, Tree, v_args
+from lark.exceptions import VisitError, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+
+from engine.diagnostics import NormSemanticError, NormSyntaxError, Span
+from engine.language import ast
+
+STATUS_OPS = {"forbidden": "F", "permitted": "P", "obligatory": "O", "done": "Do", "do": "Do"}
+DEONTIC_OPS = {"forbid": "F", "permit": "P", "oblige": "O", "do": "Do"}
+
+# Known mistakes, matched by Lark's match_examples: a wrong input -> words for the user.
+KNOWN_MISTAKES: dict[tuple[str, str], list[str]] = {
+    ("missing the final '.'", "every item ends with a full stop: `norm n: forbid a(X) when p(X).`"): [
+        "norm n: forbid a(X) when p(X)",
+        "action a(X) for p(X)",
+        "param x = 1",
+        "norm n: forbid a(X) when p(X) norm m: permit a(X).",
+    ],
+    ("a norm needs a name and a colon", "write `norm NAME [\"title\"]: forbid|permit|oblige|do ACTION [when ...].`"): [
+        "norm forbid a(X).",
+        "norm n forbid a(X).",
+        'norm "title": forbid a(X).',
+    ],
+    ("a norm's head must start with forbid, permit, oblige or do", "e.g. `norm n: forbid fire(D) when p(D).`"): [
+        "norm n: a(X).",
+        "norm n: forbidden a(X).",
+        "norm n: permitted a(X).",
+        "norm n: obligatory a(X).",
+        "norm n: done a(X).",
+        "norm n: must a(X).",
+    ],
+    ("variables cannot name predicates or actions", "predicate and action names start with a lower-case letter"): [
+        "norm n: forbid A(X).",
+        "norm n: forbid a(X) when P(X).",
+        "action A(X).",
+    ],
+    ("conditions are separated by commas", "write `when p(X), q(X)`; `and`/`&` are not part of the language"): [
+        "norm n: forbid a(X) when p(X) q(X).",
+        "norm n: forbid a(X) when p(X) and q(X).",
+        "norm n: forbid a(X) when p(X) & q(X).",
+    ],
+    ("unbalanced parentheses", "check that every `(` has its `)`"): [
+        "norm n: forbid a(X when p(X).",
+        "norm n: forbid a(X) when p(X.",
+        "norm n: forbid a(X)) when p(X).",
+    ],
+}
+
+
+@lru_cache(maxsize=1)
+def _parser() -> Lark:
+    return Lark.open("norms.lark", rel_to=__file__, parser="lalr", propagate_positions=True)
+
+
+def parse_text(text: str, filename: str = "<string>") -> list[ast.Item]:
+    """Parse one source text (no include expansion)."""
+    try:
+        tree = _parser().parse(text)
+    except UnexpectedInput as err:
+        raise _syntax_error(err, text, filename) from None
+    try:
+        return _Builder(filename, text).transform(tree)
+    except VisitError as err:  # a builder method rejected a construct: surface our own error
+        if isinstance(err.orig_exc, NormSemanticError):
+            raise err.orig_exc from None
+        raise
+
+
+def parse_file(path: str | Path) -> ast.NormFile:
+    """Parse a file and everything it includes (each file once; cycles are errors)."""
+    path = Path(path)
+    if not path.is_file():
+        raise NormSemanticError(f"no such norm file: {path}", hint="check the path; norm files end in `.norms`")
+    items: list[ast.Item] = []
+    sources: dict[str, str] = {}
+    _read_into(items, path.resolve(), sources, set(), [])
+    return ast.NormFile(tuple(items), sources)
+
+
+def parse_source(text: str, filename: str = "<string>", base: Path | None = None) -> ast.NormFile:
+    """Parse a text; its includes resolve relative to ``base`` (default: the working directory)."""
+    sources: dict[str, str] = {filename: text}
+    items: list[ast.Item] = []
+    seen: set[Path] = set()
+    for item in parse_text(text, filename):
+        items.append(item)
+        if isinstance(item, ast.Include):
+            target = ((base or Path.cwd()) / item.path).resolve()
+            _expand_include(items, target, sources, seen, [], item, text)
+    return ast.NormFile(tuple(items), sources)
+
+
+def _read_into(items: list[ast.Item], path: Path, sources: dict[str, str], seen: set[Path], stack: list[Path]) -> None:
+    seen.add(path)
+    name = _display_name(path)
+    text = path.read_text(encoding="utf-8")
+    sources[name] = text
+    stack = stack + [path]
+    for item in parse_text(text, name):
+        items.append(item)
+        if isinstance(item, ast.Include):
+            _expand_include(items, (path.parent / item.path).resolve(), sources, seen, stack, item, text)
+
+
+def _expand_include(
+    items: list[ast.Item],
+    target: Path,
+    sources: dict[str, str],
+    seen: set[Path],
+    stack: list[Path],
+    include: ast.Include,
+    text: str,
+) -> None:
+    if target in stack:
+        chain = " -> ".join(_display_name(p) for p in stack + [target])
+        raise NormSemanticError(
+            f"include cycle: {chain}", include.span, source=text,
+            hint="a file must not include itself, directly or through other files",
+        )
+    if not target.is_file():
+        raise NormSemanticError(
+            f"included file not found: {include.path}", include.span, source=text,
+            hint=f"looked for {target}; include paths are relative to the including file",
+        )
+    if target in seen:
+        return  # already included once (diamond includes are fine)
+    _read_into(items, target, sources, seen, stack)
+
+
+def _display_name(path: Path) -> str:
+    try:
+        return str(path.relative_to(Path.cwd()))
+    except ValueError:
+        return str(path)
+
+
+# ---------------------------------------------------------------- syntax errors in words
+
+
+def _syntax_error(err: UnexpectedInput, text: str, filename: str) -> NormSyntaxError:
+    line = getattr(err, "line", None) or 1
+    column = getattr(err, "column", None) or 1
+    if isinstance(err, UnexpectedEOF) or (isinstance(err, UnexpectedToken) and err.token.type == "$END"):
+        rows = text.rstrip().splitlines() or [""]
+        line, column = len(rows), len(rows[-1]) + 1
+    span = Span(filename, line, column)
+    known = None
+    try:
+        known = err.match_examples(_parser().parse, KNOWN_MISTAKES, use_accepts=True)
+    except Exception:  # match_examples re-parses examples; never let it mask the user's error
+        known = None
+    if known is not None:
+        message, hint = known
+        return NormSyntaxError(message, span, hint=hint, source=text)
+    return NormSyntaxError(_describe(err), span, hint=_expected_hint(err), source=text)
+
+
+def _describe(err: UnexpectedInput) -> str:
+    if isinstance(err, UnexpectedCharacters):
+        return f"unexpected character {err.char!r}"
+    if isinstance(err, UnexpectedToken):
+        if err.token.type == "$END":
+            return "unexpected end of file"
+        word = _token_words(err.token.type).removeprefix("a ").removeprefix("an ")
+        return f"unexpected {word} {str(err.token)!r}"
+    return "unexpected end of file"
+
+
+_WORDS = {
+    "NAME": "a name", "VARIABLE": "a variable", "NUMBER": "a number", "STRING": "a quoted string",
+    "DOT": "'.'", "COMMA": "','", "COLON": "':'", "LPAR": "'('", "RPAR": "')'", "SEMICOLON": "';'",
+    "LBRACE": "'{'", "RBRACE": "'}'", "CMP": "a comparison", "EQUAL": "'='", "STATUS": "a status word",
+    "NOT": "'not'", "DO": "'do'", "NEVER": "'never'", "WHEN": "'when'", "FOR": "'for'",
+    "REQUIRES": "'requires'", "ADDS": "'adds'", "DELETES": "'deletes'", "ANON": "'_'",
+    "FORBID": "'forbid'", "PERMIT": "'permit'", "OBLIGE": "'oblige'", "SENSE": "maximize/minimize",
+    "AGGREGATE": "sum/count", "PLUS": "'+'", "MINUS": "'-'", "STAR": "'*'", "SLASH": "'/'",
+    "INCLUDE": "'include'", "PARAM": "'param'", "ACTION": "'action'", "NORM": "'norm'",
+    "INVARIANT": "'invariant'", "CONSTRAINT": "'constraint'", "DEFINE": "'define'",
+    "OBJECTIVE": "'objective'",
+}
+
+
+def _token_words(kind: str) -> str:
+    return _WORDS.get(kind, kind.lower())
+
+
+def _expected_hint(err: UnexpectedInput) -> str | None:
+    expected = sorted(getattr(err, "expected", None) or getattr(err, "allowed", None) or ())
+    if not expected:
+        return None
+    words = sorted({_token_words(kind) for kind in expected if not kind.startswith("__")})
+    return "expected " + ", ".join(words[:-1]) + (" or " if len(words) > 1 else "") + words[-1]
+
+
+# ---------------------------------------------------------------- tree -> AST
+
+
+def _span(filename: str, meta) -> Span | None:
+    if getattr(meta, "empty", True):
+        return None
+    return Span(filename, meta.line, meta.column, meta.end_line, meta.end_column)
+
+
+@v_args(meta=True)
+class _Builder(Transformer):
+    """One short method per grammar rule (pddl's DomainTransformer style)."""
+
+    def __init__(self, filename: str, text: str) -> None:
+        super().__init__()
+        self.filename = filename
+        self.text = text
+
+    def _s(self, meta) -> Span | None:
+        return _span(self.filename, meta)
+
+    def _tok_span(self, tok: Token) -> Span:
+        return Span(self.filename, tok.line, tok.column, tok.end_line, tok.end_column)
+
+    # items -------------------------------------------------------
+    def start(self, meta, items):
+        return list(items)
+
+    def include(self, meta, children):
+        return ast.Include(str(children[0])[1:-1], self._s(meta))
+
+    def param(self, meta, children):
+        name, value = children
+        return ast.Param(str(name), value, self._s(meta))
+
+    def pos_number(self, meta, children):
+        return Fraction(str(children[0]))
+
+    def neg_number(self, meta, children):
+        return -Fraction(str(children[0]))
+
+    def define(self, meta, children):
+        head = children[0]
+        body = children[1] if len(children) > 1 else ()
+        return ast.Define(head, tuple(body), self._s(meta))
+
+    def action(self, meta, children):
+        head, domain, requires, effects = children[0], (), (), []
+        for child in children[1:]:
+            if isinstance(child, tuple) and child and child[0] == "for":
+                domain = child[1]
+            elif isinstance(child, tuple) and child and child[0] == "requires":
+                requires = child[1]
+            else:
+                effects.append(child)
+        return ast.Action(head, tuple(domain), tuple(requires), tuple(effects), self._s(meta))
+
+    def for_clause(self, meta, children):
+        return ("for", tuple(children[0]))
+
+    def requires_clause(self, meta, children):
+        return ("requires", tuple(children[0]))
+
+    def effect_group(self, meta, children):
+        adds: list[ast.Atom] = []
+        deletes: list[ast.Atom] = []
+        when: tuple = ()
+        for kind, atoms in children:
+            if kind == "adds":
+                adds.extend(atoms)
+            elif kind == "deletes":
+                deletes.extend(atoms)
+            else:
+                when = atoms
+        return ast.EffectGroup(tuple(adds), tuple(deletes), tuple(when))
+
+    def adds(self, meta, children):
+        return ("adds", list(children))
+
+    def deletes(self, meta, children):
+        return ("deletes", list(children))
+
+    def when_clause(self, meta, children):
+        return ("when", tuple(children[0]))
+
+    def norm(self, meta, children):
+        name, rest = str(children[0]), list(children[1:])
+        title = rest.pop(0) if rest and isinstance(rest[0], _Title) else None
+        op, action = rest[0], rest[1]
+        body = tuple(rest[2]) if len(rest) > 2 else ()
+        return ast.Norm(name, title and title.text, op, action, body, self._s(meta))
+
+    def deontic(self, meta, children):
+        return DEONTIC_OPS[str(children[0])]
+
+    def title(self, meta, children):
+        return _Title(_unquote(str(children[0])))
+
+    def invariant(self, meta, children):
+        name, title, (head, body) = self._named(children)
+        return ast.Invariant(name, title, head, body, self._s(meta))
+
+    def constraint(self, meta, children):
+        name, title, (head, body) = self._named(children)
+        return ast.Constraint(name, title, head, body, self._s(meta))
+
+    def _named(self, children):
+        name, rest = str(children[0]), list(children[1:])
+        title = rest.pop(0).text if rest and isinstance(rest[0], _Title) else None
+        return name, title, rest[0]
+
+    def never(self, meta, children):
+        return (None, tuple(children[1]))
+
+    def definite(self, meta, children):
+        return (children[0], tuple(children[1]))
+
+    def do_definite(self, meta, children):
+        return (children[1], tuple(children[2]))
+
+    def objective(self, meta, children):
+        name, rest = str(children[0]), list(children[1:])
+        title = rest.pop(0).text if rest and isinstance(rest[0], _Title) else None
+        sense, aggregate, elements = str(rest[0]), str(rest[1]), tuple(rest[2:])
+        return ast.Objective(name, title, sense, aggregate, elements, self._s(meta))
+
+    def obj_element(self, meta, children):
+        weight = None
+        if not isinstance(children[0], ast.StatusLiteral):
+            weight, children = children[0], children[1:]
+        conditions = tuple(children[1]) if len(children) > 1 else ()
+        return ast.ObjectiveElement(weight, children[0], conditions, self._s(meta))
+
+    # literals ----------------------------------------------------
+    def body(self, meta, children):
+        return list(children)
+
+    def positive(self, meta, children):
+        return ast.StateLiteral(children[0], False, self._s(meta))
+
+    def negative(self, meta, children):
+        return ast.StateLiteral(children[1], True, self._s(meta))
+
+    def negated_status(self, meta, children):
+        literal = children[1]
+        word = {v: k for k, v in STATUS_OPS.items() if k != "do"}[literal.op]
+        raise NormSemanticError(
+            f"negated status literal `not {word} {literal.atom.name}(...)`",
+            self._s(meta), source=self.text,
+            hint="the semantics has only positive status atoms in rule bodies (Definition 4.1); "
+            "state the condition on the state instead, or split the norm",
+        )
+
+    def status_literal(self, meta, children):
+        return ast.StatusLiteral(STATUS_OPS[str(children[0])], children[1], self._s(meta))
+
+    def comparison(self, meta, children):
+        left, op, right = children
+        return ast.Comparison(str(op), left, right, self._s(meta))
+
+    def atom(self, meta, children):
+        return ast.Atom(str(children[0]), tuple(children[1:]), self._s(meta))
+
+    # terms -------------------------------------------------------
+    def var(self, meta, children):
+        return ast.Var(str(children[0]), self._s(meta))
+
+    def anon(self, meta, children):
+        return ast.Anon(self._s(meta))
+
+    def number(self, meta, children):
+        return ast.Num(Fraction(str(children[0])), self._s(meta))
+
+    def string(self, meta, children):
+        return ast.Str(str(children[0]), self._s(meta))
+
+    def constant(self, meta, children):
+        return ast.Const(str(children[0]), self._s(meta))
+
+    def function(self, meta, children):
+        return ast.Func(str(children[0]), tuple(children[1:]), self._s(meta))
+
+    def _binop(op):  # noqa: N805 - tiny factory for the arithmetic rules
+        def build(self, meta, children):
+            return ast.BinOp(op, children[0], children[1], self._s(meta))
+
+        return build
+
+    add, sub, mul, div, mod = _binop("+"), _binop("-"), _binop("*"), _binop("/"), _binop("\\")
+
+    def neg(self, meta, children):
+        return ast.Neg(children[0], self._s(meta))
+
+
+class _Title:
+    __slots__ = ("text",)
+
+    def __init__(self, text: str) -> None:
+        self.text = text
+
+
+def _unquote(text: str) -> str:
+    return text[1:-1].encode("utf-8").decode("unicode_escape") if "\\" in text else text[1:-1]
+
+
+__all__ = ["parse_file", "parse_source", "parse_text", "Tree"]

@@ -1,0 +1,316 @@
+"""The public face of the engine: ``load`` a norm file, ``solve`` it on states."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from fractions import Fraction
+from functools import cached_property
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import clingo
+
+from engine import solver
+from engine.compiler import CONST_OP, JOINT, Compiled, RuleInfo, compile_file, meta_encoding
+from engine.diagnostics import SolveLimitError, StatusSetError
+from engine.facts import State, state_to_text
+from engine.ground import format_status, parse_status
+from engine.language import ast
+from engine.language.checks import SymbolTable, check
+from engine.language.parser import parse_file, parse_source
+
+MODES = ("lss", "cas", "full")
+DEFAULT_MAX_STATUS_SETS = 10_000
+
+CONDITIONS = {
+    1: "O a => P a",
+    2: "O a => Do a",
+    3: "Do a => P a",
+    4: "P a => not F a",
+    5: "P a => Pre(a) holds",
+    6: "closed under the rules",
+    7: "Do-set satisfies the action constraints",
+    8: "conc(Do-set, S) satisfies the invariants",
+}
+
+
+@dataclass
+class AgentAnswer:
+    """One agent's (or the joint group's) answer. Lists are sorted; ``lss`` is None for ⊥."""
+
+    feasible: bool
+    lss: list[str] | None
+    cas: list[list[str]] = field(default_factory=list)
+    status_sets: list[list[str]] = field(default_factory=list)
+    reason: str | None = None
+    complete: bool = True
+
+
+@dataclass
+class Answer:
+    mode: str
+    agents: dict[str, AgentAnswer]
+
+    def __getitem__(self, agent: str) -> AgentAnswer:
+        return self.agents[agent]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"mode": self.mode, "agents": {name: asdict(a) for name, a in self.agents.items()}}
+
+
+@dataclass(frozen=True)
+class Violation:
+    condition: int
+    atoms: tuple[str, ...]
+    source: str | None
+    message: str
+
+    def __str__(self) -> str:
+        return self.message
+
+
+@dataclass
+class CheckResult:
+    feasible: bool
+    violations: list[Violation]
+    agent: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"feasible": self.feasible, "agent": self.agent,
+                "violations": [asdict(v) | {"atoms": list(v.atoms)} for v in self.violations]}
+
+
+class Program:
+    """A parsed, checked norm file; compiled lazily per mode and cached."""
+
+    def __init__(self, normfile: ast.NormFile, table: SymbolTable, origin: str) -> None:
+        self.normfile = normfile
+        self.table = table
+        self.origin = origin
+        self._compiled: dict[bool, Compiled] = {}
+
+    # ------------------------------------------------------------ introspection
+    @property
+    def params(self) -> dict[str, Fraction]:
+        return dict(self.table.params)
+
+    def counts(self) -> dict[str, int]:
+        kinds = {"actions": ast.Action, "norms": ast.Norm, "constraints": ast.Constraint,
+                 "invariants": ast.Invariant, "definitions": ast.Define, "objectives": ast.Objective,
+                 "params": ast.Param}
+        return {name: len(self.normfile.of_type(kind)) for name, kind in kinds.items()}
+
+    def compiled(self, joint: bool = False) -> Compiled:
+        if joint not in self._compiled:
+            self._compiled[joint] = compile_file(self.normfile, self.table, joint)
+        return self._compiled[joint]
+
+    def asp(self, joint: bool = False, with_meta: bool = False) -> str:
+        """The generated ASP program, as clingo runs it."""
+        text = self.compiled(joint).text()
+        return meta_encoding() + "\n" + text if with_meta else text
+
+    @cached_property
+    def _meta(self) -> str:
+        return meta_encoding()
+
+    def rule_info(self, rid: str, joint: bool = False) -> RuleInfo | None:
+        return self.compiled(joint).info.get(rid)
+
+    # ------------------------------------------------------------ solving
+    def solve(self, state: State | None = None, mode: str = "cas", agents: Iterable[str] | None = None,
+              limit: int | None = None, joint: bool = False,
+              max_status_sets: int = DEFAULT_MAX_STATUS_SETS) -> Answer:
+        """Answer ``mode`` (lss, cas, full) for each agent (default: every agent with actions)."""
+        if mode not in MODES:
+            raise ValueError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")
+        if limit is not None and limit < 1:
+            raise ValueError("limit must be a positive number of answers")
+        compiled = self.compiled(joint)
+        wanted = [] if joint else [_agent_text(a) for a in (agents or [])]
+        enum_part = "full" if mode == "full" else "cas"
+        grounded = solver.ground(self._meta, compiled, state_to_text(state), ["lss", "fss", enum_part], wanted)
+        targets = [JOINT] if joint else (wanted or grounded.groups)
+        return Answer(mode, {g: self._answer(grounded, compiled, g, mode, limit, max_status_sets, state)
+                             for g in targets})
+
+    def _answer(self, grounded: solver.Grounded, compiled: Compiled, group: str, mode: str,
+                limit: int | None, max_sets: int, state: State | None) -> AgentAnswer:
+        lss = grounded.lss.get(group, set())
+        if grounded.bottom.get(group):
+            return AgentAnswer(False, None, reason=self._explain_bottom(grounded, compiled, group))
+        lss_out = sorted(format_status(a) for a in lss)
+        if mode == "lss":
+            models, _ = solver.enumerate_group(grounded, group, limit=1)
+            models = models[:1]
+        elif mode == "full":
+            cap = max_sets if limit is None else min(limit, max_sets)
+            models, complete = solver.enumerate_group(grounded, group, limit=cap)
+            if not complete and (limit is None or limit > max_sets):
+                raise SolveLimitError(
+                    f"agent {group} has more than {max_sets} feasible status sets; "
+                    "use --mode cas, give --limit, or raise --max-status-sets")
+        else:
+            models, complete = solver.enumerate_group(grounded, group, limit=limit)
+        if not models:
+            return AgentAnswer(False, lss_out, reason=self._explain_infeasible(compiled, group, lss, state))
+        answer = AgentAnswer(True, lss_out)
+        if mode == "cas":
+            answer.cas = sorted(sorted(action for op, action in m if op == "Do") for m in models)
+            answer.complete = complete
+        elif mode == "full":
+            answer.status_sets = sorted(sorted(format_status(a) for a in m) for m in models)
+            answer.complete = complete
+        return answer
+
+    # ------------------------------------------------------------ checking
+    def check(self, state: State | None, status_set: Iterable[str], agent: str | None = None,
+              joint: bool = False) -> CheckResult:
+        """Is ``status_set`` feasible (Definition 4.1)? If not, which conditions fail, and why."""
+        atoms = [_parse_status_atom(text) for text in status_set]
+        group = JOINT if joint else (agent and _agent_text(agent)) or _single_agent(atoms)
+        if not joint:
+            foreign = [a for a in atoms if _agent_of(a[1]) != group]
+            if foreign:
+                raise StatusSetError(f"status atoms about another agent than {group}: "
+                                     + ", ".join(format_status(a) for a in foreign))
+        compiled = self.compiled(joint)
+        shown = solver.check_model(self._meta, compiled, state_to_text(state), group, atoms)
+        violations = self._violations(compiled, shown)
+        return CheckResult(not violations, violations, group)
+
+    def _violations(self, compiled: Compiled, shown: list[clingo.Symbol]) -> list[Violation]:
+        needs = [s for s in shown if s.name == "_chk_need"]
+        out: list[Violation] = []
+        for symbol in sorted(shown):
+            if symbol.name == "_viol":
+                number, _, action = symbol.arguments
+                out.append(self._simple_violation(number.number, str(action), needs, compiled))
+            elif symbol.name == "_viol6":
+                rid, _, op, action, values = symbol.arguments
+                info = compiled.info.get(str(rid))
+                atom = f"{CONST_OP[op.name]} {action}"
+                out.append(Violation(6, (atom,), str(rid),
+                                     f"condition 6 ({CONDITIONS[6]}): {atom} is required by "
+                                     f"{_cite(info, values)} but missing"))
+            elif symbol.name in ("_viol7", "_viol8"):
+                rid, _, values = symbol.arguments
+                info = compiled.info.get(str(rid))
+                number = 7 if symbol.name == "_viol7" else 8
+                kind = "action constraint" if number == 7 else "invariant"
+                out.append(Violation(number, (), str(rid),
+                                     f"condition {number} ({CONDITIONS[number]}): {kind} {_cite(info, values)} "
+                                     "is violated"))
+        return out
+
+    def _simple_violation(self, number: int, action: str, needs: list[clingo.Symbol],
+                          compiled: Compiled) -> Violation:
+        atoms = {1: ("O", "P"), 2: ("O", "Do"), 3: ("Do", "P"), 4: ("P", "F"), 5: ("P",)}[number]
+        texts = tuple(f"{op} {action}" for op in atoms)
+        message = f"condition {number} ({CONDITIONS[number]}) fails for {action}"
+        source = None
+        if number == 4:
+            origins = [_cite(compiled.info.get(str(n.arguments[0])), n.arguments[4]) for n in needs
+                       if str(n.arguments[3]) == action and n.arguments[2].name == "f"]
+            if origins:
+                source = str(needs[0].arguments[0])
+                message += f": F {action} comes from " + "; ".join(origins)
+        if number == 5:
+            message += ": its precondition is false in this state (or it is not an action here)"
+        return Violation(number, texts, source, message)
+
+    # ------------------------------------------------------------ explanations
+    def _explain_bottom(self, grounded: solver.Grounded, compiled: Compiled, group: str) -> str:
+        fired = grounded.fired.get(group, [])
+        parts = []
+        for reason in grounded.bottom[group]:
+            if reason.name == "clash":
+                action = str(reason.arguments[0])
+                f_from = _origins(fired, compiled, action, {"f"})
+                p_from = _origins(fired, compiled, action, {"p", "o", "do"})
+                parts.append(f"norms clash on {action}: forbidden by {f_from}; permitted/obliged/done by {p_from}")
+            elif reason.name == "nopre":
+                action = str(reason.arguments[0])
+                p_from = _origins(fired, compiled, action, {"p", "o", "do"})
+                parts.append(f"{action} is required by {p_from} but its precondition is false "
+                             "(or it is not an action in this state)")
+            else:
+                rid, values = reason.arguments
+                parts.append(f"the obligations violate action constraint "
+                             f"{_cite(compiled.info.get(str(rid)), values)}")
+        return "least status set is ⊥: " + "; ".join(parts)
+
+    def _explain_infeasible(self, compiled: Compiled, group: str, lss: set, state: State | None) -> str:
+        result_viol = self._violations(compiled, solver.check_model(
+            self._meta, compiled, state_to_text(state), group, lss))
+        detail = "; ".join(v.message for v in result_viol) or "every extension violates a constraint"
+        return f"no feasible status set: the least status set already fails {detail}"
+
+
+# ---------------------------------------------------------------- helpers
+
+
+def _origins(fired: list[clingo.Symbol], compiled: Compiled, action: str, ops: set[str]) -> str:
+    found = [_cite(compiled.info.get(str(s.arguments[0])), s.arguments[4]) for s in fired
+             if str(s.arguments[3]) == action and s.arguments[2].name in ops]
+    return ", ".join(dict.fromkeys(found)) or "the closure (O => P, Do)"
+
+
+def _cite(info: RuleInfo | None, values: clingo.Symbol) -> str:
+    if info is None:
+        return "?"
+    title = f' "{info.title}"' if info.title else ""
+    binding = solver.describe_binding(info, values)
+    where = f" at {info.location}" if info.location else ""
+    return f"{info.name}{title}{where}" + (f" with {binding}" if binding else "")
+
+
+def _agent_text(agent: str) -> str:
+    try:
+        return str(clingo.parse_term(str(agent)))
+    except RuntimeError:
+        raise StatusSetError(f"not an agent name: {agent!r}") from None
+
+
+def _agent_of(action: str) -> str:
+    from engine.ground import agent_of
+
+    return agent_of(action)
+
+
+def _parse_status_atom(text: str) -> tuple[str, str]:
+    try:
+        return parse_status(text)
+    except (ValueError, RuntimeError) as err:
+        raise StatusSetError(str(err) if isinstance(err, ValueError) else f"cannot read {text!r}") from None
+
+
+def _single_agent(atoms: list[tuple[str, str]]) -> str:
+    agents = {_agent_of(a) for _, a in atoms}
+    if len(agents) != 1:
+        raise StatusSetError("say which agent the status set is for (--agent / agent=...)"
+                             if not agents else f"the status set mixes agents {sorted(agents)}; give one agent")
+    return agents.pop()
+
+
+def load(source: str | Path, params: Mapping[str, Any] | None = None) -> Program:
+    """Parse and check a norm file (a path, or the text itself); compile lazily on first use."""
+    overrides = {k: _fraction(k, v) for k, v in (params or {}).items()}
+    if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source
+                                    and source.strip().endswith(".norms")):
+        normfile = parse_file(source)
+        origin = str(source)
+    else:
+        normfile = parse_source(str(source))
+        origin = "<string>"
+    table = check(normfile, overrides)
+    return Program(normfile, table, origin)
+
+
+def _fraction(name: str, value: Any) -> Fraction:
+    try:
+        return Fraction(str(value))
+    except (ValueError, ZeroDivisionError):
+        from engine.diagnostics import NormSemanticError
+
+        raise NormSemanticError(f"param '{name}' needs a number, got {value!r}") from None
