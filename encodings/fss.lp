@@ -1,6 +1,8 @@
 % Meta-encoding of feasible status sets (seed, Definition 4.1) over reified status atoms
 %   _st(Op, Group, Action)   Op in {f, p, o, do}
-% The compiler adds, per norm file: _dom/2 (domain), _act/2 (group of each action), _pre/1,
+% The compiler adds, per norm file, the visibility rules _lssv/_stv/_cv/_inv (own status atoms,
+% or the state's for actions outside the group) for the operators its literals read, and:
+% _act/2 (the domain: group and ground action), _pre/1,
 % _fire/5 (rule instances whose body has no status literal), _fss_fire/5, _lss_fire/5 and
 % _chk_fire/5 (rule instances with status literals, one copy per part), action-constraint
 % violations (_acv/3, _lss_acv/3, _chk_acv/3), effects (_eff_add/2, _eff_del/2) and invariant
@@ -9,7 +11,7 @@
 
 #program base.
 #defined done/1.       #defined permitted/1.    #defined forbidden/1.    #defined obligatory/1.
-#defined _dom/2.       #defined _pre/1.         #defined _fire/5.        #defined _want/1.
+#defined _pre/1.         #defined _fire/5.        #defined _want/1.
 #defined _eff_add/2.   #defined _eff_del/2.     #defined _ic_now_viol/2.
 _op(f;p;o;do).
 % Status atoms of actions outside the group being solved come from the state (docs/semantics.md).
@@ -24,30 +26,25 @@ _ic_now_ok :- not _ic_now_viol(_,_).
 
 % ---------------------------------------------------------------- least status set (Algorithm 1)
 #program lss.
-#defined _lss_fire/5.  #defined _lss_acv/3.
+#defined _lss_fire/5.  #defined _lss_acv/3.  #defined _lssv/3.
 _lss(O,G,A) :- _fire(_,G,O,A,_).
 _lss(O,G,A) :- _lss_fire(_,G,O,A,_).
 _lss(p,G,A)  :- _lss(o,G,A).
 _lss(do,G,A) :- _lss(o,G,A).
 _lss(p,G,A)  :- _lss(do,G,A).
-_lssv(O,G,A) :- _lss(O,G,A).
-_lssv(O,G,A) :- _given(O,A), _grp(G), not _act(G,A).
 _lss_bot(G,clash(A)) :- _lss(p,G,A), _lss(f,G,A).
 _lss_bot(G,nopre(A)) :- _lss(p,G,A), not _pre(A).
 _lss_bot(G,ac(C,V))  :- _lss_acv(C,G,V).
 
 % ---------------------------------------------------------------- feasible status sets
 #program fss.
-#defined _fss_fire/5.  #defined _acv/3.  #defined _icv/3.
-#external _active(G) : _grp(G).
+#defined _fss_fire/5.  #defined _acv/3.  #defined _icv/3.  #defined _stv/3.
 { _st(O,G,A) : _op(O) } :- _act(G,A), _active(G).
 :- _st(o,G,A),  not _st(p,G,A).          % (1)
 :- _st(o,G,A),  not _st(do,G,A).         % (2)
 :- _st(do,G,A), not _st(p,G,A).          % (3)
 :- _st(p,G,A),  _st(f,G,A).              % (4)
 :- _st(p,G,A),  not _pre(A).             % (5)
-_stv(O,G,A) :- _st(O,G,A).
-_stv(O,G,A) :- _given(O,A), _active(G), not _act(G,A).
 _need(R,G,O,A,V) :- _fire(R,G,O,A,V), _active(G).
 _need(R,G,O,A,V) :- _fss_fire(R,G,O,A,V).
 :- _need(_,G,O,A,_), not _st(O,G,A).      % (6)
@@ -58,19 +55,68 @@ _add(G,X) :- _st(do,G,A), _eff_add(A,X).
 _del(G,X) :- _st(do,G,A), _eff_del(A,X).
 :- _ic_now_ok, _icv(_,G,_).               % (8)
 
-#program cas.
-#project _st(do,G,A) : _act(G,A).
-#show _st(do,G,A) : _st(do,G,A).
-
 #program full.
 #project _st(O,G,A) : _act(G,A), _op(O).
 #show _st/3.
 
+% ---------------------------------------------------------------- concurrent action sets
+% X is the Do-projection of a feasible status set iff C = Closure(LSS + {Do a | a in X}) is not
+% bottom, Do(C) = X, and X satisfies the action constraints and invariants (docs/semantics.md):
+% any FSS with Do-set X contains C, and C satisfies conditions 1-6. So only Do atoms are chosen.
+#program cas.
+#defined _cas_acv/3.  #defined _cas_icv/3.  #defined _cv/3.
+{ _do(G,A) } :- _act(G,A), _active(G), _pre(A), not _lss(f,G,A).
+:- _lss(do,G,A), _active(G), not _do(G,A).
+:- _cas_acv(_,G,_).
+_cas_add(G,X) :- _do(G,A), _eff_add(A,X).
+_cas_del(G,X) :- _do(G,A), _eff_del(A,X).
+:- _ic_now_ok, _cas_icv(_,G,_).
+
+% With status literals in rule bodies the closure can derive more than the LSS and Do(X).
+#program cas_closure.
+#defined _cas_fire/5.
+_c(do,G,A) :- _do(G,A).
+_c(O,G,A)  :- _lss(O,G,A), _active(G).
+_c(O,G,A)  :- _cas_fire(_,G,O,A,_).
+_c(p,G,A)  :- _c(o,G,A).
+_c(do,G,A) :- _c(o,G,A).
+_c(p,G,A)  :- _c(do,G,A).
+:- _c(do,G,A), not _do(G,A).
+:- _c(p,G,A), _c(f,G,A).
+:- _c(p,G,A), not _pre(A).
+
+#program cas_project.
+#project _do/2.
+#show _do/2.
+
+% ---------------------------------------------------------------- which groups are solved
+% Either one group at a time (an external per group, switched on by the solver) ...
+#program one.
+#external _active(G) : _grp(G).
+_focus(_nil) :- not _some_active.
+_some_active :- _active(_).
+
+% ... or all groups in one enumeration: each model focuses on one group (groups are independent),
+% and the model focused on _nil (no group active) carries the least status sets.
+#program focus.
+1 { _focus(G) : _grp(G), not _lss_bot(G,_) ; _focus(_nil) } 1.
+_active(G) :- _focus(G).
+#project _focus/1.
+#show _focus/1.
+
+#program show_lss.
+#show _lss(O,G,A) : _lss(O,G,A), _focus(_nil).
+#show _lss_bot(G,R) : _lss_bot(G,R), _focus(_nil).
+#show _fire(R,G,O,A,V) : _fire(R,G,O,A,V), _lss_bot(G,_), _focus(_nil).
+#show _lss_fire(R,G,O,A,V) : _lss_fire(R,G,O,A,V), _lss_bot(G,_), _focus(_nil).
+
+#program show_sources.
+#show _fire(R,G,O,A,V) : _fire(R,G,O,A,V), _focus(_nil).
+#show _lss_fire(R,G,O,A,V) : _lss_fire(R,G,O,A,V), _focus(_nil).
+
 % ---------------------------------------------------------------- checking one status set
 #program check.
-#defined _in/3.  #defined _chk/1.  #defined _chk_fire/5.  #defined _chk_acv/3.  #defined _chk_icv/3.
-_inv(O,G,A) :- _in(O,G,A).
-_inv(O,G,A) :- _given(O,A), _chk(G), not _act(G,A).
+#defined _in/3.  #defined _chk/1.  #defined _inv/3.  #defined _chk_fire/5.  #defined _chk_acv/3.  #defined _chk_icv/3.
 _chk_need(R,G,O,A,V) :- _fire(R,G,O,A,V), _chk(G).
 _chk_need(R,G,O,A,V) :- _chk_fire(R,G,O,A,V).
 _viol(1,G,A) :- _in(o,G,A),  not _in(p,G,A).

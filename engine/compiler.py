@@ -46,6 +46,7 @@ class Part:
 PARTS = {
     "lss": Part("_lss", "_lssv", "_lss_fire", "_lss_acv", None, None, None, None, None),
     "fss": Part("_st", "_stv", "_fss_fire", "_acv", "_icv", "_nx_", "_add", "_del", "_active"),
+    "cas": Part("_c", "_cv", "_cas_fire", "_cas_acv", "_cas_icv", "_cas_nx_", "_cas_add", "_cas_del", "_active"),
     "check": Part("_in", "_inv", "_chk_fire", "_chk_acv", "_chk_icv", "_chk_nx_", "_chk_add", "_chk_del", "_chk"),
 }
 
@@ -68,12 +69,18 @@ class Compiled:
     info: dict[str, RuleInfo] = field(default_factory=dict)
     joint: bool = False
 
+    has_status_rules: bool = False
+
     def program(self, names: Iterable[str]) -> str:
         return "\n".join(line for name in names for line in [f"#program {name}."] + self.parts.get(name, []))
 
     def text(self) -> str:
         """The generated program (without the meta-encoding), for people to read."""
         return self.program(self.parts)
+
+
+def normfile_norms(normfile: ast.NormFile) -> list[ast.Norm]:
+    return normfile.of_type(ast.Norm)
 
 
 def meta_encoding() -> str:
@@ -85,7 +92,9 @@ class Compiler:
         self.file = normfile
         self.table = table
         self.joint = joint
-        self.out = Compiled(parts={"base": [], "lss": [], "fss": [], "check": []}, joint=joint)
+        self.out = Compiled(parts={"base": [], "lss": [], "fss": [], "cas": [], "check": []}, joint=joint)
+        self.visible: dict[str, set[str]] = {name: set() for name in PARTS}
+        self.needs_effects = any(self._affected_in(inv) for inv in normfile.of_type(ast.Invariant))
 
     def emit(self, part: str, line: str) -> None:
         self.out.parts[part].append(line)
@@ -93,15 +102,27 @@ class Compiler:
     # ------------------------------------------------------------ entry point
     def run(self) -> Compiled:
         self.emit("base", "#defined _act/2.")
-        if self.joint:
-            self.emit("base", f"_act({JOINT},A) :- _dom(A,_).")
-        else:
-            self.emit("base", "_act(G,A) :- _dom(A,G).")
+        self.has_status_rules = any(isinstance(lit, ast.StatusLiteral) for norm in normfile_norms(self.file)
+                                    for lit in norm.body)
         for item in self.file.items:
             handler = getattr(self, f"_{type(item).__name__.lower()}", None)
             if handler is not None:
                 handler(item)
+        self._visibility()
+        self.out.has_status_rules = self.has_status_rules
         return self.out
+
+    def _visibility(self) -> None:
+        """``stv(Op,G,A)``: own status atoms, or the state's for actions outside the group.
+        Emitted only for the operators the program's literals read (grounding is the hot path)."""
+        guards = {"lss": "_grp", "fss": "_active", "cas": "_active", "check": "_chk"}
+        for name, ops in self.visible.items():
+            part = PARTS[name]
+            for op in sorted(ops):
+                # In the cas part _c(do,G,A) and _do(G,A) coincide in every model; _do is cheaper.
+                source = "_do(G,A)" if (name, op) == ("cas", "do") else f"{part.st}({op},G,A)"
+                self.emit(name, f"{part.stv}({op},G,A) :- {source}.")
+                self.emit(name, f"{part.stv}({op},G,A) :- _given({op},A), {guards[name]}(G), not _act(G,A).")
 
     # ------------------------------------------------------------ items
     def _define(self, item: ast.Define) -> None:
@@ -111,16 +132,18 @@ class Compiler:
 
     def _action(self, item: ast.Action) -> None:
         head = self.atom(item.head)
-        agent = self.term(item.head.args[0])
+        group = JOINT if self.joint else self.term(item.head.args[0])
         domain = self.state_body(item.domain)
-        self.emit("base", f"_dom({head},{agent}) :- {domain}." if domain else f"_dom({head},{agent}).")
+        self.emit("base", f"_act({group},{head}) :- {domain}." if domain else f"_act({group},{head}).")
         requires = self.state_body(item.requires)
-        self.emit("base", f"_pre({head}) :- " + ", ".join(filter(None, [f"_dom({head},_)", requires])) + ".")
+        self.emit("base", f"_pre({head}) :- " + ", ".join(filter(None, [f"_act(_,{head})", requires])) + ".")
+        if not self.needs_effects:
+            return  # effects matter only for conc in condition 8: no invariant reads them
         head_vars = _names(ast.term_vars(a) for a in item.head.args)
         for group in item.effects:
             needs = _names(ast.term_vars(a) for atom in group.adds + group.deletes for a in atom.args)
             needs |= _names(ast.literal_vars(lit) for lit in group.when)
-            context = [f"_dom({head},_)"]
+            context = [f"_act(_,{head})"]
             if not needs <= head_vars:
                 context += [self.state_body(item.domain), requires]
             context.append(self.state_body(group.when))
@@ -159,6 +182,7 @@ class Compiler:
             for group in groups:
                 body = [self.body(item.body, part, group)]
                 if item.head is not None:
+                    self.visible[name].add("do")
                     body.append(f"not {part.stv}(do,{group},{self.atom(item.head)})")
                 self.emit(name, f"{part.acv}({rid},{group},{_tuple(variables)}) :- {', '.join(filter(None, body))}.")
 
@@ -173,7 +197,7 @@ class Compiler:
         self.emit("base", f"_ic_now_viol({rid},{_tuple(variables)}) :- {', '.join(filter(None, now))}.")
         if not self._mentions_affected(item):
             return  # actions cannot change it: it holds after conc iff it holds now
-        for name in ("fss", "check"):
+        for name in ("fss", "cas", "check"):
             part = PARTS[name]
             group = "_G"
             body = [f"{part.guard}({group})", self.state_body(item.body, part, group)]
@@ -196,7 +220,7 @@ class Compiler:
         if key in self.out.info:
             return
         self.out.info[key] = RuleInfo("next", name, None, (), "")
-        for part_name in ("fss", "check"):
+        for part_name in ("fss", "cas", "check"):
             part = PARTS[part_name]
             nx = f"{part.nx}{name}_{arity}"
             inner = f"_G,{args}" if arity else "_G"
@@ -229,6 +253,8 @@ class Compiler:
             return self.comparison(lit)
         if isinstance(lit, ast.StatusLiteral):
             assert part is not None and group is not None
+            name = next(k for k, v in PARTS.items() if v is part)
+            self.visible[name].add(OP_CONST[lit.op])
             return f"{part.stv}({OP_CONST[lit.op]},{group},{self.atom(lit.atom)})"
         text = self.state_atom(lit.atom, part, group)
         return f"not {text}" if lit.negated else text
@@ -245,7 +271,7 @@ class Compiler:
         head_vars = _names(ast.term_vars(a) for a in item.action.args)
         if head_vars <= bound_by(item.body, set()):
             return ""
-        return f"_dom({self.atom(item.action)},_)"
+        return f"_act(_,{self.atom(item.action)})"
 
     # ------------------------------------------------------------ terms
     def atom(self, atom: ast.Atom) -> str:

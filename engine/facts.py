@@ -54,8 +54,21 @@ def mapping_to_text(state: Mapping[str, Sequence[Sequence[Any]]], where: str = "
 def _fact(predicate: str, row: Any, where: str) -> str:
     if isinstance(row, (str, bytes)) or not _is_iterable(row):
         raise StateError(f"{where}: each '{predicate}' entry must be a list of arguments, got {row!r}")
-    args = [_term(arg, predicate, where) for arg in row]
+    args = [_fast_term(arg) or _term(arg, predicate, where) for arg in row]
     return f"{predicate}({','.join(args)})." if args else f"{predicate}."
+
+
+_KNOWN: dict[str, str] = {}
+
+
+def _fast_term(value: Any) -> str | None:
+    """The common cases (ints, known constants) without the general checks: this is the RL hot path."""
+    kind = type(value)
+    if kind is int:
+        return str(value)
+    if kind is str:
+        return _KNOWN.get(value)
+    return None
 
 
 def _term(value: Any, predicate: str, where: str) -> str:
@@ -72,6 +85,8 @@ def _term(value: Any, predicate: str, where: str) -> str:
                          "(scale the value, e.g. value*100, and compare scaled)")
     if isinstance(value, str):
         if _CONSTANT.match(value):
+            if len(_KNOWN) < 1_000_000:
+                _KNOWN[value] = value
             return value
         try:
             term = clingo.parse_term(value)
@@ -125,7 +140,7 @@ def _validate_facts(text: str, where: str) -> None:
     from clingo import ast as cast
 
     def check(statement) -> None:
-        if statement.ast_type == cast.ASTType.Program:
+        if statement.ast_type == cast.ASTType.Program or str(statement.ast_type).endswith("Comment"):
             return
         if statement.ast_type != cast.ASTType.Rule or statement.body:
             raise StateError(f"{where}:{statement.location.begin.line}: a state holds facts only, "

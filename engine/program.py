@@ -44,6 +44,8 @@ class AgentAnswer:
     status_sets: list[list[str]] = field(default_factory=list)
     reason: str | None = None
     complete: bool = True
+    # With explain=True: for each status atom of the LSS, the norms (and bindings) behind it.
+    sources: dict[str, list[str]] | None = None
 
 
 @dataclass
@@ -120,7 +122,7 @@ class Program:
     # ------------------------------------------------------------ solving
     def solve(self, state: State | None = None, mode: str = "cas", agents: Iterable[str] | None = None,
               limit: int | None = None, joint: bool = False,
-              max_status_sets: int = DEFAULT_MAX_STATUS_SETS) -> Answer:
+              max_status_sets: int = DEFAULT_MAX_STATUS_SETS, explain: bool = False) -> Answer:
         """Answer ``mode`` (lss, cas, full) for each agent (default: every agent with actions)."""
         if mode not in MODES:
             raise ValueError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")
@@ -128,21 +130,30 @@ class Program:
             raise ValueError("limit must be a positive number of answers")
         compiled = self.compiled(joint)
         wanted = [] if joint else [_agent_text(a) for a in (agents or [])]
-        enum_part = "full" if mode == "full" else "cas"
-        grounded = solver.ground(self._meta, compiled, state_to_text(state), ["lss", "fss", enum_part], wanted)
+        one_at_a_time = mode == "full" or limit is not None
+        grounded = solver.ground(self._meta, compiled, state_to_text(state),
+                                 _parts(mode, one_at_a_time, compiled.has_status_rules, explain), wanted)
+        if one_at_a_time:
+            solver.solve_nil(grounded)
+        else:
+            solver.solve_focus(grounded)
         targets = [JOINT] if joint else (wanted or grounded.groups)
-        return Answer(mode, {g: self._answer(grounded, compiled, g, mode, limit, max_status_sets, state)
-                             for g in targets})
+        answers = {g: self._answer(grounded, compiled, g, mode, limit, max_status_sets, state, one_at_a_time)
+                   for g in targets}
+        if explain:
+            for group, answer in answers.items():
+                answer.sources = _sources(grounded.fired.get(group, []), compiled)
+        return Answer(mode, answers)
 
     def _answer(self, grounded: solver.Grounded, compiled: Compiled, group: str, mode: str,
-                limit: int | None, max_sets: int, state: State | None) -> AgentAnswer:
-        lss = grounded.lss.get(group, set())
+                limit: int | None, max_sets: int, state: State | None, one_at_a_time: bool) -> AgentAnswer:
         if grounded.bottom.get(group):
             return AgentAnswer(False, None, reason=self._explain_bottom(grounded, compiled, group))
+        lss = grounded.lss.get(group, set())
         lss_out = sorted(format_status(a) for a in lss)
-        if mode == "lss":
-            models, _ = solver.enumerate_group(grounded, group, limit=1)
-            models = models[:1]
+        complete = True
+        if not one_at_a_time:
+            models = grounded.models.get(group, [])
         elif mode == "full":
             cap = max_sets if limit is None else min(limit, max_sets)
             models, complete = solver.enumerate_group(grounded, group, limit=cap)
@@ -154,13 +165,11 @@ class Program:
             models, complete = solver.enumerate_group(grounded, group, limit=limit)
         if not models:
             return AgentAnswer(False, lss_out, reason=self._explain_infeasible(compiled, group, lss, state))
-        answer = AgentAnswer(True, lss_out)
+        answer = AgentAnswer(True, lss_out, complete=complete)
         if mode == "cas":
             answer.cas = sorted(sorted(action for op, action in m if op == "Do") for m in models)
-            answer.complete = complete
         elif mode == "full":
             answer.status_sets = sorted(sorted(format_status(a) for a in m) for m in models)
-            answer.complete = complete
         return answer
 
     # ------------------------------------------------------------ checking
@@ -248,6 +257,32 @@ class Program:
 
 
 # ---------------------------------------------------------------- helpers
+
+
+def _parts(mode: str, one_at_a_time: bool, status_rules: bool, explain: bool) -> list[str]:
+    """The encoding parts a request grounds (see encodings/fss.lp)."""
+    if mode == "full":
+        parts = ["lss", "fss", "full"]
+    else:
+        parts = ["lss", "cas"] + (["cas_closure"] if status_rules else [])
+        if mode == "cas":
+            parts.append("cas_project")
+    parts += ["one" if one_at_a_time else "focus", "show_lss"]
+    return parts + (["show_sources"] if explain else [])
+
+
+def _sources(fired: list[clingo.Symbol], compiled: Compiled) -> dict[str, list[str]]:
+    """Status atom -> the rule instances that derive it directly (O also yields P and Do)."""
+    out: dict[str, list[str]] = {}
+    for symbol in fired:
+        rid, _, op, action, values = symbol.arguments
+        cite = _cite(compiled.info.get(str(rid)), values)
+        op_text = CONST_OP[op.name]
+        implied = {"O": ["O", "P", "Do"], "Do": ["Do", "P"]}.get(op_text, [op_text])
+        for derived in implied:
+            label = cite if derived == op_text else f"{cite} (via {op_text})"
+            out.setdefault(f"{derived} {action}", []).append(label)
+    return out
 
 
 def _origins(fired: list[clingo.Symbol], compiled: Compiled, action: str, ops: set[str]) -> str:

@@ -13,11 +13,13 @@ differential tests and as the baseline of the benchmarks.  Line numbers refer to
   distinct Do-projection (CAS), by enumeration.
 
 A *group* is an agent name (per-agent mode) or ``None`` (joint mode: every action).  The
-conventions the seed leaves open are those of ``docs/semantics.md``: status literals about
-actions the group does not own are read from ``GroundProgram.given``; a rule belongs to the
-group of its head's agent; an action constraint belongs to every group owning one of its
-``do`` atoms; prohibitions of actions outside the domain D are listed only where a rule
-derives them.
+conventions the seed leaves open are those of ``docs/semantics.md``: a rule belongs to the
+group of its head's agent, an action constraint to every group whose agent one of its ``do``
+atoms names; a status literal about one of the group's domain actions is read from the status
+set, one about any other action (another agent's, or one outside the domain D) from the state's
+``done/permitted/forbidden/obligatory`` facts (``GroundProgram.given``) -- and, for an own
+action outside D, also from the prohibitions the group's rules derive, which are the only
+atoms about such actions a status set holds.
 """
 
 from __future__ import annotations
@@ -89,10 +91,10 @@ class GroupView:
 
     gp: GroundProgram
     name: str | None
-    actions: frozenset[str]
+    actions: frozenset[str]  # the group's domain actions
     rules: tuple[GroundRule, ...]
     constraints: tuple[GroundActionConstraint, ...]
-    given: frozenset[StatusAtom]
+    given: frozenset[StatusAtom]  # the state's status facts about actions not in ``actions``
 
     @classmethod
     def of(cls, gp: GroundProgram, group: str | None) -> GroupView:
@@ -108,11 +110,11 @@ class GroupView:
             actions=frozenset(a for a in gp.actions if owns(a)),
             rules=tuple(r for r in gp.rules if owns(r.head[1])),
             constraints=tuple(c for c in gp.action_constraints if owns_constraint(c)),
-            given=frozenset(s for s in gp.given if not owns(s[1])),
+            given=frozenset(s for s in gp.given if s[1] not in gp.actions or not owns(s[1])),
         )
 
     def owns(self, action: str) -> bool:
-        """Is a status atom about ``action`` read from the status set (else from ``given``)?"""
+        """Is ``action`` the group's agent's (every action in joint mode)?"""
         return self.name is None or agent_of(action) == self.name
 
     @property
@@ -120,15 +122,17 @@ class GroupView:
         return tuple(c for c in self.constraints if c.is_denial)
 
     def holds(self, atom: StatusAtom, ss: StatusSet | set[StatusAtom]) -> bool:
-        """A body status literal: own atoms from ``ss``, the others from the state."""
-        return atom in ss if self.owns(atom[1]) else atom in self.given
+        """A body status literal: own atoms from ``ss``; about actions outside the group's
+        domain actions, from the state (``given``) too."""
+        return (atom in ss and self.owns(atom[1])) or atom in self.given
 
     def fires(self, rule: GroundRule, ss: StatusSet | set[StatusAtom]) -> bool:
         """The rule's status literals hold (its state condition held when grounding)."""
         return all(self.holds(b, ss) for b in rule.body)
 
     def done(self, ss: Iterable[StatusAtom]) -> frozenset[str]:
-        """Do-actions an action constraint sees: Do(ss) plus other groups' ``done/1`` facts."""
+        """Do-actions an action constraint sees: own Do(ss) plus the ``done/1`` facts about
+        actions outside the group's domain actions."""
         own = {a for op, a in ss if op == "Do" and self.owns(a)}
         return frozenset(own | {a for op, a in self.given if op == "Do"})
 

@@ -1,8 +1,12 @@
-"""clingo: ground a compiled program with a state once, then answer per group.
+"""clingo: ground a compiled program with a state once, then answer every group.
 
-One grounding serves every agent: the least status sets are facts after grounding (the
-``lss`` part is stratified), and each agent's feasible status sets are enumerated by switching
-on its ``_active`` external, with projection onto its ``Do`` atoms for CASs.
+One grounding serves every agent. In ``focus`` mode a single enumeration answers all groups:
+each model focuses on one group (groups are independent), and the model focused on ``_nil``
+carries the least status sets. In ``one`` mode (limits, full status sets) each group is solved
+in turn by switching on its ``_active`` external.
+
+clingo's Python symbols are slow to inspect (microseconds per call), so shown atoms are decoded
+once and cached: the universe of symbols is bounded (clingo interns them forever anyway).
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ import clingo
 from engine.compiler import CONST_OP, JOINT, OP_CONST, Compiled, RuleInfo
 
 StatusAtom = tuple[str, str]  # (op, action text)
+NIL = "_nil"
 
 
 @dataclass
@@ -26,6 +31,7 @@ class Grounded:
     lss: dict[str, set[StatusAtom]] = field(default_factory=dict)
     bottom: dict[str, list[clingo.Symbol]] = field(default_factory=dict)
     fired: dict[str, list[clingo.Symbol]] = field(default_factory=dict)
+    models: dict[str, list[set[StatusAtom]]] = field(default_factory=dict)
 
 
 def _silent(code, message):  # noqa: ANN001 - clingo logger signature
@@ -41,48 +47,43 @@ def make_control(program: str, *, project: bool, models: int = 0) -> clingo.Cont
     return control
 
 
-def ground(meta: str, compiled: Compiled, state_text: str, parts: Iterable[str], wanted: Iterable[str] = (),
-           project: bool = True) -> Grounded:
+def ground(meta: str, compiled: Compiled, state_text: str, parts: Iterable[str],
+           wanted: Iterable[str] = ()) -> Grounded:
     parts = list(parts)
     want = "".join(f"_want({agent})." for agent in wanted)
     program = "\n".join([meta, compiled.program(["base", *[p for p in parts if p in compiled.parts]]),
                          "#program base.", state_text, want])
-    control = make_control(program, project=project)
+    control = make_control(program, project=True)
     control.ground([(name, []) for name in ["base", *parts]])
-    grounded = Grounded(control, _groups(control, compiled.joint))
-    if "lss" in parts:
-        _read_lss(grounded)
-    return grounded
+    groups = [JOINT] if compiled.joint else sorted(
+        {str(a.symbol.arguments[0]) for a in control.symbolic_atoms.by_signature("_grp", 1)})
+    return Grounded(control, groups)
 
 
-def _groups(control: clingo.Control, joint: bool) -> list[str]:
-    if joint:
-        return [JOINT]
-    return sorted({str(a.symbol.arguments[0]) for a in control.symbolic_atoms.by_signature("_grp", 1)})
+# ---------------------------------------------------------------- enumeration
 
 
-def _read_lss(grounded: Grounded) -> None:
-    atoms = grounded.control.symbolic_atoms
-    if not all(a.is_fact for a in atoms.by_signature("_lss", 3)):
-        raise RuntimeError("the least-status-set part did not ground to facts")  # a compiler bug
-    for group in grounded.groups:
-        grounded.lss[group] = set()
-    for atom in atoms.by_signature("_lss", 3):
-        op, group, action = atom.symbol.arguments
-        grounded.lss.setdefault(str(group), set()).add((CONST_OP[op.name], str(action)))
-    for atom in atoms.by_signature("_lss_bot", 2):
-        group, reason = atom.symbol.arguments
-        grounded.bottom.setdefault(str(group), []).append(reason)
-    for name in ("_fire", "_lss_fire"):
-        for atom in atoms.by_signature(name, 5):
-            grounded.fired.setdefault(str(atom.symbol.arguments[1]), []).append(atom.symbol)
+def solve_focus(grounded: Grounded) -> None:
+    """Every group's models, and the least status sets, in one enumeration."""
+    grounded.control.configuration.solve.models = 0
+    with grounded.control.solve(yield_=True) as handle:
+        for model in handle:
+            _take(grounded, model.symbols(shown=True))
+
+
+def solve_nil(grounded: Grounded) -> None:
+    """The model with no group active: it carries the least status sets (``one`` mode)."""
+    grounded.control.configuration.solve.models = 1
+    with grounded.control.solve(yield_=True) as handle:
+        for model in handle:
+            _take(grounded, model.symbols(shown=True))
+            break
 
 
 def enumerate_group(grounded: Grounded, group: str, *, limit: int | None) -> tuple[list[set[StatusAtom]], bool]:
-    """Models of one group's part (projected as the ground parts say); ``complete`` is False
-    when ``limit`` stopped the enumeration early."""
+    """Models of one group (``one`` mode); ``complete`` is False when ``limit`` cut them short."""
     control = grounded.control
-    external = clingo.Function("_active", [_symbol(group)])
+    external = clingo.Function("_active", [clingo.parse_term(group)])
     control.assign_external(external, True)
     models: list[set[StatusAtom]] = []
     complete = True
@@ -90,27 +91,94 @@ def enumerate_group(grounded: Grounded, group: str, *, limit: int | None) -> tup
         control.configuration.solve.models = 0 if limit is None else limit + 1
         with control.solve(yield_=True) as handle:
             for model in handle:
-                models.append(_status_atoms(model.symbols(shown=True)))
-                if limit is not None and len(models) > limit:
+                if limit is not None and len(models) == limit:
                     complete = False
-                    models.pop()
                     break
+                models.append(_status_atoms(model.symbols(shown=True)))
     finally:
         control.assign_external(external, False)
     return models, complete
 
 
+def _take(grounded: Grounded, symbols: list[clingo.Symbol]) -> None:
+    decoded = [_decode(s) for s in symbols]
+    focus = next((d[1] for d in decoded if d[0] == "focus"), NIL)
+    if focus != NIL:
+        grounded.models.setdefault(focus, []).append({(d[1], d[3]) for d in decoded if d[0] == "status"})
+        return
+    for d in decoded:
+        if d[0] == "lss":
+            grounded.lss.setdefault(d[2], set()).add((d[1], d[3]))
+        elif d[0] == "bot":
+            grounded.bottom.setdefault(d[1], []).append(d[2])
+        elif d[0] == "fire":
+            grounded.fired.setdefault(d[1], []).append(d[2])
+
+
 def _status_atoms(symbols: Iterable[clingo.Symbol]) -> set[StatusAtom]:
-    out = set()
-    for symbol in symbols:
-        if symbol.name == "_st":
-            op, _, action = symbol.arguments
-            out.add((CONST_OP[op.name], str(action)))
+    return {(d[1], d[3]) for d in map(_decode, symbols) if d[0] == "status"}
+
+
+_CACHE: dict[clingo.Symbol, tuple] = {}
+_CACHE_LIMIT = 2_000_000
+
+
+def _decode(symbol: clingo.Symbol) -> tuple:
+    """Shown atom -> a plain tuple of strings (cached: inspecting a clingo symbol is slow, and
+    one ``str`` call plus string slicing is the cheapest way in)."""
+    hit = _CACHE.get(symbol)
+    if hit is not None:
+        return hit
+    text = str(symbol)
+    name, _, rest = text.partition("(")
+    args = _split_args(rest[:-1]) if rest else []
+    if name == "_focus":
+        out: tuple = ("focus", args[0])
+    elif name == "_do":
+        out = ("status", "Do", args[0], args[1])
+    elif name == "_st":
+        out = ("status", CONST_OP[args[0]], args[1], args[2])
+    elif name == "_lss":
+        out = ("lss", CONST_OP[args[0]], args[1], args[2])
+    elif name == "_lss_bot":
+        out = ("bot", args[0], symbol.arguments[1])
+    elif name in ("_fire", "_lss_fire"):
+        out = ("fire", args[1], symbol)
+    else:
+        out = ("other", symbol)
+    if len(_CACHE) >= _CACHE_LIMIT:
+        _CACHE.clear()
+    _CACHE[symbol] = out
     return out
 
 
-def _symbol(text: str) -> clingo.Symbol:
-    return clingo.parse_term(text)
+def _split_args(text: str) -> list[str]:
+    """Top-level comma split of clingo's text of an argument list (strings and nesting aware)."""
+    if "(" not in text and '"' not in text:
+        return text.split(",")
+    out, depth, start, quoted, escaped = [], 0, 0, False, False
+    for i, ch in enumerate(text):
+        if quoted:
+            if escaped:
+                escaped = False
+            elif ch == "\\":
+                escaped = True
+            elif ch == '"':
+                quoted = False
+        elif ch == '"':
+            quoted = True
+        elif ch == "(":
+            depth += 1
+        elif ch == ")":
+            depth -= 1
+        elif ch == "," and depth == 0:
+            out.append(text[start:i])
+            start = i + 1
+    out.append(text[start:])
+    return out
+
+
+# ---------------------------------------------------------------- checking one status set
 
 
 def check_model(meta: str, compiled: Compiled, state_text: str, group: str,

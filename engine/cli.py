@@ -1,0 +1,221 @@
+"""``guardian``: one entry point, subcommands. Exit 0 when answered, 2 on bad input."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Callable, Sequence
+
+from engine.diagnostics import GuardianError
+from engine.program import DEFAULT_MAX_STATUS_SETS, Answer, CheckResult, Program, load
+
+EXIT_OK, EXIT_BAD_INPUT = 0, 2
+
+
+class UsageError(GuardianError):
+    """A command-line argument that cannot be used as given."""
+
+
+# ---------------------------------------------------------------- argument helpers
+
+
+def parse_params(pairs: Sequence[str] | None) -> dict[str, str]:
+    params: dict[str, str] = {}
+    for pair in pairs or []:
+        name, sep, value = pair.partition("=")
+        if not sep or not name.strip() or not value.strip():
+            raise UsageError(f"--param expects name=value, got {pair!r}")
+        params[name.strip()] = value.strip()
+    return params
+
+
+def read_status_set(path: str) -> list[str]:
+    """A status set file: a JSON list of strings, or one status atom per line (# comments)."""
+    file = Path(path)
+    if not file.is_file():
+        raise UsageError(f"status set file not found: {path}")
+    text = file.read_text(encoding="utf-8")
+    if text.lstrip().startswith("["):
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as err:
+            raise UsageError(f"{path}:{err.lineno}:{err.colno}: invalid JSON: {err.msg}") from None
+        if not isinstance(data, list) or not all(isinstance(x, str) for x in data):
+            raise UsageError(f"{path}: expected a JSON list of strings such as [\"Do a(x)\"]")
+        return data
+    return [line.split("#", 1)[0].strip() for line in text.splitlines() if line.split("#", 1)[0].strip()]
+
+
+def _load(args) -> Program:
+    return load(Path(args.file), params=parse_params(getattr(args, "param", None)))
+
+
+# ---------------------------------------------------------------- norms ...
+
+
+def cmd_norms_check(args) -> int:
+    program = _load(args)
+    counts = program.counts()
+    if args.format == "json":
+        print(json.dumps({"file": args.file, "ok": True, "counts": counts}))
+    else:
+        summary = ", ".join(f"{n} {k}" for k, n in counts.items() if n)
+        print(f"{args.file}: ok ({summary or 'empty'})")
+    return EXIT_OK
+
+
+def cmd_norms_compile(args) -> int:
+    program = _load(args)
+    print(program.asp(joint=args.joint, with_meta=args.with_meta))
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------- solve
+
+
+def cmd_solve(args) -> int:
+    program = _load(args)
+    if args.mode == "check":
+        if not args.status_set:
+            raise UsageError("--mode check needs --status-set FILE")
+        agent = args.agent[0] if args.agent else None
+        result = program.check(args.state, read_status_set(args.status_set), agent=agent, joint=args.joint)
+        print(json.dumps({"mode": "check", **result.to_dict()}, indent=2) if args.format == "json"
+              else format_check(result))
+        return EXIT_OK
+    answer = program.solve(args.state, mode=args.mode, agents=args.agent or None, limit=args.limit,
+                           joint=args.joint, max_status_sets=args.max_status_sets,
+                           explain=args.format == "text")
+    print(json.dumps(answer.to_dict(), indent=2) if args.format == "json" else format_answer(answer))
+    return EXIT_OK
+
+
+def format_answer(answer: Answer) -> str:
+    lines: list[str] = []
+    for agent, result in answer.agents.items():
+        status = "feasible" if result.feasible else "INFEASIBLE"
+        lines.append(f"agent {agent}: {status}")
+        if result.reason:
+            lines.append(f"  reason: {result.reason}")
+        if result.lss is not None:
+            lines.append(f"  least status set ({len(result.lss)} atoms):")
+            width = max((len(a) for a in result.lss), default=0)
+            for atom in result.lss:
+                why = "; ".join((result.sources or {}).get(atom, [])) or "closure"
+                lines.append(f"    {atom:<{width}}  <- {why}")
+        if answer.mode == "cas" and result.feasible:
+            more = "" if result.complete else " (limit reached: more exist)"
+            lines.append(f"  concurrent action sets ({len(result.cas)}){more}:")
+            lines.extend(f"    {{{', '.join(cas)}}}" for cas in result.cas)
+        if answer.mode == "full" and result.feasible:
+            more = "" if result.complete else " (limit reached: more exist)"
+            lines.append(f"  feasible status sets ({len(result.status_sets)}){more}:")
+            lines.extend(f"    {{{', '.join(ss)}}}" for ss in result.status_sets)
+    return "\n".join(lines) if lines else "no agents (no declared action exists in this state)"
+
+
+def format_check(result: CheckResult) -> str:
+    if result.feasible:
+        return f"agent {result.agent}: the status set is feasible"
+    lines = [f"agent {result.agent}: the status set is NOT feasible"]
+    lines.extend(f"  - {v.message}" for v in result.violations)
+    return "\n".join(lines)
+
+
+# ---------------------------------------------------------------- demo
+
+
+def cmd_demo(args) -> int:
+    from engine.demo import run_demo
+
+    print(run_demo())
+    return EXIT_OK
+
+
+# ---------------------------------------------------------------- parser
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="guardian", description=__doc__.splitlines()[0] if __doc__ else None)
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    norms = sub.add_parser("norms", help="check or compile a norm file")
+    norms_sub = norms.add_subparsers(dest="norms_command", metavar="ACTION")
+    norms_sub.required = True
+    check = norms_sub.add_parser("check", help="parse and check a norm file, report counts")
+    _file_args(check)
+    check.add_argument("--format", choices=["text", "json"], default="text")
+    check.set_defaults(run=cmd_norms_check)
+    comp = norms_sub.add_parser("compile", help="print the generated ASP program")
+    _file_args(comp)
+    comp.add_argument("--joint", action="store_true", help="compile for joint (all agents at once) reasoning")
+    comp.add_argument("--with-meta", action="store_true", help="also print the meta-encoding")
+    comp.set_defaults(run=cmd_norms_compile)
+
+    solve = sub.add_parser("solve", help="least status set, CASs, feasible status sets, or check one")
+    _file_args(solve)
+    solve.add_argument("--state", required=True, help="state: .lp facts or .json {\"pred\": [[args]]}")
+    solve.add_argument("--mode", choices=["lss", "cas", "full", "check"], default="cas")
+    solve.add_argument("--agent", action="append", metavar="NAME", help="agent(s) to answer for (repeatable)")
+    solve.add_argument("--status-set", metavar="FILE", help="status set to check (--mode check)")
+    solve.add_argument("--joint", action="store_true", help="reason about all agents at once")
+    solve.add_argument("--limit", type=_positive, help="at most this many answers per agent")
+    solve.add_argument("--max-status-sets", type=_positive, default=DEFAULT_MAX_STATUS_SETS,
+                       help="refuse --mode full above this many feasible status sets (default %(default)s)")
+    solve.add_argument("--format", choices=["text", "json"], default="text")
+    solve.set_defaults(run=cmd_solve)
+
+    demo = sub.add_parser("demo", help="the main job: GUARDIAN norms on the Figure 5.1 scenario")
+    demo.set_defaults(run=cmd_demo)
+
+    for register in _plugins():
+        register(sub)
+    return parser
+
+
+def _file_args(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("file", metavar="FILE", help="norm file (.norms)")
+    parser.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a param (repeatable)")
+
+
+def _positive(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _plugins() -> list[Callable]:
+    """Subcommands of the consumers (``env``, ``dews``, ...), when they are installed."""
+    found = []
+    for module in ("learning.cli", "dews.cli", "state.cli"):
+        try:
+            imported = __import__(module, fromlist=["register"])
+        except ImportError:
+            continue
+        register = getattr(imported, "register", None)
+        if register is not None:
+            found.append(register)
+    return found
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.run(args)
+    except GuardianError as err:
+        print(str(err), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except BrokenPipeError:
+        return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())
