@@ -1,0 +1,167 @@
+"""Solver modes on small programs whose answers are worked out by hand (Definition 4.1)."""
+
+from textwrap import dedent
+
+import pytest
+
+import engine
+
+TWO_DRONES = dedent("""
+    action fire(D, E) for blue(D), red(E) requires in_range(D, E).
+    action move(D, Dir) for blue(D), dir(Dir) requires free(D, Dir).
+    norm civ "No fire at civilians": forbid fire(D, E) when civilian(E).
+    norm must "Engage a threat": oblige fire(D, E) when in_range(D, E), threat(E).
+    constraint one_target: never do fire(D, E1), do fire(D, E2), E1 != E2.
+    constraint one_move: never do move(D, X), do move(D, Y), X != Y.
+""")
+
+STATE = {"blue": [["b1"], ["b2"]], "red": [["r1"], ["r2"]], "dir": [["up"], ["down"]],
+         "free": [["b1", "up"], ["b2", "up"], ["b2", "down"]],
+         "in_range": [["b1", "r1"], ["b1", "r2"], ["b2", "r2"]], "civilian": [["r1"]], "threat": [["r2"]]}
+
+
+@pytest.fixture(scope="module")
+def program():
+    return engine.load(TWO_DRONES)
+
+
+def test_cas_mode_lists_each_distinct_do_projection(program):
+    answer = program.solve(STATE, mode="cas")
+    assert answer["b1"].cas == [["fire(b1,r2)"], ["fire(b1,r2)", "move(b1,up)"]]
+    assert answer["b2"].cas == [["fire(b2,r2)"], ["fire(b2,r2)", "move(b2,down)"], ["fire(b2,r2)", "move(b2,up)"]]
+    assert answer["b1"].lss == ["Do fire(b1,r2)", "F fire(b1,r1)", "O fire(b1,r2)", "P fire(b1,r2)"]
+
+
+def test_cas_limit_reports_incomplete(program):
+    answer = program.solve(STATE, mode="cas", agents=["b2"], limit=2)
+    assert len(answer["b2"].cas) == 2 and not answer["b2"].complete
+    assert set(answer.agents) == {"b2"}
+
+
+def test_full_mode_includes_non_minimal_status_sets(program):
+    sets = program.solve(STATE, mode="full", agents=["b1"])["b1"].status_sets
+    lss = {"Do fire(b1,r2)", "F fire(b1,r1)", "O fire(b1,r2)", "P fire(b1,r2)"}
+    assert all(lss <= set(s) for s in sets)
+    assert sorted(lss | {"P move(b1,up)"}) in sets       # permitted but not done: feasible
+    assert sorted(lss | {"F move(b1,down)"}) in sets     # an extra prohibition: feasible
+    assert not any("P move(b1,down)" in s for s in sets)  # its precondition is false
+    # move(b1,up) may carry {}, {F}, {P}, {P, Do} or {P, Do, O} (O => P, Do; P => not F);
+    # move(b1,down) (precondition false) only {} or {F}; fire(b1,r1) is forbidden by the LSS.
+    assert len(sets) == 5 * 2
+
+
+def test_full_mode_refuses_politely_above_the_limit(program):
+    with pytest.raises(engine.SolveLimitError, match="more than 3 feasible status sets"):
+        program.solve(STATE, mode="full", agents=["b1"], max_status_sets=3)
+
+
+def test_one_agents_infeasibility_does_not_hide_the_others(program):
+    state = dict(STATE, civilian=[["r1"], ["r2"]])  # b1 and b2 must fire at r2, which is forbidden
+    state["in_range"] = [["b1", "r1"], ["b2", "r2"]]
+    answer = program.solve(state, mode="cas")
+    assert not answer["b2"].feasible and answer["b2"].lss is None
+    assert "clash on fire(b2,r2)" in answer["b2"].reason and "civ" in answer["b2"].reason and "must" in answer["b2"].reason
+    assert answer["b1"].feasible and answer["b1"].cas == [[], ["move(b1,up)"]]
+
+
+def test_joint_mode_is_one_group(program):
+    answer = program.solve(STATE, mode="cas", joint=True)
+    assert set(answer.agents) == {"joint"}
+    # b1 has 2 CASs and b2 has 3; jointly they combine freely.
+    assert len(answer["joint"].cas) == 6
+
+
+def test_lss_mode_reports_feasibility(program):
+    answer = program.solve(STATE, mode="lss")
+    assert answer["b1"].feasible and answer["b1"].cas == []
+
+
+def test_precondition_false_obligation_is_bottom():
+    program = engine.load("action a(X) for p(X) requires q(X).\nnorm n: oblige a(X) when p(X).")
+    answer = program.solve({"p": [["x"]]}, mode="cas")
+    assert not answer["x"].feasible and "precondition is false" in answer["x"].reason
+
+
+def test_definite_action_constraint_and_infeasible_explanation():
+    program = engine.load(dedent("""
+        action a(X) for p(X).
+        action b(X) for p(X) requires q(X).
+        constraint pair "a needs b": do b(X) when do a(X).
+        norm n: oblige a(X) when p(X).
+    """))
+    answer = program.solve({"p": [["x"]]}, mode="cas")
+    assert not answer["x"].feasible and answer["x"].lss is not None
+    assert "pair" in answer["x"].reason
+    assert program.solve({"p": [["x"]], "q": [["x"]]}, mode="cas")["x"].cas == [["a(x)", "b(x)"]]
+
+
+def test_status_literals_in_bodies_chain_and_read_other_agents_from_the_state():
+    program = engine.load(dedent("""
+        action req(C, A) for car(C), car(A), C != A.
+        action deny(A, C) for car(A), car(C), A != C.
+        action ok(A, C) for car(A), car(C), A != C.
+        norm selfish: oblige deny(A, C) when selfish(A), done req(C, A).
+        norm polite: forbid ok(A, C) when obligatory deny(A, C).
+    """))
+    state = {"car": [["red"], ["green"]], "selfish": [["red"]], "done": [["req(green,red)"]]}
+    answer = program.solve(state, mode="cas", agents=["red"])
+    assert answer["red"].cas == [["deny(red,green)"], ["deny(red,green)", "req(red,green)"]]
+    assert "F ok(red,green)" in answer["red"].lss
+    # Jointly, green's request is a choice: without it red need not deny.
+    joint = program.solve({"car": [["red"], ["green"]], "selfish": [["red"]]}, mode="cas", joint=True)
+    assert ["req(green,red)"] not in joint["joint"].cas
+    assert ["deny(red,green)", "req(green,red)"] in joint["joint"].cas
+
+
+def test_invariants_are_checked_on_conc():
+    program = engine.load(dedent("""
+        action go(C, X) for car(C), cell(X) adds at(C, X) deletes at(C, Y) when at(C, Y).
+        invariant no_collision: never at(C1, X), at(C2, X), C1 != C2.
+        constraint one_go: never do go(C, X), do go(C, Y), X != Y.
+    """))
+    state = {"car": [["a"], ["b"]], "cell": [[1], [2]], "at": [["a", 1], ["b", 2]]}
+    answer = program.solve(state, mode="cas", agents=["a"])
+    assert answer["a"].cas == [[], ["go(a,1)"]]  # go(a,2) would collide with b (per-agent conc)
+    colliding = dict(state, at=[["a", 1], ["b", 1]])  # already violated: condition 8 is vacuous
+    assert program.solve(colliding, mode="cas", agents=["a"])["a"].cas == [[], ["go(a,1)"], ["go(a,2)"]]
+
+
+def test_check_names_the_failing_condition_atom_and_norm(program):
+    result = program.check(STATE, ["Do fire(b1,r1)", "P fire(b1,r1)"])
+    conditions = {v.condition for v in result.violations}
+    assert not result.feasible and conditions == {6}
+    messages = " ".join(v.message for v in result.violations)
+    assert "F fire(b1,r1) is required by civ" in messages and "O fire(b1,r2)" in messages
+    result = program.check(STATE, ["Do fire(b1,r2)", "P fire(b1,r2)", "O fire(b1,r2)", "F fire(b1,r1)",
+                                   "Do fire(b1,r1)", "P fire(b1,r1)"])
+    assert {v.condition for v in result.violations} == {4, 7}
+    ok = program.check(STATE, ["Do fire(b1,r2)", "P fire(b1,r2)", "O fire(b1,r2)", "F fire(b1,r1)"])
+    assert ok.feasible and ok.violations == []
+
+
+def test_check_rejects_malformed_and_mixed_status_sets(program):
+    with pytest.raises(engine.StatusSetError):
+        program.check(STATE, ["Maybe fire(b1,r1)"])
+    with pytest.raises(engine.StatusSetError, match="mixes agents"):
+        program.check(STATE, ["P fire(b1,r1)", "P fire(b2,r2)"])
+
+
+def test_state_errors_are_clear(program, tmp_path):
+    with pytest.raises(engine.StateError, match="not found"):
+        program.solve(tmp_path / "missing.json")
+    bad = tmp_path / "bad.lp"
+    bad.write_text("p(X) :- q(X).\n")
+    with pytest.raises(engine.StateError, match="facts only"):
+        program.solve(bad)
+    with pytest.raises(engine.StateError, match="not an integer"):
+        program.solve({"p": [[1.5]]})
+    broken = tmp_path / "broken.json"
+    broken.write_text("{\"p\": [[1]")
+    with pytest.raises(engine.StateError, match="invalid JSON"):
+        program.solve(broken)
+
+
+def test_repeated_solves_reuse_the_compiled_program(program):
+    first = program.compiled()
+    program.solve(STATE)
+    assert program.compiled() is first
