@@ -108,3 +108,22 @@ class GroundProgram:
 
     def agents(self) -> list[str]:
         return sorted({agent_of(a) for a in self.actions})
+
+
+@dataclass(frozen=True)
+class GroundObjective:
+    """An objective over status sets: the sum of the weights of its ground instances whose
+    status atom is in the set. ``terms`` holds one entry per distinct ground instance (the same
+    status atom named by two instances counts twice). ``sense`` is the user's orientation."""
+
+    name: str
+    sense: str  # "maximize" | "minimize"
+    terms: tuple[tuple[int, StatusAtom], ...] = ()
+
+    def value(self, status_set: frozenset[StatusAtom] | set[StatusAtom]) -> int:
+        return sum(weight for weight, atom in self.terms if atom in status_set)
+
+    def utility(self, status_set: frozenset[StatusAtom] | set[StatusAtom]) -> int:
+        """Higher is better (Definition 4.3's orientation): minimised objectives are negated."""
+        value = self.value(status_set)
+        return value if self.sense == "maximize" else -value
