@@ -129,4 +129,11 @@ _viol7(C,G,V) :- _chk_acv(C,G,V).
 _chk_add(G,X) :- _in(do,G,A), _eff_add(A,X).
 _chk_del(G,X) :- _in(do,G,A), _eff_del(A,X).
 _viol8(I,G,V) :- _ic_now_ok, _chk_icv(I,G,V).
-#show _viol/3.  #show _viol6/5.  #show _viol7/3.  #show _viol8/3.  #show _chk_need/5.  #show _ic_now_ok/0.
+#show _viol/3.  #show _viol6/5.  #show _viol7/3.  #show _viol8/3.  #show _chk_need/5.
+
+% ---------------------------------------------------------------- Pareto search (engine/pareto.py)
+% Objective terms _ot(Name, Group, Weight, Key, Op, Action) come from the compiler; the search adds
+% bound constraints over #sum aggregates of them in later program parts (multi-shot).
+#program pareto.
+#defined _ot/6.
+#show _st/3.

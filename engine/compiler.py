@@ -63,13 +63,25 @@ class RuleInfo:
     head: str = ""
 
 
+@dataclass(frozen=True)
+class ObjectiveInfo:
+    """An objective as compiled: its terms are ``_ot(Name, Group, Weight, Key, Op, Action)``;
+    weights are multiplied by ``scale`` (exact fractional params), values divide it back."""
+
+    name: str
+    title: str | None
+    sense: str
+    scale: int
+    location: str
+
+
 @dataclass
 class Compiled:
     parts: dict[str, list[str]] = field(default_factory=dict)
     info: dict[str, RuleInfo] = field(default_factory=dict)
     joint: bool = False
-
     has_status_rules: bool = False
+    objectives: dict[str, "ObjectiveInfo"] = field(default_factory=dict)
 
     def program(self, names: Iterable[str]) -> str:
         return "\n".join(line for name in names for line in [f"#program {name}."] + self.parts.get(name, []))
@@ -85,6 +97,20 @@ def normfile_norms(normfile: ast.NormFile) -> list[ast.Norm]:
 
 def meta_encoding() -> str:
     return resources.files("engine.encodings").joinpath("fss.lp").read_text(encoding="utf-8")
+
+
+def meta_parts(text: str | None = None) -> dict[str, str]:
+    """The meta-encoding split at its ``#program`` lines. Only the parts a request grounds are
+    handed to clingo: signature directives (``#show p/n.``, ``#project p/n.``) are global."""
+    parts: dict[str, list[str]] = {}
+    current = "base"
+    for line in (text or meta_encoding()).splitlines():
+        stripped = line.strip()
+        if stripped.startswith("#program ") and stripped.endswith("."):
+            current = stripped[len("#program "):-1].strip()
+            continue
+        parts.setdefault(current, []).append(line)
+    return {name: "\n".join(lines) for name, lines in parts.items()}
 
 
 class Compiler:
@@ -208,8 +234,31 @@ class Compiler:
             self._next_state(signature)
 
     def _objective(self, item: ast.Objective) -> None:
-        # Objectives are compiled by engine.pareto (Pareto issue); recorded here for `check`.
+        """One ``_ot`` rule per element: the ground instances whose status atom may be in a set."""
         self._register("objective", item.name, item.title, (), item.span)
+        fractions = [self.table.params[w.name] for w in (e.weight for e in item.elements)
+                     if isinstance(w, ast.Const) and w.name in self.table.params]
+        scale = math.lcm(*(f.denominator for f in fractions)) if fractions else 1
+        location = f"{item.span.filename}:{item.span.line}" if item.span else ""
+        self.out.objectives[item.name] = ObjectiveInfo(item.name, item.title, item.sense, scale, location)
+        for index, element in enumerate(item.elements):
+            literal = element.literal
+            variables = _ordered_vars([element.weight] if element.weight is not None else [],
+                                      (literal,) + element.conditions)
+            group = JOINT if self.joint else self.term(literal.atom.args[0])
+            action = self.atom(literal.atom)
+            weight = self._weight(element.weight, scale)
+            key = f"({index}{''.join(',' + v for v in variables)})"
+            body = ", ".join(filter(None, [f"_act({group},{action})", self.state_body(element.conditions)]))
+            self.emit("base", f"_ot({item.name},{group},{weight},{key},{OP_CONST[literal.op]},{action}) :- {body}.")
+
+    def _weight(self, weight: ast.Term | None, scale: int) -> str:
+        if weight is None:
+            return str(scale)
+        if isinstance(weight, ast.Const) and weight.name in self.table.params:
+            return str(self.table.params[weight.name] * scale)
+        text = self.term(weight)
+        return text if scale == 1 else f"({text})*{scale}"
 
     # ------------------------------------------------------------ conc (condition 8)
     def _next_state(self, signature: tuple[str, int]) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
 from fractions import Fraction
+import time
 from functools import cached_property
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -11,7 +12,7 @@ from typing import Any, Iterable, Mapping
 import clingo
 
 from engine import solver
-from engine.compiler import CONST_OP, JOINT, Compiled, RuleInfo, compile_file, meta_encoding
+from engine.compiler import CONST_OP, JOINT, Compiled, RuleInfo, compile_file, meta_encoding, meta_parts
 from engine.diagnostics import SolveLimitError, StatusSetError
 from engine.facts import State, state_to_text
 from engine.ground import format_status, parse_status
@@ -19,7 +20,9 @@ from engine.language import ast
 from engine.language.checks import SymbolTable, check
 from engine.language.parser import parse_file, parse_source
 
-MODES = ("lss", "cas", "full")
+MODES = ("lss", "cas", "full", "poss", "front")
+PARETO_MODES = ("poss", "front")
+DEFAULT_MAX_FRONT = 1_000
 DEFAULT_MAX_STATUS_SETS = 10_000
 
 CONDITIONS = {
@@ -46,6 +49,9 @@ class AgentAnswer:
     complete: bool = True
     # With explain=True: for each status atom of the LSS, the norms (and bindings) behind it.
     sources: dict[str, list[str]] | None = None
+    # Pareto modes: {"status_set", "cas", "objectives", "optimal"} and the front's points.
+    poss: dict[str, Any] | None = None
+    front: list[dict[str, Any]] | None = None
 
 
 @dataclass
@@ -69,6 +75,23 @@ class Violation:
 
     def __str__(self) -> str:
         return self.message
+
+
+@dataclass
+class PossCheck:
+    """Is a status set a POSS? If feasible but not, ``dominating`` is a better FSS."""
+
+    poss: bool
+    feasible: bool
+    agent: str
+    objectives: dict[str, Any]
+    violations: list[Violation]
+    dominating: dict[str, Any] | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"poss": self.poss, "feasible": self.feasible, "agent": self.agent,
+                "objectives": self.objectives, "dominating": self.dominating,
+                "violations": [asdict(v) | {"atoms": list(v.atoms)} for v in self.violations]}
 
 
 @dataclass
@@ -113,8 +136,8 @@ class Program:
         return meta_encoding() + "\n" + text if with_meta else text
 
     @cached_property
-    def _meta(self) -> str:
-        return meta_encoding()
+    def _meta(self) -> dict[str, str]:
+        return meta_parts()
 
     def rule_info(self, rid: str, joint: bool = False) -> RuleInfo | None:
         return self.compiled(joint).info.get(rid)
@@ -122,12 +145,22 @@ class Program:
     # ------------------------------------------------------------ solving
     def solve(self, state: State | None = None, mode: str = "cas", agents: Iterable[str] | None = None,
               limit: int | None = None, joint: bool = False,
-              max_status_sets: int = DEFAULT_MAX_STATUS_SETS, explain: bool = False) -> Answer:
-        """Answer ``mode`` (lss, cas, full) for each agent (default: every agent with actions)."""
+              max_status_sets: int = DEFAULT_MAX_STATUS_SETS, explain: bool = False,
+              choose: str | None = None, time_limit: float | None = None, all_front: bool = False,
+              max_front: int = DEFAULT_MAX_FRONT) -> Answer:
+        """Answer ``mode`` for each agent (default: every agent with actions).
+
+        lss, cas, full: Definition 4.1; poss: one Pareto-optimal FSS (anytime within
+        ``time_limit`` seconds per agent; with ``choose``, the front is computed and one point
+        chosen); front: every non-dominated objective vector with a representative FSS
+        (``all_front``: every FSS on the front)."""
         if mode not in MODES:
             raise ValueError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")
         if limit is not None and limit < 1:
             raise ValueError("limit must be a positive number of answers")
+        if mode in PARETO_MODES:
+            return self._pareto(state, mode, agents, joint, explain, choose, time_limit, all_front,
+                                max_front, max_status_sets)
         compiled = self.compiled(joint)
         wanted = [] if joint else [_agent_text(a) for a in (agents or [])]
         one_at_a_time = mode == "full" or limit is not None
@@ -171,6 +204,101 @@ class Program:
         elif mode == "full":
             answer.status_sets = sorted(sorted(format_status(a) for a in m) for m in models)
         return answer
+
+    # ------------------------------------------------------------ Pareto
+    def _pareto(self, state, mode, agents, joint, explain, choose, time_limit, all_front, max_front,
+                max_sets) -> Answer:
+        from engine import pareto
+
+        compiled = self.compiled(joint)
+        if not compiled.objectives:
+            raise SolveLimitError(f"mode {mode} needs objectives, and {self.origin} declares none")
+        wanted = [] if joint else [_agent_text(a) for a in (agents or [])]
+        parts = ["lss", "fss", "one", "show_lss", "pareto"] + (["show_sources"] if explain else [])
+        grounded = solver.ground(self._meta, compiled, state_to_text(state), parts, wanted)
+        solver.solve_nil(grounded)
+        terms = pareto.objective_terms(grounded.control)
+        objectives = list(compiled.objectives.values())
+        answers: dict[str, AgentAnswer] = {}
+        for group in ([JOINT] if joint else (wanted or grounded.groups)):
+            if grounded.bottom.get(group):
+                answers[group] = AgentAnswer(False, None, reason=self._explain_bottom(grounded, compiled, group))
+                continue
+            lss = sorted(format_status(a) for a in grounded.lss.get(group, set()))
+            deadline = None if time_limit is None else time.monotonic() + time_limit
+            search = pareto.Search(grounded.control, group, objectives, terms.get(group, {}), deadline)
+            with _active(grounded.control, group):
+                answers[group] = self._pareto_group(search, mode, lss, choose, all_front, max_front, max_sets,
+                                                    compiled, state, objectives)
+                for block in search.blocks:
+                    grounded.control.release_external(block)
+            if explain:
+                answers[group].sources = _sources(grounded.fired.get(group, []), compiled)
+        return Answer(mode, answers)
+
+    def _pareto_group(self, search, mode, lss, choose, all_front, max_front, max_sets, compiled, state,
+                      objectives) -> AgentAnswer:
+        from engine import pareto
+
+        if mode == "poss" and not choose:
+            result = search.poss()
+            if result is None:
+                return self._no_fss(search, lss, compiled, state)
+            found, optimal = result
+            return AgentAnswer(True, lss, poss=pareto.describe(search, found) | {"optimal": optimal},
+                               complete=optimal)
+        points, complete = search.front(max_front)
+        if not points:
+            return self._no_fss(search, lss, compiled, state)
+        front = [pareto.describe(search, p) for p in points]
+        if all_front:
+            for point, entry in zip(points, front):
+                entry["status_sets"] = sorted(sorted(format_status(a) for a in ss)
+                                              for ss in search.all_with(point.utilities, max_sets))
+        answer = AgentAnswer(True, lss, front=front, complete=complete)
+        if mode == "poss" or choose:
+            index = pareto.choose(front, choose, objectives) if choose else 0
+            answer.poss = dict(front[index]) | {"optimal": complete}
+        return answer
+
+    def _no_fss(self, search, lss, compiled, state) -> AgentAnswer:
+        if search.timed_out:
+            return AgentAnswer(False, lss, reason="time limit reached before any feasible status set was found",
+                               complete=False)
+        lss_atoms = {parse_status(a) for a in lss}
+        return AgentAnswer(False, lss, reason=self._explain_infeasible(compiled, search.group, lss_atoms, state))
+
+    def check_poss(self, state: State | None, status_set: Iterable[str], agent: str | None = None,
+                   joint: bool = False, time_limit: float | None = None) -> PossCheck:
+        """Is ``status_set`` a Pareto-optimal FSS (co-NP, Corollary 4.1)? If feasible but not,
+        return a dominating FSS."""
+        from engine import pareto
+
+        status_set = list(status_set)
+        feasibility = self.check(state, status_set, agent=agent, joint=joint)
+        compiled = self.compiled(joint)
+        if not compiled.objectives:
+            raise SolveLimitError(f"check-poss needs objectives, and {self.origin} declares none")
+        group = feasibility.agent
+        grounded = solver.ground(self._meta, compiled, state_to_text(state),
+                                 ["lss", "fss", "one", "show_lss", "pareto"], [] if joint else [group])
+        terms = pareto.objective_terms(grounded.control).get(group, {})
+        deadline = None if time_limit is None else time.monotonic() + time_limit
+        search = pareto.Search(grounded.control, group, list(compiled.objectives.values()), terms, deadline)
+        atoms = frozenset(_parse_status_atom(a) for a in status_set)
+        utilities = search.utilities(atoms)
+        values = search.values(utilities)
+        if not feasibility.feasible:
+            return PossCheck(False, False, group, values, feasibility.violations)
+        with _active(grounded.control, group):
+            search.require_improvement(utilities)
+            better = search.one_model()
+        if better is None and search.timed_out:
+            raise SolveLimitError("time limit reached before the status set could be proven Pareto-optimal")
+        if better is None:
+            return PossCheck(True, True, group, values, [])
+        dominating = pareto.describe(search, pareto.Found(better, search.utilities(better)))
+        return PossCheck(False, True, group, values, [], dominating)
 
     # ------------------------------------------------------------ checking
     def check(self, state: State | None, status_set: Iterable[str], agent: str | None = None,
@@ -257,6 +385,22 @@ class Program:
 
 
 # ---------------------------------------------------------------- helpers
+
+
+class _active:
+    """Switch one group's ``_active`` external on for the duration of a block."""
+
+    def __init__(self, control: clingo.Control, group: str) -> None:
+        self.control = control
+        self.external = clingo.Function("_active", [clingo.parse_term(group)])
+
+    def __enter__(self):
+        self.control.assign_external(self.external, True)
+        return self
+
+    def __exit__(self, *exc):
+        self.control.assign_external(self.external, False)
+        return False
 
 
 def _parts(mode: str, one_at_a_time: bool, status_rules: bool, explain: bool) -> list[str]:

@@ -47,12 +47,23 @@ def make_control(program: str, *, project: bool, models: int = 0) -> clingo.Cont
     return control
 
 
-def ground(meta: str, compiled: Compiled, state_text: str, parts: Iterable[str],
+def program_text(meta: dict[str, str], compiled: Compiled, parts: list[str], extra: str) -> str:
+    """The meta-encoding's and the compiled program's text of exactly these parts, plus facts."""
+    chunks = []
+    for name in ["base", *parts]:
+        chunks.append(f"#program {name}.")
+        chunks.append(meta.get(name, ""))
+        chunks.extend(compiled.parts.get(name, []))
+    chunks.append("#program base.")
+    chunks.append(extra)
+    return "\n".join(chunks)
+
+
+def ground(meta: dict[str, str], compiled: Compiled, state_text: str, parts: Iterable[str],
            wanted: Iterable[str] = ()) -> Grounded:
     parts = list(parts)
     want = "".join(f"_want({agent})." for agent in wanted)
-    program = "\n".join([meta, compiled.program(["base", *[p for p in parts if p in compiled.parts]]),
-                         "#program base.", state_text, want])
+    program = program_text(meta, compiled, parts, state_text + "\n" + want)
     control = make_control(program, project=True)
     control.ground([(name, []) for name in ["base", *parts]])
     groups = [JOINT] if compiled.joint else sorted(
@@ -181,12 +192,11 @@ def _split_args(text: str) -> list[str]:
 # ---------------------------------------------------------------- checking one status set
 
 
-def check_model(meta: str, compiled: Compiled, state_text: str, group: str,
+def check_model(meta: dict[str, str], compiled: Compiled, state_text: str, group: str,
                 status_set: Iterable[StatusAtom]) -> list[clingo.Symbol]:
     """Ground the check part with the status set as facts and return the violation atoms."""
     facts = "".join(f"_in({OP_CONST[op]},{group},{action})." for op, action in status_set)
-    program = "\n".join([meta, compiled.program(["base", "check"]), "#program base.", state_text,
-                         f"_chk({group}). _want({group}).", facts])
+    program = program_text(meta, compiled, ["check"], "\n".join([state_text, f"_chk({group}). _want({group}).", facts]))
     control = make_control(program, project=False, models=1)
     control.ground([("base", []), ("check", [])])
     shown: list[clingo.Symbol] = []
