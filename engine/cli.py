@@ -58,11 +58,14 @@ def _load(args) -> Program:
 def cmd_norms_check(args) -> int:
     program = _load(args)
     counts = program.counts()
+    kinds = program.objective_kinds()
     if args.format == "json":
-        print(json.dumps({"file": args.file, "ok": True, "counts": counts}))
+        print(json.dumps({"file": args.file, "ok": True, "counts": counts, "objectives": kinds}))
     else:
         summary = ", ".join(f"{n} {k}" for k, n in counts.items() if n)
         print(f"{args.file}: ok ({summary or 'empty'})")
+        for name, kind in kinds.items():
+            print(f"  objective {name}: {kind or 'monotonicity not determined by the weights signs'}")
     return EXIT_OK
 
 
@@ -77,6 +80,15 @@ def cmd_norms_compile(args) -> int:
 
 def cmd_solve(args) -> int:
     program = _load(args)
+    if args.mode == "check-poss":
+        if not args.status_set:
+            raise UsageError("--mode check-poss needs --status-set FILE")
+        agent = args.agent[0] if args.agent else None
+        result = program.check_poss(args.state, read_status_set(args.status_set), agent=agent, joint=args.joint,
+                                    time_limit=args.time_limit)
+        print(json.dumps({"mode": "check-poss", **result.to_dict()}, indent=2) if args.format == "json"
+              else format_check_poss(result))
+        return EXIT_OK
     if args.mode == "check":
         if not args.status_set:
             raise UsageError("--mode check needs --status-set FILE")
@@ -87,7 +99,8 @@ def cmd_solve(args) -> int:
         return EXIT_OK
     answer = program.solve(args.state, mode=args.mode, agents=args.agent or None, limit=args.limit,
                            joint=args.joint, max_status_sets=args.max_status_sets,
-                           explain=args.format == "text")
+                           explain=args.format == "text", choose=args.choose, time_limit=args.time_limit,
+                           all_front=args.all, max_front=args.max_front)
     print(json.dumps(answer.to_dict(), indent=2) if args.format == "json" else format_answer(answer))
     return EXIT_OK
 
@@ -109,11 +122,37 @@ def format_answer(answer: Answer) -> str:
             more = "" if result.complete else " (limit reached: more exist)"
             lines.append(f"  concurrent action sets ({len(result.cas)}){more}:")
             lines.extend(f"    {{{', '.join(cas)}}}" for cas in result.cas)
+        if result.poss is not None:
+            proven = "" if result.poss.get("optimal") else " (NOT proven optimal: time limit)"
+            lines.append(f"  Pareto-optimal status set{proven}: {_objectives_text(result.poss)}")
+            lines.append(f"    do {{{', '.join(result.poss['cas'])}}}")
+            lines.append(f"    status set {{{', '.join(result.poss['status_set'])}}}")
+        if result.front is not None:
+            lines.append(f"  Pareto front ({len(result.front)} points):")
+            for point in result.front:
+                lines.append(f"    {_objectives_text(point)}  do {{{', '.join(point['cas'])}}}")
+                for extra in point.get("status_sets", []):
+                    lines.append(f"        {{{', '.join(extra)}}}")
         if answer.mode == "full" and result.feasible:
             more = "" if result.complete else " (limit reached: more exist)"
             lines.append(f"  feasible status sets ({len(result.status_sets)}){more}:")
             lines.extend(f"    {{{', '.join(ss)}}}" for ss in result.status_sets)
     return "\n".join(lines) if lines else "no agents (no declared action exists in this state)"
+
+
+def _objectives_text(point: dict) -> str:
+    return ", ".join(f"{name}={value}" for name, value in point["objectives"].items())
+
+
+def format_check_poss(result) -> str:
+    if not result.feasible:
+        return format_check(CheckResult(False, result.violations, result.agent))
+    values = ", ".join(f"{k}={v}" for k, v in result.objectives.items())
+    if result.poss:
+        return f"agent {result.agent}: the status set is Pareto-optimal ({values})"
+    better = result.dominating
+    return (f"agent {result.agent}: the status set ({values}) is dominated by "
+            f"({_objectives_text(better)}): {{{', '.join(better['status_set'])}}}")
 
 
 def format_check(result: CheckResult) -> str:
@@ -158,13 +197,21 @@ def build_parser() -> argparse.ArgumentParser:
     solve = sub.add_parser("solve", help="least status set, CASs, feasible status sets, or check one")
     _file_args(solve)
     solve.add_argument("--state", required=True, help="state: .lp facts or .json {\"pred\": [[args]]}")
-    solve.add_argument("--mode", choices=["lss", "cas", "full", "check"], default="cas")
+    solve.add_argument("--mode", choices=["lss", "cas", "full", "check", "poss", "front", "check-poss"],
+                       default="cas", help="what to compute (default %(default)s)")
     solve.add_argument("--agent", action="append", metavar="NAME", help="agent(s) to answer for (repeatable)")
     solve.add_argument("--status-set", metavar="FILE", help="status set to check (--mode check)")
     solve.add_argument("--joint", action="store_true", help="reason about all agents at once")
     solve.add_argument("--limit", type=_positive, help="at most this many answers per agent")
     solve.add_argument("--max-status-sets", type=_positive, default=DEFAULT_MAX_STATUS_SETS,
                        help="refuse --mode full above this many feasible status sets (default %(default)s)")
+    solve.add_argument("--choose", metavar="METHOD",
+                       help="pick one POSS from the front: random[:seed], weighted:name=w,..., "
+                       "centrality[:betweenness|pagerank]")
+    solve.add_argument("--all", action="store_true", help="--mode front: list every FSS on the front")
+    solve.add_argument("--time-limit", type=_positive_float, metavar="SECONDS",
+                       help="Pareto modes: per-agent budget; poss reports its best set, flagged not optimal")
+    solve.add_argument("--max-front", type=_positive, default=1000, help="refuse fronts above this size")
     solve.add_argument("--format", choices=["text", "json"], default="text")
     solve.set_defaults(run=cmd_solve)
 
@@ -188,6 +235,16 @@ def _positive(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
     return value
 
 

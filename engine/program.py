@@ -125,6 +125,12 @@ class Program:
                  "params": ast.Param}
         return {name: len(self.normfile.of_type(kind)) for name, kind in kinds.items()}
 
+    def objective_kinds(self) -> dict[str, str | None]:
+        """Definition 4.2 property of each objective as optimised, when the weights' signs prove it."""
+        from engine.pareto import monotonicity
+
+        return {o.name: monotonicity(o, self.table.params) for o in self.normfile.of_type(ast.Objective)}
+
     def compiled(self, joint: bool = False) -> Compiled:
         if joint not in self._compiled:
             self._compiled[joint] = compile_file(self.normfile, self.table, joint)
