@@ -137,3 +137,16 @@ _viol8(I,G,V) :- _ic_now_ok, _chk_icv(I,G,V).
 #program pareto.
 #defined _ot/6.
 #show _st/3.
+
+% ---------------------------------------------------------------- ground programs for the reference
+% engine.Program.ground(): the ground instances the plain-Python reference algorithms work on.
+#program ground.
+#defined _gi/6.  #defined _gac/4.  #defined _gic/5.  #defined _sat/1.
+_univ(A) :- _act(_,A).
+_univ(A) :- _given(_,A).
+_univ(A) :- _fire(_,_,_,A,_).
+_univ(A) :- _gi(_,_,_,A,_,_).
+_patom(X) :- _sat(X).
+_patom(X) :- _eff_add(_,X).
+#show _act/2.  #show _pre/1.  #show _fire/5.  #show _gi/6.  #show _gac/4.  #show _gic/5.
+#show _eff_add/2.  #show _eff_del/2.  #show _given/2.  #show _sat/1.

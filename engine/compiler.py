@@ -118,7 +118,8 @@ class Compiler:
         self.file = normfile
         self.table = table
         self.joint = joint
-        self.out = Compiled(parts={"base": [], "lss": [], "fss": [], "cas": [], "check": []}, joint=joint)
+        self.out = Compiled(parts={"base": [], "lss": [], "fss": [], "cas": [], "check": [], "ground": []},
+                            joint=joint)
         self.visible: dict[str, set[str]] = {name: set() for name in PARTS}
         self.needs_effects = any(self._affected_in(inv) for inv in normfile.of_type(ast.Invariant))
 
@@ -194,6 +195,12 @@ class Compiler:
         for name, part in PARTS.items():
             body = ", ".join(filter(None, [domain, self.body(item.body, part, group)]))
             self.emit(name, f"{part.fire}({signature}) :- {body}.")
+        # Ground instances for the reference algorithms: status literals range over the universe.
+        statuses = [f"({OP_CONST[lit.op]},{self.atom(lit.atom)})" for lit in status]
+        universe = [f"_univ({self.atom(lit.atom)})" for lit in status]
+        state = [self.literal(lit, None, None) for lit in item.body if not isinstance(lit, ast.StatusLiteral)]
+        body = ", ".join(filter(None, [domain, *universe, *state]))
+        self.emit("ground", f"_gi({signature},{_tuple(tuple(statuses))}) :- {body}.")
 
     def _constraint(self, item: ast.Constraint) -> None:
         variables = _ordered_vars([], item.body + ((ast.StateLiteral(item.head),) if item.head else ()))
@@ -211,6 +218,11 @@ class Compiler:
                     self.visible[name].add("do")
                     body.append(f"not {part.stv}(do,{group},{self.atom(item.head)})")
                 self.emit(name, f"{part.acv}({rid},{group},{_tuple(variables)}) :- {', '.join(filter(None, body))}.")
+        dos = [self.atom(lit.atom) for lit in item.body if isinstance(lit, ast.StatusLiteral)]
+        state = [self.literal(lit, None, None) for lit in item.body if not isinstance(lit, ast.StatusLiteral)]
+        head = self.atom(item.head) if item.head is not None else "_none"
+        body = ", ".join([f"_univ({a})" for a in dos] + ([f"_univ({head})"] if item.head is not None else []) + state)
+        self.emit("ground", f"_gac({rid},{_tuple(variables)},{_tuple(tuple(dos))},{head}) :- {body}.")
 
     def _invariant(self, item: ast.Invariant) -> None:
         head_literals = () if item.head is None else (
@@ -232,6 +244,31 @@ class Compiler:
             self.emit(name, f"{part.icv}({rid},{group},{_tuple(variables)}) :- {', '.join(filter(None, body))}.")
         for signature in sorted(self._affected_in(item)):
             self._next_state(signature)
+        self._ground_invariant(item, rid, variables)
+
+    def _ground_invariant(self, item: ast.Invariant, rid: str, variables: tuple[str, ...]) -> None:
+        """Instances over the atoms a next state can hold; unaffected literals are evaluated now."""
+        pos, neg, body = [], [], []
+        for lit in item.body:
+            affected = isinstance(lit, ast.StateLiteral) and lit.atom.signature in self.table.affected
+            if affected and not lit.negated:
+                pos.append(self.atom(lit.atom))
+                body.append(f"_patom({self.atom(lit.atom)})")
+            elif affected:
+                neg.append(self.atom(lit.atom))
+            else:
+                body.append(self.literal(lit, None, None))
+        head = "_none"
+        if isinstance(item.head, ast.Atom) and item.head.signature in self.table.affected:
+            head = self.atom(item.head)
+        elif item.head is not None:
+            body.append(self._violated_head(item.head, None, None))
+        for name, arity in sorted(self._affected_in(item)):
+            args = ",".join(f"_X{i}" for i in range(arity))
+            atom = f"{name}({args})" if arity else name
+            self.emit("ground", f"_sat({atom}) :- {atom}.")
+        self.emit("ground", f"_gic({rid},{_tuple(variables)},{_tuple(tuple(pos))},{_tuple(tuple(neg))},{head}) :- "
+                  f"{', '.join(body) or '#true'}.")
 
     def _objective(self, item: ast.Objective) -> None:
         """One ``_ot`` rule per element: the ground instances whose status atom may be in a set."""

@@ -15,7 +15,14 @@ from engine import solver
 from engine.compiler import CONST_OP, JOINT, Compiled, RuleInfo, compile_file, meta_encoding, meta_parts
 from engine.diagnostics import SolveLimitError, StatusSetError
 from engine.facts import State, state_to_text
-from engine.ground import format_status, parse_status
+from engine.ground import (
+    GroundActionConstraint,
+    GroundInvariant,
+    GroundProgram,
+    GroundRule,
+    format_status,
+    parse_status,
+)
 from engine.language import ast
 from engine.language.checks import SymbolTable, check
 from engine.language.parser import parse_file, parse_source
@@ -211,6 +218,18 @@ class Program:
             answer.status_sets = sorted(sorted(format_status(a) for a in m) for m in models)
         return answer
 
+    # ------------------------------------------------------------ ground programs
+    def ground(self, state: State | None = None, joint: bool = False) -> GroundProgram:
+        """The ground program of a state, for the plain-Python reference algorithms."""
+        compiled = self.compiled(joint)
+        grounded = solver.ground(self._meta, compiled, state_to_text(state), ["ground"])
+        shown: list[clingo.Symbol] = []
+        with grounded.control.solve(yield_=True) as handle:
+            for model in handle:
+                shown = list(model.symbols(shown=True))
+                break
+        return _ground_program(shown, compiled)
+
     # ------------------------------------------------------------ Pareto
     def _pareto(self, state, mode, agents, joint, explain, choose, time_limit, all_front, max_front,
                 max_sets) -> Answer:
@@ -391,6 +410,55 @@ class Program:
 
 
 # ---------------------------------------------------------------- helpers
+
+
+def _ground_program(shown: list[clingo.Symbol], compiled: Compiled) -> GroundProgram:
+    by: dict[str, list[clingo.Symbol]] = {}
+    for symbol in shown:
+        by.setdefault(symbol.name, []).append(symbol)
+
+    def items(term: clingo.Symbol) -> list[clingo.Symbol]:
+        return list(term.arguments)
+
+    def bindings(rid: clingo.Symbol, values: clingo.Symbol) -> tuple[tuple[str, str], ...]:
+        info = compiled.info.get(str(rid))
+        names = info.variables if info else ()
+        return tuple((n, str(v)) for n, v in zip(names, items(values)))
+
+    rules = []
+    for s in by.get("_fire", []):
+        rid, _, op, action, values = s.arguments
+        rules.append(GroundRule(str(rid), (CONST_OP[op.name], str(action)), (), bindings(rid, values)))
+    for s in by.get("_gi", []):
+        rid, _, op, action, values, body = s.arguments
+        statuses = tuple((CONST_OP[t.arguments[0].name], str(t.arguments[1])) for t in items(body))
+        rules.append(GroundRule(str(rid), (CONST_OP[op.name], str(action)), statuses, bindings(rid, values)))
+    constraints = []
+    for s in by.get("_gac", []):
+        rid, _, dos, head = s.arguments
+        constraints.append(GroundActionConstraint(str(rid), frozenset(str(a) for a in items(dos)),
+                                                  None if str(head) == "_none" else str(head)))
+    invariants = []
+    for s in by.get("_gic", []):
+        rid, _, pos, neg, head = s.arguments
+        invariants.append(GroundInvariant(str(rid), frozenset(map(str, items(pos))), frozenset(map(str, items(neg))),
+                                          None if str(head) == "_none" else str(head)))
+    adds: dict[str, set[str]] = {}
+    deletes: dict[str, set[str]] = {}
+    for name, target in (("_eff_add", adds), ("_eff_del", deletes)):
+        for s in by.get(name, []):
+            target.setdefault(str(s.arguments[0]), set()).add(str(s.arguments[1]))
+    return GroundProgram(
+        actions=frozenset(str(s.arguments[1]) for s in by.get("_act", [])),
+        pre=frozenset(str(s.arguments[0]) for s in by.get("_pre", [])),
+        rules=tuple(sorted(set(rules), key=repr)),
+        action_constraints=tuple(sorted(set(constraints), key=repr)),
+        invariants=tuple(sorted(set(invariants), key=repr)),
+        state=frozenset(str(s.arguments[0]) for s in by.get("_sat", [])),
+        adds={k: frozenset(v) for k, v in adds.items()},
+        deletes={k: frozenset(v) for k, v in deletes.items()},
+        given=frozenset((CONST_OP[s.arguments[0].name], str(s.arguments[1])) for s in by.get("_given", [])),
+    )
 
 
 class _active:
