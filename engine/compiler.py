@@ -325,16 +325,18 @@ class Compiler:
     def _violated_head(self, head: ast.Atom | ast.Comparison, part: Part | None, group: str | None) -> str:
         if isinstance(head, ast.Comparison):
             return self.comparison(ast.Comparison(NEGATED[head.op], head.left, head.right, head.span))
-        return "not " + self.state_atom(head, part, group)
+        return "not " + self.state_atom(head, part, group, after=part is not None)
 
     # ------------------------------------------------------------ bodies
     def body(self, literals: tuple[ast.Literal, ...], part: Part, group: str) -> str:
+        """A rule body read in the current state, status literals through ``part``."""
         return ", ".join(self.literal(lit, part, group) for lit in literals)
 
     def state_body(self, literals: tuple[ast.Literal, ...], part: Part | None = None, group: str | None = None) -> str:
-        return ", ".join(self.literal(lit, part, group) for lit in literals)
+        """State conditions: in the current state, or (``part`` given) in ``conc`` of the group."""
+        return ", ".join(self.literal(lit, part, group, after=part is not None) for lit in literals)
 
-    def literal(self, lit: ast.Literal, part: Part | None, group: str | None) -> str:
+    def literal(self, lit: ast.Literal, part: Part | None, group: str | None, after: bool = False) -> str:
         if isinstance(lit, ast.Comparison):
             return self.comparison(lit)
         if isinstance(lit, ast.StatusLiteral):
@@ -342,12 +344,12 @@ class Compiler:
             name = next(k for k, v in PARTS.items() if v is part)
             self.visible[name].add(OP_CONST[lit.op])
             return f"{part.stv}({OP_CONST[lit.op]},{group},{self.atom(lit.atom)})"
-        text = self.state_atom(lit.atom, part, group)
+        text = self.state_atom(lit.atom, part, group, after)
         return f"not {text}" if lit.negated else text
 
-    def state_atom(self, atom: ast.Atom, part: Part | None, group: str | None) -> str:
-        """A state atom; in the next state (``part`` given) an affected predicate reads ``conc``."""
-        if part is not None and part.nx and atom.signature in self.table.affected:
+    def state_atom(self, atom: ast.Atom, part: Part | None, group: str | None, after: bool = False) -> str:
+        """A state atom; ``after``: in the next state, where an affected predicate reads ``conc``."""
+        if after and part is not None and part.nx and atom.signature in self.table.affected:
             args = ",".join([group or "_G"] + [self.term(a) for a in atom.args])
             return f"{part.nx}{atom.name}_{len(atom.args)}({args})"
         return self.atom(atom)

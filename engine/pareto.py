@@ -10,6 +10,7 @@ user's orientation (what ``maximize``/``minimize`` named); internally higher is 
 
 from __future__ import annotations
 
+import itertools
 import math
 import random
 import time
@@ -25,7 +26,8 @@ from engine.diagnostics import SolveLimitError, StatusSetError
 from engine.ground import format_status
 
 StatusAtom = tuple[str, str]
-Term = tuple[int, StatusAtom]  # (scaled weight, status atom), one per ground instance
+Term = tuple[int, StatusAtom]
+_PART_NUMBERS = itertools.count(1)  # (scaled weight, status atom), one per ground instance
 
 
 @dataclass
@@ -81,10 +83,12 @@ class Search:
         return f"{self._aggregate(objective)} {op} {value}"
 
     def _add(self, rules: list[str]) -> clingo.Symbol:
-        """Ground ``rules`` in a new part, guarded by a fresh external that starts true."""
+        """Ground ``rules`` in a new part, guarded by a fresh external that starts true.
+        Part and guard names are unique per process: several searches share one control."""
         self.parts += 1
-        guard = clingo.Function("_guard", [clingo.Number(self.parts)])
-        name = f"_step{self.parts}"
+        number = next(_PART_NUMBERS)
+        guard = clingo.Function("_guard", [clingo.Number(number)])
+        name = f"_step{number}"
         body = "\n".join([f"#external {guard}."] + [f":- {guard}, {rule}." for rule in rules])
         self.control.add(name, [], body)
         self.control.ground([(name, [])])

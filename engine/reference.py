@@ -113,6 +113,26 @@ class GroupView:
             given=frozenset(s for s in gp.given if s[1] not in gp.actions or not owns(s[1])),
         )
 
+    @classmethod
+    def per_agent(cls, gp: GroundProgram) -> dict[str, GroupView]:
+        """``{agent: GroupView.of(gp, agent)}`` for every agent with actions in D, in one pass
+        over the program (pass the views to the functions below to skip re-partitioning)."""
+        acts: dict[str, set[str]] = {a: set() for a in gp.agents()}
+        rules: dict[str, list[GroundRule]] = {a: [] for a in acts}
+        constraints: dict[str, list[GroundActionConstraint]] = {a: [] for a in acts}
+        for action in gp.actions:
+            acts[agent_of(action)].add(action)
+        for rule in gp.rules:
+            rules.get(agent_of(rule.head[1]), []).append(rule)
+        for c in gp.action_constraints:
+            for agent in {agent_of(a) for a in c.body | ({c.head} if c.head else set())}:
+                constraints.get(agent, []).append(c)
+        return {
+            agent: cls(gp, agent, frozenset(acts[agent]), tuple(rules[agent]), tuple(constraints[agent]),
+                       frozenset(s for s in gp.given if s[1] not in acts[agent]))
+            for agent in acts
+        }
+
     def owns(self, action: str) -> bool:
         """Is ``action`` the group's agent's (every action in joint mode)?"""
         return self.name is None or agent_of(action) == self.name
@@ -197,7 +217,9 @@ def _ic_violations(gp: GroundProgram, done: Iterable[str]) -> Iterator[Violation
             yield Violation(8, tuple(atoms), ic.name)
 
 
-def violations(gp: GroundProgram | GroupView, ss: Iterable[StatusAtom], group: str | None = None) -> Iterator[Violation]:
+def violations(
+    gp: GroundProgram | GroupView, ss: Iterable[StatusAtom], group: str | None = None
+) -> Iterator[Violation]:
     """Every failed condition of Definition 4.1 (l. 1032-1041), lazily, in condition order."""
     v = _view(gp, group)
     ss = frozenset(ss)
@@ -212,7 +234,9 @@ def violations(gp: GroundProgram | GroupView, ss: Iterable[StatusAtom], group: s
     yield from _ic_violations(v.gp, (a for op, a in ss if op == "Do" and v.owns(a)))
 
 
-def check(gp: GroundProgram | GroupView, status_set: Iterable[StatusAtom], group: str | None = None) -> list[Violation]:
+def check(
+    gp: GroundProgram | GroupView, status_set: Iterable[StatusAtom], group: str | None = None
+) -> list[Violation]:
     """Definition 4.1 as a checker: the failed conditions (empty list = feasible).
 
     Conditions 1-5 apply to every atom of ``status_set``; 6 to the group's rules (status
@@ -222,7 +246,9 @@ def check(gp: GroundProgram | GroupView, status_set: Iterable[StatusAtom], group
     return list(violations(gp, status_set, group))
 
 
-def is_feasible(gp: GroundProgram | GroupView, status_set: Iterable[StatusAtom], group: str | None = None) -> bool:
+def is_feasible(
+    gp: GroundProgram | GroupView, status_set: Iterable[StatusAtom], group: str | None = None
+) -> bool:
     """``check(...) == []``, stopping at the first violation."""
     return next(violations(gp, status_set, group), None) is None
 
