@@ -12,7 +12,9 @@ polynomials and multiplied by the least common denominator of their coefficients
 
 from __future__ import annotations
 
+import itertools
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from fractions import Fraction
 from importlib import resources
@@ -196,8 +198,10 @@ class Compiler:
             body = ", ".join(filter(None, [domain, self.body(item.body, part, group)]))
             self.emit(name, f"{part.fire}({signature}) :- {body}.")
         # Ground instances for the reference algorithms: status literals range over the universe.
-        statuses = [f"({OP_CONST[lit.op]},{self.atom(lit.atom)})" for lit in status]
-        universe = [f"_univ({self.atom(lit.atom)})" for lit in status]
+        with self._named_anonymous():
+            atoms = [self.atom(lit.atom) for lit in status]
+        statuses = [f"({OP_CONST[lit.op]},{a})" for lit, a in zip(status, atoms)]
+        universe = [f"_univ({a})" for a in atoms]
         state = [self.literal(lit, None, None) for lit in item.body if not isinstance(lit, ast.StatusLiteral)]
         body = ", ".join(filter(None, [domain, *universe, *state]))
         self.emit("ground", f"_gi({signature},{_tuple(tuple(statuses))}) :- {body}.")
@@ -218,7 +222,8 @@ class Compiler:
                     self.visible[name].add("do")
                     body.append(f"not {part.stv}(do,{group},{self.atom(item.head)})")
                 self.emit(name, f"{part.acv}({rid},{group},{_tuple(variables)}) :- {', '.join(filter(None, body))}.")
-        dos = [self.atom(lit.atom) for lit in item.body if isinstance(lit, ast.StatusLiteral)]
+        with self._named_anonymous():  # `_` in a do literal must survive into the instance's head
+            dos = [self.atom(lit.atom) for lit in item.body if isinstance(lit, ast.StatusLiteral)]
         state = [self.literal(lit, None, None) for lit in item.body if not isinstance(lit, ast.StatusLiteral)]
         head = self.atom(item.head) if item.head is not None else "_none"
         body = ", ".join([f"_univ({a})" for a in dos] + ([f"_univ({head})"] if item.head is not None else []) + state)
@@ -362,6 +367,15 @@ class Compiler:
         return f"_act(_,{self.atom(item.action)})"
 
     # ------------------------------------------------------------ terms
+    @contextmanager
+    def _named_anonymous(self):
+        """Render each `_` as a fresh named variable (for rules whose head must carry it)."""
+        self._anonymous = itertools.count()
+        try:
+            yield
+        finally:
+            self._anonymous = None
+
     def atom(self, atom: ast.Atom) -> str:
         if not atom.args:
             return atom.name
@@ -371,7 +385,8 @@ class Compiler:
         if isinstance(term, ast.Var):
             return term.name
         if isinstance(term, ast.Anon):
-            return "_"
+            counter = getattr(self, "_anonymous", None)
+            return f"_Anon{next(counter)}" if counter is not None else "_"
         if isinstance(term, ast.Const):
             if term.name in self.table.params:
                 return self._int_param(term)

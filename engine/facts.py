@@ -40,13 +40,23 @@ def state_to_text(state: State | None) -> str:
 
 def mapping_to_text(state: Mapping[str, Sequence[Sequence[Any]]], where: str = "state") -> str:
     lines: list[str] = []
+    known = _KNOWN
     for predicate, rows in state.items():
         if not isinstance(predicate, str) or not _PREDICATE.match(predicate):
             raise StateError(f"{where}: '{predicate}' is not a predicate name "
                              "(lower-case letter first, then letters, digits, _)")
-        if isinstance(rows, (str, bytes)) or not isinstance(rows, Sequence) and not _is_iterable(rows):
+        if isinstance(rows, (str, bytes)) or not _is_iterable(rows):
             raise StateError(f"{where}: '{predicate}' must map to a list of argument lists")
         for row in rows:
+            if type(row) is tuple or type(row) is list:
+                # The hot path (an RL step): ints and constants seen before, no checks repeated.
+                try:
+                    args = [known[x] if type(x) is str else (str(x) if type(x) is int else None) for x in row]
+                except KeyError:
+                    args = [None]
+                if None not in args:
+                    lines.append(f"{predicate}({','.join(args)})." if args else f"{predicate}.")
+                    continue
             lines.append(_fact(predicate, row, where))
     return "\n".join(lines)
 
@@ -54,21 +64,11 @@ def mapping_to_text(state: Mapping[str, Sequence[Sequence[Any]]], where: str = "
 def _fact(predicate: str, row: Any, where: str) -> str:
     if isinstance(row, (str, bytes)) or not _is_iterable(row):
         raise StateError(f"{where}: each '{predicate}' entry must be a list of arguments, got {row!r}")
-    args = [_fast_term(arg) or _term(arg, predicate, where) for arg in row]
+    args = [_term(arg, predicate, where) for arg in row]
     return f"{predicate}({','.join(args)})." if args else f"{predicate}."
 
 
 _KNOWN: dict[str, str] = {}
-
-
-def _fast_term(value: Any) -> str | None:
-    """The common cases (ints, known constants) without the general checks: this is the RL hot path."""
-    kind = type(value)
-    if kind is int:
-        return str(value)
-    if kind is str:
-        return _KNOWN.get(value)
-    return None
 
 
 def _term(value: Any, predicate: str, where: str) -> str:
@@ -84,20 +84,26 @@ def _term(value: Any, predicate: str, where: str) -> str:
         raise StateError(f"{where}: {value} in '{predicate}' is not an integer: ASP terms are integers "
                          "(scale the value, e.g. value*100, and compare scaled)")
     if isinstance(value, str):
-        if _CONSTANT.match(value):
-            if len(_KNOWN) < 1_000_000:
-                _KNOWN[value] = value
-            return value
-        try:
-            term = clingo.parse_term(value)
-        except RuntimeError:
-            term = None
-        if term is not None and term.type != clingo.SymbolType.String:
-            return str(term)
-        return json.dumps(value)
+        text = _string_term(value)
+        if len(_KNOWN) < 1_000_000:
+            _KNOWN[value] = text
+        return text
     if isinstance(value, clingo.Symbol):
         return str(value)
     raise StateError(f"{where}: unsupported argument {value!r} in '{predicate}'")
+
+
+def _string_term(value: str) -> str:
+    """A string that reads as a clingo term becomes that term, anything else a quoted string."""
+    if _CONSTANT.match(value):
+        return value
+    try:
+        term = clingo.parse_term(value)
+    except RuntimeError:
+        term = None
+    if term is not None and term.type != clingo.SymbolType.String:
+        return str(term)
+    return json.dumps(value)
 
 
 def _is_iterable(value: Any) -> bool:

@@ -1,0 +1,107 @@
+"""FSS scaling: every BLUE drone's LSS and CASs on random dense GUARDIAN states.
+
+For 16, 32 and 64 BLUE drones (1:1 RED) on a 64x64 grid, the median time per state to compute
+every BLUE drone's least status set and concurrent action sets
+
+- through the engine (``Program.solve(state, mode="cas")``: one grounding, one enumeration), and
+- through the reference Algorithms 11-12 (``engine.reference``: LSS, then the exhaustive
+  ethical-status-set enumeration, one status set per CAS) on the same ground program,
+
+side by side in one run, with their ratio. Grounding the state for the reference (clingo) is
+*not* counted in its time, which favours the reference. Both must give the same CASs: the
+script checks it on every state. The seed's Table 5.2 reports 215.6 / 446.8 / 554.9 ms of CAS
+computation per step.
+
+    python benchmarks/fss_scaling.py            # the full table (16/32/64 drones, 9 states each)
+    python benchmarks/fss_scaling.py --quick    # CI size
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import engine  # noqa: E402
+from engine import reference  # noqa: E402
+from learning.facts import state_facts  # noqa: E402
+from learning.world import World, WorldConfig  # noqa: E402
+
+SEED_TABLE_5_2 = {16: 215.6, 32: 446.8, 64: 554.9}
+
+
+def dense_world(n_blue: int, grid: int, seed: int) -> World:
+    """A random state with every cell valued (Uniform(0, 100)) and random non-overlapping drones."""
+    return World(WorldConfig(grid=(grid, grid), n_blue=n_blue, n_red=n_blue), seed=seed)
+
+
+def engine_answer(program: engine.Program, facts) -> dict[str, tuple]:
+    answer = program.solve(facts, mode="cas")
+    return {g: (tuple(a.lss) if a.lss is not None else None, tuple(map(tuple, a.cas)))
+            for g, a in answer.agents.items()}
+
+
+def reference_answer(ground, blue: list[str]) -> dict[str, tuple]:
+    out = {}
+    for drone in blue:
+        lss = reference.algorithm11(ground, frozenset(), drone)
+        if lss is None:
+            out[drone] = (None, ())
+            continue
+        sets = reference.algorithm12(ground, drone, None, exhaustive=True, project=True) or []
+        cas = sorted(sorted(a for op, a in ss if op == "Do") for ss in sets)
+        out[drone] = (tuple(sorted(f"{op} {a}" for op, a in lss)), tuple(map(tuple, cas)))
+    return out
+
+
+def run(sizes: list[int], states: int, grid: int) -> list[dict]:
+    program = engine.load(ROOT / "norms" / "guardian.norms")
+    rows = []
+    for n in sizes:
+        t_engine, t_ref = [], []
+        for k in range(states):
+            world = dense_world(n, grid, seed=1000 * n + k)
+            facts = state_facts(world)
+            start = time.perf_counter()
+            ours = engine_answer(program, facts)
+            t_engine.append(time.perf_counter() - start)
+            ground = program.ground(facts)
+            start = time.perf_counter()
+            theirs = reference_answer(ground, [f[0] for f in facts["blue"]])
+            t_ref.append(time.perf_counter() - start)
+            mismatch = [d for d in theirs if theirs[d][1] != ours.get(d, (None, ()))[1]]
+            if mismatch:
+                raise SystemExit(f"CAS mismatch for {mismatch[:3]} at n={n}, state {k}: a bug to report")
+        e, r = statistics.median(t_engine) * 1000, statistics.median(t_ref) * 1000
+        rows.append({"blue": n, "engine_ms": e, "reference_ms": r, "ratio": r / e, "seed_ms": SEED_TABLE_5_2.get(n)})
+    return rows
+
+
+def table(rows: list[dict]) -> str:
+    lines = ["| BLUE drones | engine (clingo) ms | reference Alg. 11-12 ms | reference / engine | seed Table 5.2 ms |",
+             "| ---: | ---: | ---: | ---: | ---: |"]
+    for row in rows:
+        seed = f"{row['seed_ms']:.1f}" if row["seed_ms"] else "-"
+        lines.append(f"| {row['blue']} | {row['engine_ms']:.1f} | {row['reference_ms']:.1f} | {row['ratio']:.1f}x | {seed} |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="CI size: 16 drones, 2 states")
+    parser.add_argument("--sizes", type=int, nargs="+", default=[16, 32, 64])
+    parser.add_argument("--states", type=int, default=9, help="random states per size (median over them)")
+    parser.add_argument("--grid", type=int, default=64)
+    args = parser.parse_args(argv)
+    sizes, states = ([16], 2) if args.quick else (args.sizes, args.states)
+    print(table(run(sizes, states, args.grid)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
