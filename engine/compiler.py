@@ -84,6 +84,7 @@ class Compiled:
     joint: bool = False
     has_status_rules: bool = False
     objectives: dict[str, "ObjectiveInfo"] = field(default_factory=dict)
+    ground_unsupported: list[str] = field(default_factory=list)
 
     def program(self, names: Iterable[str]) -> str:
         return "\n".join(line for name in names for line in [f"#program {name}."] + self.parts.get(name, []))
@@ -253,12 +254,21 @@ class Compiler:
 
     def _ground_invariant(self, item: ast.Invariant, rid: str, variables: tuple[str, ...]) -> None:
         """Instances over the atoms a next state can hold; unaffected literals are evaluated now."""
+        if self._affected_in(item) - self.table.affected:
+            self.out.ground_unsupported.append(
+                f"invariant {item.name} reads defined predicates that actions change")
+            return
+        with self._named_anonymous():
+            self._ground_invariant_rule(item, rid, variables)
+
+    def _ground_invariant_rule(self, item: ast.Invariant, rid: str, variables: tuple[str, ...]) -> None:
         pos, neg, body = [], [], []
         for lit in item.body:
             affected = isinstance(lit, ast.StateLiteral) and lit.atom.signature in self.table.affected
             if affected and not lit.negated:
-                pos.append(self.atom(lit.atom))
-                body.append(f"_patom({self.atom(lit.atom)})")
+                text = self.atom(lit.atom)  # once: each `_` is a fresh variable
+                pos.append(text)
+                body.append(f"_patom({text})")
             elif affected:
                 neg.append(self.atom(lit.atom))
             else:
@@ -304,6 +314,7 @@ class Compiler:
 
     # ------------------------------------------------------------ conc (condition 8)
     def _next_state(self, signature: tuple[str, int]) -> None:
+        """The predicate in conc(Do, S): facts through add/delete lists, definitions recomputed."""
         name, arity = signature
         args = ",".join(f"_X{i}" for i in range(arity))
         atom = f"{name}({args})" if arity else name
@@ -311,12 +322,28 @@ class Compiler:
         if key in self.out.info:
             return
         self.out.info[key] = RuleInfo("next", name, None, (), "")
+        if signature not in self.table.affected:
+            self._next_definitions(signature)
+            return
         for part_name in ("fss", "cas", "check"):
             part = PARTS[part_name]
             nx = f"{part.nx}{name}_{arity}"
             inner = f"_G,{args}" if arity else "_G"
             self.emit(part_name, f"{nx}({inner}) :- {part.guard}(_G), {atom}, not {part.delete}(_G,{atom}).")
             self.emit(part_name, f"{nx}({inner}) :- {part.add}(_G,{atom}).")
+
+    def _next_definitions(self, signature: tuple[str, int]) -> None:
+        for define in self.file.of_type(ast.Define):
+            if define.head.signature != signature:
+                continue
+            for part_name in ("fss", "cas", "check"):
+                part = PARTS[part_name]
+                head = self.state_atom(define.head, part, "_G", after=True)
+                body = self.state_body(define.body, part, "_G")
+                self.emit(part_name, f"{head} :- {', '.join(filter(None, [f'{part.guard}(_G)', body]))}.")
+            for literal in define.body:
+                if isinstance(literal, ast.StateLiteral) and literal.atom.signature in self.table.changed:
+                    self._next_state(literal.atom.signature)
 
     def _mentions_affected(self, item: ast.Invariant) -> bool:
         return bool(self._affected_in(item))
@@ -325,7 +352,7 @@ class Compiler:
         atoms = [lit.atom for lit in item.body if isinstance(lit, ast.StateLiteral)]
         if isinstance(item.head, ast.Atom):
             atoms.append(item.head)
-        return {a.signature for a in atoms if a.signature in self.table.affected}
+        return {a.signature for a in atoms if a.signature in self.table.changed}
 
     def _violated_head(self, head: ast.Atom | ast.Comparison, part: Part | None, group: str | None) -> str:
         if isinstance(head, ast.Comparison):
@@ -354,7 +381,7 @@ class Compiler:
 
     def state_atom(self, atom: ast.Atom, part: Part | None, group: str | None, after: bool = False) -> str:
         """A state atom; ``after``: in the next state, where an affected predicate reads ``conc``."""
-        if after and part is not None and part.nx and atom.signature in self.table.affected:
+        if after and part is not None and part.nx and atom.signature in self.table.changed:
             args = ",".join([group or "_G"] + [self.term(a) for a in atom.args])
             return f"{part.nx}{atom.name}_{len(atom.args)}({args})"
         return self.atom(atom)

@@ -222,6 +222,9 @@ class Program:
     def ground(self, state: State | None = None, joint: bool = False) -> GroundProgram:
         """The ground program of a state, for the plain-Python reference algorithms."""
         compiled = self.compiled(joint)
+        if compiled.ground_unsupported:
+            raise SolveLimitError("the reference ground program cannot represent this file: "
+                                  + "; ".join(compiled.ground_unsupported))
         grounded = solver.ground(self._meta, compiled, state_to_text(state), ["ground"])
         shown: list[clingo.Symbol] = []
         with grounded.control.solve(yield_=True) as handle:

@@ -29,6 +29,8 @@ class SymbolTable:
     predicates: dict[tuple[str, int], Span | None] = field(default_factory=dict)
     defined: set[tuple[str, int]] = field(default_factory=set)
     affected: set[tuple[str, int]] = field(default_factory=set)
+    # affected, plus the defined predicates that depend on an affected one (they change with conc)
+    changed: set[tuple[str, int]] = field(default_factory=set)
     names: dict[str, ast.Item] = field(default_factory=dict)
 
 
@@ -51,6 +53,7 @@ class Checker:
             self._safety(item)
             self._action_references(item)
         self._stratification()
+        self._changed()
         return self.table
 
     def error(self, message: str, span: Span | None, hint: str | None = None, notes=()) -> NormSemanticError:
@@ -145,6 +148,20 @@ class Checker:
                 raise self.error(f"'{define.head.name}' is defined by a rule and also changed by an action effect",
                                  define.head.span,
                                  hint="effects may only add or delete state facts; change the facts it is derived from")
+
+    def _changed(self) -> None:
+        """Defined predicates whose definitions read (transitively) what effects change."""
+        changed = set(self.table.affected)
+        defines = self.file.of_type(ast.Define)
+        grew = True
+        while grew:
+            grew = False
+            for define in defines:
+                reads = {lit.atom.signature for lit in define.body if isinstance(lit, ast.StateLiteral)}
+                if define.head.signature not in changed and reads & changed:
+                    changed.add(define.head.signature)
+                    grew = True
+        self.table.changed = changed
 
     def _arity(self, atom: ast.Atom) -> None:
         for (name, arity), span in self.table.predicates.items():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from fractions import Fraction
 from functools import lru_cache
 from pathlib import Path
@@ -151,15 +152,38 @@ def _syntax_error(err: UnexpectedInput, text: str, filename: str) -> NormSyntaxE
         rows = text.rstrip().splitlines() or [""]
         line, column = len(rows), len(rows[-1]) + 1
     span = Span(filename, line, column)
-    known = None
-    try:
-        known = err.match_examples(_parser().parse, KNOWN_MISTAKES, use_accepts=True)
-    except Exception:  # match_examples re-parses examples; never let it mask the user's error
-        known = None
+    known = _known_mistake(err) or _known_mistake_in_item(err, text)
     if known is not None:
         message, hint = known
         return NormSyntaxError(message, span, hint=hint, source=text)
     return NormSyntaxError(_describe(err), span, hint=_expected_hint(err), source=text)
+
+
+def _known_mistake(err: UnexpectedInput) -> tuple[str, str] | None:
+    try:
+        return err.match_examples(_parser().parse, KNOWN_MISTAKES, use_accepts=True)
+    except Exception:  # match_examples re-parses examples; never let it mask the user's error
+        return None
+
+
+_ITEM_START = re.compile(r"(?m)^\s*(include|param|define|action|norm|invariant|constraint|objective)\b")
+
+
+def _known_mistake_in_item(err: UnexpectedInput, text: str) -> tuple[str, str] | None:
+    """The examples are single items, and Lark compares parser states, so an error in a later
+    item is matched again on that item alone."""
+    position = getattr(err, "pos_in_stream", None)
+    if position is None:
+        return None
+    starts = [m.start(1) for m in _ITEM_START.finditer(text) if m.start(1) <= position]
+    if not starts or starts[-1] == 0:
+        return None
+    snippet = text[starts[-1]:]
+    try:
+        _parser().parse(snippet)
+    except UnexpectedInput as inner:
+        return _known_mistake(inner)
+    return None
 
 
 def _describe(err: UnexpectedInput) -> str:
@@ -169,6 +193,8 @@ def _describe(err: UnexpectedInput) -> str:
         if err.token.type == "$END":
             return "unexpected end of file"
         word = _token_words(err.token.type).removeprefix("a ").removeprefix("an ")
+        if word.startswith("'"):  # a keyword or punctuation: its words are its text
+            return f"unexpected {word}"
         return f"unexpected {word} {str(err.token)!r}"
     return "unexpected end of file"
 
