@@ -165,3 +165,24 @@ def test_repeated_solves_reuse_the_compiled_program(program):
     first = program.compiled()
     program.solve(STATE)
     assert program.compiled() is first
+
+
+def test_defined_predicates_in_invariants_are_recomputed_on_conc():
+    program = engine.load(dedent("""
+        define q(X) when p(X).
+        action a(X) for agent(X) adds p(X).
+        invariant i: never q(X), r(X).
+    """))
+    assert program.solve({"agent": [["x"]], "r": [["x"]]})["x"].cas == [[]]
+    assert program.solve({"agent": [["x"]]})["x"].cas == [[], ["a(x)"]]
+
+
+def test_anonymous_variables_in_invariants_ground_for_the_reference():
+    program = engine.load(dedent("""
+        action a(X) for agent(X) adds at(X, 1, 1).
+        invariant one_lane: never at(C, X1, _), at(C, X2, _), X1 != X2.
+    """))
+    state = {"agent": [["x"]], "at": [["x", 2, 1]]}
+    assert program.solve(state)["x"].cas == [[]]
+    (invariant,) = program.ground(state).invariants
+    assert invariant.pos == {"at(x,1,1)", "at(x,2,1)"}
