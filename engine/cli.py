@@ -1,4 +1,4 @@
-"""``guardian``: one entry point, subcommands. Exit 0 when answered, 2 on bad input."""
+"""guardian: a declarative norm engine for responsible drone defence (exit 0: answered, 2: bad input)."""
 
 from __future__ import annotations
 
@@ -251,11 +251,13 @@ def _positive_float(text: str) -> float:
 def _plugins() -> list[Callable]:
     """Subcommands of the consumers (``env``, ``dews``, ...), when they are installed."""
     found = []
-    for module in ("learning.cli", "dews.cli", "state.cli"):
+    for module in ("learning.cli", "dews.cli", "state.cli", "norms.highway"):
         try:
             imported = __import__(module, fromlist=["register"])
-        except ImportError:
-            continue
+        except ModuleNotFoundError as err:
+            if err.name == module:  # that consumer is not there; any other missing module is a bug
+                continue
+            raise
         register = getattr(imported, "register", None)
         if register is not None:
             found.append(register)
@@ -265,8 +267,12 @@ def _plugins() -> list[Callable]:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    runner = getattr(args, "run", None) or getattr(args, "func", None)
+    if runner is None:
+        parser.error(f"'{args.command}' needs a subcommand (see guardian {args.command} --help)")
     try:
-        return args.run(args)
+        code = runner(args)
+        return EXIT_OK if code is None else int(code)
     except GuardianError as err:
         print(str(err), file=sys.stderr)
         return EXIT_BAD_INPUT
