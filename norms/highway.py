@@ -339,7 +339,7 @@ def ground_car(sc: Scenario, name: str) -> GroundProgram:
     # red_exit / green_exit / orange_exit as written: X = X0 + 1 for the car's lane X0 (an action
     # outside the domain unless X0 = N, which makes the least status set ⊥; see docs/highway.md)
     for d in [c.dest]:
-        if d in sc.exits.get(c.col, ()):
+        if d in sc.exits.get(c.col, ()) and c.lane == n:
             rule(f"{k}_exit", "O" if k == "green" else "P", f"exit({name},{c.lane + 1},{c.col})")
     if c.lane == 1:
         rule(f"{k}_no_left", "F", f"go_left({name})")

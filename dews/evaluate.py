@@ -1,0 +1,482 @@
+"""Section 2.5's protocols on a feature table: chronological hold-out, pooled out-of-fold
+PR-AUC, ablation by feature category, feature relevance ``f_i^(w)``, runtime; reports as
+markdown, CSV and PNG.
+
+All rows are in time order. The hold-out trains on the earliest ``CONFIG.train_fraction`` of
+flights and tests on the rest; the pooled scores concatenate the test folds of an outer
+``TimeSeriesSplit``. Hyper-parameters and fusion weights are chosen on training rows only.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+import pandas as pd
+from sklearn.base import clone
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.metrics import (
+    average_precision_score,
+    f1_score,
+    precision_recall_curve,
+    precision_score,
+    recall_score,
+)
+from sklearn.model_selection import GridSearchCV
+
+from .config import CONFIG, THREAT_LEVELS, threat_threshold
+from .data import DewsDataError, as_feature_matrix, feature_category, feature_columns, labels
+from .fusion import LateFusionClassifier
+from .models import MODEL_NAMES, make_suite, param_grid, selected_features
+from .splits import chrono_splits
+
+__all__ = [
+    "FUSION",
+    "tune_suite",
+    "fit_fusion",
+    "holdout",
+    "pooled_oof",
+    "ablation",
+    "relevance",
+    "prediction_runtime",
+    "Report",
+    "evaluate_table",
+    "early_prediction",
+    "plot_early",
+    "plot_relevance",
+]
+
+FUSION = "late_fusion"
+
+
+def _metrics(y: np.ndarray, score: np.ndarray, pred: np.ndarray) -> dict[str, float]:
+    has_pos = y.sum() > 0
+    return {
+        "precision": float(precision_score(y, pred, zero_division=0)),
+        "recall": float(recall_score(y, pred, zero_division=0)),
+        "f1": float(f1_score(y, pred, zero_division=0)),
+        "pr_auc": float(average_precision_score(y, score)) if has_pos else float("nan"),
+        "n_pos": int(y.sum()),
+        "n": int(len(y)),
+    }
+
+
+def tune_suite(
+    X: np.ndarray,
+    y: np.ndarray,
+    names: Sequence[str] = MODEL_NAMES,
+    *,
+    n_splits: int = CONFIG.inner_splits,
+    random_state: int = CONFIG.seed,
+) -> list[tuple[str, object]]:
+    """Grid-search every pipeline's top-k and main hyper-parameter on chronological folds of
+    the training rows (scoring: average precision); return unfitted tuned pipelines."""
+    folds = chrono_splits(y, n_splits)
+    suite = make_suite(names, random_state=random_state)
+    if len(folds) < 1:
+        return suite
+    tuned = []
+    for name, pipe in suite:
+        grid = GridSearchCV(clone(pipe), param_grid(name), scoring="average_precision", cv=folds,
+                            refit=False, error_score=np.nan)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            grid.fit(X, y)
+        scores = np.nan_to_num(grid.cv_results_["mean_test_score"], nan=-1.0)
+        best = grid.cv_results_["params"][int(np.argmax(scores))]
+        tuned.append((name, clone(pipe).set_params(**best)))
+    return tuned
+
+
+def fit_fusion(
+    X: np.ndarray,
+    y: np.ndarray,
+    names: Sequence[str] = MODEL_NAMES,
+    *,
+    search: bool = False,
+    threshold: float | str = 0.5,
+    random_state: int = CONFIG.seed,
+) -> LateFusionClassifier:
+    """Fit the suite and its late fusion on training rows (time-ordered)."""
+    suite = tune_suite(X, y, names, random_state=random_state) if search else make_suite(names, random_state=random_state)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ConvergenceWarning)
+        return LateFusionClassifier(suite, threshold=threshold).fit(X, y)
+
+
+def _scores_table(fusion: LateFusionClassifier, X: np.ndarray, y: np.ndarray) -> tuple[dict, np.ndarray]:
+    S = fusion.model_scores(X, used_only=False)
+    rows = {}
+    for j, name in enumerate(fusion.names_):
+        rows[name] = _metrics(y, S[:, j], (S[:, j] >= 0.5).astype(int))
+    fused = fusion.predict_proba(X)[:, 1]
+    rows[FUSION] = _metrics(y, fused, (fused >= fusion.threshold_).astype(int))
+    return rows, np.c_[S, fused]
+
+
+def holdout(
+    X: np.ndarray,
+    y: np.ndarray,
+    names: Sequence[str] = MODEL_NAMES,
+    *,
+    search: bool = False,
+    train_fraction: float = CONFIG.train_fraction,
+) -> tuple[pd.DataFrame, LateFusionClassifier, np.ndarray]:
+    """Train on the earliest ``train_fraction`` of rows, test on the rest.
+
+    Returns per-model metrics (one row per model plus ``late_fusion``), the fitted fusion and
+    the test-row score matrix (models..., fusion).
+    """
+    cut = int(round(len(y) * train_fraction))
+    if y[:cut].sum() < 3 or (y[:cut] == 0).sum() < 3:
+        raise DewsDataError("the training part of the chronological split needs >= 3 rows of each class")
+    fusion = fit_fusion(X[:cut], y[:cut], names, search=search)
+    rows, S = _scores_table(fusion, X[cut:], y[cut:])
+    return pd.DataFrame(rows).T, fusion, S
+
+
+def pooled_oof(
+    X: np.ndarray,
+    y: np.ndarray,
+    names: Sequence[str] = MODEL_NAMES,
+    *,
+    n_splits: int = CONFIG.outer_splits,
+    search: bool = False,
+) -> tuple[pd.DataFrame, np.ndarray, np.ndarray]:
+    """Outer ``TimeSeriesSplit``: fit on each fold's past, score its future, pool the scores.
+
+    Returns pooled metrics per model and fusion, the pooled score matrix and pooled labels.
+    """
+    folds = chrono_splits(y, n_splits)
+    if not folds:
+        raise DewsDataError("no usable chronological fold (too few positives)")
+    all_S, all_y = [], []
+    for train, test in folds:
+        fusion = fit_fusion(X[train], y[train], names, search=search)
+        _, S = _scores_table(fusion, X[test], y[test])
+        all_S.append(np.c_[S, fusion.predict(X[test])])
+        all_y.append(y[test])
+    S, yy = np.vstack(all_S), np.concatenate(all_y)
+    rows = {}
+    for j, name in enumerate(list(names)):
+        rows[name] = _metrics(yy, S[:, j], (S[:, j] >= 0.5).astype(int))
+    rows[FUSION] = _metrics(yy, S[:, -2], S[:, -1].astype(int))
+    return pd.DataFrame(rows).T, S[:, :-1], yy
+
+
+def ablation(
+    X: np.ndarray,
+    y: np.ndarray,
+    columns: Sequence[str],
+    names: Sequence[str] = MODEL_NAMES,
+    *,
+    search: bool = False,
+) -> pd.DataFrame:
+    """Hold-out fusion metrics with all features and with each feature category removed."""
+    cats = [feature_category(c) for c in columns]
+    out = {"all": holdout(X, y, names, search=search)[0].loc[FUSION]}
+    for cat in sorted(set(cats)):
+        keep = np.array([c != cat for c in cats])
+        if not keep.any():
+            continue
+        out[f"-{cat}"] = holdout(X[:, keep], y, names, search=search)[0].loc[FUSION]
+    return pd.DataFrame(out).T
+
+
+def relevance(fusion: LateFusionClassifier, columns: Sequence[str]) -> pd.DataFrame:
+    """Feature relevance (section 2.5.2): ``N_i`` = how many models select feature ``i``, and
+    ``f_i = N_i / sum_k N_k``; also aggregated per category."""
+    counts: dict[str, int] = {}
+    for est in fusion.estimators_:
+        for name in selected_features(est, list(columns)):
+            base = name.removeprefix("missingindicator_")
+            counts[base] = counts.get(base, 0) + 1
+    total = sum(counts.values()) or 1
+    df = pd.DataFrame(
+        [(c, feature_category(c), n, n / total) for c, n in counts.items()],
+        columns=["feature", "category", "N", "f"],
+    ).sort_values(["f", "feature"], ascending=[False, True])
+    return df.reset_index(drop=True)
+
+
+def prediction_runtime(fusion: LateFusionClassifier, X: np.ndarray, repeats: int = 20) -> dict[str, float]:
+    """Mean wall time (ms) of one fused prediction on a single row, and per row in a batch."""
+    row = X[:1]
+    fusion.predict_proba(row)
+    t = time.perf_counter()
+    for _ in range(repeats):
+        fusion.predict_proba(row)
+    single = (time.perf_counter() - t) / repeats * 1e3
+    t = time.perf_counter()
+    fusion.predict_proba(X)
+    batch = (time.perf_counter() - t) / len(X) * 1e3
+    return {"single_row_ms": single, "batch_per_row_ms": batch}
+
+
+# --------------------------------------------------------------------------- report
+
+
+@dataclass
+class Report:
+    """Tables of an evaluation, written as markdown, CSV and PNG by :meth:`write`."""
+
+    holdout: dict[str, pd.DataFrame] = field(default_factory=dict)
+    pooled: dict[str, pd.DataFrame] = field(default_factory=dict)
+    ablation: dict[str, pd.DataFrame] = field(default_factory=dict)
+    relevance: dict[str, pd.DataFrame] = field(default_factory=dict)
+    weights: dict[str, pd.Series] = field(default_factory=dict)
+    runtime: dict[str, dict[str, float]] = field(default_factory=dict)
+    curves: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    meta: dict[str, str] = field(default_factory=dict)
+
+    def markdown(self) -> str:
+        lines = ["# DEWS evaluation", ""]
+        for k, v in self.meta.items():
+            lines.append(f"- {k}: {v}")
+        lines.append("")
+        for title, tables in (
+            ("Chronological hold-out (train earliest part, test the rest)", self.holdout),
+            ("Pooled out-of-fold scores (outer TimeSeriesSplit)", self.pooled),
+            ("Ablation (late fusion, one category removed)", self.ablation),
+        ):
+            for level, df in tables.items():
+                lines += [f"## {title}: {level}", "", _md(df), ""]
+        for level, w in self.weights.items():
+            lines += [f"## Fusion weights: {level}", "", _md(w.to_frame("weight")), ""]
+        for level, df in self.relevance.items():
+            cat = df.groupby("category")["f"].sum().sort_values(ascending=False).to_frame("f")
+            lines += [f"## Feature relevance by category: {level}", "", _md(cat), ""]
+        for level, rt in self.runtime.items():
+            lines += [f"## Runtime: {level}", "", _md(pd.Series(rt).to_frame("ms")), ""]
+        return "\n".join(lines)
+
+    def write(self, out: str | Path) -> list[Path]:
+        out = Path(out)
+        out.mkdir(parents=True, exist_ok=True)
+        written = [out / "report.md"]
+        written[0].write_text(self.markdown())
+        for kind, tables in (("holdout", self.holdout), ("pooled", self.pooled),
+                             ("ablation", self.ablation), ("relevance", self.relevance)):
+            for level, df in tables.items():
+                p = out / f"{kind}_{level}.csv"
+                df.to_csv(p, index=kind != "relevance")
+                written.append(p)
+        written += self._plots(out)
+        return written
+
+    def _plots(self, out: Path) -> list[Path]:
+        import matplotlib
+
+        matplotlib.use("Agg", force=False)
+        import matplotlib.pyplot as plt
+
+        paths = []
+        if self.holdout:  # Figure 2.3 layout: precision, recall, F1 per model, one row per level
+            levels = list(self.holdout)
+            fig, axes = plt.subplots(len(levels), 3, figsize=(15, 3.6 * len(levels)), squeeze=False)
+            for r, level in enumerate(levels):
+                df = self.holdout[level]
+                for c, metric in enumerate(("precision", "recall", "f1")):
+                    ax = axes[r, c]
+                    colors = ["tab:red" if i == FUSION else "tab:blue" for i in df.index]
+                    ax.bar(range(len(df)), df[metric].astype(float), color=colors)
+                    ax.set_xticks(range(len(df)), df.index, rotation=70, fontsize=7)
+                    ax.set_ylim(0, 1)
+                    ax.set_title(f"{level}: {metric}")
+            fig.tight_layout()
+            p = out / "holdout_metrics.png"
+            fig.savefig(p, dpi=110)
+            plt.close(fig)
+            paths.append(p)
+        if self.ablation:  # Figure 2.4 layout: F1 per removed category, dashed line = all
+            fig, axes = plt.subplots(1, len(self.ablation), figsize=(5 * len(self.ablation), 3.6), squeeze=False)
+            for c, (level, df) in enumerate(self.ablation.items()):
+                ax = axes[0, c]
+                rest = df.drop(index="all")
+                ax.bar(range(len(rest)), rest["f1"].astype(float))
+                ax.axhline(float(df.loc["all", "f1"]), ls="--", color="k")
+                ax.set_xticks(range(len(rest)), rest.index, rotation=45, fontsize=8)
+                ax.set_ylim(0, 1)
+                ax.set_title(f"{level}: F1 without a category")
+            fig.tight_layout()
+            p = out / "ablation.png"
+            fig.savefig(p, dpi=110)
+            plt.close(fig)
+            paths.append(p)
+        if self.relevance:  # Figure 2.5 layout: relative frequency per category
+            fig, axes = plt.subplots(1, len(self.relevance), figsize=(5 * len(self.relevance), 3.6), squeeze=False)
+            for c, (level, df) in enumerate(self.relevance.items()):
+                cat = df.groupby("category")["f"].sum().sort_values(ascending=False)
+                axes[0, c].bar(cat.index, cat.values)
+                axes[0, c].set_title(f"{level}: selected-feature share")
+                axes[0, c].tick_params(axis="x", rotation=45)
+            fig.tight_layout()
+            p = out / "relevance.png"
+            fig.savefig(p, dpi=110)
+            plt.close(fig)
+            paths.append(p)
+        if self.curves:
+            fig, ax = plt.subplots(figsize=(5, 4))
+            for level, (yy, s) in self.curves.items():
+                prec, rec, _ = precision_recall_curve(yy, s)
+                ax.plot(rec, prec, label=f"{level} (AP {average_precision_score(yy, s):.2f})")
+            ax.set_xlabel("recall")
+            ax.set_ylabel("precision")
+            ax.set_title("Late fusion, pooled out-of-fold")
+            ax.legend()
+            fig.tight_layout()
+            p = out / "pr_curves.png"
+            fig.savefig(p, dpi=110)
+            plt.close(fig)
+            paths.append(p)
+        return paths
+
+
+def _md(df: pd.DataFrame) -> str:
+    cols = [str(c) for c in df.columns]
+    lines = ["| | " + " | ".join(cols) + " |", "|---" * (len(cols) + 1) + "|"]
+    for idx, row in df.iterrows():
+        cells = [str(int(v)) if c in ("n", "n_pos", "N") and v == v else
+                 f"{v:.3f}" if isinstance(v, (float, np.floating)) else str(v) for c, v in zip(cols, row.to_numpy())]
+        lines.append(f"| {idx} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def evaluate_table(
+    df: pd.DataFrame,
+    *,
+    label: str = "threat_score",
+    levels: Iterable[str | int] = tuple(THREAT_LEVELS),
+    names: Sequence[str] = MODEL_NAMES,
+    search: bool = False,
+    pooled: bool = True,
+    do_ablation: bool = True,
+    exclude: Sequence[str] = (),
+    progress=None,
+) -> Report:
+    """Run the protocols of section 2.5 on a time-ordered feature table."""
+    columns = feature_columns(df, exclude=[label, *exclude])
+    if not columns:
+        raise DewsDataError("the table has no numeric feature columns")
+    X = as_feature_matrix(df, columns)
+    report = Report(meta={
+        "rows": str(len(df)),
+        "features": str(len(columns)),
+        "train fraction": str(CONFIG.train_fraction),
+        "models": ", ".join(names),
+        "hyper-parameter search": str(search),
+    })
+    for level in levels:
+        thr = threat_threshold(level)
+        name = level if isinstance(level, str) else f"score>={thr}"
+        y = labels(df[label], thr)
+        if progress:
+            progress(f"{name}: hold-out")
+        table, fusion, _ = holdout(X, y, names, search=search)
+        report.holdout[name] = table
+        report.weights[name] = pd.Series(fusion.weights_, index=fusion.names_)
+        report.relevance[name] = relevance(fusion, columns)
+        report.runtime[name] = prediction_runtime(fusion, X)
+        if pooled:
+            if progress:
+                progress(f"{name}: pooled out-of-fold")
+            ptable, S, yy = pooled_oof(X, y, names, search=search)
+            report.pooled[name] = ptable
+            report.curves[name] = (yy, S[:, -1])
+        if do_ablation:
+            if progress:
+                progress(f"{name}: ablation")
+            report.ablation[name] = ablation(X, y, columns, names, search=search)
+    return report
+
+
+def early_prediction(
+    trajectories,
+    scores,
+    city,
+    *,
+    level: str | int = "HTP",
+    windows: Sequence[float] = CONFIG.windows_s,
+    names: Sequence[str] = MODEL_NAMES,
+    search: bool = False,
+) -> pd.DataFrame:
+    """Early threat prediction (section 2.5.2): for each window ``j``, extract features of
+    ``tr(tau, j)`` for every flight (history from earlier flights' full tracks), then run the
+    chronological hold-out. Returns one row per (window, model) with precision/recall/F1/PR-AUC,
+    plus extraction and fused-prediction times per flight; the fusion rows also carry the
+    feature relevance ``f^(w)`` per category (``rel_<category>``)."""
+    from .features import extract_table
+
+    thr = threat_threshold(level)
+    y = labels(np.asarray(scores), thr)
+    rows = []
+    for j in windows:
+        t0 = time.perf_counter()
+        df = extract_table(trajectories, city, scores=scores, window=j)
+        extract_ms = (time.perf_counter() - t0) / len(trajectories) * 1e3
+        columns = feature_columns(df, exclude=["threat_score"])
+        X = as_feature_matrix(df, columns)
+        table, fusion, _ = holdout(X, y, names, search=search)
+        rt = prediction_runtime(fusion, X, repeats=5)
+        rel = relevance(fusion, columns).groupby("category")["f"].sum()
+        for model, m in table.iterrows():
+            extra = {f"rel_{c}": float(v) for c, v in rel.items()} if model == FUSION else {}
+            rows.append({"window_s": j, "model": model, **m.to_dict(), "extract_ms": extract_ms,
+                         "predict_ms": rt["single_row_ms"] if model == FUSION else float("nan"), **extra})
+    return pd.DataFrame(rows)
+
+
+def plot_relevance(df: pd.DataFrame, path: str | Path, title: str = "HTP") -> Path:
+    """Figure 2.5 layout: share of selected features per category against the window."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    fus = df[df.model == FUSION].set_index("window_s")
+    rel = fus[[c for c in fus.columns if c.startswith("rel_")]].fillna(0.0)
+    fig, ax = plt.subplots(figsize=(8, 4))
+    bottom = np.zeros(len(rel))
+    labels_ = [f"{w:g}" for w in rel.index]
+    for c in rel.columns:
+        ax.bar(labels_, rel[c].to_numpy(), bottom=bottom, label=c.removeprefix("rel_"))
+        bottom += rel[c].to_numpy()
+    ax.set_xlabel("observation window (s)")
+    ax.set_ylabel("relative frequency f")
+    ax.set_title(f"{title}: feature relevance by category")
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    p = Path(path)
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p
+
+
+def plot_early(df: pd.DataFrame, path: str | Path, title: str = "HTP") -> Path:
+    """Figure 2.3 layout: precision, recall, F1 against the observation window (top: <= 30 s)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 3, figsize=(15, 7))
+    for c, metric in enumerate(("precision", "recall", "f1")):
+        for r, limit in enumerate((30, None)):
+            ax = axes[r, c]
+            for model, g in df.groupby("model", sort=False):
+                g = g if limit is None else g[g.window_s <= limit]
+                ax.plot(g.window_s, g[metric], marker="o", lw=2.5 if model == FUSION else 1,
+                        color="k" if model == FUSION else None, label=model)
+            ax.set_title(f"{title}: {metric}" + (" (<= 30 s)" if limit else ""))
+            ax.set_xlabel("observation window (s)")
+            ax.set_ylim(0, 1)
+    axes[0, 0].legend(fontsize=6)
+    fig.tight_layout()
+    p = Path(path)
+    fig.savefig(p, dpi=110)
+    plt.close(fig)
+    return p

@@ -1,0 +1,31 @@
+"""scikit-learn conformance of DEWS's own transformers and estimators."""
+
+import torch
+from sklearn.linear_model import LogisticRegression
+from sklearn.naive_bayes import GaussianNB
+from sklearn.utils.estimator_checks import parametrize_with_checks
+
+from dews.fusion import LateFusionClassifier
+from dews.models import (
+    ConstantColumnRemover,
+    CorrelationFilter,
+    MutualInfoSelector,
+    RebalancedClassifier,
+    WideAndDeepClassifier,
+)
+
+torch.set_num_threads(1)
+
+
+@parametrize_with_checks(
+    [
+        ConstantColumnRemover(),
+        CorrelationFilter(),
+        MutualInfoSelector(k=2),
+        RebalancedClassifier(LogisticRegression()),
+        WideAndDeepClassifier(epochs=60, hidden=(8,)),
+        LateFusionClassifier([("lr", LogisticRegression()), ("nb", GaussianNB())], n_splits=2),
+    ]
+)
+def test_sklearn_compatible(estimator, check):
+    check(estimator)

@@ -1,0 +1,71 @@
+"""Late fusion on the real Hague table, chronological hold-out (earliest 75 % / rest)."""
+
+import numpy as np
+import pytest
+from sklearn.linear_model import LogisticRegression
+from sklearn.naive_bayes import GaussianNB
+
+from dews.config import CONFIG, THREAT_LEVELS
+from dews.data import as_feature_matrix, feature_columns, labels, load_hague
+from dews.evaluate import FUSION, holdout, prediction_runtime, relevance
+from dews.fusion import LateFusionClassifier, best_f1_threshold, greedy_weights
+
+
+@pytest.fixture(scope="module")
+def hague():
+    df = load_hague()
+    cols = feature_columns(df)
+    return df, cols, as_feature_matrix(df, cols)
+
+
+@pytest.fixture(scope="module")
+def htp(hague):
+    df, cols, X = hague
+    y = labels(df.threat_score, THREAT_LEVELS["HTP"])
+    table, fusion, scores = holdout(X, y)
+    return table, fusion, scores, y
+
+
+def test_greedy_weights_on_the_simplex_lattice():
+    rng = np.random.default_rng(0)
+    y = rng.integers(0, 2, 200)
+    good = np.clip(y + rng.normal(0, 0.3, 200), 0, 1)
+    noise = rng.random(200)
+    w = greedy_weights(np.c_[noise, good, noise], y, n_rounds=10)
+    assert w.sum() == pytest.approx(1.0) and np.all(np.round(w * 10) == w * 10)
+    assert w[1] == w.max()
+    assert best_f1_threshold(np.array([0.1, 0.2, 0.8, 0.9]), np.array([0, 0, 1, 1])) == pytest.approx(0.8)
+
+
+def test_weights_come_from_inner_folds_of_the_training_rows_only():
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(120, 3))
+    y = (X[:, 0] + 0.5 * rng.normal(size=120) > 0.8).astype(int)
+    f = LateFusionClassifier([("lr", LogisticRegression()), ("nb", GaussianNB())], n_splits=3).fit(X, y)
+    # the earliest block is never scored: inner folds only look forward in time
+    assert np.isnan(f.oof_scores_[:30]).all() and not np.isnan(f.oof_scores_[30:]).any()
+    # labels of rows after the training rows cannot matter: refit with extra future rows flipped
+    X2, y2 = np.r_[X, X[:10]], np.r_[y, 1 - y[:10]]
+    f2 = LateFusionClassifier([("lr", LogisticRegression()), ("nb", GaussianNB())], n_splits=3).fit(X2[:120], y2[:120])
+    np.testing.assert_array_equal(f.weights_, f2.weights_)
+
+
+def test_fusion_beats_logistic_regression_at_htp_on_the_real_table(htp):
+    table, fusion, _, y = htp
+    cut = int(round(len(y) * CONFIG.train_fraction))
+    assert table.loc[FUSION, "n"] == len(y) - cut == 60
+    assert table.loc[FUSION, "n_pos"] == 6
+    assert table.loc[FUSION, "f1"] >= table.loc["logistic_regression", "f1"]
+    assert table.loc[FUSION, "pr_auc"] > table.loc["logistic_regression", "pr_auc"]
+    assert fusion.weights_.sum() == pytest.approx(1.0)
+    assert len(table) == 12
+
+
+def test_relevance_and_runtime(hague, htp):
+    _, cols, X = hague
+    _, fusion, _, _ = htp
+    rel = relevance(fusion, cols)
+    assert rel["f"].sum() == pytest.approx(1.0)
+    assert set(rel["category"]) <= {"basic", "capability", "altitude", "speed", "nofly", "history"}
+    rt = prediction_runtime(fusion, X, repeats=3)
+    assert rt["single_row_ms"] > 0 and rt["batch_per_row_ms"] > 0

@@ -1,0 +1,35 @@
+import json
+import struct
+
+import numpy as np
+import pytest
+
+from dews.models import make_model
+from dews.persist import MAGIC, ModelFileError, SavedModel, load_model, save_model
+
+
+def test_model_file_round_trip_with_torch_weights(tmp_path):
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(60, 5))
+    y = (X[:, 0] > 0).astype(int)
+    pipe = make_model("wide_and_deep", k=3).fit(X, y)
+    p = save_model(SavedModel(pipe, [f"f{i}" for i in range(5)], "threat_score", 8, "t_start"), tmp_path / "m.dews")
+    back = load_model(p)
+    np.testing.assert_array_equal(back.estimator.predict_proba(X), pipe.predict_proba(X))
+    assert back.features == [f"f{i}" for i in range(5)] and back.threshold == 8
+    assert back.meta["versions"]["torch"].startswith("2.")
+    back.check_columns(["f0", "f1", "f2", "f3", "f4", "extra"])
+    with pytest.raises(ModelFileError, match="lacks 1 of the model's 5"):
+        back.check_columns(["f0", "f1", "f2", "f3"])
+
+
+def test_other_format_versions_are_refused_before_unpickling(tmp_path):
+    header = json.dumps({"format_version": 99, "features": [], "label": "x", "threshold": 8,
+                         "payload_sha256": "0"}).encode()
+    p = tmp_path / "future.dews"
+    p.write_bytes(MAGIC + struct.pack(">I", len(header)) + header + b"not a pickle")
+    with pytest.raises(ModelFileError, match="format version 99 is not supported"):
+        load_model(p)
+    (tmp_path / "junk.dews").write_bytes(MAGIC + b"\x00\x00\x00\x05{oops")
+    with pytest.raises(ModelFileError, match="corrupt model header"):
+        load_model(tmp_path / "junk.dews")
