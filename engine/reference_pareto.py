@@ -214,7 +214,11 @@ class _Prep:
 
     def tick(self) -> None:
         self.inspected += 1
-        if self.deadline is not None and (self.inspected & 255) == 0 and time.perf_counter() > self.deadline:
+        if (self.inspected & 63) == 0:
+            self.check_deadline()
+
+    def check_deadline(self) -> None:
+        if self.deadline is not None and time.perf_counter() > self.deadline:
             raise ReferenceTimeout(f"gave up after {self.inspected} candidates")
 
     def feasible(self, t: Iterable[StatusAtom]) -> StatusSet | None:
@@ -361,7 +365,7 @@ class _ToInspect:
         self.items: list[StatusSet] = []
         self.index: dict[StatusSet, int] = {}
 
-    def __len__(self) -> int:
+    def size(self) -> int:  # may exceed sys.maxsize (2^|A| initial sets): no __len__
         return self.implicit_size - len(self.taken) + len(self.items)
 
     def __contains__(self, ss: StatusSet) -> bool:
@@ -398,7 +402,7 @@ class _ToInspect:
 
     def sample(self, tau: int) -> list[StatusSet]:
         out = []
-        while len(out) < tau and len(self):
+        while len(out) < tau and self.size():
             implicit_left = self.implicit_size - len(self.taken)
             r = self.rng.randrange(implicit_left + len(self.items))
             out.append(self._draw_implicit() if r < implicit_left else self._pop_explicit(r - implicit_left))
@@ -408,12 +412,14 @@ class _ToInspect:
 def _approx(name: str, prep: _Prep, objectives: Sequence[GroundObjective], todo: _ToInspect, children,
             start: float) -> PossResult:
     done: set[StatusSet] = set()
-    while len(todo):  # l. 26 / l. 17
+    while todo.size():  # l. 26 / l. 17
         candidates = todo.sample(prep.tau)
+        prep.check_deadline()
         feasible = [ss for c in candidates if (ss := prep.feasible(c)) is not None]
         if feasible:
             return _result(name, objectives, _pick(objectives, feasible), prep, start)
         for cand in candidates:
+            prep.check_deadline()
             for child in children(cand):
                 if child not in todo and child not in done:
                     todo.add(child)

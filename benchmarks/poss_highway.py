@@ -1,0 +1,310 @@
+"""The POSS experiments of the seed's section 4.7 on the highway testbed: Tables 4.2 and 4.3 and a
+plot like Figure 4.3.
+
+For each parameter of Table 4.1 varied alone (the others at their defaults: 10 cars of each
+colour, 6 lanes, length 80), a scenario is generated and, for ``--agents`` cars of it, one agent
+decision is timed for every reference algorithm of ``engine.reference_pareto`` (on the car's
+plain-Python ground program, ``norms.highway.ground_car``) and for the engine's ``poss`` and
+``front`` modes (``norms/highway_objectives.norms``).  As in the seed, the anti-monotonic
+algorithms and Baseline (A-M) use LSP, EMP, CSP as written (penalties); the monotonic ones and
+Baseline (M) use the same sums with the sign flipped.
+
+Every reference run has a time limit (``--time-limit``): a run that hits it is reported as a
+timeout and counts with the limit as its time (so a gain against a timed-out baseline is a
+lower bound, marked ``>=``).
+
+Outputs: a markdown report (per-setting mean times, Table 4.2 gains, Table 4.3 relative quality)
+on stdout or ``--out FILE.md``, JSON with ``--json FILE``, and ``--plot FILE.png``.
+
+    python benchmarks/poss_highway.py --quick              # CI size, < 60 s
+    python benchmarks/poss_highway.py --small              # sizes where the baseline finishes
+    python benchmarks/poss_highway.py --agents 10 --time-limit 30 --out docs/poss_highway.md --plot poss.png
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+import engine  # noqa: E402
+from engine import reference_pareto as RP  # noqa: E402
+from engine.ground import GroundActionConstraint, GroundProgram  # noqa: E402
+from norms import highway as H  # noqa: E402
+
+ANTI = ("baseline (A-M)", "W-A-M", "S-A-M")
+MONO = ("baseline (M)", "W-M-approx", "S-M-approx")
+ENGINE = ("engine poss", "engine front")
+ALGS = ANTI + MONO
+PARAMS = ("red", "orange", "green", "lanes", "length")
+LABEL = {"red": "# red cars", "orange": "# orange cars", "green": "# green cars", "lanes": "# lanes",
+         "length": "Highw. len."}
+SMALL_DEFAULTS = {"red": 1, "green": 1, "orange": 1, "lanes": 3, "length": 20}
+SMALL_VALUES = {"red": (1, 2, 3), "orange": (1, 2, 3), "green": (1, 2, 3), "lanes": (3, 4, 5), "length": (20, 30, 40)}
+MOTION = ("accel(", "decel(", "continue(", "go_left(", "go_right(", "exit(")
+
+
+def restrict(gp: GroundProgram, keep) -> GroundProgram:
+    """The ground program on the actions ``keep`` accepts (``--scope motion``): the other actions,
+    the rules about them and the action constraints that mention them are dropped.  With no
+    pending requests and objectives about motion only, the dropped messaging actions do not
+    change which objective vectors are reachable."""
+    acts = frozenset(a for a in gp.actions if keep(a))
+    rules = tuple(r for r in gp.rules if r.head[1] in acts and all(b[1] in acts or b in gp.given for b in r.body))
+    constraints: list[GroundActionConstraint] = []
+    for c in gp.action_constraints:
+        if not c.body <= acts:
+            continue  # a body action that is never done: the constraint never fires
+        if c.head is not None and c.head not in acts and (c.head not in gp.actions):
+            constraints.append(c)  # another agent's action: read from the state as before
+        elif c.head is None or c.head in acts:
+            constraints.append(c)
+        else:
+            constraints.append(GroundActionConstraint(c.name, c.body))  # head never done: a denial
+    return GroundProgram(acts, gp.pre & acts, rules, tuple(constraints), gp.invariants, gp.state,
+                         {a: e for a, e in gp.adds.items() if a in acts},
+                         {a: e for a, e in gp.deletes.items() if a in acts}, gp.given)
+
+
+@dataclass
+class Run:
+    param: str
+    value: int
+    car: str
+    alg: str
+    seconds: float
+    timeout: bool
+    values: dict[str, int] | None = None
+    note: str = ""
+
+
+@dataclass
+class Setting:
+    param: str
+    value: int
+    runs: list[Run] = field(default_factory=list)
+    ideal: dict[str, dict[str, int]] = field(default_factory=dict)  # car -> best value per objective (M)
+
+
+def flipped_program():
+    text = H.OBJECTIVES.read_text(encoding="utf-8").replace("minimize count", "maximize count")
+    text = text.replace('include "highway.norms".', f'include "{H.NORMS.as_posix()}".')
+    return engine.load(text)
+
+
+def run_setting(param: str, value: int, args, programs) -> Setting:
+    kw = dict(args.defaults)
+    kw[param] = value
+    sc = H.generate(kw["red"], kw["green"], kw["orange"], kw["lanes"], kw["length"], seed=args.seed)
+    cars = sorted(sc.cars, key=H._car_key)
+    step = max(1, len(cars) // args.agents)
+    chosen = cars[::step][: args.agents]
+    setting = Setting(param, value)
+    state = sc.state()
+    anti_prog, mono_prog = programs
+    for car in chosen:
+        gp = H.ground_car(sc, car)
+        if args.scope == "motion":
+            gp = restrict(gp, lambda a: a.startswith(MOTION))
+        anti = H.ground_objectives(sc, car)
+        mono = [RP.flip(o) for o in anti]
+        for alg in ALGS:
+            fn = {"baseline (A-M)": RP.poss_baseline, "baseline (M)": RP.poss_baseline, "W-A-M": RP.poss_wam,
+                  "S-A-M": RP.poss_sam, "W-M-approx": RP.poss_wma, "S-M-approx": RP.poss_sma}[alg]
+            objs = anti if alg in ANTI else mono
+            extra = {"tau": args.tau, "seed": args.seed} if "approx" in alg else {}
+            t0 = time.perf_counter()
+            try:
+                r = fn(gp, objs, car, time_limit=args.time_limit, **extra)
+                setting.runs.append(Run(param, value, car, alg, time.perf_counter() - t0, False, r.values,
+                                        "" if r.status_set is not None else "bottom"))
+            except RP.ReferenceTimeout:
+                setting.runs.append(Run(param, value, car, alg, time.perf_counter() - t0, True))
+        if not args.no_engine:
+            for alg, mode in (("engine poss", "poss"), ("engine front", "front")):
+                t0 = time.perf_counter()
+                a = anti_prog.solve(state, mode=mode, agents=[car], time_limit=args.time_limit)[car]
+                dt = time.perf_counter() - t0
+                vals = (a.poss or (a.front or [{}])[0]).get("objectives") if a.feasible else None
+                setting.runs.append(Run(param, value, car, alg, dt, not a.complete, vals))
+            m = mono_prog.solve(state, mode="front", agents=[car], time_limit=args.time_limit)[car]
+            if m.feasible and m.front:
+                setting.ideal[car] = {k: max(p["objectives"][k] for p in m.front) for k in m.front[0]["objectives"]}
+    return setting
+
+
+def mean_time(setting: Setting, alg: str) -> tuple[float, bool]:
+    runs = [r for r in setting.runs if r.alg == alg]
+    if not runs:
+        return float("nan"), False
+    return statistics.mean(r.seconds for r in runs), any(r.timeout for r in runs)
+
+
+def gain(setting: Setting, alg: str) -> tuple[float, bool]:
+    """1 - time(Alg)/time(Baseline) (seed, section 4.7.1), the matching baseline; ``True`` when
+    the baseline timed out (the gain is a lower bound)."""
+    base = "baseline (A-M)" if alg in ANTI or alg in ENGINE else "baseline (M)"
+    tb, base_out = mean_time(setting, base)
+    ta, _ = mean_time(setting, alg)
+    return 1 - ta / tb if tb > 0 else float("nan"), base_out
+
+
+def quality(setting: Setting, alg: str, objective: str) -> float | None:
+    """Mean relative quality value(objf, Alg) / value(objf, exact) for the monotonic variant
+    (higher is better), the exact value being the best one on the engine's exact front (100%
+    when that is 0 and Alg reaches it)."""
+    ratios = []
+    for r in setting.runs:
+        if r.alg != alg or r.timeout or r.values is None or r.car not in setting.ideal:
+            continue
+        best = setting.ideal[r.car][objective]
+        got = r.values[objective]
+        ratios.append(1.0 if best == 0 and got == 0 else (got / best if best else 0.0))
+    return statistics.mean(ratios) if ratios else None
+
+
+def fmt_s(t: float, out: bool) -> str:
+    return f"{'>=' if out else ''}{t * 1000:.1f} ms"
+
+
+def report(settings: list[Setting], args) -> str:
+    preset = "small highways (`--small`)" if args.small else "Table 4.1"
+    lines = [f"# POSS on the highway (seed section 4.7), {preset}, scope `{args.scope}`", "",
+             f"{args.agents} agent decisions per setting, seed {args.seed}, tau = {args.tau}, "
+             f"time limit {args.time_limit:g} s per reference run (`>=`: some run hit it).", "",
+             "## Mean time per agent decision", ""]
+    cols = list(ALGS) + ([] if args.no_engine else list(ENGINE))
+    lines.append("| parameter | value | " + " | ".join(cols) + " |")
+    lines.append("|---|---|" + "---|" * len(cols))
+    for s in settings:
+        lines.append(f"| {LABEL[s.param]} | {s.value} | " + " | ".join(fmt_s(*mean_time(s, a)) for a in cols) + " |")
+    lines += ["", "## Table 4.2: average performance gain vs. Baseline", "",
+              "`1 - time(Alg)/time(Baseline)` with the baseline of the same objectives (A-M or M); "
+              "`>=` where the baseline hit the time limit.", ""]
+    gcols = ["W-A-M", "S-A-M", "W-M-approx", "S-M-approx"]
+    lines.append("| varying parameter | " + " | ".join(gcols) + " |")
+    lines.append("|---|" + "---|" * len(gcols))
+    for p in PARAMS:
+        group = [s for s in settings if s.param == p]
+        if not group:
+            continue
+        cells = []
+        for a in gcols:
+            gs = [gain(s, a) for s in group]
+            vals = [g for g, _ in gs if g == g]
+            cells.append((">=" if any(o for _, o in gs) else "") + (f"{100 * statistics.mean(vals):.2f}%" if vals else "n/a"))
+        lines.append(f"| {LABEL[p]} | " + " | ".join(cells) + " |")
+    if not args.no_engine:
+        lines += ["", "## Table 4.3: average relative quality vs. the exact front (monotonic variants)", "",
+                  "value(objf, Alg) / best value of objf on the engine's exact front, runs that "
+                  "finished only.", ""]
+        lines.append("| varying parameter | W-M LSP | W-M EMP | W-M CSP | S-M LSP | S-M EMP | S-M CSP |")
+        lines.append("|---|---|---|---|---|---|---|")
+        for p in PARAMS:
+            group = [s for s in settings if s.param == p]
+            if not group:
+                continue
+            cells = []
+            for a in ("W-M-approx", "S-M-approx"):
+                for o in ("lsp", "emp", "csp"):
+                    qs = [q for s in group if (q := quality(s, a, o)) is not None]
+                    cells.append(f"{100 * statistics.mean(qs):.1f}%" if qs else "n/a")
+            lines.append(f"| {LABEL[p]} | " + " | ".join(cells) + " |")
+        engine_times = [r.seconds for s in settings for r in s.runs if r.alg == "engine front"]
+        wam_times = [r.seconds for s in settings for r in s.runs if r.alg == "W-A-M"]
+        if engine_times and wam_times:
+            lines += ["", f"Engine front: median {statistics.median(engine_times) * 1000:.1f} ms per agent "
+                          f"decision; reference W-A-M: median {statistics.median(wam_times) * 1000:.1f} ms."]
+    return "\n".join(lines) + "\n"
+
+
+def plot(settings: list[Setting], path: str, args) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 3, figsize=(15, 8))
+    cols = list(ALGS) + ([] if args.no_engine else list(ENGINE))
+    for ax, p in zip(axes.flat, PARAMS):
+        group = [s for s in settings if s.param == p]
+        if not group:
+            ax.set_visible(False)
+            continue
+        xs = [s.value for s in group]
+        for a in cols:
+            ys = [mean_time(s, a)[0] for s in group]
+            colour = "tab:orange" if a in MONO else ("tab:blue" if a in ANTI else "tab:green")
+            style = "--" if a.startswith("baseline") else ("-." if a in ENGINE else "-")
+            marker = {"b": "s", "W": "o", "S": "^"}.get(a[0], "D" if a == "engine poss" else "v")
+            ax.plot(xs, ys, style, marker=marker, color=colour, label=a, alpha=0.85)
+        ax.set_yscale("log")
+        ax.set_xlabel(LABEL[p])
+        ax.set_ylabel("seconds per decision")
+    axes.flat[-1].set_visible(False)
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower right", bbox_to_anchor=(0.98, 0.1))
+    fig.suptitle(f"POSS runtimes on the highway (like Figure 4.3; limit {args.time_limit:g} s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="CI size: few settings, 2 agents, 0.3 s limit")
+    ap.add_argument("--agents", type=int, default=5, help="agent decisions per setting")
+    ap.add_argument("--time-limit", type=float, default=10.0, help="seconds per reference run")
+    ap.add_argument("--tau", type=int, default=10, help="sample size of the approximate algorithms (seed: 10)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--scope", choices=["full", "motion"], default="full",
+                    help="the car's whole ground program, or its motion actions only (reference algorithms)")
+    ap.add_argument("--params", nargs="*", choices=PARAMS, default=list(PARAMS))
+    ap.add_argument("--small", action="store_true",
+                    help="the regime where the baseline finishes: 1 car of each colour, 3 lanes, length 20 "
+                         "by default, each varied over 3 small values; implies --scope motion")
+    ap.add_argument("--no-engine", action="store_true")
+    ap.add_argument("--out", help="write the markdown report here (default: stdout)")
+    ap.add_argument("--json", help="write every run as JSON here")
+    ap.add_argument("--plot", help="write a PNG like Figure 4.3 here")
+    args = ap.parse_args(argv)
+    values = {p: H.TABLE_4_1[p] for p in args.params}
+    args.defaults = dict(H.DEFAULTS)
+    if args.small:
+        args.scope = "motion"
+        args.defaults = dict(SMALL_DEFAULTS)
+        values = {p: SMALL_VALUES[p] for p in args.params}
+    if args.quick:
+        args.agents = min(args.agents, 2)
+        args.time_limit = min(args.time_limit, 0.3)
+        values = ({"red": (1, 2), "length": (20, 30)} if args.small
+                  else {"red": (1, 10), "lanes": (6,), "length": (40, 80)})
+        values = {p: v for p, v in values.items() if p in args.params}
+    programs = (engine.load(H.OBJECTIVES), flipped_program()) if not args.no_engine else (None, None)
+    settings = []
+    t0 = time.perf_counter()
+    for p, vs in values.items():
+        for v in vs:
+            settings.append(run_setting(p, v, args, programs))
+            print(f"[{time.perf_counter() - t0:6.1f} s] {p} = {v} done", file=sys.stderr)
+    text = report(settings, args)
+    if args.out:
+        Path(args.out).write_text(text, encoding="utf-8")
+    else:
+        print(text)
+    if args.json:
+        Path(args.json).write_text(json.dumps([vars(r) for s in settings for r in s.runs], indent=1), encoding="utf-8")
+    if args.plot:
+        plot(settings, args.plot, args)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
