@@ -12,7 +12,7 @@
 #program base.
 #defined done/1.       #defined permitted/1.    #defined forbidden/1.    #defined obligatory/1.
 #defined _pre/1.         #defined _fire/5.        #defined _want/1.
-#defined _eff_add/2.   #defined _eff_del/2.     #defined _ic_now_viol/2.
+#defined _eff_add/2.   #defined _eff_del/2.     #defined _ic_now_viol/2.  #defined _act/2.
 _op(f;p;o;do).
 % Status atoms of actions outside the group being solved come from the state (docs/semantics.md).
 _given(do,A) :- done(A).
@@ -21,6 +21,10 @@ _given(f,A)  :- forbidden(A).
 _given(o,A)  :- obligatory(A).
 _grp(G) :- _act(G,_).
 _grp(G) :- _want(G).
+% The groups a request solves: those asked for, or all. Only they get status atoms.
+_solving(G) :- _want(G).
+_solving(G) :- _grp(G), not _some_want.
+_some_want :- _want(_).
 % Condition 8 only applies when the current state satisfies the invariants.
 _ic_now_ok :- not _ic_now_viol(_,_).
 
@@ -92,14 +96,14 @@ _c(p,G,A)  :- _c(do,G,A).
 % ---------------------------------------------------------------- which groups are solved
 % Either one group at a time (an external per group, switched on by the solver) ...
 #program one.
-#external _active(G) : _grp(G).
+#external _active(G) : _solving(G).
 _focus(_nil) :- not _some_active.
 _some_active :- _active(_).
 
 % ... or all groups in one enumeration: each model focuses on one group (groups are independent),
 % and the model focused on _nil (no group active) carries the least status sets.
 #program focus.
-1 { _focus(G) : _grp(G), not _lss_bot(G,_) ; _focus(_nil) } 1.
+1 { _focus(G) : _solving(G), not _lss_bot(G,_) ; _focus(_nil) } 1.
 _active(G) :- _focus(G).
 #project _focus/1.
 #show _focus/1.

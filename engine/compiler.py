@@ -164,7 +164,12 @@ class Compiler:
         head = self.atom(item.head)
         group = JOINT if self.joint else self.term(item.head.args[0])
         domain = self.state_body(item.domain)
-        self.emit("base", f"_act({group},{head}) :- {domain}." if domain else f"_act({group},{head}).")
+        if self.joint:
+            self.emit("base", f"_act({group},{head}) :- {domain}." if domain else f"_act({group},{head}).")
+        else:
+            # Only the agents a request solves get their domain (all of them when none is named).
+            for scope in (f"_want({group})", "not _some_want"):
+                self.emit("base", f"_act({group},{head}) :- {', '.join(filter(None, [domain, scope]))}.")
         requires = self.state_body(item.requires)
         self.emit("base", f"_pre({head}) :- " + ", ".join(filter(None, [f"_act(_,{head})", requires])) + ".")
         if not self.needs_effects:
@@ -193,7 +198,8 @@ class Compiler:
         status = [lit for lit in item.body if isinstance(lit, ast.StatusLiteral)]
         if not status:
             body = ", ".join(filter(None, [domain, self.state_body(item.body)]))
-            self.emit("base", f"_fire({signature}) :- {body}." if body else f"_fire({signature}).")
+            body = ", ".join(filter(None, [body, f"_solving({group})"]))
+            self.emit("base", f"_fire({signature}) :- {body}.")
             return
         for name, part in PARTS.items():
             body = ", ".join(filter(None, [domain, self.body(item.body, part, group)]))
@@ -301,7 +307,8 @@ class Compiler:
             action = self.atom(literal.atom)
             weight = self._weight(element.weight, scale)
             key = f"({index}{''.join(',' + v for v in variables)})"
-            body = ", ".join(filter(None, [f"_act({group},{action})", self.state_body(element.conditions)]))
+            body = ", ".join(filter(None, [f"_act({group},{action})", f"_solving({group})",
+                                           self.state_body(element.conditions)]))
             self.emit("base", f"_ot({item.name},{group},{weight},{key},{OP_CONST[literal.op]},{action}) :- {body}.")
 
     def _weight(self, weight: ast.Term | None, scale: int) -> str:

@@ -105,7 +105,7 @@ def test_norms_check_and_compile(files, capsys):
     code, out, _ = run(capsys, "norms", "check", norms, "--format", "json")
     assert code == 0 and json.loads(out)["counts"]["norms"] == 2
     code, out, _ = run(capsys, "norms", "compile", norms)
-    assert code == 0 and "_fire(n1,X,o,a(X),(X,)) :- p(X), r(X)." in out
+    assert code == 0 and "_fire(n1,X,o,a(X),(X,)) :- p(X), r(X), _solving(X)." in out
 
 
 def test_python_dash_m_engine_and_console_script(files):

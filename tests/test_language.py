@@ -167,6 +167,6 @@ def test_missing_file_is_a_clear_error():
 def test_compiled_program_is_readable_and_names_the_meta_predicates():
     program = load("action a(X) for p(X) requires q(X).\nnorm n \"t\": oblige a(X) when r(X).")
     text = program.asp()
-    assert "_act(X,a(X)) :- p(X)." in text
+    assert "_act(X,a(X)) :- p(X), not _some_want." in text
     assert "_pre(a(X)) :- _act(_,a(X)), q(X)." in text
-    assert "_fire(n,X,o,a(X),(X,)) :- r(X)." in text
+    assert "_fire(n,X,o,a(X),(X,)) :- r(X), _solving(X)." in text
