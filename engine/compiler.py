@@ -132,6 +132,8 @@ class Compiler:
     # ------------------------------------------------------------ entry point
     def run(self) -> Compiled:
         self.emit("base", "#defined _act/2.")
+        if self.joint:
+            self.emit("base", f"_grp({JOINT}).")  # one group, even with no action in the state
         self.has_status_rules = any(isinstance(lit, ast.StatusLiteral) for norm in normfile_norms(self.file)
                                     for lit in norm.body)
         for item in self.file.items:
@@ -233,7 +235,8 @@ class Compiler:
             dos = [self.atom(lit.atom) for lit in item.body if isinstance(lit, ast.StatusLiteral)]
         state = [self.literal(lit, None, None) for lit in item.body if not isinstance(lit, ast.StatusLiteral)]
         head = self.atom(item.head) if item.head is not None else "_none"
-        body = ", ".join([f"_univ({a})" for a in dos] + ([f"_univ({head})"] if item.head is not None else []) + state)
+        # The head needs no universe: a required action that cannot be done still counts.
+        body = ", ".join([f"_univ({a})" for a in dos] + state) or "#true"
         self.emit("ground", f"_gac({rid},{_tuple(variables)},{_tuple(tuple(dos))},{head}) :- {body}.")
 
     def _invariant(self, item: ast.Invariant) -> None:
@@ -245,6 +248,7 @@ class Compiler:
         if item.head is not None:
             now.append(self._violated_head(item.head, None, None))
         self.emit("base", f"_ic_now_viol({rid},{_tuple(variables)}) :- {', '.join(filter(None, now))}.")
+        self._ground_invariant(item, rid, variables)
         if not self._mentions_affected(item):
             return  # actions cannot change it: it holds after conc iff it holds now
         for name in ("fss", "cas", "check"):
@@ -256,7 +260,6 @@ class Compiler:
             self.emit(name, f"{part.icv}({rid},{group},{_tuple(variables)}) :- {', '.join(filter(None, body))}.")
         for signature in sorted(self._affected_in(item)):
             self._next_state(signature)
-        self._ground_invariant(item, rid, variables)
 
     def _ground_invariant(self, item: ast.Invariant, rid: str, variables: tuple[str, ...]) -> None:
         """Instances over the atoms a next state can hold; unaffected literals are evaluated now."""

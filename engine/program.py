@@ -408,8 +408,10 @@ class Program:
     def _explain_infeasible(self, compiled: Compiled, group: str, lss: set, state: State | None) -> str:
         result_viol = self._violations(compiled, solver.check_model(
             self._meta, compiled, state_to_text(state), group, lss))
-        detail = "; ".join(v.message for v in result_viol) or "every extension violates a constraint"
-        return f"no feasible status set: the least status set already fails {detail}"
+        if not result_viol:
+            return ("no feasible status set: every extension of the least status set violates an action "
+                    "constraint or an invariant")
+        return "no feasible status set: the least status set already fails " + "; ".join(v.message for v in result_viol)
 
 
 # ---------------------------------------------------------------- helpers

@@ -1,0 +1,240 @@
+"""Differential tests: clingo's answers must equal the plain-Python reference exactly.
+
+Random small programs (tests/strategies.py) are rendered as norm text + a state and, separately,
+as the ground program the reference reads.  For every agent and for joint mode, the engine's
+``lss``, ``cas`` and ``full`` answers and its feasible flags must be those of
+``engine.reference`` (brute force, closure-based CAS test, Algorithm 1), ``Program.check`` must
+agree with ``reference.check`` on random status sets, and the reference must answer the same on
+``Program.ground`` as on the strategy's own ground program.
+
+The engine tests skip hypothesis' shrink phase (one example costs ~50 ms, and shrinking a
+failure took over five minutes); the ``@example`` cases are minimal reproductions of
+disagreements found so far and run first.
+"""
+
+from __future__ import annotations
+
+import random
+import zlib
+from dataclasses import dataclass
+
+import pytest
+from hypothesis import HealthCheck, Phase, example, given, settings
+
+from engine import reference as R
+from engine.ground import GroundProgram, StatusAtom, format_status
+from strategies import Action, Case, Constraint, Invariant, Rule, cases
+
+try:  # the engine's public API; the lead's engine/program.py may not exist yet
+    from engine.program import load
+except ImportError:  # pragma: no cover - only before the engine lands
+    load = None
+
+needs_engine = pytest.mark.skipif(load is None, reason="engine.program.load is not available")
+
+EXAMPLES = 300  # CI runs at least 300 random programs through the engine
+JOINT = "joint"
+FULL_CAP = 5**6  # the most FSSs 6 actions can have (per action: -, F, P, P+Do, P+Do+O)
+
+
+def engine_profile(max_examples: int = EXAMPLES) -> settings:
+    return settings(
+        max_examples=max_examples,
+        deadline=None,
+        derandomize=True,
+        phases=(Phase.explicit, Phase.generate),
+        suppress_health_check=[HealthCheck.too_slow],
+    )
+
+
+def _case(actions, rules=(), constraints=(), invariants=(), facts=(), given_=()) -> Case:
+    return Case(tuple(actions), tuple(rules), tuple(constraints), tuple(invariants), frozenset(facts),
+                frozenset(given_))
+
+
+A1, A2 = "act_a1(a)", "act_a2(a)"
+# A norm's state condition reads the current state S even when an action changes the atom:
+# `action act_a1(a) adds q1. action act_a2(a). norm r1: forbid act_a2(a) when not q1, done act_a1(a).`
+# with q1 in S: r1 never fires, so {act_a1, act_a2} is a CAS.
+NORM_CONDITION_IN_S = _case(
+    [Action(A1, None, (), ((frozenset({"q1"}), frozenset(), ()),)), Action(A2, None, (), ())],
+    rules=[Rule("r1", ("F", A2), ((False, "q1"),), (("Do", A1),))],
+    facts={"q1"},
+)
+# Likewise an action constraint's state literal: `action act_a1(a) deletes q1.
+# constraint c1: never do act_a1(a), q1.` with q1 in S: act_a1 can never be done.
+CONSTRAINT_CONDITION_IN_S = _case(
+    [Action(A1, None, (), ((frozenset(), frozenset({"q1"}), ()),))],
+    constraints=[Constraint("c1", (A1,), None, ((True, "q1"),))],
+    facts={"q1"},
+)
+# Joint mode with an empty domain (`action act_a1(a) for d_a1.`, state {}): {} is feasible.
+JOINT_EMPTY_DOMAIN = _case([Action(A1, "d_a1", (), ())])
+# An invariant that no action affects but S violates makes condition 8 vacuous (Program.ground
+# must keep it): `action act_a1(a) adds q4. invariant i1: never q2. invariant i2: never q4.`, S = {q2}.
+INVARIANT_VIOLATED_NOW = _case(
+    [Action(A1, None, (), ((frozenset({"q4"}), frozenset(), ()),))],
+    invariants=[Invariant("i1", ((True, "q2"),), None), Invariant("i2", ((True, "q4"),), None)],
+    facts={"q2"},
+)
+# A definite action constraint whose head can never be done is not vacuous: act_a1 is impossible.
+# `action act_a1(a). action act_b1(b) for d_b1. constraint c1: do act_b1(b) when do act_a1(a).`
+DEFINITE_HEAD_OUTSIDE = _case(
+    [Action(A1, None, (), ()), Action("act_b1(b)", "d_b1", (), ())],
+    constraints=[Constraint("c1", (A1,), "act_b1(b)", ())],
+)
+REGRESSIONS = (NORM_CONDITION_IN_S, CONSTRAINT_CONDITION_IN_S, JOINT_EMPTY_DOMAIN, INVARIANT_VIOLATED_NOW,
+               DEFINITE_HEAD_OUTSIDE)
+
+
+def regressions(test):
+    for case in reversed(REGRESSIONS):
+        test = example(case)(test)
+    return test
+
+
+@dataclass(frozen=True)
+class Expected:
+    lss: list[str] | None
+    cas: list[list[str]]
+    status_sets: list[list[str]]
+
+    @property
+    def feasible(self) -> bool:
+        return bool(self.status_sets)
+
+
+def _fmt(ss) -> list[str]:
+    return sorted(format_status(a) for a in ss)
+
+
+def expected(gp: GroundProgram, group: str | None) -> Expected:
+    """The reference answers of one group, in the engine's output form."""
+    lss = R.least_status_set(gp, group)
+    fss = R.brute_force_fss(gp, group)
+    return Expected(
+        None if lss is None else _fmt(lss),
+        sorted(sorted(x) for x in R.cas_enumerate(gp, group)),
+        sorted(_fmt(s) for s in fss),
+    )
+
+
+def _groups(gp: GroundProgram) -> list[tuple[str, str | None]]:
+    """(engine's name, reference group) for every per-agent group and the joint group."""
+    return [(a, a) for a in gp.agents()] + [(JOINT, None)]
+
+
+# ---------------------------------------------------------------- the reference against itself
+
+
+def _do(ss) -> frozenset[str]:
+    return frozenset(a for op, a in ss if op == "Do")
+
+
+@settings(max_examples=150, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(cases())
+def test_reference_is_self_consistent(case: Case) -> None:
+    """Brute force, the closure-based CAS test, Prop. 4.2 and Algorithm 12 agree."""
+    gp = case.gp
+    for _, group in _groups(gp):
+        v = R.GroupView.of(gp, group)
+        lss = R.least_status_set(v)
+        fss = R.brute_force_fss(v)
+        projections = sorted({_do(s) for s in fss}, key=sorted)
+        assert R.cas_enumerate(v) == projections
+        assert all(R.check(v, s) == [] for s in fss)
+        if lss is None:
+            assert fss == [] and R.algorithm12(v, group, tau=None) is None
+            continue
+        assert all(lss <= s for s in fss)  # Proposition 4.2
+        # Algorithm 12 stops at the first level: the FSSs adding fewest Do atoms to the LSS
+        low = min((len(_do(s) - _do(lss)) for s in fss), default=None)
+        minimal = R.algorithm12(v, group, tau=None)
+        assert minimal is not None
+        assert sorted(minimal, key=sorted) == [s for s in fss if len(_do(s) - _do(lss)) == low]
+        cas = R.algorithm12(v, group, tau=None, exhaustive=True, project=True)
+        assert cas is not None and sorted({_do(s) for s in cas}, key=sorted) == projections
+        if len(v.actions) <= 4:
+            every = R.algorithm12(v, group, tau=None, exhaustive=True)
+            assert every is not None and sorted(every, key=sorted) == fss
+
+
+# ---------------------------------------------------------------- the engine against the reference
+
+
+@needs_engine
+@engine_profile()
+@regressions
+@given(cases())
+def test_engine_answers_equal_the_reference(case: Case) -> None:
+    """lss, cas, full and the feasible flags, per agent and joint, equal the reference."""
+    prog = load(case.text)
+    want = {name: expected(case.gp, group) for name, group in _groups(case.gp)}
+    for joint in (False, True):
+        names = [JOINT] if joint else case.gp.agents()
+        for mode in ("lss", "cas", "full"):
+            ans = prog.solve(case.state, mode=mode, joint=joint, max_status_sets=FULL_CAP)
+            assert sorted(ans.agents) == sorted(names), (mode, joint)
+            for name in names:
+                got, exp = ans[name], want[name]
+                where = f"{name} mode={mode}\n{case.text}{case.state}"
+                assert got.lss == exp.lss, where
+                assert got.feasible == exp.feasible, where
+                if mode == "cas":
+                    assert got.cas == exp.cas, where
+                if mode == "full":
+                    assert got.status_sets == exp.status_sets, where
+
+
+def _summary(violations) -> set[tuple]:
+    """What both checkers report alike: the condition, its atoms (1-6) and its source (6-8)."""
+    return {(v.condition, tuple(v.atoms) if v.condition <= 6 else (), v.source if v.condition >= 6 else None)
+            for v in violations}
+
+
+def _samples(gp: GroundProgram, group: str | None, rng: random.Random) -> list[frozenset[StatusAtom]]:
+    """A few status sets to check: feasible ones, one-atom perturbations, random subsets."""
+    v = R.GroupView.of(gp, group)
+    universe = sorted(R.status_universe(v.actions) | {r.head for r in v.rules if v.is_outside(r.head)
+                                                        and r.head[0] == "F"})
+    fss = R.brute_force_fss(v)
+    out = rng.sample(fss, min(2, len(fss)))
+    out += [out[0] ^ {rng.choice(universe)}] if out and universe else []
+    out += [frozenset(a for a in universe if rng.random() < 0.3)]
+    return out
+
+
+@needs_engine
+@engine_profile(max_examples=100)
+@regressions
+@given(cases())
+def test_engine_check_equals_the_reference(case: Case) -> None:
+    prog = load(case.text)
+    rng = random.Random(zlib.crc32(case.text.encode()))
+    for name, group in _groups(case.gp):
+        for ss in _samples(case.gp, group, rng):
+            texts = [format_status(a) for a in ss]
+            got = prog.check(case.state, texts, joint=True) if group is None else prog.check(
+                case.state, texts, agent=name)
+            ref = R.check(case.gp, ss, group)
+            where = f"{name} {sorted(texts)}\n{case.text}{case.state}\nengine: {got.violations}\nref: {ref}"
+            assert got.feasible == (ref == []), where
+            assert _summary(got.violations) == _summary(ref), where
+
+
+@needs_engine
+@pytest.mark.skipif(load is None or not hasattr(load("action x(a).\n"), "ground"),
+                    reason="Program.ground is not available")
+@engine_profile(max_examples=100)
+@regressions
+@given(cases())
+def test_engine_ground_program_means_the_strategys(case: Case) -> None:
+    """``Program.ground`` may simplify (drop instances that can never matter), but the reference
+    must answer the same on it as on the strategy's ground program, per agent and joint."""
+    prog = load(case.text)
+    for joint in (False, True):
+        gp = prog.ground(case.state, joint=joint)
+        assert (gp.actions, gp.pre, gp.given) == (case.gp.actions, case.gp.pre, case.gp.given)
+        for name, group in _groups(case.gp):
+            if (group is None) == joint:
+                assert expected(gp, group) == expected(case.gp, group), f"{name}\n{case.text}{case.state}"
