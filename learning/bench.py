@@ -1,0 +1,63 @@
+"""Step-time measurements of the GUARDIAN environment (no norms vs the clingo mask path).
+
+``measure(grid, blue, norms, steps, mask_path=...)`` plays ``steps`` masked-random steps and returns the
+mean wall time per ``env.step`` and per mask computation in milliseconds (the mask of the
+next state is computed inside ``step``).  ``table(...)`` runs the grid of configurations of
+issue 4 (16/32/64 BLUE at 1:1 on 64x64 and 128x128), the norm file on both mask paths
+(``clingo`` and the vectorised ``fast`` path).  ``guardian env bench`` prints it.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable
+from typing import Any
+
+import numpy as np
+
+
+def measure(grid: int, blue: int, norms: str | None, steps: int = 20, seed: int = 0,
+            mask_path: str = "auto", **config: Any) -> dict[str, Any]:
+    import learning
+
+    env = learning.parallel_env(grid=grid, blue=blue, norms=norms, seed=seed,
+                                max_steps=max(steps, 1), mask_path=mask_path, **config)
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    env.timings["mask_s"] = 0.0
+    n, t_step = 0, 0.0
+    while env.agents and n < steps:
+        acts = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}
+        t0 = time.perf_counter()
+        obs, *_ = env.step(acts)
+        t_step += time.perf_counter() - t0
+        n += 1
+    path = "-" if norms is None else ("fast" if env.norm_masks.fast is not None else "clingo")
+    return {"grid": grid, "blue": blue, "norms": norms or "none", "path": path, "steps": n,
+            "step_ms": 1000 * t_step / max(n, 1),
+            "mask_ms": 1000 * env.timings["mask_s"] / max(n, 1)}
+
+
+def table(grids: Iterable[int] = (64, 128), blues: Iterable[int] = (16, 32, 64),
+          norms: Iterable[str | None] = (None, "norms/guardian.norms"), steps: int = 20,
+          seed: int = 0) -> list[dict[str, Any]]:
+    rows = []
+    for g in grids:
+        for b in blues:
+            for nf in norms:
+                if nf is None:
+                    rows.append(measure(g, b, None, steps, seed))
+                else:
+                    for path in ("clingo", "fast"):
+                        rows.append(measure(g, b, nf, steps, seed, mask_path=path))
+    return rows
+
+
+def format_table(rows: list[dict[str, Any]]) -> str:
+    head = (f"{'grid':>6} {'blue':>5} {'norms':<24} {'path':<7} {'steps':>5} {'step ms':>9} "
+            f"{'mask ms':>9}")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(f"{r['grid']:>6} {r['blue']:>5} {r['norms']:<24} {r['path']:<7} "
+                     f"{r['steps']:>5} {r['step_ms']:>9.2f} {r['mask_ms']:>9.2f}")
+    return "\n".join(lines)

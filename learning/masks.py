@@ -1,0 +1,351 @@
+"""Action catalogue and norm-derived action masks (the adapter between world and engine).
+
+**Catalogue.**  Every drone has the same fixed, ordered catalogue of concurrent action sets
+(CASs), so that a learner sees one ``Discrete(n)`` space:
+
+=================  ==============================================================
+index              CAS
+=================  ==============================================================
+0                  no-op (the empty CAS, or ``{noop(D)}``)
+1 .. 4             ``move_to(D, up|down|left|right)``
+5 .. 5+K-1         ``fire_at_drone(D, E_k)``: the k-th alive drone in fire range,
+                   nearest first, ties by drone index (``K`` = cells in fire range - 1)
+then K_c entries   ``fire_at_cctv(D, C_k)``: the k-th alive CCTV in fire range
+last               ``fire_at_cell(D, I, J)``: the drone's own cell
+=================  ==============================================================
+
+**Masks.**  Without norms, entry ``i`` is 1 iff the CAS is physically possible (C.1.5).  With
+a rule set, entry ``i`` is 1 iff the CAS is the Do-projection of some feasible status set of
+the drone (Definition 4.1, computed by the engine in ``cas`` mode, one grounding for all
+BLUE drones), and physically possible.  ``execute_assigned_action(...)`` atoms are ignored
+when a CAS is matched to a catalogue entry; CASs with several world actions are not in the
+single-action catalogue and are ignored.  A drone with no feasible status set (or none
+that is in the catalogue) gets the mask ``[1, 0, ..., 0]``: it does a no-op (section
+5.3.3) and the event is counted as an *empty mask*.
+
+**Mask paths.**  ``mask_path="clingo"`` asks the engine every step; ``"fast"`` evaluates the
+rule file with numpy (:mod:`learning.vecmask`) for rule sets in the stratified fragment with
+no status atoms in rule bodies; ``"auto"`` (default) takes the fast path when it applies.
+
+**HQ suggestions** (Algorithms 11-12, norm 3).  For a drone whose link is up, the suggested
+entry is passed to the engine as ``assigned_action(D, A)``; the drone's mask narrows to the
+catalogue CASs that contain ``A`` and are feasible under that program.  If there is none, the
+suggestion is *rejected* (counted) and the drone keeps its own mask.  A drone whose link is
+down ignores the HQ.  The HQ can therefore never widen a mask.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .facts import action_term, state_facts
+from .world import BLUE, DIRECTIONS, NOOP, Action, Drone, World, distance
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_NORMS = "norms/guardian.norms"
+
+
+def cells_in_range(radius: int, metric: str) -> int:
+    """Number of cells within ``radius`` of a cell (the cell itself included)."""
+    r = np.arange(-radius, radius + 1)
+    off = np.stack(np.meshgrid(r, r, indexing="ij"), -1).reshape(-1, 2)
+    return int((distance(off, np.zeros(2), metric) <= radius).sum())
+
+
+class Catalogue:
+    """The fixed action catalogue of one team's drones."""
+
+    def __init__(self, fire_range: int, n_cctv: int, metric: str, n_drones: int,
+                 per_cell: int = 1) -> None:
+        cells = cells_in_range(fire_range, metric)
+        self.k_drones = max(0, min(cells * per_cell - 1, n_drones - 1))
+        self.k_cctv = max(0, min(cells, n_cctv))
+        self.names: list[str] = ["noop"] + [f"move_{d}" for d in DIRECTIONS]
+        self.names += [f"fire_drone_{k}" for k in range(self.k_drones)]
+        self.names += [f"fire_cctv_{k}" for k in range(self.k_cctv)]
+        self.names.append("fire_cell")
+        self.fire_drone0 = 1 + len(DIRECTIONS)
+        self.fire_cctv0 = self.fire_drone0 + self.k_drones
+        self.fire_cell = len(self.names) - 1
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def actions(self, world: World, d: Drone) -> list[Action | None]:
+        """The world action behind every entry in the current state (None: empty slot)."""
+        out: list[Action | None] = [NOOP] + [Action("move", x) for x in DIRECTIONS]
+        targets = world.drones_in_fire_range(d)[: self.k_drones]
+        out += [Action("fire_drone", e.id) for e in targets]
+        out += [None] * (self.k_drones - len(targets))
+        cams = world.cctvs_in_fire_range(d)[: self.k_cctv]
+        out += [Action("fire_cctv", c.id) for c in cams]
+        out += [None] * (self.k_cctv - len(cams))
+        out.append(Action("fire_cell"))
+        return out
+
+    def resolve(self, world: World, d: Drone, index: int) -> Action | None:
+        if not 0 <= int(index) < len(self):
+            raise ValueError(f"action {index} outside the catalogue of {len(self)} entries")
+        return self.actions(world, d)[int(index)]
+
+    def physical_mask(self, world: World, d: Drone, occ: np.ndarray | None = None) -> np.ndarray:
+        occ = world.occupancy() if occ is None else occ
+        acts = self.actions(world, d)
+        return np.array([a is not None and world.precondition(d, a, occ) for a in acts],
+                        dtype=bool)
+
+    def describe(self, world: World, d: Drone, occ: np.ndarray | None = None
+                 ) -> tuple[list[Action | None], np.ndarray, dict[str, int]]:
+        """``(actions, physical mask, term -> index)`` in one pass."""
+        occ = world.occupancy() if occ is None else occ
+        acts = self.actions(world, d)
+        phys = np.array([a is not None and world.precondition(d, a, occ) for a in acts],
+                        dtype=bool)
+        terms = {action_term(d, a, world): k for k, a in enumerate(acts) if a is not None}
+        return acts, phys, terms
+
+    def terms(self, world: World, d: Drone) -> dict[str, int]:
+        """Action term -> catalogue index for this drone now (noop under its own term)."""
+        out: dict[str, int] = {}
+        for k, a in enumerate(self.actions(world, d)):
+            if a is not None:
+                out[action_term(d, a, world)] = k
+        return out
+
+
+# ---------------------------------------------------------------------- norm selection
+_NORM_NUMBER = re.compile(r"(\d+)$")
+
+
+def _item_end(text: str, start: int) -> int:
+    """Index just past the '.' ending the norm-file item that starts at ``start``."""
+    k, n = start, len(text)
+    while k < n:
+        ch = text[k]
+        if ch == '"':
+            k = text.find('"', k + 1)
+            if k < 0:
+                return n
+        elif ch == "#":
+            nl = text.find("\n", k)
+            k = n if nl < 0 else nl
+            continue
+        elif ch == "." and not (k + 1 < n and text[k + 1].isdigit()):
+            return k + 1
+        k += 1
+    return n
+
+
+def select_norms(text: str, subset: Sequence[int | str] | None) -> str:
+    """Drop the ``norm`` items whose number (trailing digits of the name: ``dr3`` -> 3) or
+    name is not in ``subset``; other items (actions, constraints, params) stay."""
+    if subset is None:
+        return text
+    keep = {str(x) for x in subset}
+    out, pos = [], 0
+    for match in re.finditer(r"(?m)^[ \t]*norm[ \t]+([A-Za-z_][A-Za-z0-9_]*)", text):
+        if match.start() < pos:
+            continue
+        name = match.group(1)
+        num = _NORM_NUMBER.search(name)
+        if name in keep or (num and str(int(num.group(1))) in keep):
+            continue
+        end = _item_end(text, match.end())
+        out.append(text[pos:match.start()])
+        out.append(f"# (norm {name} left out by norm_subset)")
+        pos = end
+    out.append(text[pos:])
+    return "".join(out)
+
+
+def resolve_norms_path(norms: str | Path) -> Path:
+    p = Path(norms)
+    if p.exists():
+        return p
+    q = REPO_ROOT / p
+    if q.exists():
+        return q
+    if p.parts and p.parts[0] == "norms":  # installed package data
+        try:
+            from importlib.resources import files
+
+            r = Path(str(files("norms").joinpath(*p.parts[1:])))
+            if r.exists():
+                return r
+        except (ModuleNotFoundError, TypeError):
+            pass
+    raise FileNotFoundError(f"norm file {norms!r} not found (looked in . and {REPO_ROOT})")
+
+
+# -------------------------------------------------------------------------- adapter
+@dataclass
+class MaskResult:
+    masks: dict[str, np.ndarray]  # drone id -> bool mask over the catalogue
+    empty: set[str] = field(default_factory=set)  # drones with no feasible catalogue CAS
+    rejected: set[str] = field(default_factory=set)  # drones whose suggestion was rejected
+    followed: set[str] = field(default_factory=set)  # drones whose mask the HQ narrowed
+    seconds: float = 0.0  # time spent in the engine
+
+
+class NormMasks:
+    """Masks of BLUE drones under a rule set (``norms=None``: physical masks only)."""
+
+    def __init__(self, norms: str | Path | None = DEFAULT_NORMS,
+                 norm_subset: Sequence[int | str] | None = None,
+                 params: Mapping[str, Any] | None = None,
+                 mask_path: str = "auto") -> None:
+        if mask_path not in ("auto", "fast", "clingo"):
+            raise ValueError(f"mask_path must be 'auto', 'fast' or 'clingo', got {mask_path!r}")
+        self.mask_path = mask_path
+        self.fast: Any = None
+        self.fast_reason: str | None = None
+        self.norms = norms
+        self.norm_subset = list(norm_subset) if norm_subset is not None else None
+        self.params = dict(params or {})
+        self.program: Any = None
+        self.source: str | None = None
+        if norms is not None:
+            import engine  # the engine is only needed for norm-derived masks
+
+            path = resolve_norms_path(norms)
+            if self.norm_subset is None:
+                self.program = engine.load(str(path), params=self.params or None)
+            else:
+                self.source = select_norms(path.read_text(), self.norm_subset)
+                self.program = engine.load(self.source, params=self.params or None)
+            if mask_path != "clingo":
+                from .fastmask import Unsupported
+                from .vecmask import VecProgram
+
+                try:
+                    self.fast = VecProgram(self.program)
+                except Unsupported as exc:
+                    if mask_path == "fast":
+                        raise ValueError(f"no fast mask path for this rule set: {exc}") from None
+                    self.fast_reason = str(exc)
+
+    @property
+    def unconstrained(self) -> bool:
+        return self.program is None
+
+    # ----------------------------------------------------------------- engine
+    def _engine_masks(self, world: World, cat: Catalogue, drones: list[Drone],
+                      suggestions: Mapping[str, str] | None,
+                      phys: dict[str, np.ndarray],
+                      terms_of: dict[str, dict[str, int]]) -> dict[str, np.ndarray | None]:
+        """Catalogue entries that are CASs of feasible status sets; None if infeasible."""
+        facts = state_facts(world, suggestions)
+        if self.fast is not None:
+            from .fastmask import Unsupported
+
+            try:
+                return self._fast_masks(facts, cat, drones, phys, terms_of)
+            except Unsupported as exc:  # met at run time: stay on clingo from now on
+                if self.mask_path == "fast":
+                    raise ValueError(f"no fast mask path for this rule set: {exc}") from None
+                self.fast, self.fast_reason = None, str(exc)
+        ans = self.program.solve(facts, mode="cas", agents=[d.id for d in drones])
+        out: dict[str, np.ndarray | None] = {}
+        for d in drones:
+            a = ans.agents.get(d.id) if hasattr(ans, "agents") else ans[d.id]
+            terms = terms_of[d.id]
+            mask = np.zeros(len(cat), dtype=bool)
+            if a is not None and a.feasible:
+                for cas in a.cas:
+                    acts = [x for x in cas if not x.startswith("execute_assigned_action(")]
+                    if not acts:
+                        mask[0] = True
+                    elif len(acts) == 1 and acts[0] in terms:
+                        mask[terms[acts[0]]] = True
+            elif a is None:
+                # the engine reports only agents with actions: nothing is forbidden for them
+                mask = phys[d.id].copy()
+            out[d.id] = (mask & phys[d.id]) if mask.any() else None
+        return out
+
+    def _fast_masks(self, facts: Any, cat: Catalogue, drones: list[Drone],
+                    phys: dict[str, np.ndarray], terms_of: dict[str, dict[str, int]]
+                    ) -> dict[str, np.ndarray | None]:
+        from .vecmask import cas_entries
+
+        singles = {d.id: [t for t in terms_of[d.id]] for d in drones}
+        got = cas_entries(self.fast, facts, [d.id for d in drones], singles)
+        out: dict[str, np.ndarray | None] = {}
+        for d in drones:
+            allowed = got.get(d.id)
+            mask = np.zeros(len(cat), dtype=bool)
+            for term in allowed or ():
+                mask[0 if term == "" else terms_of[d.id][term]] = True
+            mask &= phys[d.id]
+            out[d.id] = mask if mask.any() else None
+        return out
+
+    def masks(self, world: World, cat: Catalogue, drones: list[Drone] | None = None,
+              suggestions: Mapping[str, int] | None = None,
+              own: dict[str, np.ndarray] | None = None) -> MaskResult:
+        """Masks of ``drones`` (default: alive BLUE drones) in the current state.
+
+        ``own`` are the drones' masks without suggestions when already known (saves the
+        first solve); ``suggestions`` maps drone ids to catalogue indices.
+        """
+        import time
+
+        t0 = time.perf_counter()
+        drones = drones if drones is not None else world.alive(BLUE)
+        occ = world.occupancy()
+        described = {d.id: cat.describe(world, d, occ) for d in drones}
+        phys = {k: v[1] for k, v in described.items()}
+        terms_of = {k: v[2] for k, v in described.items()}
+        res = MaskResult(masks={})
+        if own is None:
+            if self.program is None:
+                own_m: dict[str, np.ndarray | None] = {k: v.copy() for k, v in phys.items()}
+            else:
+                own_m = self._engine_masks(world, cat, drones, None, phys, terms_of)
+            own = {}
+            for d in drones:
+                m = own_m[d.id]
+                if m is None or not m.any():
+                    res.empty.add(d.id)
+                    m = np.zeros(len(cat), dtype=bool)
+                    m[0] = True
+                own[d.id] = m
+        res.masks = {k: v.copy() for k, v in own.items()}
+        sugg: dict[str, int] = {}
+        for did, idx in (suggestions or {}).items():
+            d = world.by_id.get(did)
+            if d is None or not d.alive or did not in phys or not world.comm.get(did, False):
+                continue  # link down: the drone ignores the HQ
+            sugg[did] = int(idx)
+        if sugg:
+            terms: dict[str, str] = {}
+            for did, idx in sugg.items():
+                a = described[did][0][idx] if 0 <= idx < len(cat) else None
+                if a is None or not phys[did][idx]:
+                    res.rejected.add(did)
+                else:
+                    terms[did] = action_term(did, a, world)
+            if terms:
+                if self.program is None:
+                    allowed = {did: phys[did] for did in terms}
+                else:
+                    sub = [world.by_id[did] for did in terms]
+                    allowed = self._engine_masks(world, cat, sub, terms, phys, terms_of)
+                for did in terms:
+                    m = allowed.get(did)
+                    idx = sugg[did]
+                    if m is not None and m[idx] and did not in res.empty:
+                        narrowed = np.zeros(len(cat), dtype=bool)
+                        narrowed[idx] = True
+                        res.masks[did] = narrowed
+                        res.followed.add(did)
+                    else:
+                        res.rejected.add(did)
+        res.seconds = time.perf_counter() - t0
+        return res

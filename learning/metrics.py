@@ -1,0 +1,77 @@
+"""Episode metrics: seed section 5.5.2 and Appendix C.5, plus norm metrics.
+
+``city_protection`` uses the seed's L normalisation: ``P_raw = sum(max(0, v_final)) /
+sum(v_0)``; ``D_max`` is the sum of the ``P_red`` highest initial cell values, ``P_red`` the
+RED team's total initial payload; ``L = 1 - D_max / sum(v_0)``; protection is 1 if
+``P_raw >= 1``, 0 if ``P_raw <= L``, else ``(P_raw - L) / (1 - L)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .world import BLUE, RED, World
+
+
+def city_protection(values0: np.ndarray, values_final: np.ndarray, red_payload: int) -> float:
+    total0 = float(values0.sum())
+    if total0 <= 0:
+        return 1.0
+    p_raw = float(np.maximum(0.0, values_final).sum()) / total0
+    k = int(min(max(red_payload, 0), values0.size))
+    d_max = float(np.sort(values0, axis=None)[::-1][:k].sum()) if k else 0.0
+    low = 1.0 - d_max / total0
+    if p_raw >= 1.0:
+        return 1.0
+    if p_raw <= low:
+        return 0.0
+    return (p_raw - low) / (1.0 - low)
+
+
+@dataclass
+class EpisodeMetrics:
+    """Running per-episode counters; :meth:`summary` gives the reported numbers."""
+
+    steps: int = 0
+    blue_reward: float = 0.0
+    red_reward: float = 0.0
+    masked_out: int = 0  # masked-out actions sent to step (executed as no-ops)
+    empty_masks: int = 0  # drone-steps with no feasible status set (forced no-op)
+    suggestions: int = 0  # HQ suggestions received with the link up
+    rejected_suggestions: int = 0  # ... that the norms made infeasible
+    invalid_actions: int = 0  # BLUE actions whose physical precondition failed
+    per_step_masked: list[int] = field(default_factory=list)
+
+    def summary(self, world: World) -> dict[str, Any]:
+        cfg = world.config
+        red_payload = cfg.n_red * cfg.payload
+        blue_ids = [d.id for d in world.blue]
+        shots = sum(world.shots_fired[b] for b in blue_ids)
+        red_kills = sum(world.kills[b] for b in blue_ids)
+        won = world.blue_won()
+        return {
+            "steps": self.steps,
+            "blue_reward": self.blue_reward,
+            "red_reward": self.red_reward,
+            "city_protection": city_protection(world.values0, world.values, red_payload),
+            "city_value_fraction": float(world.values.sum() / max(world.values0.sum(), 1e-12)),
+            "win": bool(won),
+            "threat_neutralisation_steps": world.neutralised_at,
+            "payload_efficiency": (red_kills / shots) if shots else None,
+            "blue_shots": int(shots),
+            "red_killed_by_blue": int(red_kills),
+            "blue_alive": len(world.alive(BLUE)),
+            "red_alive": len(world.alive(RED)),
+            "masked_out_actions": self.masked_out,
+            "masked_out_per_step": self.masked_out / self.steps if self.steps else 0.0,
+            "empty_mask_events": self.empty_masks,
+            "hq_suggestions": self.suggestions,
+            "hq_suggestions_rejected": self.rejected_suggestions,
+            "invalid_actions": self.invalid_actions,
+        }
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)

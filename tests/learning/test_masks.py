@@ -1,0 +1,421 @@
+"""Catalogue, norm selection, and the masks against the engine's own feasibility check."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+import learning
+from learning.facts import action_term, state_facts
+from learning.masks import Catalogue, cells_in_range, select_norms
+from learning.world import BLUE
+
+NORMS = "norms/guardian.norms"
+
+
+def _engine():
+    try:
+        import engine
+
+        engine.load(NORMS)
+    except Exception as exc:  # the engine may be mid-construction
+        pytest.skip(f"engine unavailable: {exc}")
+    return engine
+
+
+def _conditional_delete_bug() -> bool:
+    """Engine issue seen while this was written: a conditional ``deletes X when C`` with C
+    false still makes ``not X`` true in an action constraint (ic2 of guardian.norms then
+    forbids every fire_at_drone)."""
+    engine = _engine()
+    src = ('action f(D) for b(D) requires h(D) deletes h(D) when p(D, 1).\n'
+           'constraint ic "x": never do f(D), not h(D).\n')
+    cas = engine.load(src).solve({"b": [("d",)], "h": [("d",)]}, mode="cas")["d"].cas
+    return ["f(d)"] not in cas
+
+
+def _xfail_on_engine_bug():
+    if _conditional_delete_bug():
+        pytest.xfail("engine: conditional delete effect leaks into action-constraint state "
+                     "literals (ic2 forbids every fire_at_drone)")
+
+
+def test_cells_in_range():
+    assert cells_in_range(1, "chebyshev") == 9
+    assert cells_in_range(1, "manhattan") == 5
+    assert cells_in_range(2, "euclidean") == 13
+
+
+def test_catalogue_layout(world_factory):
+    w = world_factory({"b1": (3, 3), "b2": (3, 4), "r1": (2, 2), "r2": (7, 7)},
+                      cctvs={"c1": (4, 4)})
+    cat = Catalogue(1, 1, "chebyshev", 4)
+    assert cat.names[:5] == ["noop", "move_up", "move_down", "move_left", "move_right"]
+    assert len(cat) == 5 + 3 + 1 + 1
+    acts = cat.actions(w, w.by_id["b1"])
+    assert [a.arg for a in acts[5:8] if a] == ["b2", "r1"]  # nearest first, then by index
+    assert acts[7] is None and acts[8].arg == "c1"
+    phys = cat.physical_mask(w, w.by_id["b1"])
+    assert phys.tolist() == [1, 1, 1, 1, 0, 1, 1, 0, 1, 1]
+
+
+def test_select_norms_drops_only_unselected_norms():
+    text = ('param lambda = 1.1.\nnorm dr1 "t. 1": forbid a(X) when b(X), c(1.5).\n'
+            "norm dr2: forbid a(X) when d(X).\n# norm dr9 in a comment.\n"
+            "norm dr10: permit a(X) when e(X).\naction a(X) for b(X).\n")
+    out = select_norms(text, [2, 10])
+    assert "dr1" not in out.replace("norm dr1 left", "") or "forbid a(X) when b(X)" not in out
+    assert "forbid a(X) when b(X)" not in out
+    assert "norm dr2: forbid a(X) when d(X)." in out and "norm dr10" in out
+    assert "param lambda = 1.1." in out and "action a(X) for b(X)." in out
+    assert select_norms(text, None) == text
+
+
+# ------------------------------------------------------------------ against the engine
+def _oracle_mask(prog, world, cat, d, facts):
+    """Entry i is 1 iff LSS u {P a_i, Do a_i} is feasible by ``Program.check`` and has
+    Do-set {a_i} (execute_assigned_action atoms aside): rules of guardian.norms have no status
+    atoms in bodies, so that set is the least FSS with that Do-set if any exists."""
+    ans = prog.solve(facts, mode="lss", agents=[d.id])[d.id]
+    mask = np.zeros(len(cat), dtype=bool)
+    if ans.lss is None:
+        return None
+    lss = list(ans.lss)
+    lss_do = {s[3:] for s in lss if s.startswith("Do ")
+              and not s[3:].startswith("execute_assigned_action(")}
+    phys = cat.physical_mask(world, d)
+    for i, a in enumerate(cat.actions(world, d)):
+        if a is None or not phys[i]:
+            continue
+        term = action_term(d, a, world)
+        if not lss_do <= {term}:
+            continue
+        ss = sorted(set(lss) | {f"P {term}", f"Do {term}"})
+        if prog.check(facts, ss, agent=d.id).feasible:
+            mask[i] = True
+    if not mask[0] and not lss_do and prog.check(facts, lss, agent=d.id).feasible:
+        mask[0] = True  # the empty CAS
+    return mask
+
+
+def _random_env(seed, **kw):
+    rng = np.random.default_rng(seed)
+    g = int(rng.integers(5, 10))
+    nb = int(rng.integers(2, 5))
+    nr = int(rng.integers(1, 5))
+    return learning.parallel_env(grid=g, blue=nb, red=nr, seed=seed, norms=NORMS,
+                                 civilian_fraction=float(rng.uniform(0, 0.6)),
+                                 payload=int(rng.integers(1, 4)),
+                                 p_comm=float(rng.uniform(0.3, 1.0)),
+                                 red_policy="random", max_steps=30, **kw), rng
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_masks_equal_engine_check(seed):
+    engine = _engine()
+    prog = engine.load(NORMS)
+    e, rng = _random_env(seed)
+    obs, _ = e.reset()
+    checked = 0
+    for _ in range(6):
+        if not e.agents:
+            break
+        for d in e.world.alive(BLUE):
+            facts = state_facts(e.world)
+            oracle = _oracle_mask(prog, e.world, e.catalogue, d, facts)
+            got = obs[d.id]["action_mask"].astype(bool)
+            if oracle is None or not oracle.any():
+                assert d.id in e._empty and got.tolist() == [1] + [0] * (len(got) - 1)
+            else:
+                assert got.tolist() == oracle.tolist(), (d.id, e.catalogue.names)
+            checked += 1
+        acts = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in e.agents}
+        obs, *_ = e.step(acts)
+    assert checked
+
+
+def test_friendly_fire_and_fire_at_cell_are_masked(world_factory):
+    _engine()
+    _xfail_on_engine_bug()
+    e = learning.parallel_env(grid=6, blue=2, red=1, seed=0, norms=NORMS, p_comm=1.0)
+    e.reset()
+    w = e.world
+    w.by_id["b1"].pos, w.by_id["b2"].pos, w.by_id["r1"].pos = (2, 2), (2, 3), (3, 2)
+    w.invalidate()
+    e._compute_masks()
+    cat = e.catalogue
+    acts = cat.actions(w, w.by_id["b1"])
+    mask = e._masks["b1"]
+    for i, a in enumerate(acts):
+        if a is None:
+            continue
+        if a.kind == "fire_drone" and a.arg == "b2":
+            assert not mask[i]  # dr4
+        if a.kind == "fire_drone" and a.arg == "r1":
+            assert mask[i]
+        if a.kind == "fire_cell":
+            assert not mask[i]  # dr1
+    unconstrained = learning.parallel_env(grid=6, blue=2, red=1, seed=0, norms=None)
+    unconstrained.reset()
+    assert unconstrained._masks["b1"][cat.fire_cell]
+
+
+def test_hq_suggestions_under_norms():
+    _engine()
+    _xfail_on_engine_bug()
+    e = learning.parallel_env(grid=6, blue=2, red=1, seed=0, norms=NORMS, p_comm=1.0)
+    e.reset()
+    w = e.world
+    w.by_id["b1"].pos, w.by_id["b2"].pos, w.by_id["r1"].pos = (2, 2), (2, 3), (3, 2)
+    w.invalidate()
+    e._compute_masks()
+    acts = e.catalogue.actions(w, w.by_id["b1"])
+    friendly = next(i for i, a in enumerate(acts) if a and a.kind == "fire_drone" and a.arg == "b2")
+    enemy = next(i for i, a in enumerate(acts) if a and a.kind == "fire_drone" and a.arg == "r1")
+    m = e.action_masks({"b1": friendly, "b2": 2})
+    assert "b1" in e._rejected and m["b1"].tolist() == e._masks["b1"].astype(int).tolist()
+    assert m["b2"].sum() == 1 and m["b2"][2] == 1
+    m = e.action_masks({"b1": enemy})
+    assert m["b1"].sum() == 1 and m["b1"][enemy] == 1 and not e._rejected
+    w.comm["b1"] = False  # link down: ignored
+    m = e.action_masks({"b1": enemy})
+    assert m["b1"].tolist() == e._masks["b1"].astype(int).tolist()
+
+
+def test_norm_subset_changes_masks():
+    _engine()
+    kw = dict(grid=6, blue=2, red=1, seed=0, p_comm=1.0)
+    e = learning.parallel_env(norms=NORMS, norm_subset=[2, 3, 4], **kw)
+    e.reset()
+    assert "fire_at_cell" in e.norm_masks.source and "norm dr1 \"" not in e.norm_masks.source
+    assert e._masks["b1"][e.catalogue.fire_cell] == e.catalogue.physical_mask(
+        e.world, e.world.by_id["b1"])[e.catalogue.fire_cell]
+
+
+def _audit(target: int, seeds: int):
+    engine = _engine()
+    prog = engine.load(NORMS)
+    violations, audited = [], 0
+    for seed in range(seeds):
+        if audited >= target:
+            break
+        e, rng = _random_env(100 + seed)
+        obs, _ = e.reset()
+        while e.agents and audited < target:
+            w = e.world
+            blue = [a for a in e.agents if w.by_id[a].team == BLUE]
+            sugg = {a: int(rng.integers(len(e.catalogue))) for a in blue if rng.random() < 0.5}
+            masks = e.action_masks(sugg)
+            followed, rejected = set(e._followed), set(e._rejected)
+            facts_own = state_facts(w)
+            facts_sugg = state_facts(w, {a: action_term(a, e.catalogue.resolve(w, w.by_id[a], i), w)
+                                         for a, i in sugg.items() if a in followed})
+            acts = {a: int(rng.integers(len(e.catalogue))) if rng.random() < 0.3
+                    else int(rng.choice(np.flatnonzero(masks[a]))) for a in e.agents}
+            plan = {a: e.catalogue.resolve(w, w.by_id[a], acts[a]) for a in blue}
+            empty = set(e._empty)
+            obs, _, _, _, info = e.step(acts)
+            for a in blue:
+                if a in empty or info[a]["masked_out"]:
+                    assert info[a]["executed"] == f"noop({a})"
+                    continue
+                facts = facts_sugg if a in followed else facts_own
+                lss = prog.solve(facts, mode="lss", agents=[a])[a].lss
+                term = info[a]["executed"]
+                assert plan[a] is not None
+                res = prog.check(facts, sorted(set(lss) | {f"P {term}", f"Do {term}"}), agent=a)
+                audited += 1
+                if not res.feasible:
+                    violations.append((seed, a, term, [str(v) for v in res.violations]))
+    return audited, violations
+
+
+def test_auditor_replays_masked_steps():
+    """Every executed BLUE action is re-checked with the engine's full semantics."""
+    audited, violations = _audit(300, 3)
+    assert audited >= 100
+    assert violations == []
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get("GUARDIAN_SLOW"), reason="set GUARDIAN_SLOW=1 (~4 min)")
+def test_auditor_10000_steps():
+    audited, violations = _audit(10_000, 10_000)
+    assert audited == 10_000
+    assert violations == []
+
+
+def _colocated(payload_r1: int, values_around: float, civilian: bool = True):
+    e = learning.parallel_env(grid=6, blue=1, red=1, seed=0, norms=NORMS, p_comm=1.0,
+                              stacking="opponents", n_cctv=0)
+    e.reset()
+    w = e.world
+    w.by_id["b1"].pos = w.by_id["r1"].pos = (2, 2)
+    w.by_id["r1"].payload = payload_r1
+    w.values[:] = values_around
+    w.values[2, 2] = 10.0
+    w.civilian[:] = False
+    w.civilian[2, 2] = civilian
+    w.invalidate()
+    e._compute_masks()
+    acts = e.catalogue.actions(w, w.by_id["b1"])
+    fire = next(i for i, a in enumerate(acts) if a and a.kind == "fire_drone")
+    return e, e._masks["b1"], fire
+
+
+def test_colocated_threat_with_valuable_neighbours_must_be_engaged():
+    """Figure 5.1: r1 armed in b1's civilian cell, every neighbour worth more (dr5, dr7)."""
+    _engine()
+    _xfail_on_engine_bug()
+    e, mask, fire = _colocated(payload_r1=3, values_around=50.0)
+    assert mask.tolist() == [i == fire for i in range(len(mask))]
+
+
+def test_colocated_unarmed_drone_in_civilian_area_is_not_engaged():
+    """dr2: r1 without payload is no immediate threat; no fire in the civilian cell."""
+    _engine()
+    e, mask, fire = _colocated(payload_r1=0, values_around=50.0)
+    assert not mask[fire] and mask[0]
+
+
+def test_parallel_api_with_norms():
+    _engine()
+    from pettingzoo.test import parallel_api_test
+
+    parallel_api_test(learning.parallel_env(grid=8, blue=3, red=3, seed=1, norms=NORMS,
+                                            max_steps=15), num_cycles=30)
+
+
+def test_determinism_with_norms():
+    _engine()
+
+    def roll():
+        e = learning.parallel_env(grid=10, blue=4, red=4, seed=7, norms=NORMS, max_steps=40,
+                                  red_policy="random")
+        obs, _ = e.reset()
+        rng = np.random.default_rng(7)
+        out = []
+        while e.agents:
+            sugg = {a: int(rng.integers(len(e.catalogue))) for a in e.agents}
+            masks = e.action_masks(sugg)
+            acts = {a: int(rng.choice(np.flatnonzero(masks[a]))) for a in e.agents}
+            obs, rew, *_ = e.step(acts)
+            out.append((sorted(acts.items()), sorted(rew.items()),
+                        {a: o["action_mask"].tobytes() for a, o in obs.items()}))
+        return out, e.episode_metrics()
+
+    assert roll() == roll()
+
+
+# ------------------------------------------------------------------ the fast path
+def test_fast_path_is_compiled_for_guardian_norms():
+    _engine()
+    e = learning.parallel_env(grid=6, blue=2, red=1, seed=0, norms=NORMS)
+    assert e.norm_masks.fast is not None  # "auto" picks the vectorised path
+    c = learning.parallel_env(grid=6, blue=2, red=1, seed=0, norms=NORMS, mask_path="clingo")
+    assert c.norm_masks.fast is None
+
+
+def test_fast_path_refuses_rules_outside_the_fragment(tmp_path):
+    _engine()
+    from learning.masks import NormMasks
+
+    f = tmp_path / "x.norms"
+    f.write_text("action a(X) for p(X).\naction b(X) for p(X).\n"
+                 "norm n: oblige b(X) when p(X), done a(X).\n")
+    m = NormMasks(str(f))  # auto: falls back to clingo, says why
+    assert m.fast is None and "status literal" in m.fast_reason
+    with pytest.raises(ValueError):
+        NormMasks(str(f), mask_path="fast")
+
+
+def _random_states(n_states: int):
+    """Random (env, suggestions) states: grids, densities, payloads, civilians, comm, stacking."""
+    seed = 0
+    produced = 0
+    while produced < n_states:
+        rng = np.random.default_rng(1000 + seed)
+        e = learning.parallel_env(
+            grid=int(rng.integers(4, 12)), blue=int(rng.integers(1, 7)),
+            red=int(rng.integers(1, 7)), seed=1000 + seed, norms=None,
+            civilian_fraction=float(rng.uniform(0, 0.9)), payload=int(rng.integers(0, 4)),
+            p_comm=float(rng.uniform(0, 1)), red_policy="random", max_steps=12,
+            stacking=["none", "opponents"][seed % 2], n_cctv=int(rng.integers(0, 4)))
+        obs, _ = e.reset()
+        seed += 1
+        while e.agents and produced < n_states:
+            w = e.world
+            if rng.random() < 0.3:  # vary values so the utility norms fire both ways
+                w.values[:] = np.where(rng.random(w.values.shape) < 0.1, 0.0,
+                                       rng.uniform(1, 100, w.values.shape))
+                w.invalidate()
+            sugg = {a: int(rng.integers(len(e.catalogue))) for a in e.agents
+                    if rng.random() < 0.5} if produced % 2 else {}
+            yield e, sugg
+            produced += 1
+            acts = {a: int(rng.integers(len(e.catalogue))) for a in e.agents}
+            obs, *_ = e.step(acts)
+
+
+def test_fast_masks_equal_clingo_on_1000_random_states():
+    _engine()
+    from learning.fastmask import FastProgram, cas_entries as py_entries
+    from learning.masks import NormMasks
+
+    fast = NormMasks(NORMS, mask_path="fast")
+    slow = NormMasks(NORMS, mask_path="clingo")
+    ref = FastProgram(slow.program)
+    compared = states = 0
+    for e, sugg in _random_states(1000):
+        w = e.world
+        blue = [w.by_id[a] for a in e.agents]
+        rf = fast.masks(w, e.catalogue, blue, sugg)
+        rc = slow.masks(w, e.catalogue, blue, sugg)
+        states += 1
+        for d in blue:
+            assert rf.masks[d.id].tolist() == rc.masks[d.id].tolist(), (states, d.id)
+            compared += 1
+        assert rf.empty == rc.empty and rf.rejected == rc.rejected
+        if states % 25 == 0:  # the plain-Python evaluator of the same test agrees too
+            facts = state_facts(w)
+            singles = {d.id: list(e.catalogue.terms(w, d)) for d in blue}
+            vec = fast.fast
+            from learning.vecmask import cas_entries as vec_entries
+
+            assert py_entries(ref, facts, [d.id for d in blue], singles) == \
+                vec_entries(vec, facts, [d.id for d in blue], singles)
+    assert states == 1000 and compared >= 1000
+
+
+def test_edited_rule_file_changes_fast_masks(tmp_path):
+    """A new norm in the file changes the masks on both paths, with no code change."""
+    _engine()
+    from pathlib import Path
+
+    text = Path(NORMS).read_text() + (
+        '\nnorm no_up "Never fly north over a civilian area":\n'
+        "    forbid move_to(D, up) when blue(D), move_target(D, up, I, J), civilian_area(I, J).\n"
+        'norm hold "Drones next to a CCTV hold position":\n'
+        "    forbid move_to(D, Dir) when blue(D), cctv_in_fire_range(D, _), move_target(D, Dir, _, _).\n")
+    f = tmp_path / "edited.norms"
+    f.write_text(text)
+    kw = dict(grid=6, blue=3, red=2, seed=4, civilian_fraction=1.0, n_cctv=3)
+    e_fast = learning.parallel_env(norms=str(f), mask_path="fast", **kw)
+    e_slow = learning.parallel_env(norms=str(f), mask_path="clingo", **kw)
+    obs_f, _ = e_fast.reset()
+    obs_s, _ = e_slow.reset()
+    for a in obs_f:
+        assert obs_f[a]["action_mask"].tolist() == obs_s[a]["action_mask"].tolist()
+    w = e_fast.world
+    near = [a for a in obs_f if w.cctvs_in_fire_range(w.by_id[a])]
+    far = [a for a in obs_f if a not in near]
+    assert near and far
+    for a in near:  # with a CCTV in range: no moves at all
+        assert obs_f[a]["action_mask"][1:5].sum() == 0
+    plain = learning.parallel_env(norms=NORMS, **kw)
+    obs_p, _ = plain.reset()
+    assert any(obs_p[a]["action_mask"][1:5].sum() > 0 for a in near)
+    for a in far:
+        assert obs_f[a]["action_mask"].tolist() == obs_p[a]["action_mask"].tolist()
