@@ -228,36 +228,7 @@ class _Eval:
             return []
         names = set(bindings[0])
         while todo:
-            pick = None
-            for k, lit in enumerate(todo):
-                if isinstance(lit, a.Comparison):
-                    lb, rb = self.bound(lit.left, names), self.bound(lit.right, names)
-                    if lb and rb:
-                        pick = k
-                        break
-                    if lit.op == "=" and ((isinstance(lit.left, a.Var) and rb) or
-                                          (isinstance(lit.right, a.Var) and lb)):
-                        pick = k
-                        break
-                elif isinstance(lit, a.StateLiteral) and lit.negated:
-                    if all(self.bound(x, names) or isinstance(x, a.Anon) for x in lit.atom.args):
-                        if lookup is None or lookup.ready(lit, names):
-                            pick = k
-                            break
-            if pick is None:
-                best, best_score = None, -1
-                for k, lit in enumerate(todo):
-                    if isinstance(lit, a.Comparison) or (isinstance(lit, a.StateLiteral)
-                                                         and lit.negated):
-                        continue
-                    if lookup is not None and not lookup.ready(lit, names):
-                        continue
-                    score = sum(1 for x in lit.atom.args if self.bound(x, names))
-                    if score > best_score:
-                        best, best_score = k, score
-                if best is None:
-                    raise Unsupported("a body literal can never be evaluated (unsafe variables)")
-                pick = best
+            pick = next_literal(a, todo, names, self.bound, lookup)
             lit = todo.pop(pick)
             bindings = self._apply(lit, bindings, names, lookup)
             if not bindings:
@@ -736,3 +707,31 @@ def cas_entries(fp: FastProgram, facts: Mapping[str, Iterable[Sequence[Any]]],
         if k not in bad and result[agent] is not None:
             result[agent].add(term)
     return result
+
+
+def next_literal(a: Any, todo: Sequence[Any], names: set[str], bound: Any, lookup: Any) -> int:
+    """Index of the body literal to evaluate next (shared by the plain and vectorised paths):
+    a comparison or negation whose variables are bound, or an assignment ``X = expr``, first;
+    else the positive literal with the most bound arguments."""
+    for k, lit in enumerate(todo):
+        if isinstance(lit, a.Comparison):
+            lb, rb = bound(lit.left, names), bound(lit.right, names)
+            if (lb and rb) or (lit.op == "=" and ((isinstance(lit.left, a.Var) and rb)
+                                                  or (isinstance(lit.right, a.Var) and lb))):
+                return k
+        elif isinstance(lit, a.StateLiteral) and lit.negated:
+            if all(bound(x, names) or isinstance(x, a.Anon) for x in lit.atom.args) \
+                    and (lookup is None or lookup.ready(lit, names)):
+                return k
+    best, best_score = None, -1
+    for k, lit in enumerate(todo):
+        if isinstance(lit, a.Comparison) or (isinstance(lit, a.StateLiteral) and lit.negated):
+            continue
+        if lookup is not None and not lookup.ready(lit, names):
+            continue
+        score = sum(1 for x in lit.atom.args if bound(x, names))
+        if score > best_score:
+            best, best_score = k, score
+    if best is None:
+        raise Unsupported("a body literal can never be evaluated (unsafe variables)")
+    return best

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .fastmask import FastProgram, Unsupported, parse_value
+from .fastmask import FastProgram, Unsupported, next_literal, parse_value
 
 BASE = 1 << 40
 Sig = tuple[str, int]
@@ -339,33 +339,7 @@ class VecEval:
         todo = list(literals)
         while todo and T.n:
             names = set(T.cols)
-            pick = None
-            for k, lit in enumerate(todo):
-                if isinstance(lit, a.Comparison):
-                    lb, rb = self.bound(lit.left, names), self.bound(lit.right, names)
-                    if (lb and rb) or (lit.op == "=" and ((isinstance(lit.left, a.Var) and rb)
-                                                          or (isinstance(lit.right, a.Var) and lb))):
-                        pick = k
-                        break
-                elif isinstance(lit, a.StateLiteral) and lit.negated:
-                    if all(self.bound(x, names) or isinstance(x, a.Anon) for x in lit.atom.args) \
-                            and (lookup is None or lookup.ready(lit, names)):
-                        pick = k
-                        break
-            if pick is None:
-                best, best_score = None, -1
-                for k, lit in enumerate(todo):
-                    if isinstance(lit, a.Comparison) or (isinstance(lit, a.StateLiteral)
-                                                         and lit.negated):
-                        continue
-                    if lookup is not None and not lookup.ready(lit, names):
-                        continue
-                    score = sum(1 for x in lit.atom.args if self.bound(x, names))
-                    if score > best_score:
-                        best, best_score = k, score
-                if best is None:
-                    raise Unsupported("a body literal can never be evaluated (unsafe variables)")
-                pick = best
+            pick = next_literal(a, todo, names, self.bound, lookup)
             lit = todo.pop(pick)
             if isinstance(lit, a.Comparison):
                 T = self._compare(lit, T, names)

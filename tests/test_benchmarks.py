@@ -1,0 +1,21 @@
+"""Each benchmark's CI-size run: it must run end to end and print its table (no timed asserts)."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("script, header", [
+    ("fss_scaling.py", "| BLUE drones |"),
+    ("guardian_step.py", "| grid | BLUE |"),
+    ("poss_highway.py", "|"),
+])
+def test_benchmark_quick_run_prints_its_table(script, header, tmp_path):
+    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), "--quick"], cwd=tmp_path,
+                            capture_output=True, text=True, timeout=600, check=False)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert header in result.stdout
