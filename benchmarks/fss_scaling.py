@@ -48,12 +48,14 @@ def engine_answer(program: engine.Program, facts) -> dict[str, tuple]:
 
 def reference_answer(ground, blue: list[str]) -> dict[str, tuple]:
     out = {}
+    views = reference.GroupView.per_agent(ground)  # one pass to split the program by agent
     for drone in blue:
-        lss = reference.algorithm11(ground, frozenset(), drone)
+        view = views.get(drone) or reference.GroupView.of(ground, drone)
+        lss = reference.algorithm11(view, frozenset(), drone)
         if lss is None:
             out[drone] = (None, ())
             continue
-        sets = reference.algorithm12(ground, drone, None, exhaustive=True, project=True) or []
+        sets = reference.algorithm12(view, drone, None, exhaustive=True, project=True) or []
         cas = sorted(sorted(a for op, a in ss if op == "Do") for ss in sets)
         out[drone] = (tuple(sorted(f"{op} {a}" for op, a in lss)), tuple(map(tuple, cas)))
     return out

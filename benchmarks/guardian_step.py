@@ -34,9 +34,11 @@ def reference_ms(program: engine.Program, grid: int, blue: int, seed: int) -> fl
     facts = state_facts(world)
     ground = program.ground(facts)
     start = time.perf_counter()
+    views = reference.GroupView.per_agent(ground)  # one pass to split the program by agent
     for (drone,) in facts["blue"]:
-        if reference.algorithm11(ground, frozenset(), drone) is not None:
-            reference.algorithm12(ground, drone, None, exhaustive=True, project=True)
+        view = views.get(drone) or reference.GroupView.of(ground, drone)
+        if reference.algorithm11(view, frozenset(), drone) is not None:
+            reference.algorithm12(view, drone, None, exhaustive=True, project=True)
     return 1000 * (time.perf_counter() - start)
 
 
