@@ -230,7 +230,11 @@ class Compiler:
                 if item.head is not None:
                     self.visible[name].add("do")
                     body.append(f"not {part.stv}(do,{group},{self.atom(item.head)})")
-                self.emit(name, f"{part.acv}({rid},{group},{_tuple(variables)}) :- {', '.join(filter(None, body))}.")
+                body_text = ", ".join(filter(None, body))
+                if name in ("fss", "cas"):
+                    self.emit(name, f":- {body_text}.")  # no atom needed: nothing explains from here
+                else:
+                    self.emit(name, f"{part.acv}({rid},{group},{_tuple(variables)}) :- {body_text}.")
         with self._named_anonymous():  # `_` in a do literal must survive into the instance's head
             dos = [self.atom(lit.atom) for lit in item.body if isinstance(lit, ast.StatusLiteral)]
         state = [self.literal(lit, None, None) for lit in item.body if not isinstance(lit, ast.StatusLiteral)]
