@@ -45,7 +45,6 @@ class Search:
     objectives: list[ObjectiveInfo]
     terms: dict[str, list[Term]]
     deadline: float | None
-    parts: int = 0
     timed_out: bool = False
     blocks: list[clingo.Symbol] = field(default_factory=list)
 
@@ -85,7 +84,6 @@ class Search:
     def _add(self, rules: list[str]) -> clingo.Symbol:
         """Ground ``rules`` in a new part, guarded by a fresh external that starts true.
         Part and guard names are unique per process: several searches share one control."""
-        self.parts += 1
         number = next(_PART_NUMBERS)
         guard = clingo.Function("_guard", [clingo.Number(number)])
         name = f"_step{number}"
