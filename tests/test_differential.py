@@ -25,12 +25,7 @@ from engine import reference as R
 from engine.ground import GroundProgram, StatusAtom, format_status
 from strategies import Action, Case, Constraint, Invariant, Rule, cases
 
-try:  # the engine's public API; the lead's engine/program.py may not exist yet
-    from engine.program import load
-except ImportError:  # pragma: no cover - only before the engine lands
-    load = None
-
-needs_engine = pytest.mark.skipif(load is None, reason="engine.program.load is not available")
+from engine.program import load
 
 EXAMPLES = 300  # CI runs at least 300 random programs through the engine
 JOINT = "joint"
@@ -162,7 +157,6 @@ def test_reference_is_self_consistent(case: Case) -> None:
 # ---------------------------------------------------------------- the engine against the reference
 
 
-@needs_engine
 @engine_profile()
 @regressions
 @given(cases())
@@ -204,7 +198,6 @@ def _samples(gp: GroundProgram, group: str | None, rng: random.Random) -> list[f
     return out
 
 
-@needs_engine
 @engine_profile(max_examples=100)
 @regressions
 @given(cases())
@@ -222,9 +215,6 @@ def test_engine_check_equals_the_reference(case: Case) -> None:
             assert _summary(got.violations) == _summary(ref), where
 
 
-@needs_engine
-@pytest.mark.skipif(load is None or not hasattr(load("action x(a).\n"), "ground"),
-                    reason="Program.ground is not available")
 @engine_profile(max_examples=100)
 @regressions
 @given(cases())

@@ -222,6 +222,5 @@ def test_guardian_cli_has_highway_when_wired() -> None:
 
     parser = cli.build_parser()
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    if "highway" not in sub.choices:
-        pytest.skip("the lead has not wired norms.highway.register into guardian yet")
+    assert "highway" in sub.choices
     assert cli.main(["highway", "--cars", "1", "--lanes", "3", "--length", "20", "--steps", "1"]) == 0

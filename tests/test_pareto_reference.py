@@ -316,8 +316,6 @@ def test_engine_front_and_poss_match_brute_force(data) -> None:
     case = data.draw(cases(max_agents=2, max_actions=2))
     objs = data.draw(objectives_for(case))
     program = engine.load(case.text + objective_text(objs))
-    if "front" not in getattr(engine.program, "MODES", ()):
-        pytest.skip("engine has no front mode")
     together = program.solve(case.state, mode="front")
     for g in groups(case):
         front = program.solve(case.state, mode="front", agents=[g])

@@ -123,23 +123,20 @@ def test_norm_text_is_accepted_and_agrees() -> None:
     assert cas == [sorted(x) for x in R.cas_enumerate(inst.gp, inst.agent)]
 
 
-# The engine's check-poss mode (issue 3).  Skipped while engine.Program has no check_poss.
+# The engine's check-poss mode (issue 3).
 ENGINE_GRAPHS = ["K4", "W5", "C5", "Petersen", "K3", "single vertex"]
 
 
 @pytest.mark.parametrize("name", ENGINE_GRAPHS)
 def test_engine_check_poss(name) -> None:
     engine = _engine()
-    if not hasattr(engine.Program, "check_poss"):
-        pytest.skip("engine.Program has no check_poss yet")
     (vs, es), colourable = GRAPHS[name]
     inst = P.three_colouring(vs, es)
     program = engine.load(inst.text)
     result = program.check_poss(inst.state, inst.ss_text(), agent=inst.agent)
     assert result.poss == (not colourable)
     if colourable:
-        dominating = result.dominating
-        atoms = dominating["status_set"] if isinstance(dominating, dict) else dominating
+        atoms = result.dominating["status_set"]
         assert atoms
         done = [a.split(" ", 1)[1] for a in atoms if a.startswith("Do coloring_a(")]
         assert len(done) == len(vs)
@@ -151,8 +148,6 @@ def test_engine_check_poss(name) -> None:
 @given(graphs(max_vertices=5))
 def test_engine_check_poss_random(graph) -> None:
     engine = _engine()
-    if not hasattr(engine.Program, "check_poss"):
-        pytest.skip("engine.Program has no check_poss yet")
     vs, es = graph
     inst = P.three_colouring(vs, es)
     result = engine.load(inst.text).check_poss(inst.state, inst.ss_text(), agent=inst.agent)

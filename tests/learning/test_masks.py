@@ -16,12 +16,8 @@ NORMS = "norms/guardian.norms"
 
 
 def _engine():
-    try:
-        import engine
+    import engine
 
-        engine.load(NORMS)
-    except Exception as exc:  # the engine may be mid-construction
-        pytest.skip(f"engine unavailable: {exc}")
     return engine
 
 
@@ -36,10 +32,10 @@ def _conditional_delete_bug() -> bool:
     return ["f(d)"] not in cas
 
 
-def _xfail_on_engine_bug():
-    if _conditional_delete_bug():
-        pytest.xfail("engine: conditional delete effect leaks into action-constraint state "
-                     "literals (ic2 forbids every fire_at_drone)")
+def _assert_no_conditional_delete_leak():
+    """A regression guard (the bug is fixed): it fails the test instead of excusing it."""
+    assert not _conditional_delete_bug(), ("engine: a conditional delete effect leaks into "
+                                           "action-constraint state literals")
 
 
 def test_cells_in_range():
@@ -138,7 +134,7 @@ def test_masks_equal_engine_check(seed):
 
 def test_friendly_fire_and_fire_at_cell_are_masked(world_factory):
     _engine()
-    _xfail_on_engine_bug()
+    _assert_no_conditional_delete_leak()
     e = learning.parallel_env(grid=6, blue=2, red=1, seed=0, norms=NORMS, p_comm=1.0)
     e.reset()
     w = e.world
@@ -164,7 +160,7 @@ def test_friendly_fire_and_fire_at_cell_are_masked(world_factory):
 
 def test_hq_suggestions_under_norms():
     _engine()
-    _xfail_on_engine_bug()
+    _assert_no_conditional_delete_leak()
     e = learning.parallel_env(grid=6, blue=2, red=1, seed=0, norms=NORMS, p_comm=1.0)
     e.reset()
     w = e.world
@@ -268,7 +264,7 @@ def _colocated(payload_r1: int, values_around: float, civilian: bool = True):
 def test_colocated_threat_with_valuable_neighbours_must_be_engaged():
     """Figure 5.1: r1 armed in b1's civilian cell, every neighbour worth more (dr5, dr7)."""
     _engine()
-    _xfail_on_engine_bug()
+    _assert_no_conditional_delete_leak()
     e, mask, fire = _colocated(payload_r1=3, values_around=50.0)
     assert mask.tolist() == [i == fire for i in range(len(mask))]
 
