@@ -109,10 +109,14 @@ _active(G) :- _focus(G).
 #show _focus/1.
 
 #program show_lss.
+#show _grp(G) : _grp(G), _focus(_nil).
 #show _lss(O,G,A) : _lss(O,G,A), _focus(_nil).
 #show _lss_bot(G,R) : _lss_bot(G,R), _focus(_nil).
-#show _fire(R,G,O,A,V) : _fire(R,G,O,A,V), _lss_bot(G,_), _focus(_nil).
-#show _lss_fire(R,G,O,A,V) : _lss_fire(R,G,O,A,V), _lss_bot(G,_), _focus(_nil).
+% Rule instances behind a ⊥, for its explanation. Derived first so that a state with no ⊥ adds
+% no show entry: clasp evaluates every conditional show entry on every model.
+_why(_fire(R,G,O,A,V)) :- _fire(R,G,O,A,V), _lss_bot(G,_).
+_why(_lss_fire(R,G,O,A,V)) :- _lss_fire(R,G,O,A,V), _lss_bot(G,_).
+#show X : _why(X), _focus(_nil).
 
 #program show_sources.
 #show _fire(R,G,O,A,V) : _fire(R,G,O,A,V), _focus(_nil).

@@ -66,9 +66,9 @@ def ground(meta: dict[str, str], compiled: Compiled, state_text: str, parts: Ite
     program = program_text(meta, compiled, parts, state_text + "\n" + want)
     control = make_control(program, project=True)
     control.ground([(name, []) for name in ["base", *parts]])
-    groups = [JOINT] if compiled.joint else sorted(
-        {str(a.symbol.arguments[0]) for a in control.symbolic_atoms.by_signature("_grp", 1)})
-    return Grounded(control, groups)
+    # Per-agent groups are read from the model focused on _nil (``show_lss``), where the
+    # decoded symbols are cached: walking clingo's symbolic atoms from Python is slow.
+    return Grounded(control, [JOINT] if compiled.joint else [])
 
 
 # ---------------------------------------------------------------- enumeration
@@ -117,13 +117,17 @@ def _take(grounded: Grounded, symbols: list[clingo.Symbol]) -> None:
     if focus != NIL:
         grounded.models.setdefault(focus, []).append({(d[1], d[3]) for d in decoded if d[0] == "status"})
         return
+    groups = set(grounded.groups)
     for d in decoded:
-        if d[0] == "lss":
+        if d[0] == "grp":
+            groups.add(d[1])
+        elif d[0] == "lss":
             grounded.lss.setdefault(d[2], set()).add((d[1], d[3]))
         elif d[0] == "bot":
             grounded.bottom.setdefault(d[1], []).append(d[2])
         elif d[0] == "fire":
             grounded.fired.setdefault(d[1], []).append(d[2])
+    grounded.groups = sorted(groups)
 
 
 def _status_atoms(symbols: Iterable[clingo.Symbol]) -> set[StatusAtom]:
@@ -145,6 +149,8 @@ def _decode(symbol: clingo.Symbol) -> tuple:
     args = _split_args(rest[:-1]) if rest else []
     if name == "_focus":
         out: tuple = ("focus", args[0])
+    elif name == "_grp":
+        out = ("grp", args[0])
     elif name == "_do":
         out = ("status", "Do", args[0], args[1])
     elif name == "_st":
