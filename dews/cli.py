@@ -366,7 +366,6 @@ def _scores_for(args, flights) -> dict[str, float]:
 
 
 def _features_from_trajectories(args):
-    import pandas as pd
 
     from .data import DewsDataError, as_feature_matrix, feature_columns
     from .features import extract_table
@@ -448,7 +447,6 @@ def _plain(v):
 
 
 def _evaluate_trajectories(args, levels, names) -> int:
-    import pandas as pd
 
     from .config import CONFIG
     from .evaluate import FUSION, early_prediction, plot_early, plot_relevance

@@ -16,12 +16,12 @@ import random
 import time
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Iterable, Sequence
+from typing import Sequence
 
 import clingo
 
 from engine import solver
-from engine.compiler import OP_CONST, Compiled, ObjectiveInfo
+from engine.compiler import ObjectiveInfo
 from engine.diagnostics import SolveLimitError, StatusSetError
 from engine.ground import format_status
 

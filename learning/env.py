@@ -242,7 +242,6 @@ class raw_env(ParallelEnv):
     def step(self, actions: Mapping[str, Any]):
         t0 = time.perf_counter()
         w = self.world
-        cfg = self.config
         acting = [a for a in self.agents]
         world_actions: dict[str, Action] = {}
         infos: dict[str, dict[str, Any]] = {}
@@ -350,7 +349,7 @@ class raw_env(ParallelEnv):
     def _observations(self, agents: Sequence[str] | None = None) -> dict[str, Any]:
         agents = self.agents if agents is None else agents
         w, cfg = self.world, self.config
-        r, win = cfg.view_range, self._window
+        win = self._window
         m, n = cfg.grid
         ch = self._channels()
         vm = self._view_mask()

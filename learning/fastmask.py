@@ -464,7 +464,6 @@ class _State:
 
     def __init__(self, fp: FastProgram, ev: _Eval) -> None:
         self.fp, self.ev = fp, ev
-        ast = fp.ast
         self.domain: set[tuple] = set()
         self.pre: set[tuple] = set()
         self.add: dict[tuple, set[tuple[Sig, tuple]]] = defaultdict(set)
@@ -543,7 +542,7 @@ class _State:
     # -- action constraints over candidate CASs (all agents at once)
     def violated(self, candidates: Sequence[frozenset]) -> set[int]:
         """Indices of the candidate CASs that break an action constraint."""
-        ev, ast = self.ev, self.fp.ast
+        ev = self.ev
         look = _DoLookup(self, candidates)
         bad: set[int] = set()
         for c in self.fp.constraints:

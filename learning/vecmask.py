@@ -351,7 +351,6 @@ class VecEval:
 
     def literal(self, lit: Any, R: np.ndarray, T: Table, negated: bool | None = None) -> Table:
         """Join (or anti-join) the table with relation rows ``R`` under the literal's args."""
-        a = self.ast
         neg = lit.negated if negated is None else negated
         args = lit.atom.args
         names = set(T.cols)
@@ -398,7 +397,6 @@ class VecEval:
         return out
 
     def _compare(self, lit: Any, T: Table, names: set[str]) -> Table:
-        a = self.ast
         lb, rb = self.bound(lit.left, names), self.bound(lit.right, names)
         if not (lb and rb):
             var, expr = (lit.left, lit.right) if rb else (lit.right, lit.left)
@@ -594,7 +592,7 @@ def cas_entries(vp: VecProgram, facts: Mapping[str, Iterable[Sequence[Any]]],
 
 def _violated(vp: VecProgram, ev: VecEval, cands: list[frozenset[int]],
               add_eff: Mapping[Sig, np.ndarray], del_eff: Mapping[Sig, np.ndarray]) -> set[int]:
-    ast, syms = vp.ast, vp.syms
+    syms = vp.syms
     do_rows: dict[Sig, list[list[int]]] = defaultdict(list)
     members: set[tuple[int, int]] = set()
     pairs: list[tuple[int, int]] = []

@@ -18,7 +18,6 @@ import random
 import zlib
 from dataclasses import dataclass
 
-import pytest
 from hypothesis import HealthCheck, Phase, example, given, settings
 
 from engine import reference as R

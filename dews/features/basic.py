@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import numpy as np
 
 from ..geo import segment_lengths_m
 from ..trajectory import Trajectory
