@@ -373,13 +373,14 @@ class Program:
         atoms = {1: ("O", "P"), 2: ("O", "Do"), 3: ("Do", "P"), 4: ("P", "F"), 5: ("P",)}[number]
         texts = tuple(f"{op} {action}" for op in atoms)
         message = f"condition {number} ({CONDITIONS[number]}) fails for {action}"
-        source = None
-        if number == 4:
-            origins = [_cite(compiled.info.get(str(n.arguments[0])), n.arguments[4]) for n in needs
-                       if str(n.arguments[3]) == action and n.arguments[2].name == "f"]
-            if origins:
-                source = str(needs[0].arguments[0])
-                message += f": F {action} comes from " + "; ".join(origins)
+        prohibitions = [n for n in needs if str(n.arguments[3]) == action and n.arguments[2].name == "f"]
+        origins = "; ".join(_cite(compiled.info.get(str(n.arguments[0])), n.arguments[4]) for n in prohibitions)
+        source = str(prohibitions[0].arguments[0]) if prohibitions else None
+        if number == 4 and origins:
+            message += f": F {action} comes from {origins}"
+        elif number in (1, 3) and origins:
+            # Adding the missing P would not help: no feasible status set can permit the action.
+            message += f"; P {action} cannot be added: F {action} is required by {origins}"
         if number == 5:
             message += ": its precondition is false in this state (or it is not an action here)"
         return Violation(number, texts, source, message)

@@ -186,3 +186,9 @@ def test_anonymous_variables_in_invariants_ground_for_the_reference():
     assert program.solve(state)["x"].cas == [[]]
     (invariant,) = program.ground(state).invariants
     assert invariant.pos == {"at(x,1,1)", "at(x,2,1)"}
+
+
+def test_check_says_when_the_missing_permission_is_forbidden(program):
+    result = program.check(STATE, ["Do fire(b1,r1)"])
+    (three,) = [v for v in result.violations if v.condition == 3]
+    assert "cannot be added" in three.message and "civ" in three.message and three.source == "civ"
