@@ -167,18 +167,7 @@ class _Eval:
         raise Unsupported(f"term {t!r}")
 
     def bound(self, t: Any, names: set[str]) -> bool:
-        a = self.ast
-        if isinstance(t, a.Var):
-            return t.name in names
-        if isinstance(t, a.Anon):
-            return False
-        if isinstance(t, (a.Func, a.Atom)):
-            return all(self.bound(x, names) for x in t.args)
-        if isinstance(t, a.BinOp):
-            return self.bound(t.left, names) and self.bound(t.right, names)
-        if isinstance(t, a.Neg):
-            return self.bound(t.operand, names)
-        return True
+        return term_bound(self.ast, t, names)
 
     def match(self, t: Any, v: Value, b: Binding) -> Binding | None:
         a = self.ast
@@ -734,3 +723,19 @@ def next_literal(a: Any, todo: Sequence[Any], names: set[str], bound: Any, looku
     if best is None:
         raise Unsupported("a body literal can never be evaluated (unsafe variables)")
     return best
+
+
+def term_bound(a: Any, t: Any, names: set[str]) -> bool:
+    """Whether every variable of term ``t`` is among ``names`` (``_`` never is); shared by the
+    plain and vectorised paths."""
+    if isinstance(t, a.Var):
+        return t.name in names
+    if isinstance(t, a.Anon):
+        return False
+    if isinstance(t, (a.Func, a.Atom)):
+        return all(term_bound(a, x, names) for x in t.args)
+    if isinstance(t, a.BinOp):
+        return term_bound(a, t.left, names) and term_bound(a, t.right, names)
+    if isinstance(t, a.Neg):
+        return term_bound(a, t.operand, names)
+    return True

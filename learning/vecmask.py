@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .fastmask import FastProgram, Unsupported, next_literal, parse_value
+from .fastmask import FastProgram, Unsupported, next_literal, parse_value, term_bound
 
 BASE = 1 << 40
 Sig = tuple[str, int]
@@ -225,18 +225,7 @@ class VecEval:
 
     # ------------------------------------------------------------------ terms
     def bound(self, t: Any, names: set[str]) -> bool:
-        a = self.ast
-        if isinstance(t, a.Var):
-            return t.name in names
-        if isinstance(t, a.Anon):
-            return False
-        if isinstance(t, (a.Func, a.Atom)):
-            return all(self.bound(x, names) for x in t.args)
-        if isinstance(t, a.BinOp):
-            return self.bound(t.left, names) and self.bound(t.right, names)
-        if isinstance(t, a.Neg):
-            return self.bound(t.operand, names)
-        return True
+        return term_bound(self.ast, t, names)
 
     def const_id(self, t: Any) -> int | None:
         """The id of a ground term without arithmetic, else None."""
