@@ -253,7 +253,7 @@ class Compiler:
             now.append(self._violated_head(item.head, None, None))
         self.emit("base", f"_ic_now_viol({rid},{_tuple(variables)}) :- {', '.join(filter(None, now))}.")
         self._ground_invariant(item, rid, variables)
-        if not self._mentions_affected(item):
+        if not self._affected_in(item):
             return  # actions cannot change it: it holds after conc iff it holds now
         for name in ("fss", "cas", "check"):
             part = PARTS[name]
@@ -358,9 +358,6 @@ class Compiler:
             for literal in define.body:
                 if isinstance(literal, ast.StateLiteral) and literal.atom.signature in self.table.changed:
                     self._next_state(literal.atom.signature)
-
-    def _mentions_affected(self, item: ast.Invariant) -> bool:
-        return bool(self._affected_in(item))
 
     def _affected_in(self, item: ast.Invariant) -> set[tuple[str, int]]:
         atoms = [lit.atom for lit in item.body if isinstance(lit, ast.StateLiteral)]
