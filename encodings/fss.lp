@@ -1,4 +1,5 @@
 % Meta-encoding of feasible status sets (seed, Definition 4.1) over reified status atoms
+% ASCII only: asprin (a test dependency) rejects other characters even in comments.
 %   _st(Op, Group, Action)   Op in {f, p, o, do}
 % The compiler adds, per norm file, the visibility rules _lssv/_stv/_cv/_inv (own status atoms,
 % or the state's for actions outside the group) for the operators its literals read, and:
@@ -39,6 +40,9 @@ _lss(p,G,A)  :- _lss(do,G,A).
 _lss_bot(G,clash(A)) :- _lss(p,G,A), _lss(f,G,A).
 _lss_bot(G,nopre(A)) :- _lss(p,G,A), not _pre(A).
 _lss_bot(G,ac(C,V))  :- _lss_acv(C,G,V).
+% Rule instances behind a bottom (the LSS is not consistent), for its explanation.
+_why(_fire(R,G,O,A,V)) :- _fire(R,G,O,A,V), _lss_bot(G,_).
+_why(_lss_fire(R,G,O,A,V)) :- _lss_fire(R,G,O,A,V), _lss_bot(G,_).
 
 % ---------------------------------------------------------------- feasible status sets
 #program fss.
@@ -97,30 +101,17 @@ _c(p,G,A)  :- _c(do,G,A).
 % Either one group at a time (an external per group, switched on by the solver) ...
 #program one.
 #external _active(G) : _solving(G).
-_focus(_nil) :- not _some_active.
-_some_active :- _active(_).
 
-% ... or all groups in one enumeration: each model focuses on one group (groups are independent),
-% and the model focused on _nil (no group active) carries the least status sets.
+% ... or all groups in one enumeration: each model focuses on one group (groups are independent);
+% the model focused on _nil (no group active) keeps the program satisfiable when every group is bottom.
 #program focus.
 1 { _focus(G) : _solving(G), not _lss_bot(G,_) ; _focus(_nil) } 1.
 _active(G) :- _focus(G).
 #project _focus/1.
 #show _focus/1.
 
-#program show_lss.
-#show _grp(G) : _grp(G), _focus(_nil).
-#show _lss(O,G,A) : _lss(O,G,A), _focus(_nil).
-#show _lss_bot(G,R) : _lss_bot(G,R), _focus(_nil).
-% Rule instances behind a ⊥, for its explanation. Derived first so that a state with no ⊥ adds
-% no show entry: clasp evaluates every conditional show entry on every model.
-_why(_fire(R,G,O,A,V)) :- _fire(R,G,O,A,V), _lss_bot(G,_).
-_why(_lss_fire(R,G,O,A,V)) :- _lss_fire(R,G,O,A,V), _lss_bot(G,_).
-#show X : _why(X), _focus(_nil).
-
-#program show_sources.
-#show _fire(R,G,O,A,V) : _fire(R,G,O,A,V), _focus(_nil).
-#show _lss_fire(R,G,O,A,V) : _lss_fire(R,G,O,A,V), _focus(_nil).
+% The solver reads the least status sets (_grp, _lss, _lss_bot, _why, and _fire/_lss_fire for
+% explanations) off the grounder: they are facts, since the lss part is stratified.
 
 % ---------------------------------------------------------------- checking one status set
 #program check.

@@ -3,8 +3,8 @@
 A state is a set of ground atoms. JSON and Python give it as ``{"predicate": [[arg, ...], ...]}``
 (``"q": [[]]`` is the 0-ary fact ``q``); an integer stays an integer, a string that reads as a
 clingo term (``"b1"``, ``"move_to(b1,up)"``) becomes that term, any other string a quoted string.
-The hot path (an RL step) hands a mapping of tuples and gets fact text without building clingo
-symbols.
+The hot path (an RL step) hands a mapping of tuples; :func:`mapping_rows` validates it once and
+the solver passes the facts to clingo's backend (``engine.solver``) without a text round trip.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import re
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Iterator, Mapping, Sequence
 
 import clingo
 
@@ -40,6 +40,14 @@ def state_to_text(state: State | None) -> str:
 
 def mapping_to_text(state: Mapping[str, Sequence[Sequence[Any]]], where: str = "state") -> str:
     lines: list[str] = []
+    for predicate, rows in mapping_rows(state, where):
+        lines.extend(f"{predicate}({','.join(args)})." if args else f"{predicate}." for args in rows)
+    return "\n".join(lines)
+
+
+def mapping_rows(state: Mapping[str, Sequence[Sequence[Any]]], where: str = "state"
+                 ) -> Iterator[tuple[str, list[list[str]]]]:
+    """``(predicate, rows)`` of a mapping, validated, each row the clingo text of its arguments."""
     known = _KNOWN
     for predicate, rows in state.items():
         if not isinstance(predicate, str) or not _PREDICATE.match(predicate):
@@ -47,34 +55,39 @@ def mapping_to_text(state: Mapping[str, Sequence[Sequence[Any]]], where: str = "
                              "(lower-case letter first, then letters, digits, _)")
         if isinstance(rows, (str, bytes)) or not _is_iterable(rows):
             raise StateError(f"{where}: '{predicate}' must map to a list of argument lists")
+        out = []
         for row in rows:
             if type(row) is tuple or type(row) is list:
                 # The hot path (an RL step): ints and constants seen before, no checks repeated.
                 try:
-                    args = [known[x] if type(x) is str else (str(x) if type(x) is int else None) for x in row]
+                    args = [known[x] if type(x) is str else (str(x) if type(x) is int and _MIN_INT <= x <= _MAX_INT
+                                                             else None) for x in row]
                 except KeyError:
                     args = [None]
                 if None not in args:
-                    lines.append(f"{predicate}({','.join(args)})." if args else f"{predicate}.")
+                    out.append(args)
                     continue
-            lines.append(_fact(predicate, row, where))
-    return "\n".join(lines)
+            out.append(_args(predicate, row, where))
+        yield predicate, out
 
 
-def _fact(predicate: str, row: Any, where: str) -> str:
+def _args(predicate: str, row: Any, where: str) -> list[str]:
     if isinstance(row, (str, bytes)) or not _is_iterable(row):
         raise StateError(f"{where}: each '{predicate}' entry must be a list of arguments, got {row!r}")
-    args = [_term(arg, predicate, where) for arg in row]
-    return f"{predicate}({','.join(args)})." if args else f"{predicate}."
+    return [_term(arg, predicate, where) for arg in row]
 
 
 _KNOWN: dict[str, str] = {}
+_MIN_INT, _MAX_INT = -(2**31), 2**31 - 1
 
 
 def _term(value: Any, predicate: str, where: str) -> str:
     if isinstance(value, bool):
         raise StateError(f"{where}: booleans are not terms (in '{predicate}'): use a constant such as true/false")
     if isinstance(value, int):
+        if not _MIN_INT <= value <= _MAX_INT:
+            raise StateError(f"{where}: {value} in '{predicate}' is outside clingo's integers "
+                             f"({_MIN_INT}..{_MAX_INT}); clingo would wrap it silently")
         return str(value)
     if hasattr(value, "item") and not isinstance(value, (str, bytes)):  # numpy scalar
         return _term(value.item(), predicate, where)
@@ -99,11 +112,11 @@ def _string_term(value: str) -> str:
         return value
     try:
         term = clingo.parse_term(value)
-    except RuntimeError:
+    except (RuntimeError, UnicodeDecodeError):  # clingo's message about non-ASCII input fails to decode
         term = None
     if term is not None and term.type != clingo.SymbolType.String:
         return str(term)
-    return json.dumps(value)
+    return str(clingo.String(value))  # clingo's own quoting (JSON's \u escapes are not clingo's)
 
 
 def _is_iterable(value: Any) -> bool:

@@ -125,7 +125,7 @@ class Search:
         found: list[frozenset[StatusAtom]] = []
 
         def keep(model: clingo.Model) -> None:
-            found.append(frozenset(solver._status_atoms(model.symbols(shown=True))))
+            found.append(frozenset(solver._status_atoms(solver.shown(model))))
 
         handle = self.control.solve(on_model=keep, async_=True)
         try:
@@ -180,7 +180,7 @@ class Search:
         sets: list[frozenset[StatusAtom]] = []
         with self.control.solve(yield_=True) as handle:
             for model in handle:
-                sets.append(frozenset(solver._status_atoms(model.symbols(shown=True))))
+                sets.append(frozenset(solver._status_atoms(solver.shown(model))))
         self._drop(guard)
         for block in self.blocks:
             self.control.assign_external(block, True)

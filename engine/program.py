@@ -177,11 +177,11 @@ class Program:
         compiled = self.compiled(joint)
         wanted = [] if joint else [_agent_text(a) for a in (agents or [])]
         one_at_a_time = mode == "full" or limit is not None
-        grounded = solver.ground(self._meta, compiled, state_to_text(state),
-                                 _parts(mode, one_at_a_time, compiled.has_status_rules, explain), wanted)
-        if one_at_a_time:
-            solver.solve_nil(grounded)
-        else:
+        grounded = solver.ground(self._meta, compiled, state,
+                                 _parts(mode, one_at_a_time, compiled.has_status_rules), wanted,
+                                 project=mode == "full")
+        solver.read_lss(grounded, sources=explain)
+        if not one_at_a_time:
             solver.solve_focus(grounded)
         targets = [JOINT] if joint else (wanted or grounded.groups)
         answers = {g: self._answer(grounded, compiled, g, mode, limit, max_status_sets, state, one_at_a_time)
@@ -225,7 +225,7 @@ class Program:
         if compiled.ground_unsupported:
             raise SolveLimitError("the reference ground program cannot represent this file: "
                                   + "; ".join(compiled.ground_unsupported))
-        grounded = solver.ground(self._meta, compiled, state_to_text(state), ["ground"])
+        grounded = solver.ground(self._meta, compiled, state, ["ground"])
         shown: list[clingo.Symbol] = []
         with grounded.control.solve(yield_=True) as handle:
             for model in handle:
@@ -242,9 +242,8 @@ class Program:
         if not compiled.objectives:
             raise SolveLimitError(f"mode {mode} needs objectives, and {self.origin} declares none")
         wanted = [] if joint else [_agent_text(a) for a in (agents or [])]
-        parts = ["lss", "fss", "one", "show_lss", "pareto"] + (["show_sources"] if explain else [])
-        grounded = solver.ground(self._meta, compiled, state_to_text(state), parts, wanted)
-        solver.solve_nil(grounded)
+        grounded = solver.ground(self._meta, compiled, state, ["lss", "fss", "one", "pareto"], wanted)
+        solver.read_lss(grounded, sources=explain)
         terms = pareto.objective_terms(grounded.control)
         objectives = list(compiled.objectives.values())
         answers: dict[str, AgentAnswer] = {}
@@ -308,8 +307,8 @@ class Program:
         if not compiled.objectives:
             raise SolveLimitError(f"check-poss needs objectives, and {self.origin} declares none")
         group = feasibility.agent
-        grounded = solver.ground(self._meta, compiled, state_to_text(state),
-                                 ["lss", "fss", "one", "show_lss", "pareto"], [] if joint else [group])
+        grounded = solver.ground(self._meta, compiled, state,
+                                 ["lss", "fss", "one", "pareto"], [] if joint else [group])
         terms = pareto.objective_terms(grounded.control).get(group, {})
         deadline = None if time_limit is None else time.monotonic() + time_limit
         search = pareto.Search(grounded.control, group, list(compiled.objectives.values()), terms, deadline)
@@ -483,7 +482,7 @@ class _active:
         return False
 
 
-def _parts(mode: str, one_at_a_time: bool, status_rules: bool, explain: bool) -> list[str]:
+def _parts(mode: str, one_at_a_time: bool, status_rules: bool) -> list[str]:
     """The encoding parts a request grounds (see encodings/fss.lp)."""
     if mode == "full":
         parts = ["lss", "fss", "full"]
@@ -491,8 +490,7 @@ def _parts(mode: str, one_at_a_time: bool, status_rules: bool, explain: bool) ->
         parts = ["lss", "cas"] + (["cas_closure"] if status_rules else [])
         if mode == "cas":
             parts.append("cas_project")
-    parts += ["one" if one_at_a_time else "focus", "show_lss"]
-    return parts + (["show_sources"] if explain else [])
+    return parts + ["one" if one_at_a_time else "focus"]
 
 
 def _sources(fired: list[clingo.Symbol], compiled: Compiled) -> dict[str, list[str]]:

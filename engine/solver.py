@@ -1,22 +1,34 @@
 """clingo: ground a compiled program with a state once, then answer every group.
 
-One grounding serves every agent. In ``focus`` mode a single enumeration answers all groups:
-each model focuses on one group (groups are independent), and the model focused on ``_nil``
-carries the least status sets. In ``one`` mode (limits, full status sets) each group is solved
-in turn by switching on its ``_active`` external.
+One grounding serves every agent. A mapping state reaches clingo through its backend, not its
+parser. The least status sets are facts after grounding (the lss part is stratified) and are
+read off the grounder. In ``focus`` mode a single enumeration answers all groups: each model
+focuses on one group (groups are independent); every model is fixed by its shown ``_do`` and
+``_focus`` atoms, so no projective enumeration is needed. In ``one`` mode (limits, full status
+sets) each group is solved in turn by switching on its ``_active`` external.
 
 clingo's Python symbols are slow to inspect (microseconds per call), so shown atoms are decoded
-once and cached: the universe of symbols is bounded (clingo interns them forever anyway).
+once and cached: the universe of symbols is bounded (clingo interns them forever anyway). The
+cache is keyed by clingo's 64-bit symbol handle where the Python API exposes it: wrapping every
+shown atom of every model in a ``Symbol`` and hashing it through the C API cost more than the
+search itself.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Iterable
+from typing import Iterable, Iterator, Mapping
 
 import clingo
 
+try:  # clingo's cffi layer: used only to read symbols without wrapping each in a Python object
+    from clingo._internal import _ffi, _lib
+except ImportError:  # pragma: no cover - another clingo build; the public API still works
+    _ffi = _lib = None
+
 from engine.compiler import CONST_OP, JOINT, OP_CONST, Compiled, RuleInfo
+from engine.diagnostics import StateError
+from engine.facts import State, mapping_rows, state_to_text
 
 StatusAtom = tuple[str, str]  # (op, action text)
 NIL = "_nil"
@@ -59,36 +71,85 @@ def program_text(meta: dict[str, str], compiled: Compiled, parts: list[str], ext
     return "\n".join(chunks)
 
 
-def ground(meta: dict[str, str], compiled: Compiled, state_text: str, parts: Iterable[str],
-           wanted: Iterable[str] = ()) -> Grounded:
+def ground(meta: dict[str, str], compiled: Compiled, state: State | None, parts: Iterable[str],
+           wanted: Iterable[str] = (), *, project: bool = True) -> Grounded:
+    """Ground these parts with the state. ``project=False`` skips clasp's projective enumeration
+    where every model is already fixed by its shown choice atoms (the cas part chooses only
+    ``_do`` and ``_focus``; the rest is derived), which halves the search time.
+
+    A mapping state goes to clingo's backend as facts: parsing fact text costs clingo about
+    3 us per fact, more than the rest of a small request."""
     parts = list(parts)
+    by_backend = _ffi is not None and isinstance(state, Mapping)
     want = "".join(f"_want({agent})." for agent in wanted)
-    program = program_text(meta, compiled, parts, state_text + "\n" + want)
-    control = make_control(program, project=True)
+    program = program_text(meta, compiled, parts, ("" if by_backend else state_to_text(state)) + "\n" + want)
+    control = make_control(program, project=project)
+    if by_backend:
+        add_facts(control, state)
     control.ground([(name, []) for name in ["base", *parts]])
-    # Per-agent groups are read from the model focused on _nil (``show_lss``), where the
-    # decoded symbols are cached: walking clingo's symbolic atoms from Python is slow.
     return Grounded(control, [JOINT] if compiled.joint else [])
+
+
+def add_facts(control: clingo.Control, state: Mapping) -> None:
+    """The facts of a mapping state, validated by :func:`engine.facts.mapping_rows`, added as
+    ground facts through clingo's backend (the grounder uses them like parsed facts)."""
+    symbol = _ffi.new("clingo_symbol_t*")
+    atom = _ffi.new("clingo_atom_t*")
+    create, add_atom, add_rule = (_lib.clingo_symbol_create_function, _lib.clingo_backend_add_atom,
+                                  _lib.clingo_backend_rule)
+    with control.backend() as backend:
+        rep = backend._rep
+        for predicate, rows in mapping_rows(state):
+            name = predicate.encode()
+            try:
+                flat = [_HANDLES[text] for row in rows for text in row]
+            except KeyError:
+                flat = [_handle(text) for row in rows for text in row]
+            # One array for all arguments: cffi converts a list in C, item assignment in Python.
+            args = _ffi.new("clingo_symbol_t[]", flat or 1)
+            offset = 0
+            for row in rows:
+                ok = create(name, args + offset, len(row), True, symbol)
+                ok = ok and add_atom(rep, symbol, atom) and add_rule(rep, False, atom, 1, _ffi.NULL, 0)
+                _check(ok)
+                offset += len(row)
+
+
+_HANDLES: dict[str, int] = {}
+
+
+def _handle(text: str) -> int:
+    """The symbol handle of a validated term text (cached: symbols are interned for good)."""
+    got = _HANDLES.get(text)
+    if got is None:
+        try:
+            got = clingo.parse_term(text)._rep
+        except RuntimeError as err:  # e.g. an integer beyond clingo's 32 bits
+            raise StateError(f"state: {text} is not a clingo term ({err})") from None
+        if len(_HANDLES) < 1_000_000:
+            _HANDLES[text] = got
+    return got
 
 
 # ---------------------------------------------------------------- enumeration
 
 
+def read_lss(grounded: Grounded, *, sources: bool = False) -> None:
+    """The groups, least status sets and ⊥ reasons (with ``sources``, the rule instances that
+    fired), read off the grounder: the lss part is stratified, so grounding decides it and its
+    atoms are facts. Showing them on a model instead would cost on every model of an
+    enumeration, because clasp evaluates every show entry of the ground program per model."""
+    _take_lss(grounded, [_decode(k) for k in lss_facts(grounded.control, sources=sources)])
+
+
 def solve_focus(grounded: Grounded) -> None:
-    """Every group's models, and the least status sets, in one enumeration."""
+    """Every group's models in one enumeration (call :func:`read_lss` first)."""
     grounded.control.configuration.solve.models = 0
     with grounded.control.solve(yield_=True) as handle:
         for model in handle:
-            _take(grounded, model.symbols(shown=True))
-
-
-def solve_nil(grounded: Grounded) -> None:
-    """The model with no group active: it carries the least status sets (``one`` mode)."""
-    grounded.control.configuration.solve.models = 1
-    with grounded.control.solve(yield_=True) as handle:
-        for model in handle:
-            _take(grounded, model.symbols(shown=True))
-            break
+            focus, atoms = _focus_of(shown(model))
+            if focus != NIL:
+                grounded.models.setdefault(focus, []).append(atoms)
 
 
 def enumerate_group(grounded: Grounded, group: str, *, limit: int | None) -> tuple[list[set[StatusAtom]], bool]:
@@ -105,18 +166,19 @@ def enumerate_group(grounded: Grounded, group: str, *, limit: int | None) -> tup
                 if limit is not None and len(models) == limit:
                     complete = False
                     break
-                models.append(_status_atoms(model.symbols(shown=True)))
+                models.append(_status_atoms(shown(model)))
     finally:
         control.assign_external(external, False)
     return models, complete
 
 
-def _take(grounded: Grounded, symbols: list[clingo.Symbol]) -> None:
-    decoded = [_decode(s) for s in symbols]
+def _focus_of(keys: list) -> tuple[str, set[StatusAtom]]:
+    decoded = [_decode(k) for k in keys]
     focus = next((d[1] for d in decoded if d[0] == "focus"), NIL)
-    if focus != NIL:
-        grounded.models.setdefault(focus, []).append({(d[1], d[3]) for d in decoded if d[0] == "status"})
-        return
+    return focus, {(d[1], d[3]) for d in decoded if d[0] == "status"}
+
+
+def _take_lss(grounded: Grounded, decoded: list[tuple]) -> None:
     groups = set(grounded.groups)
     for d in decoded:
         if d[0] == "grp":
@@ -130,20 +192,90 @@ def _take(grounded: Grounded, symbols: list[clingo.Symbol]) -> None:
     grounded.groups = sorted(groups)
 
 
-def _status_atoms(symbols: Iterable[clingo.Symbol]) -> set[StatusAtom]:
-    return {(d[1], d[3]) for d in map(_decode, symbols) if d[0] == "status"}
+def _status_atoms(keys: Iterable) -> set[StatusAtom]:
+    return {(d[1], d[3]) for d in map(_decode, keys) if d[0] == "status"}
 
 
-_CACHE: dict[clingo.Symbol, tuple] = {}
+def shown(model: clingo.Model) -> list:
+    """The model's shown atoms as cache keys for :func:`_decode`: clingo's integer symbol
+    handles, read through the C API where the wrapper exposes it, else Symbols."""
+    if _ffi is None:
+        return list(model.symbols(shown=True))
+    size = _ffi.new("size_t*")
+    _check(_lib.clingo_model_symbols_size(model._rep, _lib.clingo_show_type_shown, size))
+    handles = _ffi.new("clingo_symbol_t[]", size[0])
+    _check(_lib.clingo_model_symbols(model._rep, _lib.clingo_show_type_shown, handles, size[0]))
+    return _ffi.unpack(handles, size[0])
+
+
+LSS_SIGNATURES = (("_grp", 1), ("_lss", 3), ("_lss_bot", 2), ("_why", 1))
+SOURCE_SIGNATURES = (("_fire", 5), ("_lss_fire", 5))
+
+
+def lss_facts(control: clingo.Control, *, sources: bool = False) -> list:
+    """Cache keys of the ground facts behind the least status sets (and, with ``sources``, of
+    the rule instances that fired). Raises if one of them is not a fact, which would mean the
+    compiled program's lss part is not stratified."""
+    # With every fired instance read, the _why subset (instances behind a ⊥) would repeat them.
+    signatures = LSS_SIGNATURES[:-1] + SOURCE_SIGNATURES if sources else LSS_SIGNATURES
+    keys, undecided = [], []
+    for name, arity in signatures:
+        for key, fact in _atoms_of(control, name, arity):
+            (keys if fact else undecided).append(key)
+    if undecided:
+        raise RuntimeError(f"internal error: grounding left {len(undecided)} least-status-set atoms "
+                           f"undecided, e.g. {_symbol(undecided[0])}")
+    return keys
+
+
+def _atoms_of(control: clingo.Control, name: str, arity: int) -> Iterator[tuple[object, bool]]:
+    """(key, is_fact) of every symbolic atom name/arity, through clingo's C API where the
+    wrapper exposes it: the wrapper builds two objects and makes four calls per atom."""
+    if _ffi is None:
+        for atom in control.symbolic_atoms.by_signature(name, arity):
+            yield atom.symbol, atom.is_fact
+        return
+    rep = control.symbolic_atoms._rep
+    signature = _ffi.new("clingo_signature_t*")
+    iterator = _ffi.new("clingo_symbolic_atom_iterator_t*")
+    flag = _ffi.new("bool*")
+    symbol = _ffi.new("clingo_symbol_t*")
+    _check(_lib.clingo_signature_create(name.encode(), arity, True, signature))
+    _check(_lib.clingo_symbolic_atoms_begin(rep, signature, iterator))
+    while _check(_lib.clingo_symbolic_atoms_is_valid(rep, iterator[0], flag)) and flag[0]:
+        _check(_lib.clingo_symbolic_atoms_symbol(rep, iterator[0], symbol))
+        key = symbol[0]
+        _check(_lib.clingo_symbolic_atoms_is_fact(rep, iterator[0], flag))
+        yield key, bool(flag[0])
+        _check(_lib.clingo_symbolic_atoms_next(rep, iterator[0], iterator))
+
+
+def _check(ok: bool) -> bool:
+    if not ok:
+        raise RuntimeError(f"clingo: {_ffi.string(_lib.clingo_error_message()).decode()}")
+    return True
+
+
+def _key(symbol: clingo.Symbol) -> object:
+    return symbol if _ffi is None else symbol._rep
+
+
+def _symbol(key: object) -> clingo.Symbol:
+    return key if isinstance(key, clingo.Symbol) else clingo.Symbol(key)
+
+
+_CACHE: dict[object, tuple] = {}
+
 _CACHE_LIMIT = 2_000_000
 
 
-def _decode(symbol: clingo.Symbol) -> tuple:
-    """Shown atom -> a plain tuple of strings (cached: inspecting a clingo symbol is slow, and
-    one ``str`` call plus string slicing is the cheapest way in)."""
-    hit = _CACHE.get(symbol)
+def _decode(key: int | clingo.Symbol) -> tuple:
+    """Shown atom (a symbol handle or Symbol) -> a plain tuple of strings (cached: inspecting a
+    clingo symbol is slow, and one ``str`` call plus string slicing is the cheapest way in)."""
+    hit = _CACHE.get(key)
     if hit is not None:
         return hit
+    symbol = _symbol(key)
     text = str(symbol)
     name, _, rest = text.partition("(")
     args = _split_args(rest[:-1]) if rest else []
@@ -161,11 +293,13 @@ def _decode(symbol: clingo.Symbol) -> tuple:
         out = ("bot", args[0], symbol.arguments[1])
     elif name in ("_fire", "_lss_fire"):
         out = ("fire", args[1], symbol)
+    elif name == "_why":  # a fact _why(X): the instance X behind a ⊥ (shown as X on a model)
+        out = _decode(_key(symbol.arguments[0]))
     else:
         out = ("other", symbol)
     if len(_CACHE) >= _CACHE_LIMIT:
         _CACHE.clear()
-    _CACHE[symbol] = out
+    _CACHE[key] = out
     return out
 
 

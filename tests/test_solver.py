@@ -155,6 +155,8 @@ def test_state_errors_are_clear(program, tmp_path):
         program.solve(bad)
     with pytest.raises(engine.StateError, match="not an integer"):
         program.solve({"p": [[1.5]]})
+    with pytest.raises(engine.StateError, match="outside clingo's integers"):
+        program.solve({"p": [[2**31]]})  # clingo would wrap it to a different number silently
     broken = tmp_path / "broken.json"
     broken.write_text("{\"p\": [[1]")
     with pytest.raises(engine.StateError, match="invalid JSON"):
@@ -192,3 +194,30 @@ def test_check_says_when_the_missing_permission_is_forbidden(program):
     result = program.check(STATE, ["Do fire(b1,r1)"])
     (three,) = [v for v in result.violations if v.condition == 3]
     assert "cannot be added" in three.message and "civ" in three.message and three.source == "civ"
+
+
+def test_the_public_clingo_api_path_gives_the_same_answers(program, monkeypatch):
+    """The solver reads symbols through clingo's cffi layer when it can; without it (another
+    clingo build) the public API must give identical answers, explanations included."""
+    from engine import solver
+
+    bottom = {**STATE, "civilian": [["r1"], ["r2"]]}  # b1, b2: obliged to fire at a civilian
+    fast = [program.solve(s, mode=m, explain=True).to_dict() for s in (STATE, bottom) for m in ("cas", "lss")]
+    monkeypatch.setattr(solver, "_ffi", None)
+    monkeypatch.setattr(solver, "_CACHE", {})
+    plain = [program.solve(s, mode=m, explain=True).to_dict() for s in (STATE, bottom) for m in ("cas", "lss")]
+    assert plain == fast
+    assert "⊥" in fast[2]["agents"]["b2"]["reason"] and "must" in fast[2]["agents"]["b2"]["reason"]
+    for answer in fast:
+        for agent in answer["agents"].values():
+            assert all(len(set(origins)) == len(origins) for origins in agent["sources"].values())
+
+
+def test_a_mapping_state_gives_the_answers_of_its_fact_text(program):
+    """Mappings reach clingo through its backend, texts through its parser: same answers."""
+    from engine.facts import mapping_to_text
+
+    state = {**STATE, "assigned": [["b1", "move(b1,up)"], ["b2", "say(\"hi there\")"], ["b2", "café"]], "level": [[-3], [7]],
+             "flag": [[]]}
+    for mode in ("cas", "lss", "full"):
+        assert program.solve(state, mode=mode).to_dict() == program.solve(mapping_to_text(state), mode=mode).to_dict()
