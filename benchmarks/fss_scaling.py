@@ -7,7 +7,8 @@ every BLUE drone's least status set and concurrent action sets
 - through the reference Algorithms 11-12 (``engine.reference``: LSS, then the exhaustive
   ethical-status-set enumeration, one status set per CAS) on the same ground program,
 
-side by side in one run, with their ratio. Grounding the state for the reference (clingo) is
+side by side in one run, with their ratio (per state the fastest of ``--repeats`` runs, then the
+median over states). Grounding the state for the reference (clingo) is
 *not* counted in its time, which favours the reference. Both must give the same CASs: the
 script checks it on every state. The seed's Table 5.2 reports 215.6 / 446.8 / 554.9 ms of CAS
 computation per step.
@@ -61,7 +62,18 @@ def reference_answer(ground, blue: list[str]) -> dict[str, tuple]:
     return out
 
 
-def run(sizes: list[int], states: int, grid: int) -> list[dict]:
+def best_of(repeats: int, job):
+    """(result, the fastest of ``repeats`` timed runs): other jobs on a shared machine only
+    ever add time, so the minimum is the least disturbed measurement."""
+    best, result = float("inf"), None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = job()
+        best = min(best, time.perf_counter() - start)
+    return result, best
+
+
+def run(sizes: list[int], states: int, grid: int, repeats: int = 3) -> list[dict]:
     program = engine.load(ROOT / "norms" / "guardian.norms")
     rows = []
     for n in sizes:
@@ -69,13 +81,11 @@ def run(sizes: list[int], states: int, grid: int) -> list[dict]:
         for k in range(states):
             world = dense_world(n, grid, seed=1000 * n + k)
             facts = state_facts(world)
-            start = time.perf_counter()
-            ours = engine_answer(program, facts)
-            t_engine.append(time.perf_counter() - start)
+            ours, seconds = best_of(repeats, lambda: engine_answer(program, facts))
+            t_engine.append(seconds)
             ground = program.ground(facts)
-            start = time.perf_counter()
-            theirs = reference_answer(ground, [f[0] for f in facts["blue"]])
-            t_ref.append(time.perf_counter() - start)
+            theirs, seconds = best_of(repeats, lambda: reference_answer(ground, [f[0] for f in facts["blue"]]))
+            t_ref.append(seconds)
             mismatch = [d for d in theirs if theirs[d][1] != ours.get(d, (None, ()))[1]]
             if mismatch:
                 raise SystemExit(f"CAS mismatch for {mismatch[:3]} at n={n}, state {k}: a bug to report")
@@ -99,9 +109,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--sizes", type=int, nargs="+", default=[16, 32, 64])
     parser.add_argument("--states", type=int, default=9, help="random states per size (median over them)")
     parser.add_argument("--grid", type=int, default=64)
+    parser.add_argument("--repeats", type=int, default=3, help="timed runs per state (the fastest counts)")
     args = parser.parse_args(argv)
-    sizes, states = ([16], 2) if args.quick else (args.sizes, args.states)
-    print(table(run(sizes, states, args.grid)))
+    sizes, states, repeats = ([16], 2, 1) if args.quick else (args.sizes, args.states, args.repeats)
+    print(table(run(sizes, states, args.grid, repeats)))
     return 0
 
 

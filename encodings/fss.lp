@@ -6,7 +6,7 @@
 % _act/2 (the domain: group and ground action), _pre/1,
 % _fire/5 (rule instances whose body has no status literal), _fss_fire/5, _lss_fire/5 and
 % _chk_fire/5 (rule instances with status literals, one copy per part), action-constraint
-% violations (_acv/3, _lss_acv/3, _chk_acv/3), effects (_eff_add/2, _eff_del/2) and invariant
+% violations (_acv/3, _chk_acv/3), effects (_eff_add/2, _eff_del/2) and invariant
 % violations now (_ic_now_viol/2) and after conc (_icv/3, _chk_icv/3).
 % A "group" is an agent (per-agent mode) or the constant joint (joint mode).
 
@@ -31,7 +31,7 @@ _ic_now_ok :- not _ic_now_viol(_,_).
 
 % ---------------------------------------------------------------- least status set (Algorithm 1)
 #program lss.
-#defined _lss_fire/5.  #defined _lss_acv/3.  #defined _lssv/3.
+#defined _lss_fire/5.  #defined _lssv/3.
 _lss(O,G,A) :- _fire(_,G,O,A,_).
 _lss(O,G,A) :- _lss_fire(_,G,O,A,_).
 _lss(p,G,A)  :- _lss(o,G,A).
@@ -39,7 +39,8 @@ _lss(do,G,A) :- _lss(o,G,A).
 _lss(p,G,A)  :- _lss(do,G,A).
 _lss_bot(G,clash(A)) :- _lss(p,G,A), _lss(f,G,A).
 _lss_bot(G,nopre(A)) :- _lss(p,G,A), not _pre(A).
-_lss_bot(G,ac(C,V))  :- _lss_acv(C,G,V).
+% A Do-set violating a denial action constraint also makes the LSS bottom; the solver checks
+% that only for groups with no feasible status set (denial constraints are monotone).
 % Rule instances behind a bottom (the LSS is not consistent), for its explanation.
 _why(_fire(R,G,O,A,V)) :- _fire(R,G,O,A,V), _lss_bot(G,_).
 _why(_lss_fire(R,G,O,A,V)) :- _lss_fire(R,G,O,A,V), _lss_bot(G,_).

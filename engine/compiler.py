@@ -85,6 +85,7 @@ class Compiled:
     has_status_rules: bool = False
     objectives: dict[str, "ObjectiveInfo"] = field(default_factory=dict)
     ground_unsupported: list[str] = field(default_factory=list)
+    denial_constraints: set[str] = field(default_factory=set)
 
     def program(self, names: Iterable[str]) -> str:
         return "\n".join(line for name in names for line in [f"#program {name}."] + self.parts.get(name, []))
@@ -218,13 +219,19 @@ class Compiler:
     def _constraint(self, item: ast.Constraint) -> None:
         variables = _ordered_vars([], item.body + ((ast.StateLiteral(item.head),) if item.head else ()))
         rid = self._register("constraint", item.name, item.title, variables, item.span)
+        if item.head is None:
+            self.out.denial_constraints.add(rid)
         do_atoms = [lit.atom for lit in item.body if isinstance(lit, ast.StatusLiteral)]
         if item.head is not None:
             do_atoms.append(item.head)
         groups = [JOINT] if self.joint else list(dict.fromkeys(self.term(a.args[0]) for a in do_atoms))
         for name, part in PARTS.items():
-            if name == "lss" and item.head is not None:
-                continue  # Closure checks denial action constraints only (Algorithm 1)
+            if name == "lss":
+                # Closure (Algorithm 1) checks the denial constraints on the LSS's Do-set. That is
+                # left to the solver: denial constraints are monotone in the Do-set, so the LSS
+                # violates one only if the group has no FSS, and only then is it checked
+                # (Program._infeasible); two rules less per constraint and group to ground.
+                continue
             for group in groups:
                 body = [self.body(item.body, part, group)]
                 if item.head is not None:

@@ -210,7 +210,7 @@ class Program:
         else:
             models, complete = solver.enumerate_group(grounded, group, limit=limit)
         if not models:
-            return AgentAnswer(False, lss_out, reason=self._explain_infeasible(compiled, group, lss, state))
+            return self._infeasible(compiled, group, lss, state)
         answer = AgentAnswer(True, lss_out, complete=complete)
         if mode == "cas":
             answer.cas = sorted(sorted(action for op, action in m if op == "Do") for m in models)
@@ -292,8 +292,7 @@ class Program:
         if search.timed_out:
             return AgentAnswer(False, lss, reason="time limit reached before any feasible status set was found",
                                complete=False)
-        lss_atoms = {parse_status(a) for a in lss}
-        return AgentAnswer(False, lss, reason=self._explain_infeasible(compiled, search.group, lss_atoms, state))
+        return self._infeasible(compiled, search.group, {parse_status(a) for a in lss}, state)
 
     def check_poss(self, state: State | None, status_set: Iterable[str], agent: str | None = None,
                    joint: bool = False, time_limit: float | None = None) -> PossCheck:
@@ -394,24 +393,30 @@ class Program:
                 f_from = _origins(fired, compiled, action, {"f"})
                 p_from = _origins(fired, compiled, action, {"p", "o", "do"})
                 parts.append(f"norms clash on {action}: forbidden by {f_from}; permitted/obliged/done by {p_from}")
-            elif reason.name == "nopre":
+            else:  # nopre
                 action = str(reason.arguments[0])
                 p_from = _origins(fired, compiled, action, {"p", "o", "do"})
                 parts.append(f"{action} is required by {p_from} but its precondition is false "
                              "(or it is not an action in this state)")
-            else:
-                rid, values = reason.arguments
-                parts.append(f"the obligations violate action constraint "
-                             f"{_cite(compiled.info.get(str(rid)), values)}")
         return "least status set is ⊥: " + "; ".join(parts)
 
-    def _explain_infeasible(self, compiled: Compiled, group: str, lss: set, state: State | None) -> str:
-        result_viol = self._violations(compiled, solver.check_model(
-            self._meta, compiled, state_to_text(state), group, lss))
-        if not result_viol:
-            return ("no feasible status set: every extension of the least status set violates an action "
-                    "constraint or an invariant")
-        return "no feasible status set: the least status set already fails " + "; ".join(v.message for v in result_viol)
+    def _infeasible(self, compiled: Compiled, group: str, lss: set, state: State | None) -> AgentAnswer:
+        """The answer of a group with no feasible status set. If the LSS's Do-set violates a denial
+        action constraint, the LSS itself is ⊥ (Algorithm 1); otherwise say what fails."""
+        shown = solver.check_model(self._meta, compiled, state_to_text(state), group, lss)
+        denials = [s.arguments for s in sorted(shown)
+                   if s.name == "_viol7" and str(s.arguments[0]) in compiled.denial_constraints]
+        if denials:
+            return AgentAnswer(False, None, reason="least status set is ⊥: " + "; ".join(
+                f"the obligations violate action constraint {_cite(compiled.info.get(str(rid)), values)}"
+                for rid, _, values in denials))
+        lss_out = sorted(format_status(a) for a in lss)
+        violations = self._violations(compiled, shown)
+        if not violations:
+            return AgentAnswer(False, lss_out, reason="no feasible status set: every extension of the least "
+                                                      "status set violates an action constraint or an invariant")
+        return AgentAnswer(False, lss_out, reason="no feasible status set: the least status set already fails "
+                                                  + "; ".join(v.message for v in violations))
 
 
 # ---------------------------------------------------------------- helpers

@@ -221,3 +221,22 @@ def test_a_mapping_state_gives_the_answers_of_its_fact_text(program):
              "flag": [[]]}
     for mode in ("cas", "lss", "full"):
         assert program.solve(state, mode=mode).to_dict() == program.solve(mapping_to_text(state), mode=mode).to_dict()
+
+
+def test_obligations_that_violate_a_denial_constraint_make_the_lss_bottom():
+    """Algorithm 1 checks denial action constraints on the LSS; definite ones are not its concern."""
+    program = engine.load(dedent("""
+        action fire(D, E) for blue(D), red(E).
+        action move(D) for blue(D).
+        norm must "Engage every threat": oblige fire(D, E) when blue(D), red(E), threat(E).
+        constraint one_target "One target at a time": never do fire(D, E1), do fire(D, E2), E1 != E2.
+        constraint escort "Move when firing": do move(D) when do fire(D, E).
+    """))
+    state = {"blue": [["b1"]], "red": [["r1"], ["r2"]], "threat": [["r1"], ["r2"]]}
+    for mode, kwargs in [("cas", {}), ("lss", {}), ("full", {}), ("cas", {"limit": 1}), ("cas", {"joint": True})]:
+        answer = next(iter(program.solve(state, mode=mode, **kwargs).agents.values()))
+        assert not answer.feasible and answer.lss is None, (mode, kwargs)
+        assert "⊥" in answer.reason and "one_target" in answer.reason and "escort" not in answer.reason
+    one_threat = {**state, "threat": [["r1"]]}  # the definite constraint alone: feasible, LSS not ⊥
+    answer = program.solve(one_threat, mode="cas")["b1"]
+    assert answer.feasible and answer.cas == [["fire(b1,r1)", "move(b1)"]]
