@@ -98,14 +98,15 @@ def fit_fusion(
     names: Sequence[str] = MODEL_NAMES,
     *,
     search: bool = False,
-    threshold: float | str = 0.5,
+    threshold: float | str = "f1",
     random_state: int = CONFIG.seed,
 ) -> LateFusionClassifier:
-    """Fit the suite and its late fusion on training rows (time-ordered)."""
+    """Fit the suite and its late fusion on training rows (time-ordered): bagged ensemble
+    selection of the weights and the F1 threshold, both on inner folds of these rows."""
     suite = tune_suite(X, y, names, random_state=random_state) if search else make_suite(names, random_state=random_state)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
-        return LateFusionClassifier(suite, threshold=threshold).fit(X, y)
+        return LateFusionClassifier(suite, threshold=threshold, random_state=random_state).fit(X, y)
 
 
 def _scores_table(fusion: LateFusionClassifier, X: np.ndarray, y: np.ndarray) -> tuple[dict, np.ndarray]:

@@ -5,9 +5,12 @@ only*: each base model is refitted on the earlier part of every inner ``TimeSeri
 and scored on the later part, and the weights maximise the PR-AUC (average precision) of the
 pooled inner out-of-fold fused scores. The search runs over the simplex lattice with step
 ``1 / n_rounds`` by greedy forward selection with replacement (Caruana et al., 2004): a full grid
-over 11 weights is out of reach, the greedy walk visits the lattice points that matter. The
-decision threshold is the one that maximises F1 on the same inner out-of-fold scores. Finally
-every base model is refitted on all training rows.
+over 11 weights is out of reach, the greedy walk visits the lattice points that matter. With a
+dozen inner positives (HTP) one greedy walk over-fits the inner folds, so by default the walk is
+*bagged* (Caruana et al., 2004, section 4.2): it runs on ``n_bags`` seeded random halves of the
+model library and the weights are averaged. The decision threshold is by default the one that
+maximises F1 on the same inner out-of-fold fused scores (``threshold="f1"``). Finally every
+base model is refitted on all training rows.
 """
 
 from __future__ import annotations
@@ -21,12 +24,12 @@ from sklearn.base import BaseEstimator, ClassifierMixin, clone
 from sklearn.metrics import average_precision_score, precision_recall_curve
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.multiclass import check_classification_targets, type_of_target
-from sklearn.utils.validation import check_is_fitted, validate_data
+from sklearn.utils.validation import check_is_fitted, check_random_state, validate_data
 
 from .config import CONFIG
 from .splits import chrono_splits
 
-__all__ = ["LateFusionClassifier", "greedy_weights", "best_f1_threshold"]
+__all__ = ["LateFusionClassifier", "bagged_weights", "best_f1_threshold", "greedy_weights"]
 
 
 def _positive_proba(estimator, X, positive) -> np.ndarray:
@@ -35,6 +38,37 @@ def _positive_proba(estimator, X, positive) -> np.ndarray:
     if positive not in classes:
         return np.zeros(len(X))
     return proba[:, classes.index(positive)]
+
+
+def _average_precision(y: np.ndarray, score: np.ndarray) -> float:
+    """``average_precision_score(y, score)`` for 0/1 ``y`` with a positive, bit for bit the same
+    arithmetic as scikit-learn's but without its input checks (the weight search calls it
+    thousands of times)."""
+    if not y.any():
+        return float(average_precision_score(y, score))
+    order = np.argsort(score, kind="stable")[::-1]
+    s = score[order]
+    ends = np.r_[np.flatnonzero(np.diff(s)), s.size - 1]  # last row of each distinct score
+    tps = np.cumsum(y[order].astype(np.float64))[ends]
+    fps = 1 + ends.astype(np.float64) - tps
+    precision = np.r_[(tps / (tps + fps))[::-1], 1.0]
+    recall = np.r_[(tps / tps[-1])[::-1], 0.0]
+    return float(max(0.0, -np.sum(np.diff(recall) * precision[:-1])))
+
+
+def _greedy_counts(P: np.ndarray, y: np.ndarray, n_rounds: int) -> np.ndarray:
+    y = (np.asarray(y) == np.max(y)).astype(int)
+    counts = np.zeros(P.shape[1], dtype=int)
+    total = np.zeros(len(y))
+    for r in range(1, n_rounds + 1):
+        best, best_j = -np.inf, 0
+        for j in range(P.shape[1]):
+            score = _average_precision(y, (total + P[:, j]) / r)
+            if score > best + 1e-12:
+                best, best_j = score, j
+        counts[best_j] += 1
+        total += P[:, best_j]
+    return counts
 
 
 def greedy_weights(P: np.ndarray, y: np.ndarray, n_rounds: int = 20) -> np.ndarray:
@@ -48,16 +82,30 @@ def greedy_weights(P: np.ndarray, y: np.ndarray, n_rounds: int = 20) -> np.ndarr
         return np.zeros(0)
     if np.unique(y).size < 2:
         return np.full(n_models, 1.0 / n_models)
+    counts = _greedy_counts(P, y, n_rounds)
+    return counts / counts.sum()
+
+
+def bagged_weights(
+    P: np.ndarray, y: np.ndarray, n_rounds: int = 20, n_bags: int = 25, model_fraction: float = 0.5,
+    random_state: Any = 0,
+) -> np.ndarray:
+    """Bagged ensemble selection: the mean of :func:`greedy_weights` over ``n_bags`` seeded
+    random subsets of the models (each model drawn with probability ``model_fraction``, at
+    least one per bag). Averaging the walks damps the over-fitting of a single greedy walk to
+    few positives; the weights are multiples of ``1/(n_rounds * n_bags)`` summing to 1."""
+    n_models = P.shape[1]
+    if n_models == 0:
+        return np.zeros(0)
+    if np.unique(y).size < 2:
+        return np.full(n_models, 1.0 / n_models)
+    rng = check_random_state(random_state)
     counts = np.zeros(n_models, dtype=int)
-    total = np.zeros(len(y))
-    for r in range(1, n_rounds + 1):
-        best, best_j = -np.inf, 0
-        for j in range(n_models):
-            score = average_precision_score(y, (total + P[:, j]) / r)
-            if score > best + 1e-12:
-                best, best_j = score, j
-        counts[best_j] += 1
-        total += P[:, best_j]
+    for _ in range(n_bags):
+        bag = rng.random_sample(n_models) < model_fraction
+        if not bag.any():
+            bag[rng.randint(n_models)] = True
+        counts[bag] += _greedy_counts(P[:, bag], y, n_rounds)
     return counts / counts.sum()
 
 
@@ -81,11 +129,18 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
     n_splits : int, default=3
         Inner ``TimeSeriesSplit`` folds (on training rows, in time order) for the weights.
     n_rounds : int, default=20
-        Lattice resolution of the weight search (weights are multiples of ``1/n_rounds``).
-    threshold : float or "f1", default=0.5
-        Decision threshold on the fused score: fixed, or tuned for F1 on the inner folds
-        (then ``predict`` may differ from the argmax of ``predict_proba``, as with
-        scikit-learn's ``FixedThresholdClassifier``).
+        Lattice resolution of each greedy walk (weights are multiples of ``1/n_rounds``, or of
+        ``1/(n_rounds * n_bags)`` when bagged).
+    n_bags : int, default=25
+        Bagged ensemble selection: the greedy walk runs on ``n_bags`` random halves of the
+        models and the weights are averaged (:func:`bagged_weights`); 0 is one greedy walk over
+        all models (:func:`greedy_weights`).
+    threshold : float or "f1", default="f1"
+        Decision threshold on the fused score: tuned for F1 on the inner out-of-fold fused
+        scores, or fixed (then ``predict`` may differ from the argmax of ``predict_proba``, as
+        with scikit-learn's ``FixedThresholdClassifier``).
+    random_state : int, RandomState or None, default=0
+        Seed of the bags.
 
     Attributes
     ----------
@@ -109,7 +164,9 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         "estimators": [list, None],
         "n_splits": [Interval(Integral, 2, None, closed="left")],
         "n_rounds": [Interval(Integral, 1, None, closed="left")],
+        "n_bags": [Interval(Integral, 0, None, closed="left")],
         "threshold": [StrOptions({"f1"}), Interval(Real, 0, 1, closed="both")],
+        "random_state": ["random_state"],
     }
 
     def __init__(
@@ -117,12 +174,16 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         estimators: list[tuple[str, Any]] | None = None,
         n_splits: int = CONFIG.inner_splits,
         n_rounds: int = 20,
-        threshold: str | float = 0.5,
+        n_bags: int = 25,
+        threshold: str | float = "f1",
+        random_state: Any = CONFIG.seed,
     ):
         self.estimators = estimators
         self.n_splits = n_splits
         self.n_rounds = n_rounds
+        self.n_bags = n_bags
         self.threshold = threshold
+        self.random_state = random_state
 
     def _base(self) -> list[tuple[str, Any]]:
         if self.estimators is None:
@@ -153,7 +214,11 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         scored = ~np.isnan(P).any(axis=1)
         self.oof_scores_ = P
         if scored.sum() and np.unique(yb[scored]).size == 2:
-            self.weights_ = greedy_weights(P[scored], yb[scored], self.n_rounds)
+            if self.n_bags:
+                self.weights_ = bagged_weights(P[scored], yb[scored], self.n_rounds, self.n_bags,
+                                               random_state=self.random_state)
+            else:
+                self.weights_ = greedy_weights(P[scored], yb[scored], self.n_rounds)
             fused = P[scored] @ self.weights_
             self.threshold_ = (
                 best_f1_threshold(fused, yb[scored]) if self.threshold == "f1" else float(self.threshold)
@@ -163,19 +228,51 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
             self.threshold_ = 0.5 if self.threshold == "f1" else float(self.threshold)
         # every model is refitted (their single scores are reported); only w_i > 0 ones predict
         self.estimators_ = [clone(est).fit(X, y) for _, est in base]
+        self._compile()
         return self
+
+    def _compile(self) -> None:
+        from ._fast import compile_pipeline
+
+        self._fast = [compile_pipeline(est) for est in self.estimators_]
+
+    def __getstate__(self):
+        state = dict(super().__getstate__())  # object.__getstate__ may return __dict__ itself
+        state.pop("_fast", None)  # derived from estimators_: rebuilt on load, never stored
+        return state
+
+    def __setstate__(self, state):
+        super().__setstate__(state)
+        if "estimators_" in self.__dict__:
+            self._compile()
+
+    def _checked(self, X) -> np.ndarray:
+        """``X`` as float64, validated once for all base models.
+
+        A plain 2-D float64 ndarray of the fitted width (the single-row case of
+        ``Assessor.update`` and ``guardian dews predict``) is checked here in a few
+        microseconds; anything else goes through scikit-learn's ``validate_data``.
+        """
+        if (type(X) is np.ndarray and X.dtype == np.float64 and X.ndim == 2 and X.shape[0] > 0
+                and X.shape[1] == self.n_features_in_ and not hasattr(self, "feature_names_in_")
+                and not np.isinf(X).any()):
+            return X
+        return validate_data(self, X, reset=False, ensure_all_finite="allow-nan", dtype=np.float64)
 
     def model_scores(self, X, used_only: bool = True) -> np.ndarray:
         """Positive-class probability of each base model (NaN for zero-weight ones if ``used_only``)."""
         check_is_fitted(self)
-        X = validate_data(self, X, reset=False, ensure_all_finite="allow-nan", dtype=np.float64)
+        X = self._checked(X)
         out = np.full((X.shape[0], len(self.estimators_)), np.nan)
-        # X was checked above (no infinities); when it has no NaN either, the base models'
-        # repeated finiteness checks are skipped (a quarter of a single-row prediction)
+        positive = self.classes_[1]
+        fast = getattr(self, "_fast", None) or [None] * len(self.estimators_)
+        # X was checked above (no infinities); without NaN either, the plain pipelines'
+        # repeated finiteness checks are skipped. The compiled pipelines (dews/_fast.py) give
+        # the plain pipelines' probabilities without their per-step validation.
         with config_context(assume_finite=not np.isnan(X).any()):
             for j, est in enumerate(self.estimators_):
                 if self.weights_[j] > 0 or not used_only:
-                    out[:, j] = _positive_proba(est, X, self.classes_[1])
+                    out[:, j] = _positive_proba(fast[j] or est, X, positive)
         return out
 
     def decision_function(self, X) -> np.ndarray:

@@ -1,29 +1,16 @@
-"""Late fusion on the real Hague table, chronological hold-out (earliest 75 % / rest)."""
+"""Late fusion on the real Hague table, chronological hold-out (earliest 75 % / rest).
+
+The ``hague`` and ``htp`` fixtures (one 11-model hold-out fit, shared) are in conftest.py.
+"""
 
 import numpy as np
 import pytest
 from sklearn.linear_model import LogisticRegression
 from sklearn.naive_bayes import GaussianNB
 
-from dews.config import CONFIG, THREAT_LEVELS
-from dews.data import as_feature_matrix, feature_columns, labels, load_hague
-from dews.evaluate import FUSION, holdout, prediction_runtime, relevance
-from dews.fusion import LateFusionClassifier, best_f1_threshold, greedy_weights
-
-
-@pytest.fixture(scope="module")
-def hague():
-    df = load_hague()
-    cols = feature_columns(df)
-    return df, cols, as_feature_matrix(df, cols)
-
-
-@pytest.fixture(scope="module")
-def htp(hague):
-    df, cols, X = hague
-    y = labels(df.threat_score, THREAT_LEVELS["HTP"])
-    table, fusion, scores = holdout(X, y)
-    return table, fusion, scores, y
+from dews.config import CONFIG
+from dews.evaluate import FUSION, prediction_runtime, relevance
+from dews.fusion import LateFusionClassifier, _average_precision, bagged_weights, best_f1_threshold, greedy_weights
 
 
 def test_greedy_weights_on_the_simplex_lattice():
@@ -35,6 +22,34 @@ def test_greedy_weights_on_the_simplex_lattice():
     assert w.sum() == pytest.approx(1.0) and np.all(np.round(w * 10) == w * 10)
     assert w[1] == w.max()
     assert best_f1_threshold(np.array([0.1, 0.2, 0.8, 0.9]), np.array([0, 0, 1, 1])) == pytest.approx(0.8)
+
+
+def test_bagged_weights_and_the_fast_average_precision():
+    from sklearn.metrics import average_precision_score
+
+    rng = np.random.default_rng(2)
+    for k in range(200):  # the weight search's AP is scikit-learn's, bit for bit (ties included)
+        y = (rng.random(60) < 0.2).astype(int)
+        y[0] = 1
+        s = rng.random(60) if k % 2 else np.round(rng.random(60), 1)
+        assert _average_precision(y, s) == average_precision_score(y, s)
+    y = rng.integers(0, 2, 200)
+    good = np.clip(y + rng.normal(0, 0.3, 200), 0, 1)
+    P = np.c_[rng.random(200), good, rng.random(200), np.clip(y + rng.normal(0, 0.6, 200), 0, 1)]
+    w = bagged_weights(P, y, n_rounds=10, n_bags=8, random_state=0)
+    assert w.sum() == pytest.approx(1.0) and w[1] == w.max() and (w >= 0).all()
+    np.testing.assert_array_equal(w, bagged_weights(P, y, n_rounds=10, n_bags=8, random_state=0))
+    # n_bags=0: one greedy walk over all models
+    X = rng.normal(size=(120, 3))
+    yy = (X[:, 0] + 0.5 * rng.normal(size=120) > 0.5).astype(int)
+    est = [("lr", LogisticRegression()), ("nb", GaussianNB())]
+    f = LateFusionClassifier(est, n_bags=0, threshold=0.5).fit(X, yy)
+    ok = ~np.isnan(f.oof_scores_).any(axis=1)
+    np.testing.assert_array_equal(f.weights_, greedy_weights(f.oof_scores_[ok], yy[ok]))
+    assert f.threshold_ == 0.5
+    g = LateFusionClassifier(est).fit(X, yy)  # defaults: bagged weights, inner-F1 threshold
+    np.testing.assert_array_equal(g.weights_, bagged_weights(g.oof_scores_[ok], yy[ok]))
+    assert g.threshold_ == best_f1_threshold(g.oof_scores_[ok] @ g.weights_, yy[ok])
 
 
 def test_weights_come_from_inner_folds_of_the_training_rows_only():
