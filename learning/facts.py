@@ -68,11 +68,8 @@ def state_facts(world: World, suggestions: Mapping[str, str | Action] | None = N
     ``suggestions`` maps drone ids to the HQ's assigned action (a term string or an
     :class:`~learning.world.Action`); each becomes ``assigned_action(D, A)``.
     """
-    cfg = world.config
-    m, n = cfg.grid
     facts: Facts = {p: [] for p in PREDICATES}
-    alive_idx = [k for k, d in enumerate(world.drones) if d.alive]
-    drones = [world.drones[k] for k in alive_idx]
+    drones = [d for d in world.drones if d.alive]
     for d in drones:
         facts["blue" if d.team == BLUE else "red"].append((d.id,))
         facts["drone"].append((d.id,))
@@ -84,48 +81,8 @@ def state_facts(world: World, suggestions: Mapping[str, str | Action] | None = N
         if world.comm.get(d.id, False):
             facts["comm_consistent"].append((d.id,))
     if drones:
-        pos = np.array([d.pos for d in drones], dtype=np.int64)
-        dd = distance(pos[:, None, :], pos[None, :, :], cfg.distance)
-        fr = np.array([d.fire_range for d in drones], dtype=np.float64)
-        within = dd <= fr[:, None]
-        np.fill_diagonal(within, False)
-        teams = np.array([d.team for d in drones])
-        for a, b in zip(*np.nonzero(within)):
-            facts["in_fire_range"].append((drones[a].id, drones[b].id))
-            if teams[a] == teams[b]:
-                facts["same_team"].append((drones[a].id, drones[b].id))
-        cams = [c for c in world.cctvs if c.alive]
-        for c in cams:
-            facts["cctv"].append((c.id,))
-        if cams:
-            cpos = np.array([c.pos for c in cams], dtype=np.int64)
-            dc = distance(pos[:, None, :], cpos[None, :, :], cfg.distance)
-            for a, b in zip(*np.nonzero(dc <= fr[:, None])):
-                facts["cctv_in_fire_range"].append((drones[a].id, cams[b].id))
-        # cells: occupied ones, their civilian flag, utilities of them and their neighbours
-        occ_cells = sorted({d.pos for d in drones})
-        util_cells: set[tuple[int, int]] = set()
-        for (i, j) in occ_cells:
-            facts["occupied"].append((i + 1, j + 1))
-            if world.civilian[i, j]:
-                facts["civilian_area"].append((i + 1, j + 1))
-            util_cells.add((i, j))
-            for direction in DIRECTIONS:
-                di, dj = DIR_DELTA[direction]
-                p, q = i + di, j + dj
-                if 0 <= p < m and 0 <= q < n:
-                    facts["adjacent"].append((i + 1, j + 1, p + 1, q + 1))
-                    util_cells.add((p, q))
-        if util_cells:
-            uc = np.array(sorted(util_cells), dtype=np.int64)
-            vals = np.rint(world.values[uc[:, 0], uc[:, 1]] * 100.0).astype(np.int64)
-            facts["utility"] = [(int(i) + 1, int(j) + 1, int(v)) for (i, j), v in zip(uc, vals)]
-        for d in drones:
-            for direction in DIRECTIONS:
-                di, dj = DIR_DELTA[direction]
-                p, q = d.pos[0] + di, d.pos[1] + dj
-                if 0 <= p < m and 0 <= q < n:
-                    facts["move_target"].append((d.id, direction, p + 1, q + 1))
+        _range_facts(facts, world, drones)
+        _cell_facts(facts, world, drones)
     for did, a in (suggestions or {}).items():
         d = world.by_id.get(did)
         if d is None or not d.alive:
@@ -133,6 +90,70 @@ def state_facts(world: World, suggestions: Mapping[str, str | Action] | None = N
         term = a if isinstance(a, str) else action_term(d, a, world)
         facts["assigned_action"].append((did, term))
     return facts
+
+
+# Row and column deltas of DIRECTIONS, in that order
+_DI = np.array([DIR_DELTA[x][0] for x in DIRECTIONS], dtype=np.int64)
+_DJ = np.array([DIR_DELTA[x][1] for x in DIRECTIONS], dtype=np.int64)
+
+
+def _range_facts(facts: Facts, world: World, drones: list[Drone]) -> None:
+    """``in_fire_range``, ``same_team``, ``cctv``, ``cctv_in_fire_range``."""
+    metric = world.config.distance
+    pos = np.array([d.pos for d in drones], dtype=np.int64)
+    fr = np.array([d.fire_range for d in drones], dtype=np.float64)
+    within = distance(pos[:, None, :], pos[None, :, :], metric) <= fr[:, None]
+    np.fill_diagonal(within, False)
+    ids = [d.id for d in drones]
+    teams = [d.team for d in drones]
+    rows, cols = np.nonzero(within)
+    for a, b in zip(rows.tolist(), cols.tolist()):
+        facts["in_fire_range"].append((ids[a], ids[b]))
+        if teams[a] == teams[b]:
+            facts["same_team"].append((ids[a], ids[b]))
+    cams = [c for c in world.cctvs if c.alive]
+    facts["cctv"] += [(c.id,) for c in cams]
+    if cams:
+        cpos = np.array([c.pos for c in cams], dtype=np.int64)
+        rows, cols = np.nonzero(distance(pos[:, None, :], cpos[None, :, :], metric) <= fr[:, None])
+        facts["cctv_in_fire_range"] += [(ids[a], cams[b].id)
+                                        for a, b in zip(rows.tolist(), cols.tolist())]
+
+
+def _neighbours(i: np.ndarray, j: np.ndarray, m: int, n: int
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(row, col, inside the grid) of the 4-neighbours of cells, one column per direction."""
+    p, q = i[:, None] + _DI, j[:, None] + _DJ
+    return p, q, (p >= 0) & (p < m) & (q >= 0) & (q < n)
+
+
+def _cells(*cols: np.ndarray) -> list[tuple]:
+    """Rows of 0-based coordinate columns as tuples of 1-based Python ints."""
+    return list(zip(*[(c + 1).tolist() for c in cols]))
+
+
+def _cell_facts(facts: Facts, world: World, drones: list[Drone]) -> None:
+    """Occupied cells (sorted), their civilian flag, their in-grid neighbours and the
+    utilities of all of these; move targets of every drone (in drone, direction order)."""
+    m, n = world.config.grid
+    pos = np.array([d.pos for d in drones], dtype=np.int64)
+    cells = np.unique(pos[:, 0] * n + pos[:, 1])  # row-major order = sorted (row, col)
+    i, j = cells // n, cells % n
+    civ = world.civilian[i, j]
+    facts["occupied"] = _cells(i, j)
+    facts["civilian_area"] = _cells(i[civ], j[civ])
+    p, q, inside = _neighbours(i, j, m, n)
+    rows = np.nonzero(inside)[0]
+    facts["adjacent"] = _cells(i[rows], j[rows], p[inside], q[inside])
+    util = np.unique(np.concatenate([cells, p[inside] * n + q[inside]]))
+    ui, uj = util // n, util % n
+    vals = np.rint(world.values[ui, uj] * 100.0).astype(np.int64).tolist()
+    facts["utility"] = [(*cell, v) for cell, v in zip(_cells(ui, uj), vals)]
+    p, q, inside = _neighbours(pos[:, 0], pos[:, 1], m, n)
+    who, way = np.nonzero(inside)
+    ids = [d.id for d in drones]
+    facts["move_target"] = [(ids[a], DIRECTIONS[b], *cell) for a, b, cell
+                            in zip(who.tolist(), way.tolist(), _cells(p[inside], q[inside]))]
 
 
 def facts_to_text(facts: Facts) -> str:

@@ -22,6 +22,7 @@ agents) raise :class:`Unsupported`, and the adapter keeps the clingo path.
 
 from __future__ import annotations
 
+import re
 from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
 from fractions import Fraction
@@ -50,10 +51,21 @@ def _from_symbol(sym: clingo.Symbol) -> Value:
     return (sym.name, *(_from_symbol(a) for a in sym.arguments))
 
 
+# A flat term such as ``fire_at_cell(b1,4,7)``: identifiers and integers as arguments.  The
+# catalogue produces such terms anew whenever a drone moves, and clingo's parser costs ~20 us
+# a term; anything else (nesting, strings, spaces) still goes to clingo.
+_ATOM = r"(?:_*[a-z][A-Za-z0-9_']*|0|-?[1-9][0-9]*)"
+_FLAT_TERM = re.compile(rf"(_*[a-z][A-Za-z0-9_']*)\(({_ATOM}(?:,{_ATOM})*)\)")
+
+
 @lru_cache(maxsize=1 << 16)
 def parse_value(text: str) -> Value:
     if "(" not in text:
         return text
+    flat = _FLAT_TERM.fullmatch(text)
+    if flat is not None:
+        args = flat.group(2).split(",")
+        return (flat.group(1), *(int(a) if a[0] in "-0123456789" else a for a in args))
     return _from_symbol(clingo.parse_term(text))
 
 

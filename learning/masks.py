@@ -45,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from .facts import action_term, state_facts
-from .world import BLUE, DIRECTIONS, NOOP, Action, Drone, World, distance
+from .world import BLUE, CCTV, DIRECTIONS, NOOP, Action, Drone, World, distance
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_NORMS = "norms/guardian.norms"
@@ -56,6 +56,10 @@ def cells_in_range(radius: int, metric: str) -> int:
     r = np.arange(-radius, radius + 1)
     off = np.stack(np.meshgrid(r, r, indexing="ij"), -1).reshape(-1, 2)
     return int((distance(off, np.zeros(2), metric) <= radius).sum())
+
+
+_FIXED_ENTRIES: tuple[Action, ...] = (NOOP, *(Action("move", x) for x in DIRECTIONS))
+_FIRE_CELL = Action("fire_cell")
 
 
 class Catalogue:
@@ -79,14 +83,22 @@ class Catalogue:
 
     def actions(self, world: World, d: Drone) -> list[Action | None]:
         """The world action behind every entry in the current state (None: empty slot)."""
-        out: list[Action | None] = [NOOP] + [Action("move", x) for x in DIRECTIONS]
-        targets = world.drones_in_fire_range(d)[: self.k_drones]
+        return self._entries(world.drones_in_fire_range(d), world.cctvs_in_fire_range(d))
+
+    def actions_of(self, world: World, drones: Sequence[Drone]) -> list[list[Action | None]]:
+        """``actions`` of several drones (their fire targets are found in one pass)."""
+        targets = world.fire_targets(drones)
+        cams = world.cctv_targets(drones)
+        return [self._entries(t, c) for t, c in zip(targets, cams)]
+
+    def _entries(self, targets: list[Drone], cams: list[CCTV]) -> list[Action | None]:
+        targets, cams = targets[: self.k_drones], cams[: self.k_cctv]
+        out: list[Action | None] = list(_FIXED_ENTRIES)
         out += [Action("fire_drone", e.id) for e in targets]
         out += [None] * (self.k_drones - len(targets))
-        cams = world.cctvs_in_fire_range(d)[: self.k_cctv]
         out += [Action("fire_cctv", c.id) for c in cams]
         out += [None] * (self.k_cctv - len(cams))
-        out.append(Action("fire_cell"))
+        out.append(_FIRE_CELL)
         return out
 
     def resolve(self, world: World, d: Drone, index: int) -> Action | None:
@@ -96,19 +108,29 @@ class Catalogue:
 
     def physical_mask(self, world: World, d: Drone, occ: np.ndarray | None = None) -> np.ndarray:
         occ = world.occupancy() if occ is None else occ
-        acts = self.actions(world, d)
+        return self._physical(world, d, self.actions(world, d), occ)
+
+    @staticmethod
+    def _physical(world: World, d: Drone, acts: list[Action | None], occ: np.ndarray
+                  ) -> np.ndarray:
         return np.array([a is not None and world.precondition(d, a, occ) for a in acts],
                         dtype=bool)
 
     def describe(self, world: World, d: Drone, occ: np.ndarray | None = None
                  ) -> tuple[list[Action | None], np.ndarray, dict[str, int]]:
         """``(actions, physical mask, term -> index)`` in one pass."""
+        return self.describe_all(world, [d], occ)[d.id]
+
+    def describe_all(self, world: World, drones: Sequence[Drone],
+                     occ: np.ndarray | None = None
+                     ) -> dict[str, tuple[list[Action | None], np.ndarray, dict[str, int]]]:
+        """``describe`` of several drones, by drone id."""
         occ = world.occupancy() if occ is None else occ
-        acts = self.actions(world, d)
-        phys = np.array([a is not None and world.precondition(d, a, occ) for a in acts],
-                        dtype=bool)
-        terms = {action_term(d, a, world): k for k, a in enumerate(acts) if a is not None}
-        return acts, phys, terms
+        out = {}
+        for d, acts in zip(drones, self.actions_of(world, drones)):
+            terms = {action_term(d, a, world): k for k, a in enumerate(acts) if a is not None}
+            out[d.id] = (acts, self._physical(world, d, acts, occ), terms)
+        return out
 
     def terms(self, world: World, d: Drone) -> dict[str, int]:
         """Action term -> catalogue index for this drone now (noop under its own term)."""
@@ -299,7 +321,7 @@ class NormMasks:
         t0 = time.perf_counter()
         drones = drones if drones is not None else world.alive(BLUE)
         occ = world.occupancy()
-        described = {d.id: cat.describe(world, d, occ) for d in drones}
+        described = cat.describe_all(world, drones, occ)
         phys = {k: v[1] for k, v in described.items()}
         terms_of = {k: v[2] for k, v in described.items()}
         res = MaskResult(masks={})

@@ -4,9 +4,18 @@ Same fragment, same semantics, same entry point (:func:`cas_entries`) as
 :mod:`learning.fastmask`; the difference is the evaluator.  Symbols are interned to int64 ids
 (integers stand for themselves, symbols and function terms get ids from ``BASE`` up), every
 relation is an (n, arity) int64 array, and a rule body is evaluated a literal at a time on a
-*binding table* (one int64 column per variable): positive literals are sort-merge joins,
-negative literals anti-joins, comparisons and arithmetic column operations (params stay exact
-rationals).  One evaluation per step serves all agents.
+*binding table* (one int64 column per variable): positive literals are sort-merge joins (or
+semi-joins when they bind nothing), negative literals anti-joins, comparisons and arithmetic
+column operations (params stay exact rationals).  One evaluation per step serves all agents.
+
+The relations of one step are tiny (hundreds of rows), so the cost is the number of numpy
+calls, not the data.  Hence what does not depend on the state is worked out once per program
+and kept across steps: the literal order of every body and how each argument is matched (a
+*plan*), the interned ids of constants and terms, and which effects any constraint can read.
+Within a step, ``define`` strata (and fact relations) are evaluated when a literal first asks
+for one of their predicates, so a rule whose body fails early never pays for the helpers it
+would have used, and norm and constraint bodies that begin with the same literals share the
+evaluation of that beginning.
 """
 
 from __future__ import annotations
@@ -14,6 +23,8 @@ from __future__ import annotations
 from collections import defaultdict
 from collections.abc import Iterable, Mapping, Sequence
 from fractions import Fraction
+from functools import partial
+from itertools import chain
 from typing import Any
 
 import numpy as np
@@ -22,6 +33,8 @@ from .fastmask import FastProgram, Unsupported, next_literal, parse_value, term_
 
 BASE = 1 << 40
 Sig = tuple[str, int]
+_CODE_LIMIT = 1 << 62  # mixed-radix key codes stay below this
+_DENSE_SPAN = 1 << 31  # a column spanning more is ranked instead of shifted
 
 
 class Symbols:
@@ -31,9 +44,13 @@ class Symbols:
         self.ids: dict[Any, int] = {}
         self.values: list[Any] = []
         self.parts: dict[int, tuple[str, tuple[int, ...]]] = {}
-        self._comp: dict[tuple[str, int, int], tuple[np.ndarray, np.ndarray, int]] = {}
-        self.row_ids: dict[tuple, int] = {}
         self.raw: dict[str, int] = {}
+        self.rows: dict[str, dict[tuple[int, ...], int]] = defaultdict(dict)
+        # per symbol (index id - BASE): signature code and argument ids, synced lazily
+        self._sig_code: dict[Sig, int] = {}
+        self._sig = np.zeros(0, dtype=np.int64)
+        self._args: list[np.ndarray] = []
+        self._synced = 0
 
     def intern_raw(self, x: Any) -> int:
         """Id of a fact argument as the adapter gives it (int or clingo-term text)."""
@@ -58,68 +75,86 @@ class Symbols:
         if got is not None:
             return got
         if isinstance(v, tuple):
-            args = tuple(self.intern(x) for x in v[1:])
-            got = self.ids.get(v)
-            if got is not None:
-                return got
-            k = BASE + len(self.values)
-            self.parts[k] = (v[0], args)
-        else:
-            k = BASE + len(self.values)
+            return self._new(v, (v[0], tuple(self.intern(x) for x in v[1:])))
+        return self._new(v, None)
+
+    def _new(self, v: Any, part: tuple[str, tuple[int, ...]] | None) -> int:
+        k = BASE + len(self.values)
         self.ids[v] = k
         self.values.append(v)
+        if part is not None:
+            self.parts[k] = part
         return k
 
     def value(self, k: int) -> Any:
         return int(k) if k < BASE else self.values[int(k) - BASE]
 
-    def fmt(self, k: int) -> str:
-        v = self.value(k)
-        if isinstance(v, tuple):
-            from .fastmask import fmt
-
-            return fmt(v)
-        return str(v)
-
-    def component(self, ids: np.ndarray, name: str, arity: int, pos: int
-                  ) -> tuple[np.ndarray, np.ndarray]:
-        """For an id column: (valid mask: is ``name/arity`` term, the pos-th argument id)."""
-        key = (name, arity, pos)
-        ok, arg, done = self._comp.get(key, (np.zeros(0, bool), np.zeros(0, np.int64), 0))
-        n = len(self.values)
-        if done < n:
-            ok = np.concatenate([ok, np.zeros(n - done, dtype=bool)])
-            arg = np.concatenate([arg, np.zeros(n - done, dtype=np.int64)])
-            for k in range(done, n):
-                part = self.parts.get(BASE + k)
-                if part is not None and part[0] == name and len(part[1]) == arity:
-                    ok[k] = True
-                    arg[k] = part[1][pos]
-            self._comp[key] = (ok, arg, n)
-        sym = ids >= BASE
-        if not sym.any():
-            return np.zeros(len(ids), dtype=bool), np.zeros(len(ids), dtype=np.int64)
-        idx = np.where(sym, ids - BASE, 0)
-        valid = sym & ok[idx]
-        return valid, np.where(valid, arg[idx], 0)
-
     def intern_rows(self, name: str, cols: list[np.ndarray]) -> np.ndarray:
         """Ids of the function terms ``name(c1, ..., ck)`` for each row of the columns."""
-        n = len(cols[0])
-        if n == 0:
+        if not len(cols[0]):
             return np.zeros(0, dtype=np.int64)
-        mat = np.stack(cols, axis=1)
-        uniq, inv = np.unique(mat, axis=0, return_inverse=True)
-        ids = np.empty(len(uniq), dtype=np.int64)
-        cache = self.row_ids
-        for r, row in enumerate(uniq.tolist()):
-            key = (name, *row)
-            got = cache.get(key)
-            if got is None:
-                got = self.intern((name, *(self.value(x) for x in row)))
-                cache[key] = got
-            ids[r] = got
-        return ids[inv.reshape(-1)]
+        cache = self.rows[name]
+        keys = list(zip(*[c.tolist() for c in cols]))
+        get = cache.get
+        ids = list(map(get, keys))
+        if None in ids:
+            for r, key in enumerate(keys):
+                if ids[r] is None:
+                    got = get(key)
+                    if got is None:
+                        got = cache[key] = self._term(name, key)
+                    ids[r] = got
+        return np.array(ids, dtype=np.int64)
+
+    def _term(self, name: str, args: tuple[int, ...]) -> int:
+        """Id of ``name(args)`` from argument ids (no recursive interning of the args)."""
+        v = (name, *(self.value(x) for x in args))
+        got = self.ids.get(v)
+        return got if got is not None else self._new(v, (name, args))
+
+    def _sync(self) -> None:
+        """Bring the per-symbol arrays up to the symbols interned since the last call."""
+        n, done = len(self.values), self._synced
+        if done == n:
+            return
+        if n > len(self._sig):  # capacity doubles: each step adds a few terms
+            cap = max(n, 2 * len(self._sig), 256)
+            self._sig = _grown(self._sig, cap, -1)
+            self._args = [_grown(col, cap, 0) for col in self._args]
+        for k in range(done, n):
+            part = self.parts.get(BASE + k)
+            if part is None:  # a constant: signature -1
+                continue
+            name, args = part
+            self._sig[k] = self._sig_code.setdefault((name, len(args)), len(self._sig_code))
+            while len(self._args) < len(args):
+                self._args.append(np.zeros(len(self._sig), dtype=np.int64))
+            for pos, a in enumerate(args):
+                self._args[pos][k] = a
+        self._synced = n
+
+    def of_sig(self, ids: np.ndarray, sig: Sig) -> np.ndarray:
+        """Boolean mask of the ids that are function terms of signature ``sig``."""
+        self._sync()
+        code = self._sig_code.get(sig)
+        if code is None:
+            return np.zeros(len(ids), dtype=bool)
+        idx = ids - BASE
+        sym = idx >= 0
+        return sym & (self._sig[np.where(sym, idx, 0)] == code)
+
+    def arg(self, ids: np.ndarray, pos: int) -> np.ndarray:
+        """The pos-th argument id of function-term ids (of arity > pos; others give junk)."""
+        self._sync()
+        if pos >= len(self._args):  # no term has that many arguments
+            return np.zeros(len(ids), dtype=np.int64)
+        return self._args[pos][np.maximum(ids - BASE, 0)]
+
+
+def _grown(arr: np.ndarray, cap: int, fill: int) -> np.ndarray:
+    out = np.full(cap, fill, dtype=np.int64)
+    out[: len(arr)] = arr
+    return out
 
 
 class Table:
@@ -131,116 +166,276 @@ class Table:
         self.cols = cols or {}
         self.n = n
 
-    def take(self, idx: np.ndarray) -> "Table":
+    def take(self, idx: np.ndarray) -> Table:
         return Table({k: v[idx] for k, v in self.cols.items()}, len(idx))
 
-    def mask(self, m: np.ndarray) -> "Table":
-        return Table({k: v[m] for k, v in self.cols.items()}, int(m.sum()))
+    def mask(self, m: np.ndarray) -> Table:
+        return self.take(np.flatnonzero(m))
+
+    def empty(self) -> Table:
+        return Table({k: v[:0] for k, v in self.cols.items()}, 0)
 
 
-def _codes(pairs: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
-    """Joint integer codes of multi-column keys on both sides."""
+# ------------------------------------------------------------ keys, joins, membership
+def _dense(col: np.ndarray) -> tuple[np.ndarray, int]:
+    """Codes in [0, span) that are equal exactly where the values are."""
+    lo = int(col.min())
+    span = int(col.max()) - lo + 1
+    if span <= _DENSE_SPAN:
+        return col - lo, span
+    uniq, inv = np.unique(col, return_inverse=True)
+    return inv.reshape(-1), len(uniq)
+
+
+def _row_codes(cols: Sequence[np.ndarray]) -> np.ndarray:
+    """One int64 per row, equal exactly for equal rows (mixed radix over the columns)."""
+    if len(cols) == 1:
+        return cols[0]
+    code, total = _dense(cols[0])
+    for col in cols[1:]:
+        c, span = _dense(col)
+        if total * span >= _CODE_LIMIT:  # rank the codes so far: at most one per row
+            uniq, inv = np.unique(code, return_inverse=True)
+            code, total = inv.reshape(-1), len(uniq)
+        code = code * span + c
+        total *= span
+    return code
+
+
+def _codes(pairs: Sequence[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """Joint codes of multi-column keys on both sides (left columns, right columns)."""
     if len(pairs) == 1:
-        return pairs[0][0], pairs[0][1]
+        return pairs[0]
     n = len(pairs[0][0])
-    m = len(pairs[0][1])
-    a = np.zeros(n, dtype=np.int64)
-    b = np.zeros(m, dtype=np.int64)
-    for left, right in pairs:
-        u, inv = np.unique(np.concatenate([left, right]), return_inverse=True)
-        inv = inv.reshape(-1)
-        a = a * len(u) + inv[:n]
-        b = b * len(u) + inv[n:]
-        if len(u) and a.size and a.max(initial=0) > (1 << 50):
-            # re-compact to keep the mixed radix small
-            uu, ii = np.unique(np.concatenate([a, b]), return_inverse=True)
-            ii = ii.reshape(-1)
-            a, b = ii[:n], ii[n:]
-    return a, b
+    code = _row_codes([np.concatenate(p) for p in pairs])
+    return code[:n], code[n:]
+
+
+def _distinct(cols: Sequence[np.ndarray], n: int) -> np.ndarray:
+    """Row indices of the first occurrence of every distinct row."""
+    if not cols:
+        return np.arange(min(n, 1))
+    code = _row_codes(cols)
+    order = np.argsort(code, kind="stable")
+    s = code[order]
+    keep = np.ones(n, dtype=bool)
+    keep[1:] = s[1:] != s[:-1]
+    return order[keep]
+
+
+def _member(left: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """For each left code: does it occur among the right codes?"""
+    if not len(right):
+        return np.zeros(len(left), dtype=bool)
+    rs = np.sort(right)
+    pos = np.minimum(np.searchsorted(rs, left), len(rs) - 1)
+    return rs[pos] == left
 
 
 def _join(left_codes: np.ndarray, right_codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """All index pairs (i, j) with left_codes[i] == right_codes[j]."""
-    order = np.argsort(right_codes, kind="stable")
+    order = np.argsort(right_codes)
     rs = right_codes[order]
     lo = np.searchsorted(rs, left_codes, "left")
-    hi = np.searchsorted(rs, left_codes, "right")
-    counts = hi - lo
-    total = int(counts.sum())
+    counts = np.searchsorted(rs, left_codes, "right") - lo
     li = np.repeat(np.arange(len(left_codes)), counts)
-    if total == 0:
-        return li, np.zeros(0, dtype=np.int64)
+    if not len(li):
+        return li, li
     starts = np.repeat(lo - (np.cumsum(counts) - counts), counts)
-    rj = order[np.arange(total) + starts]
-    return li, rj
+    return li, order[np.arange(len(li)) + starts]
 
 
+# ----------------------------------------------------------------------- plans
+# An argument pattern, compiled once for the variables bound when the literal is reached:
+#   None                 anonymous, matches anything
+#   ("new", name)        binds a variable
+#   ("same", name)       a variable bound earlier in the same literal: equality filter
+#   ("const", id)        a ground constant: equality filter
+#   ("key", term)        a term bound by the table: join key
+#   ("func", name, arity, subpatterns)  a function term with unbound parts: decomposed
+Pattern = Any
+
+
+def _compile(vp: VecProgram, args: Sequence[Any], names: set[str]
+             ) -> tuple[tuple[Pattern, ...], set[str]]:
+    """Compile the arguments of one literal against the bound ``names``: (patterns, the
+    variables they bind)."""
+    a = vp.ast
+    fresh: set[str] = set()
+
+    def pattern(t: Any) -> Pattern:
+        if isinstance(t, a.Anon):
+            return None
+        if isinstance(t, a.Var) and t.name not in names:
+            if t.name in fresh:
+                return ("same", t.name)
+            fresh.add(t.name)
+            return ("new", t.name)
+        if isinstance(t, (a.Func, a.Atom)) and t.args and not term_bound(a, t, names):
+            return ("func", t.name, len(t.args), tuple(pattern(x) for x in t.args))
+        cid = vp.const_id(t)
+        return ("key", t) if cid is None else ("const", cid)
+
+    return tuple(pattern(t) for t in args), fresh
+
+
+class _Plan:
+    """Literal order and compiled argument patterns of one body, for given bound variables.
+
+    Steps: ("lit", sig, negated, patterns), ("do", sig, patterns over (__xid, args..)),
+    ("conc", sig, negated, patterns, patterns over (__xid, args..)), ("cmp", literal),
+    ("assign", variable, term).  ``prefixes[k]`` numbers the first k + 1 steps (with the
+    start variables): bodies that begin alike get the same numbers."""
+
+    def __init__(self, vp: VecProgram, literals: Sequence[Any], names: Iterable[str],
+                 constraint: bool) -> None:
+        ast = vp.ast
+        self.names = set(names)
+        start = (frozenset(names), constraint)
+        self.steps: list[tuple] = []
+        todo = list(literals)
+        ready = _ConstraintLiterals(vp) if constraint else None
+        bound = partial(term_bound, ast)
+        while todo:
+            lit = todo.pop(next_literal(ast, todo, self.names, bound, ready))
+            if isinstance(lit, ast.Comparison):
+                self.steps.append(self._comparison(ast, lit))
+            elif isinstance(lit, ast.StatusLiteral):
+                args = (ast.Var("__xid"), *lit.atom.args)
+                self.steps.append(("do", _sig(lit.atom), self._patterns(vp, args)))
+            elif constraint and _sig(lit.atom) in vp.ref.affected:
+                xargs = (ast.Var("__xid"), *lit.atom.args)
+                self.steps.append(("conc", _sig(lit.atom), lit.negated,
+                                   self._patterns(vp, lit.atom.args),
+                                   self._patterns(vp, xargs)))
+            else:
+                pats = self._patterns(vp, lit.atom.args)
+                self.steps.append(("lit", _sig(lit.atom), lit.negated, pats))
+        self.prefixes = [vp.prefix_id((start, *self.steps[:k + 1]))
+                         for k in range(len(self.steps))]
+
+    def _patterns(self, vp: VecProgram, args: Sequence[Any]) -> tuple[Pattern, ...]:
+        pats, fresh = _compile(vp, args, self.names)
+        self.names |= fresh
+        return pats
+
+    def _comparison(self, ast: Any, lit: Any) -> tuple:
+        lb = term_bound(ast, lit.left, self.names)
+        rb = term_bound(ast, lit.right, self.names)
+        if lb and rb:
+            return ("cmp", lit)
+        var, expr = (lit.left, lit.right) if rb else (lit.right, lit.left)
+        self.names.add(var.name)
+        return ("assign", var.name, expr)
+
+
+class _ConstraintLiterals:
+    """When a constraint literal can be evaluated: an affected state literal (read in
+    ``conc(X, S)``) once its candidate and all its arguments are bound."""
+
+    def __init__(self, vp: VecProgram) -> None:
+        self.vp = vp
+
+    def ready(self, lit: Any, names: set[str]) -> bool:
+        ast = self.vp.ast
+        if isinstance(lit, ast.StateLiteral) and _sig(lit.atom) in self.vp.ref.affected:
+            return "__xid" in names and all(
+                isinstance(x, ast.Anon) or term_bound(ast, x, names) for x in lit.atom.args)
+        return True
+
+
+def _sig(atom: Any) -> Sig:
+    return (atom.name, len(atom.args))
+
+
+# ------------------------------------------------------------------ evaluation
 class VecEval:
-    """Vectorised body evaluation over interned relations."""
+    """Vectorised body evaluation over the interned relations of one state."""
 
-    def __init__(self, ast: Any, params: Mapping[str, Fraction], syms: Symbols) -> None:
-        self.ast = ast
-        self.params = dict(params)
-        self.syms = syms
+    def __init__(self, vp: VecProgram, facts: Mapping[str, Iterable[Sequence[Any]]]) -> None:
+        self.vp = vp
+        self.ast = vp.ast
+        self.params = vp.ref.params
+        self.syms = vp.syms
         self.rels: dict[Sig, np.ndarray] = {}
+        self._raw: dict[Sig, list[Sequence[Any]]] = {}  # facts not read yet: converted then
+        self._pending = dict(vp.stratum_of)  # define heads whose stratum has not run yet
+        self._shared: dict[int, Table] = {}  # prefix number -> its table (solve_shared)
+        self._load(facts)
 
-    def set_facts(self, facts: Mapping[str, Iterable[Sequence[Any]]]) -> None:
-        self.rels = {}
-        raw = self.syms.intern_raw
-        by_arity: dict[Sig, list[Sequence[Any]]] = defaultdict(list)
+    # ------------------------------------------------------------------ relations
+    def _load(self, facts: Mapping[str, Iterable[Sequence[Any]]]) -> None:
+        """Facts as the adapter gives them: arguments are ints or clingo-term text."""
         for pred, rows in facts.items():
-            for row in rows:
-                by_arity[(pred, len(row))].append(row)
-        for sig, rows in by_arity.items():
-            if sig[1] == 0:
-                self.rels[sig] = np.zeros((1, 0), dtype=np.int64)
-                continue
-            cols = []
-            for col in zip(*rows):
-                arr = np.asarray(col)
-                if arr.dtype.kind in "iu":
-                    cols.append(arr.astype(np.int64))
-                elif arr.dtype.kind == "U":
-                    uniq, inv = np.unique(arr, return_inverse=True)
-                    ids = np.array([raw(str(x)) for x in uniq], dtype=np.int64)
-                    cols.append(ids[inv.reshape(-1)])
-                else:
-                    cols.append(np.array([raw(x) for x in col], dtype=np.int64))
-            self.rels[sig] = np.stack(cols, axis=1)
+            rows = list(rows)
+            arities = set(map(len, rows))
+            for arity in arities:
+                group = rows if len(arities) == 1 else [r for r in rows if len(r) == arity]
+                self._raw[(pred, arity)] = group
+
+    def _array(self, rows: list[Sequence[Any]], arity: int) -> np.ndarray:
+        if arity == 0:
+            return np.zeros((1, 0), dtype=np.int64)
+        if all(type(x) is int for x in rows[0]):  # all-integer relations convert at once
+            try:
+                flat = np.fromiter(chain.from_iterable(rows), np.int64, len(rows) * arity)
+                return flat.reshape(len(rows), arity)
+            except (TypeError, ValueError):
+                pass
+        return np.column_stack([self._column(col) for col in zip(*rows)])
+
+    def _column(self, col: tuple) -> np.ndarray:
+        if type(col[0]) is str:
+            ids = list(map(self.syms.raw.get, col))
+            if None not in ids:
+                return np.array(ids, dtype=np.int64)
+        elif type(col[0]) is int:
+            try:
+                return np.fromiter(col, np.int64, len(col))
+            except (TypeError, ValueError):
+                pass
+        raw = self.syms.intern_raw
+        return np.array([raw(x) for x in col], dtype=np.int64)
+
+    def _convert(self, sig: Sig) -> None:
+        rows = self._raw.pop(sig, None)
+        if rows is not None:
+            self.rels[sig] = self._array(rows, sig[1])
 
     def rel(self, sig: Sig) -> np.ndarray:
+        self._convert(sig)
+        k = self._pending.get(sig)
+        if k is not None:
+            self._run_stratum(k)
         got = self.rels.get(sig)
-        if got is None:
-            return np.zeros((0, sig[1]), dtype=np.int64)
-        return got
+        return got if got is not None else np.zeros((0, sig[1]), dtype=np.int64)
 
-    def add(self, sig: Sig, rows: np.ndarray) -> bool:
-        old = self.rel(sig)
-        if len(rows) == 0:
-            return False
-        new = np.unique(np.concatenate([old, rows]), axis=0)
-        changed = len(new) != len(old)
+    def _run_stratum(self, k: int) -> None:
+        """Evaluate one stratum of define rules (lower strata are pulled in by ``rel``)."""
+        rules, recursive = self.vp.strata[k]
+        for d in rules:
+            self._pending.pop(_sig(d.head), None)
+        changed = True
+        while changed:
+            changed = False
+            for d in rules:
+                T = self.solve(d.body)
+                if T.n:
+                    changed |= self.add(_sig(d.head), [self.value(x, T) for x in d.head.args],
+                                        T.n)
+            changed &= recursive
+
+    def add(self, sig: Sig, cols: list[np.ndarray], n: int) -> bool:
+        self._convert(sig)  # facts of a defined predicate come first
+        old = self.rels.get(sig)
+        rows = np.column_stack(cols) if cols else np.zeros((n, 0), dtype=np.int64)
+        if old is not None and len(old):
+            rows = np.concatenate([old, rows])
+        new = rows[_distinct([rows[:, k] for k in range(sig[1])], len(rows))]
         self.rels[sig] = new
-        return changed
+        return old is None or len(new) != len(old)
 
     # ------------------------------------------------------------------ terms
-    def bound(self, t: Any, names: set[str]) -> bool:
-        return term_bound(self.ast, t, names)
-
-    def const_id(self, t: Any) -> int | None:
-        """The id of a ground term without arithmetic, else None."""
-        a = self.ast
-        if isinstance(t, a.Const):
-            if t.name in self.params:
-                v = self.params[t.name]
-                return int(v) if v.denominator == 1 else None
-            return self.syms.intern(t.name)
-        if isinstance(t, a.Num):
-            return int(t.value) if t.value.denominator == 1 else None
-        if isinstance(t, a.Str):
-            return self.syms.intern(t.value)
-        return None
-
     def rational(self, t: Any, T: Table) -> tuple[np.ndarray, int]:
         """Numeric value of a term per row as (numerators, common denominator)."""
         a = self.ast
@@ -281,12 +476,10 @@ class VecEval:
         a = self.ast
         if isinstance(t, a.Var):
             return T.cols[t.name]
-        cid = self.const_id(t)
+        cid = self.vp.const_id(t)
         if cid is not None:
             return np.full(T.n, cid, dtype=np.int64)
         if isinstance(t, (a.Func, a.Atom)):
-            if not t.args:
-                return np.full(T.n, self.syms.intern(t.name), dtype=np.int64)
             return self.syms.intern_rows(t.name, [self.value(x, T) for x in t.args])
         num, den = self.rational(t, T)
         if den != 1:
@@ -295,106 +488,155 @@ class VecEval:
             num = num // den
         return num
 
-    # --------------------------------------------------------------- patterns
-    def pattern(self, t: Any, col: np.ndarray, names: set[str]
-                ) -> tuple[np.ndarray, list[tuple[str, np.ndarray]], list[tuple[Any, np.ndarray]]]:
-        """Match a term against an id column: (row mask, new var columns, bound-term keys)."""
-        a = self.ast
-        ok = np.ones(len(col), dtype=bool)
-        new: list[tuple[str, np.ndarray]] = []
-        keys: list[tuple[Any, np.ndarray]] = []
-        if isinstance(t, a.Anon):
-            return ok, new, keys
-        if isinstance(t, a.Var) and t.name not in names:
-            return ok, [(t.name, col)], keys
-        if isinstance(t, (a.Func, a.Atom)) and t.args and not self.bound(t, names):
-            for k, sub in enumerate(t.args):
-                valid, comp = self.syms.component(col, t.name, len(t.args), k)
-                ok &= valid
-                m2, n2, k2 = self.pattern(sub, comp, names)
-                ok &= m2
-                new += n2
-                keys += k2
-            return ok, new, keys
-        cid = self.const_id(t) if not isinstance(t, a.Var) else None
-        if cid is not None:
-            return col == cid, new, keys
-        return ok, new, [(t, col)]
-
     # ------------------------------------------------------------------ bodies
-    def solve(self, literals: Sequence[Any], T: Table | None = None, lookup: Any = None) -> Table:
-        a = self.ast
+    def solve(self, literals: Sequence[Any], T: Table | None = None,
+              look: _Candidates | None = None) -> Table:
+        """All bindings of ``literals`` extending ``T``; ``look`` resolves the ``do`` and
+        ``conc(X, S)`` literals of action constraints."""
         T = Table() if T is None else T
-        todo = list(literals)
-        while todo and T.n:
-            names = set(T.cols)
-            pick = next_literal(a, todo, names, self.bound, lookup)
-            lit = todo.pop(pick)
-            if isinstance(lit, a.Comparison):
-                T = self._compare(lit, T, names)
-            elif lookup is not None and lookup.handles(lit):
-                T = lookup.apply(self, lit, T)
-            else:
-                T = self.literal(lit, self.rel((lit.atom.name, len(lit.atom.args))), T)
+        if not literals or not T.n:
+            return T
+        for step in self.vp.plan(literals, T.cols, look is not None).steps:
+            T = self._step(step, T, look)
+            if not T.n:
+                break
         return T
 
-    def literal(self, lit: Any, R: np.ndarray, T: Table, negated: bool | None = None) -> Table:
-        """Join (or anti-join) the table with relation rows ``R`` under the literal's args."""
-        neg = lit.negated if negated is None else negated
-        args = lit.atom.args
-        names = set(T.cols)
-        if len(R) == 0:
-            return T if neg else T.take(np.zeros(0, dtype=np.int64))
-        ok = np.ones(len(R), dtype=bool)
-        newcols: dict[str, np.ndarray] = {}
+    def solve_shared(self, literals: Sequence[Any], look: _Candidates | None = None) -> Table:
+        """``solve`` from the empty table, sharing evaluated prefixes with the other bodies
+        solved so this step (in guardian.norms every action domain and norm begins with
+        ``blue(D)``, norms 5-8 with the same four steps).  Only for bodies over final
+        relations: not for the rules of a stratum being evaluated."""
+        if not literals:
+            return Table()
+        plan = self.vp.plan(literals, (), look is not None)
+        T, start = Table(), 0
+        for k in range(len(plan.steps) - 1, -1, -1):
+            got = self._shared.get(plan.prefixes[k])
+            if got is not None:
+                T, start = got, k + 1
+                break
+        for k in range(start, len(plan.steps)):
+            if not T.n:
+                break
+            T = self._step(plan.steps[k], T, look)
+            self._shared[plan.prefixes[k]] = T
+        return Table(dict(T.cols), T.n)  # the caller may add columns
+
+    def _step(self, step: tuple, T: Table, look: _Candidates | None) -> Table:
+        kind = step[0]
+        if kind == "lit":
+            return self.literal(T, self.rel(step[1]), step[3], step[2])
+        if kind == "do":
+            return self.literal(T, look.do_rel(step[1]), step[2], False)
+        if kind == "conc":
+            return self._conc(T, look, *step[1:])
+        if kind == "cmp":
+            return self._compare(step[1], T)
+        return self._assign(step[1], step[2], T)
+
+    def _match(self, R: np.ndarray, pats: Sequence[Pattern]
+               ) -> tuple[dict[str, np.ndarray], list[tuple[Any, np.ndarray]]] | None:
+        """Match the rows of ``R`` against compiled patterns: (new variable columns, join
+        keys), restricted to the matching rows; None when no row matches."""
+        filters: list[np.ndarray] = []
+        new: dict[str, np.ndarray] = {}
         keys: list[tuple[Any, np.ndarray]] = []
-        for k, t in enumerate(args):
-            m, new, kk = self.pattern(t, R[:, k], names)
-            ok &= m
-            for name, col in new:
-                if name in newcols:  # repeated new variable inside the literal
-                    ok &= newcols[name] == col
-                else:
-                    newcols[name] = col
-            keys += kk
-        if not ok.all():
-            R = R[ok]
-            newcols = {k: v[ok] for k, v in newcols.items()}
-            keys = [(t, col[ok]) for t, col in keys]
-        if neg:
+        for k, p in enumerate(pats):
+            if p is not None:
+                self._match_col(p, R[:, k], filters, new, keys)
+        if filters:
+            ok = filters[0]
+            for f in filters[1:]:
+                ok = ok & f
+            sel = np.flatnonzero(ok)
+            if not len(sel):
+                return None
+            new = {k: v[sel] for k, v in new.items()}
+            keys = [(t, c[sel]) for t, c in keys]
+        return new, keys
+
+    def _match_col(self, p: Pattern, col: np.ndarray, filters: list, new: dict,
+                   keys: list) -> None:
+        kind = p[0]
+        if kind == "new":
+            new[p[1]] = col
+        elif kind == "same":
+            filters.append(new[p[1]] == col)
+        elif kind == "const":
+            filters.append(col == p[1])
+        elif kind == "key":
+            keys.append((p[1], col))
+        else:  # function term with unbound parts
+            _, name, arity, subs = p
+            filters.append(self.syms.of_sig(col, (name, arity)))
+            for pos, sub in enumerate(subs):
+                if sub is not None:
+                    self._match_col(sub, self.syms.arg(col, pos), filters, new, keys)
+
+    def _key_codes(self, T: Table, keys: list[tuple[Any, np.ndarray]]
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        try:
+            return _codes([(self.value(t, T), col) for t, col in keys])
+        except _SymbolArith:
+            raise Unsupported("arithmetic on symbols") from None
+
+    def _exists(self, T: Table, R: np.ndarray, pats: Sequence[Pattern]) -> np.ndarray:
+        """Per table row: does some row of ``R`` match (the patterns bind nothing new)?"""
+        got = self._match(R, pats) if len(R) else None
+        if got is None:
+            return np.zeros(T.n, dtype=bool)
+        if not got[1]:
+            return np.ones(T.n, dtype=bool)
+        return _member(*self._key_codes(T, got[1]))
+
+    def literal(self, T: Table, R: np.ndarray, pats: Sequence[Pattern], neg: bool) -> Table:
+        """Join (or anti-join) the table with relation rows ``R`` under compiled patterns."""
+        got = self._match(R, pats) if len(R) else None
+        if got is None:
+            return T if neg else T.empty()
+        new, keys = got
+        if not new:  # a filter: semi-join, or anti-join when negated
             if not keys:
-                return T.take(np.zeros(0, dtype=np.int64)) if len(R) else T
-            try:
-                pairs = [(self.value(t, T), col) for t, col in keys]
-            except _SymbolArith:
-                raise Unsupported("arithmetic on symbols") from None
-            tc, rc = _codes(pairs)
-            return T.mask(~np.isin(tc, rc))
+                return T.empty() if neg else T
+            hit = _member(*self._key_codes(T, keys))
+            return T.mask(~hit if neg else hit)
+        m = len(next(iter(new.values())))
         if keys:
-            try:
-                pairs = [(self.value(t, T), col) for t, col in keys]
-            except _SymbolArith:
-                raise Unsupported("arithmetic on symbols") from None
-            tc, rc = _codes(pairs)
-            li, rj = _join(tc, rc)
-        else:
-            li = np.repeat(np.arange(T.n), len(R))
-            rj = np.tile(np.arange(len(R)), T.n)
-        out = T.take(li)
-        for name, col in newcols.items():
-            out.cols[name] = col[rj]
+            li, rj = _join(*self._key_codes(T, keys))
+            out = T.take(li)
+            for name, col in new.items():
+                out.cols[name] = col[rj]
+            return out
+        if T.n == 1:  # the common first literal: the relation's columns are the table
+            out = T.take(np.zeros(m, dtype=np.intp)) if T.cols else Table({}, m)
+            out.cols.update(new)
+            return out
+        out = T.take(np.repeat(np.arange(T.n), m))
+        for name, col in new.items():
+            out.cols[name] = np.tile(col, T.n)
         return out
 
-    def _compare(self, lit: Any, T: Table, names: set[str]) -> Table:
-        lb, rb = self.bound(lit.left, names), self.bound(lit.right, names)
-        if not (lb and rb):
-            var, expr = (lit.left, lit.right) if rb else (lit.right, lit.left)
-            out = Table(dict(T.cols), T.n)
-            try:
-                out.cols[var.name] = self.value(expr, T)
-            except _SymbolArith:
-                return T.take(np.zeros(0, dtype=np.int64))
-            return out
+    def _conc(self, T: Table, look: _Candidates, sig: Sig, neg: bool,
+              pats: Sequence[Pattern], xpats: Sequence[Pattern]) -> Table:
+        """An affected state literal read in ``conc(X, S)`` of the row's candidate X."""
+        adds, dels = look.effects(sig)
+        present = self._exists(T, self.rel(sig), pats)
+        if len(dels):
+            present &= ~self._exists(T, dels, xpats)
+        if len(adds):
+            present |= self._exists(T, adds, xpats)
+        return T.mask(~present if neg else present)
+
+    def _assign(self, name: str, expr: Any, T: Table) -> Table:
+        out = Table(dict(T.cols), T.n)
+        try:
+            out.cols[name] = self.value(expr, T)
+        except _SymbolArith:
+            return T.empty()
+        return out
+
+    def _compare(self, lit: Any, T: Table) -> Table:
         if lit.op in ("=", "!="):
             try:
                 x, y = self.value(lit.left, T), self.value(lit.right, T)
@@ -424,28 +666,209 @@ class VecProgram:
         self.ref = FastProgram(program)  # fragment checks and strata
         self.ast = self.ref.ast
         self.syms = Symbols()
+        self._plans: dict[tuple, tuple[Sequence[Any], _Plan]] = {}
+        self._patterns: dict[tuple, tuple[Sequence[Any], tuple[Pattern, ...]]] = {}
+        self._prefixes: dict[tuple, int] = {}
+        self.strata: list[tuple[list[Any], bool]] = []
+        self.stratum_of: dict[Sig, int] = {}
+        for k, rules in enumerate(self.ref._strata):
+            heads = {_sig(d.head) for d in rules}
+            recursive = any(isinstance(lit, self.ast.StateLiteral) and _sig(lit.atom) in heads
+                            for d in rules for lit in d.body)
+            self.strata.append((rules, recursive))
+            self.stratum_of.update((s, k) for s in heads)
+        self.effects = [self._read_effects(item) for item in self.ref.actions]
+        self.dom_args = [(self.ast.Var("__id"), *n.action.args) for n in self.ref.norms]
 
-    def _eval(self, facts: Mapping[str, Iterable[Sequence[Any]]]) -> VecEval:
-        ev = VecEval(self.ast, self.ref.params, self.syms)
-        ev.set_facts(facts)
-        for stratum in self.ref._strata:
-            heads = {(d.head.name, len(d.head.args)) for d in stratum}
-            recursive = any(isinstance(lit, self.ast.StateLiteral) and
-                            (lit.atom.name, len(lit.atom.args)) in heads
-                            for d in stratum for lit in d.body)
-            changed = True
-            while changed:
-                changed = False
-                for d in stratum:
-                    sig = (d.head.name, len(d.head.args))
-                    T = ev.solve(d.body)
-                    if T.n == 0:
-                        continue
-                    cols = [ev.value(x, T) for x in d.head.args]
-                    rows = np.stack(cols, axis=1) if cols else np.zeros((T.n, 0), dtype=np.int64)
-                    changed |= ev.add(sig, rows)
-                changed &= recursive
-        return ev
+    def _read_effects(self, item: Any) -> list[tuple[Any, list[tuple[Any, bool]]]]:
+        """The effect groups of an action, cut to the atoms some constraint reads in
+        ``conc(X, S)`` (effects nobody reads cannot change a mask)."""
+        read = {_sig(lit.atom) for c in self.ref.constraints for lit in c.body
+                if isinstance(lit, self.ast.StateLiteral)} & self.ref.affected
+        groups = []
+        for g in item.effects:
+            atoms = [(x, True) for x in g.adds if _sig(x) in read]
+            atoms += [(x, False) for x in g.deletes if _sig(x) in read]
+            if atoms:
+                groups.append((g.when, atoms))
+        return groups
+
+    def plan(self, literals: Sequence[Any], names: Iterable[str], constraint: bool) -> _Plan:
+        key = (id(literals), frozenset(names), constraint)
+        got = self._plans.get(key)
+        if got is None:  # the body is kept with its plan, so its id stays its own
+            got = (literals, _Plan(self, literals, key[1], constraint))
+            self._plans[key] = got
+        return got[1]
+
+    def prefix_id(self, steps: tuple) -> int:
+        return self._prefixes.setdefault(steps, len(self._prefixes))
+
+    def patterns(self, args: Sequence[Any], names: Iterable[str]) -> tuple[Pattern, ...]:
+        """Compiled patterns of a literal made up by the caller (``args`` must live as long
+        as the program: its id is the key)."""
+        key = (id(args), frozenset(names))
+        got = self._patterns.get(key)
+        if got is None:
+            got = (args, _compile(self, args, set(key[1]))[0])
+            self._patterns[key] = got
+        return got[1]
+
+    def const_id(self, t: Any) -> int | None:
+        """The id of a ground term without arithmetic, else None."""
+        a = self.ast
+        if isinstance(t, a.Const):
+            if t.name in self.ref.params:
+                v = self.ref.params[t.name]
+                return int(v) if v.denominator == 1 else None
+            return self.syms.intern(t.name)
+        if isinstance(t, a.Num):
+            return int(t.value) if t.value.denominator == 1 else None
+        if isinstance(t, a.Str):
+            return self.syms.intern(t.value)
+        if isinstance(t, (a.Func, a.Atom)) and not t.args:
+            return self.syms.intern(t.name)
+        return None
+
+
+# ----------------------------------------------------------------------- masks
+class _Actions:
+    """Domains, preconditions and the effects constraints read, for all agents."""
+
+    def __init__(self, vp: VecProgram, ev: VecEval) -> None:
+        self.domain: set[int] = set()
+        self.pre: set[int] = set()
+        self.dom_rel: dict[Sig, list[np.ndarray]] = defaultdict(list)  # sig -> [id, args..]
+        self._adds: dict[Sig, list[np.ndarray]] = defaultdict(list)  # sig -> [act, args..]
+        self._dels: dict[Sig, list[np.ndarray]] = defaultdict(list)
+        for item, groups in zip(vp.ref.actions, vp.effects):
+            self._action(vp, ev, item, groups)
+        self.adds = {sig: np.concatenate(v) for sig, v in self._adds.items()}
+        self.dels = {sig: np.concatenate(v) for sig, v in self._dels.items()}
+
+    def _action(self, vp: VecProgram, ev: VecEval, item: Any, groups: list) -> None:
+        head = item.head
+        T = ev.solve_shared(item.domain)
+        if not T.n:
+            return
+        if not term_bound(vp.ast, head, set(T.cols)):
+            raise Unsupported(f"action {head.name}: head variables not bound by 'for'")
+        args = [ev.value(x, T) for x in head.args]
+        ids = vp.syms.intern_rows(head.name, args)
+        T.cols["__act"] = ids
+        self.domain.update(ids.tolist())
+        self.dom_rel[_sig(head)].append(np.column_stack([ids, *args]))
+        P = ev.solve(item.requires, T) if item.requires else T
+        if P.n:
+            self.pre.update(P.cols["__act"].tolist())
+            if groups:
+                self._effects(ev, T.mask(_member(ids, P.cols["__act"])), groups)
+
+    def _effects(self, ev: VecEval, start: Table, groups: list) -> None:
+        """Effect rows of the actions in ``start`` (those with their precondition)."""
+        for when, atoms in groups:
+            W = ev.solve(when, start) if when else start
+            for atom, is_add in atoms if W.n else ():
+                try:
+                    cols = [ev.value(x, W) for x in atom.args]
+                except KeyError:
+                    raise Unsupported(f"effect {atom.name}: unbound variable") from None
+                (self._adds if is_add else self._dels)[_sig(atom)].append(
+                    np.column_stack([W.cols["__act"], *cols]))
+
+    def rel(self, sig: Sig) -> np.ndarray | None:
+        rows = self.dom_rel.get(sig)
+        return np.concatenate(rows) if rows else None
+
+
+class _Status:
+    """The least status set of every agent: F, Do per agent, and the agents at bottom."""
+
+    def __init__(self, vp: VecProgram, ev: VecEval, acts: _Actions,
+                 ignore: frozenset[str]) -> None:
+        self.syms = vp.syms
+        S: dict[str, set[int]] = {"F": set(), "P": set(), "O": set(), "Do": set()}
+        self.bottom: set[int] = set()
+        for n, dom_args in zip(vp.ref.norms, vp.dom_args):
+            self._norm(vp, ev, acts, n, dom_args, S)
+        S["Do"] |= S["O"]
+        S["P"] |= S["O"] | S["Do"]
+        for k in (S["P"] & S["F"]) | (S["P"] - acts.pre):
+            self.bottom.add(self._agent(k))
+        self.F = S["F"]
+        self.do_by_agent: dict[int, set[int]] = defaultdict(set)
+        for k in S["Do"]:
+            self.do_by_agent[self._agent(k)].add(k)
+        self.ignored: dict[int, list[int]] = defaultdict(list)  # agent -> ignorable actions
+        for sig, rows in acts.dom_rel.items():
+            if sig[0] in ignore:
+                for k in dict.fromkeys(np.concatenate(rows)[:, 0].tolist()):
+                    if k in acts.pre and k not in self.F:
+                        self.ignored[self._agent(k)].append(k)
+
+    def _agent(self, k: int) -> int:
+        part = self.syms.parts.get(k)
+        return part[1][0] if part and part[1] else k
+
+    def _norm(self, vp: VecProgram, ev: VecEval, acts: _Actions, n: Any, dom_args: tuple,
+              S: dict[str, set[int]]) -> None:
+        """Status atoms of one norm; an O/P/Do head outside the domain puts its agent at
+        bottom."""
+        T = ev.solve_shared(n.body)
+        if not T.n:
+            return
+        if term_bound(vp.ast, n.action, set(T.cols)):
+            ids = ev.value(n.action, T)
+        else:  # free head variables range over the action's domain
+            R = acts.rel(_sig(n.action))
+            if R is None:
+                return
+            J = ev.literal(T, R, vp.patterns(dom_args, T.cols), False)
+            ids = J.cols["__id"] if J.n else np.zeros(0, dtype=np.int64)
+        got = set(ids.tolist())
+        S[n.op] |= got & acts.domain
+        if n.op != "F":
+            self.bottom.update(self._agent(k) for k in got - acts.domain)
+
+
+class _Candidates:
+    """The candidate CASs of all agents as (candidate, action) pairs, with the ``do``
+    relations and ``conc(X, S)`` effects that action constraints read."""
+
+    def __init__(self, syms: Symbols, xids: list[int], acts: list[int],
+                 actions: _Actions) -> None:
+        self.syms = syms
+        self.X = np.array(xids, dtype=np.int64)
+        self.A = np.array(acts, dtype=np.int64)
+        self.acts = actions
+        self._do: dict[Sig, np.ndarray] = {}
+        self._conc: dict[Sig, tuple[np.ndarray, np.ndarray]] = {}
+
+    def do_rel(self, sig: Sig) -> np.ndarray:
+        """(candidate, args..) rows of the candidates' actions of signature ``sig``."""
+        got = self._do.get(sig)
+        if got is None:
+            sel = np.flatnonzero(self.syms.of_sig(self.A, sig))
+            ids = self.A[sel]
+            got = np.column_stack([self.X[sel]] + [self.syms.arg(ids, k) for k in range(sig[1])])
+            self._do[sig] = got
+        return got
+
+    def effects(self, sig: Sig) -> tuple[np.ndarray, np.ndarray]:
+        """(candidate, args..) rows of the atoms of ``sig`` each candidate adds / deletes."""
+        got = self._conc.get(sig)
+        if got is None:
+            out = []
+            for eff in (self.acts.adds, self.acts.dels):
+                rows = eff.get(sig)
+                if rows is None or not len(rows):
+                    out.append(np.zeros((0, sig[1] + 1), dtype=np.int64))
+                    continue
+                li, rj = _join(self.A, rows[:, 0])
+                out.append(np.column_stack([self.X[li], rows[rj, 1:]]))
+            got = (out[0], out[1])
+            self._conc[sig] = got
+        return got
 
 
 def cas_entries(vp: VecProgram, facts: Mapping[str, Iterable[Sequence[Any]]],
@@ -453,244 +876,70 @@ def cas_entries(vp: VecProgram, facts: Mapping[str, Iterable[Sequence[Any]]],
                 ignore: Sequence[str] = ("execute_assigned_action",)
                 ) -> dict[str, set[str] | None]:
     """As :func:`learning.fastmask.cas_entries`, vectorised."""
-    ast, syms = vp.ast, vp.syms
-    ev = vp._eval(facts)
-    # --- actions: domain, preconditions, effects
-    dom_rows: dict[Sig, list[np.ndarray]] = defaultdict(list)  # sig -> [ids, args...]
-    domain: list[np.ndarray] = []
-    pre: list[np.ndarray] = []
-    add_parts: dict[Sig, list[np.ndarray]] = defaultdict(list)  # sig -> [(act, args...)]
-    del_parts: dict[Sig, list[np.ndarray]] = defaultdict(list)
-    for item in vp.ref.actions:
-        head = item.head
-        T = ev.solve(item.domain) if item.domain else Table()
-        if T.n == 0:
-            continue
-        if not ev.bound(head, set(T.cols)):
-            raise Unsupported(f"action {head.name}: head variables not bound by 'for'")
-        ids = ev.value(head, T)
-        T.cols["__act"] = ids
-        domain.append(ids)
-        sig = (head.name, len(head.args))
-        dom_rows[sig].append(np.stack([ids] + [ev.value(x, T) for x in head.args], axis=1))
-        P = ev.solve(item.requires, T) if item.requires else T
-        pre_ids = np.unique(P.cols["__act"]) if P.n else np.zeros(0, dtype=np.int64)
-        pre.append(pre_ids)
-        if item.effects and len(pre_ids):
-            start = T.mask(np.isin(T.cols["__act"], pre_ids))
-            for g in item.effects:
-                W = ev.solve(g.when, start) if g.when else start
-                if W.n == 0:
-                    continue
-                acts = W.cols["__act"]
-                for atoms, target in ((g.adds, add_parts), (g.deletes, del_parts)):
-                    for atom in atoms:
-                        asig = (atom.name, len(atom.args))
-                        try:
-                            cols = [ev.value(x, W) for x in atom.args]
-                        except KeyError:
-                            raise Unsupported(f"effect {atom.name}: unbound variable") from None
-                        target[asig].append(np.stack([acts, *cols], axis=1))
-    dom_ids = np.unique(np.concatenate(domain)) if domain else np.zeros(0, dtype=np.int64)
-    pre_ids = np.unique(np.concatenate(pre)) if pre else np.zeros(0, dtype=np.int64)
-    dom_rel = {sig: np.unique(np.concatenate(v), axis=0) for sig, v in dom_rows.items()}
-    # --- norms -> status atoms
-    status: dict[str, list[np.ndarray]] = {"F": [], "P": [], "O": [], "Do": []}
-    bottom: set[int] = set()
-    for n in vp.ref.norms:
-        T = ev.solve(n.body)
-        if T.n == 0:
-            continue
-        sig = (n.action.name, len(n.action.args))
-        if ev.bound(n.action, set(T.cols)):
-            ids = ev.value(n.action, T)
-        elif sig in dom_rel:
-            R = dom_rel[sig]
-            fake = ast.StateLiteral(ast.Atom("__dom", (ast.Var("__id"), *n.action.args)))
-            J = ev.literal(fake, R, T, negated=False)
-            ids = J.cols["__id"] if J.n else np.zeros(0, dtype=np.int64)
-        else:
-            continue
-        ids = np.unique(ids)
-        inside = np.isin(ids, dom_ids)
-        status[n.op].append(ids[inside])
-        if n.op != "F":
-            for k in ids[~inside].tolist():
-                v = syms.value(k)
-                bottom.add(syms.intern(v[1]) if isinstance(v, tuple) and len(v) > 1 else k)
-    S = {op: (np.unique(np.concatenate(v)) if v else np.zeros(0, dtype=np.int64))
-         for op, v in status.items()}
-    S["Do"] = np.union1d(S["Do"], S["O"])
-    S["P"] = np.union1d(np.union1d(S["P"], S["O"]), S["Do"])
-
-    def agent_of(k: int) -> int:
-        return syms.parts[int(k)][1][0]
-
-    for k in np.concatenate([np.intersect1d(S["P"], S["F"]),
-                             np.setdiff1d(S["P"], pre_ids)]).tolist():
-        bottom.add(agent_of(k))
-    F = set(S["F"].tolist())
-    PRE = set(pre_ids.tolist())
-    do_by_agent: dict[int, set[int]] = defaultdict(set)
-    for k in S["Do"].tolist():
-        do_by_agent[agent_of(k)].add(k)
-    ignore_set = set(ignore)
-    ign_by_agent: dict[int, list[int]] = defaultdict(list)
-    for sig, R in dom_rel.items():
-        if sig[0] in ignore_set:
-            for k in R[:, 0].tolist():
-                if k in PRE and k not in F:
-                    ign_by_agent[agent_of(k)].append(k)
-    # --- candidates
-    cands: list[frozenset[int]] = []
-    owner: list[tuple[str, str]] = []
+    ignored = frozenset(ignore)
+    ev = VecEval(vp, facts)
+    acts = _Actions(vp, ev)
+    status = _Status(vp, ev, acts, ignored)
     result: dict[str, set[str] | None] = {}
+    xids: list[int] = []
+    pairs: list[int] = []
+    owner: list[tuple[str, str]] = []
     for agent in agents:
-        av = syms.intern(parse_value(agent))
-        if av in bottom:
+        av = vp.syms.intern_raw(agent)
+        if av in status.bottom:
             result[agent] = None
             continue
         result[agent] = set()
-        do0 = frozenset(do_by_agent.get(av, ()))
-        extra = [e for e in ign_by_agent.get(av, ()) if e not in do0]
-        wanted: list[tuple[str, int | None]] = [("", None)]
-        for term in singles.get(agent, ()):
-            wanted.append((term, syms.intern(parse_value(term))))
-        for base in [do0] + [do0 | {e} for e in extra]:
-            rest = {k for k in base if syms.parts[k][0] not in ignore_set}
-            for term, act in wanted:
-                if act is None:
-                    if rest:
-                        continue
-                    x = base
-                else:
-                    if act not in PRE or act in F or act not in syms.parts \
-                            or agent_of(act) != av or not rest <= {act}:
-                        continue
-                    x = base | {act}
-                cands.append(x)
-                owner.append((agent, term))
-    add_eff = {sig: np.concatenate(v) for sig, v in add_parts.items()}
-    del_eff = {sig: np.concatenate(v) for sig, v in del_parts.items()}
-    bad = _violated(vp, ev, cands, add_eff, del_eff) if cands else set()
-    for k, (agent, term) in enumerate(owner):
-        if k not in bad and result[agent] is not None:
+        for term, x in _agent_candidates(vp.syms, acts, status, av, singles.get(agent, ()),
+                                         ignored):
+            xids += [len(owner)] * len(x)
+            pairs += x
+            owner.append((agent, term))
+    bad = _violated(vp, ev, _Candidates(vp.syms, xids, pairs, acts), len(owner)) \
+        if pairs else np.zeros(len(owner), dtype=bool)
+    for (agent, term), broken in zip(owner, bad.tolist()):
+        if not broken:
             result[agent].add(term)
     return result
 
 
-def _violated(vp: VecProgram, ev: VecEval, cands: list[frozenset[int]],
-              add_eff: Mapping[Sig, np.ndarray], del_eff: Mapping[Sig, np.ndarray]) -> set[int]:
-    syms = vp.syms
-    do_rows: dict[Sig, list[list[int]]] = defaultdict(list)
-    members: set[tuple[int, int]] = set()
-    pairs: list[tuple[int, int]] = []
-    for xid, x in enumerate(cands):
-        for act in x:
-            name, args = syms.parts[act]
-            do_rows[(name, len(args))].append([xid, *args])
-            members.add((xid, act))
-            pairs.append((xid, act))
-    do_rel = {sig: np.array(rows, dtype=np.int64) for sig, rows in do_rows.items()}
-    cand_acts = np.array(pairs, dtype=np.int64).reshape(len(pairs), 2)
-    look = _VecLookup(vp, cands, do_rel, add_eff, del_eff, cand_acts)
-    bad: set[int] = set()
+def _agent_candidates(syms: Symbols, acts: _Actions, status: _Status, av: int,
+                      singles: Sequence[str], ignore: frozenset[str]
+                      ) -> list[tuple[str, tuple[int, ...]]]:
+    """(catalogue term, CAS) candidates of one agent: Do(LSS), possibly with one ignorable
+    action, plus at most one catalogue action that has its precondition and is not
+    forbidden (``""`` is the CAS with no catalogue action)."""
+    parts, pre, forbidden, known = syms.parts, acts.pre, status.F, syms.raw
+    ok = []
+    for term in singles:
+        a = known.get(term)
+        if a is None:
+            a = syms.intern_raw(term)
+        if a in pre and a not in forbidden and parts[a][1][0] == av:
+            ok.append((term, a))
+    do0 = tuple(status.do_by_agent.get(av, ()))
+    out: list[tuple[str, tuple[int, ...]]] = []
+    for base in [do0] + [(*do0, e) for e in status.ignored.get(av, ()) if e not in do0]:
+        rest = [k for k in base if parts[k][0] not in ignore]
+        if len(rest) > 1:
+            continue
+        if not rest:
+            out.append(("", base))
+        out += [(term, base if a in base else (*base, a))
+                for term, a in ok if not rest or rest[0] == a]
+    return out
+
+
+def _violated(vp: VecProgram, ev: VecEval, cands: _Candidates, n: int) -> np.ndarray:
+    """Per candidate: does it break an action constraint?"""
+    bad = np.zeros(n, dtype=bool)
     for c in vp.ref.constraints:
-        T = ev.solve(c.body, Table(), lookup=look)
-        if T.n == 0:
+        T = ev.solve_shared(c.body, cands)
+        if not T.n:
             continue
         xids = T.cols["__xid"]
-        if c.head is None:
-            bad |= set(xids.tolist())
-        else:
+        if c.head is not None:  # "do head when body": broken where head is not in X
             heads = ev.value(c.head, T)
-            for x, h in zip(xids.tolist(), heads.tolist()):
-                if (x, h) not in members:
-                    bad.add(x)
+            xids = xids[~_member(*_codes([(xids, cands.X), (heads, cands.A)]))]
+        bad[xids] = True
     return bad
-
-
-class _VecLookup:
-    def __init__(self, vp: VecProgram, cands: list[frozenset[int]], do_rel: dict[Sig, np.ndarray],
-                 add_eff: Mapping[Sig, np.ndarray], del_eff: Mapping[Sig, np.ndarray],
-                 cand_acts: np.ndarray) -> None:
-        self.vp, self.ast = vp, vp.ast
-        self.cands = cands
-        self.cand_acts = cand_acts
-        self.do_rel = do_rel
-        self.add_eff, self.del_eff = add_eff, del_eff
-        self._conc: dict[Sig, tuple[np.ndarray, np.ndarray]] = {}
-
-    def handles(self, lit: Any) -> bool:
-        if isinstance(lit, self.ast.StatusLiteral):
-            return True
-        return isinstance(lit, self.ast.StateLiteral) and \
-            (lit.atom.name, len(lit.atom.args)) in self.vp.ref.affected
-
-    def ready(self, lit: Any, names: set[str]) -> bool:
-        if isinstance(lit, self.ast.StatusLiteral):
-            return True
-        if self.handles(lit):
-            return "__xid" in names and all(
-                isinstance(x, self.ast.Anon) or _bound(self.ast, x, names)
-                for x in lit.atom.args)
-        return True
-
-    def _effects(self, sig: Sig) -> tuple[np.ndarray, np.ndarray]:
-        """(xid, args...) rows of atoms of ``sig`` that each candidate adds / deletes."""
-        got = self._conc.get(sig)
-        if got is None:
-            out = []
-            for eff in (self.add_eff, self.del_eff):
-                rows = eff.get(sig)
-                if rows is None or not len(rows) or not len(self.cand_acts):
-                    out.append(np.zeros((0, sig[1] + 1), dtype=np.int64))
-                    continue
-                li, rj = _join(self.cand_acts[:, 1], rows[:, 0])
-                out.append(np.concatenate([self.cand_acts[li, :1], rows[rj, 1:]], axis=1))
-            got = (out[0], out[1])
-            self._conc[sig] = got
-        return got
-
-    def apply(self, ev: VecEval, lit: Any, T: Table) -> Table:
-        ast = self.ast
-        if isinstance(lit, ast.StatusLiteral):
-            sig = (lit.atom.name, len(lit.atom.args))
-            R = self.do_rel.get(sig, np.zeros((0, sig[1] + 1), dtype=np.int64))
-            fake = ast.StateLiteral(ast.Atom("__do", (ast.Var("__xid"), *lit.atom.args)))
-            return ev.literal(fake, R, T, negated=False)
-        # affected state literal in conc(X, S): every argument bound (ready() ensures it)
-        sig = (lit.atom.name, len(lit.atom.args))
-        adds, dels = self._effects(sig)
-        xa = ast.StateLiteral(ast.Atom("__x", (ast.Var("__xid"), *lit.atom.args)))
-        base = ast.StateLiteral(lit.atom)
-        T2 = Table(dict(T.cols), T.n)
-        T2.cols["__row"] = np.arange(T.n)
-        in_s = np.zeros(T.n, dtype=bool)
-        hit = ev.literal(base, ev.rel(sig), T2, negated=False)
-        if hit.n:
-            in_s[hit.cols["__row"]] = True
-        deleted = np.zeros(T.n, dtype=bool)
-        if len(dels):
-            hd = ev.literal(xa, dels, T2, negated=False)
-            if hd.n:
-                deleted[hd.cols["__row"]] = True
-        added = np.zeros(T.n, dtype=bool)
-        if len(adds):
-            ha = ev.literal(xa, adds, T2, negated=False)
-            if ha.n:
-                added[ha.cols["__row"]] = True
-        present = (in_s & ~deleted) | added
-        return T.mask(~present if lit.negated else present)
-
-
-def _bound(ast: Any, t: Any, names: set[str]) -> bool:
-    if isinstance(t, ast.Var):
-        return t.name in names
-    if isinstance(t, ast.Anon):
-        return False
-    if isinstance(t, (ast.Func, ast.Atom)):
-        return all(_bound(ast, x, names) for x in t.args)
-    if isinstance(t, ast.BinOp):
-        return _bound(ast, t.left, names) and _bound(ast, t.right, names)
-    return True

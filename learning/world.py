@@ -29,6 +29,7 @@ changing BLUE's actions never changes the communication draws.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal, NamedTuple
 
@@ -65,13 +66,17 @@ NOOP = Action("noop")
 
 def distance(a: np.ndarray, b: np.ndarray, metric: str = "chebyshev") -> np.ndarray:
     """Distance between positions ``a[..., 2]`` and ``b[..., 2]`` (broadcasting)."""
-    d = np.abs(np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64))
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    # per coordinate: a reduction over a trailing axis of length 2 is ~20x slower in numpy
+    d0 = np.abs(a[..., 0] - b[..., 0])
+    d1 = np.abs(a[..., 1] - b[..., 1])
     if metric == "chebyshev":
-        return d.max(axis=-1)
+        return np.maximum(d0, d1)
     if metric == "manhattan":
-        return d.sum(axis=-1)
+        return d0 + d1
     if metric == "euclidean":
-        return np.sqrt((d * d).sum(axis=-1))
+        return np.sqrt(d0 * d0 + d1 * d1)
     raise ValueError(f"unknown distance {metric!r}: use chebyshev, manhattan or euclidean")
 
 
@@ -195,6 +200,17 @@ class StepEvents:
     battery_used: dict[str, float] = field(default_factory=dict)
     value_before: float = 0.0
     value_after: float = 0.0
+
+
+def _nearest_first(dist: np.ndarray, within: np.ndarray) -> list[list[int]]:
+    """Per row, the columns where ``within`` holds, by increasing distance, ties by column."""
+    counts = within.sum(axis=1).tolist()
+    width = max(counts, default=0)
+    if not width:
+        return [[] for _ in counts]
+    # a stable sort keeps equal distances in column order; the rest sorts last
+    order = np.argsort(np.where(within, dist, np.inf), axis=1, kind="stable")[:, :width]
+    return [r[:c] for r, c in zip(order.tolist(), counts)]
 
 
 class World:
@@ -346,6 +362,34 @@ class World:
         cand = np.nonzero(calive & (row <= d.fire_range))[0]
         order = np.lexsort((cand, row[cand]))
         return [self.cctvs[i] for i in cand[order]]
+
+    def fire_targets(self, drones: Sequence[Drone]) -> list[list[Drone]]:
+        """``drones_in_fire_range`` of several drones, in one pass over the distance matrix
+        (the catalogue asks it for every BLUE drone each step)."""
+        if not drones:
+            return []
+        g = self._geometry()
+        rows = np.array([self.index[d.id] for d in drones], dtype=np.int64)
+        dist = g["dd"][rows]
+        within = g["alive"] & (dist <= self._fire_ranges(drones)[:, None])
+        within[np.arange(len(rows)), rows] = False
+        return [[self.drones[i] for i in r] for r in _nearest_first(dist, within)]
+
+    def cctv_targets(self, drones: Sequence[Drone]) -> list[list[CCTV]]:
+        """``cctvs_in_fire_range`` of several drones (alive cameras, nearest first)."""
+        if not self.cctvs:
+            return [[] for _ in drones]
+        g = self._geometry()
+        rows = np.array([self.index[d.id] for d in drones], dtype=np.int64)
+        dist = g["dc"][rows]
+        calive = np.array([c.alive for c in self.cctvs], dtype=bool)
+        within = calive & (dist <= self._fire_ranges(drones)[:, None])
+        return [[self.cctvs[i] for i in r] for r in _nearest_first(dist, within)]
+
+    @staticmethod
+    def _fire_ranges(drones: Sequence[Drone]) -> np.ndarray:
+        """Fire range per drone, -1 for a drone that is down (it reaches nothing)."""
+        return np.array([d.fire_range if d.alive else -1 for d in drones], dtype=np.float64)
 
     def move_target(self, d: Drone, direction: str) -> tuple[int, int] | None:
         di, dj = DIR_DELTA[direction]
