@@ -1,6 +1,6 @@
 """GUARDIAN step time: no norms, clingo masks, fast masks, and the reference Algorithm 12.
 
-For 16/32/64 BLUE drones at 1:1 on 64x64 and 128x128: the mean env step time without norms,
+For 16/32/64 BLUE drones at 1:1 on 64x64 and 128x128: the median env step time without norms,
 with the clingo mask path and with the vectorised fast path (``learning.bench``), and, on a
 state of the same configuration in the same run, the time of the reference Algorithms 11-12
 (``engine.reference``, on ``Program.ground``; grounding not counted) for every BLUE drone.
@@ -33,13 +33,16 @@ def reference_ms(program: engine.Program, grid: int, blue: int, seed: int) -> fl
     world = World(WorldConfig(grid=(grid, grid), n_blue=blue, n_red=blue), seed=seed)
     facts = state_facts(world)
     ground = program.ground(facts)
-    start = time.perf_counter()
-    views = reference.GroupView.per_agent(ground)  # one pass to split the program by agent
-    for (drone,) in facts["blue"]:
-        view = views.get(drone) or reference.GroupView.of(ground, drone)
-        if reference.algorithm11(view, frozenset(), drone) is not None:
-            reference.algorithm12(view, drone, None, exhaustive=True, project=True)
-    return 1000 * (time.perf_counter() - start)
+    best = float("inf")
+    for _ in range(3):  # the fastest of three runs: other jobs only ever add time
+        start = time.perf_counter()
+        views = reference.GroupView.per_agent(ground)  # one pass to split the program by agent
+        for (drone,) in facts["blue"]:
+            view = views.get(drone) or reference.GroupView.of(ground, drone)
+            if reference.algorithm11(view, frozenset(), drone) is not None:
+                reference.algorithm12(view, drone, None, exhaustive=True, project=True)
+        best = min(best, time.perf_counter() - start)
+    return 1000 * best
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,7 +1,7 @@
 """Step-time measurements of the GUARDIAN environment (no norms vs the clingo mask path).
 
 ``measure(grid, blue, norms, steps, mask_path=...)`` plays ``steps`` masked-random steps and returns the
-mean wall time per ``env.step`` and per mask computation in milliseconds (the mask of the
+median wall time per ``env.step`` and per mask computation in milliseconds (the mask of the
 next state is computed inside ``step``).  ``table(...)`` runs the grid of configurations of
 issue 4 (16/32/64 BLUE at 1:1 on 64x64 and 128x128), the norm file on both mask paths
 (``clingo`` and the vectorised ``fast`` path).  ``guardian env bench`` prints it.
@@ -24,18 +24,19 @@ def measure(grid: int, blue: int, norms: str | None, steps: int = 20, seed: int 
                                 max_steps=max(steps, 1), mask_path=mask_path, **config)
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
-    env.timings["mask_s"] = 0.0
-    n, t_step = 0, 0.0
-    while env.agents and n < steps:
+    step_s, mask_s = [], []
+    while env.agents and len(step_s) < steps:
         acts = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}
+        env.timings["mask_s"] = 0.0
         t0 = time.perf_counter()
         obs, *_ = env.step(acts)
-        t_step += time.perf_counter() - t0
-        n += 1
+        step_s.append(time.perf_counter() - t0)
+        mask_s.append(env.timings["mask_s"])
     path = "-" if norms is None else ("fast" if env.norm_masks.fast is not None else "clingo")
-    return {"grid": grid, "blue": blue, "norms": norms or "none", "path": path, "steps": n,
-            "step_ms": 1000 * t_step / max(n, 1),
-            "mask_ms": 1000 * env.timings["mask_s"] / max(n, 1)}
+    # Medians: on a shared machine a few steps catch another job's time slice.
+    return {"grid": grid, "blue": blue, "norms": norms or "none", "path": path, "steps": len(step_s),
+            "step_ms": 1000 * float(np.median(step_s)) if step_s else 0.0,
+            "mask_ms": 1000 * float(np.median(mask_s)) if mask_s else 0.0}
 
 
 def table(grids: Iterable[int] = (64, 128), blues: Iterable[int] = (16, 32, 64),
