@@ -12,10 +12,12 @@ enumeration")::
 This module evaluates the parsed norm file (``Program.normfile``, params from
 ``Program.params``) directly: ``define`` rules stratum by stratum, action domains and
 preconditions, norm heads (a head variable the body leaves free ranges over the action's
-domain), effects (for action-constraint literals on predicates that effects change, which
-the engine reads in ``conc(X, S)``), and action constraints, evaluated once per step for the
-candidate CASs of all agents together.  Nothing here knows the eight GUARDIAN norms: an
-edited rule file changes the masks with no code change.  Rule sets outside the fragment
+domain), and action constraints, evaluated once per step for the candidate CASs of all agents
+together.  The state literals of an action constraint are read in the current state S, also
+on predicates that effects change (Definition 4.1, condition 7; the engine does the same):
+only invariants (condition 8) are read in ``conc(X, S)``, and rule sets with invariants are
+refused, so effects are never evaluated here.  Nothing here knows the eight GUARDIAN norms:
+an edited rule file changes the masks with no code change.  Rule sets outside the fragment
 (status literals in bodies, invariants, recursion through negation, constraints over several
 agents) raise :class:`Unsupported`, and the adapter keeps the clingo path.
 """
@@ -229,7 +231,7 @@ class _Eval:
             return []
         names = set(bindings[0])
         while todo:
-            pick = next_literal(a, todo, names, self.bound, lookup)
+            pick = next_literal(a, todo, names, self.bound)
             lit = todo.pop(pick)
             bindings = self._apply(lit, bindings, names, lookup)
             if not bindings:
@@ -260,7 +262,7 @@ class _Eval:
                     pass
             return out
         if lookup is not None and lookup.handles(lit):
-            return lookup.apply(self, lit, bindings, names)
+            return lookup.apply(self, lit, bindings)
         atom = lit.atom
         sig = (atom.name, len(atom.args))
         if lit.negated:
@@ -377,11 +379,6 @@ class FastProgram:
                 agents.add(key(c.head))
             if len(agents) != 1 or None in agents:
                 raise Unsupported(f"constraint {c.name} speaks about several agents")
-        self.affected: set[Sig] = set()
-        for item in self.actions:
-            for g in item.effects:
-                for atom in (*g.adds, *g.deletes):
-                    self.affected.add((atom.name, len(atom.args)))
         self._strata = self._stratify()
 
     # -- defines, stratified
@@ -461,14 +458,12 @@ class FastProgram:
 
 
 class _State:
-    """Domains, preconditions, LSS and effects of every agent in one state."""
+    """Domains, preconditions and LSS of every agent in one state."""
 
     def __init__(self, fp: FastProgram, ev: _Eval) -> None:
         self.fp, self.ev = fp, ev
         self.domain: set[tuple] = set()
         self.pre: set[tuple] = set()
-        self.add: dict[tuple, set[tuple[Sig, tuple]]] = defaultdict(set)
-        self.dele: dict[tuple, set[tuple[Sig, tuple]]] = defaultdict(set)
         for item in fp.actions:
             head = item.head
             doms = ev.solve(item.domain) if item.domain else [{}]
@@ -483,15 +478,6 @@ class _State:
             else:
                 ok = {b["__act"] for b in doms}
             self.pre |= ok
-            if item.effects and ok:
-                start = [b for b in doms if b["__act"] in ok]
-                for g in item.effects:
-                    for wb in (ev.solve(g.when, start) if g.when else start):
-                        act = wb["__act"]
-                        for atom in g.adds:
-                            self.add[act].add(self._ground(atom, wb))
-                        for atom in g.deletes:
-                            self.dele[act].add(self._ground(atom, wb))
         self.by_agent: dict[Value, list[tuple]] = defaultdict(list)
         self.by_sig: dict[tuple, list[tuple]] = defaultdict(list)
         for act in sorted(self.domain, key=_rank):
@@ -533,13 +519,6 @@ class _State:
             if act in s["F"] or act not in self.pre:
                 self.bottom.add(act[1])
 
-    def _ground(self, atom: Any, b: Binding) -> tuple[Sig, tuple]:
-        try:
-            return ((atom.name, len(atom.args)), tuple(self.ev.term(x, b) for x in atom.args))
-        except KeyError:
-            raise Unsupported(f"effect {atom.name}: a variable bound by neither the action "
-                              "head nor 'when'") from None
-
     # -- action constraints over candidate CASs (all agents at once)
     def violated(self, candidates: Sequence[frozenset]) -> set[int]:
         """Indices of the candidate CASs that break an action constraint."""
@@ -564,96 +543,37 @@ class _State:
 
 
 class _DoLookup:
-    """Resolves ``do`` literals against candidate CASs and affected state literals in
-    ``conc(X, S)`` for the candidate bound to ``__xid``."""
+    """Resolves ``do`` literals against the candidate CASs (binding ``__xid``, the candidate
+    index); the constraint's state literals are read in the current state by :class:`_Eval`."""
 
     def __init__(self, st: _State, candidates: Sequence[frozenset]) -> None:
-        self.st = st
-        self.cands = candidates
-        ast = st.fp.ast
-        self.ast = ast
+        self.ast = st.fp.ast
         self.by_name: dict[tuple[str, int], list[tuple[int, tuple]]] = defaultdict(list)
         self.by_xid: dict[tuple[int, str, int], list[tuple]] = defaultdict(list)
         for xid, x in enumerate(candidates):
             for act in x:
                 self.by_name[(act[0], len(act) - 1)].append((xid, act))
                 self.by_xid[(xid, act[0], len(act) - 1)].append(act)
-        self._conc: dict[int, tuple[set, set]] = {}
 
     def handles(self, lit: Any) -> bool:
-        if isinstance(lit, self.ast.StatusLiteral):
-            return True
-        return isinstance(lit, self.ast.StateLiteral) and \
-            (lit.atom.name, len(lit.atom.args)) in self.st.fp.affected
+        return isinstance(lit, self.ast.StatusLiteral)
 
-    def ready(self, lit: Any, names: set[str]) -> bool:
-        if isinstance(lit, self.ast.StatusLiteral):
-            return True
-        if self.handles(lit):
-            return "__xid" in names
-        return True
-
-    def conc(self, xid: int) -> tuple[set, set]:
-        got = self._conc.get(xid)
-        if got is None:
-            adds: set = set()
-            dels: set = set()
-            for act in self.cands[xid]:
-                adds |= self.st.add.get(act, set())
-                dels |= self.st.dele.get(act, set())
-            got = (adds, dels)
-            self._conc[xid] = got
-        return got
-
-    def apply(self, ev: _Eval, lit: Any, bindings: list[Binding], names: set[str]
-              ) -> list[Binding]:
-        out: list[Binding] = []
-        if isinstance(lit, self.ast.StatusLiteral):
-            atom = lit.atom
-            key = (atom.name, len(atom.args))
-            for b in bindings:
-                if "__xid" in b:
-                    pairs = [(b["__xid"], act) for act in self.by_xid.get((b["__xid"], *key), ())]
-                else:
-                    pairs = self.by_name.get(key, [])
-                for xid, act in pairs:
-                    nb = ev.match(atom, act, b)
-                    if nb is not None:
-                        if "__xid" not in nb:
-                            nb = dict(nb)
-                            nb["__xid"] = xid
-                        out.append(nb)
-            return out
+    def apply(self, ev: _Eval, lit: Any, bindings: list[Binding]) -> list[Binding]:
         atom = lit.atom
-        sig = (atom.name, len(atom.args))
-        anon = self.ast.Anon
+        key = (atom.name, len(atom.args))
+        out: list[Binding] = []
         for b in bindings:
-            adds, dels = self.conc(b["__xid"])
-            if all(ev.bound(x, names) and not isinstance(x, anon) for x in atom.args):
-                try:
-                    t = tuple(ev.term(x, b) for x in atom.args)
-                except _NoValue:
-                    continue
-                present = (sig, t) in adds or (t in ev.rels.get(sig, ()) and (sig, t) not in dels)
-                if present != lit.negated:
-                    out.append(b)
-                continue
-            cands = [t for s, t in adds if s == sig]
-            cands += [t for t in ev.rels.get(sig, ()) if (sig, t) not in dels]
-            found = []
-            for t in cands:
-                nb = b
-                for x, v in zip(atom.args, t):
-                    nb = ev.match(x, v, nb)
-                    if nb is None:
-                        break
-                if nb is not None:
-                    found.append(nb)
-            if lit.negated:
-                if not found:
-                    out.append(b)
+            if "__xid" in b:
+                pairs = [(b["__xid"], act) for act in self.by_xid.get((b["__xid"], *key), ())]
             else:
-                out.extend(dict(x) for x in found)
+                pairs = self.by_name.get(key, [])
+            for xid, act in pairs:
+                nb = ev.match(atom, act, b)
+                if nb is not None:
+                    if "__xid" not in nb:
+                        nb = dict(nb)
+                        nb["__xid"] = xid
+                    out.append(nb)
         return out
 
 
@@ -709,7 +629,7 @@ def cas_entries(fp: FastProgram, facts: Mapping[str, Iterable[Sequence[Any]]],
     return result
 
 
-def next_literal(a: Any, todo: Sequence[Any], names: set[str], bound: Any, lookup: Any) -> int:
+def next_literal(a: Any, todo: Sequence[Any], names: set[str], bound: Any) -> int:
     """Index of the body literal to evaluate next (shared by the plain and vectorised paths):
     a comparison or negation whose variables are bound, or an assignment ``X = expr``, first;
     else the positive literal with the most bound arguments."""
@@ -720,14 +640,11 @@ def next_literal(a: Any, todo: Sequence[Any], names: set[str], bound: Any, looku
                                                   or (isinstance(lit.right, a.Var) and lb))):
                 return k
         elif isinstance(lit, a.StateLiteral) and lit.negated:
-            if all(bound(x, names) or isinstance(x, a.Anon) for x in lit.atom.args) \
-                    and (lookup is None or lookup.ready(lit, names)):
+            if all(bound(x, names) or isinstance(x, a.Anon) for x in lit.atom.args):
                 return k
     best, best_score = None, -1
     for k, lit in enumerate(todo):
         if isinstance(lit, a.Comparison) or (isinstance(lit, a.StateLiteral) and lit.negated):
-            continue
-        if lookup is not None and not lookup.ready(lit, names):
             continue
         score = sum(1 for x in lit.atom.args if bound(x, names))
         if score > best_score:

@@ -1,21 +1,22 @@
 """Vectorised fast masks: the CAS test of :mod:`learning.fastmask`, evaluated with numpy.
 
 Same fragment, same semantics, same entry point (:func:`cas_entries`) as
-:mod:`learning.fastmask`; the difference is the evaluator.  Symbols are interned to int64 ids
-(integers stand for themselves, symbols and function terms get ids from ``BASE`` up), every
-relation is an (n, arity) int64 array, and a rule body is evaluated a literal at a time on a
-*binding table* (one int64 column per variable): positive literals are sort-merge joins (or
-semi-joins when they bind nothing), negative literals anti-joins, comparisons and arithmetic
-column operations (params stay exact rationals).  One evaluation per step serves all agents.
+:mod:`learning.fastmask` (action-constraint state literals are read in the current state;
+effects are never evaluated, as no invariants are compiled); the difference is the evaluator.
+Symbols are interned to int64 ids (integers stand for themselves, symbols and function terms
+get ids from ``BASE`` up), every relation is an (n, arity) int64 array, and a rule body is
+evaluated a literal at a time on a *binding table* (one int64 column per variable): positive
+literals are sort-merge joins (or semi-joins when they bind nothing), negative literals
+anti-joins, comparisons and arithmetic column operations (params stay exact rationals).  One
+evaluation per step serves all agents.
 
 The relations of one step are tiny (hundreds of rows), so the cost is the number of numpy
 calls, not the data.  Hence what does not depend on the state is worked out once per program
 and kept across steps: the literal order of every body and how each argument is matched (a
-*plan*), the interned ids of constants and terms, and which effects any constraint can read.
-Within a step, ``define`` strata (and fact relations) are evaluated when a literal first asks
-for one of their predicates, so a rule whose body fails early never pays for the helpers it
-would have used, and norm and constraint bodies that begin with the same literals share the
-evaluation of that beginning.
+*plan*), and the interned ids of constants and terms.  Within a step, ``define`` strata (and
+fact relations) are evaluated when a literal first asks for one of their predicates, so a rule
+whose body fails early never pays for the helpers it would have used, and norm and constraint
+bodies that begin with the same literals share the evaluation of that beginning.
 """
 
 from __future__ import annotations
@@ -283,31 +284,25 @@ class _Plan:
     """Literal order and compiled argument patterns of one body, for given bound variables.
 
     Steps: ("lit", sig, negated, patterns), ("do", sig, patterns over (__xid, args..)),
-    ("conc", sig, negated, patterns, patterns over (__xid, args..)), ("cmp", literal),
-    ("assign", variable, term).  ``prefixes[k]`` numbers the first k + 1 steps (with the
-    start variables): bodies that begin alike get the same numbers."""
+    ("cmp", literal), ("assign", variable, term).  State literals are "lit" steps in every
+    body, action constraints included: they read the current state.  ``prefixes[k]`` numbers
+    the first k + 1 steps (with the start variables): bodies that begin alike get the same
+    numbers."""
 
-    def __init__(self, vp: VecProgram, literals: Sequence[Any], names: Iterable[str],
-                 constraint: bool) -> None:
+    def __init__(self, vp: VecProgram, literals: Sequence[Any], names: Iterable[str]) -> None:
         ast = vp.ast
         self.names = set(names)
-        start = (frozenset(names), constraint)
+        start = frozenset(names)
         self.steps: list[tuple] = []
         todo = list(literals)
-        ready = _ConstraintLiterals(vp) if constraint else None
         bound = partial(term_bound, ast)
         while todo:
-            lit = todo.pop(next_literal(ast, todo, self.names, bound, ready))
+            lit = todo.pop(next_literal(ast, todo, self.names, bound))
             if isinstance(lit, ast.Comparison):
                 self.steps.append(self._comparison(ast, lit))
             elif isinstance(lit, ast.StatusLiteral):
                 args = (ast.Var("__xid"), *lit.atom.args)
                 self.steps.append(("do", _sig(lit.atom), self._patterns(vp, args)))
-            elif constraint and _sig(lit.atom) in vp.ref.affected:
-                xargs = (ast.Var("__xid"), *lit.atom.args)
-                self.steps.append(("conc", _sig(lit.atom), lit.negated,
-                                   self._patterns(vp, lit.atom.args),
-                                   self._patterns(vp, xargs)))
             else:
                 pats = self._patterns(vp, lit.atom.args)
                 self.steps.append(("lit", _sig(lit.atom), lit.negated, pats))
@@ -327,21 +322,6 @@ class _Plan:
         var, expr = (lit.left, lit.right) if rb else (lit.right, lit.left)
         self.names.add(var.name)
         return ("assign", var.name, expr)
-
-
-class _ConstraintLiterals:
-    """When a constraint literal can be evaluated: an affected state literal (read in
-    ``conc(X, S)``) once its candidate and all its arguments are bound."""
-
-    def __init__(self, vp: VecProgram) -> None:
-        self.vp = vp
-
-    def ready(self, lit: Any, names: set[str]) -> bool:
-        ast = self.vp.ast
-        if isinstance(lit, ast.StateLiteral) and _sig(lit.atom) in self.vp.ref.affected:
-            return "__xid" in names and all(
-                isinstance(x, ast.Anon) or term_bound(ast, x, names) for x in lit.atom.args)
-        return True
 
 
 def _sig(atom: Any) -> Sig:
@@ -491,12 +471,12 @@ class VecEval:
     # ------------------------------------------------------------------ bodies
     def solve(self, literals: Sequence[Any], T: Table | None = None,
               look: _Candidates | None = None) -> Table:
-        """All bindings of ``literals`` extending ``T``; ``look`` resolves the ``do`` and
-        ``conc(X, S)`` literals of action constraints."""
+        """All bindings of ``literals`` extending ``T``; ``look`` resolves the ``do``
+        literals of action constraints."""
         T = Table() if T is None else T
         if not literals or not T.n:
             return T
-        for step in self.vp.plan(literals, T.cols, look is not None).steps:
+        for step in self.vp.plan(literals, T.cols).steps:
             T = self._step(step, T, look)
             if not T.n:
                 break
@@ -509,7 +489,7 @@ class VecEval:
         relations: not for the rules of a stratum being evaluated."""
         if not literals:
             return Table()
-        plan = self.vp.plan(literals, (), look is not None)
+        plan = self.vp.plan(literals, ())
         T, start = Table(), 0
         for k in range(len(plan.steps) - 1, -1, -1):
             got = self._shared.get(plan.prefixes[k])
@@ -529,8 +509,6 @@ class VecEval:
             return self.literal(T, self.rel(step[1]), step[3], step[2])
         if kind == "do":
             return self.literal(T, look.do_rel(step[1]), step[2], False)
-        if kind == "conc":
-            return self._conc(T, look, *step[1:])
         if kind == "cmp":
             return self._compare(step[1], T)
         return self._assign(step[1], step[2], T)
@@ -581,15 +559,6 @@ class VecEval:
         except _SymbolArith:
             raise Unsupported("arithmetic on symbols") from None
 
-    def _exists(self, T: Table, R: np.ndarray, pats: Sequence[Pattern]) -> np.ndarray:
-        """Per table row: does some row of ``R`` match (the patterns bind nothing new)?"""
-        got = self._match(R, pats) if len(R) else None
-        if got is None:
-            return np.zeros(T.n, dtype=bool)
-        if not got[1]:
-            return np.ones(T.n, dtype=bool)
-        return _member(*self._key_codes(T, got[1]))
-
     def literal(self, T: Table, R: np.ndarray, pats: Sequence[Pattern], neg: bool) -> Table:
         """Join (or anti-join) the table with relation rows ``R`` under compiled patterns."""
         got = self._match(R, pats) if len(R) else None
@@ -616,17 +585,6 @@ class VecEval:
         for name, col in new.items():
             out.cols[name] = np.tile(col, T.n)
         return out
-
-    def _conc(self, T: Table, look: _Candidates, sig: Sig, neg: bool,
-              pats: Sequence[Pattern], xpats: Sequence[Pattern]) -> Table:
-        """An affected state literal read in ``conc(X, S)`` of the row's candidate X."""
-        adds, dels = look.effects(sig)
-        present = self._exists(T, self.rel(sig), pats)
-        if len(dels):
-            present &= ~self._exists(T, dels, xpats)
-        if len(adds):
-            present |= self._exists(T, adds, xpats)
-        return T.mask(~present if neg else present)
 
     def _assign(self, name: str, expr: Any, T: Table) -> Table:
         out = Table(dict(T.cols), T.n)
@@ -677,27 +635,13 @@ class VecProgram:
                             for d in rules for lit in d.body)
             self.strata.append((rules, recursive))
             self.stratum_of.update((s, k) for s in heads)
-        self.effects = [self._read_effects(item) for item in self.ref.actions]
         self.dom_args = [(self.ast.Var("__id"), *n.action.args) for n in self.ref.norms]
 
-    def _read_effects(self, item: Any) -> list[tuple[Any, list[tuple[Any, bool]]]]:
-        """The effect groups of an action, cut to the atoms some constraint reads in
-        ``conc(X, S)`` (effects nobody reads cannot change a mask)."""
-        read = {_sig(lit.atom) for c in self.ref.constraints for lit in c.body
-                if isinstance(lit, self.ast.StateLiteral)} & self.ref.affected
-        groups = []
-        for g in item.effects:
-            atoms = [(x, True) for x in g.adds if _sig(x) in read]
-            atoms += [(x, False) for x in g.deletes if _sig(x) in read]
-            if atoms:
-                groups.append((g.when, atoms))
-        return groups
-
-    def plan(self, literals: Sequence[Any], names: Iterable[str], constraint: bool) -> _Plan:
-        key = (id(literals), frozenset(names), constraint)
+    def plan(self, literals: Sequence[Any], names: Iterable[str]) -> _Plan:
+        key = (id(literals), frozenset(names))
         got = self._plans.get(key)
         if got is None:  # the body is kept with its plan, so its id stays its own
-            got = (literals, _Plan(self, literals, key[1], constraint))
+            got = (literals, _Plan(self, literals, key[1]))
             self._plans[key] = got
         return got[1]
 
@@ -733,20 +677,16 @@ class VecProgram:
 
 # ----------------------------------------------------------------------- masks
 class _Actions:
-    """Domains, preconditions and the effects constraints read, for all agents."""
+    """Domains and preconditions of all agents."""
 
     def __init__(self, vp: VecProgram, ev: VecEval) -> None:
         self.domain: set[int] = set()
         self.pre: set[int] = set()
         self.dom_rel: dict[Sig, list[np.ndarray]] = defaultdict(list)  # sig -> [id, args..]
-        self._adds: dict[Sig, list[np.ndarray]] = defaultdict(list)  # sig -> [act, args..]
-        self._dels: dict[Sig, list[np.ndarray]] = defaultdict(list)
-        for item, groups in zip(vp.ref.actions, vp.effects):
-            self._action(vp, ev, item, groups)
-        self.adds = {sig: np.concatenate(v) for sig, v in self._adds.items()}
-        self.dels = {sig: np.concatenate(v) for sig, v in self._dels.items()}
+        for item in vp.ref.actions:
+            self._action(vp, ev, item)
 
-    def _action(self, vp: VecProgram, ev: VecEval, item: Any, groups: list) -> None:
+    def _action(self, vp: VecProgram, ev: VecEval, item: Any) -> None:
         head = item.head
         T = ev.solve_shared(item.domain)
         if not T.n:
@@ -761,20 +701,6 @@ class _Actions:
         P = ev.solve(item.requires, T) if item.requires else T
         if P.n:
             self.pre.update(P.cols["__act"].tolist())
-            if groups:
-                self._effects(ev, T.mask(_member(ids, P.cols["__act"])), groups)
-
-    def _effects(self, ev: VecEval, start: Table, groups: list) -> None:
-        """Effect rows of the actions in ``start`` (those with their precondition)."""
-        for when, atoms in groups:
-            W = ev.solve(when, start) if when else start
-            for atom, is_add in atoms if W.n else ():
-                try:
-                    cols = [ev.value(x, W) for x in atom.args]
-                except KeyError:
-                    raise Unsupported(f"effect {atom.name}: unbound variable") from None
-                (self._adds if is_add else self._dels)[_sig(atom)].append(
-                    np.column_stack([W.cols["__act"], *cols]))
 
     def rel(self, sig: Sig) -> np.ndarray | None:
         rows = self.dom_rel.get(sig)
@@ -833,16 +759,13 @@ class _Status:
 
 class _Candidates:
     """The candidate CASs of all agents as (candidate, action) pairs, with the ``do``
-    relations and ``conc(X, S)`` effects that action constraints read."""
+    relations that action constraints read."""
 
-    def __init__(self, syms: Symbols, xids: list[int], acts: list[int],
-                 actions: _Actions) -> None:
+    def __init__(self, syms: Symbols, xids: list[int], acts: list[int]) -> None:
         self.syms = syms
         self.X = np.array(xids, dtype=np.int64)
         self.A = np.array(acts, dtype=np.int64)
-        self.acts = actions
         self._do: dict[Sig, np.ndarray] = {}
-        self._conc: dict[Sig, tuple[np.ndarray, np.ndarray]] = {}
 
     def do_rel(self, sig: Sig) -> np.ndarray:
         """(candidate, args..) rows of the candidates' actions of signature ``sig``."""
@@ -852,22 +775,6 @@ class _Candidates:
             ids = self.A[sel]
             got = np.column_stack([self.X[sel]] + [self.syms.arg(ids, k) for k in range(sig[1])])
             self._do[sig] = got
-        return got
-
-    def effects(self, sig: Sig) -> tuple[np.ndarray, np.ndarray]:
-        """(candidate, args..) rows of the atoms of ``sig`` each candidate adds / deletes."""
-        got = self._conc.get(sig)
-        if got is None:
-            out = []
-            for eff in (self.acts.adds, self.acts.dels):
-                rows = eff.get(sig)
-                if rows is None or not len(rows):
-                    out.append(np.zeros((0, sig[1] + 1), dtype=np.int64))
-                    continue
-                li, rj = _join(self.A, rows[:, 0])
-                out.append(np.column_stack([self.X[li], rows[rj, 1:]]))
-            got = (out[0], out[1])
-            self._conc[sig] = got
         return got
 
 
@@ -895,7 +802,7 @@ def cas_entries(vp: VecProgram, facts: Mapping[str, Iterable[Sequence[Any]]],
             xids += [len(owner)] * len(x)
             pairs += x
             owner.append((agent, term))
-    bad = _violated(vp, ev, _Candidates(vp.syms, xids, pairs, acts), len(owner)) \
+    bad = _violated(vp, ev, _Candidates(vp.syms, xids, pairs), len(owner)) \
         if pairs else np.zeros(len(owner), dtype=bool)
     for (agent, term), broken in zip(owner, bad.tolist()):
         if not broken:

@@ -114,6 +114,20 @@ def test_plans_are_compiled_once_per_program():
     assert known and len(vp._plans) == known
 
 
+def _blue_states(seeds, **kw):
+    """(world, catalogue, BLUE drones) at every step of short random episodes on 6x6 grids."""
+    for seed in seeds:
+        env = learning.parallel_env(grid=6, blue=5, red=4, norms=None, seed=seed,
+                                    max_steps=6, red_policy="random",
+                                    stacking=["none", "opponents"][seed % 2], **kw)
+        env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        while env.agents:
+            w = env.world
+            yield w, env.catalogue, [w.by_id[a] for a in env.agents if a.startswith("b")]
+            env.step({a: int(rng.integers(len(env.catalogue))) for a in env.agents})
+
+
 # A recursive define (evaluated on demand, stratum by stratum) in a norm whose head variable
 # Dir is free: it ranges over the action's domain.
 EXTRA = """
@@ -132,20 +146,54 @@ def test_fast_masks_equal_clingo_with_a_recursive_define(tmp_path):
     slow = NormMasks(str(f), mask_path="clingo")
     plain = NormMasks(NORMS, mask_path="fast")
     changed = 0
-    for seed in range(12):
-        env = learning.parallel_env(grid=6, blue=5, red=4, norms=None, seed=seed,
-                                    max_steps=6, red_policy="random",
-                                    stacking=["none", "opponents"][seed % 2])
-        env.reset(seed=seed)
-        rng = np.random.default_rng(seed)
-        while env.agents:
-            w = env.world
-            blue = [w.by_id[a] for a in env.agents if a.startswith("b")]
-            rf = fast.masks(w, env.catalogue, blue)
-            rc = slow.masks(w, env.catalogue, blue)
-            rp = plain.masks(w, env.catalogue, blue)
-            for d in blue:
-                assert rf.masks[d.id].tolist() == rc.masks[d.id].tolist(), (seed, d.id)
-                changed += rf.masks[d.id].tolist() != rp.masks[d.id].tolist()
-            env.step({a: int(rng.integers(len(env.catalogue))) for a in env.agents})
+    for w, cat, blue in _blue_states(range(12)):
+        rf = fast.masks(w, cat, blue)
+        rc = slow.masks(w, cat, blue)
+        rp = plain.masks(w, cat, blue)
+        for d in blue:
+            assert rf.masks[d.id].tolist() == rc.masks[d.id].tolist(), d.id
+            changed += rf.masks[d.id].tolist() != rp.masks[d.id].tolist()
     assert changed  # the new norm did bite
+
+
+# Action constraints whose state literals are on predicates that move_to's effects change
+# (position, occupied). Definition 4.1 condition 7 reads them in the current state S, as the
+# engine does; only invariants (condition 8) see conc(X, S). Read in conc(X, S), each of these
+# would change hundreds of masks on these states. home_guard is vacuous in S (a civilian_area
+# cell is always occupied there) but not in conc(X, S), where the mover's old cell is vacated.
+STATE_READ_CONSTRAINTS = {
+    "home_guard": "define home(D, I, J) when position(D, I, J).\n"
+                  "constraint home_guard:\n"
+                  "    never do move_to(D, _), home(D, I, J), civilian_area(I, J), "
+                  "not occupied(I, J).\n",
+    "lone_row": "constraint lone_row:\n"
+                "    never do move_to(D, Dir), move_target(D, Dir, I, _), not position(_, I, _).\n",
+    "civilian_row": "constraint civilian_row:\n"
+                    "    never do move_to(D, _), position(D, I, _), civilian_area(I, _).\n",
+}
+
+
+@pytest.mark.parametrize("name", sorted(STATE_READ_CONSTRAINTS))
+def test_action_constraint_state_literals_are_read_in_the_current_state(tmp_path, name):
+    _engine()
+    from learning.fastmask import FastProgram
+    from learning.fastmask import cas_entries as plain_entries
+    from learning.vecmask import cas_entries as vec_entries
+
+    f = tmp_path / f"{name}.norms"
+    f.write_text(Path(NORMS).read_text() + "\n" + STATE_READ_CONSTRAINTS[name])
+    fast = NormMasks(str(f), mask_path="fast")
+    slow = NormMasks(str(f), mask_path="clingo")
+    plain = FastProgram(slow.program)
+    states = 0
+    for w, cat, blue in _blue_states(range(50), civilian_fraction=0.5):
+        rf = fast.masks(w, cat, blue)
+        rc = slow.masks(w, cat, blue)
+        for d in blue:
+            assert rf.masks[d.id].tolist() == rc.masks[d.id].tolist(), (states, d.id)
+        facts, ids = state_facts(w), [d.id for d in blue]
+        singles = {d.id: list(cat.terms(w, d)) for d in blue}
+        assert plain_entries(plain, facts, ids, singles) == \
+            vec_entries(fast.fast, facts, ids, singles), states
+        states += 1
+    assert states >= 250
