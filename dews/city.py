@@ -24,16 +24,52 @@ from shapely.strtree import STRtree
 from .data import CAPABILITY_COLUMNS, DewsDataError, load_hague
 from .geo import LocalProjection
 
-__all__ = ["City", "synthetic_city", "capability_catalogue"]
+__all__ = ["EXTRA_MODELS", "OSM_VALUES", "City", "builtin_city", "capability_catalogue", "osm_city", "synthetic_city"]
 
 
-def capability_catalogue(table: pd.DataFrame | None = None) -> dict[str, dict[str, float]]:
-    """Model name -> capability specs (Table A.1), built from the real table."""
+#: Specs of the DJI models in the DEWS authors' capability table that no flight of the released
+#: table uses (so the table cannot carry them): manufacturer specifications as listed in
+#: ``get_capabilities_features.py`` of nsail-lab/DEWS-DroneEarlyWarningSystem (Apache-2.0, the
+#: repository the real table comes from). ``None`` = not given there; such specs are filled as the
+#: table fills them (its "Unknown model" row holds the fill value of every column).
+EXTRA_MODELS: dict[str, dict[str, float | None]] = {
+    "Mavic 2 Enterprise Adv": {
+        "Weight": 1100, "L": 322, "w": 242, "h": 84, "MaxPayload": None, "MaximumAscentSpeed": 6,
+        "MaximumDescentSpeed": 5, "MaximumHorizontalSpeed": 20, "MaxTakeoffAltitude": 6000, "MaxFlightTime": 31,
+        "MaxHoveringTime": None, "MaxFlightDistance": None, "MaxWindSpeedResistance": 10, "MaxPitchAngle": 35,
+        "Battery": 3850},
+    "AIR 2S": {
+        "Weight": 595, "L": 183, "w": 253, "h": 77, "MaxPayload": 500, "MaximumAscentSpeed": 6,
+        "MaximumDescentSpeed": 6, "MaximumHorizontalSpeed": 19, "MaxTakeoffAltitude": 5000, "MaxFlightTime": 31,
+        "MaxHoveringTime": 30, "MaxFlightDistance": 18.5, "MaxWindSpeedResistance": 10.7, "MaxPitchAngle": 35,
+        "Battery": 3750},
+    "M300 RTK": {
+        "Weight": 4000, "L": 810, "w": 670, "h": 430, "MaxPayload": 2700, "MaximumAscentSpeed": 6,
+        "MaximumDescentSpeed": 5, "MaximumHorizontalSpeed": 23, "MaxTakeoffAltitude": 5000, "MaxFlightTime": 55,
+        "MaxHoveringTime": None, "MaxFlightDistance": None, "MaxWindSpeedResistance": 12, "MaxPitchAngle": 30,
+        "Battery": 5935},
+}
+UNKNOWN_MODEL = "Unknown model"
+
+
+def capability_catalogue(table: pd.DataFrame | None = None, *, extra: bool = True) -> dict[str, dict[str, float]]:
+    """Model name -> capability specs (Table A.1).
+
+    The real table holds 15 model names (14 DJI models, "FPV" being the DJI FPV, and "Unknown
+    model", whose row is the fill value of every spec); every flight of one model carries the
+    same specs. The DEWS authors' capability table lists 17 DJI models: ``extra=True`` adds the
+    three no flight of the table uses (:data:`EXTRA_MODELS`), their missing specs filled with the
+    table's fill values, so the catalogue has 17 DJI models + "Unknown model"."""
     df = load_hague() if table is None else table
     cat = {}
     for model, g in df.groupby("vehicle_model", sort=True):
         cat[str(model)] = {c: float(g[c].iloc[0]) for c in CAPABILITY_COLUMNS}
-    return cat
+    if extra:
+        fill = cat.get(UNKNOWN_MODEL) or {c: float(df[c].mean()) for c in CAPABILITY_COLUMNS}
+        for model, spec in EXTRA_MODELS.items():
+            if model not in cat:
+                cat[model] = {c: float(fill[c] if spec[c] is None else spec[c]) for c in CAPABILITY_COLUMNS}
+    return dict(sorted(cat.items()))
 
 
 @dataclass
@@ -48,19 +84,43 @@ class City:
     nofly: list[Polygon]              # in local metres
     catalogue: dict[str, dict[str, float]] = field(default_factory=dict)
     sites: dict[str, tuple[float, float, float]] = field(default_factory=dict)  # name -> (x, y, value)
+    mapped: tuple[float, float, float, float] | None = None  # (x0, y0, x1, y1) of the mapped area, if
+    #                                                           smaller than the raster (unmapped margin)
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """(x0, y0, x1, y1) of the mapped area, metres (the raster's when not set)."""
+        if self.mapped is not None:
+            return self.mapped
+        ny, nx = self.values.shape
+        return (self.origin[0], self.origin[1], self.origin[0] + nx * self.cell_m, self.origin[1] + ny * self.cell_m)
 
     @cached_property
     def _tree(self) -> STRtree | None:
         return STRtree(self.nofly) if self.nofly else None
 
     def disc_stats(self, radius_m: float) -> np.ndarray:
-        """Cached per-cell asset statistics within ``radius_m`` (see ``features.asset``)."""
+        """Cached per-cell asset statistics within ``radius_m``, over the raster and a ring of
+        ``k = ceil(radius / cell)`` cells around it (see ``features.asset.disc_stats``)."""
         cache = self.__dict__.setdefault("_disc_cache", {})
         if radius_m not in cache:
-            from .features.asset import disc_stats
+            from .features.asset import background_stats, disc_stats
 
-            cache[radius_m] = disc_stats(self.values, float(radius_m), self.cell_m)
-        return cache[radius_m]
+            cache[radius_m] = (disc_stats(self.values, float(radius_m), self.cell_m),
+                               background_stats(float(radius_m), self.cell_m))
+        return cache[radius_m][0]
+
+    def disc_at(self, radius_m: float, x, y) -> np.ndarray:
+        """Asset statistics (bin counts, sum, sum of squares) of the disc of ``radius_m`` around
+        each point (metres), shape ``(n, n_bins + 2)``; exact also for points off the map."""
+        table = self.disc_stats(radius_m)
+        background = self.__dict__["_disc_cache"][radius_m][1]
+        k = (table.shape[0] - self.values.shape[0]) // 2
+        col = np.floor((np.asarray(x, float) - self.origin[0]) / self.cell_m).astype(int) + k
+        row = np.floor((np.asarray(y, float) - self.origin[1]) / self.cell_m).astype(int) + k
+        ok = (row >= 0) & (row < table.shape[0]) & (col >= 0) & (col < table.shape[1])
+        out = table[np.clip(row, 0, table.shape[0] - 1), np.clip(col, 0, table.shape[1] - 1)]
+        return np.where(ok[:, None], out, background)
 
     def cells(self, x, y) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Row, column and in-map mask of the raster cells under points (metres)."""
@@ -121,8 +181,10 @@ class City:
 
 def synthetic_city(seed: int = 0, *, size_m: float = 6000.0, cell_m: float = 50.0,
                    centre: tuple[float, float] = (52.08, 4.30)) -> City:
-    """A small seeded city: low-value background, residential blocks, a centre, and high-value
-    sites (government, police, hospital, utility), three of them ringed by no-fly zones."""
+    """A small seeded city (the fallback built-in city): low-value background (5-50: residential
+    blocks, a denser centre) and five sites, 120 m discs: government 98, police 90, hospital 85,
+    utility 80, stadium 70; the first three are ringed by 350 m no-fly zones, and an airfield
+    corner is a no-fly zone without high-value assets."""
     rng = np.random.default_rng(seed)
     n = int(size_m / cell_m)
     half = size_m / 2
@@ -144,3 +206,162 @@ def synthetic_city(seed: int = 0, *, size_m: float = 6000.0, cell_m: float = 50.
     values = np.clip(values, 1, 100)
     return City("synthetic", LocalProjection(*centre), values, (-half, -half), cell_m, nofly,
                 capability_catalogue(), sites)
+
+
+# --------------------------------------------------------------------------- OpenStreetMap city
+
+#: Asset valuation of OpenStreetMap features: (category, value 1-100, {tag: accepted values, or
+#: None for any value}). A feature takes the highest value of the rules it matches; the ground
+#: between features is :data:`OSM_BACKGROUND`. Hospitals, government and police sites (and
+#: embassies, emergency services, utilities) are valued high; they are the city's ``sites``.
+OSM_VALUES: tuple[tuple[str, float, dict[str, frozenset | None]], ...] = (
+    ("government", 95, {"office": frozenset({"government", "central_bank"}), "government": None,
+                        "amenity": frozenset({"townhall", "courthouse"}), "building": frozenset({"government"})}),
+    ("police", 92, {"amenity": frozenset({"police"}), "office": frozenset({"police"}),
+                    "building": frozenset({"police"})}),
+    ("embassy", 88, {"amenity": frozenset({"embassy"}), "diplomatic": None, "office": frozenset({"diplomatic"})}),
+    ("hospital", 85, {"amenity": frozenset({"hospital"}), "healthcare": frozenset({"hospital"}),
+                      "building": frozenset({"hospital"})}),
+    ("emergency", 85, {"amenity": frozenset({"fire_station", "ambulance_station"})}),
+    ("utility", 80, {"power": frozenset({"substation", "plant", "generator"}), "building": frozenset({"utility"}),
+                     "man_made": frozenset({"water_works", "wastewater_plant"})}),
+    ("health", 70, {"amenity": frozenset({"clinic", "doctors"}), "healthcare": None}),
+    ("civic", 55, {"amenity": frozenset({"university", "college", "school", "kindergarten", "library", "theatre",
+                                         "place_of_worship", "community_centre", "arts_centre", "cinema",
+                                         "bus_station", "ferry_terminal", "conference_centre", "events_venue",
+                                         "marketplace", "public_building"}),
+                   "building": frozenset({"public", "school", "university", "church", "cathedral", "chapel",
+                                          "museum", "train_station", "civic"}),
+                   "tourism": frozenset({"museum", "attraction", "gallery"})}),
+    ("commercial", 40, {"building": frozenset({"commercial", "retail", "office", "hotel", "kiosk"}),
+                        "office": None, "shop": None, "tourism": frozenset({"hotel", "hostel"})}),
+    ("building", 30, {"building": None}),
+)
+OSM_BACKGROUND = 5.0
+OSM_ROAD = 15.0
+
+
+def osm_value(tags: dict) -> tuple[str, float] | None:
+    """(category, value) of the highest :data:`OSM_VALUES` rule an OSM feature's tags match."""
+    for category, value, rules in OSM_VALUES:  # ordered by decreasing value
+        for key, accepted in rules.items():
+            v = tags.get(key)
+            if v is None or (isinstance(v, float) and np.isnan(v)) or v in ("no", ""):
+                continue
+            if accepted is None or str(v) in accepted:
+                return category, float(value)
+    return None
+
+
+def _rasterise(geoms: list, values: np.ndarray, x0: float, y0: float, nx: int, ny: int, cell_m: float,
+               background: float) -> np.ndarray:
+    """Highest value of the geometries touching each cell (cells as squares); background elsewhere."""
+    out = np.full((ny, nx), background, float)
+    if not geoms:
+        return out
+    xs, ys = x0 + np.arange(nx) * cell_m, y0 + np.arange(ny) * cell_m
+    gx, gy = np.meshgrid(xs, ys)
+    cells = shapely.box(gx.ravel(), gy.ravel(), gx.ravel() + cell_m, gy.ravel() + cell_m)
+    tree = STRtree(geoms)
+    ci, gi = tree.query(cells, predicate="intersects")  # (cell, geometry) pairs
+    flat = out.ravel()
+    np.maximum.at(flat, ci, np.asarray(values, float)[gi])
+    return flat.reshape(ny, nx)
+
+
+def osm_city(pbf: str | Path | None = None, *, cell_m: float = 25.0, margin_m: float = 1000.0,
+             poi_radius_m: float = 20.0, road_half_width_m: float = 6.0, nofly_buffer_m: float = 75.0,
+             nofly_categories: tuple[str, ...] = ("government", "police"), name: str = "helsinki",
+             catalogue: dict | None = None) -> City:
+    """The built-in city from a real OpenStreetMap extract (needs the optional ``pyrosm``).
+
+    Default: the central-Helsinki extract bundled with pyrosm (``pyrosm.get_data("helsinki_pbf")``,
+    no network; OpenStreetMap data, ODbL). Buildings, points of interest and drivable roads are
+    valued by :data:`OSM_VALUES` (POIs as discs of ``poi_radius_m``, roads as
+    ``2 * road_half_width_m`` wide bands at :data:`OSM_ROAD`) and rasterised at ``cell_m`` (a
+    cell takes the highest value touching it), over the extract's bounds plus ``margin_m`` of
+    unmapped ground (:data:`OSM_BACKGROUND`) so that simulated flights launched near the edge
+    stay on the map. Features of value >= 80 become the city's ``sites``; the no-fly zones are
+    the footprints of the ``nofly_categories`` sites buffered by ``nofly_buffer_m``.
+    """
+    try:
+        import pyrosm
+    except ImportError:
+        raise DewsDataError("the OpenStreetMap city needs pyrosm (pip install pyrosm); "
+                            "use --city synthetic") from None
+    import warnings
+
+    path = str(pbf) if pbf is not None else pyrosm.get_data("helsinki_pbf")
+    if not Path(path).is_file():
+        raise DewsDataError(f"no OpenStreetMap extract at {path}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        osm = pyrosm.OSM(path)
+        frames = [osm.get_buildings(),
+                  osm.get_pois(custom_filter={k: True for k in ("amenity", "office", "healthcare", "government",
+                                                                 "diplomatic", "power", "man_made", "tourism",
+                                                                 "shop")}),
+                  osm.get_data_by_custom_criteria(custom_filter={"power": ["substation", "plant"]},
+                                                  keep_nodes=True, keep_ways=True, keep_relations=True)]
+        roads = osm.get_network("driving")
+    found: dict = {}  # OSM element -> (lon/lat geometry, category, value, name); highest value kept
+    for gdf in frames:
+        if gdf is None or len(gdf) == 0:
+            continue
+        records = gdf.drop(columns="geometry").to_dict("records")
+        for geom, tags in zip(np.asarray(gdf.geometry), records):
+            hit = osm_value(tags) if geom is not None and not geom.is_empty else None
+            if hit:
+                key = (tags.get("osm_type"), tags.get("id"), geom.geom_type if tags.get("id") is None else "")
+                label = tags.get("name")
+                label = label if isinstance(label, str) and label else f"osm {tags.get('id', len(found))}"
+                if key not in found or found[key][2] < hit[1]:
+                    found[key] = (geom, hit[0], hit[1], label)
+    feats = list(found.values())
+    if not feats:
+        raise DewsDataError(f"{path}: no buildings or points of interest")
+    lon0, lat0 = np.mean([g.centroid.x for g, *_ in feats]), np.mean([g.centroid.y for g, *_ in feats])
+    proj = LocalProjection(lat0, lon0)
+
+    def to_xy(g):
+        return shapely.transform(g, lambda c: np.c_[proj.to_xy(c[:, 1], c[:, 0])])
+
+    geoms, values, sites, zones = [], [], {}, []
+    for g, category, value, label in feats:
+        g = to_xy(g)
+        if g.geom_type in ("Point", "MultiPoint", "LineString", "MultiLineString"):
+            g = g.buffer(poi_radius_m)
+        geoms.append(g)
+        values.append(value)
+        if value >= 80:
+            c = g.centroid
+            key = f"{category}: {label}"
+            if key in sites:
+                key = f"{key} ({len(sites)})"
+            sites[key] = (float(c.x), float(c.y), value)
+            if category in nofly_categories:
+                zones.append(g.buffer(nofly_buffer_m))
+    if roads is not None and len(roads):
+        for g in np.asarray(roads.geometry):
+            if g is not None and not g.is_empty:
+                geoms.append(to_xy(g).buffer(road_half_width_m))
+                values.append(OSM_ROAD)
+    mapped = tuple(float(v) for v in shapely.total_bounds(geoms))
+    x0, y0, x1, y1 = mapped[0] - margin_m, mapped[1] - margin_m, mapped[2] + margin_m, mapped[3] + margin_m
+    nx, ny = int(np.ceil((x1 - x0) / cell_m)), int(np.ceil((y1 - y0) / cell_m))
+    raster = _rasterise(geoms, np.array(values), x0, y0, nx, ny, cell_m, OSM_BACKGROUND)
+    nofly = list(shapely.get_parts(shapely.union_all(zones))) if zones else []
+    return City(name, proj, raster, (float(x0), float(y0)), cell_m, nofly,
+                catalogue if catalogue is not None else capability_catalogue(), sites, mapped)
+
+
+def builtin_city(seed: int = 0, *, warn=None) -> City:
+    """The built-in city: the OpenStreetMap Helsinki extract (:func:`osm_city`) when ``pyrosm`` is
+    installed, else the synthetic fallback :func:`synthetic_city` (``warn(message)`` is told)."""
+    try:
+        import pyrosm  # noqa: F401
+    except ImportError:
+        if warn is not None:
+            warn("pyrosm is not installed: using the synthetic city (pip install pyrosm for Helsinki)")
+        return synthetic_city(seed)
+    return osm_city()

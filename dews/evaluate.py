@@ -46,6 +46,7 @@ __all__ = [
     "Report",
     "evaluate_table",
     "early_prediction",
+    "early_ablation",
     "plot_early",
     "plot_relevance",
 ]
@@ -406,7 +407,7 @@ def early_prediction(
     search: bool = False,
 ) -> pd.DataFrame:
     """Early threat prediction (section 2.5.2): for each window ``j``, extract features of
-    ``tr(tau, j)`` for every flight (history from earlier flights' full tracks), then run the
+    ``tr(tau, j)`` for every flight (history against the same window of earlier flights), then run the
     chronological hold-out. Returns one row per (window, model) with precision/recall/F1/PR-AUC,
     plus extraction and fused-prediction times per flight; the fusion rows also carry the
     feature relevance ``f^(w)`` per category (``rel_<category>``)."""
@@ -429,6 +430,26 @@ def early_prediction(
             rows.append({"window_s": j, "model": model, **m.to_dict(), "extract_ms": extract_ms,
                          "predict_ms": rt["single_row_ms"] if model == FUSION else float("nan"), **extra})
     return pd.DataFrame(rows)
+
+
+def early_ablation(
+    trajectories,
+    scores,
+    city,
+    *,
+    window: float = 30.0,
+    level: str | int = "HTP",
+    names: Sequence[str] = MODEL_NAMES,
+    search: bool = False,
+) -> pd.DataFrame:
+    """The ablation study (section 2.5.2) at one observation window: hold-out metrics of the
+    late fusion on ``tr(tau, window)`` with all features and with each category removed."""
+    from .features import extract_table
+
+    y = labels(np.asarray(scores), threat_threshold(level))
+    df = extract_table(trajectories, city, scores=scores, window=window)
+    columns = feature_columns(df, exclude=["threat_score"])
+    return ablation(as_feature_matrix(df, columns), y, columns, names, search=search)
 
 
 def plot_relevance(df: pd.DataFrame, path: str | Path, title: str = "HTP") -> Path:

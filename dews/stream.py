@@ -87,11 +87,10 @@ class Assessor:
             inside, dist = self.city.nofly_distance(x, y)
             self._inside += int(inside[0])
             self._nf.append(0.0 if inside[0] else float(dist[0]))
-            row, col, ok = self.city.cells(x, y)
-            v = float(self.city.values[row[0], col[0]]) if ok[0] else 1.0
+            v = float(self.city.value_at(x, y)[0])
             self._av_max = v if np.isnan(self._av_max) else max(self._av_max, v)
             for h in CONFIG.asset_radii_m:
-                self._av[h] += self.city.disc_stats(h)[row[0], col[0]]
+                self._av[h] += self.city.disc_at(h, x, y)[0]
         if self.model is not None and (self._n - 1) % self.predict_every == 0:
             f = self.features()
             X = np.array([[f.get(c, NAN) for c in self.model.features]], dtype=float)

@@ -53,10 +53,19 @@ def extract(tau: Trajectory, city=None, catalogue: dict | None = None, *, norms:
 
 
 def extract_table(trajectories: Sequence[Trajectory], city=None, *, scores: Sequence[float] | None = None,
-                  window: float | None = None, with_history: bool = True, norms: bool = False) -> pd.DataFrame:
+                  window: float | None = None, with_history: bool = True, norms: bool = False,
+                  history_on: str = "window") -> pd.DataFrame:
     """One row per flight (in the given, chronological order): id, serial, vehicle_model,
     [threat_score], the trajectory features of ``tr(tau, window)`` and, when scores are given,
-    the history features against earlier flights (full-flight features of the past)."""
+    the history features against earlier flights.
+
+    ``history_on="window"`` (default) compares ``tr(tau, window)`` with the *same* restriction
+    ``tr(tau', window)`` of each earlier flight ``tau'`` (like with like: a 30 s prefix against
+    the 30 s prefixes of the past, whose scores are known); ``"full"`` compares it with the
+    earlier flights' whole tracks (the features of a prefix and of a whole flight differ in
+    scale, e.g. duration and distance, so that similarity mostly measures length)."""
+    if history_on not in ("window", "full"):
+        raise ValueError(f"history_on must be 'window' or 'full', got {history_on!r}")
     rows = []
     for tau in trajectories:
         part = tau if window is None else tau.restrict(window)
@@ -67,8 +76,8 @@ def extract_table(trajectories: Sequence[Trajectory], city=None, *, scores: Sequ
     if scores is not None:
         meta.insert(0, "threat_score", np.asarray(scores, dtype=float))
     if scores is not None and with_history:
-        full = df if window is None else pd.DataFrame([extract(t, city) for t in trajectories],
-                                                      columns=list(TRAJECTORY_COLUMNS))
+        full = df if window is None or history_on == "window" else pd.DataFrame(
+            [extract(t, city) for t in trajectories], columns=list(TRAJECTORY_COLUMNS))
         base_cols = [c for c in TRAJECTORY_COLUMNS if not c.startswith("av_")]
         F = full[base_cols].to_numpy(dtype=float)
         cur = df[base_cols].to_numpy(dtype=float)

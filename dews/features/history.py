@@ -1,9 +1,13 @@
 """Observation-history features (Table A.2): cosine distance to the k closest *past* flights of
 the same drone (self_sim_k*, their threat scores self_threat_k*) and of other drones
-(cross_sim_k*, cross_threat_k*). Features are standardised on the past flights; fewer than k
-past flights leave the remaining slots missing (NaN)."""
+(cross_sim_k*, cross_threat_k*). Features are standardised on the past flights (a column missing
+in all of them counts as 0); fewer than k past flights leave the remaining slots missing (NaN).
+For an observation window, :func:`dews.features.extract_table` compares the window of this
+flight with the same window of the past flights."""
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 
@@ -19,8 +23,12 @@ def history_features(current: np.ndarray, past: np.ndarray, past_scores: np.ndar
     out = dict.fromkeys(COLUMNS, float("nan"))
     if past.shape[0] == 0:
         return out
-    mu = np.nanmean(past, axis=0) if past.shape[0] else 0.0
-    sd = np.nanstd(past, axis=0)
+    with warnings.catch_warnings():  # a column missing in all past rows (1-point windows) counts as 0
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mu = np.nanmean(past, axis=0)
+        sd = np.nanstd(past, axis=0)
+    mu = np.nan_to_num(mu)
+    sd = np.nan_to_num(sd)
     sd = np.where(sd > 0, sd, 1.0)
     P = np.nan_to_num((past - mu) / sd)
     c = np.nan_to_num((current - mu) / sd)

@@ -96,7 +96,7 @@ def test_python_m_dews_entry_point():
 
 def test_simulate_then_fit_from_raw_trajectories(tmp_path, capsys):
     sim = tmp_path / "sim"
-    assert main(["simulate", "--n", "80", "--seed", "3", "--out", str(sim)]) == 0
+    assert main(["simulate", "--n", "80", "--seed", "3", "--city", "synthetic", "--out", str(sim)]) == 0
     assert (sim / "flights.csv").is_file() and (sim / "scores.csv").is_file()
     out = tmp_path / "traj.dews"
     assert main(["fit", "--trajectories", str(sim), "--city", "synthetic", "--threshold", "8", "--window", "60",
@@ -125,13 +125,13 @@ def test_simulate_then_fit_from_raw_trajectories(tmp_path, capsys):
 
 def test_assess_one_flight_prints_windows_and_responses(tmp_path, capsys):
     sim = tmp_path / "sim"
-    assert main(["simulate", "--n", "60", "--seed", "5", "--out", str(sim)]) == 0
+    assert main(["simulate", "--n", "60", "--seed", "5", "--city", "synthetic", "--out", str(sim)]) == 0
     model = tmp_path / "m.dews"
     assert main(["fit", "--trajectories", str(sim), "--city", "synthetic", "--threshold", "8",
                  "--models", "logistic_regression,naive_bayes", "--out", str(model)]) == 0
     capsys.readouterr()
     assert main(["assess", str(sim / "flights.csv"), "--model", str(model), "--flight-id", "sim-00003",
-                 "--format", "json"]) == 0
+                 "--city", "synthetic", "--format", "json"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["flight"] == "sim-00003" and out["windows"][0]["window_s"] == 1
     assert all(0 <= w["probability"] <= 1 for w in out["windows"])

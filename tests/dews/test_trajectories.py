@@ -167,4 +167,4 @@ def test_city_from_geojson_and_catalogue(tmp_path):
     inside, dist = c.nofly_distance(x, y)
     assert inside.tolist() == [False, False, True] and dist[0] == pytest.approx(4.004 * 68.6, rel=0.05)
     cat = capability_catalogue()
-    assert len(cat) == 15 and cat["Mavic 3"]["MaxFlightTime"] > 0
+    assert len(cat) == 18 and cat["Mavic 3"]["MaxFlightTime"] > 0
