@@ -3,14 +3,18 @@
 Layout: the magic line ``GUARDIAN-DEWS-MODEL``, a 4-byte big-endian header length, a UTF-8 JSON
 header (format version, feature schema, label, threshold, library versions, SHA-256 of the
 payload), then the pickled estimator. The header is read and checked *before* anything is
-unpickled; a file without the magic line or with a wrong checksum is refused. Pickle runs code:
-load only model files you (or this tool) wrote. The torch weights inside the wide-and-deep model
-are restored with ``torch.load(..., weights_only=True)``.
+unpickled; a file without the magic line or with a wrong checksum is refused. A plain unpickler
+calls whatever the file names, so the payload is read by :class:`_ModelUnpickler`, which
+resolves only the classes a DEWS model is made of (scikit-learn's and dews's) and the handful of
+numpy/scikit-learn reconstructors their pickles use; anything else (``os.system``,
+``builtins.eval``, ...) is refused before it is called. The torch weights inside the
+wide-and-deep model are restored with ``torch.load(..., weights_only=True)``.
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import pickle
 import struct
@@ -26,6 +30,39 @@ MODEL_FORMAT_VERSION = 1
 
 class ModelFileError(ValueError):
     """A model file that cannot be used (not ours, corrupt, other version, wrong schema)."""
+
+
+# Functions (not classes) that numpy's and scikit-learn's pickles call to rebuild objects.
+_RECONSTRUCTORS = {
+    *((core, name) for core in ("numpy._core.multiarray", "numpy.core.multiarray")
+      for name in ("_reconstruct", "scalar")),
+    ("numpy._core.numeric", "_frombuffer"), ("numpy.core.numeric", "_frombuffer"),
+    *(("numpy.random._pickle", name) for name in ("__bit_generator_ctor", "__randomstate_ctor",
+                                                   "__generator_ctor")),
+    *((module, "newObj") for module in ("sklearn.metrics._dist_metrics", "sklearn.neighbors._kd_tree",
+                                        "sklearn.neighbors._ball_tree")),
+    ("copyreg", "_reconstructor"),
+}
+_NUMPY_CLASSES = {("numpy", "ndarray"), ("numpy", "dtype"), ("numpy.random._mt19937", "MT19937"),
+                  ("numpy.random._pcg64", "PCG64"), ("numpy.random._generator", "Generator"),
+                  ("numpy.random.mtrand", "RandomState")}
+_BUILTINS = {"set", "frozenset", "slice", "complex", "bytearray", "object"}
+_MODEL_PACKAGES = ("sklearn", "dews")
+_NOT_MODEL_PARTS = ("sklearn.utils._testing", "sklearn.externals")
+
+
+class _ModelUnpickler(pickle.Unpickler):
+    """Resolves only what a DEWS model is made of (see the module docstring)."""
+
+    def find_class(self, module: str, name: str) -> Any:
+        if (module, name) in _RECONSTRUCTORS or (module, name) in _NUMPY_CLASSES or \
+                (module == "builtins" and name in _BUILTINS):
+            return super().find_class(module, name)
+        if module.split(".")[0] in _MODEL_PACKAGES and not module.startswith(_NOT_MODEL_PARTS):
+            found = super().find_class(module, name)
+            if isinstance(found, type):  # a class: calling it builds an object, runs nothing else
+                return found
+        raise pickle.UnpicklingError(f"{module}.{name} is not part of a DEWS model")
 
 
 @dataclass
@@ -117,7 +154,7 @@ def load_model(path: str | Path) -> SavedModel:
     """Read a model file written by :func:`save_model` (validated before unpickling)."""
     header, payload = read_header(path)
     try:
-        estimator = pickle.loads(payload)
+        estimator = _ModelUnpickler(io.BytesIO(payload)).load()
     except Exception as exc:
         raise ModelFileError(f"{path}: cannot restore the model ({type(exc).__name__}: {exc})") from None
     meta = dict(header.get("meta") or {})

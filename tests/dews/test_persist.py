@@ -33,3 +33,25 @@ def test_other_format_versions_are_refused_before_unpickling(tmp_path):
     (tmp_path / "junk.dews").write_bytes(MAGIC + b"\x00\x00\x00\x05{oops")
     with pytest.raises(ModelFileError, match="corrupt model header"):
         load_model(tmp_path / "junk.dews")
+
+
+def test_a_model_file_cannot_run_code(tmp_path):
+    """A payload naming os.system (with a valid header and checksum) is refused unrun."""
+    import hashlib
+    import os
+    import pickle
+
+    marker = tmp_path / "ran"
+
+    class Exploit:
+        def __reduce__(self):
+            return (os.system, (f"touch {marker}",))
+
+    payload = pickle.dumps(Exploit())
+    header = json.dumps({"format_version": 1, "features": [], "label": "x", "threshold": 8,
+                         "payload_sha256": hashlib.sha256(payload).hexdigest()}).encode()
+    p = tmp_path / "evil.dews"
+    p.write_bytes(MAGIC + struct.pack(">I", len(header)) + header + payload)
+    with pytest.raises(ModelFileError, match="system is not part of a DEWS model"):
+        load_model(p)
+    assert not marker.exists()
