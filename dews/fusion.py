@@ -242,6 +242,9 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         return state
 
     def __setstate__(self, state):
+        # Files written before bagging fused with one unbagged walk: say so, so that
+        # get_params() and clone() work on them and describe what they do.
+        state = {"n_bags": 0, "random_state": CONFIG.seed, **state}
         super().__setstate__(state)
         if "estimators_" in self.__dict__:
             self._compile()

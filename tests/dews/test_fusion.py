@@ -84,3 +84,18 @@ def test_relevance_and_runtime(hague, htp):
     assert set(rel["category"]) <= {"basic", "capability", "altitude", "speed", "nofly", "history"}
     rt = prediction_runtime(fusion, X, repeats=3)
     assert rt["single_row_ms"] > 0 and rt["batch_per_row_ms"] > 0
+
+
+def test_a_fusion_pickled_before_bagging_still_describes_itself():
+    """Model files written before n_bags existed load with the parameters they were fitted with."""
+    from sklearn.base import clone
+
+    from dews.fusion import LateFusionClassifier
+
+    old = LateFusionClassifier(threshold=0.5)
+    state = old.__getstate__()
+    del state["n_bags"], state["random_state"]
+    restored = LateFusionClassifier.__new__(LateFusionClassifier)
+    restored.__setstate__(state)
+    assert restored.get_params()["n_bags"] == 0 and restored.get_params()["threshold"] == 0.5
+    assert clone(restored).n_bags == 0
