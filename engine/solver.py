@@ -124,7 +124,7 @@ def _handle(text: str) -> int:
     if got is None:
         try:
             got = clingo.parse_term(text)._rep
-        except RuntimeError as err:  # e.g. an integer beyond clingo's 32 bits
+        except (RuntimeError, UnicodeDecodeError) as err:  # validated texts parse; a clingo that disagrees
             raise StateError(f"state: {text} is not a clingo term ({err})") from None
         if len(_HANDLES) < 1_000_000:
             _HANDLES[text] = got
