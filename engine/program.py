@@ -179,7 +179,7 @@ class Program:
         one_at_a_time = mode == "full" or limit is not None
         grounded = solver.ground(self._meta, compiled, state,
                                  _parts(mode, one_at_a_time, compiled.has_status_rules), wanted,
-                                 project=mode == "full")
+                                 project=mode != "cas")  # cas shows every choice atom (_do, _focus)
         solver.read_lss(grounded, sources=explain)
         if not one_at_a_time:
             solver.solve_focus(grounded)

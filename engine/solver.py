@@ -265,7 +265,6 @@ def _symbol(key: object) -> clingo.Symbol:
 
 
 _CACHE: dict[object, tuple] = {}
-
 _CACHE_LIMIT = 2_000_000
 
 
@@ -293,7 +292,7 @@ def _decode(key: int | clingo.Symbol) -> tuple:
         out = ("bot", args[0], symbol.arguments[1])
     elif name in ("_fire", "_lss_fire"):
         out = ("fire", args[1], symbol)
-    elif name == "_why":  # a fact _why(X): the instance X behind a ⊥ (shown as X on a model)
+    elif name == "_why":  # a fact _why(X): decoded as the instance X behind the ⊥
         out = _decode(_key(symbol.arguments[0]))
     else:
         out = ("other", symbol)

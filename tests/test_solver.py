@@ -36,6 +36,14 @@ def test_cas_limit_reports_incomplete(program):
     answer = program.solve(STATE, mode="cas", agents=["b2"], limit=2)
     assert len(answer["b2"].cas) == 2 and not answer["b2"].complete
     assert set(answer.agents) == {"b2"}
+    everyone = program.solve(STATE, mode="cas", limit=1)
+    assert set(everyone.agents) == {"b1", "b2"} and all(len(a.cas) == 1 for a in everyone.agents.values())
+
+
+def test_lss_limit_counts_answers_not_models(program):
+    """lss shows no choice atom: a limit of 1 is reached by one answer, whatever the models."""
+    answer = program.solve(STATE, mode="lss", limit=1)
+    assert all(a.feasible and a.complete for a in answer.agents.values())
 
 
 def test_full_mode_includes_non_minimal_status_sets(program):
