@@ -271,10 +271,7 @@ class Report:
         return written
 
     def _plots(self, out: Path) -> list[Path]:
-        import matplotlib
-
-        matplotlib.use("Agg", force=False)
-        import matplotlib.pyplot as plt
+        plt = _pyplot()
 
         paths = []
         if self.holdout:  # Figure 2.3 layout: precision, recall, F1 per model, one row per level
@@ -289,11 +286,7 @@ class Report:
                     ax.set_xticks(range(len(df)), df.index, rotation=70, fontsize=7)
                     ax.set_ylim(0, 1)
                     ax.set_title(f"{level}: {metric}")
-            fig.tight_layout()
-            p = out / "holdout_metrics.png"
-            fig.savefig(p, dpi=110)
-            plt.close(fig)
-            paths.append(p)
+            paths.append(_save_figure(fig, out / "holdout_metrics.png"))
         if self.ablation:  # Figure 2.4 layout: F1 per removed category, dashed line = all
             fig, axes = plt.subplots(1, len(self.ablation), figsize=(5 * len(self.ablation), 3.6), squeeze=False)
             for c, (level, df) in enumerate(self.ablation.items()):
@@ -304,11 +297,7 @@ class Report:
                 ax.set_xticks(range(len(rest)), rest.index, rotation=45, fontsize=8)
                 ax.set_ylim(0, 1)
                 ax.set_title(f"{level}: F1 without a category")
-            fig.tight_layout()
-            p = out / "ablation.png"
-            fig.savefig(p, dpi=110)
-            plt.close(fig)
-            paths.append(p)
+            paths.append(_save_figure(fig, out / "ablation.png"))
         if self.relevance:  # Figure 2.5 layout: relative frequency per category
             fig, axes = plt.subplots(1, len(self.relevance), figsize=(5 * len(self.relevance), 3.6), squeeze=False)
             for c, (level, df) in enumerate(self.relevance.items()):
@@ -316,11 +305,7 @@ class Report:
                 axes[0, c].bar(cat.index, cat.values)
                 axes[0, c].set_title(f"{level}: selected-feature share")
                 axes[0, c].tick_params(axis="x", rotation=45)
-            fig.tight_layout()
-            p = out / "relevance.png"
-            fig.savefig(p, dpi=110)
-            plt.close(fig)
-            paths.append(p)
+            paths.append(_save_figure(fig, out / "relevance.png"))
         if self.curves:
             fig, ax = plt.subplots(figsize=(5, 4))
             for level, (yy, s) in self.curves.items():
@@ -330,12 +315,27 @@ class Report:
             ax.set_ylabel("precision")
             ax.set_title("Late fusion, pooled out-of-fold")
             ax.legend()
-            fig.tight_layout()
-            p = out / "pr_curves.png"
-            fig.savefig(p, dpi=110)
-            plt.close(fig)
-            paths.append(p)
+            paths.append(_save_figure(fig, out / "pr_curves.png"))
         return paths
+
+
+def _pyplot():
+    """matplotlib's pyplot on the file-only Agg backend (unless a backend was chosen already)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _save_figure(fig, path: Path) -> Path:
+    """Lay out, write as PNG and close a report figure."""
+    plt = _pyplot()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def _md(df: pd.DataFrame) -> str:
@@ -454,10 +454,7 @@ def early_ablation(
 
 def plot_relevance(df: pd.DataFrame, path: str | Path, title: str = "HTP") -> Path:
     """Figure 2.5 layout: share of selected features per category against the window."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     fus = df[df.model == FUSION].set_index("window_s")
     rel = fus[[c for c in fus.columns if c.startswith("rel_")]].fillna(0.0)
@@ -471,19 +468,12 @@ def plot_relevance(df: pd.DataFrame, path: str | Path, title: str = "HTP") -> Pa
     ax.set_ylabel("relative frequency f")
     ax.set_title(f"{title}: feature relevance by category")
     ax.legend(fontsize=7, ncol=2)
-    fig.tight_layout()
-    p = Path(path)
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    return _save_figure(fig, Path(path))
 
 
 def plot_early(df: pd.DataFrame, path: str | Path, title: str = "HTP") -> Path:
     """Figure 2.3 layout: precision, recall, F1 against the observation window (top: <= 30 s)."""
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    plt = _pyplot()
 
     fig, axes = plt.subplots(2, 3, figsize=(15, 7))
     for c, metric in enumerate(("precision", "recall", "f1")):
@@ -497,8 +487,4 @@ def plot_early(df: pd.DataFrame, path: str | Path, title: str = "HTP") -> Path:
             ax.set_xlabel("observation window (s)")
             ax.set_ylim(0, 1)
     axes[0, 0].legend(fontsize=6)
-    fig.tight_layout()
-    p = Path(path)
-    fig.savefig(p, dpi=110)
-    plt.close(fig)
-    return p
+    return _save_figure(fig, Path(path))
