@@ -66,7 +66,15 @@ __all__ = [
 # --------------------------------------------------------------------------- transformers
 
 
-class ConstantColumnRemover(SelectorMixin, BaseEstimator):
+class _FittedSupportSelector(SelectorMixin, BaseEstimator):
+    """A selector whose ``fit`` sets the boolean column mask ``support_``."""
+
+    def _get_support_mask(self):
+        check_is_fitted(self)
+        return self.support_
+
+
+class ConstantColumnRemover(_FittedSupportSelector):
     """Drop columns whose observed (non-missing) values are all equal.
 
     Missing values are ignored when deciding; an all-missing column is constant.
@@ -89,17 +97,13 @@ class ConstantColumnRemover(SelectorMixin, BaseEstimator):
         self.support_ = ~((lo == hi) | np.isnan(lo))
         return self
 
-    def _get_support_mask(self):
-        check_is_fitted(self)
-        return self.support_
-
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
         tags.input_tags.allow_nan = True
         return tags
 
 
-class CorrelationFilter(SelectorMixin, BaseEstimator):
+class CorrelationFilter(_FittedSupportSelector):
     """Keep one feature of every pair whose absolute Pearson correlation exceeds ``threshold``.
 
     Columns are scanned left to right; a column is dropped if it correlates above the threshold
@@ -146,12 +150,8 @@ class CorrelationFilter(SelectorMixin, BaseEstimator):
         self.support_ = keep
         return self
 
-    def _get_support_mask(self):
-        check_is_fitted(self)
-        return self.support_
 
-
-class MutualInfoSelector(SelectorMixin, BaseEstimator):
+class MutualInfoSelector(_FittedSupportSelector):
     """Select the ``k`` features with the highest mutual information with the class (seeded).
 
     Parameters
@@ -204,10 +204,6 @@ class MutualInfoSelector(SelectorMixin, BaseEstimator):
         mask[order[:k]] = True
         self.support_ = mask
         return self
-
-    def _get_support_mask(self):
-        check_is_fitted(self)
-        return self.support_
 
     def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
