@@ -132,7 +132,8 @@ def test_masks_equal_engine_check(seed):
     assert checked
 
 
-def test_friendly_fire_and_fire_at_cell_are_masked(world_factory):
+def _b1_next_to_a_friend_and_a_foe():
+    """A 6x6 env, links up, with b1 at (2, 2) next to b2 (2, 3) and r1 (3, 2), masks computed."""
     _engine()
     _assert_no_conditional_delete_leak()
     e = learning.parallel_env(grid=6, blue=2, red=1, seed=0, norms=NORMS, p_comm=1.0)
@@ -141,6 +142,12 @@ def test_friendly_fire_and_fire_at_cell_are_masked(world_factory):
     w.by_id["b1"].pos, w.by_id["b2"].pos, w.by_id["r1"].pos = (2, 2), (2, 3), (3, 2)
     w.invalidate()
     e._compute_masks()
+    return e
+
+
+def test_friendly_fire_and_fire_at_cell_are_masked(world_factory):
+    e = _b1_next_to_a_friend_and_a_foe()
+    w = e.world
     cat = e.catalogue
     acts = cat.actions(w, w.by_id["b1"])
     mask = e._masks["b1"]
@@ -159,14 +166,8 @@ def test_friendly_fire_and_fire_at_cell_are_masked(world_factory):
 
 
 def test_hq_suggestions_under_norms():
-    _engine()
-    _assert_no_conditional_delete_leak()
-    e = learning.parallel_env(grid=6, blue=2, red=1, seed=0, norms=NORMS, p_comm=1.0)
-    e.reset()
+    e = _b1_next_to_a_friend_and_a_foe()
     w = e.world
-    w.by_id["b1"].pos, w.by_id["b2"].pos, w.by_id["r1"].pos = (2, 2), (2, 3), (3, 2)
-    w.invalidate()
-    e._compute_masks()
     acts = e.catalogue.actions(w, w.by_id["b1"])
     friendly = next(i for i, a in enumerate(acts) if a and a.kind == "fire_drone" and a.arg == "b2")
     enemy = next(i for i, a in enumerate(acts) if a and a.kind == "fire_drone" and a.arg == "r1")
