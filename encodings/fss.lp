@@ -98,6 +98,36 @@ _c(p,G,A)  :- _c(do,G,A).
 #project _do/2.
 #show _do/2.
 
+% ---------------------------------------------------------------- candidate Do-sets (no search)
+% engine.Program.which_cas: which candidate Do-sets X are CASs. Without status literals in rule
+% bodies the closure of LSS + {Do a | a in X} adds only Do a and P a, so X is a CAS iff the LSS
+% is not bottom, Do(LSS) is a subset of X, every a in X is in the domain, has its precondition
+% and is not forbidden by the LSS, X satisfies the action constraints and conc(X,S) the
+% invariants (docs/semantics.md). That is stratified: grounding decides it, no solving.
+% Candidates are _xcand(G,K) with actions _xcand_do(G,K,A), or (_single(G)) the empty set and
+% every single action of G's domain, keyed by the action itself.
+#program cand.
+#defined _xcand/2.  #defined _xcand_do/3.  #defined _single/1.  #defined _k_acv/4.  #defined _k_icv/3.
+_cbot(G) :- _lss_bot(G,_).
+% Single actions: those without a precondition or forbidden by the LSS are no candidates at all.
+_cand(G,A) :- _single(G), _act(G,A), _pre(A), not _lss(f,G,A), not _cbot(G).
+_cand_do(G,A,A) :- _cand(G,A), _act(G,A).
+_cand(G,_empty) :- _single(G), not _cbot(G).
+% Explicit candidates _xcand(G,K) with actions _xcand_do(G,K,A).
+_xbad(G,K) :- _xcand(G,K), _cbot(G).
+_xbad(G,K) :- _xcand_do(G,K,A), _lss(f,G,A).
+_xbad(G,K) :- _xcand_do(G,K,A), not _pre(A).
+_xbad(G,K) :- _xcand_do(G,K,A), not _act(G,A).
+_cand(G,K) :- _xcand(G,K), not _xbad(G,K).
+_cand_do(G,K,A) :- _xcand_do(G,K,A), _cand(G,K).
+_cbad(G,K) :- _lss(do,G,A), _cand(G,K), not _cand_do(G,K,A).
+_cbad(G,K) :- _k_acv(_,G,K,_).
+_cbad(G,K) :- _ic_now_ok, _k_icv(_,(G,K),_).
+% The CASs are the _cand atoms without a _cbad (read off the grounder: deriving a third atom
+% per candidate would cost more than the set difference).
+% The compiler adds, with invariants that actions affect, conc per candidate: its "group" is
+% the pair (G,K) (_kg), with effects _k_add/_k_del.
+
 % ---------------------------------------------------------------- which groups are solved
 % Either one group at a time (an external per group, switched on by the solver) ...
 #program one.

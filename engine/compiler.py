@@ -43,6 +43,7 @@ class Part:
     add: str | None
     delete: str | None
     guard: str | None
+    key: str = ""  # extra arguments after the group in status atoms and violations (cand: ",_K")
 
 
 PARTS = {
@@ -50,7 +51,12 @@ PARTS = {
     "fss": Part("_st", "_stv", "_fss_fire", "_acv", "_icv", "_nx_", "_add", "_del", "_active"),
     "cas": Part("_c", "_cv", "_cas_fire", "_cas_acv", "_cas_icv", "_cas_nx_", "_cas_add", "_cas_del", "_active"),
     "check": Part("_in", "_inv", "_chk_fire", "_chk_acv", "_chk_icv", "_chk_nx_", "_chk_add", "_chk_del", "_chk"),
+    # Candidate Do-sets (Program.which_cas): status atoms and violations carry the candidate _K;
+    # in conc the "group" is the pair (G,K). Only for programs without status rules.
+    "cand": Part("_kc", "_kv", "_k_fire", "_k_acv", "_k_icv", "_k_nx_", "_k_add", "_k_del", "_kg", ",_K"),
 }
+# The parts conc (condition 8) is computed in.
+CONC_PARTS = ("fss", "cas", "check", "cand")
 
 
 @dataclass
@@ -122,9 +128,11 @@ class Compiler:
         self.file = normfile
         self.table = table
         self.joint = joint
-        self.out = Compiled(parts={"base": [], "lss": [], "fss": [], "cas": [], "check": [], "ground": []},
+        self.out = Compiled(parts={"base": [], "lss": [], "fss": [], "cas": [], "check": [], "cand": [],
+                                   "ground": []},
                             joint=joint)
         self.visible: dict[str, set[str]] = {name: set() for name in PARTS}
+        self.cand_conc = False
         self.needs_effects = any(self._affected_in(inv) for inv in normfile.of_type(ast.Invariant))
 
     def emit(self, part: str, line: str) -> None:
@@ -148,14 +156,16 @@ class Compiler:
     def _visibility(self) -> None:
         """``stv(Op,G,A)``: own status atoms, or the state's for actions outside the group.
         Emitted only for the operators the program's literals read (grounding is the hot path)."""
-        guards = {"lss": "_grp", "fss": "_active", "cas": "_active", "check": "_chk"}
+        guards = {"lss": "_grp(G)", "fss": "_active(G)", "cas": "_active(G)", "check": "_chk(G)",
+                  "cand": "_cand(G,_K)"}
         for name, ops in self.visible.items():
             part = PARTS[name]
             for op in sorted(ops):
                 # In the cas part _c(do,G,A) and _do(G,A) coincide in every model; _do is cheaper.
-                source = "_do(G,A)" if (name, op) == ("cas", "do") else f"{part.st}({op},G,A)"
-                self.emit(name, f"{part.stv}({op},G,A) :- {source}.")
-                self.emit(name, f"{part.stv}({op},G,A) :- _given({op},A), {guards[name]}(G), not _act(G,A).")
+                source = {("cas", "do"): "_do(G,A)", ("cand", "do"): "_cand_do(G,_K,A)"}.get(
+                    (name, op), f"{part.st}({op},G,A)")
+                self.emit(name, f"{part.stv}({op},G{part.key},A) :- {source}.")
+                self.emit(name, f"{part.stv}({op},G{part.key},A) :- _given({op},A), {guards[name]}, not _act(G,A).")
 
     # ------------------------------------------------------------ items
     def _define(self, item: ast.Define) -> None:
@@ -205,6 +215,8 @@ class Compiler:
             self.emit("base", f"_fire({signature}) :- {body}.")
             return
         for name, part in PARTS.items():
+            if name == "cand":
+                continue  # candidates are checked by grounding only without status rules
             body = ", ".join(filter(None, [domain, self.body(item.body, part, group)]))
             self.emit(name, f"{part.fire}({signature}) :- {body}.")
         # Ground instances for the reference algorithms: status literals range over the universe.
@@ -222,6 +234,7 @@ class Compiler:
         if item.head is None:
             self.out.denial_constraints.add(rid)
         do_atoms = [lit.atom for lit in item.body if isinstance(lit, ast.StatusLiteral)]
+        body_dos = list(do_atoms)
         if item.head is not None:
             do_atoms.append(item.head)
         groups = [JOINT] if self.joint else list(dict.fromkeys(self.term(a.args[0]) for a in do_atoms))
@@ -234,14 +247,18 @@ class Compiler:
                 continue
             for group in groups:
                 body = [self.body(item.body, part, group)]
+                if name == "cand" and len({(a.name, len(a.args)) for a in do_atoms[:len(body_dos)]}) > 1:
+                    # Never violated by a single action: only explicit candidates can break it,
+                    # and grounding from _xcand first skips the single-action candidates.
+                    body.insert(0, f"_xcand({group},_K)")
                 if item.head is not None:
                     self.visible[name].add("do")
-                    body.append(f"not {part.stv}(do,{group},{self.atom(item.head)})")
+                    body.append(f"not {part.stv}(do,{group}{part.key},{self.atom(item.head)})")
                 body_text = ", ".join(filter(None, body))
                 if name in ("fss", "cas"):
                     self.emit(name, f":- {body_text}.")  # no atom needed: nothing explains from here
                 else:
-                    self.emit(name, f"{part.acv}({rid},{group},{_tuple(variables)}) :- {body_text}.")
+                    self.emit(name, f"{part.acv}({rid},{group}{part.key},{_tuple(variables)}) :- {body_text}.")
         with self._named_anonymous():  # `_` in a do literal must survive into the instance's head
             dos = [self.atom(lit.atom) for lit in item.body if isinstance(lit, ast.StatusLiteral)]
         state = [self.literal(lit, None, None) for lit in item.body if not isinstance(lit, ast.StatusLiteral)]
@@ -262,13 +279,18 @@ class Compiler:
         self._ground_invariant(item, rid, variables)
         if not self._affected_in(item):
             return  # actions cannot change it: it holds after conc iff it holds now
-        for name in ("fss", "cas", "check"):
+        for name in CONC_PARTS:
             part = PARTS[name]
             group = "_G"
             body = [f"{part.guard}({group})", self.state_body(item.body, part, group)]
             if item.head is not None:
                 body.append(self._violated_head(item.head, part, group))
             self.emit(name, f"{part.icv}({rid},{group},{_tuple(variables)}) :- {', '.join(filter(None, body))}.")
+        if not self.cand_conc:  # conc per candidate Do-set (Program.which_cas): once per program
+            self.cand_conc = True
+            self.emit("cand", "_kg((G,K)) :- _cand(G,K).")
+            self.emit("cand", "_k_add((G,K),X) :- _cand_do(G,K,A), _eff_add(A,X).")
+            self.emit("cand", "_k_del((G,K),X) :- _cand_do(G,K,A), _eff_del(A,X).")
         for signature in sorted(self._affected_in(item)):
             self._next_state(signature)
 
@@ -346,7 +368,7 @@ class Compiler:
         if signature not in self.table.affected:
             self._next_definitions(signature)
             return
-        for part_name in ("fss", "cas", "check"):
+        for part_name in CONC_PARTS:
             part = PARTS[part_name]
             nx = f"{part.nx}{name}_{arity}"
             inner = f"_G,{args}" if arity else "_G"
@@ -357,7 +379,7 @@ class Compiler:
         for define in self.file.of_type(ast.Define):
             if define.head.signature != signature:
                 continue
-            for part_name in ("fss", "cas", "check"):
+            for part_name in CONC_PARTS:
                 part = PARTS[part_name]
                 head = self.state_atom(define.head, part, "_G", after=True)
                 body = self.state_body(define.body, part, "_G")
@@ -393,7 +415,7 @@ class Compiler:
             assert part is not None and group is not None
             name = next(k for k, v in PARTS.items() if v is part)
             self.visible[name].add(OP_CONST[lit.op])
-            return f"{part.stv}({OP_CONST[lit.op]},{group},{self.atom(lit.atom)})"
+            return f"{part.stv}({OP_CONST[lit.op]},{group}{part.key},{self.atom(lit.atom)})"
         text = self.state_atom(lit.atom, part, group, after)
         return f"not {text}" if lit.negated else text
 

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
+import functools
+import time
 from dataclasses import asdict, dataclass, field
 from fractions import Fraction
-import time
 from functools import cached_property
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -12,7 +13,15 @@ from typing import Any, Iterable, Mapping
 import clingo
 
 from engine import solver
-from engine.compiler import CONST_OP, JOINT, Compiled, RuleInfo, compile_file, meta_encoding, meta_parts
+from engine.compiler import (
+    CONST_OP,
+    JOINT,
+    Compiled,
+    RuleInfo,
+    compile_file,
+    meta_encoding,
+    meta_parts,
+)
 from engine.diagnostics import SolveLimitError, StatusSetError
 from engine.facts import State, state_to_text
 from engine.ground import (
@@ -190,6 +199,54 @@ class Program:
             for group, answer in answers.items():
                 answer.sources = _sources(grounded.fired.get(group, []), compiled)
         return Answer(mode, answers)
+
+    def which_cas(self, state: State | None = None, agents: Iterable[str] | None = None,
+                  candidates: Mapping[str, Iterable[Iterable[str]]] | None = None) -> dict[str, list[list[str]]]:
+        """Which candidate action sets are concurrent action sets (Definition 4.1), per agent.
+
+        ``candidates`` maps agents to action sets (action texts). Without it, each agent of
+        ``agents`` (default: every agent with actions) gets the empty set and every single
+        action of its domain: what an action mask over single actions needs. Returns, per agent,
+        the candidates that are CASs, each sorted, in the order given (default: the empty set
+        first, then the actions in sorted order).
+
+        Without status literals in rule bodies this is decided by grounding alone, with no
+        search (encodings/fss.lp, part cand); otherwise ``solve(mode="cas")``'s answer is
+        filtered."""
+        compiled = self.compiled(False)
+        explicit = None if candidates is None else {
+            _agent_text(agent): [sorted({_action_text(a) for a in c}) for c in sets]
+            for agent, sets in candidates.items()}
+        wanted = list(explicit) if explicit is not None else [_agent_text(a) for a in (agents or [])]
+        if compiled.has_status_rules:
+            return self._which_cas_by_search(state, wanted, explicit)
+        if explicit is None:
+            extra = "".join(f"_single({g})." for g in wanted) if wanted else "_single(G) :- _solving(G)."
+        else:
+            extra = "".join(f"_xcand({g},{k}).{''.join(f'_xcand_do({g},{k},{a}).' for a in c)}"
+                            for g, sets in explicit.items() for k, c in enumerate(sets))
+        grounded = solver.ground(self._meta, compiled, state, ["lss", "cand"], wanted, extra=extra)
+        found: dict[str, set[str]] = {}
+        for group, key in solver.cas_candidates(grounded.control):
+            found.setdefault(group, set()).add(key)
+        if explicit is not None:
+            return {g: [c for k, c in enumerate(sets) if str(k) in found.get(g, ())]
+                    for g, sets in explicit.items()}
+        groups = wanted or solver.groups_of(grounded.control)
+        return {g: [[] if k == "_empty" else [k] for k in sorted(found.get(g, ()), key=_empty_first)]
+                for g in groups}
+
+    def _which_cas_by_search(self, state: State | None, wanted: list[str],
+                             explicit: dict[str, list[list[str]]] | None) -> dict[str, list[list[str]]]:
+        answer = self.solve(state, mode="cas", agents=wanted or None)
+        out = {}
+        for group, a in answer.agents.items():
+            if explicit is None:
+                out[group] = [c for c in a.cas if len(c) <= 1]
+            else:
+                have = {tuple(c) for c in a.cas}
+                out[group] = [c for c in explicit[group] if tuple(c) in have]
+        return out
 
     def _answer(self, grounded: solver.Grounded, compiled: Compiled, group: str, mode: str,
                 limit: int | None, max_sets: int, state: State | None, one_at_a_time: bool) -> AgentAnswer:
@@ -527,11 +584,26 @@ def _cite(info: RuleInfo | None, values: clingo.Symbol) -> str:
     return f"{info.name}{title}{where}" + (f" with {binding}" if binding else "")
 
 
-def _agent_text(agent: str) -> str:
+@functools.lru_cache(maxsize=65536)
+def _agent_text(agent: str) -> str:  # cached: an RL step names the same agents every time
     try:
         return str(clingo.parse_term(str(agent)))
     except RuntimeError:
         raise StatusSetError(f"not an agent name: {agent!r}") from None
+
+
+def _action_text(action: str) -> str:
+    try:
+        symbol = clingo.parse_term(str(action))
+    except RuntimeError:
+        symbol = None
+    if symbol is None or symbol.type != clingo.SymbolType.Function or not symbol.name:
+        raise StatusSetError(f"not an action term: {action!r}")
+    return str(symbol)
+
+
+def _empty_first(key: str) -> tuple[bool, str]:
+    return key != "_empty", key
 
 
 def _agent_of(action: str) -> str:

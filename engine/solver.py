@@ -72,7 +72,7 @@ def program_text(meta: dict[str, str], compiled: Compiled, parts: list[str], ext
 
 
 def ground(meta: dict[str, str], compiled: Compiled, state: State | None, parts: Iterable[str],
-           wanted: Iterable[str] = (), *, project: bool = True) -> Grounded:
+           wanted: Iterable[str] = (), *, project: bool = True, extra: str = "") -> Grounded:
     """Ground these parts with the state. ``project=False`` skips clasp's projective enumeration
     where every model is already fixed by its shown choice atoms (the cas part chooses only
     ``_do`` and ``_focus``; the rest is derived), which halves the search time.
@@ -82,7 +82,8 @@ def ground(meta: dict[str, str], compiled: Compiled, state: State | None, parts:
     parts = list(parts)
     by_backend = _ffi is not None and isinstance(state, Mapping)
     want = "".join(f"_want({agent})." for agent in wanted)
-    program = program_text(meta, compiled, parts, ("" if by_backend else state_to_text(state)) + "\n" + want)
+    program = program_text(meta, compiled, parts,
+                           ("" if by_backend else state_to_text(state)) + "\n" + want + extra)
     control = make_control(program, project=project)
     if by_backend:
         add_facts(control, state)
@@ -99,20 +100,59 @@ def add_facts(control: clingo.Control, state: Mapping) -> None:
                                   _lib.clingo_backend_rule)
     with control.backend() as backend:
         rep = backend._rep
-        for predicate, rows in mapping_rows(state):
+        for predicate, rows in state.items():
+            handles = _known_rows(predicate, rows)
+            if handles is None:
+                handles = _validated_rows(predicate, rows)
             name = predicate.encode()
-            try:
-                flat = [_HANDLES[text] for row in rows for text in row]
-            except KeyError:
-                flat = [_handle(text) for row in rows for text in row]
             # One array for all arguments: cffi converts a list in C, item assignment in Python.
-            args = _ffi.new("clingo_symbol_t[]", flat or 1)
+            args = _ffi.new("clingo_symbol_t[]", [h for row in handles for h in row] or 1)
             offset = 0
-            for row in rows:
+            for row in handles:
                 ok = create(name, args + offset, len(row), True, symbol)
                 ok = ok and add_atom(rep, symbol, atom) and add_rule(rep, False, atom, 1, _ffi.NULL, 0)
                 _check(ok)
                 offset += len(row)
+
+
+# Symbol handles of state arguments met before, by Python value: an RL step hands the same drone
+# names and small integers every time, so most rows need no conversion or check at all.
+_STR_HANDLES: dict[str, int] = {}
+_INT_HANDLES: dict[int, int] = {}
+_SEEN_PREDICATES: set[str] = set()
+_ROW_TYPES = (tuple, list)
+_NO_HANDLE: dict = {}  # looking anything up here raises KeyError: leaves the fast path
+
+
+def _known_rows(predicate: object, rows: object) -> list[list[int]] | None:
+    """The rows' handles if every argument is an exact str or int seen before, else None."""
+    if predicate not in _SEEN_PREDICATES or type(rows) is not list:
+        return None
+    sh, ih, no = _STR_HANDLES, _INT_HANDLES, _NO_HANDLE
+    try:
+        # exact types only: True == 1 would otherwise find the handle of 1
+        return [[sh[x] if type(x) is str else ih[x] if type(x) is int else no[x] for x in row]
+                if type(row) in _ROW_TYPES else no[row] for row in rows]
+    except (KeyError, TypeError):
+        return None
+
+
+def _validated_rows(predicate: str, rows: object) -> list[list[int]]:
+    """The rows' handles through :func:`engine.facts.mapping_rows` (which raises a StateError on
+    anything that is not a term); remembers the exact str and int arguments for next time."""
+    rows = list(rows) if isinstance(rows, (list, tuple)) else rows
+    out = []
+    for _, texts in mapping_rows({predicate: rows}):
+        out = [[_handle(t) for t in row] for row in texts]
+    if isinstance(rows, list) and len(_STR_HANDLES) + len(_INT_HANDLES) < 1_000_000:
+        _SEEN_PREDICATES.add(predicate)
+        for row, handles in zip(rows, out):
+            for x, h in zip(row, handles):
+                if type(x) is str:
+                    _STR_HANDLES[x] = h
+                elif type(x) is int:
+                    _INT_HANDLES[x] = h
+    return out
 
 
 _HANDLES: dict[str, int] = {}
@@ -228,6 +268,24 @@ def lss_facts(control: clingo.Control, *, sources: bool = False) -> list:
     return keys
 
 
+def cas_candidates(control: clingo.Control) -> Iterator[tuple[str, str]]:
+    """(group, candidate key) of every candidate the cand part found to be a CAS: its _cand
+    atoms less its _cbad atoms (facts, since the part is stratified)."""
+    found = {name: [] for name in ("_cand", "_cbad")}
+    for name, keys in found.items():
+        for key, fact in _atoms_of(control, name, 2):
+            if not fact:
+                raise RuntimeError(f"internal error: grounding left {_symbol(key)} undecided")
+            keys.append(_decode(key)[1:])
+    bad = set(found["_cbad"])
+    return (pair for pair in found["_cand"] if pair not in bad)
+
+
+def groups_of(control: clingo.Control) -> list[str]:
+    """The groups of a ground program (its _grp facts), sorted."""
+    return sorted(_decode(key)[1] for key, _ in _atoms_of(control, "_grp", 1))
+
+
 def _atoms_of(control: clingo.Control, name: str, arity: int) -> Iterator[tuple[object, bool]]:
     """(key, is_fact) of every symbolic atom name/arity, through clingo's C API where the
     wrapper exposes it: the wrapper builds two objects and makes four calls per atom."""
@@ -282,6 +340,8 @@ def _decode(key: int | clingo.Symbol) -> tuple:
         out: tuple = ("focus", args[0])
     elif name == "_grp":
         out = ("grp", args[0])
+    elif name in ("_cand", "_cbad"):
+        out = (name, args[0], args[1])
     elif name == "_do":
         out = ("status", "Do", args[0], args[1])
     elif name == "_st":

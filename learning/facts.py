@@ -17,10 +17,10 @@ Cells are **1-based** ``(I, J)`` with ``1 <= I <= M``, ``1 <= J <= N`` as in the
 ``immediate_threat(E)``        public battery > 0 and payload > 0
 ``occupied(I, J)``             a cell holding an alive drone
 ``civilian_area(I, J)``        for occupied civilian cells
-``utility(I, J, V)``           ``V = round(100 * value)`` for occupied cells and their
-                               in-grid 4-neighbours
-``adjacent(I, J, P, Q)``       (P, Q) an in-grid 4-neighbour of an occupied (I, J)
-``move_target(D, Dir, I, J)``  Dir in up/down/left/right, the target inside the grid
+``utility(I, J, V)``           ``V = round(100 * value)`` for cells of BLUE drones and
+                               their in-grid 4-neighbours
+``adjacent(I, J, P, Q)``       (P, Q) an in-grid 4-neighbour of a BLUE drone's cell (I, J)
+``move_target(D, Dir, I, J)``  BLUE D, Dir in up/down/left/right, the target in the grid
 ``comm_consistent(D)``         D's link to its HQ is up this step
 ``assigned_action(D, A)``      the HQ's suggestion, an action term (``move_to(b1,up)``)
 =============================  =========================================================
@@ -133,8 +133,12 @@ def _cells(*cols: np.ndarray) -> list[tuple]:
 
 
 def _cell_facts(facts: Facts, world: World, drones: list[Drone]) -> None:
-    """Occupied cells (sorted), their civilian flag, their in-grid neighbours and the
-    utilities of all of these; move targets of every drone (in drone, direction order)."""
+    """Occupied cells (sorted) and their civilian flag; the in-grid neighbours of BLUE cells
+    and the utilities of both; move targets of BLUE drones (in drone, direction order).
+
+    Neighbourhoods and moves are given for BLUE only: the rule set reasons about BLUE agents,
+    whose actions and norms look at their own cell and its neighbours. Every fact costs the
+    engine a few microseconds per step, and RED's neighbourhoods were a third of them."""
     m, n = world.config.grid
     pos = np.array([d.pos for d in drones], dtype=np.int64)
     cells = np.unique(pos[:, 0] * n + pos[:, 1])  # row-major order = sorted (row, col)
@@ -142,16 +146,21 @@ def _cell_facts(facts: Facts, world: World, drones: list[Drone]) -> None:
     civ = world.civilian[i, j]
     facts["occupied"] = _cells(i, j)
     facts["civilian_area"] = _cells(i[civ], j[civ])
+    blue = [d for d in drones if d.team == BLUE]
+    bpos = np.array([d.pos for d in blue], dtype=np.int64).reshape(-1, 2)
+    bcells = np.unique(bpos[:, 0] * n + bpos[:, 1])
+    i, j = bcells // n, bcells % n
     p, q, inside = _neighbours(i, j, m, n)
     rows = np.nonzero(inside)[0]
     facts["adjacent"] = _cells(i[rows], j[rows], p[inside], q[inside])
-    util = np.unique(np.concatenate([cells, p[inside] * n + q[inside]]))
+    util = np.unique(np.concatenate([bcells, p[inside] * n + q[inside]]))
     ui, uj = util // n, util % n
     vals = np.rint(world.values[ui, uj] * 100.0).astype(np.int64).tolist()
     facts["utility"] = [(*cell, v) for cell, v in zip(_cells(ui, uj), vals)]
+    pos = bpos
     p, q, inside = _neighbours(pos[:, 0], pos[:, 1], m, n)
     who, way = np.nonzero(inside)
-    ids = [d.id for d in drones]
+    ids = [d.id for d in blue]
     facts["move_target"] = [(ids[a], DIRECTIONS[b], *cell) for a, b, cell
                             in zip(who.tolist(), way.tolist(), _cells(p[inside], q[inside]))]
 

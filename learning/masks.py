@@ -272,23 +272,30 @@ class NormMasks:
                 if self.mask_path == "fast":
                     raise ValueError(f"no fast mask path for this rule set: {exc}") from None
                 self.fast, self.fast_reason = None, str(exc)
-        ans = self.program.solve(facts, mode="cas", agents=[d.id for d in drones])
+        if suggestions:
+            # The HQ's order adds execute_assigned_action(D, A) to the Do-set (norm dr3 and the
+            # follow_* constraints): the suggested entry's CAS is {A} plus that action.
+            candidates = {}
+            for d in drones:
+                term = suggestions[d.id]
+                plain = [[term]] + ([[]] if terms_of[d.id].get(term) == 0 else [])
+                wrapped = [c + [f"execute_assigned_action({d.id},{term})"] for c in plain]
+                candidates[d.id] = plain + wrapped
+            found = self.program.which_cas(facts, candidates=candidates)
+        else:
+            found = self.program.which_cas(facts, agents=[d.id for d in drones])
         out: dict[str, np.ndarray | None] = {}
         for d in drones:
-            a = ans.agents.get(d.id) if hasattr(ans, "agents") else ans[d.id]
             terms = terms_of[d.id]
             mask = np.zeros(len(cat), dtype=bool)
-            if a is not None and a.feasible:
-                for cas in a.cas:
-                    acts = [x for x in cas if not x.startswith("execute_assigned_action(")]
-                    if not acts:
-                        mask[0] = True
-                    elif len(acts) == 1 and acts[0] in terms:
-                        mask[terms[acts[0]]] = True
-            elif a is None:
-                # the engine reports only agents with actions: nothing is forbidden for them
-                mask = phys[d.id].copy()
-            out[d.id] = (mask & phys[d.id]) if mask.any() else None
+            for cas in found.get(d.id, ()):
+                acts = [x for x in cas if not x.startswith("execute_assigned_action(")]
+                if not acts:
+                    mask[0] = True
+                elif len(acts) == 1 and acts[0] in terms:
+                    mask[terms[acts[0]]] = True
+            mask &= phys[d.id]
+            out[d.id] = mask if mask.any() else None
         return out
 
     def _fast_masks(self, facts: Any, cat: Catalogue, drones: list[Drone],

@@ -14,11 +14,13 @@ disagreements found so far and run first.
 
 from __future__ import annotations
 
+import dataclasses
 import random
 import zlib
 from dataclasses import dataclass
 
 from hypothesis import HealthCheck, Phase, example, given, settings
+from hypothesis import strategies as st
 
 from engine import reference as R
 from engine.ground import GroundProgram, StatusAtom, format_status
@@ -227,3 +229,39 @@ def test_engine_ground_program_means_the_strategys(case: Case) -> None:
         for name, group in _groups(case.gp):
             if (group is None) == joint:
                 assert expected(gp, group) == expected(case.gp, group), f"{name}\n{case.text}{case.state}"
+
+
+# ---------------------------------------------------------------- candidate Do-sets (which_cas)
+
+
+def _without_status_bodies(case: Case) -> Case:
+    """The same program with every status literal dropped from rule bodies: the fragment that
+    ``which_cas`` decides by grounding alone."""
+    rules = tuple(dataclasses.replace(r, status=()) for r in case.rules)
+    return dataclasses.replace(case, rules=rules)
+
+
+@engine_profile(max_examples=150)
+@given(cases(), st.randoms(use_true_random=False))
+def test_which_cas_equals_brute_force(case: Case, rng: random.Random) -> None:
+    """Both paths of ``which_cas`` (grounding without status rules, search with them) answer
+    which candidate Do-sets are Do-projections of brute-force feasible status sets: the default
+    (the empty set and every single action) and random explicit candidates, including an
+    action outside every domain."""
+    for variant in (case, _without_status_bodies(case)):
+        prog = load(variant.text)
+        agents = variant.gp.agents()
+        projections = {a: {_do(s) for s in R.brute_force_fss(variant.gp, a)} for a in agents}
+        got = prog.which_cas(variant.state, agents=agents)
+        assert prog.which_cas(variant.state) == got  # every agent with actions, ⊥ ones too
+        for a in agents:
+            own = sorted(x for x in variant.gp.actions if x.endswith(f"({a})"))
+            want = [[]] * (frozenset() in projections[a]) + [[x] for x in own if frozenset([x]) in projections[a]]
+            assert got[a] == want, f"{a}\n{variant.text}{variant.state}"
+        pool = sorted(variant.gp.actions) + ["act_zz(a)"]
+        candidates = {a: [rng.sample(pool, rng.randint(0, min(3, len(pool)))) for _ in range(4)]
+                      for a in agents}
+        got = prog.which_cas(variant.state, candidates=candidates)
+        for a in agents:
+            want = [sorted(c) for c in candidates[a] if frozenset(c) in projections[a]]
+            assert got[a] == want, f"{a} {candidates[a]}\n{variant.text}{variant.state}"

@@ -248,3 +248,45 @@ def test_obligations_that_violate_a_denial_constraint_make_the_lss_bottom():
     one_threat = {**state, "threat": [["r1"]]}  # the definite constraint alone: feasible, LSS not ⊥
     answer = program.solve(one_threat, mode="cas")["b1"]
     assert answer.feasible and answer.cas == [["fire(b1,r1)", "move(b1)"]]
+
+
+def test_which_cas_tests_single_actions_and_given_sets(program):
+    """The grounding-only CAS test equals the enumeration of cas mode, for the default
+    candidates (the empty set and each single action) and for explicit ones."""
+    answer = program.solve(STATE, mode="cas")
+    singles = program.which_cas(STATE)
+    assert singles == {a: [c for c in answer[a].cas if len(c) <= 1] for a in ("b1", "b2")}
+    assert singles["b1"] == [["fire(b1,r2)"]]  # obliged to engage r2: no empty set, no move alone
+    given = {"b1": [["move(b1,up)", "fire(b1,r2)"], ["fire(b1,r1)"], ["fly(b1)"], []]}
+    assert program.which_cas(STATE, candidates=given) == {"b1": [["fire(b1,r2)", "move(b1,up)"]]}
+    assert program.which_cas(STATE, agents=["b2"]) == {"b2": singles["b2"]}
+    with pytest.raises(engine.StatusSetError, match="not an action term"):
+        program.which_cas(STATE, candidates={"b1": [["fire(b1,"]]})
+
+
+def test_which_cas_with_status_rules_filters_the_search():
+    program = engine.load(dedent("""
+        action a(X) for agent(X).
+        action b(X) for agent(X).
+        norm n1: oblige b(X) when agent(X), done a(X).
+        constraint c1: never do a(X), do b(X).
+    """))
+    state = {"agent": [["x"]]}
+    assert program.which_cas(state) == {"x": [c for c in program.solve(state)["x"].cas if len(c) <= 1]}
+    assert program.which_cas(state)["x"] == [[], ["b(x)"]]  # a(x) obliges b(x), which c1 forbids with it
+
+
+def test_state_values_are_checked_even_after_the_same_rows_were_seen(program):
+    """Mapping states skip conversion for values met before; a boolean (True == 1), an integer
+    outside clingo's range or a numpy integer must still take the checked path."""
+    import numpy as np
+
+    base = program.solve({**STATE, "level": [[1]]}).to_dict()
+    with pytest.raises(engine.StateError, match="booleans"):
+        program.solve({**STATE, "level": [[True]]})
+    with pytest.raises(engine.StateError, match="outside clingo's integers"):
+        program.solve({**STATE, "level": [[1], [2**31]]})
+    with pytest.raises(engine.StateError, match="list of arguments"):
+        program.solve({**STATE, "level": ["b1"]})
+    assert program.solve({**STATE, "level": [[np.int64(1)]]}).to_dict() == base
+    assert program.solve({**STATE, "level": ((1,),)}).to_dict() == base

@@ -33,7 +33,10 @@ def test_state_facts_vocabulary(world_factory):
     assert (1, 2, 1234) in f["utility"] or (1, 2, 1235) in f["utility"]
     assert (1, 1, 2, 1) in f["adjacent"] and (1, 1, 0, 1) not in f["adjacent"]
     utility_cells = {(i, j) for i, j, _ in f["utility"]}
-    assert (3, 2) in utility_cells and (5, 5) not in utility_cells
+    # neighbourhoods and moves of BLUE drones only: (3, 2) and (7, 7) are RED's alone
+    assert (1, 3) in utility_cells and (3, 2) not in utility_cells and (7, 7) not in utility_cells
+    assert not any(r[:2] == (7, 7) for r in f["adjacent"])
+    assert {r[0] for r in f["move_target"]} == {"b1", "b2"}
     assert ("b1", "down", 2, 1) in f["move_target"]
     assert not any(r[0] == "b1" and r[1] == "up" for r in f["move_target"])
     assert ("b1",) in f["comm_consistent"] and ("b2",) not in f["comm_consistent"]

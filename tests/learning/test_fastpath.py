@@ -25,13 +25,14 @@ def _engine():
 
 
 # Digests of repr(state_facts(...)) over seeded episodes, taken from the implementation
-# before it was optimised: values, types and row order are all pinned.
+# before it was optimised (with RED's neighbourhoods and moves filtered out of its output since
+# the facts give them for BLUE only): values, types and row order are all pinned.
 GOLDEN = [
     ({"grid": 12, "blue": 6, "red": 6, "stacking": "opponents", "distance": "manhattan",
-      "n_cctv": 3, "civilian_fraction": 0.5}, "f9acb39860b3e367"),
+      "n_cctv": 3, "civilian_fraction": 0.5}, "805ac9045bc4e5a7"),
     ({"grid": 9, "blue": 4, "red": 3, "distance": "euclidean", "fire_range": 2, "payload": 1},
-     "bd81da7f2133b698"),
-    ({"grid": 64, "blue": 16}, "081b0a2ddec9e781"),
+     "0f99a5bd8d2d13e3"),
+    ({"grid": 64, "blue": 16}, "ba83f5d9afd2b87d"),
 ]
 
 

@@ -214,12 +214,19 @@ def _audit(target: int, seeds: int):
             plan = {a: e.catalogue.resolve(w, w.by_id[a], acts[a]) for a in blue}
             empty = set(e._empty)
             obs, _, _, _, info = e.step(acts)
-            for a in blue:
-                if a in empty or info[a]["masked_out"]:
-                    assert info[a]["executed"] == f"noop({a})"
-                    continue
+            audit = [a for a in blue if a not in empty and not info[a]["masked_out"]]
+            for a in set(blue) - set(audit):
+                assert info[a]["executed"] == f"noop({a})"
+            # one LSS request per state answers every drone audited in it
+            lss_of = {}
+            for facts, group in ((facts_own, [a for a in audit if a not in followed]),
+                                 (facts_sugg, [a for a in audit if a in followed])):
+                if group:
+                    answer = prog.solve(facts, mode="lss", agents=group)
+                    lss_of.update({a: answer[a].lss for a in group})
+            for a in audit:
                 facts = facts_sugg if a in followed else facts_own
-                lss = prog.solve(facts, mode="lss", agents=[a])[a].lss
+                lss = lss_of[a]
                 term = info[a]["executed"]
                 assert plan[a] is not None
                 res = prog.check(facts, sorted(set(lss) | {f"P {term}", f"Do {term}"}), agent=a)
@@ -229,16 +236,10 @@ def _audit(target: int, seeds: int):
     return audited, violations
 
 
-def test_auditor_replays_masked_steps():
-    """Every executed BLUE action is re-checked with the engine's full semantics."""
-    audited, violations = _audit(300, 3)
-    assert audited >= 100
-    assert violations == []
-
-
-@pytest.mark.slow
-@pytest.mark.skipif(not os.environ.get("GUARDIAN_SLOW"), reason="set GUARDIAN_SLOW=1 (~4 min)")
 def test_auditor_10000_steps():
+    """Every executed BLUE action of 10,000 random masked steps (with random HQ suggestions)
+    is re-checked with the engine's full semantics (``Program.check`` on the LSS plus the
+    action): zero violations."""
     audited, violations = _audit(10_000, 10_000)
     assert audited == 10_000
     assert violations == []
@@ -356,7 +357,37 @@ def _random_states(n_states: int):
             obs, *_ = e.step(acts)
 
 
+def _reference_masks(program, world, cat, drones) -> dict[str, list[bool]]:
+    """The drones' own masks from the plain-Python reference: Algorithm 11 (the LSS) and
+    Algorithm 12 (every CAS, exhaustive) of ``engine.reference`` on ``Program.ground``."""
+    from engine import reference
+
+    ground = program.ground(state_facts(world))
+    views = reference.GroupView.per_agent(ground)
+    described = cat.describe_all(world, drones, world.occupancy())
+    out = {}
+    for d in drones:
+        _, phys, terms = described[d.id]
+        view = views.get(d.id) or reference.GroupView.of(ground, d.id)
+        mask = np.zeros(len(cat), dtype=bool)
+        if reference.algorithm11(view, frozenset(), d.id) is not None:
+            for status_set in reference.algorithm12(view, d.id, None, exhaustive=True, project=True) or ():
+                acts = sorted(a for op, a in status_set
+                              if op == "Do" and not a.startswith("execute_assigned_action("))
+                if not acts:
+                    mask[0] = True
+                elif len(acts) == 1 and acts[0] in terms:
+                    mask[terms[acts[0]]] = True
+        mask &= phys
+        if not mask.any():  # no feasible status set in the catalogue: the no-op (section 5.3.3)
+            mask[0] = True
+        out[d.id] = mask.tolist()
+    return out
+
+
 def test_fast_masks_equal_clingo_on_1000_random_states():
+    """Fast masks = clingo masks on 1,000 random states (with and without HQ suggestions), and
+    the drones' own masks = the reference Algorithms 11-12 on every state."""
     _engine()
     from learning.fastmask import FastProgram, cas_entries as py_entries
     from learning.masks import NormMasks
@@ -370,9 +401,12 @@ def test_fast_masks_equal_clingo_on_1000_random_states():
         blue = [w.by_id[a] for a in e.agents]
         rf = fast.masks(w, e.catalogue, blue, sugg)
         rc = slow.masks(w, e.catalogue, blue, sugg)
+        own = fast.masks(w, e.catalogue, blue) if sugg else rf
         states += 1
+        expected = _reference_masks(slow.program, w, e.catalogue, blue)
         for d in blue:
             assert rf.masks[d.id].tolist() == rc.masks[d.id].tolist(), (states, d.id)
+            assert own.masks[d.id].tolist() == expected[d.id], (states, d.id)
             compared += 1
         assert rf.empty == rc.empty and rf.rejected == rc.rejected
         if states % 25 == 0:  # the plain-Python evaluator of the same test agrees too
