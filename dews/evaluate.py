@@ -13,7 +13,7 @@ import time
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -100,14 +100,17 @@ def fit_fusion(
     *,
     search: bool = False,
     threshold: float | str = "f1",
+    n_bags: int = 25,
     random_state: int = CONFIG.seed,
 ) -> LateFusionClassifier:
     """Fit the suite and its late fusion on training rows (time-ordered): bagged ensemble
-    selection of the weights and the F1 threshold, both on inner folds of these rows."""
+    selection of the weights (``n_bags`` bags; 0 = one greedy walk) and the decision
+    threshold (``"f1"``: tuned for F1 on inner folds of these rows, or a fixed number)."""
     suite = tune_suite(X, y, names, random_state=random_state) if search else make_suite(names, random_state=random_state)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
-        return LateFusionClassifier(suite, threshold=threshold, random_state=random_state).fit(X, y)
+        return LateFusionClassifier(suite, threshold=threshold, n_bags=n_bags,
+                                    random_state=random_state).fit(X, y)
 
 
 def _scores_table(fusion: LateFusionClassifier, X: np.ndarray, y: np.ndarray) -> tuple[dict, np.ndarray]:
@@ -127,16 +130,18 @@ def holdout(
     *,
     search: bool = False,
     train_fraction: float = CONFIG.train_fraction,
+    fusion_params: Mapping[str, Any] | None = None,
 ) -> tuple[pd.DataFrame, LateFusionClassifier, np.ndarray]:
     """Train on the earliest ``train_fraction`` of rows, test on the rest.
 
     Returns per-model metrics (one row per model plus ``late_fusion``), the fitted fusion and
-    the test-row score matrix (models..., fusion).
+    the test-row score matrix (models..., fusion). ``fusion_params`` (``threshold``,
+    ``n_bags``) go to :func:`fit_fusion`.
     """
     cut = int(round(len(y) * train_fraction))
     if y[:cut].sum() < 3 or (y[:cut] == 0).sum() < 3:
         raise DewsDataError("the training part of the chronological split needs >= 3 rows of each class")
-    fusion = fit_fusion(X[:cut], y[:cut], names, search=search)
+    fusion = fit_fusion(X[:cut], y[:cut], names, search=search, **dict(fusion_params or {}))
     rows, S = _scores_table(fusion, X[cut:], y[cut:])
     return pd.DataFrame(rows).T, fusion, S
 
@@ -148,6 +153,7 @@ def pooled_oof(
     *,
     n_splits: int = CONFIG.outer_splits,
     search: bool = False,
+    fusion_params: Mapping[str, Any] | None = None,
 ) -> tuple[pd.DataFrame, np.ndarray, np.ndarray]:
     """Outer ``TimeSeriesSplit``: fit on each fold's past, score its future, pool the scores.
 
@@ -158,7 +164,7 @@ def pooled_oof(
         raise DewsDataError("no usable chronological fold (too few positives)")
     all_S, all_y = [], []
     for train, test in folds:
-        fusion = fit_fusion(X[train], y[train], names, search=search)
+        fusion = fit_fusion(X[train], y[train], names, search=search, **dict(fusion_params or {}))
         _, S = _scores_table(fusion, X[test], y[test])
         all_S.append(np.c_[S, fusion.predict(X[test])])
         all_y.append(y[test])
@@ -177,15 +183,16 @@ def ablation(
     names: Sequence[str] = MODEL_NAMES,
     *,
     search: bool = False,
+    fusion_params: Mapping[str, Any] | None = None,
 ) -> pd.DataFrame:
     """Hold-out fusion metrics with all features and with each feature category removed."""
     cats = [feature_category(c) for c in columns]
-    out = {"all": holdout(X, y, names, search=search)[0].loc[FUSION]}
+    out = {"all": holdout(X, y, names, search=search, fusion_params=fusion_params)[0].loc[FUSION]}
     for cat in sorted(set(cats)):
         keep = np.array([c != cat for c in cats])
         if not keep.any():
             continue
-        out[f"-{cat}"] = holdout(X[:, keep], y, names, search=search)[0].loc[FUSION]
+        out[f"-{cat}"] = holdout(X[:, keep], y, names, search=search, fusion_params=fusion_params)[0].loc[FUSION]
     return pd.DataFrame(out).T
 
 
@@ -359,6 +366,7 @@ def evaluate_table(
     do_ablation: bool = True,
     exclude: Sequence[str] = (),
     progress=None,
+    fusion_params: Mapping[str, Any] | None = None,
 ) -> Report:
     """Run the protocols of section 2.5 on a time-ordered feature table."""
     columns = feature_columns(df, exclude=[label, *exclude])
@@ -371,6 +379,7 @@ def evaluate_table(
         "train fraction": str(CONFIG.train_fraction),
         "models": ", ".join(names),
         "hyper-parameter search": str(search),
+        **{f"fusion {'bags' if k == 'n_bags' else k}": str(v) for k, v in (fusion_params or {}).items()},
     })
     for level in levels:
         thr = threat_threshold(level)
@@ -378,7 +387,7 @@ def evaluate_table(
         y = labels(df[label], thr)
         if progress:
             progress(f"{name}: hold-out")
-        table, fusion, _ = holdout(X, y, names, search=search)
+        table, fusion, _ = holdout(X, y, names, search=search, fusion_params=fusion_params)
         report.holdout[name] = table
         report.weights[name] = pd.Series(fusion.weights_, index=fusion.names_)
         report.relevance[name] = relevance(fusion, columns)
@@ -386,13 +395,13 @@ def evaluate_table(
         if pooled:
             if progress:
                 progress(f"{name}: pooled out-of-fold")
-            ptable, S, yy = pooled_oof(X, y, names, search=search)
+            ptable, S, yy = pooled_oof(X, y, names, search=search, fusion_params=fusion_params)
             report.pooled[name] = ptable
             report.curves[name] = (yy, S[:, -1])
         if do_ablation:
             if progress:
                 progress(f"{name}: ablation")
-            report.ablation[name] = ablation(X, y, columns, names, search=search)
+            report.ablation[name] = ablation(X, y, columns, names, search=search, fusion_params=fusion_params)
     return report
 
 
@@ -405,6 +414,7 @@ def early_prediction(
     windows: Sequence[float] = CONFIG.windows_s,
     names: Sequence[str] = MODEL_NAMES,
     search: bool = False,
+    fusion_params: Mapping[str, Any] | None = None,
 ) -> pd.DataFrame:
     """Early threat prediction (section 2.5.2): for each window ``j``, extract features of
     ``tr(tau, j)`` for every flight (history against the same window of earlier flights), then run the
@@ -422,7 +432,7 @@ def early_prediction(
         extract_ms = (time.perf_counter() - t0) / len(trajectories) * 1e3
         columns = feature_columns(df, exclude=["threat_score"])
         X = as_feature_matrix(df, columns)
-        table, fusion, _ = holdout(X, y, names, search=search)
+        table, fusion, _ = holdout(X, y, names, search=search, fusion_params=fusion_params)
         rt = prediction_runtime(fusion, X, repeats=5)
         rel = relevance(fusion, columns).groupby("category")["f"].sum()
         for model, m in table.iterrows():
@@ -441,6 +451,7 @@ def early_ablation(
     level: str | int = "HTP",
     names: Sequence[str] = MODEL_NAMES,
     search: bool = False,
+    fusion_params: Mapping[str, Any] | None = None,
 ) -> pd.DataFrame:
     """The ablation study (section 2.5.2) at one observation window: hold-out metrics of the
     late fusion on ``tr(tau, window)`` with all features and with each category removed."""
@@ -449,7 +460,7 @@ def early_ablation(
     y = labels(np.asarray(scores), threat_threshold(level))
     df = extract_table(trajectories, city, scores=scores, window=window)
     columns = feature_columns(df, exclude=["threat_score"])
-    return ablation(as_feature_matrix(df, columns), y, columns, names, search=search)
+    return ablation(as_feature_matrix(df, columns), y, columns, names, search=search, fusion_params=fusion_params)
 
 
 def plot_relevance(df: pd.DataFrame, path: str | Path, title: str = "HTP") -> Path:
