@@ -14,6 +14,8 @@ import time
 from pathlib import Path
 from typing import Sequence
 
+from .config import CONFIG
+
 __all__ = ["register", "main", "build_parser"]
 
 EXIT_USAGE = 2
@@ -46,7 +48,6 @@ def _threshold(text: str) -> int:
         raise _UserError(str(exc)) from None
 
 
-DEFAULT_FUSION_BAGS = 25  # LateFusionClassifier's n_bags
 DEFAULT_SIMULATED_FLIGHTS = 1200  # the simulated protocol (docs/dews.md)
 
 
@@ -84,9 +85,9 @@ def _add_fusion_options(p) -> None:
     p.add_argument("--fusion-threshold", default="f1", metavar="f1|P",
                    help="decision threshold of the late fusion: f1 (tuned for F1 on inner time-series folds of "
                    "the training rows) or a fixed number in (0, 1) (default: f1)")
-    p.add_argument("--fusion-bags", default=str(DEFAULT_FUSION_BAGS), metavar="N",
+    p.add_argument("--fusion-bags", default=str(CONFIG.fusion_bags), metavar="N",
                    help="bagged ensemble selection of the fusion weights: N greedy walks on random halves of the "
-                   f"models, averaged; 0 = one greedy walk over all models (default: {DEFAULT_FUSION_BAGS})")
+                   f"models, averaged; 0 = one greedy walk over all models (default: {CONFIG.fusion_bags})")
 
 
 def _add_fit(sub) -> None:
@@ -219,7 +220,6 @@ def _operators(specs):
 def _cmd_assess(args) -> int:
     import numpy as np
 
-    from .config import CONFIG
     from .features import extract
     from .persist import load_model
     from .respond import feasible_responses, threat_level
@@ -341,7 +341,6 @@ def _load_features(path: Path, label: str | None, time_column: str | None, exclu
 
 
 def _cmd_fit(args) -> int:
-    from .config import CONFIG
     from .data import labels
     from .evaluate import fit_fusion
     from .persist import SavedModel, save_model
@@ -510,8 +509,6 @@ def _plain(v):
 
 
 def _evaluate_trajectories(args, levels, names, fusion_params) -> int:
-
-    from .config import CONFIG
     from .evaluate import FUSION, _md, early_ablation, early_prediction, plot_early, plot_relevance
     from .trajectory import read_trajectories
 

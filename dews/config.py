@@ -37,6 +37,9 @@ class DewsConfig:
         Radii of the asset-value features ``av_r{h}_*``.
     history_k:
         Number of nearest past flights in the observation-history features.
+    fusion_bags:
+        Bagged ensemble selection of the late-fusion weights: greedy walks on this many random
+        halves of the models, averaged (0: one walk over all models).
     seed:
         Default random seed.
     """
@@ -52,6 +55,7 @@ class DewsConfig:
     n_bins: int = 10
     asset_radii_m: tuple[int, ...] = (50, 250, 1000)
     history_k: int = 5
+    fusion_bags: int = 25
     seed: int = 0
 
 

@@ -100,7 +100,7 @@ def fit_fusion(
     *,
     search: bool = False,
     threshold: float | str = "f1",
-    n_bags: int = 25,
+    n_bags: int = CONFIG.fusion_bags,
     random_state: int = CONFIG.seed,
 ) -> LateFusionClassifier:
     """Fit the suite and its late fusion on training rows (time-ordered): bagged ensemble

@@ -87,7 +87,7 @@ def greedy_weights(P: np.ndarray, y: np.ndarray, n_rounds: int = 20) -> np.ndarr
 
 
 def bagged_weights(
-    P: np.ndarray, y: np.ndarray, n_rounds: int = 20, n_bags: int = 25, model_fraction: float = 0.5,
+    P: np.ndarray, y: np.ndarray, n_rounds: int = 20, n_bags: int = CONFIG.fusion_bags, model_fraction: float = 0.5,
     random_state: Any = 0,
 ) -> np.ndarray:
     """Bagged ensemble selection: the mean of :func:`greedy_weights` over ``n_bags`` seeded
@@ -174,7 +174,7 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         estimators: list[tuple[str, Any]] | None = None,
         n_splits: int = CONFIG.inner_splits,
         n_rounds: int = 20,
-        n_bags: int = 25,
+        n_bags: int = CONFIG.fusion_bags,
         threshold: str | float = "f1",
         random_state: Any = CONFIG.seed,
     ):

@@ -234,7 +234,8 @@ class Compiler:
         if item.head is None:
             self.out.denial_constraints.add(rid)
         do_atoms = [lit.atom for lit in item.body if isinstance(lit, ast.StatusLiteral)]
-        body_dos = list(do_atoms)
+        # do literals naming different actions: a single action can never violate the constraint
+        several_actions = len({(a.name, len(a.args)) for a in do_atoms}) > 1
         if item.head is not None:
             do_atoms.append(item.head)
         groups = [JOINT] if self.joint else list(dict.fromkeys(self.term(a.args[0]) for a in do_atoms))
@@ -247,9 +248,9 @@ class Compiler:
                 continue
             for group in groups:
                 body = [self.body(item.body, part, group)]
-                if name == "cand" and len({(a.name, len(a.args)) for a in do_atoms[:len(body_dos)]}) > 1:
-                    # Never violated by a single action: only explicit candidates can break it,
-                    # and grounding from _xcand first skips the single-action candidates.
+                if name == "cand" and several_actions:
+                    # Only explicit candidates can break it: grounding from _xcand first skips
+                    # the single-action candidates.
                     body.insert(0, f"_xcand({group},_K)")
                 if item.head is not None:
                     self.visible[name].add("do")

@@ -258,27 +258,28 @@ def lss_facts(control: clingo.Control, *, sources: bool = False) -> list:
     compiled program's lss part is not stratified."""
     # With every fired instance read, the _why subset (instances behind a ⊥) would repeat them.
     signatures = LSS_SIGNATURES[:-1] + SOURCE_SIGNATURES if sources else LSS_SIGNATURES
-    keys, undecided = [], []
-    for name, arity in signatures:
-        for key, fact in _atoms_of(control, name, arity):
-            (keys if fact else undecided).append(key)
-    if undecided:
-        raise RuntimeError(f"internal error: grounding left {len(undecided)} least-status-set atoms "
-                           f"undecided, e.g. {_symbol(undecided[0])}")
-    return keys
+    return _fact_keys(control, signatures, "least-status-set")
 
 
 def cas_candidates(control: clingo.Control) -> Iterator[tuple[str, str]]:
     """(group, candidate key) of every candidate the cand part found to be a CAS: its _cand
     atoms less its _cbad atoms (facts, since the part is stratified)."""
-    found = {name: [] for name in ("_cand", "_cbad")}
-    for name, keys in found.items():
-        for key, fact in _atoms_of(control, name, 2):
-            if not fact:
-                raise RuntimeError(f"internal error: grounding left {_symbol(key)} undecided")
-            keys.append(_decode(key)[1:])
-    bad = set(found["_cbad"])
-    return (pair for pair in found["_cand"] if pair not in bad)
+    bad = {_decode(key)[1:] for key in _fact_keys(control, [("_cbad", 2)], "candidate")}
+    pairs = (_decode(key)[1:] for key in _fact_keys(control, [("_cand", 2)], "candidate"))
+    return (pair for pair in pairs if pair not in bad)
+
+
+def _fact_keys(control: clingo.Control, signatures: Iterable[tuple[str, int]], what: str) -> list:
+    """Cache keys of the atoms of these signatures, which a stratified part makes facts; raises
+    if grounding left one undecided (the part would not be stratified)."""
+    keys, undecided = [], []
+    for name, arity in signatures:
+        for key, fact in _atoms_of(control, name, arity):
+            (keys if fact else undecided).append(key)
+    if undecided:
+        raise RuntimeError(f"internal error: grounding left {len(undecided)} {what} atoms "
+                           f"undecided, e.g. {_symbol(undecided[0])}")
+    return keys
 
 
 def groups_of(control: clingo.Control) -> list[str]:

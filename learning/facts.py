@@ -157,8 +157,7 @@ def _cell_facts(facts: Facts, world: World, drones: list[Drone]) -> None:
     ui, uj = util // n, util % n
     vals = np.rint(world.values[ui, uj] * 100.0).astype(np.int64).tolist()
     facts["utility"] = [(*cell, v) for cell, v in zip(_cells(ui, uj), vals)]
-    pos = bpos
-    p, q, inside = _neighbours(pos[:, 0], pos[:, 1], m, n)
+    p, q, inside = _neighbours(bpos[:, 0], bpos[:, 1], m, n)
     who, way = np.nonzero(inside)
     ids = [d.id for d in blue]
     facts["move_target"] = [(ids[a], DIRECTIONS[b], *cell) for a, b, cell

@@ -37,7 +37,7 @@ down ignores the HQ.  The HQ can therefore never widen a mask.
 from __future__ import annotations
 
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -139,6 +139,20 @@ class Catalogue:
             if a is not None:
                 out[action_term(d, a, world)] = k
         return out
+
+
+def cas_mask(cas_list: Iterable[Iterable[str]], terms: Mapping[str, int], size: int) -> np.ndarray:
+    """The catalogue entries of these CASs: the empty set is the no-op (entry 0), a single
+    action its entry (``terms``: action term -> index); ``execute_assigned_action`` atoms only
+    carry out the HQ's order and are ignored; other CASs are not in the catalogue."""
+    mask = np.zeros(size, dtype=bool)
+    for cas in cas_list:
+        acts = [x for x in cas if not x.startswith("execute_assigned_action(")]
+        if not acts:
+            mask[0] = True
+        elif len(acts) == 1 and acts[0] in terms:
+            mask[terms[acts[0]]] = True
+    return mask
 
 
 # ---------------------------------------------------------------------- norm selection
@@ -286,15 +300,7 @@ class NormMasks:
             found = self.program.which_cas(facts, agents=[d.id for d in drones])
         out: dict[str, np.ndarray | None] = {}
         for d in drones:
-            terms = terms_of[d.id]
-            mask = np.zeros(len(cat), dtype=bool)
-            for cas in found.get(d.id, ()):
-                acts = [x for x in cas if not x.startswith("execute_assigned_action(")]
-                if not acts:
-                    mask[0] = True
-                elif len(acts) == 1 and acts[0] in terms:
-                    mask[terms[acts[0]]] = True
-            mask &= phys[d.id]
+            mask = cas_mask(found.get(d.id, ()), terms_of[d.id], len(cat)) & phys[d.id]
             out[d.id] = mask if mask.any() else None
         return out
 

@@ -9,7 +9,7 @@ import pytest
 
 import learning
 from learning.facts import action_term, state_facts
-from learning.masks import Catalogue, cells_in_range, select_norms
+from learning.masks import Catalogue, cas_mask, cells_in_range, select_norms
 from learning.world import BLUE
 
 NORMS = "norms/guardian.norms"
@@ -369,16 +369,10 @@ def _reference_masks(program, world, cat, drones) -> dict[str, list[bool]]:
     for d in drones:
         _, phys, terms = described[d.id]
         view = views.get(d.id) or reference.GroupView.of(ground, d.id)
-        mask = np.zeros(len(cat), dtype=bool)
+        sets = []
         if reference.algorithm11(view, frozenset(), d.id) is not None:
-            for status_set in reference.algorithm12(view, d.id, None, exhaustive=True, project=True) or ():
-                acts = sorted(a for op, a in status_set
-                              if op == "Do" and not a.startswith("execute_assigned_action("))
-                if not acts:
-                    mask[0] = True
-                elif len(acts) == 1 and acts[0] in terms:
-                    mask[terms[acts[0]]] = True
-        mask &= phys
+            sets = reference.algorithm12(view, d.id, None, exhaustive=True, project=True) or []
+        mask = cas_mask([[a for op, a in s if op == "Do"] for s in sets], terms, len(cat)) & phys
         if not mask.any():  # no feasible status set in the catalogue: the no-op (section 5.3.3)
             mask[0] = True
         out[d.id] = mask.tolist()
