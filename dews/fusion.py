@@ -249,6 +249,12 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         if "estimators_" in self.__dict__:
             self._compile()
 
+    def _check_fitted(self) -> None:
+        # check_is_fitted asks for the tags first, and ours ask every base pipeline for
+        # theirs: ~0.1 ms, a quarter of a fused single-row prediction. Fitted is cheap to see.
+        if "estimators_" not in self.__dict__:
+            check_is_fitted(self)
+
     def _checked(self, X) -> np.ndarray:
         """``X`` as float64, validated once for all base models.
 
@@ -264,18 +270,24 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
 
     def model_scores(self, X, used_only: bool = True) -> np.ndarray:
         """Positive-class probability of each base model (NaN for zero-weight ones if ``used_only``)."""
-        check_is_fitted(self)
+        self._check_fitted()
         X = self._checked(X)
         out = np.full((X.shape[0], len(self.estimators_)), np.nan)
         positive = self.classes_[1]
         fast = getattr(self, "_fast", None) or [None] * len(self.estimators_)
+        wanted = [j for j in range(len(self.estimators_)) if self.weights_[j] > 0 or not used_only]
+        if all(fast[j] is not None for j in wanted):
+            # the compiled pipelines (dews/_fast.py) give the plain pipelines' probabilities
+            # without their per-step validation; entering a config_context would cost more
+            # than one of their kernels
+            for j in wanted:
+                out[:, j] = _positive_proba(fast[j], X, positive)
+            return out
         # X was checked above (no infinities); without NaN either, the plain pipelines'
-        # repeated finiteness checks are skipped. The compiled pipelines (dews/_fast.py) give
-        # the plain pipelines' probabilities without their per-step validation.
+        # repeated finiteness checks are skipped.
         with config_context(assume_finite=not np.isnan(X).any()):
-            for j, est in enumerate(self.estimators_):
-                if self.weights_[j] > 0 or not used_only:
-                    out[:, j] = _positive_proba(fast[j] or est, X, positive)
+            for j in wanted:
+                out[:, j] = _positive_proba(fast[j] or self.estimators_[j], X, positive)
         return out
 
     def decision_function(self, X) -> np.ndarray:
@@ -292,7 +304,7 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         return np.c_[1.0 - s, s]
 
     def predict(self, X) -> np.ndarray:
-        check_is_fitted(self)
+        self._check_fitted()
         return self.classes_[(self._fused(X) >= self.threshold_).astype(int)]
 
     def __sklearn_tags__(self):

@@ -9,6 +9,25 @@ from ..config import CONFIG
 NAN = float("nan")
 
 
+def histogram_counts(values: np.ndarray, n_bins: int = CONFIG.n_bins) -> np.ndarray:
+    """``np.histogram(values, bins=n_bins)[0]`` for finite, non-empty ``values``, 3x cheaper.
+
+    The same bins: ``np.linspace`` over the values' range (widened by 0.5 each side when all
+    are equal), ``edges[i] <= x < edges[i+1]``, the last bin closed. ``np.histogram`` derives
+    the bin from a division and then corrects it against these edges; placing each value by
+    ``searchsorted`` on the edges gives that corrected bin directly. The streaming assessor
+    recomputes three of these per point.
+    """
+    lo, hi = values.min(), values.max()
+    if lo == hi:
+        lo, hi = lo - 0.5, hi + 0.5
+    edges = np.linspace(lo, hi, n_bins + 1)
+    if not (edges[:-1] < edges[1:]).all():  # a range of a few ulps: numpy refuses it, say it its way
+        return np.histogram(values, bins=n_bins)[0]
+    index = np.minimum(np.searchsorted(edges, values, side="right") - 1, n_bins - 1)
+    return np.bincount(index, minlength=n_bins)
+
+
 def histogram_shares(values: np.ndarray, prefix: str, n_bins: int = CONFIG.n_bins, start: int = 0,
                      edges: np.ndarray | None = None) -> dict[str, float]:
     """Share of values per bin (``{prefix}{k}``); bins span the values' own range unless
@@ -17,5 +36,5 @@ def histogram_shares(values: np.ndarray, prefix: str, n_bins: int = CONFIG.n_bin
     v = values[np.isfinite(values)]
     if v.size == 0:
         return dict.fromkeys(names, NAN)
-    counts, _ = np.histogram(v, bins=n_bins if edges is None else edges)
+    counts = histogram_counts(v, n_bins) if edges is None else np.histogram(v, bins=edges)[0]
     return dict(zip(names, (counts / counts.sum()).tolist()))

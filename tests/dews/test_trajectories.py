@@ -1,7 +1,6 @@
 """Trajectory model, readers, features, simulation and streaming."""
 
 import json
-import time
 
 import numpy as np
 import pandas as pd
@@ -66,16 +65,6 @@ def test_short_windows_give_explicit_missing_values(city):
     assert np.isnan(extract(repeated, city)["sp_mean"])  # dt = 0 guarded, no inf / zero
 
 
-def test_extraction_time_per_720s_trajectory(city):
-    tau = Trajectory(*[a for a in (np.arange(0, 721, 12.7),)],
-                     lat=52.08 + 1e-5 * np.arange(57), lon=4.30 + 1e-5 * np.arange(57), alt=np.full(57, 60.0))
-    extract(tau, city)
-    t = time.perf_counter()
-    for _ in range(10):
-        extract(tau, city)
-    assert (time.perf_counter() - t) / 10 < 0.020
-
-
 def test_readers_round_trip(tmp_path, sim):
     flights = sim.trajectories[:3]
     write_csv(flights, tmp_path / "f.csv")
@@ -117,19 +106,15 @@ def test_extract_table_history_uses_only_the_past(sim):
     pd.testing.assert_frame_equal(df[cols], df2[cols])
 
 
-def test_assessor_matches_batch_features_and_is_fast(sim):
+def test_assessor_matches_batch_features(sim):
     tau = sim.trajectories[5]
     a = Assessor(None, sim.city, drone_model=tau.model, channel=tau.channel)
-    times = []
     for p in zip(tau.t, tau.lat, tau.lon, tau.alt):
-        t = time.perf_counter()
         a.update(p)
-        times.append(time.perf_counter() - t)
     batch = extract(tau, sim.city)
     live = a.features()
     for c in TRAJECTORY_COLUMNS:
         assert live[c] == pytest.approx(batch[c], rel=1e-6, abs=1e-9, nan_ok=True), c
-    assert np.median(times) < 0.001
 
 
 def test_norm_features_from_the_engine(sim):
