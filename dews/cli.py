@@ -539,10 +539,12 @@ def _evaluate_trajectories(args, levels, names, fusion_params) -> int:
         plot_relevance(df, args.out / f"relevance_{level}.png", title=str(level))
         fus = df[df.model == FUSION].set_index("window_s")
         summary[level] = {f"{w:g}": float(fus.loc[w, "f1"]) for w in fus.index}
-        lines += [f"## {level}: late fusion", "", "| window (s) | precision | recall | F1 | PR-AUC | extract ms | predict ms |",
-                  "|---|---|---|---|---|---|---|"]
-        lines += [f"| {w:g} | {r.precision:.3f} | {r.recall:.3f} | {r.f1:.3f} | {r.pr_auc:.3f} | {r.extract_ms:.2f} | "
-                  f"{r.predict_ms:.1f} |" for w, r in fus.iterrows()]
+        lines += [f"## {level}: late fusion", "",
+                  "| window (s) | precision | recall | F1 | F1 95 % interval | PR-AUC | extract ms | predict ms |",
+                  "|---|---|---|---|---|---|---|---|"]
+        lines += [f"| {w:g} | {r.precision:.3f} | {r.recall:.3f} | {r.f1:.3f} | {r.f1_lo:.3f}-{r.f1_hi:.3f} | "
+                  f"{r.pr_auc:.3f} | {r.extract_ms:.2f} | {r.predict_ms:.1f} |" for w, r in fus.iterrows()]
+        lines += ["", "(Intervals: stratified bootstrap of the test flights, 1000 resamples.)"]
         lines.append("")
         if args.ablation_window is not None:
             if args.format != "json":

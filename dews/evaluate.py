@@ -30,7 +30,7 @@ from sklearn.model_selection import GridSearchCV
 
 from .config import CONFIG, THREAT_LEVELS, threat_threshold
 from .data import DewsDataError, as_feature_matrix, feature_category, feature_columns, labels
-from .fusion import LateFusionClassifier
+from .fusion import LateFusionClassifier, _average_precision  # the check-free twin of average_precision_score
 from .models import MODEL_NAMES, make_suite, param_grid, selected_features
 from .splits import chrono_splits
 
@@ -39,6 +39,8 @@ __all__ = [
     "tune_suite",
     "fit_fusion",
     "holdout",
+    "holdout_predictions",
+    "bootstrap_intervals",
     "pooled_oof",
     "ablation",
     "relevance",
@@ -121,6 +123,78 @@ def _scores_table(fusion: LateFusionClassifier, X: np.ndarray, y: np.ndarray) ->
     fused = fusion.predict_proba(X)[:, 1]
     rows[FUSION] = _metrics(y, fused, (fused >= fusion.threshold_).astype(int))
     return rows, np.c_[S, fused]
+
+
+def _bootstrap_rows(y: np.ndarray, n_boot: int, rng: np.random.Generator) -> np.ndarray:
+    """``n_boot`` stratified resamples of the rows (``n_boot x len(y)`` indices): positives and
+    negatives are each drawn with replacement in their own number, so that every resample of
+    a test part with six positives still holds six (F1 and PR-AUC stay defined)."""
+    parts = [np.flatnonzero(y == c) for c in (0, 1)]
+    return np.hstack([rng.choice(part, size=(n_boot, part.size)) for part in parts if part.size])
+
+
+def _resampled_metrics(y: np.ndarray, score: np.ndarray, pred: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """F1 and PR-AUC of one model on every resample (``rows``: ``n_boot x n`` indices)."""
+    yy, pp = y[rows].astype(bool), pred[rows].astype(bool)
+    tp = (yy & pp).sum(axis=1)
+    wrong = (yy != pp).sum(axis=1)
+    f1 = np.where(2 * tp + wrong > 0, 2 * tp / np.maximum(2 * tp + wrong, 1), 0.0)
+    ap = np.array([_average_precision(yy[b].astype(int), score[rows[b]]) for b in range(len(rows))])
+    return f1, ap
+
+
+def bootstrap_intervals(
+    y: np.ndarray,
+    S: np.ndarray,
+    P: np.ndarray,
+    names: Sequence[str],
+    *,
+    n_boot: int = 1000,
+    level: float = 0.95,
+    random_state: int = CONFIG.seed,
+) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """How much of a hold-out ranking is noise: a stratified bootstrap of the test rows.
+
+    ``S`` / ``P`` hold one column of scores / 0-1 predictions per model, the last being the late
+    fusion (named ``names[-1]``). Returns (1) per model the percentile interval of F1 and of
+    PR-AUC at ``level``, and (2) the *paired* comparison of the fusion with the single model of
+    the best hold-out F1 (chosen on the test part itself, as the target states it) and with
+    logistic regression: the observed difference, its interval, and the share of resamples in
+    which the fusion is at least as good. With six test positives one hit moves F1 by ~0.1; the
+    intervals say so in numbers.
+    """
+    y = np.asarray(y).astype(int)
+    if y.min() == y.max():
+        raise DewsDataError("bootstrap intervals need both classes in the test part")
+    rows = _bootstrap_rows(y, n_boot, np.random.default_rng(random_state))
+    per = [_resampled_metrics(y, S[:, j], P[:, j], rows) for j in range(S.shape[1])]
+    alpha = (1 - level) / 2
+    q = [alpha, 1 - alpha]
+    intervals = pd.DataFrame(
+        [[*np.quantile(f1, q), *np.quantile(ap, q)] for f1, ap in per],
+        index=list(names), columns=["f1_lo", "f1_hi", "pr_auc_lo", "pr_auc_hi"],
+    )
+    observed = [(m["f1"], m["pr_auc"]) for m in (_metrics(y, S[:, j], P[:, j]) for j in range(S.shape[1]))]
+    singles = list(range(S.shape[1] - 1))
+    best = max(singles, key=lambda j: observed[j][0])  # the first of ties, in suite order
+    others = {f"best single ({names[best]})": best}
+    if "logistic_regression" in names[:-1]:
+        others["logistic regression"] = list(names).index("logistic_regression")
+    compare = {}
+    for label, j in others.items():
+        d_f1, d_ap = per[-1][0] - per[j][0], per[-1][1] - per[j][1]
+        compare[label] = {
+            "f1_diff": observed[-1][0] - observed[j][0], "f1_diff_lo": np.quantile(d_f1, alpha),
+            "f1_diff_hi": np.quantile(d_f1, 1 - alpha), "share_fusion_f1_ge": float(np.mean(d_f1 >= 0)),
+            "pr_auc_diff": observed[-1][1] - observed[j][1], "pr_auc_diff_lo": np.quantile(d_ap, alpha),
+            "pr_auc_diff_hi": np.quantile(d_ap, 1 - alpha),
+        }
+    return intervals, pd.DataFrame(compare).T
+
+
+def holdout_predictions(fusion: LateFusionClassifier, S: np.ndarray) -> np.ndarray:
+    """The 0-1 decisions behind a hold-out table: single models at 0.5, the fusion at its threshold."""
+    return np.c_[S[:, :-1] >= 0.5, S[:, -1] >= fusion.threshold_].astype(int)
 
 
 def holdout(
@@ -229,6 +303,14 @@ def prediction_runtime(fusion: LateFusionClassifier, X: np.ndarray, repeats: int
 # --------------------------------------------------------------------------- report
 
 
+_COMPARISON_NOTE = (
+    "Paired stratified bootstrap of the test rows (1000 resamples, positives and negatives resampled in "
+    "their own numbers): `f1_lo`/`f1_hi` and `pr_auc_lo`/`pr_auc_hi` above are 95 % intervals; below, the "
+    "fusion's F1 and PR-AUC minus the other model's, their 95 % intervals, and the share of resamples "
+    "where the fusion's F1 is at least the other's. The best single model is chosen on the test part itself."
+)
+
+
 @dataclass
 class Report:
     """Tables of an evaluation, written as markdown, CSV and PNG by :meth:`write`."""
@@ -239,6 +321,7 @@ class Report:
     relevance: dict[str, pd.DataFrame] = field(default_factory=dict)
     weights: dict[str, pd.Series] = field(default_factory=dict)
     runtime: dict[str, dict[str, float]] = field(default_factory=dict)
+    comparison: dict[str, pd.DataFrame] = field(default_factory=dict)
     curves: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
     meta: dict[str, str] = field(default_factory=dict)
 
@@ -254,6 +337,9 @@ class Report:
         ):
             for level, df in tables.items():
                 lines += [f"## {title}: {level}", "", _md(df), ""]
+                if tables is self.holdout and level in self.comparison:
+                    lines += [f"### {level}: late fusion against single models", "", _COMPARISON_NOTE, "",
+                              _md(self.comparison[level]), ""]
         for level, w in self.weights.items():
             lines += [f"## Fusion weights: {level}", "", _md(w.to_frame("weight")), ""]
         for level, df in self.relevance.items():
@@ -268,8 +354,8 @@ class Report:
         out.mkdir(parents=True, exist_ok=True)
         written = [out / "report.md"]
         written[0].write_text(self.markdown())
-        for kind, tables in (("holdout", self.holdout), ("pooled", self.pooled),
-                             ("ablation", self.ablation), ("relevance", self.relevance)):
+        for kind, tables in (("holdout", self.holdout), ("pooled", self.pooled), ("ablation", self.ablation),
+                             ("relevance", self.relevance), ("comparison", self.comparison)):
             for level, df in tables.items():
                 p = out / f"{kind}_{level}.csv"
                 df.to_csv(p, index=kind != "relevance")
@@ -387,8 +473,10 @@ def evaluate_table(
         y = labels(df[label], thr)
         if progress:
             progress(f"{name}: hold-out")
-        table, fusion, _ = holdout(X, y, names, search=search, fusion_params=fusion_params)
-        report.holdout[name] = table
+        table, fusion, S = holdout(X, y, names, search=search, fusion_params=fusion_params)
+        intervals, report.comparison[name] = bootstrap_intervals(
+            y[-len(S):], S, holdout_predictions(fusion, S), [*fusion.names_, FUSION])
+        report.holdout[name] = table.join(intervals)
         report.weights[name] = pd.Series(fusion.weights_, index=fusion.names_)
         report.relevance[name] = relevance(fusion, columns)
         report.runtime[name] = prediction_runtime(fusion, X)
@@ -418,7 +506,8 @@ def early_prediction(
 ) -> pd.DataFrame:
     """Early threat prediction (section 2.5.2): for each window ``j``, extract features of
     ``tr(tau, j)`` for every flight (history against the same window of earlier flights), then run the
-    chronological hold-out. Returns one row per (window, model) with precision/recall/F1/PR-AUC,
+    chronological hold-out. Returns one row per (window, model) with precision/recall/F1/PR-AUC
+    and their bootstrap intervals (``f1_lo`` ... ``pr_auc_hi``, :func:`bootstrap_intervals`),
     plus extraction and fused-prediction times per flight; the fusion rows also carry the
     feature relevance ``f^(w)`` per category (``rel_<category>``)."""
     from .features import extract_table
@@ -432,7 +521,9 @@ def early_prediction(
         extract_ms = (time.perf_counter() - t0) / len(trajectories) * 1e3
         columns = feature_columns(df, exclude=["threat_score"])
         X = as_feature_matrix(df, columns)
-        table, fusion, _ = holdout(X, y, names, search=search, fusion_params=fusion_params)
+        table, fusion, S = holdout(X, y, names, search=search, fusion_params=fusion_params)
+        intervals, _ = bootstrap_intervals(y[-len(S):], S, holdout_predictions(fusion, S), [*fusion.names_, FUSION])
+        table = table.join(intervals)
         rt = prediction_runtime(fusion, X, repeats=5)
         rel = relevance(fusion, columns).groupby("category")["f"].sum()
         for model, m in table.iterrows():
@@ -494,6 +585,9 @@ def plot_early(df: pd.DataFrame, path: str | Path, title: str = "HTP") -> Path:
                 g = g if limit is None else g[g.window_s <= limit]
                 ax.plot(g.window_s, g[metric], marker="o", lw=2.5 if model == FUSION else 1,
                         color="k" if model == FUSION else None, label=model)
+                if model == FUSION and metric == "f1" and "f1_lo" in g:  # how wide the noise is
+                    ax.fill_between(g.window_s, g.f1_lo, g.f1_hi, color="k", alpha=0.12, lw=0,
+                                    label="late fusion F1, 95 % bootstrap interval")
             ax.set_title(f"{title}: {metric}" + (" (<= 30 s)" if limit else ""))
             ax.set_xlabel("observation window (s)")
             ax.set_ylim(0, 1)

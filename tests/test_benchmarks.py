@@ -13,6 +13,8 @@ ROOT = Path(__file__).resolve().parents[1]
     ("fss_scaling.py", "| BLUE drones |"),
     ("guardian_step.py", "| grid | BLUE |"),
     ("poss_highway.py", "|"),
+    ("dews_simulated.py", "| seed | 3 |"),
+    ("dews_runtime.py", "| what | min ms | median ms | target ms |"),
 ])
 def test_benchmark_quick_run_prints_its_table(script, header, tmp_path):
     result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), "--quick"], cwd=tmp_path,

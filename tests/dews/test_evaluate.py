@@ -1,4 +1,7 @@
+import numpy as np
 import pandas as pd
+import pytest
+from sklearn.metrics import average_precision_score, f1_score
 
 from dews.data import load_hague
 from dews.evaluate import FUSION, evaluate_table
@@ -21,6 +24,12 @@ def test_evaluate_writes_markdown_csv_and_png(tmp_path):
     assert "all" in abl.index and "-history" in abl.index
     md = (tmp_path / "report.md").read_text()
     assert "Chronological hold-out" in md and "late_fusion" in md
+    assert {"f1_lo", "f1_hi", "pr_auc_lo", "pr_auc_hi"} <= set(hold.columns)
+    assert (hold.f1_lo <= hold.f1).all() and (hold.f1 <= hold.f1_hi).all()
+    assert "late fusion against single models" in md and "logistic regression" in md
+    compare = pd.read_csv(tmp_path / "comparison_LTP.csv", index_col=0)
+    assert compare.loc["logistic regression", "f1_diff"] == pytest.approx(
+        hold.loc[FUSION, "f1"] - hold.loc["logistic_regression", "f1"])
     assert all((tmp_path / n).stat().st_size > 1000 for n in names if n.endswith(".png"))
 
 
@@ -33,4 +42,80 @@ def test_early_prediction_on_simulated_flights(tmp_path):
                           names=("logistic_regression", "naive_bayes"))
     assert set(df.window_s) == {5, 60} and set(df.model) == {"logistic_regression", "naive_bayes", FUSION}
     assert (df.extract_ms > 0).all()
+    assert (df.f1_lo <= df.f1).all() and (df.f1 <= df.f1_hi).all()
     assert plot_early(df, tmp_path / "early.png").stat().st_size > 1000
+
+
+def _scored_test_part(seed=0, n=120, n_pos=9):
+    rng = np.random.default_rng(seed)
+    y = np.zeros(n, int)
+    y[rng.choice(n, n_pos, replace=False)] = 1
+    S = np.clip(rng.normal(0.3 + 0.35 * y[:, None], 0.2, size=(n, 3)), 0, 1)
+    return y, S, (S >= 0.5).astype(int)
+
+
+def test_bootstrap_resamples_keep_the_class_counts():
+    from dews.evaluate import _bootstrap_rows
+
+    y = np.r_[np.zeros(50, int), np.ones(6, int)]
+    rows = _bootstrap_rows(y, 200, np.random.default_rng(1))
+    assert rows.shape == (200, 56)
+    assert (y[rows].sum(axis=1) == 6).all()
+    assert len(np.unique(rows)) > 40  # drawn with replacement, not a permutation of one part
+
+
+def test_resampled_metrics_equal_scikit_learn_on_every_resample():
+    from dews.evaluate import _bootstrap_rows, _resampled_metrics
+
+    y, S, P = _scored_test_part()
+    rows = _bootstrap_rows(y, 40, np.random.default_rng(2))
+    f1, ap = _resampled_metrics(y, S[:, 0], P[:, 0], rows)
+    for b in range(len(rows)):
+        assert f1[b] == pytest.approx(f1_score(y[rows[b]], P[rows[b], 0], zero_division=0), abs=1e-12)
+        assert ap[b] == pytest.approx(average_precision_score(y[rows[b]], S[rows[b], 0]), abs=1e-12)
+
+
+def test_bootstrap_intervals_bracket_the_observed_metrics_and_compare_in_pairs():
+    from dews.evaluate import bootstrap_intervals
+
+    y, S, P = _scored_test_part()
+    names = ["logistic_regression", "svm", FUSION]
+    best = int(np.argmax([f1_score(y, P[:, j]) for j in (0, 1)]))
+    other = 1 - best
+    S[:, 2], P[:, 2] = S[:, best], P[:, best]  # a "fusion" that is the best single model: paired difference 0
+    intervals, compare = bootstrap_intervals(y, S, P, names, n_boot=300)
+    for j, name in enumerate(names):
+        lo, hi = intervals.loc[name, ["f1_lo", "f1_hi"]]
+        assert 0 <= lo < f1_score(y, P[:, j]) < hi <= 1
+        lo, hi = intervals.loc[name, ["pr_auc_lo", "pr_auc_hi"]]
+        assert lo < average_precision_score(y, S[:, j]) < hi
+    assert list(compare.index) == [f"best single ({names[best]})", "logistic regression"]
+    same = compare.loc[f"best single ({names[best]})"]
+    assert same.f1_diff == same.f1_diff_lo == same.f1_diff_hi == 0 and same.share_fusion_f1_ge == 1
+    assert same.pr_auc_diff == same.pr_auc_diff_lo == same.pr_auc_diff_hi == 0
+    assert f1_score(y, P[:, other]) < f1_score(y, P[:, best])
+    lr = compare.loc["logistic regression"]
+    assert lr.f1_diff == pytest.approx(f1_score(y, P[:, 2]) - f1_score(y, P[:, 0]))
+    assert lr.f1_diff_lo <= lr.f1_diff <= lr.f1_diff_hi
+    again, _ = bootstrap_intervals(y, S, P, names, n_boot=300)
+    pd.testing.assert_frame_equal(intervals, again)  # seeded
+
+
+def test_bootstrap_intervals_shrink_with_more_test_positives():
+    from dews.evaluate import bootstrap_intervals
+
+    widths = []
+    for n_pos in (6, 60):
+        y, S, P = _scored_test_part(seed=3, n=12 * n_pos, n_pos=n_pos)
+        intervals, _ = bootstrap_intervals(y, S, P, ["a", "b", FUSION], n_boot=300)
+        widths.append(float((intervals.f1_hi - intervals.f1_lo).mean()))
+    assert widths[1] < widths[0] / 2
+
+
+def test_bootstrap_intervals_refuse_a_test_part_of_one_class():
+    from dews.data import DewsDataError
+    from dews.evaluate import bootstrap_intervals
+
+    y, S, P = _scored_test_part()
+    with pytest.raises(DewsDataError, match="both classes"):
+        bootstrap_intervals(np.zeros_like(y), S, P, ["a", "b", FUSION])
