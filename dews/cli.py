@@ -509,7 +509,7 @@ def _plain(v):
 
 
 def _evaluate_trajectories(args, levels, names, fusion_params) -> int:
-    from .evaluate import FUSION, _md, early_ablation, early_prediction, plot_early, plot_relevance
+    from .evaluate import FUSION, _md, early_ablation, early_prediction, plot_early, plot_relevance, plot_runtime
     from .trajectory import read_trajectories
 
     try:
@@ -537,6 +537,7 @@ def _evaluate_trajectories(args, levels, names, fusion_params) -> int:
         df.to_csv(args.out / f"early_{level}.csv", index=False)
         plot_early(df, args.out / f"early_{level}.png", title=str(level))
         plot_relevance(df, args.out / f"relevance_{level}.png", title=str(level))
+        plot_runtime(df, args.out / f"runtime_{level}.png", title=str(level))
         fus = df[df.model == FUSION].set_index("window_s")
         summary[level] = {f"{w:g}": float(fus.loc[w, "f1"]) for w in fus.index}
         lines += [f"## {level}: late fusion", "",

@@ -51,6 +51,7 @@ __all__ = [
     "early_ablation",
     "plot_early",
     "plot_relevance",
+    "plot_runtime",
 ]
 
 FUSION = "late_fusion"
@@ -161,11 +162,12 @@ def bootstrap_intervals(
     the best hold-out F1 (chosen on the test part itself, as the target states it) and with
     logistic regression: the observed difference, its interval, and the share of resamples in
     which the fusion is at least as good. With six test positives one hit moves F1 by ~0.1; the
-    intervals say so in numbers.
+    intervals say so in numbers. A test part of one class gives NaN intervals and no comparison.
     """
     y = np.asarray(y).astype(int)
-    if y.min() == y.max():
-        raise DewsDataError("bootstrap intervals need both classes in the test part")
+    if y.min() == y.max():  # no positive (or no negative) to test on: nothing to bracket
+        columns = ["f1_lo", "f1_hi", "pr_auc_lo", "pr_auc_hi"]
+        return pd.DataFrame(np.nan, index=list(names), columns=columns), pd.DataFrame()
     rows = _bootstrap_rows(y, n_boot, np.random.default_rng(random_state))
     per = [_resampled_metrics(y, S[:, j], P[:, j], rows) for j in range(S.shape[1])]
     alpha = (1 - level) / 2
@@ -337,7 +339,7 @@ class Report:
         ):
             for level, df in tables.items():
                 lines += [f"## {title}: {level}", "", _md(df), ""]
-                if tables is self.holdout and level in self.comparison:
+                if tables is self.holdout and len(self.comparison.get(level, ())):
                     lines += [f"### {level}: late fusion against single models", "", _COMPARISON_NOTE, "",
                               _md(self.comparison[level]), ""]
         for level, w in self.weights.items():
@@ -375,7 +377,11 @@ class Report:
                 for c, metric in enumerate(("precision", "recall", "f1")):
                     ax = axes[r, c]
                     colors = ["tab:red" if i == FUSION else "tab:blue" for i in df.index]
-                    ax.bar(range(len(df)), df[metric].astype(float), color=colors)
+                    value = df[metric].astype(float)
+                    err = None
+                    if metric == "f1" and {"f1_lo", "f1_hi"} <= set(df.columns):  # the bootstrap interval
+                        err = np.vstack([value - df.f1_lo.astype(float), df.f1_hi.astype(float) - value])
+                    ax.bar(range(len(df)), value, color=colors, yerr=err, capsize=2)
                     ax.set_xticks(range(len(df)), df.index, rotation=70, fontsize=7)
                     ax.set_ylim(0, 1)
                     ax.set_title(f"{level}: {metric}")
@@ -570,6 +576,24 @@ def plot_relevance(df: pd.DataFrame, path: str | Path, title: str = "HTP") -> Pa
     ax.set_ylabel("relative frequency f")
     ax.set_title(f"{title}: feature relevance by category")
     ax.legend(fontsize=7, ncol=2)
+    return _save_figure(fig, Path(path))
+
+
+def plot_runtime(df: pd.DataFrame, path: str | Path, title: str = "HTP") -> Path:
+    """Figure 2.6 layout: feature extraction (left) and fused prediction (right) time per flight
+    against the observation window, in milliseconds (the seed plots seconds: ~3 s)."""
+    plt = _pyplot()
+
+    fus = df[df.model == FUSION].sort_values("window_s")
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    for ax, column, what in ((axes[0], "extract_ms", "feature extraction"),
+                             (axes[1], "predict_ms", "prediction with late fusion")):
+        ax.plot(fus.window_s, fus[column], marker="o", color="k")
+        ax.set_xscale("log")
+        ax.set_ylim(bottom=0)
+        ax.set_xlabel("observation window (s)")
+        ax.set_ylabel("ms per flight")
+        ax.set_title(f"{title}: {what}")
     return _save_figure(fig, Path(path))
 
 

@@ -115,7 +115,7 @@ def test_simulate_then_fit_from_raw_trajectories(tmp_path, capsys):
                  "--models", "logistic_regression,naive_bayes", "--out", str(report), "--format", "json"]) == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["fusion_f1"]["MTP"]["30"] >= 0
     assert (report / "early_MTP.png").is_file() and (report / "early_MTP.csv").is_file()
-    assert (report / "relevance_MTP.png").is_file()
+    assert (report / "relevance_MTP.png").is_file() and (report / "runtime_MTP.png").is_file()
     _err(["evaluate", "--trajectories", str(sim), "--city", "synthetic", "--windows", "0", "--out", str(report)],
          capsys, "positive")
     _err(["fit", "--trajectories", str(sim), "--threshold", "8", "--out", str(out)], capsys, "needs --city")

@@ -34,7 +34,7 @@ def test_evaluate_writes_markdown_csv_and_png(tmp_path):
 
 
 def test_early_prediction_on_simulated_flights(tmp_path):
-    from dews.evaluate import early_prediction, plot_early
+    from dews.evaluate import early_prediction, plot_early, plot_runtime
     from dews.simulate import simulate_flights
 
     sim = simulate_flights(80, seed=4)
@@ -44,6 +44,7 @@ def test_early_prediction_on_simulated_flights(tmp_path):
     assert (df.extract_ms > 0).all()
     assert (df.f1_lo <= df.f1).all() and (df.f1 <= df.f1_hi).all()
     assert plot_early(df, tmp_path / "early.png").stat().st_size > 1000
+    assert plot_runtime(df, tmp_path / "runtime.png").stat().st_size > 1000
 
 
 def _scored_test_part(seed=0, n=120, n_pos=9):
@@ -112,10 +113,10 @@ def test_bootstrap_intervals_shrink_with_more_test_positives():
     assert widths[1] < widths[0] / 2
 
 
-def test_bootstrap_intervals_refuse_a_test_part_of_one_class():
-    from dews.data import DewsDataError
+def test_bootstrap_intervals_of_a_test_part_of_one_class_are_missing_not_an_error():
     from dews.evaluate import bootstrap_intervals
 
     y, S, P = _scored_test_part()
-    with pytest.raises(DewsDataError, match="both classes"):
-        bootstrap_intervals(np.zeros_like(y), S, P, ["a", "b", FUSION])
+    intervals, compare = bootstrap_intervals(np.zeros_like(y), S, P, ["a", "b", FUSION])
+    assert intervals.shape == (3, 4) and intervals.isna().all().all()
+    assert compare.empty
