@@ -37,6 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from dews.city import synthetic_city  # noqa: E402
+from dews.cli import _fusion_threshold, _UserError  # noqa: E402
 from dews.config import CONFIG  # noqa: E402
 from dews.data import as_feature_matrix, feature_columns, labels  # noqa: E402
 from dews.evaluate import ablation  # noqa: E402
@@ -110,14 +111,10 @@ def main(argv: list[str] | None = None) -> int:
         seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
     except ValueError:
         parser.error(f"--seeds must be comma-separated integers, got {args.seeds!r}")
-    threshold = args.fusion_threshold
-    if threshold != "f1":
-        try:
-            threshold = float(threshold)
-        except ValueError:
-            threshold = -1.0
-        if not 0 < threshold < 1:
-            parser.error(f"--fusion-threshold must be f1 or a number in (0, 1), got {args.fusion_threshold!r}")
+    try:  # the same rule as `guardian dews evaluate --fusion-threshold`
+        threshold = _fusion_threshold(args.fusion_threshold)
+    except _UserError as exc:
+        parser.error(str(exc))
     if not seeds or args.n < 40 or args.window <= 0 or args.jobs < 1:
         parser.error("need at least one seed, --n >= 40, --window > 0 and --jobs >= 1")
     names = tuple(MODEL_NAMES)

@@ -116,14 +116,17 @@ def fit_fusion(
                                     random_state=random_state).fit(X, y)
 
 
+def holdout_predictions(fusion: LateFusionClassifier, S: np.ndarray) -> np.ndarray:
+    """The 0-1 decisions behind a hold-out table: single models at 0.5, the fusion at its threshold."""
+    return np.c_[S[:, :-1] >= 0.5, S[:, -1] >= fusion.threshold_].astype(int)
+
+
 def _scores_table(fusion: LateFusionClassifier, X: np.ndarray, y: np.ndarray) -> tuple[dict, np.ndarray]:
-    S = fusion.model_scores(X, used_only=False)
-    rows = {}
-    for j, name in enumerate(fusion.names_):
-        rows[name] = _metrics(y, S[:, j], (S[:, j] >= 0.5).astype(int))
-    fused = fusion.predict_proba(X)[:, 1]
-    rows[FUSION] = _metrics(y, fused, (fused >= fusion.threshold_).astype(int))
-    return rows, np.c_[S, fused]
+    M = fusion.model_scores(X, used_only=False)
+    S = np.c_[M, np.clip(fusion.fuse(M), 0.0, 1.0)]  # the fused column is predict_proba's
+    P = holdout_predictions(fusion, S)
+    rows = {name: _metrics(y, S[:, j], P[:, j]) for j, name in enumerate([*fusion.names_, FUSION])}
+    return rows, S
 
 
 def _bootstrap_rows(y: np.ndarray, n_boot: int, rng: np.random.Generator) -> np.ndarray:
@@ -194,11 +197,6 @@ def bootstrap_intervals(
     return intervals, pd.DataFrame(compare).T
 
 
-def holdout_predictions(fusion: LateFusionClassifier, S: np.ndarray) -> np.ndarray:
-    """The 0-1 decisions behind a hold-out table: single models at 0.5, the fusion at its threshold."""
-    return np.c_[S[:, :-1] >= 0.5, S[:, -1] >= fusion.threshold_].astype(int)
-
-
 def holdout(
     X: np.ndarray,
     y: np.ndarray,
@@ -220,6 +218,15 @@ def holdout(
     fusion = fit_fusion(X[:cut], y[:cut], names, search=search, **dict(fusion_params or {}))
     rows, S = _scores_table(fusion, X[cut:], y[cut:])
     return pd.DataFrame(rows).T, fusion, S
+
+
+def _holdout_with_intervals(
+    X: np.ndarray, y: np.ndarray, names: Sequence[str], *, search: bool, fusion_params: Mapping[str, Any] | None,
+) -> tuple[pd.DataFrame, LateFusionClassifier, np.ndarray, pd.DataFrame]:
+    """:func:`holdout` with the bootstrap intervals joined to its table, and the paired comparison."""
+    table, fusion, S = holdout(X, y, names, search=search, fusion_params=fusion_params)
+    intervals, compare = bootstrap_intervals(y[-len(S):], S, holdout_predictions(fusion, S), [*fusion.names_, FUSION])
+    return table.join(intervals), fusion, S, compare
 
 
 def pooled_oof(
@@ -479,10 +486,9 @@ def evaluate_table(
         y = labels(df[label], thr)
         if progress:
             progress(f"{name}: hold-out")
-        table, fusion, S = holdout(X, y, names, search=search, fusion_params=fusion_params)
-        intervals, report.comparison[name] = bootstrap_intervals(
-            y[-len(S):], S, holdout_predictions(fusion, S), [*fusion.names_, FUSION])
-        report.holdout[name] = table.join(intervals)
+        table, fusion, _, report.comparison[name] = _holdout_with_intervals(
+            X, y, names, search=search, fusion_params=fusion_params)
+        report.holdout[name] = table
         report.weights[name] = pd.Series(fusion.weights_, index=fusion.names_)
         report.relevance[name] = relevance(fusion, columns)
         report.runtime[name] = prediction_runtime(fusion, X)
@@ -527,9 +533,7 @@ def early_prediction(
         extract_ms = (time.perf_counter() - t0) / len(trajectories) * 1e3
         columns = feature_columns(df, exclude=["threat_score"])
         X = as_feature_matrix(df, columns)
-        table, fusion, S = holdout(X, y, names, search=search, fusion_params=fusion_params)
-        intervals, _ = bootstrap_intervals(y[-len(S):], S, holdout_predictions(fusion, S), [*fusion.names_, FUSION])
-        table = table.join(intervals)
+        table, fusion, _, _ = _holdout_with_intervals(X, y, names, search=search, fusion_params=fusion_params)
         rt = prediction_runtime(fusion, X, repeats=5)
         rel = relevance(fusion, columns).groupby("category")["f"].sum()
         for model, m in table.iterrows():

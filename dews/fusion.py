@@ -295,7 +295,11 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         return self._fused(X) - self.threshold_
 
     def _fused(self, X) -> np.ndarray:
-        S = self.model_scores(X)
+        return self.fuse(self.model_scores(X))
+
+    def fuse(self, S: np.ndarray) -> np.ndarray:
+        """``sum_i w_i M_i`` from a :meth:`model_scores` matrix (unclipped; zero-weight columns
+        are ignored, so ``used_only=False`` scores give the same sum)."""
         used = self.weights_ > 0
         return S[:, used] @ self.weights_[used]
 
