@@ -8,7 +8,9 @@ model whose schema does not match the table) prints one clear line on stderr and
 from __future__ import annotations
 
 import argparse
+import csv
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -49,6 +51,34 @@ def _threshold(text: str) -> int:
 
 
 DEFAULT_SIMULATED_FLIGHTS = 1200  # the simulated protocol (docs/dews.md)
+MAX_SEED = 2**32 - 1  # numpy's and scikit-learn's seeds are 0 .. 2**32 - 1
+
+
+def _seed(value: int, option: str = "--seed") -> int:
+    if not 0 <= value <= MAX_SEED:
+        raise _UserError(f"bad {option} {value}: use a whole number from 0 to {MAX_SEED}")
+    return value
+
+
+def _finite_or_none(value):
+    """JSON has no NaN or infinity: a non-finite number is written as null."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_none(v) for v in value]
+    return value
+
+
+def _print_json(value) -> None:
+    """Strict JSON on stdout (non-finite numbers as null, see :func:`_finite_or_none`)."""
+    print(json.dumps(_finite_or_none(value), allow_nan=False))
+
+
+def _trust_option(p) -> None:
+    p.add_argument("--trust", action="store_true",
+                   help="also read a format-1 model file (a Python pickle, which can run code): only one you wrote")
 
 
 def _fusion_threshold(text: str) -> str | float:
@@ -137,6 +167,7 @@ def _add_predict(sub) -> None:
     p.add_argument("--window", type=float, default=None, help="for --trajectories: first SECONDS only, tr(tau, j)")
     p.add_argument("--format", choices=("csv", "json"), default="csv")
     p.add_argument("--id-column", default="id", help="row identifier column (default: id; row number if absent)")
+    _trust_option(p)
     p.set_defaults(_dews=_cmd_predict)
 
 
@@ -200,6 +231,7 @@ def _add_assess(sub) -> None:
     p.add_argument("--operator", action="append", default=None, metavar="NAME:ROLE[:jammer][:interceptor]",
                    help="a responding unit (repeatable; default: police1:police:jammer:interceptor and city1:municipality)")
     p.add_argument("--over-crowd", action="store_true", help="the drone flies over a crowd (jamming forbidden)")
+    _trust_option(p)
     p.add_argument("--format", choices=("text", "json"), default="text")
     p.set_defaults(_dews=_cmd_assess)
 
@@ -220,12 +252,13 @@ def _operators(specs):
 def _cmd_assess(args) -> int:
     import numpy as np
 
+    from .data import check_feature_magnitudes
     from .features import extract
     from .persist import load_model
     from .respond import feasible_responses, threat_level
     from .trajectory import read_trajectories
 
-    model = load_model(args.model)
+    model = load_model(args.model, trust=args.trust)
     operators = _operators(args.operator)
     city = load_city(args.city)
     flights = read_trajectories(args.flight)
@@ -241,13 +274,14 @@ def _cmd_assess(args) -> int:
     norms = any(c.startswith("norm_") for c in model.features)
     for j in windows:
         f = extract(tau.restrict(j), city, norms=norms)
-        X = np.array([[f.get(c, np.nan) for c in model.features]], dtype=float)
+        X = check_feature_magnitudes(np.array([[f.get(c, np.nan) for c in model.features]], dtype=float),
+                                     model.features)
         p = float(model.estimator.predict_proba(X)[0, 1])
         rows.append({"window_s": j, "points": int(f["n_records"]), "probability": p, "level": threat_level(p)})
     final = rows[-1]["probability"]
     responses = feasible_responses(tau.drone_id, final, operators, over_crowd=args.over_crowd)
     if args.format == "json":
-        print(json.dumps({"flight": tau.flight_id, "drone": tau.drone_id, "windows": rows, "responses": responses}))
+        _print_json({"flight": tau.flight_id, "drone": tau.drone_id, "windows": rows, "responses": responses})
         return 0
     print(f"flight {tau.flight_id} (drone {tau.drone_id}, {tau.model}, {len(tau)} points, {tau.duration:.0f} s)")
     print("window_s  points  probability  level")
@@ -343,11 +377,13 @@ def _load_features(path: Path, label: str | None, time_column: str | None, exclu
 def _cmd_fit(args) -> int:
     from .data import labels
     from .evaluate import fit_fusion
-    from .persist import SavedModel, save_model
+    from .persist import SavedModel, check_writable, save_model
 
     threshold = _threshold(args.threshold)
     names = _model_list(args.models)
     fusion_params = _fusion_params(args)
+    seed = CONFIG.seed if args.seed is None else _seed(args.seed)
+    check_writable(args.out)  # before minutes of fitting
     if args.trajectories is not None:
         df, columns, X = _features_from_trajectories(args)
     else:
@@ -361,7 +397,6 @@ def _cmd_fit(args) -> int:
             f"threshold {threshold} leaves {n_pos} positive and {n_neg} negative rows; "
             "each class needs at least 3"
         )
-    seed = CONFIG.seed if args.seed is None else args.seed
     t0 = time.perf_counter()
     fusion = fit_fusion(X, y, names, search=args.search, random_state=seed, **fusion_params)
     elapsed = time.perf_counter() - t0
@@ -377,7 +412,7 @@ def _cmd_fit(args) -> int:
                "fusion_threshold": round(float(fusion.threshold_), 4), "fusion_bags": fusion_params["n_bags"],
                "fit_seconds": round(elapsed, 2)}
     if args.format == "json":
-        print(json.dumps(summary))
+        _print_json(summary)
     else:
         used = ", ".join(f"{n}={w}" for n, w in summary["weights"].items() if w > 0)
         print(f"wrote {args.out}: {len(y)} rows ({n_pos} with {args.label} >= {threshold}), "
@@ -454,6 +489,7 @@ def _cmd_simulate(args) -> int:
 
     if args.n < 10:
         raise _UserError("--n must be at least 10")
+    _seed(args.seed)
     city = load_city(args.city)
     sim = simulate_flights(args.n, city=city, seed=args.seed, median_dt=args.median_dt)
     args.out.mkdir(parents=True, exist_ok=True)
@@ -471,7 +507,7 @@ def _cmd_predict(args) -> int:
     from .data import as_feature_matrix, load_table
     from .persist import load_model
 
-    model = load_model(args.model)
+    model = load_model(args.model, trust=args.trust)
     if args.trajectories is not None:
         from .features import extract_table
         from .trajectory import read_trajectories
@@ -492,12 +528,11 @@ def _cmd_predict(args) -> int:
     pred = np.asarray(est.predict(X)).astype(int)
     ids = df[args.id_column].tolist() if args.id_column in df.columns else list(range(len(df)))
     if args.format == "json":
-        rows = [{"id": _plain(i), "probability": float(p), "predicted": int(c)} for i, p, c in zip(ids, proba, pred)]
-        print(json.dumps(rows))
-    else:
-        out = ["id,probability,predicted"]
-        out += [f"{i},{p:.6f},{c}" for i, p, c in zip(ids, proba, pred)]
-        print("\n".join(out))
+        _print_json([{"id": _plain(i), "probability": float(p), "predicted": int(c)} for i, p, c in zip(ids, proba, pred)])
+    else:  # the csv module quotes ids holding commas, quotes or line breaks
+        writer = csv.writer(sys.stdout, lineterminator="\n")
+        writer.writerow(["id", "probability", "predicted"])
+        writer.writerows([_plain(i), f"{p:.6f}", int(c)] for i, p, c in zip(ids, proba, pred))
     return 0
 
 
@@ -565,7 +600,7 @@ def _evaluate_trajectories(args, levels, names, fusion_params) -> int:
         out = {"report": str(args.out / "report.md"), "fusion_f1": _r4(summary)}
         if ablation_f1:
             out["ablation_f1"] = _r4(ablation_f1)
-        print(json.dumps(out))
+        _print_json(out)
     else:
         for level, f1 in summary.items():
             print(f"{level}: late fusion F1 by window: " + ", ".join(f"{w}s={v:.3f}" for w, v in f1.items()))
@@ -601,8 +636,8 @@ def _cmd_evaluate(args) -> int:
         for level, table in report.holdout.items()
     }
     if args.format == "json":
-        print(json.dumps({"report": str(args.out / "report.md"), "fusion_holdout": summary,
-                          "files": [str(p) for p in written]}))
+        _print_json({"report": str(args.out / "report.md"), "fusion_holdout": summary,
+                     "files": [str(p) for p in written]})
     else:
         for level, m in summary.items():
             print(f"{level}: late fusion hold-out P={m['precision']:.3f} R={m['recall']:.3f} "

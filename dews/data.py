@@ -188,6 +188,12 @@ def feature_columns(df: pd.DataFrame, exclude: Sequence[str] = ()) -> list[str]:
     return cols
 
 
+#: Largest feature magnitude accepted. The tree models compare in float32 and scikit-learn sums
+#: whole columns in float32 (its missing-value check): below 1e30, sums over a million rows stay
+#: finite, and squares and products in float64 too. Real features are below 1e5.
+MAX_FEATURE_MAGNITUDE = 1e30
+
+
 def as_feature_matrix(df: pd.DataFrame, columns: Sequence[str]) -> np.ndarray:
     """Float matrix of ``columns`` (booleans as 0/1, missing values as NaN), validated."""
     missing = [c for c in columns if c not in df.columns]
@@ -209,7 +215,17 @@ def as_feature_matrix(df: pd.DataFrame, columns: Sequence[str]) -> np.ndarray:
             raise DewsDataError(f"feature column {c!r} is not numeric (e.g. {s.dropna().iloc[0]!r})")
     if np.isinf(out).any():
         raise DewsDataError("feature table contains infinite values")
-    return out
+    return check_feature_magnitudes(out, columns)
+
+
+def check_feature_magnitudes(X: np.ndarray, columns: Sequence[str]) -> np.ndarray:
+    """``X`` itself; :class:`DewsDataError` if a value exceeds :data:`MAX_FEATURE_MAGNITUDE` (or is infinite)."""
+    too_large = np.abs(np.nan_to_num(X)) > MAX_FEATURE_MAGNITUDE
+    if too_large.any():
+        row, col = (int(i[0]) for i in np.nonzero(too_large))
+        raise DewsDataError(f"feature column {columns[col]!r} has a value beyond +-{MAX_FEATURE_MAGNITUDE:.4g} "
+                            f"(row {row + 1}: {X[row, col]:.4g}); larger values overflow the models' float32 arithmetic")
+    return X
 
 
 def labels(scores: pd.Series | np.ndarray, threshold: int) -> np.ndarray:

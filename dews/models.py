@@ -18,6 +18,8 @@ The custom transformers and estimators here (:class:`ConstantColumnRemover`,
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import io
 from numbers import Integral, Real
 from typing import Any, Callable
@@ -317,8 +319,9 @@ class WideAndDeepClassifier(ClassifierMixin, BaseEstimator):
 
     The wide part is a linear layer on the standardised inputs, the deep part an MLP with ReLU;
     their logits are summed and trained with (class-weighted) cross-entropy by full-batch Adam,
-    in float64 on one CPU thread, seeded. Pickles store the weights through ``torch.save`` and
-    restore them with ``torch.load(..., weights_only=True)``.
+    in float64 on one CPU thread, seeded. Its state (pickle, skops) holds the weights as float64
+    numpy arrays; ``torch.save`` bytes from format-1 model files are restored with
+    ``torch.load(..., weights_only=True)`` under :func:`legacy_torch_weights` only.
 
     Parameters
     ----------
@@ -447,26 +450,45 @@ class WideAndDeepClassifier(ClassifierMixin, BaseEstimator):
         return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
 
     def __getstate__(self):
+        # the weights as plain float64 arrays (model files hold no torch pickle)
         state = self.__dict__.copy()
         if "net_" in state:
-            import torch
-
-            buf = io.BytesIO()
-            torch.save(self.net_.state_dict(), buf)
-            state["net_"] = buf.getvalue()
+            state["net_"] = {name: t.detach().cpu().numpy().copy() for name, t in self.net_.state_dict().items()}
         return state
 
     def __setstate__(self, state):
-        net_bytes = state.get("net_")
+        weights = state.get("net_")
         self.__dict__.update(state)
-        if isinstance(net_bytes, bytes):
-            import torch
+        if weights is None:
+            return
+        import torch
 
-            weights = torch.load(io.BytesIO(net_bytes), weights_only=True)
-            net = self._build(self.n_features_in_, self.classes_.size)
-            net.load_state_dict(weights)
-            net.eval()
-            self.net_ = net
+        if isinstance(weights, bytes):  # format-1 model files: torch.save bytes
+            if not _LEGACY_WEIGHTS.get():
+                raise ValueError("torch-pickled weights are read only from a trusted format-1 model file")
+            weights = torch.load(io.BytesIO(weights), weights_only=True)
+        elif isinstance(weights, dict) and all(isinstance(w, np.ndarray) for w in weights.values()):
+            weights = {str(k): torch.from_numpy(np.ascontiguousarray(w, dtype=np.float64)) for k, w in weights.items()}
+        else:
+            raise ValueError("WideAndDeepClassifier weights must be a mapping of arrays")
+        net = self._build(int(self.n_features_in_), int(self.classes_.size))
+        net.load_state_dict(weights)  # refuses missing, extra or mis-shaped weights
+        net.eval()
+        self.net_ = net
+
+
+_LEGACY_WEIGHTS = contextvars.ContextVar("dews_legacy_torch_weights", default=False)
+
+
+@contextlib.contextmanager
+def legacy_torch_weights():
+    """Within: a :class:`WideAndDeepClassifier` may restore ``torch.save`` bytes (with
+    ``torch.load(..., weights_only=True)``). Only the trusted format-1 reader enters it."""
+    token = _LEGACY_WEIGHTS.set(True)
+    try:
+        yield
+    finally:
+        _LEGACY_WEIGHTS.reset(token)
 
 
 # --------------------------------------------------------------------------- fast ensembles

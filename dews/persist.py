@@ -1,14 +1,22 @@
 """DEWS model files: a fitted late fusion plus its feature schema and versions.
 
-Layout: the magic line ``GUARDIAN-DEWS-MODEL``, a 4-byte big-endian header length, a UTF-8 JSON
-header (format version, feature schema, label, threshold, library versions, SHA-256 of the
-payload), then the pickled estimator. The header is read and checked *before* anything is
-unpickled; a file without the magic line or with a wrong checksum is refused. A plain unpickler
-calls whatever the file names, so the payload is read by :class:`_ModelUnpickler`, which
-resolves only the classes a DEWS model is made of (scikit-learn's and dews's) and the handful of
-numpy/scikit-learn reconstructors their pickles use; anything else (``os.system``,
-``builtins.eval``, ...) is refused before it is called. The torch weights inside the
-wide-and-deep model are restored with ``torch.load(..., weights_only=True)``.
+Layout (format 2): the magic line ``GUARDIAN-DEWS-MODEL``, a 4-byte big-endian header length, a
+UTF-8 JSON header (format version, feature schema, label, threshold, library versions, SHA-256),
+then the estimator in the `skops <https://skops.readthedocs.io>`_ format (a zip of JSON and
+``.npy`` arrays). skops cannot name a function: every object is rebuilt from its class name and
+its attributes, and a class is built only when its exact name is in :data:`TRUSTED_TYPES` (the
+classes a DEWS model is made of) or in skops' own list of safe scikit-learn/numpy types. The
+header and the arrays are checked before anything is built.
+
+The SHA-256 covers the header (canonical JSON without the ``sha256`` key) and the payload, so a
+flipped bit or a reordered ``features`` list is seen. It detects **corruption, not tampering**:
+whoever writes a file can write its checksum too. Safety against a hostile file comes from the
+format, not from the checksum.
+
+Format 1 files (the estimator as a Python pickle) can run code while they are read; they are
+read only with ``load_model(path, trust=True)`` (``--trust`` on the command line), and then
+still through :class:`_ModelUnpickler`, which resolves only classes defined in scikit-learn or
+dews and a handful of numpy reconstructors.
 """
 
 from __future__ import annotations
@@ -16,53 +24,49 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import os
 import pickle
 import struct
+import tempfile
+import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-__all__ = ["MODEL_FORMAT_VERSION", "ModelFileError", "SavedModel", "save_model", "load_model"]
+__all__ = ["MODEL_FORMAT_VERSION", "TRUSTED_TYPES", "ModelFileError", "SavedModel", "check_writable",
+           "save_model", "load_model", "read_header"]
 
 MAGIC = b"GUARDIAN-DEWS-MODEL\n"
-MODEL_FORMAT_VERSION = 1
+MODEL_FORMAT_VERSION = 2
+PICKLE_FORMAT_VERSION = 1  # read only with trust=True
+_LENGTH = struct.Struct(">I")
+
+#: The classes, besides skops' default safe types, that a DEWS model file may contain.
+TRUSTED_TYPES = frozenset({
+    "dews.fusion.LateFusionClassifier",
+    "dews.models.ConstantColumnRemover",
+    "dews.models.CorrelationFilter",
+    "dews.models.MutualInfoSelector",
+    "dews.models.RebalancedClassifier",
+    "dews.models.WideAndDeepClassifier",
+    "dews.models.FastRandomForestClassifier",
+    "dews.models.FastExtraTreesClassifier",
+    "dews.models.FastAdaBoostClassifier",
+    "numpy.dtype",
+    "sklearn.calibration._CalibratedClassifier",
+    "sklearn.calibration._SigmoidCalibration",
+    "sklearn.metrics._dist_metrics.EuclideanDistance64",
+    "sklearn.neighbors._kd_tree.KDTree",
+    "sklearn.neighbors._ball_tree.BallTree",
+    "sklearn.tree._tree.Tree",
+})
 
 
 class ModelFileError(ValueError):
-    """A model file that cannot be used (not ours, corrupt, other version, wrong schema)."""
+    """A model file that cannot be used (not ours, corrupt, other version, wrong schema, unsafe).
 
-
-# Functions (not classes) that numpy's and scikit-learn's pickles call to rebuild objects.
-_RECONSTRUCTORS = {
-    *((core, name) for core in ("numpy._core.multiarray", "numpy.core.multiarray")
-      for name in ("_reconstruct", "scalar")),
-    ("numpy._core.numeric", "_frombuffer"), ("numpy.core.numeric", "_frombuffer"),
-    *(("numpy.random._pickle", name) for name in ("__bit_generator_ctor", "__randomstate_ctor",
-                                                   "__generator_ctor")),
-    *((module, "newObj") for module in ("sklearn.metrics._dist_metrics", "sklearn.neighbors._kd_tree",
-                                        "sklearn.neighbors._ball_tree")),
-    ("copyreg", "_reconstructor"),
-}
-_NUMPY_CLASSES = {("numpy", "ndarray"), ("numpy", "dtype"), ("numpy.random._mt19937", "MT19937"),
-                  ("numpy.random._pcg64", "PCG64"), ("numpy.random._generator", "Generator"),
-                  ("numpy.random.mtrand", "RandomState")}
-_BUILTINS = {"set", "frozenset", "slice", "complex", "bytearray", "object"}
-_MODEL_PACKAGES = ("sklearn", "dews")
-_NOT_MODEL_PARTS = ("sklearn.utils._testing", "sklearn.externals")
-
-
-class _ModelUnpickler(pickle.Unpickler):
-    """Resolves only what a DEWS model is made of (see the module docstring)."""
-
-    def find_class(self, module: str, name: str) -> Any:
-        if (module, name) in _RECONSTRUCTORS or (module, name) in _NUMPY_CLASSES or \
-                (module == "builtins" and name in _BUILTINS):
-            return super().find_class(module, name)
-        if module.split(".")[0] in _MODEL_PACKAGES and not module.startswith(_NOT_MODEL_PARTS):
-            found = super().find_class(module, name)
-            if isinstance(found, type):  # a class: calling it builds an object, runs nothing else
-                return found
-        raise pickle.UnpicklingError(f"{module}.{name} is not part of a DEWS model")
+    The only exception :func:`load_model` and :func:`read_header` raise for a bad file.
+    """
 
 
 @dataclass
@@ -91,10 +95,12 @@ class SavedModel:
 def _versions() -> dict[str, str]:
     import numpy
     import sklearn
+    import skops
 
     from . import __version__
 
-    out = {"dews": __version__, "scikit-learn": sklearn.__version__, "numpy": numpy.__version__}
+    out = {"dews": __version__, "scikit-learn": sklearn.__version__, "numpy": numpy.__version__,
+           "skops": skops.__version__}
     try:
         import torch
 
@@ -104,60 +110,270 @@ def _versions() -> dict[str, str]:
     return out
 
 
+def _canonical(header: dict[str, Any]) -> bytes:
+    """The header as the checksum sees it: sorted keys, no whitespace, no ``sha256``."""
+    body = {k: v for k, v in header.items() if k != "sha256"}
+    return json.dumps(body, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
+
+
+def _checksum(header: dict[str, Any], payload: bytes) -> str:
+    digest = hashlib.sha256(_canonical(header))
+    digest.update(payload)
+    return digest.hexdigest()
+
+
+# --------------------------------------------------------------------------- writing
+
+
+def check_writable(path: str | Path) -> Path:
+    """Raise :class:`ModelFileError` unless a model file can be written at ``path``.
+
+    Called before a fit, so that minutes of training are not lost to a bad ``--out``.
+    """
+    p = Path(path)
+    if p.is_dir():
+        raise ModelFileError(f"cannot write the model to {p}: it is a folder")
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=p.parent):
+            pass
+    except OSError as exc:
+        raise ModelFileError(f"cannot write the model to {p}: {exc.strerror or exc}") from None
+    return p
+
+
+def _write_atomically(p: Path, data: bytes) -> None:
+    """Write to a temporary file beside ``p``, then rename: a reader never sees half a file."""
+    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, p)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
 def save_model(model: SavedModel, path: str | Path) -> Path:
-    payload = pickle.dumps(model.estimator, protocol=pickle.HIGHEST_PROTOCOL)
+    """Write ``model`` in format 2 (skops payload), atomically; :class:`ModelFileError` if it cannot."""
+    import skops.io as sio
+
+    payload = sio.dumps(model.estimator, compression=zipfile.ZIP_DEFLATED)
     header = {
         "format_version": MODEL_FORMAT_VERSION,
-        "features": list(model.features),
-        "label": model.label,
+        "payload_format": "skops",
+        "features": [str(c) for c in model.features],
+        "label": str(model.label),
         "threshold": int(model.threshold),
         "time_column": model.time_column,
         "meta": model.meta,
         "versions": _versions(),
-        "payload_sha256": hashlib.sha256(payload).hexdigest(),
     }
-    raw = json.dumps(header).encode()
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    p.write_bytes(MAGIC + struct.pack(">I", len(raw)) + raw + payload)
+    try:
+        header["sha256"] = _checksum(header, payload)
+    except ValueError as exc:  # NaN or infinity in meta: not JSON
+        raise ModelFileError(f"model metadata is not valid JSON: {exc}") from None
+    raw = json.dumps(header, allow_nan=False).encode()
+    p = check_writable(path)
+    try:
+        _write_atomically(p, MAGIC + _LENGTH.pack(len(raw)) + raw + payload)
+    except OSError as exc:
+        raise ModelFileError(f"cannot write the model to {p}: {exc.strerror or exc}") from None
     return p
 
 
-def read_header(path: str | Path) -> tuple[dict[str, Any], bytes]:
-    p = Path(path)
-    if not p.is_file():
-        raise ModelFileError(f"model file {p} does not exist")
-    data = p.read_bytes()
-    if not data.startswith(MAGIC) or len(data) < len(MAGIC) + 4:
-        raise ModelFileError(f"{p} is not a DEWS model file (written by `guardian dews fit`)")
-    (n,) = struct.unpack(">I", data[len(MAGIC): len(MAGIC) + 4])
-    start = len(MAGIC) + 4
+# --------------------------------------------------------------------------- reading
+
+
+def _refuse_constant(name: str):
+    raise ValueError(f"{name} is not JSON")
+
+
+def _parse_header(raw: bytes, p: Path) -> dict[str, Any]:
     try:
-        header = json.loads(data[start: start + n].decode())
-    except (UnicodeDecodeError, json.JSONDecodeError):
+        header = json.loads(raw.decode("utf-8"), parse_constant=_refuse_constant)
+    except (UnicodeDecodeError, ValueError, RecursionError):
         raise ModelFileError(f"{p}: corrupt model header") from None
-    if not isinstance(header, dict) or header.get("format_version") != MODEL_FORMAT_VERSION:
-        raise ModelFileError(
-            f"{p}: model format version {header.get('format_version') if isinstance(header, dict) else '?'} "
-            f"is not supported (this DEWS reads version {MODEL_FORMAT_VERSION}); refit the model"
-        )
-    for key, typ in (("features", list), ("label", str), ("threshold", int), ("payload_sha256", str)):
-        if not isinstance(header.get(key), typ):
-            raise ModelFileError(f"{p}: model header lacks a valid {key!r}")
-    payload = data[start + n:]
-    if hashlib.sha256(payload).hexdigest() != header["payload_sha256"]:
-        raise ModelFileError(f"{p}: model payload is corrupt (checksum mismatch)")
+    if not isinstance(header, dict):
+        raise ModelFileError(f"{p}: corrupt model header (not a JSON object)")
+    return header
+
+
+def _check_version(header: dict[str, Any], p: Path) -> int:
+    version = header.get("format_version")
+    if type(version) is not int or version not in (PICKLE_FORMAT_VERSION, MODEL_FORMAT_VERSION):
+        shown = version if type(version) is int else "?"
+        raise ModelFileError(f"{p}: model format version {shown} is not supported (this DEWS reads version "
+                             f"{MODEL_FORMAT_VERSION}, and version {PICKLE_FORMAT_VERSION} with --trust); refit the model")
+    return version
+
+
+def _is_optional_str(v) -> bool:
+    return v is None or isinstance(v, str)
+
+
+_FIELD_RULES = (
+    ("features", "a list of distinct column names",
+     lambda v: isinstance(v, list) and all(isinstance(c, str) for c in v) and len(set(v)) == len(v)),
+    ("label", "a string", lambda v: isinstance(v, str)),
+    ("threshold", "a whole number", lambda v: type(v) is int),
+    ("time_column", "a string or null", _is_optional_str),
+    ("meta", "an object", lambda v: v is None or isinstance(v, dict)),
+    ("versions", "an object", lambda v: v is None or isinstance(v, dict)),
+)
+
+
+def _check_fields(header: dict[str, Any], version: int, p: Path) -> None:
+    digest_key = "payload_sha256" if version == PICKLE_FORMAT_VERSION else "sha256"
+    if not isinstance(header.get(digest_key), str):
+        raise ModelFileError(f"{p}: model header lacks a valid {digest_key!r} (a string)")
+    if version == MODEL_FORMAT_VERSION and header.get("payload_format") != "skops":
+        raise ModelFileError(f"{p}: model header's 'payload_format' must be \"skops\"")
+    for key, what, ok in _FIELD_RULES:
+        required = key in ("features", "label", "threshold")
+        if (required or key in header) and not ok(header.get(key)):
+            raise ModelFileError(f"{p}: model header's {key!r} must be {what}")
+
+
+def _split_file(data: bytes, p: Path) -> tuple[bytes, bytes]:
+    start = len(MAGIC) + _LENGTH.size
+    if not data.startswith(MAGIC) or len(data) < start:
+        raise ModelFileError(f"{p} is not a DEWS model file (written by `guardian dews fit`)")
+    (n,) = _LENGTH.unpack(data[len(MAGIC): start])
+    if n > len(data) - start:
+        raise ModelFileError(f"{p}: corrupt model header (truncated file)")
+    return data[start: start + n], data[start + n:]
+
+
+def _read_bytes(path: str | Path) -> tuple[bytes, Path]:
+    p = Path(path)
+    try:
+        if not p.is_file():
+            raise ModelFileError(f"model file {p} does not exist (or is not a file)")
+        return p.read_bytes(), p
+    except OSError as exc:
+        raise ModelFileError(f"cannot read model file {p}: {exc.strerror or exc}") from None
+    except ValueError:  # an embedded NUL in the name
+        raise ModelFileError(f"bad model file name {str(p)!r}") from None
+
+
+def read_header(path: str | Path) -> tuple[dict[str, Any], bytes]:
+    """The validated header and the raw payload of a model file (nothing is built yet)."""
+    data, p = _read_bytes(path)
+    raw, payload = _split_file(data, p)
+    header = _parse_header(raw, p)
+    version = _check_version(header, p)
+    _check_fields(header, version, p)
+    if version == PICKLE_FORMAT_VERSION:
+        ok = hashlib.sha256(payload).hexdigest() == header["payload_sha256"]
+    else:
+        ok = _checksum(header, payload) == header["sha256"]
+    if not ok:
+        raise ModelFileError(f"{p}: model file is corrupt (checksum mismatch)")
     return header, payload
 
 
-def load_model(path: str | Path) -> SavedModel:
-    """Read a model file written by :func:`save_model` (validated before unpickling)."""
-    header, payload = read_header(path)
+def _load_skops(payload: bytes, p: Path) -> Any:
+    import skops.io as sio
+
     try:
-        estimator = _ModelUnpickler(io.BytesIO(payload)).load()
+        found = sio.get_untrusted_types(data=payload)
+    except Exception as exc:  # not a zip, bad schema, ...: whatever skops finds wrong
+        raise ModelFileError(f"{p}: corrupt model payload ({type(exc).__name__})") from None
+    unsafe = sorted(set(found) - TRUSTED_TYPES)
+    if unsafe:
+        shown = ", ".join(unsafe[:5]) + (", ..." if len(unsafe) > 5 else "")
+        raise ModelFileError(f"{p}: the model names types that are not part of a DEWS model: {shown}")
+    try:
+        return sio.loads(payload, trusted=sorted(TRUSTED_TYPES))
     except Exception as exc:
-        raise ModelFileError(f"{path}: cannot restore the model ({type(exc).__name__}: {exc})") from None
+        raise ModelFileError(f"{p}: cannot restore the model ({type(exc).__name__}: {exc})"[:500]) from None
+
+
+def _load_trusted_pickle(payload: bytes, p: Path) -> Any:
+    from .models import legacy_torch_weights
+
+    try:
+        with legacy_torch_weights():
+            return _ModelUnpickler(io.BytesIO(payload)).load()
+    except Exception as exc:
+        raise ModelFileError(f"{p}: cannot restore the model ({type(exc).__name__}: {exc})"[:500]) from None
+
+
+def _check_estimator(estimator: Any, header: dict[str, Any], p: Path) -> None:
+    if not (hasattr(estimator, "predict_proba") and hasattr(estimator, "predict")):
+        raise ModelFileError(f"{p}: the model is not a classifier ({type(estimator).__name__})")
+    width = getattr(estimator, "n_features_in_", None)
+    if width is not None and width != len(header["features"]):
+        raise ModelFileError(f"{p}: the model takes {width} features but its header lists {len(header['features'])}")
+
+
+def load_model(path: str | Path, *, trust: bool = False) -> SavedModel:
+    """Read a model file written by :func:`save_model`.
+
+    Every problem is a :class:`ModelFileError`. A format-1 (pickle) file is refused unless
+    ``trust=True``: pickle can run code, so only read one you wrote yourself.
+    """
+    header, payload = read_header(path)
+    p = Path(path)
+    if header["format_version"] == PICKLE_FORMAT_VERSION:
+        if not trust:
+            raise ModelFileError(
+                f"{p} is a format-1 model file (a Python pickle, which can run code when it is read); "
+                "refit it with `guardian dews fit`, or, only if you wrote it yourself, read it with --trust")
+        estimator = _load_trusted_pickle(payload, p)
+    else:
+        estimator = _load_skops(payload, p)
+    _check_estimator(estimator, header, p)
     meta = dict(header.get("meta") or {})
-    meta["versions"] = header.get("versions", {})
+    meta["versions"] = header.get("versions") or {}
     return SavedModel(estimator, header["features"], header["label"], header["threshold"],
                       header.get("time_column"), meta)
+
+
+# --------------------------------------------------------------------------- format 1 (pickle, --trust)
+
+# Functions (not classes) that numpy's and scikit-learn's pickles call to rebuild objects.
+_RECONSTRUCTORS = {
+    *((core, name) for core in ("numpy._core.multiarray", "numpy.core.multiarray")
+      for name in ("_reconstruct", "scalar")),
+    ("numpy._core.numeric", "_frombuffer"), ("numpy.core.numeric", "_frombuffer"),
+    *(("numpy.random._pickle", name) for name in ("__bit_generator_ctor", "__randomstate_ctor",
+                                                   "__generator_ctor")),
+    *((module, "newObj") for module in ("sklearn.metrics._dist_metrics", "sklearn.neighbors._kd_tree",
+                                        "sklearn.neighbors._ball_tree")),
+    ("copyreg", "_reconstructor"),
+}
+_NUMPY_CLASSES = {("numpy", "ndarray"), ("numpy", "dtype"), ("numpy.random._mt19937", "MT19937"),
+                  ("numpy.random._pcg64", "PCG64"), ("numpy.random._generator", "Generator"),
+                  ("numpy.random.mtrand", "RandomState")}
+_BUILTINS = {"set", "frozenset", "slice", "complex", "bytearray", "object"}
+_MODEL_PACKAGES = ("sklearn", "dews")
+_NOT_MODEL_PARTS = ("sklearn.utils._testing", "sklearn.externals")
+
+
+def _defined_in_model_package(found: Any) -> bool:
+    # a class *defined* there, not one re-exported (operator.itemgetter in sklearn.utils.discovery)
+    home = getattr(found, "__module__", None) or ""
+    return isinstance(found, type) and home.split(".")[0] in _MODEL_PACKAGES and not home.startswith(_NOT_MODEL_PARTS)
+
+
+class _ModelUnpickler(pickle.Unpickler):
+    """Defence in depth for ``trust=True``: resolves only what a DEWS model is made of.
+
+    It is not a sandbox (pickle never is); it refuses the known ways out: dotted names
+    (protocol 4's ``dews.models`` + ``io.FileIO``) and classes merely imported by a
+    scikit-learn module (``operator.itemgetter`` through ``sklearn.utils.discovery``).
+    """
+
+    def find_class(self, module: str, name: str) -> Any:
+        if (module, name) in _RECONSTRUCTORS or (module, name) in _NUMPY_CLASSES or \
+                (module == "builtins" and name in _BUILTINS):
+            return super().find_class(module, name)
+        if "." not in name and module.split(".")[0] in _MODEL_PACKAGES and not module.startswith(_NOT_MODEL_PARTS):
+            found = super().find_class(module, name)
+            if _defined_in_model_package(found):  # a class: calling it builds an object, runs nothing else
+                return found
+        raise pickle.UnpicklingError(f"{module}.{name} is not part of a DEWS model")

@@ -29,6 +29,11 @@ _ALIASES = {
 }
 
 
+#: Bound on |t| (s) and |alt| (m) of a trajectory point: far beyond any flight, and small enough
+#: that the features' differences, squares and sums of them stay finite (no overflow).
+MAX_TIME_OR_ALTITUDE = 1e12
+
+
 @dataclass(frozen=True)
 class Trajectory:
     """One flight. ``t`` is seconds since the flight's first point (non-decreasing).
@@ -54,6 +59,9 @@ class Trajectory:
             raise DewsDataError("trajectory arrays t, lat, lon, alt must be 1-D and of equal length")
         if any(np.isnan(a).any() for a in arrays):
             raise DewsDataError("trajectory has missing coordinates or times")
+        if any((np.abs(a) > MAX_TIME_OR_ALTITUDE).any() for a in (arrays[0], arrays[3])):
+            raise DewsDataError(f"trajectory times and altitudes must be finite and within +-{MAX_TIME_OR_ALTITUDE:g} "
+                                "(seconds, metres)")
         if n[0] and (np.abs(arrays[1]).max() > 90 or np.abs(arrays[2]).max() > 180):
             raise DewsDataError("latitude must be within [-90, 90] and longitude within [-180, 180]")
         if n[0] > 1 and np.any(np.diff(arrays[0]) < 0):

@@ -36,7 +36,7 @@ def test_other_format_versions_are_refused_before_unpickling(tmp_path):
 
 
 def test_a_model_file_cannot_run_code(tmp_path):
-    """A payload naming os.system (with a valid header and checksum) is refused unrun."""
+    """A format-1 payload naming os.system (valid header and checksum) is refused unrun, trusted or not."""
     import hashlib
     import os
     import pickle
@@ -52,6 +52,8 @@ def test_a_model_file_cannot_run_code(tmp_path):
                          "payload_sha256": hashlib.sha256(payload).hexdigest()}).encode()
     p = tmp_path / "evil.dews"
     p.write_bytes(MAGIC + struct.pack(">I", len(header)) + header + payload)
-    with pytest.raises(ModelFileError, match="system is not part of a DEWS model"):
+    with pytest.raises(ModelFileError, match="format-1 model file .* --trust"):
         load_model(p)
+    with pytest.raises(ModelFileError, match="system is not part of a DEWS model"):
+        load_model(p, trust=True)
     assert not marker.exists()
