@@ -289,7 +289,12 @@ def _load_skops(payload: bytes, p: Path) -> Any:
     try:
         return sio.loads(payload, trusted=sorted(TRUSTED_TYPES))
     except Exception as exc:
-        raise ModelFileError(f"{p}: cannot restore the model ({type(exc).__name__}: {exc})"[:500]) from None
+        raise ModelFileError(_cannot_restore(p, exc)) from None
+
+
+def _cannot_restore(p: Path, exc: Exception) -> str:
+    """One line, of bounded length, whatever the library's message holds."""
+    return " ".join(f"{p}: cannot restore the model ({type(exc).__name__}: {exc})".split())[:500]
 
 
 def _load_trusted_pickle(payload: bytes, p: Path) -> Any:
@@ -299,7 +304,7 @@ def _load_trusted_pickle(payload: bytes, p: Path) -> Any:
         with legacy_torch_weights():
             return _ModelUnpickler(io.BytesIO(payload)).load()
     except Exception as exc:
-        raise ModelFileError(f"{p}: cannot restore the model ({type(exc).__name__}: {exc})"[:500]) from None
+        raise ModelFileError(_cannot_restore(p, exc)) from None
 
 
 def _check_estimator(estimator: Any, header: dict[str, Any], p: Path) -> None:

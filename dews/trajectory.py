@@ -127,6 +127,8 @@ def _from_frame(df: pd.DataFrame, source: str) -> list[Trajectory]:
                 raise DewsDataError(f"{source}: flight {fid}: {int(ts.isna().sum())} unparsable timestamps")
             start = ts.min()
             t = (ts - start).dt.total_seconds().to_numpy()
+        if np.isinf(t).any():  # before the shift to the first time: inf - inf would read as missing
+            raise DewsDataError(f"{source}: flight {fid}: trajectory times must be finite")
         order = np.argsort(t, kind="stable")
         t = t[order] - t[order][0]
         vals = {k: pd.to_numeric(g[c], errors="coerce").to_numpy(dtype=float)[order]
