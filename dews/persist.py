@@ -277,19 +277,92 @@ def read_header(path: str | Path) -> tuple[dict[str, Any], bytes]:
 
 def _load_skops(payload: bytes, p: Path) -> Any:
     import skops.io as sio
+    from skops.io.exceptions import UntrustedTypesFoundException
 
     try:
-        found = sio.get_untrusted_types(data=payload)
-    except Exception as exc:  # not a zip, bad schema, ...: whatever skops finds wrong
-        raise ModelFileError(f"{p}: corrupt model payload ({type(exc).__name__})") from None
-    unsafe = sorted(set(found) - TRUSTED_TYPES)
-    if unsafe:
+        # skops audits the whole tree against the trusted list before it builds anything
+        # (the check get_untrusted_types makes, without parsing the payload twice)
+        estimator = sio.loads(payload, trusted=sorted(TRUSTED_TYPES))
+        _check_compiled_parts(estimator)
+        return estimator
+    except UntrustedTypesFoundException as exc:
+        unsafe = sorted(exc.args[0]) if exc.args and isinstance(exc.args[0], (set, list)) else [str(exc)]
         shown = ", ".join(unsafe[:5]) + (", ..." if len(unsafe) > 5 else "")
-        raise ModelFileError(f"{p}: the model names types that are not part of a DEWS model: {shown}")
-    try:
-        return sio.loads(payload, trusted=sorted(TRUSTED_TYPES))
+        raise ModelFileError(f"{p}: the model names types that are not part of a DEWS model: {shown}") from None
+    except (zipfile.BadZipFile, KeyError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ModelFileError(f"{p}: corrupt model payload ({type(exc).__name__})") from None
     except Exception as exc:
         raise ModelFileError(_cannot_restore(p, exc)) from None
+
+
+def _parts(obj: Any, seen: set[int]):
+    """Every scikit-learn/dews object reachable from ``obj`` (through attributes and containers)."""
+    import numpy as np
+
+    if id(obj) in seen:
+        return
+    seen.add(id(obj))
+    if isinstance(obj, (list, tuple)):
+        items = obj
+    elif isinstance(obj, dict):
+        items = obj.values()
+    elif isinstance(obj, np.ndarray):
+        items = obj.ravel().tolist() if obj.dtype == object else ()
+    elif type(obj).__module__.split(".")[0] in _MODEL_PACKAGES and hasattr(obj, "__dict__"):
+        yield obj
+        items = vars(obj).values()
+    else:
+        items = ()
+    for item in items:
+        yield from _parts(item, seen)
+
+
+def _check_compiled_parts(estimator: Any) -> None:
+    """Make the compiled (unchecked) code safe to run on what skops rebuilt from the file.
+
+    scikit-learn's tree walker and neighbour search index arrays without bounds checks, so a
+    crafted file with node indices out of range could read outside memory (skops does not trust
+    ``Tree`` by default for this reason). Every tree's children must lie inside it and after
+    their parent (no cycles), its features inside the estimator's inputs; k-d and ball trees are
+    rebuilt from the training points they index (the same build gives the same tree).
+    """
+    from sklearn.neighbors._base import NeighborsBase
+    from sklearn.tree._tree import Tree
+
+    for part in _parts(estimator, set()):
+        tree = vars(part).get("tree_")
+        if isinstance(tree, Tree):
+            _check_tree(tree, part)
+        if isinstance(part, NeighborsBase) and vars(part).get("_tree") is not None:
+            _rebuild_neighbour_index(part)
+
+
+def _check_tree(tree: Any, owner: Any) -> None:
+    import numpy as np
+
+    n = int(tree.node_count)
+    left, right, feature = (np.asarray(a) for a in (tree.children_left, tree.children_right, tree.feature))
+    node = np.arange(n)
+    leaf = left == -1
+    width = int(getattr(owner, "n_features_in_", -1))
+    inner = ~leaf
+    ok = (n >= 1 and left.shape == right.shape == feature.shape == (n,) and np.array_equal(leaf, right == -1)
+          and bool(np.all((left[inner] > node[inner]) & (left[inner] < n)))
+          and bool(np.all((right[inner] > node[inner]) & (right[inner] < n)))
+          and int(tree.n_features) == width and bool(np.all((feature[inner] >= 0) & (feature[inner] < width))))
+    if not ok:
+        raise ValueError(f"inconsistent decision tree in {type(owner).__name__}")
+
+
+def _rebuild_neighbour_index(knn: Any) -> None:
+    import numpy as np
+
+    points = knn._fit_X
+    if not (isinstance(points, np.ndarray) and points.ndim == 2 and points.dtype == np.float64
+            and points.shape[1] == knn.n_features_in_ and np.isfinite(points).all()):
+        raise ValueError(f"inconsistent training points in {type(knn).__name__}")
+    index = type(knn._tree)
+    knn._tree = index(points, knn.leaf_size, metric=knn.effective_metric_, **(knn.effective_metric_params_ or {}))
 
 
 def _cannot_restore(p: Path, exc: Exception) -> str:

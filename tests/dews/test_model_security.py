@@ -274,3 +274,58 @@ def test_a_header_that_lists_other_features_than_the_model_takes_is_refused(smal
 
     with pytest.raises(ModelFileError, match="takes 3 features but its header lists 2"):
         load_model(_rewrite_header(path, tmp_path / "w.dews", two_features))
+
+
+# ----------------------------------------------------------------------------- compiled parts
+
+
+def _tree_pipeline_with(edit):
+    """A fitted decision-tree pipeline whose tree's node array was edited by ``edit(nodes)``."""
+    from sklearn.tree._tree import Tree
+
+    rng = np.random.default_rng(5)
+    X = rng.normal(size=(80, 3))
+    pipe = make_model("decision_tree", k=3).fit(X, (X[:, 0] * X[:, 1] > 0).astype(int))
+    tree = pipe[-1].tree_
+    state = tree.__getstate__()
+    state["nodes"] = state["nodes"].copy()
+    edit(state["nodes"])
+    bad = Tree(tree.n_features, tree.n_classes, tree.n_outputs)
+    bad.__setstate__(state)
+    pipe[-1].tree_ = bad
+    return pipe
+
+
+@pytest.mark.parametrize("name,edit", [
+    ("child out of range", lambda nodes: nodes["left_child"].__setitem__(0, 10**6)),
+    ("cycle", lambda nodes: nodes["right_child"].__setitem__(0, 0)),
+    ("feature out of range", lambda nodes: nodes["feature"].__setitem__(0, 7)),
+])
+def test_trees_whose_node_indices_would_read_outside_memory_are_refused(tmp_path, name, edit):
+    """scikit-learn walks trees without bounds checks; skops does not trust Tree by default for
+    that reason, so the reader checks every tree it rebuilds."""
+    path = save_model(SavedModel(_tree_pipeline_with(edit), ["a", "b", "c"], "s", 8), tmp_path / "t.dews")
+    with pytest.raises(ModelFileError, match="inconsistent decision tree"):
+        load_model(path)
+
+
+def test_neighbour_indices_are_rebuilt_from_the_training_points(tmp_path):
+    """A k-d tree whose point indices lie outside the training points (as a crafted file could
+    hold) is not used: the reader rebuilds the index, and predictions are the fitted model's."""
+    from sklearn.neighbors import KDTree
+
+    rng = np.random.default_rng(6)
+    X = rng.normal(size=(70, 3))
+    pipe = make_model("knn", k=3).fit(X, (X[:, 0] > 0).astype(int))
+    expected = pipe.predict_proba(X)
+    knn = pipe[-1].estimator_
+    assert knn._fit_method == "kd_tree"
+    state = list(knn._tree.__getstate__())
+    state[1] = np.full_like(state[1], 10**9)  # idx_array: every index out of range
+    forged = KDTree.__new__(KDTree)
+    forged.__setstate__(tuple(state))
+    knn._tree = forged
+    path = save_model(SavedModel(pipe, ["a", "b", "c"], "s", 8), tmp_path / "k.dews")
+    back = load_model(path).estimator
+    assert int(np.asarray(back[-1].estimator_._tree.get_arrays()[1]).max()) < len(knn._fit_X)
+    np.testing.assert_array_equal(back.predict_proba(X), expected)

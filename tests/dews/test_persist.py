@@ -57,3 +57,32 @@ def test_a_model_file_cannot_run_code(tmp_path):
     with pytest.raises(ModelFileError, match="system is not part of a DEWS model"):
         load_model(p, trust=True)
     assert not marker.exists()
+
+
+def test_writes_are_atomic_renames_and_leave_no_temporary_files(tmp_path):
+    """save_model writes a temporary file beside the target and renames it over the target:
+    a reader sees the old file or the new one, never half of one (a new inode, not a rewrite)."""
+    import os
+
+    rng = np.random.default_rng(3)
+    X = rng.normal(size=(40, 3))
+    pipe = make_model("naive_bayes", k=2).fit(X, (X[:, 0] > 0).astype(int))
+    target = tmp_path / "m.dews"
+    save_model(SavedModel(pipe, ["a", "b", "c"], "s", 8), target)
+    first = os.stat(target).st_ino
+    keep_open = target.open("rb")  # a reader holding the old file keeps reading the old bytes
+    old_bytes = target.read_bytes()
+    save_model(SavedModel(pipe, ["a", "b", "c"], "s", 3), target)
+    assert os.stat(target).st_ino != first and keep_open.read() == old_bytes
+    keep_open.close()
+    assert load_model(target).threshold == 3
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.dews"]
+
+
+def test_metadata_that_is_not_json_is_refused_before_writing(tmp_path):
+    rng = np.random.default_rng(4)
+    X = rng.normal(size=(40, 3))
+    pipe = make_model("naive_bayes", k=2).fit(X, (X[:, 0] > 0).astype(int))
+    with pytest.raises(ModelFileError, match="not valid JSON"):
+        save_model(SavedModel(pipe, ["a", "b", "c"], "s", 8, meta={"f1": float("nan")}), tmp_path / "m.dews")
+    assert not any(tmp_path.iterdir())
