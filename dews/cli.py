@@ -76,6 +76,17 @@ def _print_json(value) -> None:
     print(json.dumps(_finite_or_none(value), allow_nan=False))
 
 
+def _output_folder(path: Path) -> Path:
+    """Create the output folder before any work; a file in its place or no permission: exit 2."""
+    if path.exists() and not path.is_dir():
+        raise _UserError(f"--out {path} is a file, not a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise _UserError(f"cannot create the folder {path}: {exc.strerror or exc}") from None
+    return path
+
+
 def _trust_option(p) -> None:
     p.add_argument("--trust", action="store_true",
                    help="also read a format-1 model file (a Python pickle, which can run code): only one you wrote")
@@ -342,6 +353,10 @@ def run(args: argparse.Namespace) -> int:
     except (_UserError, DewsDataError, ModelFileError) as exc:
         print(f"guardian dews {args.dews_command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
+    except OSError as exc:  # e.g. --out naming an existing file where a folder is written
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"guardian dews {args.dews_command}: error: cannot use{where}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USAGE
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -490,9 +505,9 @@ def _cmd_simulate(args) -> int:
     if args.n < 10:
         raise _UserError("--n must be at least 10")
     _seed(args.seed)
+    _output_folder(args.out)
     city = load_city(args.city)
     sim = simulate_flights(args.n, city=city, seed=args.seed, median_dt=args.median_dt)
-    args.out.mkdir(parents=True, exist_ok=True)
     write_csv(sim.trajectories, args.out / "flights.csv")
     pd.DataFrame({"flight_id": [t.flight_id for t in sim.trajectories], "threat_score": sim.scores,
                   "behaviour": sim.behaviours}).to_csv(args.out / "scores.csv", index=False)
@@ -621,6 +636,7 @@ def _cmd_evaluate(args) -> int:
         _threshold(lv)
     names = _model_list(args.models)
     fusion_params = _fusion_params(args)
+    _output_folder(args.out)
     if args.trajectories is not None:
         return _evaluate_trajectories(args, levels, names, fusion_params)
     if args.time_column is None:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .config import CONFIG
-from .data import DewsDataError
+from .data import DewsDataError, check_feature_magnitudes
 from .features._common import NAN, histogram_shares
 from .features.asset import COLUMNS as ASSET_COLUMNS
 from .features.capability import capability_features
@@ -31,6 +31,20 @@ class Point:
     lat: float
     lon: float
     alt: float
+
+
+def _checked(p: Point) -> Point:
+    """The point as floats, within the bounds a :class:`~dews.trajectory.Trajectory` enforces."""
+    from .trajectory import MAX_TIME_OR_ALTITUDE
+
+    try:
+        t, lat, lon, alt = (float(v) for v in (p.t, p.lat, p.lon, p.alt))
+    except (TypeError, ValueError):
+        raise DewsDataError(f"point {p!r}: t, lat, lon and alt must be numbers") from None
+    if not (abs(t) <= MAX_TIME_OR_ALTITUDE and abs(alt) <= MAX_TIME_OR_ALTITUDE and abs(lat) <= 90 and abs(lon) <= 180):
+        raise DewsDataError(f"point {p!r}: t and alt must be finite and within +-{MAX_TIME_OR_ALTITUDE:g}, "
+                            "lat within [-90, 90], lon within [-180, 180]")
+    return Point(t, lat, lon, alt)
 
 
 class Assessor:
@@ -67,7 +81,7 @@ class Assessor:
 
     def update(self, point: Point | tuple) -> float:
         """Add one observation; return the current threat probability (NaN without a model)."""
-        p = point if isinstance(point, Point) else Point(*point)
+        p = _checked(point if isinstance(point, Point) else Point(*point))
         if self._t and p.t < self._t[-1]:
             raise DewsDataError("points must arrive in time order")
         if self._t:
@@ -93,7 +107,8 @@ class Assessor:
                 self._av[h] += self.city.disc_at(h, x, y)[0]
         if self.model is not None and (self._n - 1) % self.predict_every == 0:
             f = self.features()
-            X = np.array([[f.get(c, NAN) for c in self.model.features]], dtype=float)
+            X = check_feature_magnitudes(np.array([[f.get(c, NAN) for c in self.model.features]], dtype=float),
+                                         self.model.features)
             self.probability = float(self.model.estimator.predict_proba(X)[0, 1])
         return self.probability
 

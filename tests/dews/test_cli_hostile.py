@@ -136,3 +136,24 @@ def test_the_json_writer_maps_every_non_finite_number_to_null(capsys):
 
     _print_json({"a": float("nan"), "b": [float("inf"), {"c": -float("inf")}], "d": 1.5, "e": "nan"})
     assert _strict_json(capsys.readouterr().out) == {"a": None, "b": [None, {"c": None}], "d": 1.5, "e": "nan"}
+
+
+@pytest.mark.parametrize("command", [["simulate", "--n", "10", "--city", "synthetic"],
+                                     ["evaluate", "--table", str(hague_path()), "--models", NB, "--levels", "HTP"]])
+def test_an_output_folder_that_is_a_file_is_one_line(tmp_path, capsys, command):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("x")
+    _one_line_error([*command, "--out", str(blocker)], capsys, "is a file, not a folder")
+    assert blocker.read_text() == "x"
+
+
+@pytest.mark.parametrize("point", [(float("inf"), 60.17, 24.94, 50.0), (0.0, 60.17, 24.94, 1e308),
+                                   (0.0, float("nan"), 24.94, 50.0), (0.0, 91.0, 24.94, 50.0), ("x", 60, 24, 5)])
+def test_the_streaming_assessor_refuses_bad_points(point):
+    from dews.data import DewsDataError
+    from dews.stream import Assessor
+
+    a = Assessor()
+    a.update((0.0, 60.17, 24.94, 50.0))
+    with pytest.raises(DewsDataError, match="point"):
+        a.update(point)

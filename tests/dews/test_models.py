@@ -56,7 +56,7 @@ def test_rebalanced_classifier_oversamples_minority():
     assert balanced > plain
 
 
-def test_wide_and_deep_pickles_through_weights_only_and_is_seeded():
+def test_wide_and_deep_state_holds_weight_arrays_and_is_seeded():
     rng = np.random.default_rng(1)
     X = rng.normal(size=(80, 4))
     y = (X[:, 0] + X[:, 1] > 0).astype(int)
@@ -66,7 +66,29 @@ def test_wide_and_deep_pickles_through_weights_only_and_is_seeded():
     m3 = WideAndDeepClassifier(epochs=80, random_state=5).fit(X, y)
     np.testing.assert_array_equal(m.predict_proba(X), m3.predict_proba(X))
     assert (m.predict(X) == y).mean() > 0.9
-    assert isinstance(pickle.dumps(m), bytes) and isinstance(m.__getstate__()["net_"], bytes)
+    weights = m.__getstate__()["net_"]
+    assert all(isinstance(w, np.ndarray) and w.dtype == np.float64 for w in weights.values())
+
+
+def test_wide_and_deep_reads_torch_bytes_only_for_a_trusted_format1_file():
+    import io
+
+    import torch
+
+    from dews.models import legacy_torch_weights
+
+    rng = np.random.default_rng(2)
+    X = rng.normal(size=(40, 3))
+    m = WideAndDeepClassifier(epochs=20).fit(X, (X[:, 0] > 0).astype(int))
+    buf = io.BytesIO()
+    torch.save(m.net_.state_dict(), buf)
+    old_state = {**m.__getstate__(), "net_": buf.getvalue()}  # what format-1 files hold
+    fresh = WideAndDeepClassifier.__new__(WideAndDeepClassifier)
+    with pytest.raises(ValueError, match="trusted format-1"):
+        fresh.__setstate__(dict(old_state))
+    with legacy_torch_weights():
+        fresh.__setstate__(dict(old_state))
+    np.testing.assert_array_equal(fresh.predict_proba(X), m.predict_proba(X))
 
 
 def test_suite_has_the_eleven_models_with_grids():
