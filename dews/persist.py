@@ -324,9 +324,11 @@ def _check_compiled_parts(estimator: Any) -> None:
     crafted file with node indices out of range could read outside memory (skops does not trust
     ``Tree`` by default for this reason). Every tree's children must lie inside it and after
     their parent (no cycles), its features inside the estimator's inputs; k-d and ball trees are
-    rebuilt from the training points they index (the same build gives the same tree).
+    rebuilt from the training points they index (the same build gives the same tree); an SVM's
+    arrays must have the shapes libsvm reads them with.
     """
     from sklearn.neighbors._base import NeighborsBase
+    from sklearn.svm._base import BaseLibSVM
     from sklearn.tree._tree import Tree
 
     for part in _parts(estimator, set()):
@@ -335,6 +337,8 @@ def _check_compiled_parts(estimator: Any) -> None:
             _check_tree(tree, part)
         if isinstance(part, NeighborsBase) and vars(part).get("_tree") is not None:
             _rebuild_neighbour_index(part)
+        if isinstance(part, BaseLibSVM) and "support_vectors_" in vars(part):
+            _check_libsvm_arrays(part)
 
 
 def _check_tree(tree: Any, owner: Any) -> None:
@@ -352,6 +356,22 @@ def _check_tree(tree: Any, owner: Any) -> None:
           and int(tree.n_features) == width and bool(np.all((feature[inner] >= 0) & (feature[inner] < width))))
     if not ok:
         raise ValueError(f"inconsistent decision tree in {type(owner).__name__}")
+
+
+def _check_libsvm_arrays(svm: Any) -> None:
+    """libsvm reads the support vectors, coefficients and intercepts by the counts it is given."""
+    import numpy as np
+
+    sv, n_support = np.asarray(svm.support_vectors_), np.asarray(svm._n_support)
+    n_classes = len(n_support)
+    pairs = n_classes * (n_classes - 1) // 2
+    ok = (sv.ndim == 2 and sv.dtype == np.float64 and sv.shape[1] == svm.n_features_in_
+          and n_support.dtype.kind == "i" and bool((n_support >= 0).all()) and int(n_support.sum()) == sv.shape[0]
+          and n_classes == len(svm.classes_) and np.shape(svm.support_) == (sv.shape[0],)
+          and np.shape(svm._dual_coef_) == (n_classes - 1, sv.shape[0]) and np.shape(svm._intercept_) == (pairs,)
+          and all(np.size(getattr(svm, k, ())) in (0, pairs) for k in ("_probA", "_probB")))
+    if not ok:
+        raise ValueError(f"inconsistent support vectors in {type(svm).__name__}")
 
 
 def _rebuild_neighbour_index(knn: Any) -> None:

@@ -329,3 +329,16 @@ def test_neighbour_indices_are_rebuilt_from_the_training_points(tmp_path):
     back = load_model(path).estimator
     assert int(np.asarray(back[-1].estimator_._tree.get_arrays()[1]).max()) < len(knn._fit_X)
     np.testing.assert_array_equal(back.predict_proba(X), expected)
+
+
+@pytest.mark.parametrize("attr,shape_change", [("_dual_coef_", lambda a: a[:, :-1]), ("_intercept_", lambda a: a[:0]),
+                                               ("_n_support", lambda a: a + 1)])
+def test_svms_whose_arrays_libsvm_would_overread_are_refused(tmp_path, attr, shape_change):
+    rng = np.random.default_rng(7)
+    X = rng.normal(size=(60, 3))
+    pipe = make_model("svm", k=3).fit(X, (X[:, 0] > 0).astype(int))
+    svc = pipe[-1].calibrated_classifiers_[0].estimator
+    setattr(svc, attr, shape_change(getattr(svc, attr)))
+    path = save_model(SavedModel(pipe, ["a", "b", "c"], "s", 8), tmp_path / "svm.dews")
+    with pytest.raises(ModelFileError, match="inconsistent support vectors"):
+        load_model(path)
