@@ -40,6 +40,8 @@ MAGIC = b"GUARDIAN-DEWS-MODEL\n"
 MODEL_FORMAT_VERSION = 2
 PICKLE_FORMAT_VERSION = 1  # read only with trust=True
 _LENGTH = struct.Struct(">I")
+#: Bound on a payload's unpacked size (the full 11-model fusion of the real table unpacks to 21 MB).
+MAX_UNPACKED_BYTES = 1 << 30
 
 #: The classes, besides skops' default safe types, that a DEWS model file may contain.
 TRUSTED_TYPES = frozenset({
@@ -279,6 +281,7 @@ def _load_skops(payload: bytes, p: Path) -> Any:
     import skops.io as sio
     from skops.io.exceptions import UntrustedTypesFoundException
 
+    _check_unpacked_size(payload, p)
     try:
         # skops audits the whole tree against the trusted list before it builds anything
         # (the check get_untrusted_types makes, without parsing the payload twice)
@@ -293,6 +296,21 @@ def _load_skops(payload: bytes, p: Path) -> Any:
         raise ModelFileError(f"{p}: corrupt model payload ({type(exc).__name__})") from None
     except Exception as exc:
         raise ModelFileError(_cannot_restore(p, exc)) from None
+
+
+def _check_unpacked_size(payload: bytes, p: Path) -> None:
+    """Refuse a zip that would unpack past :data:`MAX_UNPACKED_BYTES` (a zip bomb) before reading it.
+
+    zipfile reads a member only up to its declared size, so the declared sizes bound the memory.
+    """
+    try:
+        with zipfile.ZipFile(io.BytesIO(payload)) as z:
+            total = sum(info.file_size for info in z.infolist())
+    except (zipfile.BadZipFile, ValueError, OSError) as exc:
+        raise ModelFileError(f"{p}: corrupt model payload ({type(exc).__name__})") from None
+    if total > MAX_UNPACKED_BYTES:
+        raise ModelFileError(f"{p}: the model payload unpacks to {total} bytes, more than the {MAX_UNPACKED_BYTES} "
+                             "this reader accepts")
 
 
 def _parts(obj: Any, seen: set[int]):

@@ -86,3 +86,16 @@ def test_metadata_that_is_not_json_is_refused_before_writing(tmp_path):
     with pytest.raises(ModelFileError, match="not valid JSON"):
         save_model(SavedModel(pipe, ["a", "b", "c"], "s", 8, meta={"f1": float("nan")}), tmp_path / "m.dews")
     assert not any(tmp_path.iterdir())
+
+
+def test_a_payload_that_would_unpack_past_the_bound_is_refused_before_reading(tmp_path, monkeypatch):
+    import dews.persist as persist
+
+    rng = np.random.default_rng(5)
+    X = rng.normal(size=(40, 3))
+    pipe = make_model("naive_bayes", k=2).fit(X, (X[:, 0] > 0).astype(int))
+    path = save_model(SavedModel(pipe, ["a", "b", "c"], "s", 8), tmp_path / "m.dews")
+    load_model(path)
+    monkeypatch.setattr(persist, "MAX_UNPACKED_BYTES", 1000)  # a small model then counts as a zip bomb
+    with pytest.raises(ModelFileError, match="unpacks to .* more than the 1000"):
+        load_model(path)
