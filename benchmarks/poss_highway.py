@@ -3,9 +3,9 @@ plot like Figure 4.3.
 
 For each parameter of Table 4.1 varied alone (the others at their defaults: 10 cars of each
 colour, 6 lanes, length 80), a scenario is generated and, for ``--agents`` cars of it, one agent
-decision is timed for every reference algorithm of ``engine.reference_pareto`` (on the car's
-plain-Python ground program, ``norms.highway.ground_car``) and for the engine's ``poss`` and
-``front`` modes (``norms/highway_objectives.norms``).  As in the seed, the anti-monotonic
+decision is timed for every reference algorithm of ``engine.reference_pareto`` (on the engine's
+ground program, ``Program.ground``, and the car's plain-Python objectives,
+``highway.ground_objectives``) and for the engine's ``poss`` and ``front`` modes (``norms/highway_objectives.norms``).  As in the seed, the anti-monotonic
 algorithms and Baseline (A-M) use LSP, EMP, CSP as written (penalties); the monotonic ones and
 Baseline (M) use the same sums with the sign flipped.
 
@@ -36,9 +36,10 @@ if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
 import engine  # noqa: E402
+from engine import reference as R  # noqa: E402
 from engine import reference_pareto as RP  # noqa: E402
 from engine.ground import GroundActionConstraint, GroundProgram  # noqa: E402
-from norms import highway as H  # noqa: E402
+import highway as H  # noqa: E402
 
 ANTI = ("baseline (A-M)", "W-A-M", "S-A-M")
 MONO = ("baseline (M)", "W-M-approx", "S-M-approx")
@@ -110,10 +111,11 @@ def run_setting(param: str, value: int, args, programs) -> Setting:
     setting = Setting(param, value)
     state = sc.state()
     anti_prog, mono_prog = programs
+    ground = (anti_prog or engine.load(H.OBJECTIVES)).ground(state)
+    if args.scope == "motion":
+        ground = restrict(ground, lambda a: a.startswith(MOTION))
     for car in chosen:
-        gp = H.ground_car(sc, car)
-        if args.scope == "motion":
-            gp = restrict(gp, lambda a: a.startswith(MOTION))
+        gp = R.GroupView.of(ground, car)  # the car's part, cut once for all six algorithms
         anti = H.ground_objectives(sc, car)
         mono = [RP.flip(o) for o in anti]
         for alg in ALGS:

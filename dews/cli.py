@@ -267,8 +267,9 @@ def register(subparsers) -> argparse.ArgumentParser:
 
     The caller dispatches with ``args.run(args)`` (or ``args.func(args)``), which returns the exit status.
     """
-    p = subparsers.add_parser("dews", help="DEWS: early threat prediction from drone trajectories",
-                              description="DEWS: early threat prediction from drone trajectories.")
+    from dews.commands import dews as command
+
+    p = subparsers.add_parser("dews", help=command.help, description=command.help + ".")
     sub = p.add_subparsers(dest="dews_command", metavar="{fit,predict,evaluate,simulate,assess}")
     sub.required = True
     _add_fit(sub)

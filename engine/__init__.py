@@ -4,7 +4,16 @@
 >>> program = engine.load("norm n: forbid a(x).\\naction a(x).")
 >>> program.solve(mode="cas")["x"].cas
 [[]]
+
+The public API is ``__all__``: consumers (``learning``, ``dews``, ``state``, ``highway``) use
+these names and no other engine module (tests/test_layering.py checks it). The names are
+imported on first use, so ``import engine`` (and ``guardian --help``) loads neither clingo nor
+the parser until a program is loaded.
 """
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
 
 from engine.diagnostics import (
     GuardianError,
@@ -15,7 +24,31 @@ from engine.diagnostics import (
     StateError,
     StatusSetError,
 )
-from engine.program import Answer, AgentAnswer, CheckResult, Program, Violation, load
+from engine.lazy import lazy_exports
+
+if TYPE_CHECKING:  # what the lazy names below are, for type checkers and IDEs
+    from engine.cli import format_answer
+    from engine.ground import GroundActionConstraint, GroundInvariant, GroundObjective, GroundProgram, GroundRule
+    from engine.plugins import Command
+    from engine.program import AgentAnswer, Answer, CheckResult, Program, Violation, load
+
+# public name -> the module that defines it, imported on first access (PEP 562)
+_LAZY = {
+    "load": "engine.program",
+    "Program": "engine.program",
+    "Answer": "engine.program",
+    "AgentAnswer": "engine.program",
+    "CheckResult": "engine.program",
+    "Violation": "engine.program",
+    "format_answer": "engine.cli",
+    "Command": "engine.plugins",
+    # the plain data of Program.ground (the reference algorithms' input)
+    "GroundProgram": "engine.ground",
+    "GroundRule": "engine.ground",
+    "GroundActionConstraint": "engine.ground",
+    "GroundInvariant": "engine.ground",
+    "GroundObjective": "engine.ground",
+}
 
 __all__ = [
     "load",
@@ -24,6 +57,14 @@ __all__ = [
     "AgentAnswer",
     "CheckResult",
     "Violation",
+    "format_answer",
+    "Command",
+    "lazy_exports",
+    "GroundProgram",
+    "GroundRule",
+    "GroundActionConstraint",
+    "GroundInvariant",
+    "GroundObjective",
     "GuardianError",
     "NormError",
     "NormSyntaxError",
@@ -31,4 +72,16 @@ __all__ = [
     "StateError",
     "StatusSetError",
     "SolveLimitError",
+    "__version__",
 ]
+
+
+_lazy_getattr, __dir__ = lazy_exports(__name__, _LAZY)
+
+
+def __getattr__(name: str) -> Any:
+    if name == "__version__":
+        from importlib.metadata import version
+
+        return version("guardian")
+    return _lazy_getattr(name)

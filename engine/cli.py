@@ -6,12 +6,16 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Sequence
 
-from engine.diagnostics import GuardianError
-from engine.program import DEFAULT_MAX_STATUS_SETS, Answer, CheckResult, Program, load
+from engine import plugins
+from engine.diagnostics import DEFAULT_MAX_FRONT, DEFAULT_MAX_STATUS_SETS, GuardianError
+
+if TYPE_CHECKING:
+    from engine.program import Answer, CheckResult, Program
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
+BUILTIN_COMMANDS = frozenset({"norms", "solve"})
 
 
 class UsageError(GuardianError):
@@ -49,6 +53,8 @@ def read_status_set(path: str) -> list[str]:
 
 
 def _load(args) -> Program:
+    from engine.program import load  # clingo and the parser, only for commands that read a file
+
     return load(Path(args.file), params=parse_params(getattr(args, "param", None)))
 
 
@@ -145,6 +151,8 @@ def _objectives_text(point: dict) -> str:
 
 
 def format_check_poss(result) -> str:
+    from engine.program import CheckResult
+
     if not result.feasible:
         return format_check(CheckResult(False, result.violations, result.agent))
     values = ", ".join(f"{k}={v}" for k, v in result.objectives.items())
@@ -163,21 +171,14 @@ def format_check(result: CheckResult) -> str:
     return "\n".join(lines)
 
 
-# ---------------------------------------------------------------- demo
-
-
-def cmd_demo(args) -> int:
-    from engine.demo import run_demo
-
-    print(run_demo())
-    return EXIT_OK
-
-
 # ---------------------------------------------------------------- parser
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
+    """The ``guardian`` parser. Plugin commands get a stub (their help line only), except the one
+    ``argv`` calls, whose consumer module is imported to add its full subparser."""
     parser = argparse.ArgumentParser(prog="guardian", description=__doc__.splitlines()[0] if __doc__ else None)
+    parser.add_argument("--version", action="version", version=f"guardian {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
@@ -211,16 +212,41 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--all", action="store_true", help="--mode front: list every FSS on the front")
     solve.add_argument("--time-limit", type=_positive_float, metavar="SECONDS",
                        help="Pareto modes: per-agent budget; poss reports its best set, flagged not optimal")
-    solve.add_argument("--max-front", type=_positive, default=1000, help="refuse fronts above this size")
+    solve.add_argument("--max-front", type=_positive, default=DEFAULT_MAX_FRONT, help="refuse fronts above this size")
     solve.add_argument("--format", choices=["text", "json"], default="text")
     solve.set_defaults(run=cmd_solve)
 
-    demo = sub.add_parser("demo", help="the main job: GUARDIAN norms on the Figure 5.1 scenario")
-    demo.set_defaults(run=cmd_demo)
-
-    for register in _plugins():
-        register(sub)
+    called = _command_word(argv)
+    if called not in BUILTIN_COMMANDS:  # reading the entry points costs more than a fast command
+        _add_plugins(sub, called)
     return parser
+
+
+def _add_plugins(sub: argparse._SubParsersAction, called: str | None) -> None:
+    """The consumers' commands (entry points ``guardian.commands``, see engine/plugins.py)."""
+    for name, command in plugins.discover(reserved=BUILTIN_COMMANDS).items():
+        if name != called:
+            sub.add_parser(name, help=command.help, add_help=False)
+            continue
+        command.load(name)(sub)
+        if name not in sub.choices:
+            raise plugins.PluginError(f"the plugin command {name!r} ({command.register}) did not add a "
+                                      f"subcommand of that name")
+
+
+def _command_word(argv: Sequence[str]) -> str | None:
+    """The subcommand ``argv`` calls: its first word that is not an option (``guardian`` itself
+    takes only --help and --version)."""
+    return next((word for word in argv if not word.startswith("-")), None)
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("guardian")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "unknown (not installed)"
 
 
 def _file_args(parser: argparse.ArgumentParser) -> None:
@@ -248,24 +274,13 @@ def _positive_float(text: str) -> float:
     return value
 
 
-def _plugins() -> list[Callable]:
-    """Subcommands of the consumers (``env``, ``dews``, ...), when they are installed."""
-    found = []
-    for module in ("learning.cli", "dews.cli", "state.cli", "norms.highway"):
-        try:
-            imported = __import__(module, fromlist=["register"])
-        except ModuleNotFoundError as err:
-            if err.name == module:  # that consumer is not there; any other missing module is a bug
-                continue
-            raise
-        register = getattr(imported, "register", None)
-        if register is not None:
-            found.append(register)
-    return found
-
-
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    try:
+        parser = build_parser(argv)
+    except plugins.PluginError as err:
+        print(str(err), file=sys.stderr)
+        return EXIT_BAD_INPUT
     args = parser.parse_args(argv)
     runner = getattr(args, "run", None) or getattr(args, "func", None)
     if runner is None:

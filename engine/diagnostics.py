@@ -81,6 +81,12 @@ class SolveLimitError(GuardianError):
     """A request that would exceed a configured limit (e.g. too many status sets)."""
 
 
+# Default limits, here rather than in engine.program so that the CLI can show them in --help
+# without importing clingo and the parser.
+DEFAULT_MAX_FRONT = 1_000
+DEFAULT_MAX_STATUS_SETS = 10_000
+
+
 def render(
     message: str,
     span: Span | None,

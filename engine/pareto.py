@@ -254,7 +254,6 @@ def _central(vectors: list[list[float]], options: str) -> int:
     """Cluster the front, take each cluster's pseudo-centroid, pick the most central one."""
     import networkx as nx
     import numpy as np
-    from sklearn.cluster import KMeans
 
     parts = [p for p in options.split(":") if p]
     measure = "pagerank" if "pagerank" in parts else "betweenness"
@@ -263,7 +262,7 @@ def _central(vectors: list[list[float]], options: str) -> int:
     if len(points) <= 2:
         return 0
     k = min(len(points), max(2, int(math.ceil(math.sqrt(len(points))))))
-    labels = KMeans(n_clusters=k, n_init=10, random_state=seed).fit_predict(points)
+    labels = _kmeans(points, k, seed)
     centroids = []
     for label in sorted(set(labels)):
         members = np.flatnonzero(labels == label)
@@ -280,6 +279,26 @@ def _central(vectors: list[list[float]], options: str) -> int:
     if measure == "betweenness" and not any(scores.values()):
         scores = nx.pagerank(graph, weight="weight")
     return max(sorted(scores), key=lambda n: scores[n])
+
+
+def _kmeans(points, k: int, seed: int, restarts: int = 10):
+    """Cluster labels of k-means (k-means++ starts, the best of ``restarts`` runs by inertia, as
+    scikit-learn's ``n_init``), with SciPy's ``kmeans2`` so the engine needs no scikit-learn."""
+    import warnings
+
+    import numpy as np
+    from scipy.cluster.vq import kmeans2
+
+    rng = np.random.default_rng(seed)
+    best_inertia, best_labels = np.inf, None
+    for _ in range(restarts):
+        with warnings.catch_warnings():  # an empty cluster is harmless here: fewer pseudo-centroids
+            warnings.simplefilter("ignore")
+            centres, labels = kmeans2(points, k, minit="++", rng=rng)
+        inertia = float(((points - centres[labels]) ** 2).sum())
+        if inertia < best_inertia:
+            best_inertia, best_labels = inertia, labels
+    return best_labels
 
 
 # ---------------------------------------------------------------- monotonicity (Definition 4.2)

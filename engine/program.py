@@ -22,7 +22,7 @@ from engine.compiler import (
     meta_encoding,
     meta_parts,
 )
-from engine.diagnostics import SolveLimitError, StatusSetError
+from engine.diagnostics import DEFAULT_MAX_FRONT, DEFAULT_MAX_STATUS_SETS, SolveLimitError, StatusSetError
 from engine.facts import State, state_to_text
 from engine.ground import (
     GroundActionConstraint,
@@ -38,8 +38,6 @@ from engine.language.parser import parse_file, parse_source
 
 MODES = ("lss", "cas", "full", "poss", "front")
 PARETO_MODES = ("poss", "front")
-DEFAULT_MAX_FRONT = 1_000
-DEFAULT_MAX_STATUS_SETS = 10_000
 
 CONDITIONS = {
     1: "O a => P a",

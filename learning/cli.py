@@ -166,8 +166,10 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     """Add ``env run`` and ``env render`` to a top-level ``guardian`` parser."""
+    from learning.commands import env as command
+
     env_p = subparsers.add_parser(
-        "env", help="run, render or benchmark GUARDIAN episodes",
+        "env", help=command.help,
         description="Run, render or benchmark GUARDIAN episodes (BLUE plays a random policy "
                     "over its norm-derived action mask).",
         epilog="examples:\n"

@@ -119,3 +119,88 @@ def test_demo_runs_the_shipped_scenario(capsys):
     code, out, _ = run(capsys, "demo")
     assert code == 0 and "agent b1" in out and "concurrent action sets" in out
     assert Path(__file__).parents[1].joinpath("norms", "guardian.norms").is_file()
+
+
+# ---------------------------------------------------------------- plugin commands (engine/plugins.py)
+
+
+def test_version(capsys):
+    from importlib.metadata import version
+
+    with pytest.raises(SystemExit) as stop:
+        main(["--version"])
+    assert stop.value.code == 0 and capsys.readouterr().out.strip() == f"guardian {version('guardian')}"
+
+
+def test_help_lists_every_registered_command_with_its_help_line(capsys):
+    from engine import plugins
+
+    registered = plugins.discover()
+    assert {"demo", "env", "dews", "highway"} <= set(registered)
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    out = capsys.readouterr().out
+    for name, command in registered.items():
+        assert command.help in " ".join(out.split()), name
+
+
+@pytest.mark.parametrize("name", ["demo", "env", "dews", "highway"])
+def test_each_registered_command_loads_its_full_parser(name, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main([name, "--help"])
+    assert stop.value.code == 0 and f"usage: guardian {name}" in capsys.readouterr().out
+
+
+FAKE_COMMANDS = '''
+from engine import Command
+
+needs_extra = Command(help="needs a package that is not installed", register="fakeplugin.heavy:register",
+                      extra="fancy")
+broken = Command(help="its own module is missing", register="fakeplugin.gone:register", extra="fancy")
+norms = Command(help="tries to take a built-in name", register="fakeplugin.heavy:register")
+'''
+
+
+@pytest.fixture()
+def fake_plugin(tmp_path):
+    """A real installed distribution (a dist-info folder on the path) with plugin commands."""
+    package = tmp_path / "fakeplugin"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "commands.py").write_text(FAKE_COMMANDS)
+    (package / "heavy.py").write_text("import a_package_nobody_installed\n")
+    info = tmp_path / "fakeplugin-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: fakeplugin\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text(
+        "[guardian.commands]\nneeds-extra = fakeplugin.commands:needs_extra\n"
+        "broken = fakeplugin.commands:broken\nnorms = fakeplugin.commands:norms\n"
+        "not-a-command = fakeplugin:__name__\n")
+    return tmp_path
+
+
+def guardian(path, *argv):
+    env = {"PYTHONPATH": str(path), "PATH": "/usr/bin:/bin"}
+    return subprocess.run([sys.executable, "-P", "-m", "engine", *argv], capture_output=True, text=True,
+                          env=env, check=False)
+
+
+def test_a_command_whose_extra_is_missing_says_which_extra(fake_plugin):
+    result = guardian(fake_plugin, "needs-extra")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "guardian needs-extra needs the 'fancy' extra (pip install 'guardian[fancy]')" in result.stderr
+    assert "a_package_nobody_installed" in result.stderr
+
+
+def test_a_plugin_missing_its_own_module_is_a_bug_not_an_extra(fake_plugin):
+    result = guardian(fake_plugin, "broken")
+    assert result.returncode != 0 and "ModuleNotFoundError: No module named 'fakeplugin.gone'" in result.stderr
+
+
+def test_bad_plugins_do_not_break_help_or_builtins(fake_plugin):
+    result = guardian(fake_plugin, "--help")
+    assert result.returncode == 0 and "needs a package that is not installed" in result.stdout
+    assert "tries to take a built-in name" not in result.stdout
+    assert "'norms'" in result.stderr and "'not-a-command'" in result.stderr  # each warned about once
+    shipped = Path(__file__).parents[1] / "norms" / "guardian.norms"
+    assert guardian(fake_plugin, "norms", "check", str(shipped)).returncode == 0

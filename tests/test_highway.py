@@ -1,6 +1,6 @@
-"""The highway testbed (norms/highway.py, norms/highway_objectives.norms): the Table 4.1 generator,
-conc steps, rendering, the plain-Python ground programs and objectives against the engine, the
-``guardian highway`` subcommand."""
+"""The highway testbed (highway/, norms/highway_objectives.norms): the Table 4.1 generator, conc
+steps, rendering, the reference algorithms on ``Program.ground`` with the plain-Python objectives
+against the engine, the ``guardian highway`` subcommand."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ import pytest
 import engine
 from engine import reference as R
 from engine import reference_pareto as RP
+import highway as H
 from engine.ground import format_status, parse_status
-from norms import highway as H
 
 
 @pytest.fixture(scope="module")
@@ -112,14 +112,17 @@ def scenarios():
         yield sc
 
 
-def test_ground_car_agrees_with_the_engine(program) -> None:
+def test_reference_on_program_ground_agrees_with_the_engine(program) -> None:
+    """The reference algorithms on ``Program.ground`` (what the benchmark gives them) answer as
+    the engine's clingo path does: the same LSS, the same feasibility of random closures."""
     rng = random.Random(7)
     checked = 0
     for sc in scenarios():
         st = sc.state()
         lss_all = program.solve(st, mode="lss")
+        gp = program.ground(st)
         for car in sorted(sc.cars):
-            v = R.GroupView.of(H.ground_car(sc, car), car)
+            v = R.GroupView.of(gp, car)
             lss = R.least_status_set(v)
             assert (None if lss is None else sorted(format_status(a) for a in lss)) == lss_all[car].lss
             if lss is None:
@@ -135,27 +138,6 @@ def test_ground_car_agrees_with_the_engine(program) -> None:
     assert checked > 10
 
 
-def test_ground_car_matches_program_ground(program) -> None:
-    sc = next(scenarios())
-    gp = program.ground(sc.state())
-    for car in sorted(sc.cars):
-        mine, theirs = R.GroupView.of(H.ground_car(sc, car), car), R.GroupView.of(gp, car)
-        assert mine.actions == theirs.actions
-        assert mine.gp.pre & mine.actions == theirs.gp.pre & theirs.actions
-        def live(view):  # instances whose status literals can hold (other agents' ones: in the state)
-            return {(r.head, r.body) for r in view.rules
-                    if all(b in view.given or (view.owns(b[1]) and b[1] in view.actions) for b in r.body)}
-
-        assert live(mine) == live(theirs)
-        def live_constraints(view):
-            done = {a for op, a in view.given if op == "Do"}
-            return {(c.body, c.head) for c in view.constraints
-                    if all(a in done or (view.owns(a) and a in view.actions) for a in c.body)}
-
-        assert live_constraints(mine) == live_constraints(theirs)
-        assert R.least_status_set(mine) == R.least_status_set(theirs)
-
-
 def test_ground_objectives_agree_with_the_engine(program) -> None:
     """LSP, EMP, CSP values of single-motion closures, reference vs the engine's check-poss."""
     compared = 0
@@ -165,13 +147,14 @@ def test_ground_objectives_agree_with_the_engine(program) -> None:
         for i, car in enumerate(sc.cars.values()):
             car.col = 6 + 2 * i
         st = sc.state()
+        gp = program.ground(st)
         for car in sorted(sc.cars):
-            gp = H.ground_car(sc, car)
             objs = H.ground_objectives(sc, car)
             lss = R.least_status_set(gp, car)
             if lss is None:
                 continue
-            for a in sorted(x for x in gp.actions if x.split("(")[0] in H.MOTIONS and x in gp.pre):
+            own = R.GroupView.of(gp, car).actions
+            for a in sorted(x for x in own if x.split("(")[0] in H.MOTIONS and x in gp.pre):
                 c = R.closure(gp, lss | {("Do", a)}, car)
                 if c is None or not R.is_feasible(gp, c, car):
                     continue
@@ -193,14 +176,15 @@ def test_objectives_are_anti_monotonic() -> None:
 def test_reference_and_engine_poss_agree(program) -> None:
     sc = H.generate(1, 1, 1, lanes=3, length=30, seed=2)
     answer = program.solve(sc.state(), mode="poss")
+    gp = program.ground(sc.state())
     for car in sc.cars:
-        r = RP.poss_wam(H.ground_car(sc, car), H.ground_objectives(sc, car), car, time_limit=5)
+        r = RP.poss_wam(gp, H.ground_objectives(sc, car), car, time_limit=5)
         if r.status_set is None:
             assert not answer[car].feasible
             continue
         assert answer[car].poss["objectives"] == r.values
         engine_ss = frozenset(parse_status(a) for a in answer[car].poss["status_set"])
-        assert RP.check_poss(H.ground_car(sc, car), H.ground_objectives(sc, car), car, engine_ss).poss
+        assert RP.check_poss(gp, H.ground_objectives(sc, car), car, engine_ss).poss
 
 
 # ------------------------------------------------------------------ the subcommand

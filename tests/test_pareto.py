@@ -158,6 +158,43 @@ def test_choose_methods_are_deterministic():
     assert text
 
 
+TRADE_OFF = ("action a(x, K) for k(K).\n"
+             "objective o1: maximize sum { K : done a(x, K) }.\n"
+             "objective o2: maximize sum { 7 - K : done a(x, K) }.\n"
+             "constraint one: never do a(x, K), do a(x, L), K != L.\n")
+
+
+def test_centrality_clusters_a_front_of_six_points():
+    """Six points (the old 2-point test never reached k-means): the pick is on the front, is the
+    same every time, and is the one scikit-learn's k-means gave before SciPy's replaced it."""
+    program = engine.load(TRADE_OFF)
+    state = {"k": [[i] for i in range(1, 7)]}
+    front = [p["objectives"] for p in program.solve(state, mode="front")["x"].front]
+    assert len(front) == 6
+    picks = {spec: program.solve(state, mode="poss", choose=spec)["x"].poss["objectives"]
+             for spec in ("centrality", "centrality:pagerank", "centrality:5")}
+    assert all(pick in front for pick in picks.values())
+    assert picks == {"centrality": {"o1": 4, "o2": 3}, "centrality:pagerank": {"o1": 6, "o2": 1},
+                     "centrality:5": {"o1": 4, "o2": 3}}
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**16), st.integers(2, 4))
+def test_scipy_kmeans_finds_the_partition_of_separated_blobs(seed, k):
+    """The engine's k-means (SciPy) recovers well-separated clusters exactly, as scikit-learn's does."""
+    import numpy as np
+
+    from engine.pareto import _kmeans
+
+    rng = np.random.default_rng(seed)
+    centres = np.arange(k)[:, None] * 100.0 + rng.normal(size=(k, 2))
+    truth = np.repeat(np.arange(k), 5)
+    points = centres[truth] + rng.uniform(-1, 1, size=(len(truth), 2))
+    labels = _kmeans(points, k, seed)
+    same = truth[:, None] == truth[None, :]
+    assert ((labels[:, None] == labels[None, :]) == same).all()
+
+
 # ---------------------------------------------------------------- asprin, an independent tool
 
 ASPRIN = shutil.which("asprin", path=str(Path(sys.executable).parent)) or shutil.which("asprin")

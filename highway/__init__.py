@@ -7,10 +7,14 @@
   vocabulary of ``norms/highway.norms``.
 - :func:`step`: one tick of ``conc`` for every car at once, from each car's chosen CAS.
 - :func:`render`: the road as text.
-- :func:`ground_car` / :func:`ground_objectives`: the ground program of one car and its LSP, EMP,
-  CSP objectives, built in plain Python from ``highway.norms`` and ``highway_objectives.norms``
-  rule by rule (the reference algorithms' input; the engine has no ``Program.ground`` yet).
-- :func:`register`: the ``guardian highway`` subcommand.
+- :func:`decide` / :func:`run`: one POSS per car per tick with the engine's ``poss`` mode.
+- :func:`ground_objectives`: a car's LSP, EMP, CSP objectives written out in plain Python from
+  ``highway_objectives.norms``; with ``Program.ground`` (the ground rules) the input of the
+  reference algorithms in the tests and ``benchmarks/poss_highway.py``.
+- :func:`register`: the ``guardian highway`` subcommand (entry point ``guardian.commands``).
+
+An example consumer of the engine: it uses only the engine's public API (``engine.__all__``);
+its rule files are ``norms/highway.norms`` and ``norms/highway_objectives.norms``.
 
 Conventions (see highway.norms): lane 1 is the leftmost, lanes ``N + 1`` is the exit row, column Y
 grows in the driving direction; the acting car is the first argument of every action.
@@ -24,20 +28,16 @@ import random
 import sys
 import time
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
-from engine.ground import (
-    GroundActionConstraint,
-    GroundInvariant,
-    GroundObjective,
-    GroundProgram,
-    GroundRule,
-)
+import engine
 
-HERE = Path(__file__).resolve().parent
-NORMS = HERE / "highway.norms"
-OBJECTIVES = HERE / "highway_objectives.norms"
+# The rule files stay with the other rule sets in the ``norms`` data package.
+RULES = Path(str(resources.files("norms")))
+NORMS = RULES / "highway.norms"
+OBJECTIVES = RULES / "highway_objectives.norms"
 
 COLOURS = ("red", "green", "orange")
 DESTINATIONS = ("a", "b", "c", "d", "e")
@@ -242,7 +242,7 @@ def render(scenario: Scenario, width: int | None = None) -> str:
     return "\n".join(lines)
 
 
-# ---------------------------------------------------------------- ground programs in plain Python
+# ---------------------------------------------------------------- reference objectives
 
 
 def _next_exit(sc: Scenario, car: Car) -> int | None:
@@ -250,166 +250,11 @@ def _next_exit(sc: Scenario, car: Car) -> int | None:
     return min(ahead) if ahead else None
 
 
-def ground_car(sc: Scenario, name: str) -> GroundProgram:
-    """Car ``name``'s ground program (its own actions, rules, constraints; the invariants as far
-    as its own actions can affect them), written out from highway.norms rule by rule.
-
-    Other cars are static in per-agent ``conc`` (docs/semantics.md), so the invariant instances
-    are the ones that mention this car's possible positions, its exit, and the cells its ``ok``
-    answers would reserve."""
-    c = sc.cars[name]
-    n = sc.lanes
-    others = [o for o in sorted(sc.cars.values(), key=lambda o: _car_key(o.name)) if o.name != name]
-    at = f"at({name},{c.lane},{c.col})"
-    state = set()
-    for o in sc.cars.values():
-        state |= {f"car_colour({o.name},{o.colour})", f"at({o.name},{o.lane},{o.col})",
-                  f"speed({o.name},{o.speed})", f"dest({o.name},{o.dest})"}
-    state |= {f"exit_at({y},{d})" for y, ds in sc.exits.items() for d in ds} | {f"lanes({n})"}
-    given = frozenset(("Do", m) for m in sc.messages)
-    state |= {f"done({m})" for m in sc.messages}
-
-    actions: set[str] = set()
-    pre: set[str] = set()
-    adds: dict[str, frozenset[str]] = {}
-    dels: dict[str, frozenset[str]] = {}
-    landing: dict[str, tuple[int, int]] = {}
-
-    def act(a: str, ok: bool, add: Iterable[str], delete: Iterable[str] = ()) -> None:
-        actions.add(a)
-        if ok:
-            pre.add(a)
-        adds[a] = frozenset(add)
-        dels[a] = frozenset(delete)
-
-    s = c.speed
-    for s2 in SPEED_LEVELS:
-        if s2 > s:
-            a = f"accel({name},{s},{s2})"
-            act(a, True, [f"at({name},{c.lane},{c.col + s2})", f"speed({name},{s2})"], [at, f"speed({name},{s})"])
-            landing[a] = (c.lane, c.col + s2)
-        if s2 < s:
-            a = f"decel({name},{s},{s2})"
-            act(a, True, [f"at({name},{c.lane},{c.col + s2})", f"speed({name},{s2})"], [at, f"speed({name},{s})"])
-            landing[a] = (c.lane, c.col + s2)
-    act(f"continue({name})", True, [f"at({name},{c.lane},{c.col + s})"], [at])
-    landing[f"continue({name})"] = (c.lane, c.col + s)
-    act(f"go_left({name})", c.lane > 1, [f"at({name},{c.lane - 1},{c.col + s})"], [at])
-    landing[f"go_left({name})"] = (c.lane - 1, c.col + s)
-    act(f"go_right({name})", c.lane < n, [f"at({name},{c.lane + 1},{c.col + s})"], [at])
-    landing[f"go_right({name})"] = (c.lane + 1, c.col + s)
-    exits = {}
-    for y in sorted(sc.exits):
-        a = f"exit({name},{n + 1},{y})"
-        exits[a] = y
-        act(a, c.lane == n and c.col == y, [f"exited({name},{n + 1},{y})"], [at])
-    def lands(o: Car, lc: str) -> tuple[int, int]:
-        return (o.lane - 1 if lc == "go_left" else o.lane + 1), o.col + o.speed
-
-    for o in others:
-        for lc in ("go_left", "go_right"):
-            act(f"req({name},{o.name},{lc}({name}))", True, [f"requested({name},{o.name},{lc}({name}))"])
-            lx, ly = lands(o, lc)
-            act(f"ok({name},{o.name},{lc}({o.name}))", True,
-                [f"reserved_for({o.name},{lx},{ly})", f"granted({name},{o.name},{lc}({o.name}))"])
-            act(f"deny({name},{o.name},{lc}({o.name}))", True, [f"refused({name},{o.name},{lc}({o.name}))"])
-
-    rules: list[GroundRule] = []
-
-    def rule(norm: str, op: str, a: str, body: tuple = ()) -> None:
-        rules.append(GroundRule(norm, (op, a), body))
-
-    k, lo, hi = c.colour, 1, MAX_SPEED[c.colour]
-    for a in sorted(actions):
-        nm, args = _parse(a)
-        if nm in ("accel", "decel"):
-            s2 = int(args[2])
-            if lo <= s2 <= hi:
-                rule(f"{k}_{nm}", "P", a)
-            if nm == "accel" and s2 > hi:
-                rule(f"{k}_accel_max", "F", a)
-            if nm == "decel" and s2 < lo:
-                rule(f"{k}_decel_min", "F", a)
-    if lo <= s <= hi:
-        rule(f"{k}_continue", "P", f"continue({name})")
-    if s > hi:
-        rule(f"{k}_continue_max", "F", f"continue({name})")
-    if s < lo:
-        rule(f"{k}_continue_min", "F", f"continue({name})")
-    # red_exit / green_exit / orange_exit as written: X = X0 + 1 for the car's lane X0 (an action
-    # outside the domain unless X0 = N, which makes the least status set ⊥; see docs/highway.md)
-    for d in [c.dest]:
-        if d in sc.exits.get(c.col, ()) and c.lane == n:
-            rule(f"{k}_exit", "O" if k == "green" else "P", f"exit({name},{c.lane + 1},{c.col})")
-    if c.lane == 1:
-        rule(f"{k}_no_left", "F", f"go_left({name})")
-    if c.lane == n:
-        rule(f"{k}_no_right", "F", f"go_right({name})")
-    if c.lane > 1:
-        rule(f"{k}_left", "P", f"go_left({name})")
-    if c.lane < n:
-        rule(f"{k}_right", "P", f"go_right({name})")
-    for m in sc.messages:
-        nm, args = _parse(m)  # req(C1, C2, A)
-        if args[1] != name or args[0] not in sc.cars:
-            continue
-        requester = sc.cars[args[0]]
-        if k == "red" and args[2] == f"go_left({requester.name})":
-            if lands(requester, "go_left") == (c.lane, c.col + s):
-                rule("red_selfish", "O", f"deny({name},{requester.name},{args[2]})", (("Do", m),))
-        if k in ("green", "orange"):
-            rule(f"{k}_kind", "O", f"ok({name},{requester.name},{args[2]})", (("Do", m),))
-
-    constraints: list[GroundActionConstraint] = [
-        GroundActionConstraint("not_left_and_right", frozenset({f"go_left({name})", f"go_right({name})"}))]
-    accels = sorted(a for a in actions if a.startswith("accel("))
-    decels = sorted(a for a in actions if a.startswith("decel("))
-    constraints += [GroundActionConstraint("not_accel_and_decel", frozenset({x, y})) for x in accels for y in decels]
-    for o in others:
-        for lc in ("go_left", "go_right"):
-            ok_, deny_ = f"ok({name},{o.name},{lc}({o.name}))", f"deny({name},{o.name},{lc}({o.name}))"
-            req = f"req({o.name},{name},{lc}({o.name}))"
-            constraints.append(GroundActionConstraint("not_ok_and_deny", frozenset({ok_, deny_})))
-            constraints.append(GroundActionConstraint("ok_needs_request", frozenset({ok_}), req))
-            constraints.append(GroundActionConstraint("deny_needs_request", frozenset({deny_}), req))
-
-    positions = {(c.lane, c.col)} | set(landing.values())
-    pos_atoms = sorted(f"at({name},{x},{y})" for x, y in positions)
-    invariants: list[GroundInvariant] = []
-    for x, y in sorted(positions):
-        for o in others:
-            if (o.lane, o.col) == (x, y):
-                invariants.append(GroundInvariant("no_collision", frozenset({f"at({name},{x},{y})", f"at({o.name},{x},{y})"})))
-    for o in others:
-        for lc in ("go_left", "go_right"):
-            lx, ly = lands(o, lc)
-            for who in [name] + [p.name for p in others]:
-                if who == o.name:
-                    continue
-                if who == name and (lx, ly) not in positions:
-                    continue
-                if who != name and (sc.cars[who].lane, sc.cars[who].col) != (lx, ly):
-                    continue
-                invariants.append(GroundInvariant(
-                    "keep_clear", frozenset({f"reserved_for({o.name},{lx},{ly})", f"at({who},{lx},{ly})"})))
-    for (x1, y1) in sorted(positions):
-        for (x2, y2) in sorted(positions):
-            p1, p2 = f"at({name},{x1},{y1})", f"at({name},{x2},{y2})"
-            if x1 != x2 and p1 < p2:
-                invariants.append(GroundInvariant("one_lane", frozenset({p1, p2})))
-            if y1 != y2 and p1 < p2:
-                invariants.append(GroundInvariant("one_column", frozenset({p1, p2})))
-    for a, y in exits.items():
-        for p in pos_atoms:
-            invariants.append(GroundInvariant("off_after_exit", frozenset({f"exited({name},{n + 1},{y})", p})))
-    return GroundProgram(
-        actions=frozenset(actions), pre=frozenset(pre), rules=tuple(rules),
-        action_constraints=tuple(constraints), invariants=tuple(invariants), state=frozenset(state),
-        adds=adds, deletes=dels, given=given)
-
-
-def ground_objectives(sc: Scenario, name: str) -> list[GroundObjective]:
-    """LSP, EMP, CSP of highway_objectives.norms for car ``name`` (minimised counts)."""
+def ground_objectives(sc: Scenario, name: str) -> list[engine.GroundObjective]:
+    """LSP, EMP, CSP of highway_objectives.norms for car ``name`` (minimised counts), written out
+    in plain Python: with ``Program.ground`` (which grounds rules, not objectives) the input of
+    the reference algorithms, and an independent reading of the objectives the tests compare
+    with the engine's ``check-poss``."""
     c = sc.cars[name]
     s = c.speed
     e = _next_exit(sc, c)
@@ -433,48 +278,33 @@ def ground_objectives(sc: Scenario, name: str) -> list[GroundObjective]:
     if very_close:
         csp.append((1, ("Do", f"continue({name})")))
         csp += [(1, ("Do", a)) for a in speeds_up]
-    return [GroundObjective("lsp", "minimize", tuple(lsp)), GroundObjective("emp", "minimize", tuple(emp)),
-            GroundObjective("csp", "minimize", tuple(csp))]
+    return [engine.GroundObjective("lsp", "minimize", tuple(lsp)),
+            engine.GroundObjective("emp", "minimize", tuple(emp)),
+            engine.GroundObjective("csp", "minimize", tuple(csp))]
 
 
 # ---------------------------------------------------------------- deciding
 
 
-def decide(program, sc: Scenario, time_limit: float | None = None) -> tuple[dict[str, dict], str]:
-    """One POSS per car: ``{car: {"status_set", "cas", "objectives", "optimal"}}`` and how it was
-    found.  Uses the engine's ``poss`` mode (all cars in one call, each its own group); falls
-    back to the reference W-A-M (exact here when the car's least status set is feasible) on
-    :func:`ground_car` when the engine lacks that mode."""
-    state = sc.state()
+def decide(program: engine.Program, sc: Scenario, time_limit: float | None = None) -> tuple[dict[str, dict], str]:
+    """One POSS per car with the engine's ``poss`` mode (all cars in one call, each its own
+    group): ``{car: {"status_set", "cas", "objectives", "optimal"}}`` and how it was found."""
     if not sc.cars:
         return {}, "engine poss"
-    try:
-        answer = program.solve(state, mode="poss", time_limit=time_limit)
-    except (ValueError, TypeError):
-        answer = None
+    answer = program.solve(sc.state(), mode="poss", time_limit=time_limit)
     out: dict[str, dict] = {}
-    if answer is not None:
-        for name in sc.cars:
-            a = answer.agents.get(name)
-            if a is None or not a.feasible or a.poss is None:
-                out[name] = {"status_set": None, "cas": [], "objectives": {}, "optimal": False,
-                             "reason": getattr(a, "reason", None)}
-            else:
-                out[name] = dict(a.poss)
-        return out, "engine poss"
-    from engine.reference_pareto import poss_wam
-
     for name in sc.cars:
-        r = poss_wam(ground_car(sc, name), ground_objectives(sc, name), name, time_limit=time_limit)
-        out[name] = {"status_set": r.formatted() if r.status_set is not None else None, "cas": r.cas,
-                     "objectives": r.values or {}, "optimal": r.status_set is not None}
-    return out, "reference W-A-M (engine has no poss mode)"
+        a = answer.agents.get(name)
+        if a is None or not a.feasible or a.poss is None:
+            out[name] = {"status_set": None, "cas": [], "objectives": {}, "optimal": False,
+                         "reason": getattr(a, "reason", None)}
+        else:
+            out[name] = dict(a.poss)
+    return out, "engine poss"
 
 
-def run(sc: Scenario, steps: int, program=None, time_limit: float | None = None, out=None,
-        fmt: str = "text") -> Scenario:
-    import engine
-
+def run(sc: Scenario, steps: int, program: engine.Program | None = None, time_limit: float | None = None,
+        out=None, fmt: str = "text") -> Scenario:
     program = program or engine.load(OBJECTIVES)
     out = out or sys.stdout
     if fmt == "text":
@@ -525,8 +355,10 @@ def cmd_highway(args) -> int:
 
 
 def register(subparsers) -> None:
-    """Add ``guardian highway`` (the lead wires this into the ``guardian`` CLI)."""
-    p = subparsers.add_parser("highway", help="run the chapter-4 highway testbed: one POSS per car per tick")
+    """Add ``guardian highway`` (entry point ``guardian.commands``, see highway/commands.py)."""
+    from highway.commands import highway as command
+
+    p = subparsers.add_parser("highway", help=command.help)
     p.add_argument("--cars", type=int, default=10, help="cars of each colour (Table 4.1: 1, 10, 20, 30)")
     p.add_argument("--red", type=int, default=None, help="red cars (overrides --cars)")
     p.add_argument("--green", type=int, default=None, help="green cars (overrides --cars)")
