@@ -232,6 +232,7 @@ def _add_plugins(sub: argparse._SubParsersAction, called: str | None) -> None:
         if name not in sub.choices:
             raise plugins.PluginError(f"the plugin command {name!r} ({command.register}) did not add a "
                                       f"subcommand of that name")
+        sub.choices[name].set_defaults(plugin=(name, command))  # main() reports its missing extra
 
 
 def _command_word(argv: Sequence[str]) -> str | None:
@@ -290,6 +291,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_OK if code is None else int(code)
     except GuardianError as err:
         print(str(err), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except ModuleNotFoundError as err:  # a plugin command that imports its extra's packages late
+        name, command = getattr(args, "plugin", (None, None))
+        missing = command.missing_extra(name, err) if command else None
+        if missing is None:
+            raise
+        print(str(missing), file=sys.stderr)
         return EXIT_BAD_INPUT
     except BrokenPipeError:
         return EXIT_OK

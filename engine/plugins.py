@@ -39,17 +39,19 @@ class Command:
         try:
             module = importlib.import_module(module_name)
         except ModuleNotFoundError as err:
-            if self.extra and not _inside(err.name, module_name):
-                raise PluginError(f"guardian {name} needs the '{self.extra}' extra "
-                                  f"(pip install 'guardian[{self.extra}]'): no module named {err.name!r}") from None
-            raise
+            raise self.missing_extra(name, err) or err
         return getattr(module, attribute)
 
-
-def _inside(missing: str | None, module_name: str) -> bool:
-    """Whether the missing module belongs to the plugin's own package (a bug, not an extra)."""
-    package = module_name.split(".")[0]
-    return missing is not None and (missing == package or missing.startswith(package + "."))
+    def missing_extra(self, name: str, err: ModuleNotFoundError) -> PluginError | None:
+        """The error to show when ``err`` (raised loading or running the command) is a package
+        of the command's extra that is not installed; None when it is a bug of the plugin (a
+        module of its own package is missing) or the command names no extra."""
+        package = self.register.split(".")[0].split(":")[0]
+        missing = err.name or ""
+        if not self.extra or not missing or missing == package or missing.startswith(package + "."):
+            return None
+        return PluginError(f"guardian {name} needs the '{self.extra}' extra "
+                           f"(pip install 'guardian[{self.extra}]'): no module named {missing!r}")
 
 
 def discover(reserved: frozenset[str] = frozenset()) -> dict[str, Command]:

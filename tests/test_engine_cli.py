@@ -158,6 +158,16 @@ needs_extra = Command(help="needs a package that is not installed", register="fa
                       extra="fancy")
 broken = Command(help="its own module is missing", register="fakeplugin.gone:register", extra="fancy")
 norms = Command(help="tries to take a built-in name", register="fakeplugin.heavy:register")
+late = Command(help="imports its extra when it runs", register="fakeplugin.late:register", extra="fancy")
+'''
+
+LATE = '''
+def run(args):
+    import a_package_nobody_installed
+
+
+def register(subparsers):
+    subparsers.add_parser("late").set_defaults(run=run)
 '''
 
 
@@ -169,12 +179,14 @@ def fake_plugin(tmp_path):
     (package / "__init__.py").write_text("")
     (package / "commands.py").write_text(FAKE_COMMANDS)
     (package / "heavy.py").write_text("import a_package_nobody_installed\n")
+    (package / "late.py").write_text(LATE)
     info = tmp_path / "fakeplugin-1.0.dist-info"
     info.mkdir()
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: fakeplugin\nVersion: 1.0\n")
     (info / "entry_points.txt").write_text(
         "[guardian.commands]\nneeds-extra = fakeplugin.commands:needs_extra\n"
         "broken = fakeplugin.commands:broken\nnorms = fakeplugin.commands:norms\n"
+        "late = fakeplugin.commands:late\n"
         "not-a-command = fakeplugin:__name__\n")
     return tmp_path
 
@@ -190,6 +202,12 @@ def test_a_command_whose_extra_is_missing_says_which_extra(fake_plugin):
     assert result.returncode == 2 and "Traceback" not in result.stderr
     assert "guardian needs-extra needs the 'fancy' extra (pip install 'guardian[fancy]')" in result.stderr
     assert "a_package_nobody_installed" in result.stderr
+
+
+def test_a_command_that_imports_its_extra_when_it_runs_says_which_extra(fake_plugin):
+    result = guardian(fake_plugin, "late")
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "guardian late needs the 'fancy' extra" in result.stderr
 
 
 def test_a_plugin_missing_its_own_module_is_a_bug_not_an_extra(fake_plugin):

@@ -1,0 +1,5 @@
+"""``python -m highway`` is ``guardian highway``."""
+
+from highway import main
+
+raise SystemExit(main())
