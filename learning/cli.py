@@ -118,6 +118,8 @@ def _episode(env, seed: int, frames: list | None = None, progress: bool = False)
 def cmd_run(args: argparse.Namespace) -> int:
     try:
         env = _make(args)
+    except ModuleNotFoundError:
+        raise  # a package of the learning extra: `guardian` names the extra to install
     except (ValueError, TypeError, FileNotFoundError, ImportError) as exc:
         print(f"guardian env run: {exc}", file=sys.stderr)
         return 2
@@ -152,6 +154,8 @@ def cmd_render(args: argparse.Namespace) -> int:
         return 2
     try:
         env = _make(args, render=True)
+    except ModuleNotFoundError:
+        raise  # a package of the learning extra: `guardian` names the extra to install
     except Exception as exc:
         print(f"guardian env render: {exc}", file=sys.stderr)
         return 2
@@ -208,6 +212,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
     try:
         norms = (None,) if str(args.norms).lower() == "none" else (None, args.norms)
         rows = table(args.grid, args.blue, norms, args.steps, args.seed)
+    except ModuleNotFoundError:
+        raise  # a package of the learning extra: `guardian` names the extra to install
     except Exception as exc:
         print(f"guardian env bench: {exc}", file=sys.stderr)
         return 2
