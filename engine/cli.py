@@ -178,7 +178,7 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     """The ``guardian`` parser. Plugin commands get a stub (their help line only), except the one
     ``argv`` calls, whose consumer module is imported to add its full subparser."""
     parser = argparse.ArgumentParser(prog="guardian", description=__doc__.splitlines()[0] if __doc__ else None)
-    parser.add_argument("--version", action="version", version=f"guardian {_version()}")
+    parser.add_argument("--version", action=_Version, nargs=0, help="show the installed version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
@@ -241,13 +241,18 @@ def _command_word(argv: Sequence[str]) -> str | None:
     return next((word for word in argv if not word.startswith("-")), None)
 
 
-def _version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
+class _Version(argparse.Action):
+    """``--version``, reading the package metadata only when asked (it costs a fast command ~20 ms)."""
 
-    try:
-        return version("guardian")
-    except PackageNotFoundError:  # run from a source tree that was never installed
-        return "unknown (not installed)"
+    def __call__(self, parser, namespace, values, option_string=None):
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            text = version("guardian")
+        except PackageNotFoundError:  # run from a source tree that was never installed
+            text = "unknown (not installed)"
+        print(f"guardian {text}")  # on stdout, as argparse's own version action
+        parser.exit()
 
 
 def _file_args(parser: argparse.ArgumentParser) -> None:
