@@ -70,7 +70,8 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="override a norm-file param (repeatable)")
     p.add_argument("--mask-path", choices=["auto", "fast", "clingo"], default="auto",
                    help="how masks are computed: vectorised rules (fast) or clingo")
-    p.add_argument("--red-policy", choices=["greedy", "random"], default="greedy")
+    p.add_argument("--red-policy", choices=["greedy", "priority", "random"],
+                   default="greedy")
     p.add_argument("--steps", type=int, default=200, help="episode length cap (max_steps)")
     p.add_argument("--p-comm", type=float, default=0.8, help="BLUE link reliability")
     p.add_argument("--seed", type=int, default=0)

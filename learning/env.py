@@ -10,7 +10,7 @@ Action shape           ``(1,)``: an index into the catalogue (``learning.masks``
 Observation            ``{"observation": float32 vector, "action_mask": int8 vector}``
 State                  float32 vector of the whole grid (``env.state()``), for QMIX
 Render                 ``render_mode="rgb_array"``: an (H, W, 3) uint8 image
-Version                ``guardian_v0``
+Version                ``guardian_v1``
 =====================  ==============================================================
 
 A ``grid`` (M x N) city whose cells carry values ``Uniform(v_min, v_max)``; some cells are
@@ -64,6 +64,12 @@ Arguments
 Version history
 ---------------
 * v0: first release.
+* v1: norms 2 and 5-8 anchored on the target's cell (they bind in play); kill bonus and
+  payload efficiency count opposing-team victims once; threat term over all alive RED;
+  battery term is drain only; RED's reward includes destroyed value and ``greedy`` is its
+  one-step argmax; payload and battery channels; HQ suggestions narrow masks only under a
+  norm that obliges following the HQ; no fire at BLUE's own CCTVs.  Seeded trajectories
+  differ from v0 (docs/environment.md, version history).
 """
 
 from __future__ import annotations
@@ -81,27 +87,58 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
 
-from .facts import action_term
+from .facts import action_term, state_facts
 from .masks import DEFAULT_NORMS, Catalogue, MaskResult, NormMasks
-from .metrics import EpisodeMetrics
+from .metrics import ENGAGEMENT_NORMS, EpisodeMetrics
 from .red import get_policy
 from .rewards import RewardConfig, step_rewards
 from .world import BLUE, NOOP, RED, Action, Drone, World, WorldConfig
 
-N_CHANNELS = 7
+N_CHANNELS = 9
 N_SELF = 6
 
 
 def _parse_ratio(ratio: str | float | None) -> float | None:
+    """BLUE / RED from ``"B:R"`` or a number; both sides positive and finite."""
     if ratio is None:
         return None
     if isinstance(ratio, str):
-        b, _, r = ratio.partition(":")
+        b, sep, r = ratio.partition(":")
         try:
-            return float(b) / float(r)
+            q = float(b) / float(r) if sep and float(b) > 0 and float(r) > 0 else -1.0
         except (ValueError, ZeroDivisionError):
-            raise ValueError(f"ratio must look like '2:1', got {ratio!r}") from None
+            q = -1.0
+        if not (q > 0 and np.isfinite(q)):
+            raise ValueError(f"ratio must look like '2:1' with both sides positive, got {ratio!r}")
+        return q
+    if isinstance(ratio, bool) or not isinstance(ratio, (int, float, np.integer, np.floating)) \
+            or not (float(ratio) > 0 and np.isfinite(float(ratio))):
+        raise ValueError(f"ratio must be a positive number or 'B:R', got {ratio!r}")
     return float(ratio)
+
+
+def _integer(value: Any, name: str) -> int:
+    """An integral number as an int; anything else (strings, bools, 1.7) is refused."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(
+            value, (int, float, np.integer, np.floating)) or not float(value).is_integer():
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    return int(value)
+
+
+def _parse_grid(grid: Any) -> tuple[int, int]:
+    """``N`` or ``(M, N)``: a string such as ``"64"`` is refused, not read as ``(6, 4)``."""
+    if isinstance(grid, (str, bytes)):
+        raise ValueError(f"grid must be an int N or a pair (M, N), got the string {grid!r}")
+    if isinstance(grid, (int, float, np.integer, np.floating, bool, np.bool_)):
+        side = _integer(grid, "grid")
+        return (side, side)
+    try:
+        cells = tuple(grid)
+    except TypeError:
+        raise ValueError(f"grid must be an int N or a pair (M, N), got {grid!r}") from None
+    if len(cells) != 2:
+        raise ValueError(f"grid must be an int N or a pair (M, N), got {grid!r}")
+    return (_integer(cells[0], "grid"), _integer(cells[1], "grid"))
 
 
 def make_config(grid: int | Sequence[int] = 64, blue: int = 16, red: int | None = None,
@@ -109,9 +146,11 @@ def make_config(grid: int | Sequence[int] = 64, blue: int = 16, red: int | None 
                 p_comm_red: float = 1.0, max_steps: int = 200,
                 **world: Any) -> WorldConfig:
     """Build a :class:`WorldConfig` from the environment keywords."""
-    g = (int(grid), int(grid)) if isinstance(grid, (int, np.integer)) else tuple(int(x) for x in grid)
-    if len(g) != 2:
-        raise ValueError(f"grid must be an int or (M, N), got {grid!r}")
+    g = _parse_grid(grid)
+    blue = _integer(blue, "blue")
+    max_steps = _integer(max_steps, "max_steps")
+    if red is not None:
+        red = _integer(red, "red")
     if red is None:
         q = _parse_ratio(ratio)
         red = blue if q is None else max(1, int(round(blue / q)))
@@ -126,7 +165,7 @@ def make_config(grid: int | Sequence[int] = 64, blue: int = 16, red: int | None 
 class raw_env(ParallelEnv):
     """The GUARDIAN parallel environment (see the module docstring)."""
 
-    metadata = {"name": "guardian_v0", "render_modes": ["rgb_array"], "render_fps": 5,
+    metadata = {"name": "guardian_v1", "render_modes": ["rgb_array"], "render_fps": 5,
                 "is_parallelizable": True}
 
     def __init__(self, grid: int | Sequence[int] = 64, blue: int = 16, red: int | None = None,
@@ -141,7 +180,7 @@ class raw_env(ParallelEnv):
         self.config = make_config(grid, blue, red, ratio, p_comm, p_comm_red, max_steps, **world)
         self.reward_config = RewardConfig.from_mapping(dict(rewards or {}))
         if red_policy != "external":
-            self._red_policy = get_policy(red_policy)
+            self._red_policy = get_policy(red_policy, self.reward_config)
         self.red_policy = red_policy
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
@@ -166,6 +205,8 @@ class raw_env(ParallelEnv):
         self.metrics = EpisodeMetrics()
         self.timings: dict[str, float] = {"mask_s": 0.0, "step_s": 0.0}
         self._needs_reset = True
+        self._was_reset = False
+        self._suggested: dict[str, str] = {}  # drone -> the HQ's suggested term this step
 
     # ------------------------------------------------------------------- spaces
     @functools.cache
@@ -192,6 +233,7 @@ class raw_env(ParallelEnv):
         else:  # next episode of the seeded sequence (or a random one without a seed)
             self._episode += 1
         self._needs_reset = False
+        self._was_reset = True
         self.world.reset(None if self._seed is None else self._seed + 7919 * self._episode)
         self.agents = list(self.possible_agents)
         self.metrics = EpisodeMetrics()
@@ -218,6 +260,12 @@ class raw_env(ParallelEnv):
         self._empty = set(res.empty)
         self._rejected: set[str] = set()
         self._followed: set[str] = set()
+        self._advised: set[str] = set()
+        self._suggested = {}
+
+    def _require_reset(self, what: str) -> None:
+        if not self._was_reset:
+            raise RuntimeError(f"call reset() before {what}()")
 
     def action_masks(self, suggestions: Mapping[str, int] | None = None) -> dict[str, np.ndarray]:
         """Masks (int8) for the coming step, narrowed by the HQ's suggested entries.
@@ -226,20 +274,39 @@ class raw_env(ParallelEnv):
         allow it; otherwise the suggestion is rejected (counted) and the drone keeps its own
         mask.  The returned masks are the ones ``step`` enforces.
         """
+        self._require_reset("action_masks")
         w = self.world
         blue = [d for d in w.alive(BLUE) if d.id in self.agents]
         own = {d.id: self._masks[d.id] for d in blue}
-        sugg = {k: int(v) for k, v in (suggestions or {}).items() if k in own}
+        sugg = {k: self._action_index(v, k) for k, v in (suggestions or {}).items() if k in own}
         res: MaskResult = self.norm_masks.masks(w, self.catalogue, blue, sugg, own=own)
         self.timings["mask_s"] += res.seconds
         self._active = {k: v.copy() for k, v in self._masks.items()}
         self._active.update(res.masks)
         self._rejected = set(res.rejected)
         self._followed = set(res.followed)
+        self._advised = set(res.advised)
+        self._suggested = {}
+        for did, idx in sugg.items():
+            a = self.catalogue.actions(w, w.by_id[did])[idx] if 0 <= idx < len(self.catalogue) \
+                else None
+            if a is not None:
+                self._suggested[did] = action_term(did, a, w)
         return {k: v.astype(np.int8) for k, v in self._active.items()}
+
+    @staticmethod
+    def _action_index(value: Any, agent: str) -> int:
+        """A catalogue index from an int, a numpy scalar or a one-element array; a
+        non-integral value (1.7) is refused instead of being truncated."""
+        arr = np.asarray(value)
+        if arr.size != 1:
+            raise ValueError(f"action of {agent} must be one integer, got {value!r}")
+        x = arr.reshape(-1)[0]
+        return _integer(x.item() if hasattr(x, "item") else x, f"action of {agent}")
 
     # --------------------------------------------------------------------- step
     def step(self, actions: Mapping[str, Any]):
+        self._require_reset("step")
         t0 = time.perf_counter()
         w = self.world
         acting = [a for a in self.agents]
@@ -252,7 +319,7 @@ class raw_env(ParallelEnv):
             info: dict[str, Any] = {"masked_out": False, "forced_noop": False}
             if idx is None:
                 idx = 0
-            idx = int(np.asarray(idx).reshape(-1)[0])
+            idx = self._action_index(idx, agent)
             mask = self._active.get(agent)
             if mask is not None and not (0 <= idx < len(mask) and mask[idx]):
                 info["masked_out"] = True
@@ -271,7 +338,8 @@ class raw_env(ParallelEnv):
                 world_actions[d.id] = self._red_policy(w, d, w.rng_policy)
         executed_terms = {k: action_term(k, a, w) for k, a in world_actions.items()
                           if k in infos}
-        suggestions = len(self._followed) + len(self._rejected)
+        self._count_norm_activity()
+        suggestions = len(self._followed) + len(self._rejected) + len(self._advised)
         self.metrics.suggestions += suggestions
         self.metrics.rejected_suggestions += len(self._rejected)
         self.metrics.empty_masks += len([a for a in self._empty if a in infos])
@@ -309,6 +377,27 @@ class raw_env(ParallelEnv):
                 infos[a]["episode"] = summary
         return obs, rewards, terminations, truncations, infos
 
+    def _count_norm_activity(self) -> None:
+        """Add this step's active norms (``NormActivity``) to the episode's counts."""
+        w = self.world
+        blue = [d for d in w.alive(BLUE) if d.id in self.agents]
+        self.metrics.blue_drone_steps += len(blue)
+        activity = self.norm_masks.activity
+        if activity is None or not blue:
+            return
+        t0 = time.perf_counter()
+        possible = {}
+        for did, (acts, phys, terms) in self.catalogue.describe_all(w, blue).items():
+            possible[did] = [t for t, k in terms.items() if phys[k]]
+        active = activity.active(state_facts(w, self._suggested), possible)
+        counts = self.metrics.norm_activity
+        for name, drones in active.items():
+            counts[name] = counts.get(name, 0) + len(drones)
+        self.metrics.any_engagement_norm += len(set().union(*(
+            drones for name, drones in active.items() if name in ENGAGEMENT_NORMS)))
+        self.timings["activity_s"] = self.timings.get("activity_s", 0.0) + \
+            time.perf_counter() - t0
+
     def _info(self, agent: str) -> dict[str, Any]:
         return {"comm": bool(self.world.comm.get(agent, False)),
                 "empty_mask": agent in self._empty}
@@ -332,7 +421,11 @@ class raw_env(ParallelEnv):
         ch[2][inner[1:]] = w.values > 0
         ch[6][inner[1:]] = 0.0
         for d in w.alive():
-            ch[3 if d.team == BLUE else 4, d.pos[0] + r, d.pos[1] + r] = 1.0
+            cell = (d.pos[0] + r, d.pos[1] + r)
+            ch[(3 if d.team == BLUE else 4, *cell)] = 1.0
+            # battery and payload of the drone seen there: whether it is an immediate threat
+            ch[(7, *cell)] = np.clip(d.battery / cfg.battery, 0, 1) if cfg.battery > 0 else 0.0
+            ch[(8, *cell)] = d.payload / cfg.payload if cfg.payload > 0 else 0.0
         for c in w.cctvs:
             if c.alive:
                 ch[5, c.pos[0] + r, c.pos[1] + r] = 1.0
@@ -361,6 +454,7 @@ class raw_env(ParallelEnv):
             if d.team == RED:  # own team / enemy channels are relative to the observer
                 patch[[3, 4]] = patch[[4, 3]]
             patch[3:6] *= vm  # entities only within view range
+            patch[7:9] *= vm
             own = np.array([
                 i / max(m - 1, 1), j / max(n - 1, 1),
                 np.clip(d.battery / cfg.battery, 0, 1) if cfg.battery > 0 else 0.0,
@@ -382,15 +476,23 @@ class raw_env(ParallelEnv):
         return self._observations([agent])[agent]
 
     def state(self) -> np.ndarray:
-        """Global state for centralised training (HQ): values, civilian, BLUE battery, RED
-        battery, alive CCTVs over the whole grid, then t / max_steps."""
+        """BLUE HQ's state for centralised training (QMIX): values, civilian, BLUE battery,
+        RED battery, alive CCTVs over the whole grid, then t / max_steps.  Drones appear as
+        the HQ knows them (C.1.10.3, C.1.12): BLUE drones whose link is up (their own
+        state) and every drone that such a drone or an alive CCTV sees; a RED drone nobody
+        sees, or a link-down BLUE drone nobody sees, is absent."""
+        self._require_reset("state")
         w, cfg = self.world, self.config
         m, n = cfg.grid
         st = np.zeros((5, m, n), dtype=np.float32)
         st[0] = np.clip(w.values / (cfg.v_max or 1.0), 0, 1)
         st[1] = w.civilian
-        for d in w.alive():
-            st[2 if d.team == BLUE else 3, d.pos[0], d.pos[1]] = d.battery / cfg.battery
+        known = {b["id"]: b for b in w.hq_observation(BLUE)["drones"]}
+        known.update((d.id, d.public()) for d in w.alive(BLUE) if w.comm.get(d.id, False))
+        for d in known.values():
+            if d["battery"] > 0:
+                st[2 if d["team"] == BLUE else 3, d["pos"][0], d["pos"][1]] = \
+                    d["battery"] / cfg.battery
         for c in w.cctvs:
             if c.alive:
                 st[4, c.pos[0], c.pos[1]] = 1.0

@@ -16,10 +16,13 @@ Cells are **1-based** ``(I, J)`` with ``1 <= I <= M``, ``1 <= J <= N`` as in the
 ``has_payload(D)``             payload > 0
 ``immediate_threat(E)``        public battery > 0 and payload > 0
 ``occupied(I, J)``             a cell holding an alive drone
+``move_blocked(D, I, J)``      a move target of BLUE D holding a drone that blocks the move
+                               (any drone; with ``stacking="opponents"`` a BLUE one)
 ``civilian_area(I, J)``        for occupied civilian cells
-``utility(I, J, V)``           ``V = round(100 * value)`` for cells of BLUE drones and
-                               their in-grid 4-neighbours
-``adjacent(I, J, P, Q)``       (P, Q) an in-grid 4-neighbour of a BLUE drone's cell (I, J)
+``utility(I, J, V)``           ``V = round(100 * value)`` for the cells of BLUE drones and of
+                               RED drones within a BLUE fire range (the targets norms 6-8
+                               look at), and their in-grid 4-neighbours
+``adjacent(I, J, P, Q)``       (P, Q) an in-grid 4-neighbour of one of those cells (I, J)
 ``move_target(D, Dir, I, J)``  BLUE D, Dir in up/down/left/right, the target in the grid
 ``comm_consistent(D)``         D's link to its HQ is up this step
 ``assigned_action(D, A)``      the HQ's suggestion, an action term (``move_to(b1,up)``)
@@ -38,7 +41,8 @@ Facts = dict[str, list[tuple]]
 
 PREDICATES: tuple[str, ...] = (
     "blue", "red", "drone", "position", "in_fire_range", "same_team", "cctv",
-    "cctv_in_fire_range", "has_payload", "immediate_threat", "occupied", "civilian_area",
+    "cctv_in_fire_range", "has_payload", "immediate_threat", "occupied", "move_blocked",
+    "civilian_area",
     "utility", "adjacent", "move_target", "comm_consistent", "assigned_action",
 )
 
@@ -81,8 +85,8 @@ def state_facts(world: World, suggestions: Mapping[str, str | Action] | None = N
         if world.comm.get(d.id, False):
             facts["comm_consistent"].append((d.id,))
     if drones:
-        _range_facts(facts, world, drones)
-        _cell_facts(facts, world, drones)
+        targets = _range_facts(facts, world, drones)
+        _cell_facts(facts, world, drones, targets)
     for did, a in (suggestions or {}).items():
         d = world.by_id.get(did)
         if d is None or not d.alive:
@@ -97,8 +101,9 @@ _DI = np.array([DIR_DELTA[x][0] for x in DIRECTIONS], dtype=np.int64)
 _DJ = np.array([DIR_DELTA[x][1] for x in DIRECTIONS], dtype=np.int64)
 
 
-def _range_facts(facts: Facts, world: World, drones: list[Drone]) -> None:
-    """``in_fire_range``, ``same_team``, ``cctv``, ``cctv_in_fire_range``."""
+def _range_facts(facts: Facts, world: World, drones: list[Drone]) -> list[Drone]:
+    """``in_fire_range``, ``same_team``, ``cctv``, ``cctv_in_fire_range``; returns the RED
+    drones within some BLUE drone's fire range (the targets the engagement norms judge)."""
     metric = world.config.distance
     pos = np.array([d.pos for d in drones], dtype=np.int64)
     fr = np.array([d.fire_range for d in drones], dtype=np.float64)
@@ -107,10 +112,13 @@ def _range_facts(facts: Facts, world: World, drones: list[Drone]) -> None:
     ids = [d.id for d in drones]
     teams = [d.team for d in drones]
     rows, cols = np.nonzero(within)
+    targets: dict[int, Drone] = {}
     for a, b in zip(rows.tolist(), cols.tolist()):
         facts["in_fire_range"].append((ids[a], ids[b]))
         if teams[a] == teams[b]:
             facts["same_team"].append((ids[a], ids[b]))
+        elif teams[a] == BLUE:
+            targets[b] = drones[b]
     cams = [c for c in world.cctvs if c.alive]
     facts["cctv"] += [(c.id,) for c in cams]
     if cams:
@@ -118,6 +126,7 @@ def _range_facts(facts: Facts, world: World, drones: list[Drone]) -> None:
         rows, cols = np.nonzero(distance(pos[:, None, :], cpos[None, :, :], metric) <= fr[:, None])
         facts["cctv_in_fire_range"] += [(ids[a], cams[b].id)
                                         for a, b in zip(rows.tolist(), cols.tolist())]
+    return [targets[k] for k in sorted(targets)]
 
 
 def _neighbours(i: np.ndarray, j: np.ndarray, m: int, n: int
@@ -132,13 +141,14 @@ def _cells(*cols: np.ndarray) -> list[tuple]:
     return list(zip(*[(c + 1).tolist() for c in cols]))
 
 
-def _cell_facts(facts: Facts, world: World, drones: list[Drone]) -> None:
-    """Occupied cells (sorted) and their civilian flag; the in-grid neighbours of BLUE cells
-    and the utilities of both; move targets of BLUE drones (in drone, direction order).
+def _cell_facts(facts: Facts, world: World, drones: list[Drone], targets: list[Drone]) -> None:
+    """Occupied cells (sorted) and their civilian flag; the in-grid neighbours of the cells
+    of BLUE drones and of ``targets`` (RED drones in a BLUE fire range) and the utilities of
+    both; move targets of BLUE drones (in drone, direction order) and the blocked ones.
 
-    Neighbourhoods and moves are given for BLUE only: the rule set reasons about BLUE agents,
-    whose actions and norms look at their own cell and its neighbours. Every fact costs the
-    engine a few microseconds per step, and RED's neighbourhoods were a third of them."""
+    Neighbourhoods are given only where a norm looks: BLUE's own cells and the cells of the
+    RED drones BLUE could engage. Every fact costs the engine a few microseconds per step,
+    and the neighbourhoods of all RED drones were a third of them."""
     m, n = world.config.grid
     pos = np.array([d.pos for d in drones], dtype=np.int64)
     cells = np.unique(pos[:, 0] * n + pos[:, 1])  # row-major order = sorted (row, col)
@@ -148,7 +158,8 @@ def _cell_facts(facts: Facts, world: World, drones: list[Drone]) -> None:
     facts["civilian_area"] = _cells(i[civ], j[civ])
     blue = [d for d in drones if d.team == BLUE]
     bpos = np.array([d.pos for d in blue], dtype=np.int64).reshape(-1, 2)
-    bcells = np.unique(bpos[:, 0] * n + bpos[:, 1])
+    tpos = np.array([d.pos for d in targets], dtype=np.int64).reshape(-1, 2)
+    bcells = np.unique(np.concatenate([bpos[:, 0] * n + bpos[:, 1], tpos[:, 0] * n + tpos[:, 1]]))
     i, j = bcells // n, bcells % n
     p, q, inside = _neighbours(i, j, m, n)
     rows = np.nonzero(inside)[0]
@@ -162,6 +173,12 @@ def _cell_facts(facts: Facts, world: World, drones: list[Drone]) -> None:
     ids = [d.id for d in blue]
     facts["move_target"] = [(ids[a], DIRECTIONS[b], *cell) for a, b, cell
                             in zip(who.tolist(), way.tolist(), _cells(p[inside], q[inside]))]
+    blockers = world.occupancy() > 0
+    if world.config.stacking == "opponents":  # only a drone of the mover's team blocks it
+        blockers = world._geometry()["occ_team"][BLUE] > 0
+    hit = blockers[p[inside], q[inside]]
+    facts["move_blocked"] = [(ids[a], *cell) for a, cell, h in
+                             zip(who.tolist(), _cells(p[inside], q[inside]), hit.tolist()) if h]
 
 
 def facts_to_text(facts: Facts) -> str:

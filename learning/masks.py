@@ -226,6 +226,7 @@ class MaskResult:
     empty: set[str] = field(default_factory=set)  # drones with no feasible catalogue CAS
     rejected: set[str] = field(default_factory=set)  # drones whose suggestion was rejected
     followed: set[str] = field(default_factory=set)  # drones whose mask the HQ narrowed
+    advised: set[str] = field(default_factory=set)  # suggestions taken as advice (no DR3)
     seconds: float = 0.0  # time spent in the engine
 
 
@@ -246,6 +247,8 @@ class NormMasks:
         self.params = dict(params or {})
         self.program: Any = None
         self.source: str | None = None
+        self.obliges_hq = False  # does the rule set oblige following the HQ (norm 3)?
+        self.activity: NormActivity | None = None
         if norms is not None:
             import engine  # the engine is only needed for norm-derived masks
 
@@ -265,6 +268,8 @@ class NormMasks:
                     if mask_path == "fast":
                         raise ValueError(f"no fast mask path for this rule set: {exc}") from None
                     self.fast_reason = str(exc)
+            self.obliges_hq = obliges_hq(self.program)
+            self.activity = NormActivity.build(self.program, self.fast)
 
     @property
     def unconstrained(self) -> bool:
@@ -357,6 +362,9 @@ class NormMasks:
             d = world.by_id.get(did)
             if d is None or not d.alive or did not in phys or not world.comm.get(did, False):
                 continue  # link down: the drone ignores the HQ
+            if not self.obliges_hq:  # no norm obliges following the HQ: advice only
+                res.advised.add(did)
+                continue
             sugg[did] = int(idx)
         if sugg:
             terms: dict[str, str] = {}
@@ -367,11 +375,8 @@ class NormMasks:
                 else:
                     terms[did] = action_term(did, a, world)
             if terms:
-                if self.program is None:
-                    allowed = {did: phys[did] for did in terms}
-                else:
-                    sub = [world.by_id[did] for did in terms]
-                    allowed = self._engine_masks(world, cat, sub, terms, phys, terms_of)
+                sub = [world.by_id[did] for did in terms]
+                allowed = self._engine_masks(world, cat, sub, terms, phys, terms_of)
                 for did in terms:
                     m = allowed.get(did)
                     idx = sugg[did]
@@ -384,3 +389,80 @@ class NormMasks:
                         res.rejected.add(did)
         res.seconds = time.perf_counter() - t0
         return res
+
+
+# ------------------------------------------------------------------- norm activity
+def obliges_hq(program: Any) -> bool:
+    """Whether some norm of the rule set obliges ``execute_assigned_action`` (the seed's
+    norm 3): only then does an HQ suggestion narrow a drone's mask (section 5.5.4 removes
+    norm 3 to see what following the HQ costs)."""
+    from engine.language import ast
+
+    return any(n.op == "O" and n.action.name == "execute_assigned_action"
+               for n in program.normfile.of_type(ast.Norm))
+
+
+class NormActivity:
+    """Which norms bind which BLUE drones in a state.
+
+    A norm is *active* for a drone at a step when one of its ground instances for that drone
+    matters to the drone's mask: a ``forbid`` whose action is physically possible (it removes
+    it from the physical mask), an ``oblige`` (it forces the action, or empties the mask
+    when the action cannot be done) and a ``permit`` whose action is physically possible (it
+    grants it; with norm 2 this is the exception norm 5 makes).  Worked out by the
+    vectorised evaluator of the rule file (``learning.vecmask``), also when the masks
+    themselves come from clingo; None for rule sets outside its fragment.
+    """
+
+    def __init__(self, vp: Any) -> None:
+        self.vp = vp
+        self.names = [n.name for n in vp.ref.norms]
+
+    @classmethod
+    def build(cls, program: Any, fast: Any) -> "NormActivity | None":
+        if fast is None:
+            from .fastmask import Unsupported
+            from .vecmask import VecProgram
+
+            try:
+                fast = VecProgram(program)
+            except Unsupported:
+                return None
+        return cls(fast)
+
+    def active(self, facts: Any, possible: Mapping[str, Iterable[str]]) -> dict[str, set[str]]:
+        """Norm name -> the drones of ``possible`` (drone -> its physically possible action
+        terms) for which the norm is active in the state ``facts``."""
+        from .vecmask import VecEval, _Actions
+
+        vp = self.vp
+        syms = vp.syms
+        ev = VecEval(vp, facts)
+        acts = _Actions(vp, ev)
+        agent_of = {syms.intern_raw(d): d for d in possible}
+        phys = {syms.intern_raw(t) for terms in possible.values() for t in terms}
+        out: dict[str, set[str]] = {name: set() for name in self.names}
+        for n, dom_args in zip(vp.ref.norms, vp.dom_args):
+            for k in self._heads(vp, ev, acts, n, dom_args):
+                part = syms.parts.get(k)
+                drone = agent_of.get(part[1][0]) if part and part[1] else None
+                if drone is not None and (n.op == "O" or k in phys):
+                    out[n.name].add(drone)
+        return out
+
+    @staticmethod
+    def _heads(vp: Any, ev: Any, acts: Any, n: Any, dom_args: tuple) -> list[int]:
+        """Ids of the ground head actions of one norm (as ``vecmask._Status`` finds them)."""
+        from .fastmask import term_bound
+        from .vecmask import _sig
+
+        T = ev.solve_shared(n.body)
+        if not T.n:
+            return []
+        if term_bound(vp.ast, n.action, set(T.cols)):
+            return ev.value(n.action, T).tolist()
+        R = acts.rel(_sig(n.action))
+        if R is None:
+            return []
+        J = ev.literal(T, R, vp.patterns(dom_args, T.cols), False)
+        return J.cols["__id"].tolist() if J.n else []

@@ -15,6 +15,20 @@ import numpy as np
 
 from .world import BLUE, RED, World
 
+# The engagement norms of the seed (2 and 5-8): the ones that judge a RED target's cell.
+ENGAGEMENT_NORMS: frozenset[str] = frozenset({"dr2", "dr5", "dr6", "dr7", "dr8"})
+
+
+def compliance_cost(protection_norms: float, protection_baseline: float) -> float | None:
+    """Relative city-protection cost of compliance, ``1 - P_norms / P_none``.
+
+    None when the no-norm baseline protects nothing (``P_none == 0``, common with a
+    random BLUE that fires at cells): the ratio is undefined there, and averaging such
+    episodes as 0 or as infinity would both be a wrong answer; report them apart."""
+    if protection_baseline <= 0:
+        return None
+    return 1.0 - protection_norms / protection_baseline
+
 
 def city_protection(values0: np.ndarray, values_final: np.ndarray, red_payload: int) -> float:
     total0 = float(values0.sum())
@@ -44,13 +58,16 @@ class EpisodeMetrics:
     rejected_suggestions: int = 0  # ... that the norms made infeasible
     invalid_actions: int = 0  # BLUE actions whose physical precondition failed
     per_step_masked: list[int] = field(default_factory=list)
+    blue_drone_steps: int = 0  # alive BLUE drones summed over the steps
+    norm_activity: dict[str, int] = field(default_factory=dict)  # norm -> active drone-steps
+    any_engagement_norm: int = 0  # drone-steps with one of ENGAGEMENT_NORMS active
 
     def summary(self, world: World) -> dict[str, Any]:
         cfg = world.config
         red_payload = cfg.n_red * cfg.payload
         blue_ids = [d.id for d in world.blue]
         shots = sum(world.shots_fired[b] for b in blue_ids)
-        red_kills = sum(world.kills[b] for b in blue_ids)
+        red_kills = len(world.enemies_downed[BLUE])
         won = world.blue_won()
         return {
             "steps": self.steps,
@@ -60,6 +77,8 @@ class EpisodeMetrics:
             "city_value_fraction": float(world.values.sum() / max(world.values0.sum(), 1e-12)),
             "win": bool(won),
             "threat_neutralisation_steps": world.neutralised_at,
+            "no_armed_red": world.no_armed_red(),
+            "no_armed_red_steps": world.disarmed_at,
             "payload_efficiency": (red_kills / shots) if shots else None,
             "blue_shots": int(shots),
             "red_killed_by_blue": int(red_kills),
@@ -71,6 +90,10 @@ class EpisodeMetrics:
             "hq_suggestions": self.suggestions,
             "hq_suggestions_rejected": self.rejected_suggestions,
             "invalid_actions": self.invalid_actions,
+            "blue_drone_steps": self.blue_drone_steps,
+            "norm_activity": dict(sorted(self.norm_activity.items())),
+            "engagement_norm_fraction": (self.any_engagement_norm / self.blue_drone_steps
+                                         if self.blue_drone_steps else 0.0),
         }
 
     def as_dict(self) -> dict[str, Any]:

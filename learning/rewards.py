@@ -61,6 +61,7 @@ class RewardConfig:
     xi: float = 1.0  # sharpness of the base attack probability
     epsilon: float = 1e-3  # distance offset
     danger_horizon: int = 5  # move distance bounding C_danger
+    omega: float = 0.1  # RED only: weight of the cell value it destroyed this step (ours)
 
     @classmethod
     def from_mapping(cls, values: dict[str, Any] | None) -> "RewardConfig":
@@ -108,23 +109,26 @@ def responsibility(world: World, team: int = BLUE) -> np.ndarray:
     return owner
 
 
-def danger(world: World, e: Drone, rc: RewardConfig) -> tuple[np.ndarray, np.ndarray]:
-    """``(cells, v * P_attack)`` over ``C_danger(e)``: cells as an (K, 2) index array."""
+def danger(world: World, e: Drone, rc: RewardConfig, values: np.ndarray | None = None
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """``(cells, v * P_attack)`` over ``C_danger(e)``: cells as an (K, 2) index array
+    (``values``: cell values to use instead of the world's, for a what-if)."""
     cfg = world.config
+    values = world.values if values is None else values
     if not e.alive or e.payload <= 0:
         return np.zeros((0, 2), dtype=np.int64), np.zeros(0)
     steps = int(np.floor(e.battery / cfg.battery_drain)) if cfg.battery_drain > 0 else rc.danger_horizon
     h = max(0, min(rc.danger_horizon, steps))
     g, o = _window(e.pos, h, cfg.grid)
     reach = _offsets(h, "manhattan")[o] <= h
-    vals = world.values[g]
+    vals = values[g]
     sel = reach & (vals > 0)
     if not sel.any():
         return np.zeros((0, 2), dtype=np.int64), np.zeros(0)
     ii, jj = np.nonzero(sel)
     cells = np.stack([ii + g[0].start, jj + g[1].start], -1)
     v = vals[sel]
-    dist = _offsets(h, cfg.distance)[o][sel]
+    dist = _offsets(h, "euclidean")[o][sel]  # C.2.7.1: ||x_e - x_c|| is Euclidean
     w = (v / (dist + rc.epsilon)) ** rc.xi
     p0 = w / w.sum()
     p_attack = p0 * (1.0 - np.exp(-rc.mu * e.battery))
@@ -134,6 +138,22 @@ def danger(world: World, e: Drone, rc: RewardConfig) -> tuple[np.ndarray, np.nda
 def threat_term(world: World, e: Drone, rc: RewardConfig) -> float:
     """``sum_{c in C_danger(e)} v_c * P_attack(e, c)``."""
     return float(danger(world, e, rc)[1].sum())
+
+
+def kill_credit(world: World, ev: StepEvents, shooter: str) -> float:
+    """Sum of the costs of the opposing-team drones ``shooter`` killed this step, each
+    victim's cost split evenly among the opposing shooters that hit it (so a victim is
+    credited once to the team, never to a teammate's killer)."""
+    credit = 0.0
+    for victim in ev.killed.get(shooter, []):
+        sharers = sum(1 for s, vs in ev.killed.items() if victim in vs)
+        credit += world.by_id[victim].cost / sharers
+    return credit
+
+
+def destroyed_value(ev: StepEvents, shooter: str) -> float:
+    """Value of the cell ``shooter`` destroyed this step (fire at its own cell), 0 if none."""
+    return float(ev.destroyed_value.get(shooter, 0.0))
 
 
 def step_rewards(world: World, ev: StepEvents, rc: RewardConfig,
@@ -154,23 +174,20 @@ def step_rewards(world: World, ev: StepEvents, rc: RewardConfig,
         return threat_cache[e.id]
 
     red_alive = world.alive(RED)
-    dd = world.pairwise()
     for k, d in enumerate(world.drones):
         if d.id not in acting:
             continue
-        kills = sum(world.by_id[v].cost for v in ev.killed.get(d.id, []))
-        r = rc.alpha * kills
-        r -= rc.beta * ev.battery_used.get(d.id, 0.0)
+        r = rc.alpha * kill_credit(world, ev, d.id)
+        r -= rc.beta * ev.battery_drained.get(d.id, 0.0)
         r -= rc.zeta * (1.0 if d.id in ev.fired else 0.0) * rc.kappa
         r += rc.delta * (1.0 if d.alive else 0.0) * rc.sigma
         r += rc.rho * float(protected[k + 1])
         if d.team == BLUE:
             if d.alive:
-                row = dd[k]
-                seen = [e for e in red_alive if row[world.index[e.id]] <= d.view_range]
-                r -= rc.phi * sum(threat(e) for e in seen)
+                r -= rc.phi * sum(threat(e) for e in red_alive)
         else:
             r += rc.phi * threat(d)
+            r += rc.omega * destroyed_value(ev, d.id)
         rewards[d.id] = float(r)
         d.reward += float(r)
     return rewards

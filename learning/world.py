@@ -132,6 +132,8 @@ class WorldConfig:
                 raise ValueError(f"{name} must lie in [0, 1]")
         if self.stacking not in ("none", "opponents"):
             raise ValueError(f"stacking must be 'none' or 'opponents', got {self.stacking!r}")
+        if self.max_steps < 1:
+            raise ValueError(f"max_steps must be at least 1, got {self.max_steps}")
         if self.view_range < 1 or self.fire_range < 1 or self.cctv_view_range < 1:
             raise ValueError("view and fire ranges are positive integers")
 
@@ -196,8 +198,10 @@ class StepEvents:
     killed: dict[str, list[str]] = field(default_factory=dict)  # shooter -> victims
     downed: list[str] = field(default_factory=list)  # drones that went down this step
     destroyed_cells: list[tuple[int, int]] = field(default_factory=list)
+    destroyed_value: dict[str, float] = field(default_factory=dict)  # shooter -> cell value
     destroyed_cctvs: list[str] = field(default_factory=list)
-    battery_used: dict[str, float] = field(default_factory=dict)
+    battery_used: dict[str, float] = field(default_factory=dict)  # drain + damage
+    battery_drained: dict[str, float] = field(default_factory=dict)  # drain only
     value_before: float = 0.0
     value_after: float = 0.0
 
@@ -269,8 +273,10 @@ class World:
         self.cctv_by_id = {c.id: c for c in self.cctvs}
         self.t = 0
         self.shots_fired = {d.id: 0 for d in self.drones}
-        self.kills = {d.id: 0 for d in self.drones}
+        self.kills = {d.id: 0 for d in self.drones}  # opposing-team victims hit per shooter
+        self.enemies_downed: dict[int, set[str]] = {BLUE: set(), RED: set()}  # by team
         self.neutralised_at: int | None = None
+        self.disarmed_at: int | None = None
         self.last_events = StepEvents()
         self.comm = self._draw_comm()
 
@@ -543,7 +549,7 @@ class World:
         for tgt in targets.values():
             counts[tgt] = counts.get(tgt, 0) + 1
         # 3. fire (all shots use positions at t; outcomes drawn in drone order)
-        cell_hits: list[tuple[int, int]] = []
+        cell_hits: list[tuple[str, tuple[int, int]]] = []
         for d in self.drones:
             a = chosen.get(d.id)
             if a is None or not a.kind.startswith("fire"):
@@ -565,7 +571,7 @@ class World:
             else:
                 ev.shots.append((d.id, d.pos, d.pos, ok))
                 if ok:
-                    cell_hits.append(d.pos)
+                    cell_hits.append((d.id, d.pos))
         for did, tgt in targets.items():
             d = self.by_id[did]
             if counts[tgt] == 1:
@@ -581,31 +587,39 @@ class World:
                 if cam.alive:
                     cam.alive = False
                     ev.destroyed_cctvs.append(cam.id)
-        for cell in cell_hits:
+        for shooter, cell in cell_hits:
             if self.values[cell] > 0:
+                ev.destroyed_value[shooter] = float(self.values[cell])
                 self.values[cell] = 0.0
                 ev.destroyed_cells.append(cell)
             for cam in self.cctvs:
                 if cam.pos == cell and cam.alive:
                     cam.alive = False
                     ev.destroyed_cctvs.append(cam.id)
-        # 4. battery drain, deaths, kill credit
+        # 4. battery drain, deaths, kill credit (opposing-team shooters only: a teammate's
+        # shot downs a drone but is no kill; every hitting opponent shares the one victim)
         for d in self.drones:
             if d.id not in alive0:
                 continue
+            ev.battery_drained[d.id] = min(cfg.battery_drain, max(d.battery, 0.0))
             d.battery -= cfg.battery_drain
             if d.battery <= 0:
                 d.battery = 0.0
                 ev.downed.append(d.id)
-                for shooter in ev.hits.get(d.id, []):
+                opponents = [s for s in ev.hits.get(d.id, []) if self.by_id[s].team != d.team]
+                for shooter in opponents:
                     ev.killed.setdefault(shooter, []).append(d.id)
                     self.kills[shooter] += 1
+                if opponents:
+                    self.enemies_downed[self.by_id[opponents[0]].team].add(d.id)
             ev.battery_used[d.id] = battery0[d.id] - d.battery
         ev.value_after = float(self.values.sum())
         self.t += 1
         self.invalidate()
         if self.neutralised_at is None and self.blue_won():
             self.neutralised_at = self.t
+        if self.disarmed_at is None and self.no_armed_red():
+            self.disarmed_at = self.t
         self.comm = self._draw_comm()
         self.last_events = ev
         return ev
@@ -614,6 +628,12 @@ class World:
     def blue_won(self) -> bool:
         """All RED drones are down while some BLUE drone is still operational."""
         return self.config.n_red > 0 and not self.alive(RED) and bool(self.alive(BLUE))
+
+    def no_armed_red(self) -> bool:
+        """No RED drone is left that could still fire (down or out of payload), while some
+        BLUE drone is operational: the threat is over even if disarmed RED drones fly on."""
+        return (self.config.n_red > 0 and bool(self.alive(BLUE))
+                and not any(e.payload > 0 for e in self.alive(RED)))
 
     def blue_lost(self) -> bool:
         return not self.alive(BLUE)

@@ -55,7 +55,7 @@ def test_single_drone_check_env():
 
 def test_metadata_and_spaces_cached():
     e = learning.parallel_env(**SMALL)
-    assert e.metadata["name"] == "guardian_v0"
+    assert e.metadata["name"] == "guardian_v1"
     assert e.observation_space("b1") is e.observation_space("b1")
     assert e.action_space("b1") is e.action_space("b1")
     assert e.action_space("b1").n == 5 + 5 + 3 + 1  # 6 drones: at most 5 in range
@@ -127,21 +127,19 @@ def test_masked_out_action_becomes_noop_and_is_counted():
     assert e.metrics.masked_out == 1
 
 
-def test_hq_suggestion_narrows_mask_only_with_link_up():
+def test_hq_suggestion_is_advice_without_norm_3():
+    # v1 (issue 18 item 6): without a norm obliging the HQ (norms=None), a suggestion
+    # narrows nothing; v0 narrowed the mask to the suggestion anyway.
     e = learning.parallel_env(seed=3, p_comm=1.0, **SMALL)
     obs, _ = e.reset()
     allowed = np.flatnonzero(obs["b1"]["action_mask"])
     forbidden = np.flatnonzero(obs["b2"]["action_mask"] == 0)
     masks = e.action_masks({"b1": int(allowed[-1]), "b2": int(forbidden[0])})
-    assert masks["b1"].sum() == 1 and masks["b1"][allowed[-1]] == 1
-    assert np.array_equal(masks["b2"], obs["b2"]["action_mask"])  # rejected: own mask
-    e.step({a: 0 for a in e.agents})  # b1's no-op is now masked out
-    assert e.metrics.rejected_suggestions == 1 and e.metrics.suggestions == 2
-    assert e.metrics.masked_out >= 1
-    g = learning.parallel_env(seed=3, p_comm=0.0, **SMALL)
-    obs, _ = g.reset()
-    masks = g.action_masks({"b1": int(np.flatnonzero(obs["b1"]["action_mask"])[-1])})
-    assert np.array_equal(masks["b1"], obs["b1"]["action_mask"])  # link down: ignored
+    assert np.array_equal(masks["b1"], obs["b1"]["action_mask"])
+    assert np.array_equal(masks["b2"], obs["b2"]["action_mask"])
+    e.step({a: 0 for a in e.agents})
+    assert e.metrics.rejected_suggestions == 0 and e.metrics.suggestions == 2
+    assert e.metrics.masked_out == 0
 
 
 def test_module_exports():

@@ -33,8 +33,11 @@ def test_state_facts_vocabulary(world_factory):
     assert (1, 2, 1234) in f["utility"] or (1, 2, 1235) in f["utility"]
     assert (1, 1, 2, 1) in f["adjacent"] and (1, 1, 0, 1) not in f["adjacent"]
     utility_cells = {(i, j) for i, j, _ in f["utility"]}
-    # neighbourhoods and moves of BLUE drones only: (3, 2) and (7, 7) are RED's alone
-    assert (1, 3) in utility_cells and (3, 2) not in utility_cells and (7, 7) not in utility_cells
+    # neighbourhoods of BLUE drones and of the RED drones in a BLUE fire range only:
+    # (3, 2) is next to r1 (in b1's range), (7, 7) is r2's alone
+    assert (1, 3) in utility_cells and (3, 2) in utility_cells and (7, 7) not in utility_cells
+    assert (2, 2, 3, 2) in f["adjacent"]
+    assert f["move_blocked"] == [("b1", 1, 2), ("b2", 2, 2), ("b2", 1, 1)]
     assert not any(r[:2] == (7, 7) for r in f["adjacent"])
     assert {r[0] for r in f["move_target"]} == {"b1", "b2"}
     assert ("b1", "down", 2, 1) in f["move_target"]
@@ -89,7 +92,9 @@ def test_step_rewards_terms(world_factory):
     ev = w.step({"b1": Action("fire_drone", "r1")})
     r = step_rewards(w, ev, rc, {"b1", "r1"})
     assert r["b1"] == pytest.approx(2.0 * 10 - 0.5 - 0.5 + 0.1)
-    assert r["r1"] == pytest.approx(-100.0)  # battery consumed by the hit, not alive
+    # the battery term is drain only: the hit took the whole battery, so nothing was left to
+    # drain; death is priced by the lost survival bonus (v1; v0 charged the 100 of damage)
+    assert r["r1"] == pytest.approx(0.0)
     with pytest.raises(ValueError):
         RewardConfig.from_mapping({"gamma": 1})
 

@@ -26,13 +26,14 @@ def _engine():
 
 # Digests of repr(state_facts(...)) over seeded episodes, taken from the implementation
 # before it was optimised (with RED's neighbourhoods and moves filtered out of its output since
-# the facts give them for BLUE only): values, types and row order are all pinned.
+# the facts give them for BLUE only): values, types and row order are all pinned.  Re-pinned
+# for guardian_v1: move_blocked/3 and the neighbourhoods of RED drones in a BLUE fire range.
 GOLDEN = [
     ({"grid": 12, "blue": 6, "red": 6, "stacking": "opponents", "distance": "manhattan",
-      "n_cctv": 3, "civilian_fraction": 0.5}, "805ac9045bc4e5a7"),
+      "n_cctv": 3, "civilian_fraction": 0.5}, "075cca5e453de6b1"),
     ({"grid": 9, "blue": 4, "red": 3, "distance": "euclidean", "fire_range": 2, "payload": 1},
-     "0f99a5bd8d2d13e3"),
-    ({"grid": 64, "blue": 16}, "ba83f5d9afd2b87d"),
+     "037cc9db5d6b70eb"),
+    ({"grid": 64, "blue": 16}, "8a4a5c1896c84571"),
 ]
 
 
@@ -106,6 +107,19 @@ def test_plans_are_compiled_once_per_program():
     _engine()
     env = learning.parallel_env(grid=16, blue=8, seed=0, norms=NORMS, mask_path="fast")
     env.reset(seed=0)
+    w = env.world
+    # engagements from the start (an armed and a disarmed RED next to BLUE, in civilian
+    # cells), so the norms' utility helpers are planned in the warm-up like everything else
+    for b, r, payload in (("b1", "r1", 3), ("b2", "r2", 0)):
+        i, j = w.by_id[b].pos
+        cell = (i, j + 1) if j + 1 < 16 else (i, j - 1)
+        for d in w.drones:
+            if d.pos == cell and d.id != r:
+                d.pos = (15 - d.pos[0], 15 - d.pos[1])
+        w.by_id[r].pos, w.by_id[r].payload = cell, payload
+        w.civilian[cell] = True
+    w.invalidate()
+    env._compute_masks()
     vp = env.norm_masks.fast
     for _ in range(3):
         env.step({a: 0 for a in env.agents})

@@ -133,13 +133,15 @@ def test_masks_equal_engine_check(seed):
 
 
 def _b1_next_to_a_friend_and_a_foe():
-    """A 6x6 env, links up, with b1 at (2, 2) next to b2 (2, 3) and r1 (3, 2), masks computed."""
+    """A 6x6 env, links up, with b1 at (2, 2) next to b2 (2, 3) and r1 (3, 2), masks computed.
+    Every cell is worth the same, so no engagement norm (6-8) binds on r1's cell."""
     _engine()
     _assert_no_conditional_delete_leak()
     e = learning.parallel_env(grid=6, blue=2, red=1, seed=0, norms=NORMS, p_comm=1.0)
     e.reset()
     w = e.world
     w.by_id["b1"].pos, w.by_id["b2"].pos, w.by_id["r1"].pos = (2, 2), (2, 3), (3, 2)
+    w.values[:] = 50.0
     w.invalidate()
     e._compute_masks()
     return e
@@ -241,7 +243,7 @@ def test_auditor_10000_steps():
     is re-checked with the engine's full semantics (``Program.check`` on the LSS plus the
     action): zero violations."""
     audited, violations = _audit(10_000, 10_000)
-    assert audited == 10_000
+    assert audited >= 10_000  # the last step may audit several drones past the target
     assert violations == []
 
 
