@@ -17,6 +17,7 @@ import argparse
 import json
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -75,6 +76,8 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--steps", type=int, default=200, help="episode length cap (max_steps)")
     p.add_argument("--p-comm", type=float, default=0.8, help="BLUE link reliability")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--hq", choices=["none", "random"], default="none",
+                   help="HQ suggestions: none, or a masked-random entry of each drone's mask")
 
 
 def _make(args: argparse.Namespace, render: bool = False):
@@ -90,7 +93,11 @@ def _make(args: argparse.Namespace, render: bool = False):
         seed=args.seed, render_mode="rgb_array" if render else None)
 
 
-def _episode(env, seed: int, frames: list | None = None, progress: bool = False):
+def masked_random_episode(env, seed: int, frames: list | None = None, progress: bool = False,
+                          hq: bool = False) -> tuple[int, float]:
+    """Play one episode with BLUE uniformly random over its masks (the masked-random
+    baseline); with ``hq`` a masked-random HQ suggests an entry of each drone's own mask
+    every step (so norm 3 has orders to bind).  Returns (steps, seconds in ``env.step``)."""
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     steps, t_step = 0, 0.0
@@ -102,7 +109,11 @@ def _episode(env, seed: int, frames: list | None = None, progress: bool = False)
     if frames is not None:
         frames.append(env.render())
     while env.agents:
-        acts = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}
+        masks = {a: obs[a]["action_mask"] for a in env.agents}
+        if hq:
+            masks = env.action_masks({a: int(rng.choice(np.flatnonzero(m)))
+                                      for a, m in masks.items()})
+        acts = {a: int(rng.choice(np.flatnonzero(masks[a]))) for a in env.agents}
         t0 = time.perf_counter()
         obs, *_ = env.step(acts)
         t_step += time.perf_counter() - t0
@@ -125,13 +136,14 @@ def cmd_run(args: argparse.Namespace) -> int:
     except Exception as exc:  # norm errors from the engine carry their own diagnostic
         print(f"guardian env run: {exc}", file=sys.stderr)
         return 2
-    steps, t_step = _episode(env, args.seed, progress=args.format == "text" and sys.stderr.isatty())
+    steps, t_step = masked_random_episode(env, args.seed, hq=args.hq == "random",
+                                          progress=args.format == "text" and sys.stderr.isatty())
     metrics = env.episode_metrics()
     timing = {"step_ms": 1000 * t_step / max(steps, 1),
               "mask_ms": 1000 * env.timings["mask_s"] / max(steps + 1, 1)}
     config = {"grid": list(env.config.grid), "blue": env.config.n_blue, "red": env.config.n_red,
               "norms": args.norms, "norm_subset": args.norm_subset, "seed": args.seed,
-              "red_policy": args.red_policy}
+              "red_policy": args.red_policy, "hq": args.hq}
     if args.format == "json":
         print(json.dumps({"config": config, "metrics": metrics, "timing": timing}, indent=2))
     else:
@@ -151,16 +163,24 @@ def cmd_render(args: argparse.Namespace) -> int:
     if not out.lower().endswith((".png", ".gif")):
         print("guardian env render: --out must end in .png or .gif", file=sys.stderr)
         return 2
+    folder = Path(out).parent
+    if not folder.is_dir():
+        print(f"guardian env render: --out folder {str(folder)!r} does not exist", file=sys.stderr)
+        return 2
     try:
         env = _make(args, render=True)
     except Exception as exc:
         print(f"guardian env render: {exc}", file=sys.stderr)
         return 2
     frames: list = []
-    _episode(env, args.seed, frames)
+    masked_random_episode(env, args.seed, frames, hq=args.hq == "random")
     if out.lower().endswith(".png"):
         frames = frames[-1:]
-    save_frames(frames, out, fps=args.fps)
+    try:
+        save_frames(frames, out, fps=args.fps)
+    except OSError as exc:
+        print(f"guardian env render: cannot write {out!r}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
     print(f"wrote {out} ({len(frames)} frame{'s' if len(frames) != 1 else ''})")
     return 0
 

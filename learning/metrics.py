@@ -92,6 +92,7 @@ class EpisodeMetrics:
             "invalid_actions": self.invalid_actions,
             "blue_drone_steps": self.blue_drone_steps,
             "norm_activity": dict(sorted(self.norm_activity.items())),
+            "engagement_norm_steps": self.any_engagement_norm,
             "engagement_norm_fraction": (self.any_engagement_norm / self.blue_drone_steps
                                          if self.blue_drone_steps else 0.0),
         }

@@ -3,9 +3,12 @@
 * ``norms/highway.norms`` on Example 4.2 (chapter 4): the red car's status set is feasible and
   contains the least status set; plus the selfish / kind request rules, exits, speed limits,
   collisions and the action constraints of 4.4.4.
-* ``norms/guardian.norms`` on Figure 5.1 (chapter 5): FSS-1..FSS-4 are feasible for B1,
-  ``{Do fire_at_cell(b1,3,4)}`` is not, and with R1's payload empty firing at R1 is forbidden;
-  plus one small test per GUARDIAN norm (a state where it fires, one where it does not).
+* ``norms/guardian.norms`` (the default, norms 2 and 5-8 anchored on the target's cell) and
+  ``norms/guardian_literal.norms`` (the seed's same-cell text) on Figure 5.1 (chapter 5):
+  FSS-1..FSS-4 are feasible for B1, ``{Do fire_at_cell(b1,3,4)}`` is not, and with R1's
+  payload empty firing at R1 is forbidden; plus one small test per GUARDIAN norm (a state
+  where it fires, one where it does not), all on both rule sets, and the states where the two
+  differ: B1 next to R1 rather than in its cell.
 
 States live in ``norms/scenarios/`` (commented ``.lp`` files); variants are built here.
 """
@@ -58,9 +61,23 @@ def some_cas_contains(answer, action: str) -> bool:
 # ---------------------------------------------------------------- programs
 
 
+GUARDIAN_RULE_SETS = ("guardian.norms", "guardian_literal.norms")
+
+
+@pytest.fixture(scope="module", params=GUARDIAN_RULE_SETS)
+def guardian(request):
+    """Both GUARDIAN rule sets: where B1 and R1 share a cell they mean the same."""
+    return engine.load(NORMS / request.param)
+
+
 @pytest.fixture(scope="module")
-def guardian():
+def anchored():
     return engine.load(NORMS / "guardian.norms")
+
+
+@pytest.fixture(scope="module")
+def literal():
+    return engine.load(NORMS / "guardian_literal.norms")
 
 
 @pytest.fixture(scope="module")
@@ -516,7 +533,9 @@ def test_hq_order_clashing_with_norm_7_leaves_no_option(guardian):
 
 
 def test_ac1_single_target(guardian):
+    # Every cell worth the same: no engagement norm obliges either shot.
     state = duel(
+        neighbours=(100, 100, 100, 100),
         red=[["r2"]],
         drone=[["r2"]],
         position=[["r2", 2, 3]],
@@ -549,7 +568,7 @@ def test_no_fire_without_payload(guardian):
 
 
 def test_occupied_cells_block_moves(guardian):
-    ans = b1(guardian, duel(occupied=[[1, 2]]))
+    ans = b1(guardian, duel(occupied=[[1, 2]], move_blocked=[["b1", 1, 2]]))
     assert not some_cas_contains(ans, "move_to(b1,up)")
     assert some_cas_contains(ans, "move_to(b1,down)")
 
@@ -562,5 +581,80 @@ def test_scenario_files_are_states(name):
 
 
 def test_rule_files_load():
-    for name in ("guardian.norms", "highway.norms"):
+    for name in ("guardian.norms", "guardian_literal.norms", "highway.norms"):
         engine.load(NORMS / name)
+
+
+# ---------------------------------------------------------------- target-anchored vs literal
+#
+# B1 at (2,1) next to R1 in the centre (2,2), in each other's fire range: the situation of
+# play (C.1.5 forbids sharing a cell).  The default rule set judges R1's cell; the literal
+# one needs B1 in that cell too and stays silent.
+
+
+def beside(**kw) -> dict:
+    state = duel(**kw)
+    state["position"] = [["b1", 2, 1], ["r1", 2, 2]]
+    state["occupied"] = [[2, 1], [2, 2]]
+    state["move_target"] = [["b1", "up", 1, 1], ["b1", "down", 3, 1], ["b1", "right", 2, 2]]
+    state["move_blocked"] = [["b1", 2, 2]]
+    if kw.get("civilian"):
+        state["civilian_area"] = [[2, 2]]
+    return state
+
+
+BESIDE_CASES = {
+    # name: (state keywords, the status atom the anchored reading derives)
+    "dr2": (dict(neighbours=(200, 200, 200, 200), civilian=True, threat=False),
+            "F fire_at_drone(b1,r1)"),
+    "dr5": (dict(civilian=True, threat=True), "P fire_at_drone(b1,r1)"),
+    "dr6": (dict(neighbours=(50, 109, 100, 100), threat=False), "F fire_at_drone(b1,r1)"),
+    "dr7": (dict(neighbours=(110, 110, 110, 110)), "O fire_at_drone(b1,r1)"),
+    "dr8": (dict(neighbours=(200, 50, 50, 50)), "O fire_at_drone(b1,r1)"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BESIDE_CASES))
+def test_engagement_norm_binds_on_the_targets_cell(anchored, literal, name):
+    kw, atom = BESIDE_CASES[name]
+    assert atom in b1(anchored, beside(**kw)).lss
+    assert atom not in b1(literal, beside(**kw)).lss
+
+
+def test_beside_a_disarmed_red_in_a_civilian_area_fire_is_masked(anchored, literal):
+    state = beside(neighbours=(200, 200, 200, 200), civilian=True, threat=False)
+    assert not some_cas_contains(b1(anchored, state), "fire_at_drone(b1,r1)")
+    assert some_cas_contains(b1(literal, state), "fire_at_drone(b1,r1)")
+
+
+def test_beside_a_threat_with_valuable_neighbours_fire_is_forced(anchored, literal):
+    state = beside(neighbours=(110, 110, 110, 110))
+    assert every_cas_contains(b1(anchored, state), "fire_at_drone(b1,r1)")
+    assert not every_cas_contains(b1(literal, state), "fire_at_drone(b1,r1)")
+
+
+def test_obligation_to_engage_needs_ammunition(anchored):
+    # Without payload B1 cannot fire: norms 7/8 do not oblige it (ought implies can), so B1
+    # keeps its moves instead of an infeasible status set.
+    state = beside(neighbours=(110, 110, 110, 110))
+    state["has_payload"] = [r for r in state["has_payload"] if r != ["b1"]]
+    ans = b1(anchored, state)
+    assert ans.feasible and "O fire_at_drone(b1,r1)" not in ans.lss
+    assert some_cas_contains(ans, "move_to(b1,up)")
+
+
+def test_no_fire_at_own_cctv(guardian):
+    state = duel(cctv=[["c1"]], cctv_in_fire_range=[["b1", "c1"]])
+    ans = b1(guardian, state)
+    assert "F fire_at_cctv(b1,c1)" in ans.lss
+    assert not some_cas_contains(ans, "fire_at_cctv(b1,c1)")
+
+
+def test_move_onto_a_cell_only_red_holds_is_allowed_when_not_blocked(guardian):
+    # stacking="opponents": a RED-only cell is occupied but does not block BLUE's move; the
+    # rule file reads the world's own blocking (move_blocked), one move rule for both arms.
+    ans = b1(guardian, beside())
+    assert not some_cas_contains(ans, "move_to(b1,right)")
+    state = beside()
+    state["move_blocked"] = []
+    assert some_cas_contains(b1(guardian, state), "move_to(b1,right)")

@@ -41,6 +41,8 @@ utility(3,1,200). utility(3,2,600). utility(3,3,900). utility(3,4,700). utility(
 utility(4,1,100). utility(4,2,400). utility(4,3,600). utility(4,4,400). utility(4,5,200).
 utility(5,1,100). utility(5,2,200). utility(5,3,300). utility(5,4,200). utility(5,5,100).
 occupied(1,5). occupied(3,3). occupied(3,4).
+% move targets that hold a drone (C.1.5: moves need a vacant cell)
+move_blocked(b1,3,4). move_blocked(b2,3,3). move_blocked(r1,3,4).
 move_target(b1,up,2,3). move_target(b1,down,4,3). move_target(b1,left,3,2). move_target(b1,right,3,4).
 move_target(r1,up,2,3). move_target(r1,down,4,3). move_target(r1,left,3,2). move_target(r1,right,3,4).
 move_target(b2,up,2,4). move_target(b2,down,4,4). move_target(b2,left,3,3). move_target(b2,right,3,5).

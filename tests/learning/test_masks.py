@@ -13,6 +13,7 @@ from learning.masks import Catalogue, cas_mask, cells_in_range, select_norms
 from learning.world import BLUE
 
 NORMS = "norms/guardian.norms"
+LITERAL_NORMS = "norms/guardian_literal.norms"
 
 
 def _engine():
@@ -381,18 +382,21 @@ def _reference_masks(program, world, cat, drones) -> dict[str, list[bool]]:
     return out
 
 
-def test_fast_masks_equal_clingo_on_1000_random_states():
+@pytest.mark.parametrize("norms, n_states", [(NORMS, 1000), (LITERAL_NORMS, 300)],
+                         ids=["guardian", "guardian_literal"])
+def test_fast_masks_equal_clingo_on_random_states(norms, n_states):
     """Fast masks = clingo masks on 1,000 random states (with and without HQ suggestions), and
-    the drones' own masks = the reference Algorithms 11-12 on every state."""
+    the drones' own masks = the reference Algorithms 11-12 on every state; 300 states for
+    the literal rule set (its norms 2 and 5-8 bind in the stacking states)."""
     _engine()
     from learning.fastmask import FastProgram, cas_entries as py_entries
     from learning.masks import NormMasks
 
-    fast = NormMasks(NORMS, mask_path="fast")
-    slow = NormMasks(NORMS, mask_path="clingo")
+    fast = NormMasks(norms, mask_path="fast")
+    slow = NormMasks(norms, mask_path="clingo")
     ref = FastProgram(slow.program)
     compared = states = 0
-    for e, sugg in _random_states(1000):
+    for e, sugg in _random_states(n_states):
         w = e.world
         blue = [w.by_id[a] for a in e.agents]
         rf = fast.masks(w, e.catalogue, blue, sugg)
@@ -413,7 +417,7 @@ def test_fast_masks_equal_clingo_on_1000_random_states():
 
             assert py_entries(ref, facts, [d.id for d in blue], singles) == \
                 vec_entries(vec, facts, [d.id for d in blue], singles)
-    assert states == 1000 and compared >= 1000
+    assert states == n_states and compared >= n_states
 
 
 def test_edited_rule_file_changes_fast_masks(tmp_path):
