@@ -26,7 +26,7 @@ Observation space
 
 * an egocentric window of side ``2 * view_range + 1`` around the drone, channel-major, with
   channels: cell value / v_max, civilian area, alive cell, own-team drone, enemy drone,
-  alive CCTV, outside the grid.  Drones and CCTVs appear only within view range (C.1.3);
+  alive CCTV, outside the grid, battery / B0 and payload / p0 of the drone in the cell.  Drones and CCTVs appear only within view range (C.1.3);
   the map itself (values, civilian areas) is known.
 * ``[row / (M-1), col / (N-1), battery / B0, payload / p0, comm link up, t / max_steps]``.
 
@@ -54,9 +54,10 @@ Arguments
 ``ratio="B:R"``), ``norms`` (``"norms/guardian.norms"``; ``None`` = unconstrained),
 ``norm_subset`` (e.g. ``[1, 2, 3, 4]``), ``params`` (norm params such as
 ``{"lambda": 1.1}``), ``mask_path`` (``"auto"`` | ``"fast"`` | ``"clingo"``),
-``red_policy`` (``"greedy"`` | ``"random"`` | ``"external"``),
+``red_policy`` (``"greedy"`` | ``"priority"`` | ``"random"`` | ``"external"``),
 ``max_steps`` (200), ``p_comm`` (BLUE link reliability, 0.8), ``p_comm_red`` (1.0),
-``seed``, ``rewards`` (coefficient dict), ``render_mode``, and every field of
+``seed``, ``rewards`` (coefficient dict), ``render_mode``, ``norm_activity`` (count the
+norms' activity, True; False saves its evaluation), and every field of
 :class:`learning.world.WorldConfig` (``v_min``, ``v_max``, ``civilian_fraction``,
 ``civilian_mask``, ``n_cctv``, ``view_range``, ``fire_range``, ``battery``,
 ``battery_drain``, ``payload``, ``hit_damage``, ``outcome``, ``distance``, ``stacking``).
@@ -176,7 +177,8 @@ class raw_env(ParallelEnv):
                  red_policy: str = "greedy",
                  max_steps: int = 200, p_comm: float = 0.8, p_comm_red: float = 1.0,
                  seed: int | None = None, rewards: Mapping[str, float] | None = None,
-                 render_mode: str | None = None, **world: Any) -> None:
+                 render_mode: str | None = None, norm_activity: bool = True,
+                 **world: Any) -> None:
         self.config = make_config(grid, blue, red, ratio, p_comm, p_comm_red, max_steps, **world)
         self.reward_config = RewardConfig.from_mapping(dict(rewards or {}))
         if red_policy != "external":
@@ -186,6 +188,7 @@ class raw_env(ParallelEnv):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
         self.norm_masks = NormMasks(norms, norm_subset, params, mask_path)
+        self.track_norm_activity = bool(norm_activity)
         self._seed = seed
         self._episode = -1
         cfg = self.config
@@ -383,7 +386,7 @@ class raw_env(ParallelEnv):
         blue = [d for d in w.alive(BLUE) if d.id in self.agents]
         self.metrics.blue_drone_steps += len(blue)
         activity = self.norm_masks.activity
-        if activity is None or not blue:
+        if activity is None or not blue or not self.track_norm_activity:
             return
         t0 = time.perf_counter()
         possible = {}

@@ -2,15 +2,17 @@
 
 For a BLUE drone ``d`` after step ``t``::
 
-    r_d = alpha * sum(cost_e for RED e that d killed this step)
-        - beta  * dB_d                      # battery consumed this step (drain + damage)
+    r_d = alpha * kill_credit(d)            # RED victims d hit this step (shared, below)
+        - beta  * drain_d                    # battery drained this step (not hit damage)
         - zeta  * fired(d) * kappa           # one shot fired this step (hit or miss)
         + delta * surv(d) * sigma            # d is still operational after the step
         + rho   * sum(alive(c) * v_c for c with resp(d, c))
-        - phi   * sum over RED e seen by d of  sum(v_c * P_attack(e, c) for c in C_danger(e))
+        - phi   * sum over alive RED e of  sum(v_c * P_attack(e, c) for c in C_danger(e))
 
-and for a RED drone the same with the kill sum over BLUE victims and ``+ phi`` on its own
-threat term (5.4).  The team reward is the sum over the team's drones alive at the start of
+and for a RED drone the same with the kill credit over BLUE victims, ``+ phi`` on its own
+threat term (5.4) and ``+ omega`` times the value of the cell it destroyed this step.
+``kill_credit``: each opposing-team victim's cost, split evenly among the opposing shooters
+that hit it; a teammate's death is no kill.  Death is priced by the survival term alone.  The team reward is the sum over the team's drones alive at the start of
 the step.  What the seed leaves open is fixed here:
 
 ``resp(d, c, t)``
@@ -29,8 +31,8 @@ the step.  What the seed leaves open is fixed here:
 ``P0 = w_c / sum(w)``, ``w_c = (v_c / (||x_e - x_c|| + epsilon)) ** xi`` over ``C_danger``,
 the norm being the world's distance metric.
 
-For BLUE, the threat term sums over the alive RED drones within ``d``'s view range (the
-threats ``d`` can see); for RED, over the drone itself.  Everything is evaluated after the
+For BLUE, the threat term sums over every alive RED drone (a drone cannot escape it by
+looking away); for RED, over the drone itself.  ``||x_e - x_c||`` is Euclidean (C.2.7.1).  Everything is evaluated after the
 step (``t + 1``), on the state the reward is a consequence of.
 """
 
