@@ -560,7 +560,7 @@ class SingleDroneEnv(gymnasium.Env):
 
     def step(self, action: Any):
         acts = {a: 0 for a in self.par.agents}
-        acts[self.agent] = int(action)
+        acts[self.agent] = action  # validated by the parallel env (1.7 is refused)
         obs, rew, term, trunc, infos = self.par.step(acts)
         if self.agent in obs:
             self._obs = obs[self.agent]

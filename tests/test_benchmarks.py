@@ -12,7 +12,7 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.mark.parametrize("script, header", [
     ("fss_scaling.py", "| BLUE drones |"),
     ("guardian_step.py", "| grid | BLUE |"),
-    ("norm_activity.py", "| rule set | grid | BLUE |"),
+    ("norm_activity.py", "| rule set | RED | grid | BLUE |"),
     ("poss_highway.py", "|"),
     ("dews_simulated.py", "| seed | 3 |"),
     ("dews_runtime.py", "| what | min ms | median ms | target ms |"),

@@ -318,6 +318,10 @@ def test_non_integral_actions_are_refused():
         env.step({"b1": 1.7})
     env.step({"b1": np.int64(1)})
     env.step({"b1": np.array([1.0])})  # integral floats are fine
+    single = learning.SingleDroneEnv(grid=8, red=1, norms=None, seed=0)
+    single.reset(seed=0)
+    with pytest.raises(ValueError, match="integer"):
+        single.step(1.7)
 
 
 def test_step_before_reset_is_a_clear_error():
