@@ -501,10 +501,11 @@ class World:
         }
 
     def hq_state(self, team: int = BLUE) -> dict[str, Any]:
-        """``S_k^HQ(t)`` (C.2): HQ observation plus the actual states of its assets."""
+        """``S_k^HQ(t)`` (C.2): HQ observation plus the actual states of its assets whose
+        link is up this step (a link-down drone sends nothing, C.1.12)."""
         return {
             "observation": self.hq_observation(team),
-            "drones": [vars(d).copy() for d in self.alive(team)],
+            "drones": [vars(d).copy() for d in self.alive(team) if self.comm.get(d.id, False)],
             "cctvs": [vars(c).copy() for c in self.cctvs if c.alive] if team == BLUE else [],
         }
 

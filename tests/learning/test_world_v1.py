@@ -237,6 +237,7 @@ def test_hq_state_holds_only_what_blue_and_its_cameras_see():
     assert env.state()[:-1].reshape(5, m, n)[3, 0, 3] == 1.0
     w.comm["b1"] = False  # link down: neither b1's state nor what it sees reaches the HQ
     assert env.state()[:-1].reshape(5, m, n)[2:4].sum() == 0.0
+    assert w.hq_state(learning.world.BLUE)["drones"] == []
 
 
 # ------------------------------------------------------------------ DR3 (item 6)
