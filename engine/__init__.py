@@ -11,9 +11,11 @@ from engine.diagnostics import (
     NormError,
     NormSemanticError,
     NormSyntaxError,
+    RequestError,
     SolveLimitError,
     StateError,
     StatusSetError,
+    UnknownAgentError,
 )
 from engine.program import Answer, AgentAnswer, CheckResult, Program, Violation, load
 
@@ -31,4 +33,6 @@ __all__ = [
     "StateError",
     "StatusSetError",
     "SolveLimitError",
+    "RequestError",
+    "UnknownAgentError",
 ]

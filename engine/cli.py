@@ -9,6 +9,8 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 from engine.diagnostics import GuardianError
+from engine.facts import read_text_file
+from engine.output import dumps as json_dumps
 from engine.program import DEFAULT_MAX_STATUS_SETS, Answer, CheckResult, Program, load
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
@@ -33,15 +35,14 @@ def parse_params(pairs: Sequence[str] | None) -> dict[str, str]:
 
 def read_status_set(path: str) -> list[str]:
     """A status set file: a JSON list of strings, or one status atom per line (# comments)."""
-    file = Path(path)
-    if not file.is_file():
-        raise UsageError(f"status set file not found: {path}")
-    text = file.read_text(encoding="utf-8")
+    text = read_text_file(Path(path), "status set file", UsageError)
     if text.lstrip().startswith("["):
         try:
             data = json.loads(text)
         except json.JSONDecodeError as err:
             raise UsageError(f"{path}:{err.lineno}:{err.colno}: invalid JSON: {err.msg}") from None
+        except RecursionError:
+            raise UsageError(f"{path}: JSON nested too deeply to be a status set") from None
         if not isinstance(data, list) or not all(isinstance(x, str) for x in data):
             raise UsageError(f"{path}: expected a JSON list of strings such as [\"Do a(x)\"]")
         return data
@@ -49,7 +50,8 @@ def read_status_set(path: str) -> list[str]:
 
 
 def _load(args) -> Program:
-    return load(Path(args.file), params=parse_params(getattr(args, "param", None)))
+    return load(Path(args.file), params=parse_params(getattr(args, "param", None)),
+                include_roots=getattr(args, "include_root", None) or ())
 
 
 # ---------------------------------------------------------------- norms ...
@@ -60,7 +62,7 @@ def cmd_norms_check(args) -> int:
     counts = program.counts()
     kinds = program.objective_kinds()
     if args.format == "json":
-        print(json.dumps({"file": args.file, "ok": True, "counts": counts, "objectives": kinds}))
+        print(json_dumps({"file": args.file, "ok": True, "counts": counts, "objectives": kinds}))
     else:
         summary = ", ".join(f"{n} {k}" for k, n in counts.items() if n)
         print(f"{args.file}: ok ({summary or 'empty'})")
@@ -86,7 +88,7 @@ def cmd_solve(args) -> int:
         agent = args.agent[0] if args.agent else None
         result = program.check_poss(args.state, read_status_set(args.status_set), agent=agent, joint=args.joint,
                                     time_limit=args.time_limit)
-        print(json.dumps({"mode": "check-poss", **result.to_dict()}, indent=2) if args.format == "json"
+        print(json_dumps({"mode": "check-poss", **result.to_dict()}, indent=2) if args.format == "json"
               else format_check_poss(result))
         return EXIT_OK
     if args.mode == "check":
@@ -94,14 +96,14 @@ def cmd_solve(args) -> int:
             raise UsageError("--mode check needs --status-set FILE")
         agent = args.agent[0] if args.agent else None
         result = program.check(args.state, read_status_set(args.status_set), agent=agent, joint=args.joint)
-        print(json.dumps({"mode": "check", **result.to_dict()}, indent=2) if args.format == "json"
+        print(json_dumps({"mode": "check", **result.to_dict()}, indent=2) if args.format == "json"
               else format_check(result))
         return EXIT_OK
     answer = program.solve(args.state, mode=args.mode, agents=args.agent or None, limit=args.limit,
                            joint=args.joint, max_status_sets=args.max_status_sets,
                            explain=args.format == "text", choose=args.choose, time_limit=args.time_limit,
                            all_front=args.all, max_front=args.max_front)
-    print(json.dumps(answer.to_dict(), indent=2) if args.format == "json" else format_answer(answer))
+    print(json_dumps(answer.to_dict(), indent=2) if args.format == "json" else format_answer(answer))
     return EXIT_OK
 
 
@@ -196,7 +198,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     solve = sub.add_parser("solve", help="least status set, CASs, feasible status sets, or check one")
     _file_args(solve)
-    solve.add_argument("--state", required=True, help="state: .lp facts or .json {\"pred\": [[args]]}")
+    solve.add_argument("--state", required=True, type=Path,
+                       help="state file: .lp facts or .json {\"pred\": [[args]]} (any other name is an error)")
     solve.add_argument("--mode", choices=["lss", "cas", "full", "check", "poss", "front", "check-poss"],
                        default="cas", help="what to compute (default %(default)s)")
     solve.add_argument("--agent", action="append", metavar="NAME", help="agent(s) to answer for (repeatable)")
@@ -226,6 +229,8 @@ def build_parser() -> argparse.ArgumentParser:
 def _file_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", metavar="FILE", help="norm file (.norms)")
     parser.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a param (repeatable)")
+    parser.add_argument("--include-root", action="append", metavar="DIR",
+                        help="a folder includes may also resolve in (repeatable; default: the file's folder tree)")
 
 
 def _positive(text: str) -> int:

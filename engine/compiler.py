@@ -23,6 +23,7 @@ from typing import Iterable
 from engine.diagnostics import NormSemanticError
 from engine.language import ast
 from engine.language.checks import SymbolTable, bound_by
+from engine.vocabulary import is_reserved
 
 OP_CONST = {"F": "f", "P": "p", "O": "o", "Do": "do"}
 CONST_OP = {v: k for k, v in OP_CONST.items()}
@@ -57,6 +58,11 @@ PARTS = {
 }
 # The parts conc (condition 8) is computed in.
 CONC_PARTS = ("fss", "cas", "check", "cand")
+# Every internal name starts with the reserved prefix: the state readers refuse such names, so a
+# state cannot assert the compiler's atoms (engine.vocabulary; tests/test_hostile.py checks the
+# compiled programs).
+if not all(is_reserved(name) for part in PARTS.values() for name in vars(part).values() if name and name != ",_K"):
+    raise ImportError("engine.compiler: an internal predicate without the reserved prefix")
 
 
 @dataclass

@@ -77,6 +77,14 @@ class StatusSetError(GuardianError):
     """A status set given for checking that is not well formed."""
 
 
+class UnknownAgentError(StateError):
+    """An agent asked for by name that the state does not know (no action, no fact names it)."""
+
+
+class RequestError(GuardianError, ValueError):
+    """An argument of an API call that cannot be used (a ValueError too, as it always was)."""
+
+
 class SolveLimitError(GuardianError):
     """A request that would exceed a configured limit (e.g. too many status sets)."""
 

@@ -9,6 +9,7 @@ the solver passes the facts to clingo's backend (``engine.solver``) without a te
 
 from __future__ import annotations
 
+import functools
 import json
 import re
 from pathlib import Path
@@ -17,9 +18,9 @@ from typing import Any, Iterator, Mapping, Sequence
 import clingo
 
 from engine.diagnostics import StateError
+from engine.vocabulary import RESERVED_PREFIX, is_user_predicate
 
-_PREDICATE = re.compile(r"^[a-z][A-Za-z0-9_']*$")
-_CONSTANT = re.compile(r"^-?[a-z][A-Za-z0-9_']*$|^-?[0-9]+$")
+_CONSTANT = re.compile(r"^[a-z][A-Za-z0-9_']*$")
 
 State = Mapping[str, Sequence[Sequence[Any]]] | str | Path
 
@@ -31,8 +32,7 @@ def state_to_text(state: State | None) -> str:
     if isinstance(state, Path) or (isinstance(state, str) and _looks_like_path(state)):
         return _from_file(Path(state))
     if isinstance(state, str):
-        _validate_facts(state, "<facts>")
-        return state
+        return facts_text(state, "<facts>")
     if isinstance(state, Mapping):
         return mapping_to_text(state)
     raise StateError(f"a state is a path, a facts text or a mapping, not {type(state).__name__}")
@@ -50,7 +50,7 @@ def mapping_rows(state: Mapping[str, Sequence[Sequence[Any]]], where: str = "sta
     """``(predicate, rows)`` of a mapping, validated, each row the clingo text of its arguments."""
     known = _KNOWN
     for predicate, rows in state.items():
-        if not isinstance(predicate, str) or not _PREDICATE.match(predicate):
+        if not is_user_predicate(predicate):
             raise StateError(f"{where}: '{predicate}' is not a predicate name "
                              "(lower-case letter first, then letters, digits, _)")
         if isinstance(rows, (str, bytes)) or not _is_iterable(rows):
@@ -97,7 +97,7 @@ def _term(value: Any, predicate: str, where: str) -> str:
         raise StateError(f"{where}: {value} in '{predicate}' is not an integer: ASP terms are integers "
                          "(scale the value, e.g. value*100, and compare scaled)")
     if isinstance(value, str):
-        text = _string_term(value)
+        text = _string_term(value, predicate, where)
         if len(_KNOWN) < 1_000_000:
             _KNOWN[value] = text
         return text
@@ -106,17 +106,31 @@ def _term(value: Any, predicate: str, where: str) -> str:
     raise StateError(f"{where}: unsupported argument {value!r} in '{predicate}'")
 
 
-def _string_term(value: str) -> str:
+def _string_term(value: str, predicate: str, where: str) -> str:
     """A string that reads as a clingo term becomes that term, anything else a quoted string."""
+    if "\x00" in value:
+        raise StateError(f"{where}: a NUL character in a string of '{predicate}': clingo would cut the string there")
     if _CONSTANT.match(value):
         return value
-    try:
-        term = clingo.parse_term(value)
-    except (RuntimeError, UnicodeDecodeError):  # clingo's message about non-ASCII input fails to decode
-        term = None
+    term = read_term(value, f"{where}: '{predicate}'")
     if term is not None and term.type != clingo.SymbolType.String:
         return str(term)
     return str(clingo.String(value))  # clingo's own quoting (JSON's \u escapes are not clingo's)
+
+
+def read_term(value: str, where: str = "term") -> clingo.Symbol | None:
+    """The ground term a text reads as (by the facts grammar), or None; an out-of-range integer
+    is a StateError. Safe where ``clingo.parse_term`` is not: that wraps integers past 32 bits,
+    cuts at a NUL and aborts the process on a non-ASCII character outside a string."""
+    if not isinstance(value, str) or "\x00" in value:
+        return None
+    from lark.exceptions import UnexpectedInput
+
+    try:
+        tree = _facts_parser().parse(value, start="term")
+    except UnexpectedInput:
+        return None
+    return _symbol(tree, where, 1)
 
 
 def _is_iterable(value: Any) -> bool:
@@ -132,65 +146,163 @@ def _looks_like_path(text: str) -> bool:
 
 
 def _from_file(path: Path) -> str:
-    if not path.is_file():
-        raise StateError(f"state file not found: {path}")
-    text = path.read_text(encoding="utf-8")
+    text = read_text_file(path, "state file", StateError)
     if path.suffix == ".json":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as err:
-            raise StateError(f"{path}:{err.lineno}:{err.colno}: invalid JSON: {err.msg}") from None
-        if not isinstance(data, dict):
-            raise StateError(f"{path}: a JSON state is an object {{\"predicate\": [[arg, ...], ...]}}")
-        return mapping_to_text(data, str(path))
+        return mapping_to_text(_json_object(text, path), str(path))
     if path.suffix == ".lp":
-        _validate_facts(text, str(path))
-        return text
+        return facts_text(text, str(path))
     raise StateError(f"{path}: unknown state format (use .lp facts or .json)")
 
 
-def _validate_facts(text: str, where: str) -> None:
-    """A state file holds ground facts only: rules there would change the semantics silently."""
-    messages: list[str] = []
+def read_text_file(path: Path, what: str, error: type[Exception]) -> str:
+    """A file's text as UTF-8 (a leading byte-order mark dropped); ``error`` in words otherwise."""
+    try:
+        if not path.is_file():
+            raise error(f"{what} not found: {path}")
+        data = path.read_bytes()
+    except (OSError, ValueError) as err:  # a NUL in the name, a name too long, a symlink loop
+        raise error(f"{what} cannot be read: {_path_text(path)} ({_os_reason(err)})") from None
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as err:
+        line = data[:err.start].count(b"\n") + 1
+        raise error(f"{_path_text(path)}:{line}: not UTF-8 text (byte {err.start})") from None
 
-    def keep(code, message):  # noqa: ANN001 - clingo's logger signature
-        messages.append(message)
 
-    from clingo import ast as cast
+def _path_text(path: Path) -> str:
+    text = str(path)
+    return (text[:200] + "...") if len(text) > 200 else text.replace("\x00", "\\0")
 
-    def check(statement) -> None:
-        if statement.ast_type == cast.ASTType.Program or str(statement.ast_type).endswith("Comment"):
-            return
-        if statement.ast_type != cast.ASTType.Rule or statement.body:
-            raise StateError(f"{where}:{statement.location.begin.line}: a state holds facts only, "
-                             f"not `{statement}`")
-        head = statement.head
-        if head.ast_type != cast.ASTType.Literal or head.sign != cast.Sign.NoSign:
-            raise StateError(f"{where}:{statement.location.begin.line}: not a plain fact: `{statement}`")
-        if "Variable" in _ast_kinds(head):
-            raise StateError(f"{where}:{statement.location.begin.line}: a fact must be ground: `{statement}`")
+
+def _os_reason(err: Exception) -> str:
+    return getattr(err, "strerror", None) or str(err).split(":")[0]
+
+
+def _json_object(text: str, path: Path) -> dict:
+    try:
+        data = json.loads(text, parse_constant=_no_constant)
+    except json.JSONDecodeError as err:
+        raise StateError(f"{path}:{err.lineno}:{err.colno}: invalid JSON: {err.msg}") from None
+    except RecursionError:
+        raise StateError(f"{path}: JSON nested too deeply to be a state") from None
+    if not isinstance(data, dict):
+        raise StateError(f"{path}: a JSON state is an object {{\"predicate\": [[arg, ...], ...]}}")
+    return data
+
+
+def _no_constant(name: str):
+    raise StateError(f"{name} is not a term: a state holds integers, constants and strings")
+
+
+# ---------------------------------------------------------------- .lp facts: a strict grammar
+# Not clingo's parser: clingo would accept directives and rules (that is what a state must not
+# hold), wraps integers past 32 bits silently, and its logger callback aborts the whole process
+# on a non-ASCII character outside a string. This grammar reads ground facts and nothing else;
+# the text handed to clingo is printed back from the symbols read.
+
+MAX_TERM_DEPTH = 64
+
+_FACTS_GRAMMAR = r"""
+facts: fact*
+fact: NAME ["(" _terms ")"] "."
+_terms: term ("," term)*
+?term: NUMBER -> number
+     | "-" NUMBER -> negative
+     | STRING -> string
+     | NAME -> constant
+     | NAME "(" _terms ")" -> function
+     | "(" ")" -> tuple
+     | "(" term "," ")" -> tuple
+     | "(" term ("," term)+ ")" -> tuple
+     | "(" term ")"
+NAME: /[a-z][A-Za-z0-9_']*/
+NUMBER: /[0-9]+/
+STRING: /"(\\["\\n]|[^"\\\n\x00])*"/
+BLOCK_COMMENT: /%\*(.|\n)*?\*%/
+LINE_COMMENT: /%[^\n]*/
+%ignore BLOCK_COMMENT
+%ignore LINE_COMMENT
+%ignore /[ \t\r\n]+/
+"""
+
+
+@functools.lru_cache(maxsize=1)
+def _facts_parser():
+    from lark import Lark
+
+    return Lark(_FACTS_GRAMMAR, start=["facts", "term"], parser="lalr")
+
+
+def facts_text(text: str, where: str = "<facts>") -> str:
+    """The ground facts of an ``.lp`` state, printed back by clingo; StateError otherwise."""
+    symbols = read_facts(text, where)
+    return "\n".join(f"{symbol}." for symbol in symbols)
+
+
+def read_facts(text: str, where: str = "<facts>") -> list[clingo.Symbol]:
+    """The facts of an ``.lp`` state text as clingo symbols (see the grammar above)."""
+    from lark.exceptions import UnexpectedInput
 
     try:
-        cast.parse_string(text, check, logger=keep)
-    except RuntimeError:
-        detail = messages[0].strip() if messages else "syntax error"
-        raise StateError(f"{where}: cannot read the facts: {detail}") from None
+        tree = _facts_parser().parse(text, start="facts")
+    except UnexpectedInput as err:
+        raise StateError(_facts_syntax_error(err, text, where)) from None
+    return [_fact_symbol(fact, where) for fact in tree.children]
 
 
-def _ast_kinds(node) -> set[str]:
-    kinds: set[str] = set()
+def _fact_symbol(fact, where: str) -> clingo.Symbol:
+    name, *args = fact.children
+    args = [a for a in args if a is not None]
+    return clingo.Function(str(name), [_symbol(a, where, 1) for a in args])
 
-    def visit(n):
-        kinds.add(str(n.ast_type).split(".")[-1])
-        for key in n.child_keys:
-            child = getattr(n, key)
-            if child is None:
-                continue
-            if isinstance(child, Sequence) and not isinstance(child, str):
-                for c in child:
-                    visit(c)
-            else:
-                visit(child)
 
-    visit(node)
-    return kinds
+def _symbol(tree, where: str, depth: int) -> clingo.Symbol:
+    """A term tree -> its symbol; recursive, so bounded in depth."""
+    if depth > MAX_TERM_DEPTH:
+        raise StateError(f"{where}: a term nested deeper than {MAX_TERM_DEPTH} levels")
+    kind, children = tree.data, tree.children
+    if kind in ("number", "negative"):
+        token = children[0]
+        value = int(token) if kind == "number" else -int(token)
+        if not _MIN_INT <= value <= _MAX_INT:
+            raise StateError(f"{where}:{token.line}:{token.column}: {value} is outside clingo's integers "
+                             f"({_MIN_INT}..{_MAX_INT}); clingo would wrap it silently")
+        return clingo.Number(value)
+    if kind == "string":
+        return clingo.String(_unescape(str(children[0])[1:-1]))
+    if kind == "constant":
+        return clingo.Function(str(children[0]))
+    if kind == "function":
+        return clingo.Function(str(children[0]), [_symbol(c, where, depth + 1) for c in children[1:]])
+    return clingo.Tuple_([_symbol(c, where, depth + 1) for c in children])
+
+
+def _unescape(body: str) -> str:
+    """clingo's string escapes (the only ones the grammar lets through): \\, \" and \n."""
+    return re.sub(r'\\(.)', lambda m: "\n" if m.group(1) == "n" else m.group(1), body)
+
+
+def _facts_syntax_error(err, text: str, where: str) -> str:
+    line, column = getattr(err, "line", 1) or 1, getattr(err, "column", 1) or 1
+    position = getattr(err, "pos_in_stream", None)
+    rest = text[position:position + 2] if isinstance(position, int) and position >= 0 else ""
+    if type(err).__name__ == "UnexpectedEOF" or getattr(getattr(err, "token", None), "type", "") == "$END":
+        why = "unexpected end of text: every fact ends with '.'"
+    elif rest.startswith("#"):
+        why = "a state holds ground facts only, not directives (#program, #show, #false, #include, ...)"
+    elif rest.startswith(":-") or rest.startswith(":"):
+        why = "a state holds ground facts only, not rules or constraints"
+    elif rest.startswith(RESERVED_PREFIX):
+        why = (f"names starting with '{RESERVED_PREFIX}' belong to the engine "
+               "(its internal predicates); a state cannot hold them")
+    elif rest.startswith('"'):
+        why = ("a string must close on its line and use only clingo's escapes \\\\, \\\" and \\n "
+               "(no NUL character)")
+    elif rest[:1] and rest[:1] in "ABCDEFGHIJKLMNOPQRSTUVWXYZ":
+        why = "a state holds ground facts only: no variables"
+    elif rest[:1] and (ord(rest[0]) > 126 or ord(rest[0]) < 32) and rest[0] not in "\t\r\n":
+        why = f"unexpected character {rest[0]!r} (outside a quoted string a state is ASCII)"
+    else:
+        found = rest[:1] or "end of text"
+        why = f"unexpected {found!r}: expected facts such as `p(a, 1, \"text\").`"
+    return f"{where}:{line}:{column}: {why}"

@@ -35,12 +35,17 @@ def format_status(atom: StatusAtom) -> str:
     return f"{atom[0]} {atom[1]}"
 
 
+@lru_cache(maxsize=65536)
 def parse_status(text: str) -> StatusAtom:
     """Inverse of :func:`format_status`."""
+    from engine.facts import read_term  # facts imports nothing from here; lazily all the same
+
     op, _, action = text.strip().partition(" ")
-    if op not in OPS or not action:
-        raise ValueError(f"not a status atom: {text!r} (expected '<F|P|O|Do> <action>')")
-    return op, str(clingo.parse_term(action.strip()))
+    symbol = read_term(action.strip(), "status atom") if op in OPS else None
+    if symbol is None or symbol.type != clingo.SymbolType.Function or not symbol.name or not symbol.arguments:
+        raise ValueError(f"not a status atom: {text!r} (expected '<F|P|O|Do> <action>', "
+                         "an action with its agent as first argument)")
+    return op, str(symbol)
 
 
 @dataclass(frozen=True)

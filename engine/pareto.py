@@ -217,6 +217,7 @@ def describe(search: Search, found: Found) -> dict:
 def choose(front: list[dict], spec: str, objectives: list[ObjectiveInfo]) -> int:
     """Index of the chosen front point. ``random[:seed]``, ``weighted:name=w,...``,
     ``centrality[:betweenness|pagerank][:seed]``; deterministic for a given spec."""
+    check_choice(spec)
     if not front:
         raise ValueError("nothing to choose from: the front is empty")
     kind, _, rest = spec.partition(":")
@@ -230,6 +231,21 @@ def choose(front: list[dict], spec: str, objectives: list[ObjectiveInfo]) -> int
     if kind == "centrality":
         return _central(vectors, rest)
     raise StatusSetError(f"unknown --choose method {spec!r}: use random[:seed], weighted:name=w,... or centrality")
+
+
+def check_choice(spec: object) -> None:
+    """Refuse a ``choose`` spec that is not well formed, before any front is computed."""
+    if not isinstance(spec, str):
+        raise StatusSetError(f"--choose expects a text such as random:7, got {spec!r}")
+    kind, _, rest = spec.partition(":")
+    if kind == "random" and rest and not rest.isdigit():
+        raise StatusSetError(f"--choose random:SEED needs a non-negative integer seed, got {rest!r}")
+    if kind == "centrality":
+        unknown = [p for p in rest.split(":") if p and p not in ("betweenness", "pagerank") and not p.isdigit()]
+        if unknown:
+            raise StatusSetError(f"--choose centrality[:betweenness|pagerank][:SEED]: cannot read {unknown[0]!r}")
+    if kind not in ("random", "weighted", "centrality"):
+        raise StatusSetError(f"unknown --choose method {spec!r}: use random[:seed], weighted:name=w,... or centrality")
 
 
 def _utility(value: float, objective: ObjectiveInfo) -> float:
@@ -247,6 +263,8 @@ def _weights(text: str, objectives: list[ObjectiveInfo]) -> dict[str, float]:
             weights[name.strip()] = float(value)
         except ValueError:
             raise StatusSetError(f"weight {value!r} is not a number") from None
+        if not math.isfinite(weights[name.strip()]):
+            raise StatusSetError(f"weight {value!r} is not a finite number")
     return weights
 
 

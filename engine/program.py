@@ -22,8 +22,8 @@ from engine.compiler import (
     meta_encoding,
     meta_parts,
 )
-from engine.diagnostics import SolveLimitError, StatusSetError
-from engine.facts import State, state_to_text
+from engine.diagnostics import RequestError, SolveLimitError, StatusSetError, UnknownAgentError
+from engine.facts import State, read_term, state_to_text
 from engine.ground import (
     GroundActionConstraint,
     GroundInvariant,
@@ -35,6 +35,7 @@ from engine.ground import (
 from engine.language import ast
 from engine.language.checks import SymbolTable, check
 from engine.language.parser import parse_file, parse_source
+from engine.vocabulary import is_reserved
 
 MODES = ("lss", "cas", "full", "poss", "front")
 PARETO_MODES = ("poss", "front")
@@ -178,8 +179,12 @@ class Program:
         (``all_front``: every FSS on the front)."""
         if mode not in MODES:
             raise ValueError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")
-        if limit is not None and limit < 1:
-            raise ValueError("limit must be a positive number of answers")
+        _check_count("limit", limit)
+        _check_count("max_status_sets", max_status_sets)
+        if choose is not None:
+            from engine.pareto import check_choice
+
+            check_choice(choose)
         if mode in PARETO_MODES:
             return self._pareto(state, mode, agents, joint, explain, choose, time_limit, all_front,
                                 max_front, max_status_sets)
@@ -189,6 +194,7 @@ class Program:
         grounded = solver.ground(self._meta, compiled, state,
                                  _parts(mode, one_at_a_time, compiled.has_status_rules), wanted,
                                  project=mode != "cas")  # cas shows every choice atom (_do, _focus)
+        _refuse_unknown_agents(grounded.control, wanted)
         solver.read_lss(grounded, sources=explain)
         if not one_at_a_time:
             solver.solve_focus(grounded)
@@ -300,6 +306,7 @@ class Program:
             raise SolveLimitError(f"mode {mode} needs objectives, and {self.origin} declares none")
         wanted = [] if joint else [_agent_text(a) for a in (agents or [])]
         grounded = solver.ground(self._meta, compiled, state, ["lss", "fss", "one", "pareto"], wanted)
+        _refuse_unknown_agents(grounded.control, wanted)
         solver.read_lss(grounded, sources=explain)
         terms = pareto.objective_terms(grounded.control)
         objectives = list(compiled.objectives.values())
@@ -584,19 +591,50 @@ def _cite(info: RuleInfo | None, values: clingo.Symbol) -> str:
     return f"{info.name}{title}{where}" + (f" with {binding}" if binding else "")
 
 
+def _check_count(name: str, value: Any) -> None:
+    """A count argument of the API: None or a positive int (not a float such as 1e23, not a bool)."""
+    if value is None:
+        return
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise RequestError(f"{name} must be a positive integer, got {value!r}")
+
+
+def _refuse_unknown_agents(control: clingo.Control, wanted: list[str]) -> None:
+    """An agent asked for by name must be in the state: with an action there, or named by a fact.
+    Otherwise a typo would read as "feasible, with the empty CAS only"."""
+    acting = {str(a.symbol.arguments[0]) for a in control.symbolic_atoms.by_signature("_act", 2)}
+    missing = [g for g in wanted if g not in acting]
+    if not missing:
+        return
+    named: set[str] = set()
+    for atom in control.symbolic_atoms:
+        if not is_reserved(atom.symbol.name):
+            _collect_terms(atom.symbol, named)
+    unknown = [g for g in missing if g not in named]
+    if unknown:
+        raise UnknownAgentError(f"unknown agent {', '.join(unknown)}: no action of it and no fact names it "
+                                "in this state")
+
+
+def _collect_terms(symbol: clingo.Symbol, into: set[str]) -> None:
+    stack = list(symbol.arguments)
+    while stack:
+        term = stack.pop()
+        into.add(str(term))
+        if term.type == clingo.SymbolType.Function:
+            stack.extend(term.arguments)
+
+
 @functools.lru_cache(maxsize=65536)
 def _agent_text(agent: str) -> str:  # cached: an RL step names the same agents every time
-    try:
-        return str(clingo.parse_term(str(agent)))
-    except RuntimeError:
-        raise StatusSetError(f"not an agent name: {agent!r}") from None
+    symbol = read_term(str(agent), "agent")
+    if symbol is None or symbol.type == clingo.SymbolType.String:
+        raise StatusSetError(f"not an agent name: {agent!r}")
+    return str(symbol)
 
 
 def _action_text(action: str) -> str:
-    try:
-        symbol = clingo.parse_term(str(action))
-    except RuntimeError:
-        symbol = None
+    symbol = read_term(str(action), "action")
     if symbol is None or symbol.type != clingo.SymbolType.Function or not symbol.name:
         raise StatusSetError(f"not an action term: {action!r}")
     return str(symbol)
@@ -627,18 +665,35 @@ def _single_agent(atoms: list[tuple[str, str]]) -> str:
     return agents.pop()
 
 
-def load(source: str | Path, params: Mapping[str, Any] | None = None) -> Program:
-    """Parse and check a norm file (a path, or the text itself); compile lazily on first use."""
+def load(source: str | Path, params: Mapping[str, Any] | None = None,
+         include_roots: Iterable[str | Path] = ()) -> Program:
+    """Parse and check a norm file (a path, or the text itself); compile lazily on first use.
+
+    A path is read only if it ends in ``.norms``; its includes resolve inside its folder tree
+    or one of ``include_roots`` (a text's includes: inside the working directory's tree)."""
     overrides = {k: _fraction(k, v) for k, v in (params or {}).items()}
-    if isinstance(source, Path) or (isinstance(source, str) and "\n" not in source
-                                    and source.strip().endswith(".norms")):
-        normfile = parse_file(source)
+    if not isinstance(source, (str, Path)):
+        raise RequestError(f"load() takes a path or a norm text, not {type(source).__name__}")
+    if isinstance(source, Path) or _names_a_file(source):
+        normfile = parse_file(source, include_roots)
         origin = str(source)
     else:
-        normfile = parse_source(str(source))
+        normfile = parse_source(source, include_roots=include_roots)
         origin = "<string>"
     table = check(normfile, overrides)
     return Program(normfile, table, origin)
+
+
+def _names_a_file(text: str) -> bool:
+    """A one-line text that ends in .norms or names an existing path is a path, never rule text."""
+    if "\n" in text or not text.strip():
+        return False
+    if text.strip().endswith(".norms"):
+        return True
+    try:
+        return Path(text.strip()).exists()
+    except (OSError, ValueError):  # a NUL, a name too long: not a path that exists
+        return False
 
 
 def _fraction(name: str, value: Any) -> Fraction:

@@ -6,11 +6,13 @@ import re
 from fractions import Fraction
 from functools import lru_cache
 from pathlib import Path
+from typing import Iterable
 
 from lark import Lark, Token, Transformer, Tree, v_args
 from lark.exceptions import VisitError, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from engine.diagnostics import NormSemanticError, NormSyntaxError, Span
+from engine.facts import read_text_file
 from engine.language import ast
 
 STATUS_OPS = {"forbidden": "F", "permitted": "P", "obligatory": "O", "done": "Do", "do": "Do"}
@@ -60,79 +62,172 @@ def _parser() -> Lark:
     return Lark.open("norms.lark", rel_to=__file__, parser="lalr", propagate_positions=True)
 
 
+# How deep a parse tree may nest (terms in terms, sums, negations, ...). The tree is built
+# without recursion, but the builder, the checks and the compiler walk it recursively: past
+# Python's recursion limit they would fail with a RecursionError instead of a message.
+MAX_NESTING = 100
+
+
 def parse_text(text: str, filename: str = "<string>") -> list[ast.Item]:
     """Parse one source text (no include expansion)."""
+    if "\x00" in text:
+        line = text[:text.index("\x00")].count("\n") + 1
+        raise NormSyntaxError("a NUL character in the text", Span(filename, line, 1),
+                              hint="a norm file is plain UTF-8 text")
     try:
         tree = _parser().parse(text)
     except UnexpectedInput as err:
         raise _syntax_error(err, text, filename) from None
+    _check_nesting(tree, text, filename)
     try:
         return _Builder(filename, text).transform(tree)
     except VisitError as err:  # a builder method rejected a construct: surface our own error
-        if isinstance(err.orig_exc, NormSemanticError):
+        if isinstance(err.orig_exc, (NormSemanticError, NormSyntaxError)):
             raise err.orig_exc from None
         raise
 
 
-def parse_file(path: str | Path) -> ast.NormFile:
-    """Parse a file and everything it includes (each file once; cycles are errors)."""
+def _check_nesting(tree: Tree, text: str, filename: str) -> None:
+    stack = [(tree, 0)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_NESTING:
+            raise NormSyntaxError(
+                f"an expression nested deeper than {MAX_NESTING} levels", _span(filename, node.meta),
+                source=text, hint="a sum of many terms nests too: name parts with `define` or params")
+        stack.extend((child, depth + 1) for child in node.children if isinstance(child, Tree))
+
+
+NORM_SUFFIX = ".norms"
+
+
+def parse_file(path: str | Path, include_roots: Iterable[str | Path] = ()) -> ast.NormFile:
+    """Parse a file and everything it includes (each file once; cycles are errors).
+
+    Only files ending in ``.norms`` are read as rule text. Includes resolve inside the folder
+    of ``path`` and its subfolders, or inside one of ``include_roots`` (docs/security.md)."""
     path = Path(path)
-    if not path.is_file():
-        raise NormSemanticError(f"no such norm file: {path}", hint="check the path; norm files end in `.norms`")
+    if path.suffix != NORM_SUFFIX:
+        raise NormSemanticError(f"not a norm file: {_shown_path(path)}", hint="norm files end in `.norms`")
+    try:
+        missing = not path.is_file()
+    except (OSError, ValueError):
+        missing = False  # read_text_file says why it cannot be read
+    if missing:
+        raise NormSemanticError(f"no such norm file: {_shown_path(path)}",
+                                hint="check the path; norm files end in `.norms`")
+    text = read_text_file(path, "norm file", NormSemanticError)
+    resolved = _resolve(path, None, "")
+    roots = _roots(resolved.parent, include_roots)
     items: list[ast.Item] = []
     sources: dict[str, str] = {}
-    _read_into(items, path.resolve(), sources, set(), [])
+    _read_into(items, resolved, text, sources, set(), [], roots)
     return ast.NormFile(tuple(items), sources)
 
 
-def parse_source(text: str, filename: str = "<string>", base: Path | None = None) -> ast.NormFile:
-    """Parse a text; its includes resolve relative to ``base`` (default: the working directory)."""
+def parse_source(text: str, filename: str = "<string>", base: Path | None = None,
+                 include_roots: Iterable[str | Path] = ()) -> ast.NormFile:
+    """Parse a text; its includes resolve relative to ``base`` (default: the working directory),
+    inside ``base``'s folder tree or one of ``include_roots``."""
+    folder = _resolve(Path(base or Path.cwd()), None, "")
+    roots = _roots(folder, include_roots)
     sources: dict[str, str] = {filename: text}
     items: list[ast.Item] = []
     seen: set[Path] = set()
     for item in parse_text(text, filename):
         items.append(item)
         if isinstance(item, ast.Include):
-            target = ((base or Path.cwd()) / item.path).resolve()
-            _expand_include(items, target, sources, seen, [], item, text)
+            _expand_include(items, folder, sources, seen, [], item, text, roots)
     return ast.NormFile(tuple(items), sources)
 
 
-def _read_into(items: list[ast.Item], path: Path, sources: dict[str, str], seen: set[Path], stack: list[Path]) -> None:
+def _roots(folder: Path, extra: Iterable[str | Path]) -> tuple[Path, ...]:
+    return (folder, *(_resolve(Path(root), None, "") for root in extra))
+
+
+def _read_into(items: list[ast.Item], path: Path, text: str, sources: dict[str, str], seen: set[Path],
+               stack: list[Path], roots: tuple[Path, ...]) -> None:
     seen.add(path)
     name = _display_name(path)
-    text = path.read_text(encoding="utf-8")
     sources[name] = text
     stack = stack + [path]
     for item in parse_text(text, name):
         items.append(item)
         if isinstance(item, ast.Include):
-            _expand_include(items, (path.parent / item.path).resolve(), sources, seen, stack, item, text)
+            _expand_include(items, path.parent, sources, seen, stack, item, text, roots)
+
+
+def _resolve(path: Path, include: ast.Include | None, text: str) -> Path:
+    """``path`` with its symlinks resolved; a loop, an over-long name or a NUL is a NormError."""
+    try:
+        return path.resolve(strict=False)
+    except (OSError, RuntimeError, ValueError) as err:
+        what = "an include" if include is not None else "a path"
+        raise NormSemanticError(f"{what} cannot be resolved: {_shown_path(path)} ({_os_reason(err)})",
+                                include.span if include else None, source=text or None) from None
+
+
+def _shown_path(path: Path | str) -> str:
+    shown = str(path).replace("\x00", "\\0")
+    return shown if len(shown) <= 200 else shown[:200] + "..."
+
+
+def _os_reason(err: Exception) -> str:
+    if isinstance(err, RuntimeError):
+        return "symlink loop"
+    return getattr(err, "strerror", None) or str(err).split(":")[0]
+
+
+def _included_path(include: ast.Include, folder: Path, text: str, roots: tuple[Path, ...]) -> Path:
+    """The file an include names, refused unless it is a ``.norms`` file inside a root."""
+    if "\x00" in include.path:
+        raise NormSemanticError("an include path with a NUL character", include.span, source=text)
+    if not include.path.endswith(NORM_SUFFIX):
+        raise NormSemanticError(f"an include must name a `{NORM_SUFFIX}` file, not {_shown_path(include.path)!r}",
+                                include.span, source=text, hint="only norm files are read as rules")
+    target = _resolve(folder / include.path, include, text)
+    if not any(target == root or root in target.parents for root in roots):
+        raise NormSemanticError(
+            f"an include outside the norm file's folder: {_shown_path(include.path)!r}", include.span, source=text,
+            hint="includes resolve inside the including file's folder tree; "
+                 "widen it with --include-root DIR (include_roots= in the API)")
+    return target
 
 
 def _expand_include(
     items: list[ast.Item],
-    target: Path,
+    folder: Path,
     sources: dict[str, str],
     seen: set[Path],
     stack: list[Path],
     include: ast.Include,
     text: str,
+    roots: tuple[Path, ...],
 ) -> None:
+    target = _included_path(include, folder, text, roots)
     if target in stack:
         chain = " -> ".join(_display_name(p) for p in stack + [target])
         raise NormSemanticError(
             f"include cycle: {chain}", include.span, source=text,
             hint="a file must not include itself, directly or through other files",
         )
-    if not target.is_file():
+    try:
+        missing = not target.is_file()
+    except (OSError, ValueError) as err:  # a name too long for the file system
+        raise NormSemanticError(f"an include cannot be read: {_shown_path(include.path)!r} ({_os_reason(err)})",
+                                include.span, source=text) from None
+    if missing:
         raise NormSemanticError(
             f"included file not found: {include.path}", include.span, source=text,
             hint=f"looked for {target}; include paths are relative to the including file",
         )
     if target in seen:
         return  # already included once (diamond includes are fine)
-    _read_into(items, target, sources, seen, stack)
+    try:
+        included = read_text_file(target, "included file", NormSemanticError)
+    except NormSemanticError as err:
+        raise NormSemanticError(err.message, include.span, source=text) from None
+    _read_into(items, target, included, sources, seen, stack, roots)
 
 
 def _display_name(path: Path) -> str:
@@ -254,7 +349,7 @@ class _Builder(Transformer):
         return list(items)
 
     def include(self, meta, children):
-        return ast.Include(str(children[0])[1:-1], self._s(meta))
+        return ast.Include(_unquote(children[0], self.filename, self.text), self._s(meta))
 
     def param(self, meta, children):
         name, value = children
@@ -321,7 +416,7 @@ class _Builder(Transformer):
         return DEONTIC_OPS[str(children[0])]
 
     def title(self, meta, children):
-        return _Title(_unquote(str(children[0])))
+        return _Title(_unquote(children[0], self.filename, self.text))
 
     def invariant(self, meta, children):
         name, title, (head, body) = self._named(children)
@@ -399,6 +494,7 @@ class _Builder(Transformer):
         return ast.Num(Fraction(str(children[0])), self._s(meta))
 
     def string(self, meta, children):
+        _unquote(children[0], self.filename, self.text)  # refuses escapes clingo would refuse when solving
         return ast.Str(str(children[0]), self._s(meta))
 
     def constant(self, meta, children):
@@ -426,8 +522,24 @@ class _Title:
         self.text = text
 
 
-def _unquote(text: str) -> str:
-    return text[1:-1].encode("utf-8").decode("unicode_escape") if "\\" in text else text[1:-1]
+# The escapes a quoted string may use: clingo's own, so a string term means the same to
+# `norms check` and to clingo when solving (clingo refuses any other escape).
+_ESCAPES = {"\\": "\\", '"': '"', "n": "\n"}
+_ESCAPE = re.compile(r"\\(.)", re.DOTALL)
+
+
+def _unquote(token: Token, filename: str, text: str) -> str:
+    """A quoted string's value; an escape other than clingo's is a NormSyntaxError at it."""
+    body = str(token)[1:-1]
+    if "\\" not in body:
+        return body
+    for match in _ESCAPE.finditer(body):
+        if match.group(1) not in _ESCAPES:
+            column = token.column + 1 + match.start()
+            raise NormSyntaxError(f"unknown escape '\\{match.group(1)}' in a string",
+                                  Span(filename, token.line, column, token.line, column + 2), source=text,
+                                  hint="strings know only \\\\, \\\" and \\n (clingo's escapes)")
+    return _ESCAPE.sub(lambda m: _ESCAPES[m.group(1)], body)
 
 
 __all__ = ["parse_file", "parse_source", "parse_text", "Tree"]
