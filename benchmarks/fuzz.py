@@ -11,7 +11,7 @@ crashing input is on disk afterwards. ``tests/test_fuzz.py`` runs ``--quick`` in
     python benchmarks/fuzz.py --quick             # CI: a few hundred inputs, seconds
     python benchmarks/fuzz.py                     # long profile: 3,000 inputs per reader
     python benchmarks/fuzz.py --examples 20000 --reader lp
-    python benchmarks/fuzz.py --atheris --runs 100000 --reader rules   # coverage-guided, if installed
+    python benchmarks/fuzz.py --atheris --runs 100000 --reader rules   # coverage-guided, one reader, if installed
 
 Prints one table row per reader: inputs tried, documented errors, clean answers, failures.
 """
@@ -59,14 +59,26 @@ def token_text(tokens: list[str]) -> st.SearchStrategy[str]:
     return st.lists(token, max_size=40).map(" ".join)
 
 
+def _call(parts: tuple[str, list[str]]) -> str:
+    name, args = parts
+    return f"{name}({','.join(args)})" if args else name
+
+
+# Well-formed facts too, over the rule set's predicates: these get past the grammar to clingo.
+TERMS = st.recursive(st.one_of(names, numbers, strings),
+                     lambda inner: st.tuples(names, st.lists(inner, min_size=1, max_size=3)).map(_call), max_leaves=6)
+FACTS = st.lists(st.tuples(st.sampled_from(["p", "q", "r", "s"]) | names, st.lists(TERMS, max_size=3))
+                 .map(lambda parts: _call(parts) + "."), max_size=6).map("\n".join)
 NORM_TEXT = token_text(NORM_TOKENS)
-LP_TEXT = token_text(LP_TOKENS)
+LP_TEXT = st.one_of(token_text(LP_TOKENS), FACTS)
+ACTIONS = st.sampled_from(["a(x)", "b(x,1)", "a(y)", "b(x,r)"]) | TERMS
+STATUS_LINE = st.tuples(st.sampled_from(STATUS_OPS), st.one_of(ACTIONS, numbers, strings, LP_TEXT)).map(" ".join)
 RANDOM_BYTES = st.binary(max_size=200)
 JSON_VALUE = st.recursive(
     st.none() | st.booleans() | st.integers(-2**40, 2**40) | st.floats() | st.text(max_size=8),
     lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=6), inner, max_size=4),
     max_leaves=12)
-STATUS_LINE = st.tuples(st.sampled_from(STATUS_OPS), st.one_of(names, numbers, strings, LP_TEXT)).map(" ".join)
+
 
 # A small rule set every state and status set is tried against (so inputs reach clingo).
 NORMS = """action a(X) for p(X).
@@ -178,8 +190,9 @@ def fuzz(reader: str, examples: int, readers: Readers, last_input: Path | None, 
     return tally
 
 
-def fuzz_atheris(reader: str, runs: int, readers: Readers, last_input: Path | None) -> Tally:
-    """Coverage-guided bytes (atheris, when installed) for the byte-level readers."""
+def fuzz_atheris(reader: str, runs: int, readers: Readers, last_input: Path | None) -> None:
+    """Coverage-guided bytes (atheris, when installed) for one reader. libFuzzer ends the process
+    when done, so the reader's row is printed from the last run."""
     import atheris
 
     method = PLAN[reader][0]
@@ -188,14 +201,20 @@ def fuzz_atheris(reader: str, runs: int, readers: Readers, last_input: Path | No
     def one(data: bytes) -> None:
         try_one(readers, method, data, tally, last_input)
         if tally.failures:
-            raise RuntimeError(tally.failures[-1][1])
+            print_row(reader, tally)
+            raise RuntimeError(tally.failures[-1][1])  # libFuzzer keeps the crashing input
+        if tally.tried == runs:
+            print_row(reader, tally)
 
+    atheris.instrument_all()
     atheris.Setup([sys.argv[0], f"-runs={runs}"], one)
-    try:
-        atheris.Fuzz()
-    except SystemExit:
-        pass
-    return tally
+    atheris.Fuzz()
+
+
+def print_row(reader: str, tally: Tally) -> None:
+    print(f"| {reader} | {tally.tried} | {tally.refused} | {tally.answered} | {len(tally.failures)} |", flush=True)
+    for data, error in tally.failures[:5]:
+        print(f"    FAIL {reader}: {error}\n        input: {data}", file=sys.stderr)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -213,17 +232,15 @@ def main(argv: list[str] | None = None) -> int:
     failed = 0
     print("| reader | inputs tried | documented errors | clean answers | failures |")
     print("| --- | ---: | ---: | ---: | ---: |")
+    if args.atheris and len(chosen) != 1:
+        parser.error("--atheris fuzzes one --reader per run (libFuzzer ends the process)")
     with tempfile.TemporaryDirectory() as folder:
         readers = Readers(Path(folder))
+        if args.atheris:
+            fuzz_atheris(chosen[0], args.runs, readers, args.last_input)
         for reader in chosen:
-            if args.atheris:
-                tally = fuzz_atheris(reader, args.runs, readers, args.last_input)
-            else:
-                tally = fuzz(reader, examples, readers, args.last_input, args.seed)
-            print(f"| {reader} | {tally.tried} | {tally.refused} | {tally.answered} | {len(tally.failures)} |",
-                  flush=True)
-            for data, error in tally.failures[:5]:
-                print(f"    FAIL {reader}: {error}\n        input: {data}", file=sys.stderr)
+            tally = fuzz(reader, examples, readers, args.last_input, args.seed)
+            print_row(reader, tally)
             failed += len(tally.failures)
     print(f"\nfailures: {failed}")
     return 1 if failed else 0
