@@ -69,8 +69,26 @@ TERMS = st.recursive(st.one_of(names, numbers, strings),
                      lambda inner: st.tuples(names, st.lists(inner, min_size=1, max_size=3)).map(_call), max_leaves=6)
 FACTS = st.lists(st.tuples(st.sampled_from(["p", "q", "r", "s"]) | names, st.lists(TERMS, max_size=3))
                  .map(lambda parts: _call(parts) + "."), max_size=6).map("\n".join)
-NORM_TEXT = token_text(NORM_TOKENS)
-LP_TEXT = st.one_of(token_text(LP_TOKENS), FACTS)
+
+
+def _mutate(parts: tuple[str, int, int, str]) -> str:
+    """One edit of a valid text: ``length`` characters at ``position`` replaced by ``insert``."""
+    text, position, length, insert = parts
+    at = position % (len(text) + 1)
+    return text[:at] + insert + text[at + length:]
+
+
+def mutations(texts: list[str], tokens: list[str]) -> st.SearchStrategy[str]:
+    """Valid texts with one random edit: most stay close enough to valid to reach the checks,
+    the compiler and clingo, where token soup stops at the parser."""
+    edit = st.one_of(st.sampled_from(tokens), names, variables, numbers, strings, weird, st.just(""))
+    return st.tuples(st.sampled_from(texts), st.integers(0, 10**6), st.integers(0, 12), edit).map(_mutate)
+
+
+SHIPPED_RULES = [(ROOT / "norms" / name).read_text() for name in ("guardian.norms", "airspace.norms")]
+SHIPPED_STATES = [(ROOT / "norms" / "scenarios" / name).read_text() for name in ("figure_5_1.lp", "example_4_2.lp")]
+NORM_TEXT = st.one_of(token_text(NORM_TOKENS), mutations(SHIPPED_RULES, NORM_TOKENS))
+LP_TEXT = st.one_of(token_text(LP_TOKENS), FACTS, mutations(SHIPPED_STATES, LP_TOKENS))
 ACTIONS = st.sampled_from(["a(x)", "b(x,1)", "a(y)", "b(x,r)"]) | TERMS
 STATUS_LINE = st.tuples(st.sampled_from(STATUS_OPS), st.one_of(ACTIONS, numbers, strings, LP_TEXT)).map(" ".join)
 RANDOM_BYTES = st.binary(max_size=200)
