@@ -141,8 +141,21 @@ def _is_iterable(value: Any) -> bool:
     return True
 
 
+_FILE_NAME = re.compile(r"[^\s()\"]+\.[A-Za-z0-9]+")
+
+
 def _looks_like_path(text: str) -> bool:
-    return "\n" not in text and text.rstrip().endswith((".lp", ".json")) and "." in text
+    """A one-line text that names a file (``s.lp``, ``state.txt``, an existing path) is a path,
+    so a mistyped file name is "unknown state format", never read as facts."""
+    if "\n" in text:
+        return False
+    name = text.strip()
+    if _FILE_NAME.fullmatch(name):
+        return True
+    try:
+        return bool(name) and Path(name).exists()
+    except (OSError, ValueError):
+        return False
 
 
 def _from_file(path: Path) -> str:

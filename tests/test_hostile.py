@@ -443,6 +443,16 @@ def test_state_files_with_other_names_are_errors(capsys, tmp_path, name):
     assert_bad_input(run(capsys, "solve", norms, "--state", state), "unknown state format")
 
 
+@pytest.mark.parametrize("name", ["state.txt", "s.yaml", "/tmp"])
+def test_api_state_texts_that_name_files_are_paths(program, name):
+    with pytest.raises(engine.StateError, match="unknown state format|not found"):
+        program.solve(name)
+
+
+def test_api_inline_facts_stay_facts(program):
+    assert program.solve("p(x).", mode="lss")["x"].feasible
+
+
 def test_json_output_never_carries_nan():
     text = dumps({"a": float("nan"), "b": [float("inf"), 1.5], "c": {"d": -float("inf")}})
     assert json.loads(text, parse_constant=lambda c: pytest.fail(c)) == {"a": None, "b": [None, 1.5],
