@@ -5,6 +5,11 @@ A state is a set of ground atoms. JSON and Python give it as ``{"predicate": [[a
 clingo term (``"b1"``, ``"move_to(b1,up)"``) becomes that term, any other string a quoted string.
 The hot path (an RL step) hands a mapping of tuples; :func:`mapping_rows` validates it once and
 the solver passes the facts to clingo's backend (``engine.solver``) without a text round trip.
+
+Every reader holds a state to ground facts over the rule set's vocabulary: no directive, no
+rule, no name the engine reserves (``engine.vocabulary``), no integer clingo would wrap, no NUL.
+``.lp`` text is read by a strict grammar of its own (below), never by clingo's parser, and what
+clingo gets is printed back from the symbols read (docs/security.md).
 """
 
 from __future__ import annotations
