@@ -8,6 +8,7 @@
 
 from engine.diagnostics import (
     GuardianError,
+    LimitExceeded,
     NormError,
     NormSemanticError,
     NormSyntaxError,
@@ -17,6 +18,7 @@ from engine.diagnostics import (
     StatusSetError,
     UnknownAgentError,
 )
+from engine.limits import Limits
 from engine.program import Answer, AgentAnswer, CheckResult, Program, Violation, load
 
 __all__ = [
@@ -33,6 +35,8 @@ __all__ = [
     "StateError",
     "StatusSetError",
     "SolveLimitError",
+    "LimitExceeded",
+    "Limits",
     "RequestError",
     "UnknownAgentError",
 ]

@@ -7,18 +7,25 @@ part (least status set, feasible status sets, check), each reading status atoms 
 part's visibility predicate. Everything else is emitted once in ``base``.
 
 Fractional params in comparisons are compiled exactly: both sides are expanded into
-polynomials and multiplied by the least common denominator of their coefficients.
+polynomials and multiplied by the least common denominator of their coefficients. clingo's
+integers are 32-bit and wrap silently, so the scaled comparison is only evaluated by clingo
+where its variables are small enough for every product and sum to fit; for larger values the
+comparison is decided exactly in Python (``ExactArithmetic``, a clingo context function). Every
+integer of the rule file itself is range-checked at load time (:func:`check_numbers`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from fractions import Fraction
 from importlib import resources
-from typing import Iterable
+from typing import Iterable, Iterator
+
+import clingo
 
 from engine.diagnostics import NormSemanticError
 from engine.language import ast
@@ -29,6 +36,10 @@ OP_CONST = {"F": "f", "P": "p", "O": "o", "Do": "do"}
 CONST_OP = {v: k for k, v in OP_CONST.items()}
 NEGATED = {"=": "!=", "!=": "=", "<": ">=", "<=": ">", ">": "<=", ">=": "<"}
 JOINT = "joint"
+# clingo's integers are 32-bit signed and its arithmetic wraps around silently. The engine lets
+# through the symmetric range -INT_MAX..INT_MAX (so that -x of a valid x is valid too).
+INT_MAX = 2**31 - 1
+EXACT_FUNCTION = "guardian_exact"  # the clingo context function of ExactArithmetic
 
 
 @dataclass(frozen=True)
@@ -98,6 +109,12 @@ class Compiled:
     objectives: dict[str, "ObjectiveInfo"] = field(default_factory=dict)
     ground_unsupported: list[str] = field(default_factory=list)
     denial_constraints: set[str] = field(default_factory=set)
+    # The comparisons ExactArithmetic decides: (op, monomials as (factor indices, coefficient)).
+    exact: list[tuple[str, tuple[tuple[tuple[int, ...], Fraction], ...]]] = field(default_factory=list)
+
+    def context(self) -> "ExactArithmetic":
+        """The clingo grounding context the program's exact comparisons call."""
+        return ExactArithmetic(self.exact)
 
     def program(self, names: Iterable[str]) -> str:
         return "\n".join(line for name in names for line in [f"#program {name}."] + self.parts.get(name, []))
@@ -496,10 +513,28 @@ class Compiler:
                 "a fractional param is used with division or modulo", err.span or lit.span,
                 source=self._source(lit),
                 hint="exact comparison needs + - * only around fractional params") from None
-        scale = math.lcm(*(c.denominator for c in poly.values())) if poly else 1
+        return self._exact_comparison(lit.op, poly)
+
+    def _exact_comparison(self, op: str, poly: dict[Monomial, Fraction]) -> str:
+        """``poly op 0`` with no wrong answer from clingo's wrapping 32-bit arithmetic: a body
+        aggregate holding when clingo's scaled comparison holds with every factor within the
+        bound where no product or sum can overflow, or a factor is beyond it and the exact
+        Python test (ExactArithmetic) holds."""
+        factors = sorted({f for monomial in poly for f in monomial})
+        if not factors:  # a comparison of constants: decided here
+            return "#true" if _holds(op, sum(poly.values(), Fraction(0))) else "#false"
+        self.out.exact.append((op, tuple((tuple(factors.index(f) for f in m), c) for m, c in poly.items())))
+        exact = f"@{EXACT_FUNCTION}({len(self.out.exact) - 1},{','.join(factors)})=1"
+        scale = math.lcm(*(c.denominator for c in poly.values()))
         left = [(m, c * scale) for m, c in poly.items() if c > 0]
         right = [(m, -c * scale) for m, c in poly.items() if c < 0]
-        return f"{_render_poly(left)}{lit.op}{_render_poly(right)}"
+        bound = min(_safe_bound(left), _safe_bound(right))
+        if bound < 1:  # a coefficient alone overflows: every instance is decided exactly
+            return f"#count{{1: {exact}}}>=1"
+        guard = ",".join(f"-{bound}<={f},{f}<={bound}" for f in factors)
+        elements = [f"1: {guard},{_render_poly(left)}{op}{_render_poly(right)}"]
+        elements += [f"1: {f}>{bound},{exact}; 1: {f}< -{bound},{exact}" for f in factors]
+        return f"#count{{{'; '.join(elements)}}}>=1"
 
     # ------------------------------------------------------------ symbol table
     def _register(self, kind: str, name: str, title: str | None, variables: tuple[str, ...], span, head="") -> str:
@@ -588,6 +623,112 @@ def _render_poly(terms: list[tuple[Monomial, Fraction]]) -> str:
         factors = ([str(coefficient.numerator)] if coefficient != 1 or not monomial else []) + list(monomial)
         parts.append("*".join(factors))
     return "+".join(parts)
+
+
+def _safe_bound(terms: list[tuple[Monomial, Fraction]]) -> int:
+    """The largest B such that with every factor in -B..B each product and partial sum of this
+    side of a scaled comparison stays within clingo's integers (0: not even at B = 0)."""
+    def worst(b: int) -> int:
+        return sum(int(c) * b ** len(m) for m, c in terms)
+
+    if worst(0) > INT_MAX or any(c > INT_MAX for _, c in terms):
+        return 0
+    low, high = 0, INT_MAX  # worst() grows with b: bisect for the last b within range
+    while low < high:
+        middle = (low + high + 1) // 2
+        if worst(middle) <= INT_MAX:
+            low = middle
+        else:
+            high = middle - 1
+    return low
+
+
+def _holds(op: str, value: Fraction) -> bool:
+    """``value op 0``."""
+    return {"=": value == 0, "!=": value != 0, "<": value < 0, "<=": value <= 0,
+            ">": value > 0, ">=": value >= 0}[op]
+
+
+class ExactArithmetic:
+    """clingo grounding context: ``@guardian_exact(K, X1, ..., Xn)`` is 1 when comparison K of
+    the compiled program holds for these factor values in exact arithmetic, else 0. Like
+    clingo's own arithmetic, a comparison over a non-number does not hold."""
+
+    def __init__(self, comparisons: list[tuple[str, tuple[tuple[tuple[int, ...], Fraction], ...]]]) -> None:
+        self.comparisons = comparisons
+
+    def guardian_exact(self, index: clingo.Symbol, *factors: clingo.Symbol) -> clingo.Symbol:
+        if any(f.type != clingo.SymbolType.Number for f in factors):
+            return clingo.Number(0)
+        op, monomials = self.comparisons[index.number]
+        values = [f.number for f in factors]
+        total = sum((c * math.prod(values[i] for i in m) for m, c in monomials), Fraction(0))
+        return clingo.Number(1 if _holds(op, total) else 0)
+
+
+# ---------------------------------------------------------------- numeric range of the rule file
+
+
+def check_numbers(normfile: ast.NormFile, table: SymbolTable) -> None:
+    """Every integer the rule file hands clingo fits clingo's 32-bit integers: integer params
+    (overrides included), integer literals, and arithmetic over constants (evaluated exactly
+    here, each intermediate value). Raises a NormSemanticError at the offending place."""
+    for param in normfile.of_type(ast.Param):
+        value = table.params.get(param.name, param.value)
+        if value.denominator == 1 and abs(value) > INT_MAX:
+            given = "" if value == param.value else " (as overridden)"
+            raise _range_error(normfile, f"param '{param.name}' = {value}{given}", param.span)
+    for term in _all_terms(normfile):
+        value = _constant_value(term, table)
+        if value is not None and abs(value) > INT_MAX:
+            what = f"the integer {value}" if isinstance(term, ast.Num) else f"this arithmetic gives {value}, which"
+            raise _range_error(normfile, what, getattr(term, "span", None))
+
+
+def _range_error(normfile: ast.NormFile, what: str, span) -> NormSemanticError:
+    return NormSemanticError(
+        f"{what} is outside clingo's integer range -{INT_MAX}..{INT_MAX}", span,
+        source=normfile.sources.get(span.filename) if span else None,
+        hint="clingo integers are 32-bit and would wrap around silently; use smaller numbers "
+             "(or a fractional param in a comparison, which is compared exactly)")
+
+
+def _all_terms(node: object) -> Iterator[ast.Term]:
+    """Every term (and subterm) under an AST node."""
+    if isinstance(node, (ast.Num, ast.BinOp, ast.Neg, ast.Func, ast.Var, ast.Const)):
+        yield node
+    if isinstance(node, (tuple, list)):
+        for child in node:
+            yield from _all_terms(child)
+    elif dataclasses.is_dataclass(node):
+        for f in dataclasses.fields(node):
+            if f.name != "span":
+                yield from _all_terms(getattr(node, f.name))
+
+
+def _constant_value(term: ast.Term, table: SymbolTable) -> int | None:
+    """The exact integer value of an integer constant term (literals, integer params, + - *
+    / \\ and negation over them), or None when it is not one (variables, symbols, fractions,
+    division by zero). Division and modulo cannot grow a value, so they are only followed."""
+    if isinstance(term, ast.Num):
+        return term.value.numerator if term.value.denominator == 1 else None
+    if isinstance(term, ast.Const):
+        value = table.params.get(term.name)
+        return int(value) if value is not None and value.denominator == 1 else None
+    if isinstance(term, ast.Neg):
+        inner = _constant_value(term.operand, table)
+        return None if inner is None else -inner
+    if not isinstance(term, ast.BinOp):
+        return None
+    left, right = _constant_value(term.left, table), _constant_value(term.right, table)
+    if left is None or right is None:
+        return None
+    if term.op in "+-*":
+        return {"+": left + right, "-": left - right, "*": left * right}[term.op]
+    if right == 0:
+        return None
+    quotient = int(Fraction(left, right))  # truncation toward zero, like clingo
+    return quotient if term.op == "/" else left - quotient * right
 
 
 # ---------------------------------------------------------------- small helpers

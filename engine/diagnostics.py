@@ -89,6 +89,16 @@ class SolveLimitError(GuardianError):
     """A request that would exceed a configured limit (e.g. too many status sets)."""
 
 
+class LimitExceeded(SolveLimitError):
+    """A request stopped at one of its bounds (engine.limits.Limits): time, ground rules,
+    rule-file size. The CLI exits 3. ``bound`` names the bound, ``limit`` its value."""
+
+    def __init__(self, message: str, *, bound: str, limit: float | int | None) -> None:
+        super().__init__(message)
+        self.bound = bound
+        self.limit = limit
+
+
 def render(
     message: str,
     span: Span | None,

@@ -11,19 +11,20 @@ user's orientation (what ``maximize``/``minimize`` named); internally higher is 
 from __future__ import annotations
 
 import itertools
+from contextlib import closing
 import math
 import random
-import time
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Sequence
 
 import clingo
 
-from engine import solver
+from engine import limits, solver
 from engine.compiler import ObjectiveInfo
 from engine.diagnostics import SolveLimitError, StatusSetError
 from engine.ground import format_status
+from engine.limits import Budget, Limits
 
 StatusAtom = tuple[str, str]
 Term = tuple[int, StatusAtom]
@@ -47,6 +48,7 @@ class Search:
     deadline: float | None
     timed_out: bool = False
     blocks: list[clingo.Symbol] = field(default_factory=list)
+    budget: Budget = field(default_factory=lambda: Budget(Limits(time_limit=None)))
 
     # ------------------------------------------------------------ values
     def utilities(self, status_set: frozenset[StatusAtom]) -> tuple[int, ...]:
@@ -129,12 +131,11 @@ class Search:
 
         handle = self.control.solve(on_model=keep, async_=True)
         try:
-            remaining = None if self.deadline is None else max(0.0, self.deadline - time.monotonic())
-            finished = handle.wait(remaining) if remaining is not None else (handle.wait() or True)
-            if not finished:
-                handle.cancel()
+            # In slices: clingo's wait() with a huge timeout returns at once, and Ctrl-C must get through.
+            if not limits.wait_solved(handle, self.deadline):
                 self.timed_out = True
         finally:
+            handle.cancel()
             handle.get()
         return found[0] if found else None
 
@@ -178,8 +179,8 @@ class Search:
         self.control.configuration.solve.models = limit + 1
         self.control.configuration.solve.project = "no"  # models correspond one-to-one to status sets
         sets: list[frozenset[StatusAtom]] = []
-        with self.control.solve(yield_=True) as handle:
-            for model in handle:
+        with closing(limits.models(self.control, self.budget, "listing the front's status sets")) as each:
+            for model in each:
                 sets.append(frozenset(solver._status_atoms(solver.shown(model))))
         self._drop(guard)
         for block in self.blocks:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import re
 import time
 from dataclasses import asdict, dataclass, field
 from fractions import Fraction
@@ -18,12 +19,14 @@ from engine.compiler import (
     JOINT,
     Compiled,
     RuleInfo,
+    check_numbers,
     compile_file,
     meta_encoding,
     meta_parts,
 )
-from engine.diagnostics import RequestError, SolveLimitError, StatusSetError, UnknownAgentError
+from engine.diagnostics import LimitExceeded, RequestError, SolveLimitError, StatusSetError, UnknownAgentError
 from engine.facts import State, read_term, state_to_text
+from engine.limits import Budget, Limits
 from engine.ground import (
     GroundActionConstraint,
     GroundInvariant,
@@ -130,6 +133,7 @@ class Program:
         self.table = table
         self.origin = origin
         self._compiled: dict[bool, Compiled] = {}
+        self.limits = Limits()  # the bounds of every request unless one names its own
 
     # ------------------------------------------------------------ introspection
     @property
@@ -170,13 +174,19 @@ class Program:
               limit: int | None = None, joint: bool = False,
               max_status_sets: int = DEFAULT_MAX_STATUS_SETS, explain: bool = False,
               choose: str | None = None, time_limit: float | None = None, all_front: bool = False,
-              max_front: int = DEFAULT_MAX_FRONT) -> Answer:
+              max_front: int = DEFAULT_MAX_FRONT, limits: Limits | None = None) -> Answer:
         """Answer ``mode`` for each agent (default: every agent with actions).
 
         lss, cas, full: Definition 4.1; poss: one Pareto-optimal FSS (anytime within
         ``time_limit`` seconds per agent; with ``choose``, the front is computed and one point
         chosen); front: every non-dominated objective vector with a representative FSS
-        (``all_front``: every FSS on the front)."""
+        (``all_front``: every FSS on the front).
+
+        ``limits`` (default ``self.limits``; ``time_limit`` overrides its time) bound the
+        request: past the time limit (outside the Pareto modes) or the ground-rule bound it
+        raises :class:`engine.LimitExceeded`; mode cas lists at most ``max_answers`` CASs per
+        agent, with ``complete`` False when more exist."""
+        limits = self._limits(limits, time_limit)
         if mode not in MODES:
             raise ValueError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")
         _check_count("limit", limit)
@@ -186,18 +196,22 @@ class Program:
 
             check_choice(choose)
         if mode in PARETO_MODES:
-            return self._pareto(state, mode, agents, joint, explain, choose, time_limit, all_front,
+            return self._pareto(state, mode, agents, joint, explain, choose, limits, all_front,
                                 max_front, max_status_sets)
         compiled = self.compiled(joint)
         wanted = [] if joint else [_agent_text(a) for a in (agents or [])]
         one_at_a_time = mode == "full" or limit is not None
         grounded = solver.ground(self._meta, compiled, state,
                                  _parts(mode, one_at_a_time, compiled.has_status_rules), wanted,
-                                 project=mode != "cas")  # cas shows every choice atom (_do, _focus)
+                                 project=mode != "cas",  # cas shows every choice atom (_do, _focus)
+                                 budget=Budget(limits))
         _refuse_unknown_agents(grounded.control, wanted)
         solver.read_lss(grounded, sources=explain)
-        if not one_at_a_time:
-            solver.solve_focus(grounded)
+        if not one_at_a_time and not solver.solve_focus(grounded, limits.max_answers):
+            # A group has more answers than the cap: answer one group at a time, each capped (lss
+            # needs one model per group to know it is feasible).
+            return self.solve(state, mode, agents, 1 if mode == "lss" else limits.max_answers, joint,
+                              max_status_sets, explain, limits=limits)
         targets = [JOINT] if joint else (wanted or grounded.groups)
         answers = {g: self._answer(grounded, compiled, g, mode, limit, max_status_sets, state, one_at_a_time)
                    for g in targets}
@@ -207,7 +221,8 @@ class Program:
         return Answer(mode, answers)
 
     def which_cas(self, state: State | None = None, agents: Iterable[str] | None = None,
-                  candidates: Mapping[str, Iterable[Iterable[str]]] | None = None) -> dict[str, list[list[str]]]:
+                  candidates: Mapping[str, Iterable[Iterable[str]]] | None = None,
+                  limits: Limits | None = None) -> dict[str, list[list[str]]]:
         """Which candidate action sets are concurrent action sets (Definition 4.1), per agent.
 
         ``candidates`` maps agents to action sets (action texts). Without it, each agent of
@@ -225,13 +240,14 @@ class Program:
             for agent, sets in candidates.items()}
         wanted = list(explicit) if explicit is not None else [_agent_text(a) for a in (agents or [])]
         if compiled.has_status_rules:
-            return self._which_cas_by_search(state, wanted, explicit)
+            return self._which_cas_by_search(state, wanted, explicit, self._limits(limits))
         if explicit is None:
             extra = "".join(f"_single({g})." for g in wanted) if wanted else "_single(G) :- _solving(G)."
         else:
             extra = "".join(f"_xcand({g},{k}).{''.join(f'_xcand_do({g},{k},{a}).' for a in c)}"
                             for g, sets in explicit.items() for k, c in enumerate(sets))
-        grounded = solver.ground(self._meta, compiled, state, ["lss", "cand"], wanted, extra=extra)
+        grounded = solver.ground(self._meta, compiled, state, ["lss", "cand"], wanted, extra=extra,
+                                 budget=Budget(self._limits(limits)))
         found: dict[str, set[str]] = {}
         for group, key in solver.cas_candidates(grounded.control):
             found.setdefault(group, set()).add(key)
@@ -243,10 +259,15 @@ class Program:
                 for g in groups}
 
     def _which_cas_by_search(self, state: State | None, wanted: list[str],
-                             explicit: dict[str, list[list[str]]] | None) -> dict[str, list[list[str]]]:
-        answer = self.solve(state, mode="cas", agents=wanted or None)
+                             explicit: dict[str, list[list[str]]] | None,
+                             limits: Limits) -> dict[str, list[list[str]]]:
+        answer = self.solve(state, mode="cas", agents=wanted or None, limits=limits)
         out = {}
         for group, a in answer.agents.items():
+            if not a.complete:  # a CAS beyond the cap could be one of the candidates
+                raise LimitExceeded(f"agent {group} has more than {limits.max_answers:,} CASs; "
+                                    "raise max_answers to decide the candidates",
+                                    bound="max_answers", limit=limits.max_answers)
             if explicit is None:
                 out[group] = [c for c in a.cas if len(c) <= 1]
             else:
@@ -273,7 +294,7 @@ class Program:
         else:
             models, complete = solver.enumerate_group(grounded, group, limit=limit)
         if not models:
-            return self._infeasible(compiled, group, lss, state)
+            return self._infeasible(compiled, group, lss, state, grounded.budget)
         answer = AgentAnswer(True, lss_out, complete=complete)
         if mode == "cas":
             answer.cas = sorted(sorted(action for op, action in m if op == "Do") for m in models)
@@ -282,22 +303,24 @@ class Program:
         return answer
 
     # ------------------------------------------------------------ ground programs
-    def ground(self, state: State | None = None, joint: bool = False) -> GroundProgram:
+    def ground(self, state: State | None = None, joint: bool = False,
+               limits: Limits | None = None) -> GroundProgram:
         """The ground program of a state, for the plain-Python reference algorithms."""
         compiled = self.compiled(joint)
         if compiled.ground_unsupported:
             raise SolveLimitError("the reference ground program cannot represent this file: "
                                   + "; ".join(compiled.ground_unsupported))
-        grounded = solver.ground(self._meta, compiled, state, ["ground"])
-        shown: list[clingo.Symbol] = []
-        with grounded.control.solve(yield_=True) as handle:
-            for model in handle:
-                shown = list(model.symbols(shown=True))
-                break
+        budget = Budget(self._limits(limits))
+        grounded = solver.ground(self._meta, compiled, state, ["ground"], budget=budget)
+        shown = solver.first_model(grounded.control, budget, "reading the ground program")
         return _ground_program(shown, compiled)
 
+    def _limits(self, limits: Limits | None, time_limit: float | None = None) -> Limits:
+        """The bounds of one request: its own, else the program's; ``time_limit`` overrides."""
+        return (limits or self.limits).with_time_limit(time_limit)
+
     # ------------------------------------------------------------ Pareto
-    def _pareto(self, state, mode, agents, joint, explain, choose, time_limit, all_front, max_front,
+    def _pareto(self, state, mode, agents, joint, explain, choose, limits, all_front, max_front,
                 max_sets) -> Answer:
         from engine import pareto
 
@@ -305,8 +328,11 @@ class Program:
         if not compiled.objectives:
             raise SolveLimitError(f"mode {mode} needs objectives, and {self.origin} declares none")
         wanted = [] if joint else [_agent_text(a) for a in (agents or [])]
-        grounded = solver.ground(self._meta, compiled, state, ["lss", "fss", "one", "pareto"], wanted)
+        budget = Budget(limits)
+        grounded = solver.ground(self._meta, compiled, state, ["lss", "fss", "one", "pareto"], wanted,
+                                 budget=budget)
         _refuse_unknown_agents(grounded.control, wanted)
+        time_limit = limits.time_limit
         solver.read_lss(grounded, sources=explain)
         terms = pareto.objective_terms(grounded.control)
         objectives = list(compiled.objectives.values())
@@ -317,7 +343,8 @@ class Program:
                 continue
             lss = sorted(format_status(a) for a in grounded.lss.get(group, set()))
             deadline = None if time_limit is None else time.monotonic() + time_limit
-            search = pareto.Search(grounded.control, group, objectives, terms.get(group, {}), deadline)
+            search = pareto.Search(grounded.control, group, objectives, terms.get(group, {}), deadline,
+                                   budget=Budget(limits))
             with _active(grounded.control, group):
                 answers[group] = self._pareto_group(search, mode, lss, choose, all_front, max_front, max_sets,
                                                     compiled, state, objectives)
@@ -356,25 +383,29 @@ class Program:
         if search.timed_out:
             return AgentAnswer(False, lss, reason="time limit reached before any feasible status set was found",
                                complete=False)
-        return self._infeasible(compiled, search.group, {parse_status(a) for a in lss}, state)
+        return self._infeasible(compiled, search.group, {parse_status(a) for a in lss}, state, search.budget)
 
     def check_poss(self, state: State | None, status_set: Iterable[str], agent: str | None = None,
-                   joint: bool = False, time_limit: float | None = None) -> PossCheck:
+                   joint: bool = False, time_limit: float | None = None,
+                   limits: Limits | None = None) -> PossCheck:
         """Is ``status_set`` a Pareto-optimal FSS (co-NP, Corollary 4.1)? If feasible but not,
         return a dominating FSS."""
         from engine import pareto
 
         status_set = list(status_set)
-        feasibility = self.check(state, status_set, agent=agent, joint=joint)
+        limits = self._limits(limits, time_limit)
+        time_limit = limits.time_limit
+        feasibility = self.check(state, status_set, agent=agent, joint=joint, limits=limits)
         compiled = self.compiled(joint)
         if not compiled.objectives:
             raise SolveLimitError(f"check-poss needs objectives, and {self.origin} declares none")
         group = feasibility.agent
         grounded = solver.ground(self._meta, compiled, state,
-                                 ["lss", "fss", "one", "pareto"], [] if joint else [group])
+                                 ["lss", "fss", "one", "pareto"], [] if joint else [group], budget=Budget(limits))
         terms = pareto.objective_terms(grounded.control).get(group, {})
         deadline = None if time_limit is None else time.monotonic() + time_limit
-        search = pareto.Search(grounded.control, group, list(compiled.objectives.values()), terms, deadline)
+        search = pareto.Search(grounded.control, group, list(compiled.objectives.values()), terms, deadline,
+                               budget=Budget(limits))
         atoms = frozenset(_parse_status_atom(a) for a in status_set)
         utilities = search.utilities(atoms)
         values = search.values(utilities)
@@ -384,7 +415,8 @@ class Program:
             search.require_improvement(utilities)
             better = search.one_model()
         if better is None and search.timed_out:
-            raise SolveLimitError("time limit reached before the status set could be proven Pareto-optimal")
+            raise LimitExceeded(f"time limit of {time_limit:g} s reached before the status set could be "
+                                "proven Pareto-optimal", bound="time_limit", limit=time_limit)
         if better is None:
             return PossCheck(True, True, group, values, [])
         dominating = pareto.describe(search, pareto.Found(better, search.utilities(better)))
@@ -392,7 +424,7 @@ class Program:
 
     # ------------------------------------------------------------ checking
     def check(self, state: State | None, status_set: Iterable[str], agent: str | None = None,
-              joint: bool = False) -> CheckResult:
+              joint: bool = False, limits: Limits | None = None) -> CheckResult:
         """Is ``status_set`` feasible (Definition 4.1)? If not, which conditions fail, and why."""
         atoms = [_parse_status_atom(text) for text in status_set]
         group = JOINT if joint else (agent and _agent_text(agent)) or _single_agent(atoms)
@@ -402,7 +434,8 @@ class Program:
                 raise StatusSetError(f"status atoms about another agent than {group}: "
                                      + ", ".join(format_status(a) for a in foreign))
         compiled = self.compiled(joint)
-        shown = solver.check_model(self._meta, compiled, state_to_text(state), group, atoms)
+        shown = solver.check_model(self._meta, compiled, state_to_text(state), group, atoms,
+                                   Budget(self._limits(limits)))
         violations = self._violations(compiled, shown)
         return CheckResult(not violations, violations, group)
 
@@ -464,10 +497,11 @@ class Program:
                              "(or it is not an action in this state)")
         return "least status set is ⊥: " + "; ".join(parts)
 
-    def _infeasible(self, compiled: Compiled, group: str, lss: set, state: State | None) -> AgentAnswer:
+    def _infeasible(self, compiled: Compiled, group: str, lss: set, state: State | None,
+                    budget: Budget | None = None) -> AgentAnswer:
         """The answer of a group with no feasible status set. If the LSS's Do-set violates a denial
         action constraint, the LSS itself is ⊥ (Algorithm 1); otherwise say what fails."""
-        shown = solver.check_model(self._meta, compiled, state_to_text(state), group, lss)
+        shown = solver.check_model(self._meta, compiled, state_to_text(state), group, lss, budget)
         denials = [s.arguments for s in sorted(shown)
                    if s.name == "_viol7" and str(s.arguments[0]) in compiled.denial_constraints]
         if denials:
@@ -681,7 +715,14 @@ def load(source: str | Path, params: Mapping[str, Any] | None = None,
         normfile = parse_source(source, include_roots=include_roots)
         origin = "<string>"
     table = check(normfile, overrides)
+    check_numbers(normfile, table)
     return Program(normfile, table, origin)
+
+
+# A param override: a decimal or a fraction p/q, with at most MAX_PARAM_DIGITS digits and an
+# exponent of at most that size (Fraction("1e999999999") would build a billion-digit integer).
+MAX_PARAM_DIGITS = 1000
+_PARAM_NUMBER = re.compile(r"[+-]?(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?(/\d+)?")
 
 
 def _names_a_file(text: str) -> bool:
@@ -697,9 +738,16 @@ def _names_a_file(text: str) -> bool:
 
 
 def _fraction(name: str, value: Any) -> Fraction:
-    try:
-        return Fraction(str(value))
-    except (ValueError, ZeroDivisionError):
-        from engine.diagnostics import NormSemanticError
+    from engine.diagnostics import NormSemanticError
 
+    text = str(value).strip() if isinstance(value, (str, int, float, Fraction)) and \
+        not isinstance(value, bool) else None
+    if text is None or not _PARAM_NUMBER.fullmatch(text):
+        raise NormSemanticError(f"param '{name}' needs a number, got {value!r}") from None
+    exponent = re.search(r"[eE]([+-]?\d+)", text)
+    if len(text) > MAX_PARAM_DIGITS or (exponent and abs(int(exponent.group(1))) > MAX_PARAM_DIGITS):
+        raise NormSemanticError(f"param '{name}': {text[:40]}... has more than {MAX_PARAM_DIGITS} digits")
+    try:
+        return Fraction(text)
+    except (ValueError, ZeroDivisionError):
         raise NormSemanticError(f"param '{name}' needs a number, got {value!r}") from None

@@ -16,6 +16,7 @@ search itself.
 
 from __future__ import annotations
 
+from contextlib import closing
 from dataclasses import dataclass, field
 from typing import Iterable, Iterator, Mapping
 
@@ -26,9 +27,11 @@ try:  # clingo's cffi layer: used only to read symbols without wrapping each in 
 except ImportError:  # pragma: no cover - another clingo build; the public API still works
     _ffi = _lib = None
 
+from engine import limits
 from engine.compiler import CONST_OP, JOINT, OP_CONST, Compiled, RuleInfo
 from engine.diagnostics import StateError
 from engine.facts import State, mapping_rows, state_to_text
+from engine.limits import Budget, Limits
 
 StatusAtom = tuple[str, str]  # (op, action text)
 NIL = "_nil"
@@ -40,6 +43,7 @@ class Grounded:
 
     control: clingo.Control
     groups: list[str]
+    budget: Budget = field(default_factory=lambda: Budget(Limits()))
     lss: dict[str, set[StatusAtom]] = field(default_factory=dict)
     bottom: dict[str, list[clingo.Symbol]] = field(default_factory=dict)
     fired: dict[str, list[clingo.Symbol]] = field(default_factory=dict)
@@ -72,13 +76,16 @@ def program_text(meta: dict[str, str], compiled: Compiled, parts: list[str], ext
 
 
 def ground(meta: dict[str, str], compiled: Compiled, state: State | None, parts: Iterable[str],
-           wanted: Iterable[str] = (), *, project: bool = True, extra: str = "") -> Grounded:
+           wanted: Iterable[str] = (), *, project: bool = True, extra: str = "",
+           budget: Budget | None = None) -> Grounded:
     """Ground these parts with the state. ``project=False`` skips clasp's projective enumeration
     where every model is already fixed by its shown choice atoms (the cas part chooses only
     ``_do`` and ``_focus``; the rest is derived), which halves the search time.
 
     A mapping state goes to clingo's backend as facts: parsing fact text costs clingo about
-    3 us per fact, more than the rest of a small request."""
+    3 us per fact, more than the rest of a small request. Grounding keeps the budget's time
+    limit and ground-rule bound (default: :class:`engine.limits.Limits`)."""
+    budget = budget or Budget(Limits())
     parts = list(parts)
     by_backend = _ffi is not None and isinstance(state, Mapping)
     want = "".join(f"_want({agent})." for agent in wanted)
@@ -87,8 +94,13 @@ def ground(meta: dict[str, str], compiled: Compiled, state: State | None, parts:
     control = make_control(program, project=project)
     if by_backend:
         add_facts(control, state)
-    control.ground([(name, []) for name in ["base", *parts]])
-    return Grounded(control, [JOINT] if compiled.joint else [])
+    limits.ground(control, [(name, []) for name in ["base", *parts]], budget, _context(compiled))
+    return Grounded(control, [JOINT] if compiled.joint else [], budget)
+
+
+def _context(compiled: Compiled):
+    """The grounding context of the program's exact comparisons (None when it has none)."""
+    return compiled.context() if compiled.exact else None
 
 
 def add_facts(control: clingo.Control, state: Mapping) -> None:
@@ -182,14 +194,19 @@ def read_lss(grounded: Grounded, *, sources: bool = False) -> None:
     _take_lss(grounded, [_decode(k) for k in lss_facts(grounded.control, sources=sources)])
 
 
-def solve_focus(grounded: Grounded) -> None:
-    """Every group's models in one enumeration (call :func:`read_lss` first)."""
+def solve_focus(grounded: Grounded, cap: int | None = None) -> bool:
+    """Every group's models in one enumeration (call :func:`read_lss` first). False when a
+    group has more than ``cap`` models: the enumeration stopped there, its models are partial."""
     grounded.control.configuration.solve.models = 0
-    with grounded.control.solve(yield_=True) as handle:
-        for model in handle:
+    found = grounded.models
+    with closing(limits.models(grounded.control, grounded.budget, "enumerating action sets")) as each:
+        for model in each:
             focus, atoms = _focus_of(shown(model))
             if focus != NIL:
-                grounded.models.setdefault(focus, []).append(atoms)
+                found.setdefault(focus, []).append(atoms)
+                if cap is not None and len(found[focus]) > cap:
+                    return False
+    return True
 
 
 def enumerate_group(grounded: Grounded, group: str, *, limit: int | None) -> tuple[list[set[StatusAtom]], bool]:
@@ -201,8 +218,8 @@ def enumerate_group(grounded: Grounded, group: str, *, limit: int | None) -> tup
     complete = True
     try:
         control.configuration.solve.models = 0 if limit is None else limit + 1
-        with control.solve(yield_=True) as handle:
-            for model in handle:
+        with closing(limits.models(control, grounded.budget, f"enumerating the answers of {group}")) as each:
+            for model in each:
                 if limit is not None and len(models) == limit:
                     complete = False
                     break
@@ -393,18 +410,22 @@ def _split_args(text: str) -> list[str]:
 
 
 def check_model(meta: dict[str, str], compiled: Compiled, state_text: str, group: str,
-                status_set: Iterable[StatusAtom]) -> list[clingo.Symbol]:
+                status_set: Iterable[StatusAtom], budget: Budget | None = None) -> list[clingo.Symbol]:
     """Ground the check part with the status set as facts and return the violation atoms."""
+    budget = budget or Budget(Limits())
     facts = "".join(f"_in({OP_CONST[op]},{group},{action})." for op, action in status_set)
     program = program_text(meta, compiled, ["check"], "\n".join([state_text, f"_chk({group}). _want({group}).", facts]))
     control = make_control(program, project=False, models=1)
-    control.ground([("base", []), ("check", [])])
-    shown: list[clingo.Symbol] = []
-    with control.solve(yield_=True) as handle:
-        for model in handle:
-            shown = list(model.symbols(shown=True))
-            break
-    return shown
+    limits.ground(control, [("base", []), ("check", [])], budget, _context(compiled))
+    return first_model(control, budget, "checking the status set")
+
+
+def first_model(control: clingo.Control, budget: Budget, doing: str) -> list[clingo.Symbol]:
+    """The shown atoms of the first model (none: no model)."""
+    with closing(limits.models(control, budget, doing)) as each:
+        for model in each:
+            return list(model.symbols(shown=True))
+    return []
 
 
 def describe_binding(info: RuleInfo | None, values: clingo.Symbol) -> str:

@@ -427,7 +427,8 @@ class VecEval:
             return col, 1
         if isinstance(t, a.Num) or (isinstance(t, a.Const) and t.name in self.params):
             v = Fraction(t.value) if isinstance(t, a.Num) else self.params[t.name]
-            return np.full(n, v.numerator, dtype=np.int64), v.denominator
+            return np.full(n, v.numerator, dtype=np.int64 if abs(v.numerator) < _EXACT_LIMIT else object), \
+                v.denominator
         if isinstance(t, a.Neg):
             x, d = self.rational(t.operand, T)
             return -x, d
@@ -435,13 +436,14 @@ class VecEval:
             x, dx = self.rational(t.left, T)
             y, dy = self.rational(t.right, T)
             if t.op == "+":
-                return x * dy + y * dx, dx * dy
+                return exact_mul(x, dy) + exact_mul(y, dx), dx * dy
             if t.op == "-":
-                return x * dy - y * dx, dx * dy
+                return exact_mul(x, dy) - exact_mul(y, dx), dx * dy
             if t.op == "*":
-                return x * y, dx * dy
+                return exact_mul(x, y), dx * dy
             if dx != 1 or dy != 1:
                 raise Unsupported("division involving fractional params")
+            x, y = _int64(x), _int64(y)
             with np.errstate(divide="ignore", invalid="ignore"):
                 if t.op == "/":
                     q = np.where(y != 0, np.trunc(x / np.where(y == 0, 1, y)), 0).astype(np.int64)
@@ -466,7 +468,7 @@ class VecEval:
             if (num % den != 0).any():
                 raise Unsupported("a fractional value where an integer is needed")
             num = num // den
-        return num
+        return _int64(num)
 
     # ------------------------------------------------------------------ bodies
     def solve(self, literals: Sequence[Any], T: Table | None = None,
@@ -601,19 +603,49 @@ class VecEval:
                 m = x == y
             except (Unsupported, _SymbolArith):
                 (x, dx), (y, dy) = self.rational(lit.left, T), self.rational(lit.right, T)
-                m = x * dy == y * dx
+                m = (exact_mul(x, dy) == exact_mul(y, dx)).astype(bool)
             return T.mask(m if lit.op == "=" else ~m)
         try:
             (x, dx), (y, dy) = self.rational(lit.left, T), self.rational(lit.right, T)
         except _SymbolArith:
             raise Unsupported("order comparison on symbols") from None
-        lx, ry = x * dy, y * dx
+        lx, ry = exact_mul(x, dy), exact_mul(y, dx)
         m = {"<": lx < ry, "<=": lx <= ry, ">": lx > ry, ">=": lx >= ry}[lit.op]
-        return T.mask(m)
+        return T.mask(m.astype(bool))
 
 
 class _SymbolArith(Exception):
     pass
+
+
+# Exact arithmetic on numerator columns: int64 while the operands' magnitudes prove that the
+# product fits, Python integers (object arrays) beyond, as fractional params with many digits
+# need (the clingo path compares them exactly too, engine.compiler.ExactArithmetic).
+_EXACT_LIMIT = 1 << 62
+
+
+def _magnitude(x: np.ndarray | int) -> int:
+    if isinstance(x, np.ndarray):
+        return int(np.abs(x).max()) if len(x) else 0
+    return abs(int(x))
+
+
+def exact_mul(x: np.ndarray, y: np.ndarray | int) -> np.ndarray:
+    """``x * y`` elementwise (``y`` a column or an integer), without int64 overflow."""
+    if isinstance(y, np.ndarray) and y.dtype == object or x.dtype == object or \
+            _magnitude(x) * _magnitude(y) >= _EXACT_LIMIT:
+        x = x.astype(object)
+        y = y.astype(object) if isinstance(y, np.ndarray) else int(y)
+    return x * y
+
+
+def _int64(x: np.ndarray) -> np.ndarray:
+    """An exact integer column back as int64 ids; beyond the integer ids, outside the fragment."""
+    if x.dtype != object:
+        return x
+    if _magnitude(x) >= BASE:
+        raise Unsupported("integer too large for the vectorised path")
+    return x.astype(np.int64)
 
 
 # ------------------------------------------------------------------------ program

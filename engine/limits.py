@@ -1,0 +1,200 @@
+"""Bounds on one request (time, grounding size, answers, rule-file size), and clingo calls that
+keep them and stay interruptible.
+
+clingo grounds and solves in C with Python's GIL released, so neither a time limit nor Ctrl-C
+(SIGINT, which Python delivers to the main thread between bytecodes) reaches it. Hence:
+
+- grounding runs in a worker thread while the calling thread waits in short slices; a ground
+  program observer counts the ground rules (facts included) as clingo produces them and raises
+  as soon as the count passes the bound, or the waiting thread asks it to stop (time limit,
+  Ctrl-C). A stretch of grounding that produces no rule (a join whose every instance fails a
+  comparison) cannot be stopped from inside: the waiting thread still returns within
+  ``POLL_SECONDS`` of the deadline or of Ctrl-C, and the worker ends on its own later
+  (:func:`busy_workers`; the CLI exits the process instead of waiting for it);
+- solving runs asynchronously and is waited for in short slices, then cancelled.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass, replace
+from typing import Any, Iterator
+
+import clingo
+
+from engine.diagnostics import LimitExceeded, RequestError
+
+DEFAULT_TIME_LIMIT = 300.0  # seconds per request (Pareto modes: per agent, anytime)
+MAX_TIME_LIMIT = 7 * 24 * 3600.0  # a week: beyond it, a typo (1e10, inf) rather than a wish
+DEFAULT_MAX_GROUND_RULES = 2_000_000  # about 1 GB of clingo memory at most
+DEFAULT_MAX_ANSWERS = 10_000  # enumerated CASs per agent (mode cas); more: complete = False
+DEFAULT_MAX_FILE_BYTES = 1_000_000  # a rule file (the parser takes ~16 s and ~300 MB per MB)
+POLL_SECONDS = 0.05  # how often a waiting thread looks at the clock and at Ctrl-C
+
+
+@dataclass(frozen=True)
+class Limits:
+    """The bounds of a request; ``None`` switches one off. Validated on construction."""
+
+    time_limit: float | None = DEFAULT_TIME_LIMIT
+    max_ground_rules: int | None = DEFAULT_MAX_GROUND_RULES
+    max_answers: int | None = DEFAULT_MAX_ANSWERS
+    max_file_bytes: int | None = DEFAULT_MAX_FILE_BYTES
+
+    def __post_init__(self) -> None:
+        check_time_limit(self.time_limit)
+        for name in ("max_ground_rules", "max_answers", "max_file_bytes"):
+            value = getattr(self, name)
+            if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
+                raise RequestError(f"{name} must be a positive integer or None, got {value!r}")
+
+    def with_time_limit(self, seconds: float | None) -> "Limits":
+        """These limits with another time limit (``None``: keep this one)."""
+        return self if seconds is None else replace(self, time_limit=seconds)
+
+
+def check_time_limit(seconds: Any) -> None:
+    """A time limit is None or a positive, finite number of seconds up to a week."""
+    if seconds is None:
+        return
+    if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not math.isfinite(seconds) \
+            or not 0 < seconds <= MAX_TIME_LIMIT:
+        raise RequestError(f"time limit must be a positive number of seconds up to {MAX_TIME_LIMIT:g} "
+                           f"(a week), got {seconds!r}")
+
+
+class Budget:
+    """The clock and the grounding count of one request."""
+
+    def __init__(self, limits: Limits) -> None:
+        self.limits = limits
+        self.deadline = None if limits.time_limit is None else time.monotonic() + limits.time_limit
+        self.ground_rules = 0
+
+    def remaining(self) -> float | None:
+        return None if self.deadline is None else self.deadline - time.monotonic()
+
+    def expired(self) -> bool:
+        return self.deadline is not None and time.monotonic() >= self.deadline
+
+    def check(self, doing: str) -> None:
+        if self.expired():
+            raise LimitExceeded(f"time limit of {self.limits.time_limit:g} s reached while {doing}",
+                                bound="time_limit", limit=self.limits.time_limit)
+
+
+# ---------------------------------------------------------------- grounding
+
+
+class _Stop(Exception):
+    """Raised inside clingo's grounding (from the observer) to end it."""
+
+
+class _Counter(clingo.Observer):
+    """Counts ground rules as clingo emits them; raises once past the bound or when told to stop."""
+
+    def __init__(self, budget: Budget) -> None:
+        self.budget = budget
+        self.cap = budget.limits.max_ground_rules
+        self.stop = False
+
+    def rule(self, choice: bool, head: Any, body: Any) -> None:
+        self._count()
+
+    def weight_rule(self, choice: bool, head: Any, lower_bound: int, body: Any) -> None:
+        self._count()
+
+    def _count(self) -> None:
+        self.budget.ground_rules += 1
+        if self.stop or (self.cap is not None and self.budget.ground_rules > self.cap):
+            raise _Stop
+
+
+_WORKERS: set[threading.Thread] = set()
+
+
+def busy_workers() -> int:
+    """Grounding threads given up on (time limit, Ctrl-C) that are still inside clingo."""
+    return sum(1 for t in list(_WORKERS) if t.is_alive())
+
+
+def ground(control: clingo.Control, parts: list[tuple[str, list]], budget: Budget,
+           context: Any = None) -> None:
+    """``control.ground(parts, context)`` within the budget's time and rule count; Ctrl-C in the
+    calling thread stops it within ``POLL_SECONDS`` (KeyboardInterrupt)."""
+    counter = _Counter(budget)
+    control.register_observer(counter)
+    failure: list[BaseException] = []
+
+    def work() -> None:
+        try:
+            control.ground(parts, context=context)
+        except BaseException as err:  # noqa: BLE001 - handed to the waiting thread
+            failure.append(err)
+
+    worker = threading.Thread(target=work, name="guardian-ground", daemon=True)
+    worker.start()
+    try:
+        while worker.is_alive():
+            worker.join(POLL_SECONDS)
+            if worker.is_alive() and budget.expired():
+                _give_up(worker, counter)
+                budget.check("grounding")
+    except KeyboardInterrupt:
+        _give_up(worker, counter)
+        raise
+    if failure:
+        _raise_ground_failure(failure[0], budget, counter)
+
+
+def _give_up(worker: threading.Thread, counter: _Counter) -> None:
+    """Ask the grounding to stop; wait for it briefly, else leave it to end on its own."""
+    counter.stop = True
+    worker.join(POLL_SECONDS)
+    if worker.is_alive():
+        _WORKERS.add(worker)
+
+
+def _raise_ground_failure(err: BaseException, budget: Budget, counter: _Counter) -> None:
+    cap = budget.limits.max_ground_rules
+    if isinstance(err, _Stop) or (isinstance(err, RuntimeError) and counter.stop):
+        if counter.stop:
+            budget.check("grounding")
+        raise LimitExceeded(f"grounding exceeded {cap:,} ground rules: the rules join too many facts "
+                            "(raise --max-ground-rules if this is intended)",
+                            bound="max_ground_rules", limit=cap) from None
+    if isinstance(err, MemoryError):
+        raise LimitExceeded("grounding ran out of memory (lower --max-ground-rules to stop earlier)",
+                            bound="memory", limit=None) from None
+    raise err
+
+
+# ---------------------------------------------------------------- solving
+
+
+def models(control: clingo.Control, budget: Budget, doing: str = "solving") -> Iterator[clingo.Model]:
+    """The models of ``control.solve()``, waited for in slices so that the time limit and Ctrl-C
+    end the search (the search is cancelled when the iterator is closed or raises)."""
+    with control.solve(yield_=True, async_=True) as handle:
+        while True:
+            handle.resume()
+            while not handle.wait(POLL_SECONDS):
+                budget.check(doing)
+            model = handle.model()
+            if model is None:
+                return
+            yield model
+
+
+def wait_solved(handle: clingo.SolveHandle, deadline: float | None) -> bool:
+    """Wait for an asynchronous solve until ``deadline`` (monotonic seconds; None: no deadline)
+    in slices, so that a huge or infinite time limit waits rather than failing at once and
+    Ctrl-C gets through; True when the search finished."""
+    while True:
+        remaining = None if deadline is None else deadline - time.monotonic()
+        if remaining is not None and remaining <= 0:
+            return handle.wait(0)
+        if handle.wait(POLL_SECONDS if remaining is None else min(POLL_SECONDS, remaining)):
+            return True
