@@ -2,6 +2,10 @@
 
 import sys
 
-from engine.cli import main
+try:  # Ctrl-C while the modules load is an interruption too: exit 130, no traceback
+    from engine.cli import main
+except KeyboardInterrupt:
+    print("guardian: interrupted", file=sys.stderr)
+    sys.exit(130)
 
 sys.exit(main())

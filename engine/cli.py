@@ -1,19 +1,22 @@
-"""guardian: a declarative norm engine for responsible drone defence (exit 0: answered, 2: bad input)."""
+"""guardian: a declarative norm engine for responsible drone defence (exit 0: answered, 2: bad input, 3: a bound was reached, 130: interrupted)."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
 from pathlib import Path
 from typing import Callable, Sequence
 
-from engine.diagnostics import GuardianError
+from engine import limits as bounds
+from engine.diagnostics import GuardianError, LimitExceeded
 from engine.facts import read_text_file
 from engine.output import dumps as json_dumps
 from engine.program import DEFAULT_MAX_STATUS_SETS, Answer, CheckResult, Program, load
 
-EXIT_OK, EXIT_BAD_INPUT = 0, 2
+EXIT_OK, EXIT_BAD_INPUT, EXIT_LIMIT, EXIT_INTERRUPTED = 0, 2, 3, 130
 
 
 class UsageError(GuardianError):
@@ -51,7 +54,16 @@ def read_status_set(path: str) -> list[str]:
 
 def _load(args) -> Program:
     return load(Path(args.file), params=parse_params(getattr(args, "param", None)),
-                include_roots=getattr(args, "include_root", None) or ())
+                include_roots=getattr(args, "include_root", None) or (), limits=_limits(args))
+
+
+def _limits(args) -> bounds.Limits:
+    """The bounds the options name (each subcommand has some of them; defaults otherwise)."""
+    defaults = bounds.Limits()
+    given = {name: getattr(args, name, None)
+             for name in ("time_limit", "max_ground_rules", "max_answers", "max_file_bytes")}
+    return bounds.Limits(**{name: getattr(defaults, name) if value is None else value
+                            for name, value in given.items()})
 
 
 # ---------------------------------------------------------------- norms ...
@@ -212,8 +224,15 @@ def build_parser() -> argparse.ArgumentParser:
                        help="pick one POSS from the front: random[:seed], weighted:name=w,..., "
                        "centrality[:betweenness|pagerank]")
     solve.add_argument("--all", action="store_true", help="--mode front: list every FSS on the front")
-    solve.add_argument("--time-limit", type=_positive_float, metavar="SECONDS",
-                       help="Pareto modes: per-agent budget; poss reports its best set, flagged not optimal")
+    solve.add_argument("--time-limit", type=_time_limit, metavar="SECONDS",
+                       help=f"stop past this many seconds, exit 3 (default {bounds.DEFAULT_TIME_LIMIT:g}, at most "
+                       f"{bounds.MAX_TIME_LIMIT:g}); poss/front: per agent, poss reports its best set, flagged "
+                       "not optimal")
+    solve.add_argument("--max-ground-rules", type=_positive, metavar="N",
+                       help=f"stop grounding past N ground rules, exit 3 (default {bounds.DEFAULT_MAX_GROUND_RULES:,})")
+    solve.add_argument("--max-answers", type=_positive, metavar="N",
+                       help=f"--mode cas lists at most N CASs per agent, complete: false beyond "
+                       f"(default {bounds.DEFAULT_MAX_ANSWERS:,})")
     solve.add_argument("--max-front", type=_positive, default=1000, help="refuse fronts above this size")
     solve.add_argument("--format", choices=["text", "json"], default="text")
     solve.set_defaults(run=cmd_solve)
@@ -231,6 +250,8 @@ def _file_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a param (repeatable)")
     parser.add_argument("--include-root", action="append", metavar="DIR",
                         help="a folder includes may also resolve in (repeatable; default: the file's folder tree)")
+    parser.add_argument("--max-file-bytes", type=_positive, metavar="BYTES",
+                        help=f"refuse a rule file or include above this size (default {bounds.DEFAULT_MAX_FILE_BYTES:,})")
 
 
 def _positive(text: str) -> int:
@@ -243,13 +264,14 @@ def _positive(text: str) -> int:
     return value
 
 
-def _positive_float(text: str) -> float:
+def _time_limit(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+        value = math.nan
+    if not (math.isfinite(value) and 0 < value <= bounds.MAX_TIME_LIMIT):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds up to {bounds.MAX_TIME_LIMIT:g} "
+                                         f"(a week), got {text!r}")
     return value
 
 
@@ -270,6 +292,33 @@ def _plugins() -> list[Callable]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; Ctrl-C ends it with exit 130 and one line, never a traceback."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print("guardian: interrupted", file=sys.stderr)
+        return _leave(EXIT_INTERRUPTED)
+
+
+def _leave(code: int) -> int:
+    """``code``; if a grounding given up on is still inside clingo, the process ends here:
+    waiting for it could take minutes, and tearing clingo down under it is not safe."""
+    if bounds.busy_workers():
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
+
+
+def _report_limit(err: LimitExceeded, args) -> int:
+    """A reached bound: its message, and under --format json a JSON object on stdout too."""
+    if getattr(args, "format", "text") == "json":
+        print(json_dumps({"error": "limit", "bound": err.bound, "limit": err.limit, "message": str(err)}))
+    print(f"limit reached: {err}", file=sys.stderr)
+    return _leave(EXIT_LIMIT)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     runner = getattr(args, "run", None) or getattr(args, "func", None)
@@ -278,6 +327,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         code = runner(args)
         return EXIT_OK if code is None else int(code)
+    except LimitExceeded as err:
+        return _report_limit(err, args)
     except GuardianError as err:
         print(str(err), file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -16,10 +16,16 @@ clingo grounds and solves in C with Python's GIL released, so neither a time lim
 
 from __future__ import annotations
 
+import atexit
 import math
+import os
+import sys
 import threading
 import time
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass, replace
+from pathlib import Path
 from typing import Any, Iterator
 
 import clingo
@@ -112,12 +118,14 @@ class _Counter(clingo.Observer):
             raise _Stop
 
 
-_WORKERS: set[threading.Thread] = set()
+# Grounding threads given up on, by their "finished" events. (Their Thread objects cannot be
+# asked: a Thread.join() interrupted by Ctrl-C can leave is_alive() False for a running thread.)
+_ABANDONED: list[threading.Event] = []
 
 
 def busy_workers() -> int:
     """Grounding threads given up on (time limit, Ctrl-C) that are still inside clingo."""
-    return sum(1 for t in list(_WORKERS) if t.is_alive())
+    return sum(1 for finished in _ABANDONED if not finished.is_set())
 
 
 def ground(control: clingo.Control, parts: list[tuple[str, list]], budget: Budget,
@@ -127,34 +135,49 @@ def ground(control: clingo.Control, parts: list[tuple[str, list]], budget: Budge
     counter = _Counter(budget)
     control.register_observer(counter)
     failure: list[BaseException] = []
+    finished = threading.Event()
 
     def work() -> None:
         try:
             control.ground(parts, context=context)
         except BaseException as err:  # noqa: BLE001 - handed to the waiting thread
             failure.append(err)
+        finally:
+            finished.set()
 
-    worker = threading.Thread(target=work, name="guardian-ground", daemon=True)
-    worker.start()
+    threading.Thread(target=work, name="guardian-ground", daemon=True).start()
     try:
-        while worker.is_alive():
-            worker.join(POLL_SECONDS)
-            if worker.is_alive() and budget.expired():
-                _give_up(worker, counter)
+        while not finished.wait(POLL_SECONDS):
+            if budget.expired():
+                _give_up(finished, counter, 3)
                 budget.check("grounding")
     except KeyboardInterrupt:
-        _give_up(worker, counter)
+        _give_up(finished, counter, 130)
         raise
     if failure:
         _raise_ground_failure(failure[0], budget, counter)
 
 
-def _give_up(worker: threading.Thread, counter: _Counter) -> None:
+def _give_up(finished: threading.Event, counter: _Counter, exit_code: int) -> None:
     """Ask the grounding to stop; wait for it briefly, else leave it to end on its own."""
     counter.stop = True
-    worker.join(POLL_SECONDS)
-    if worker.is_alive():
-        _WORKERS.add(worker)
+    if not finished.wait(POLL_SECONDS):
+        _ABANDONED[:] = [e for e in _ABANDONED if not e.is_set()] + [finished]
+        _EXIT_CODE[0] = exit_code
+
+
+_EXIT_CODE = [1]
+
+
+@atexit.register
+def _exit_past_busy_workers() -> None:
+    """Python's shutdown would free clingo's memory under a grounding thread still running in
+    it (a crash): a process that ends while one is busy ends here, with the code of the reason
+    it was given up (3: time limit, 130: Ctrl-C)."""
+    if busy_workers():
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_EXIT_CODE[0])
 
 
 def _raise_ground_failure(err: BaseException, budget: Budget, counter: _Counter) -> None:
@@ -182,6 +205,7 @@ def models(control: clingo.Control, budget: Budget, doing: str = "solving") -> I
             handle.resume()
             while not handle.wait(POLL_SECONDS):
                 budget.check(doing)
+            budget.check(doing)  # models may come faster than a slice: look at the clock each time
             model = handle.model()
             if model is None:
                 return
@@ -198,3 +222,40 @@ def wait_solved(handle: clingo.SolveHandle, deadline: float | None) -> bool:
             return handle.wait(0)
         if handle.wait(POLL_SECONDS if remaining is None else min(POLL_SECONDS, remaining)):
             return True
+
+
+# ---------------------------------------------------------------- rule-file size
+
+# The bound of the load in progress (engine.program.load sets it; the parser checks every rule
+# file and include against it before reading).
+_MAX_FILE_BYTES: ContextVar[int | None] = ContextVar("guardian_max_file_bytes", default=DEFAULT_MAX_FILE_BYTES)
+
+
+@contextmanager
+def file_bound(max_bytes: int | None) -> Iterator[None]:
+    """Rule files read in this block are refused above ``max_bytes`` (None: no bound)."""
+    token = _MAX_FILE_BYTES.set(max_bytes)
+    try:
+        yield
+    finally:
+        _MAX_FILE_BYTES.reset(token)
+
+
+def check_rule_file_size(path: Path) -> None:
+    """Refuse a rule file over the bound before reading it (the parser needs ~16 s per MB)."""
+    try:
+        size = path.stat().st_size
+    except (OSError, ValueError):
+        return  # the reader says why it cannot be read
+    _check_size(str(path), size)
+
+
+def check_rule_text_size(text: str) -> None:
+    _check_size("the norm text", len(text.encode("utf-8", "surrogatepass")))
+
+
+def _check_size(what: str, size: int) -> None:
+    cap = _MAX_FILE_BYTES.get()
+    if cap is not None and size > cap:
+        raise LimitExceeded(f"{what}: {size:,} bytes is more than the rule-file bound of {cap:,} bytes "
+                            "(raise --max-file-bytes to read it)", bound="max_file_bytes", limit=cap)

@@ -26,7 +26,7 @@ from engine.compiler import (
 )
 from engine.diagnostics import LimitExceeded, RequestError, SolveLimitError, StatusSetError, UnknownAgentError
 from engine.facts import State, read_term, state_to_text
-from engine.limits import Budget, Limits
+from engine.limits import Budget, Limits, check_rule_text_size, file_bound
 from engine.ground import (
     GroundActionConstraint,
     GroundInvariant,
@@ -700,23 +700,32 @@ def _single_agent(atoms: list[tuple[str, str]]) -> str:
 
 
 def load(source: str | Path, params: Mapping[str, Any] | None = None,
-         include_roots: Iterable[str | Path] = ()) -> Program:
+         include_roots: Iterable[str | Path] = (), limits: Limits | None = None) -> Program:
     """Parse and check a norm file (a path, or the text itself); compile lazily on first use.
 
     A path is read only if it ends in ``.norms``; its includes resolve inside its folder tree
-    or one of ``include_roots`` (a text's includes: inside the working directory's tree)."""
+    or one of ``include_roots`` (a text's includes: inside the working directory's tree).
+    ``limits`` (default :class:`engine.Limits`) bound the size of each rule file read here
+    and become the program's bounds for every request (``Program.limits``)."""
+    limits = limits if limits is not None else Limits()
+    if not isinstance(limits, Limits):
+        raise RequestError(f"limits must be an engine.Limits, not {type(limits).__name__}")
     overrides = {k: _fraction(k, v) for k, v in (params or {}).items()}
     if not isinstance(source, (str, Path)):
         raise RequestError(f"load() takes a path or a norm text, not {type(source).__name__}")
-    if isinstance(source, Path) or _names_a_file(source):
-        normfile = parse_file(source, include_roots)
-        origin = str(source)
-    else:
-        normfile = parse_source(source, include_roots=include_roots)
-        origin = "<string>"
+    with file_bound(limits.max_file_bytes):
+        if isinstance(source, Path) or _names_a_file(source):
+            normfile = parse_file(source, include_roots)
+            origin = str(source)
+        else:
+            check_rule_text_size(source)
+            normfile = parse_source(source, include_roots=include_roots)
+            origin = "<string>"
     table = check(normfile, overrides)
     check_numbers(normfile, table)
-    return Program(normfile, table, origin)
+    program = Program(normfile, table, origin)
+    program.limits = limits
+    return program
 
 
 # A param override: a decimal or a fraction p/q, with at most MAX_PARAM_DIGITS digits and an

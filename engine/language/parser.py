@@ -13,6 +13,7 @@ from lark.exceptions import VisitError, UnexpectedCharacters, UnexpectedEOF, Une
 
 from engine.diagnostics import NormSemanticError, NormSyntaxError, Span
 from engine.facts import read_text_file
+from engine.limits import check_rule_file_size
 from engine.language import ast
 
 STATUS_OPS = {"forbidden": "F", "permitted": "P", "obligatory": "O", "done": "Do", "do": "Do"}
@@ -116,6 +117,7 @@ def parse_file(path: str | Path, include_roots: Iterable[str | Path] = ()) -> as
     if missing:
         raise NormSemanticError(f"no such norm file: {_shown_path(path)}",
                                 hint="check the path; norm files end in `.norms`")
+    check_rule_file_size(path)  # before reading: a huge file would take minutes to parse
     text = read_text_file(path, "norm file", NormSemanticError)
     resolved = _resolve(path, None, "")
     roots = _roots(resolved.parent, include_roots)
@@ -223,6 +225,7 @@ def _expand_include(
         )
     if target in seen:
         return  # already included once (diamond includes are fine)
+    check_rule_file_size(target)
     try:
         included = read_text_file(target, "included file", NormSemanticError)
     except NormSemanticError as err:
