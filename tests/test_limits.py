@@ -157,7 +157,7 @@ def _interrupt_while_busy(tmp_path: Path, rules: str, state: dict, *options: str
             "--state", _write(tmp_path, "s.json", json.dumps(state)), *options]
     process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        while process.poll() is None and _cpu_seconds(process.pid) < 3.0:
+        while process.poll() is None and _cpu_seconds(process.pid) < 4.0:
             time.sleep(0.05)
         process.send_signal(signal.SIGINT)
         out, err = process.communicate(timeout=60)
@@ -174,13 +174,13 @@ needs_proc = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="re
 def test_ctrl_c_while_grounding_exits_130_without_a_traceback(tmp_path, rules, count):
     """On main, SIGINT was ignored while clingo grounded (the triple define ran to MemoryError)."""
     done = _interrupt_while_busy(tmp_path, rules, _facts("p", count), "--max-ground-rules", "1000000000")
-    assert done.returncode == 130 and done.stderr == "guardian: interrupted\n"
+    assert (done.returncode, done.stderr) == (130, "guardian: interrupted\n"), done.stderr[-2000:]
 
 
 @needs_proc
 def test_ctrl_c_while_solving_exits_130_without_a_traceback(tmp_path):
     done = _interrupt_while_busy(tmp_path, PAIRS, _pairs_state(40), "--max-answers", "1000000000")
-    assert done.returncode == 130 and done.stderr == "guardian: interrupted\n"
+    assert (done.returncode, done.stderr) == (130, "guardian: interrupted\n"), done.stderr[-2000:]
 
 
 def test_a_time_limit_reached_in_a_quiet_grounding_exits_3(tmp_path):
