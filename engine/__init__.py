@@ -17,12 +17,15 @@ from typing import TYPE_CHECKING, Any
 
 from engine.diagnostics import (
     GuardianError,
+    LimitExceeded,
     NormError,
     NormSemanticError,
     NormSyntaxError,
+    RequestError,
     SolveLimitError,
     StateError,
     StatusSetError,
+    UnknownAgentError,
 )
 from engine.lazy import lazy_exports
 
@@ -30,6 +33,7 @@ if TYPE_CHECKING:  # what the lazy names below are, for type checkers and IDEs
     from engine.cli import format_answer
     from engine.ground import GroundActionConstraint, GroundInvariant, GroundObjective, GroundProgram, GroundRule
     from engine.plugins import Command
+    from engine.limits import Limits
     from engine.program import AgentAnswer, Answer, CheckResult, Program, Violation, load
 
 # public name -> the module that defines it, imported on first access (PEP 562)
@@ -48,6 +52,7 @@ _LAZY = {
     "GroundActionConstraint": "engine.ground",
     "GroundInvariant": "engine.ground",
     "GroundObjective": "engine.ground",
+    "Limits": "engine.limits",
 }
 
 __all__ = [
@@ -73,6 +78,10 @@ __all__ = [
     "StatusSetError",
     "SolveLimitError",
     "__version__",
+    "LimitExceeded",
+    "Limits",
+    "RequestError",
+    "UnknownAgentError",
 ]
 
 

@@ -1,20 +1,25 @@
-"""guardian: a declarative norm engine for responsible drone defence (exit 0: answered, 2: bad input)."""
+"""guardian: a declarative norm engine for responsible drone defence (exit 0: answered, 2: bad input, 3: a bound was reached, 130: interrupted)."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
 
+from engine import limits as bounds
 from engine import plugins
-from engine.diagnostics import DEFAULT_MAX_FRONT, DEFAULT_MAX_STATUS_SETS, GuardianError
+from engine.diagnostics import DEFAULT_MAX_FRONT, DEFAULT_MAX_STATUS_SETS, GuardianError, LimitExceeded
+from engine.facts import read_text_file
+from engine.output import dumps as json_dumps
 
 if TYPE_CHECKING:
     from engine.program import Answer, CheckResult, Program
 
-EXIT_OK, EXIT_BAD_INPUT = 0, 2
+EXIT_OK, EXIT_BAD_INPUT, EXIT_LIMIT, EXIT_INTERRUPTED = 0, 2, 3, 130
 BUILTIN_COMMANDS = frozenset({"norms", "solve"})
 
 
@@ -37,15 +42,14 @@ def parse_params(pairs: Sequence[str] | None) -> dict[str, str]:
 
 def read_status_set(path: str) -> list[str]:
     """A status set file: a JSON list of strings, or one status atom per line (# comments)."""
-    file = Path(path)
-    if not file.is_file():
-        raise UsageError(f"status set file not found: {path}")
-    text = file.read_text(encoding="utf-8")
+    text = read_text_file(Path(path), "status set file", UsageError)
     if text.lstrip().startswith("["):
         try:
             data = json.loads(text)
         except json.JSONDecodeError as err:
             raise UsageError(f"{path}:{err.lineno}:{err.colno}: invalid JSON: {err.msg}") from None
+        except RecursionError:
+            raise UsageError(f"{path}: JSON nested too deeply to be a status set") from None
         if not isinstance(data, list) or not all(isinstance(x, str) for x in data):
             raise UsageError(f"{path}: expected a JSON list of strings such as [\"Do a(x)\"]")
         return data
@@ -53,9 +57,19 @@ def read_status_set(path: str) -> list[str]:
 
 
 def _load(args) -> Program:
-    from engine.program import load  # clingo and the parser, only for commands that read a file
+    from engine.program import load  # the parser and compiler, only for commands that read a file
 
-    return load(Path(args.file), params=parse_params(getattr(args, "param", None)))
+    return load(Path(args.file), params=parse_params(getattr(args, "param", None)),
+                include_roots=getattr(args, "include_root", None) or (), limits=_limits(args))
+
+
+def _limits(args) -> bounds.Limits:
+    """The bounds the options name (each subcommand has some of them; defaults otherwise)."""
+    defaults = bounds.Limits()
+    given = {name: getattr(args, name, None)
+             for name in ("time_limit", "max_ground_rules", "max_answers", "max_file_bytes")}
+    return bounds.Limits(**{name: getattr(defaults, name) if value is None else value
+                            for name, value in given.items()})
 
 
 # ---------------------------------------------------------------- norms ...
@@ -66,7 +80,7 @@ def cmd_norms_check(args) -> int:
     counts = program.counts()
     kinds = program.objective_kinds()
     if args.format == "json":
-        print(json.dumps({"file": args.file, "ok": True, "counts": counts, "objectives": kinds}))
+        print(json_dumps({"file": args.file, "ok": True, "counts": counts, "objectives": kinds}))
     else:
         summary = ", ".join(f"{n} {k}" for k, n in counts.items() if n)
         print(f"{args.file}: ok ({summary or 'empty'})")
@@ -92,7 +106,7 @@ def cmd_solve(args) -> int:
         agent = args.agent[0] if args.agent else None
         result = program.check_poss(args.state, read_status_set(args.status_set), agent=agent, joint=args.joint,
                                     time_limit=args.time_limit)
-        print(json.dumps({"mode": "check-poss", **result.to_dict()}, indent=2) if args.format == "json"
+        print(json_dumps({"mode": "check-poss", **result.to_dict()}, indent=2) if args.format == "json"
               else format_check_poss(result))
         return EXIT_OK
     if args.mode == "check":
@@ -100,14 +114,14 @@ def cmd_solve(args) -> int:
             raise UsageError("--mode check needs --status-set FILE")
         agent = args.agent[0] if args.agent else None
         result = program.check(args.state, read_status_set(args.status_set), agent=agent, joint=args.joint)
-        print(json.dumps({"mode": "check", **result.to_dict()}, indent=2) if args.format == "json"
+        print(json_dumps({"mode": "check", **result.to_dict()}, indent=2) if args.format == "json"
               else format_check(result))
         return EXIT_OK
     answer = program.solve(args.state, mode=args.mode, agents=args.agent or None, limit=args.limit,
                            joint=args.joint, max_status_sets=args.max_status_sets,
                            explain=args.format == "text", choose=args.choose, time_limit=args.time_limit,
                            all_front=args.all, max_front=args.max_front)
-    print(json.dumps(answer.to_dict(), indent=2) if args.format == "json" else format_answer(answer))
+    print(json_dumps(answer.to_dict(), indent=2) if args.format == "json" else format_answer(answer))
     return EXIT_OK
 
 
@@ -197,7 +211,8 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
 
     solve = sub.add_parser("solve", help="least status set, CASs, feasible status sets, or check one")
     _file_args(solve)
-    solve.add_argument("--state", required=True, help="state: .lp facts or .json {\"pred\": [[args]]}")
+    solve.add_argument("--state", required=True, type=Path,
+                       help="state file: .lp facts or .json {\"pred\": [[args]]} (any other name is an error)")
     solve.add_argument("--mode", choices=["lss", "cas", "full", "check", "poss", "front", "check-poss"],
                        default="cas", help="what to compute (default %(default)s)")
     solve.add_argument("--agent", action="append", metavar="NAME", help="agent(s) to answer for (repeatable)")
@@ -210,8 +225,15 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
                        help="pick one POSS from the front: random[:seed], weighted:name=w,..., "
                        "centrality[:betweenness|pagerank]")
     solve.add_argument("--all", action="store_true", help="--mode front: list every FSS on the front")
-    solve.add_argument("--time-limit", type=_positive_float, metavar="SECONDS",
-                       help="Pareto modes: per-agent budget; poss reports its best set, flagged not optimal")
+    solve.add_argument("--time-limit", type=_time_limit, metavar="SECONDS",
+                       help=f"stop past this many seconds, exit 3 (default {bounds.DEFAULT_TIME_LIMIT:g}, at most "
+                       f"{bounds.MAX_TIME_LIMIT:g}); poss/front: per agent, poss reports its best set, flagged "
+                       "not optimal")
+    solve.add_argument("--max-ground-rules", type=_positive, metavar="N",
+                       help=f"stop grounding past N ground rules, exit 3 (default {bounds.DEFAULT_MAX_GROUND_RULES:,})")
+    solve.add_argument("--max-answers", type=_positive, metavar="N",
+                       help=f"--mode cas lists at most N CASs per agent, complete: false beyond "
+                       f"(default {bounds.DEFAULT_MAX_ANSWERS:,})")
     solve.add_argument("--max-front", type=_positive, default=DEFAULT_MAX_FRONT, help="refuse fronts above this size")
     solve.add_argument("--format", choices=["text", "json"], default="text")
     solve.set_defaults(run=cmd_solve)
@@ -258,6 +280,10 @@ class _Version(argparse.Action):
 def _file_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", metavar="FILE", help="norm file (.norms)")
     parser.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a param (repeatable)")
+    parser.add_argument("--include-root", action="append", metavar="DIR",
+                        help="a folder includes may also resolve in (repeatable; default: the file's folder tree)")
+    parser.add_argument("--max-file-bytes", type=_positive, metavar="BYTES",
+                        help=f"refuse a rule file or include above this size (default {bounds.DEFAULT_MAX_FILE_BYTES:,})")
 
 
 def _positive(text: str) -> int:
@@ -270,17 +296,45 @@ def _positive(text: str) -> int:
     return value
 
 
-def _positive_float(text: str) -> float:
+def _time_limit(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+        value = math.nan
+    if not (math.isfinite(value) and 0 < value <= bounds.MAX_TIME_LIMIT):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds up to {bounds.MAX_TIME_LIMIT:g} "
+                                         f"(a week), got {text!r}")
     return value
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; Ctrl-C ends it with exit 130 and one line, never a traceback."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print("guardian: interrupted", file=sys.stderr)
+        return _leave(EXIT_INTERRUPTED)
+
+
+def _leave(code: int) -> int:
+    """``code``; if a grounding given up on is still inside clingo, the process ends here:
+    waiting for it could take minutes, and tearing clingo down under it is not safe."""
+    if bounds.busy_workers():
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
+    return code
+
+
+def _report_limit(err: LimitExceeded, args) -> int:
+    """A reached bound: its message, and under --format json a JSON object on stdout too."""
+    if getattr(args, "format", "text") == "json":
+        print(json_dumps({"error": "limit", "bound": err.bound, "limit": err.limit, "message": str(err)}))
+    print(f"limit reached: {err}", file=sys.stderr)
+    return _leave(EXIT_LIMIT)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         parser = build_parser(argv)
@@ -294,6 +348,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         code = runner(args)
         return EXIT_OK if code is None else int(code)
+    except LimitExceeded as err:
+        return _report_limit(err, args)
     except GuardianError as err:
         print(str(err), file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -77,8 +77,26 @@ class StatusSetError(GuardianError):
     """A status set given for checking that is not well formed."""
 
 
+class UnknownAgentError(StateError):
+    """An agent asked for by name that the state does not know (no action, no fact names it)."""
+
+
+class RequestError(GuardianError, ValueError):
+    """An argument of an API call that cannot be used (a ValueError too, as it always was)."""
+
+
 class SolveLimitError(GuardianError):
     """A request that would exceed a configured limit (e.g. too many status sets)."""
+
+
+class LimitExceeded(SolveLimitError):
+    """A request stopped at one of its bounds (engine.limits.Limits): time, ground rules,
+    rule-file size. The CLI exits 3. ``bound`` names the bound, ``limit`` its value."""
+
+    def __init__(self, message: str, *, bound: str, limit: float | int | None) -> None:
+        super().__init__(message)
+        self.bound = bound
+        self.limit = limit
 
 
 # Default limits, here rather than in engine.program so that the CLI can show them in --help
