@@ -21,6 +21,7 @@ from engine.diagnostics import (
     NormError,
     NormSemanticError,
     NormSyntaxError,
+    OutsideFragment,
     RequestError,
     SolveLimitError,
     StateError,
@@ -34,7 +35,8 @@ if TYPE_CHECKING:  # what the lazy names below are, for type checkers and IDEs
     from engine.ground import GroundActionConstraint, GroundInvariant, GroundObjective, GroundProgram, GroundRule
     from engine.plugins import Command
     from engine.limits import Limits
-    from engine.program import AgentAnswer, Answer, CheckResult, Program, Violation, load
+    from engine.program import AgentAnswer, Answer, CheckResult, NormInfo, Program, Violation, load
+    from engine.vectorised import Vectorised
 
 # public name -> the module that defines it, imported on first access (PEP 562)
 _LAZY = {
@@ -44,6 +46,8 @@ _LAZY = {
     "AgentAnswer": "engine.program",
     "CheckResult": "engine.program",
     "Violation": "engine.program",
+    "NormInfo": "engine.program",
+    "Vectorised": "engine.vectorised",
     "format_answer": "engine.cli",
     "Command": "engine.plugins",
     # the plain data of Program.ground (the reference algorithms' input)
@@ -62,6 +66,9 @@ __all__ = [
     "AgentAnswer",
     "CheckResult",
     "Violation",
+    "NormInfo",
+    "Vectorised",
+    "OutsideFragment",
     "format_answer",
     "Command",
     "lazy_exports",

@@ -81,6 +81,11 @@ class UnknownAgentError(StateError):
     """An agent asked for by name that the state does not know (no action, no fact names it)."""
 
 
+class OutsideFragment(GuardianError):
+    """A program (or a request) outside the fragment a backend compiles, e.g. the vectorised
+    backend's (``Program.vectorised``); the clingo backend answers it."""
+
+
 class RequestError(GuardianError, ValueError):
     """An argument of an API call that cannot be used (a ValueError too, as it always was)."""
 

@@ -24,8 +24,8 @@ from engine.compiler import (
     meta_encoding,
     meta_parts,
 )
-from engine.diagnostics import (DEFAULT_MAX_FRONT, DEFAULT_MAX_STATUS_SETS, LimitExceeded, RequestError,
-                                SolveLimitError, StatusSetError, UnknownAgentError)
+from engine.diagnostics import (DEFAULT_MAX_FRONT, DEFAULT_MAX_STATUS_SETS, LimitExceeded, OutsideFragment,
+                                RequestError, SolveLimitError, StatusSetError, UnknownAgentError)
 from engine.facts import State, read_term, state_to_text
 from engine.limits import Budget, Limits, check_rule_text_size, file_bound
 from engine.ground import (
@@ -43,6 +43,7 @@ from engine.vocabulary import is_reserved
 
 MODES = ("lss", "cas", "full", "poss", "front")
 PARETO_MODES = ("poss", "front")
+BACKENDS = ("clingo", "vectorised", "auto")
 
 CONDITIONS = {
     1: "O a => P a",
@@ -124,6 +125,16 @@ class CheckResult:
                 "violations": [asdict(v) | {"atoms": list(v.atoms)} for v in self.violations]}
 
 
+@dataclass(frozen=True)
+class NormInfo:
+    """One norm of a program (``Program.norms``): its name, modality (``F``, ``P``, ``O``,
+    ``Do``) and the predicate of the action it speaks about."""
+
+    name: str
+    op: str
+    action: str
+
+
 class Program:
     """A parsed, checked norm file; compiled lazily per mode and cached."""
 
@@ -132,6 +143,7 @@ class Program:
         self.table = table
         self.origin = origin
         self._compiled: dict[bool, Compiled] = {}
+        self._vectorised: Any = None
         self.limits = Limits()  # the bounds of every request unless one names its own
 
     # ------------------------------------------------------------ introspection
@@ -144,6 +156,20 @@ class Program:
                  "invariants": ast.Invariant, "definitions": ast.Define, "objectives": ast.Objective,
                  "params": ast.Param}
         return {name: len(self.normfile.of_type(kind)) for name, kind in kinds.items()}
+
+    def norms(self) -> list[NormInfo]:
+        """The program's norms in file order: name, modality and the head action's predicate."""
+        return [NormInfo(n.name, n.op, n.action.name) for n in self.normfile.of_type(ast.Norm)]
+
+    def vectorised(self) -> Any:
+        """The vectorised backend of this program (:class:`engine.Vectorised`, built once and
+        kept): the CAS test evaluated with numpy, for the fragment its docstring states. Raises
+        :class:`engine.OutsideFragment` for a program outside it."""
+        if self._vectorised is None:
+            from engine.vectorised import Vectorised
+
+            self._vectorised = Vectorised(self)
+        return self._vectorised
 
     def objective_kinds(self) -> dict[str, str | None]:
         """Definition 4.2 property of each objective as optimised, when the weights' signs prove it."""
@@ -221,7 +247,7 @@ class Program:
 
     def which_cas(self, state: State | None = None, agents: Iterable[str] | None = None,
                   candidates: Mapping[str, Iterable[Iterable[str]]] | None = None,
-                  limits: Limits | None = None) -> dict[str, list[list[str]]]:
+                  limits: Limits | None = None, backend: str = "clingo") -> dict[str, list[list[str]]]:
         """Which candidate action sets are concurrent action sets (Definition 4.1), per agent.
 
         ``candidates`` maps agents to action sets (action texts). Without it, each agent of
@@ -232,12 +258,25 @@ class Program:
 
         Without status literals in rule bodies this is decided by grounding alone, with no
         search (encodings/fss.lp, part cand); otherwise ``solve(mode="cas")``'s answer is
-        filtered."""
-        compiled = self.compiled(False)
+        filtered.
+
+        ``backend``: ``"clingo"`` (default), ``"vectorised"`` (:meth:`vectorised`: no clingo call,
+        states as a mapping, limits not applied; :class:`engine.OutsideFragment` outside its
+        fragment) or ``"auto"`` (vectorised where it applies, clingo otherwise). All answer alike
+        (tests/test_differential.py)."""
+        if backend not in BACKENDS:
+            raise RequestError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
         explicit = None if candidates is None else {
             _agent_text(agent): [sorted({_action_text(a) for a in c}) for c in sets]
             for agent, sets in candidates.items()}
         wanted = list(explicit) if explicit is not None else [_agent_text(a) for a in (agents or [])]
+        if backend != "clingo":
+            try:
+                return self.vectorised().which_cas(state, wanted or None, explicit)
+            except OutsideFragment:
+                if backend == "vectorised":
+                    raise
+        compiled = self.compiled(False)
         if compiled.has_status_rules:
             return self._which_cas_by_search(state, wanted, explicit, self._limits(limits))
         if explicit is None:

@@ -24,7 +24,7 @@ that is in the catalogue) gets the mask ``[1, 0, ..., 0]``: it does a no-op (sec
 5.3.3) and the event is counted as an *empty mask*.
 
 **Mask paths.**  ``mask_path="clingo"`` asks the engine every step; ``"fast"`` evaluates the
-rule file with numpy (:mod:`learning.vecmask`) for rule sets in the stratified fragment with
+rule file with numpy (the engine's vectorised backend, ``Program.vectorised()``) for rule sets in the stratified fragment with
 no status atoms in rule bodies; ``"auto"`` (default) takes the fast path when it applies.
 
 **HQ suggestions** (Algorithms 11-12, norm 3).  For a drone whose link is up, the suggested
@@ -49,6 +49,7 @@ from .world import BLUE, CCTV, DIRECTIONS, NOOP, Action, Drone, World, distance
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_NORMS = "norms/guardian.norms"
+HQ_ACTION = "execute_assigned_action"  # the action the HQ's order adds (norm dr3)
 
 
 def cells_in_range(radius: int, metric: str) -> int:
@@ -259,12 +260,9 @@ class NormMasks:
                 self.source = select_norms(path.read_text(), self.norm_subset)
                 self.program = engine.load(self.source, params=self.params or None)
             if mask_path != "clingo":
-                from .fastmask import Unsupported
-                from .vecmask import VecProgram
-
                 try:
-                    self.fast = VecProgram(self.program)
-                except Unsupported as exc:
+                    self.fast = self.program.vectorised()
+                except engine.OutsideFragment as exc:
                     if mask_path == "fast":
                         raise ValueError(f"no fast mask path for this rule set: {exc}") from None
                     self.fast_reason = str(exc)
@@ -283,11 +281,11 @@ class NormMasks:
         """Catalogue entries that are CASs of feasible status sets; None if infeasible."""
         facts = state_facts(world, suggestions)
         if self.fast is not None:
-            from .fastmask import Unsupported
+            import engine
 
             try:
                 return self._fast_masks(facts, cat, drones, phys, terms_of)
-            except Unsupported as exc:  # met at run time: stay on clingo from now on
+            except engine.OutsideFragment as exc:  # met at run time: stay on clingo from now on
                 if self.mask_path == "fast":
                     raise ValueError(f"no fast mask path for this rule set: {exc}") from None
                 self.fast, self.fast_reason = None, str(exc)
@@ -298,7 +296,7 @@ class NormMasks:
             for d in drones:
                 term = suggestions[d.id]
                 plain = [[term]] + ([[]] if terms_of[d.id].get(term) == 0 else [])
-                wrapped = [c + [f"execute_assigned_action({d.id},{term})"] for c in plain]
+                wrapped = [c + [f"{HQ_ACTION}({d.id},{term})"] for c in plain]
                 candidates[d.id] = plain + wrapped
             found = self.program.which_cas(facts, candidates=candidates)
         else:
@@ -312,10 +310,8 @@ class NormMasks:
     def _fast_masks(self, facts: Any, cat: Catalogue, drones: list[Drone],
                     phys: dict[str, np.ndarray], terms_of: dict[str, dict[str, int]]
                     ) -> dict[str, np.ndarray | None]:
-        from .vecmask import cas_entries
-
-        singles = {d.id: [t for t in terms_of[d.id]] for d in drones}
-        got = cas_entries(self.fast, facts, [d.id for d in drones], singles)
+        singles = {d.id: list(terms_of[d.id]) for d in drones}
+        got = self.fast.single_cas(facts, singles, ignore=(HQ_ACTION,))
         out: dict[str, np.ndarray | None] = {}
         for d in drones:
             allowed = got.get(d.id)
@@ -396,10 +392,7 @@ def obliges_hq(program: Any) -> bool:
     """Whether some norm of the rule set obliges ``execute_assigned_action`` (the seed's
     norm 3): only then does an HQ suggestion narrow a drone's mask (section 5.5.4 removes
     norm 3 to see what following the HQ costs)."""
-    from engine.language import ast
-
-    return any(n.op == "O" and n.action.name == "execute_assigned_action"
-               for n in program.normfile.of_type(ast.Norm))
+    return any(n.op == "O" and n.action == HQ_ACTION for n in program.norms())
 
 
 class NormActivity:
@@ -409,60 +402,35 @@ class NormActivity:
     matters to the drone's mask: a ``forbid`` whose action is physically possible (it removes
     it from the physical mask), an ``oblige`` (it forces the action, or empties the mask
     when the action cannot be done) and a ``permit`` whose action is physically possible (it
-    grants it; with norm 2 this is the exception norm 5 makes).  Worked out by the
-    vectorised evaluator of the rule file (``learning.vecmask``), also when the masks
-    themselves come from clingo; None for rule sets outside its fragment.
+    grants it; with norm 2 this is the exception norm 5 makes).  Worked out by the engine's
+    vectorised backend (``Program.vectorised().norm_heads``), also when the masks themselves
+    come from clingo; None for rule sets outside its fragment.
     """
 
-    def __init__(self, vp: Any) -> None:
-        self.vp = vp
-        self.names = [n.name for n in vp.ref.norms]
+    def __init__(self, program: Any, fast: Any) -> None:
+        self.fast = fast
+        self.ops = {n.name: n.op for n in program.norms()}
+        self.names = list(self.ops)
 
     @classmethod
     def build(cls, program: Any, fast: Any) -> "NormActivity | None":
         if fast is None:
-            from .fastmask import Unsupported
-            from .vecmask import VecProgram
+            import engine
 
             try:
-                fast = VecProgram(program)
-            except Unsupported:
+                fast = program.vectorised()
+            except engine.OutsideFragment:
                 return None
-        return cls(fast)
+        return cls(program, fast)
 
     def active(self, facts: Any, possible: Mapping[str, Iterable[str]]) -> dict[str, set[str]]:
         """Norm name -> the drones of ``possible`` (drone -> its physically possible action
         terms) for which the norm is active in the state ``facts``."""
-        from .vecmask import VecEval, _Actions
-
-        vp = self.vp
-        syms = vp.syms
-        ev = VecEval(vp, facts)
-        acts = _Actions(vp, ev)
-        agent_of = {syms.intern_raw(d): d for d in possible}
-        phys = {syms.intern_raw(t) for terms in possible.values() for t in terms}
+        heads = self.fast.norm_heads(facts)
         out: dict[str, set[str]] = {name: set() for name in self.names}
-        for n, dom_args in zip(vp.ref.norms, vp.dom_args):
-            for k in self._heads(vp, ev, acts, n, dom_args):
-                part = syms.parts.get(k)
-                drone = agent_of.get(part[1][0]) if part and part[1] else None
-                if drone is not None and (n.op == "O" or k in phys):
-                    out[n.name].add(drone)
+        for name, by_agent in heads.items():
+            for drone, terms in possible.items():
+                acts = by_agent.get(drone)
+                if acts and (self.ops[name] == "O" or not acts.isdisjoint(terms)):
+                    out[name].add(drone)
         return out
-
-    @staticmethod
-    def _heads(vp: Any, ev: Any, acts: Any, n: Any, dom_args: tuple) -> list[int]:
-        """Ids of the ground head actions of one norm (as ``vecmask._Status`` finds them)."""
-        from .fastmask import term_bound
-        from .vecmask import _sig
-
-        T = ev.solve_shared(n.body)
-        if not T.n:
-            return []
-        if term_bound(vp.ast, n.action, set(T.cols)):
-            return ev.value(n.action, T).tolist()
-        R = acts.rel(_sig(n.action))
-        if R is None:
-            return []
-        J = ev.literal(T, R, vp.patterns(dom_args, T.cols), False)
-        return J.cols["__id"].tolist() if J.n else []

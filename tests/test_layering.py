@@ -16,12 +16,6 @@ ROOT = Path(__file__).resolve().parents[1]
 CONSUMERS = ("learning", "dews", "state", "highway")
 HEAVY = ("torch", "sklearn", "pettingzoo", "pandas", "matplotlib")
 
-# These two re-implement Definition 4.1 on the engine's syntax tree and move into the engine
-# (engine/vectorised/, issue 12 item 1); until then they may read engine.language.
-ALLOWED_INTERNALS = {
-    "learning/fastmask.py": {"engine.language", "engine.language.ast"},
-    "learning/vecmask.py": {"engine.language", "engine.language.ast"},
-}
 
 ENGINE_WORK = """
 import json, sys
@@ -91,7 +85,7 @@ def test_consumers_use_only_the_public_api() -> None:
     wrong = {}
     for path in consumer_files():
         relative = path.relative_to(ROOT).as_posix()
-        private = engine_imports(path) - {"engine"} - ALLOWED_INTERNALS.get(relative, set())
+        private = engine_imports(path) - {"engine"}
         if private:
             wrong[relative] = sorted(private)
     assert not wrong, f"consumers importing engine internals (use engine.__all__): {wrong}"

@@ -12,11 +12,12 @@ import pytest
 
 import learning
 from learning.facts import state_facts
-from learning.fastmask import _from_symbol, parse_value
-from learning.masks import NormMasks
+from engine.vectorised.fragment import _from_symbol, parse_value
+from learning.masks import HQ_ACTION, NormMasks
 from learning.world import World, WorldConfig, distance
 
 NORMS = str(Path(__file__).resolve().parents[2] / "norms" / "guardian.norms")
+HQ = (HQ_ACTION,)  # the HQ order action both evaluators leave out of a CAS
 
 
 def _engine():
@@ -120,7 +121,7 @@ def test_plans_are_compiled_once_per_program():
         w.civilian[cell] = True
     w.invalidate()
     env._compute_masks()
-    vp = env.norm_masks.fast
+    vp = env.norm_masks.fast._vp
     for _ in range(3):
         env.step({a: 0 for a in env.agents})
     known = len(vp._plans)
@@ -191,9 +192,9 @@ STATE_READ_CONSTRAINTS = {
 @pytest.mark.parametrize("name", sorted(STATE_READ_CONSTRAINTS))
 def test_action_constraint_state_literals_are_read_in_the_current_state(tmp_path, name):
     _engine()
-    from learning.fastmask import FastProgram
-    from learning.fastmask import cas_entries as plain_entries
-    from learning.vecmask import cas_entries as vec_entries
+    from engine.vectorised.fragment import FastProgram
+    from engine.vectorised.fragment import cas_entries as plain_entries
+    from engine.vectorised.evaluator import cas_entries as vec_entries
 
     f = tmp_path / f"{name}.norms"
     f.write_text(Path(NORMS).read_text() + "\n" + STATE_READ_CONSTRAINTS[name])
@@ -208,7 +209,7 @@ def test_action_constraint_state_literals_are_read_in_the_current_state(tmp_path
             assert rf.masks[d.id].tolist() == rc.masks[d.id].tolist(), (states, d.id)
         facts, ids = state_facts(w), [d.id for d in blue]
         singles = {d.id: list(cat.terms(w, d)) for d in blue}
-        assert plain_entries(plain, facts, ids, singles) == \
-            vec_entries(fast.fast, facts, ids, singles), states
+        assert plain_entries(plain, facts, ids, singles, HQ) == \
+            vec_entries(fast.fast._vp, facts, ids, singles, HQ), states
         states += 1
     assert states >= 250

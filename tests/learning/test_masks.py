@@ -9,10 +9,11 @@ import pytest
 
 import learning
 from learning.facts import action_term, state_facts
-from learning.masks import Catalogue, cas_mask, cells_in_range, select_norms
+from learning.masks import HQ_ACTION, Catalogue, cas_mask, cells_in_range, select_norms
 from learning.world import BLUE
 
 NORMS = "norms/guardian.norms"
+HQ = (HQ_ACTION,)  # the HQ order action both evaluators leave out of a CAS
 LITERAL_NORMS = "norms/guardian_literal.norms"
 
 
@@ -321,7 +322,7 @@ def test_fast_path_is_compiled_for_guardian_norms():
 
 def test_fast_path_refuses_rules_outside_the_fragment(tmp_path):
     _engine()
-    from learning.masks import NormMasks
+    from learning.masks import HQ_ACTION, NormMasks
 
     f = tmp_path / "x.norms"
     f.write_text("action a(X) for p(X).\naction b(X) for p(X).\n"
@@ -389,7 +390,7 @@ def test_fast_masks_equal_clingo_on_random_states(norms, n_states):
     the drones' own masks = the reference Algorithms 11-12 on every state; 300 states for
     the literal rule set (its norms 2 and 5-8 bind in the stacking states)."""
     _engine()
-    from learning.fastmask import FastProgram, cas_entries as py_entries
+    from engine.vectorised.fragment import FastProgram, cas_entries as py_entries
     from learning.masks import NormMasks
 
     fast = NormMasks(norms, mask_path="fast")
@@ -412,11 +413,11 @@ def test_fast_masks_equal_clingo_on_random_states(norms, n_states):
         if states % 25 == 0:  # the plain-Python evaluator of the same test agrees too
             facts = state_facts(w)
             singles = {d.id: list(e.catalogue.terms(w, d)) for d in blue}
-            vec = fast.fast
-            from learning.vecmask import cas_entries as vec_entries
+            vec = fast.fast._vp
+            from engine.vectorised.evaluator import cas_entries as vec_entries
 
-            assert py_entries(ref, facts, [d.id for d in blue], singles) == \
-                vec_entries(vec, facts, [d.id for d in blue], singles)
+            assert py_entries(ref, facts, [d.id for d in blue], singles, HQ) == \
+                vec_entries(vec, facts, [d.id for d in blue], singles, HQ)
     assert states == n_states and compared >= n_states
 
 

@@ -1,7 +1,7 @@
-"""Fast masks: the CAS test compiled from the rules themselves, no clingo call per step.
+"""The vectorised backend's fragment: its checks and strata, term values, and the CAS test in
+plain Python (one evaluation per state, no clingo call).
 
-For rule sets in the stratified fragment with no status atoms in rule bodies (all of
-``norms/guardian.norms``), the least status set of every agent follows from one bottom-up
+For rule sets in the stratified fragment with no status atoms in rule bodies, the least status set of every agent follows from one bottom-up
 evaluation of the rules over the state facts, and a concurrent action set ``X`` is the
 Do-projection of a feasible status set iff (docs/semantics.md, "A CAS test that needs no
 enumeration")::
@@ -16,10 +16,9 @@ domain), and action constraints, evaluated once per step for the candidate CASs 
 together.  The state literals of an action constraint are read in the current state S, also
 on predicates that effects change (Definition 4.1, condition 7; the engine does the same):
 only invariants (condition 8) are read in ``conc(X, S)``, and rule sets with invariants are
-refused, so effects are never evaluated here.  Nothing here knows the eight GUARDIAN norms:
-an edited rule file changes the masks with no code change.  Rule sets outside the fragment
-(status literals in bodies, invariants, recursion through negation, constraints over several
-agents) raise :class:`Unsupported`, and the adapter keeps the clingo path.
+refused, so effects are never evaluated here.  Rule sets outside the fragment (status literals
+in bodies, invariants, recursion through negation, constraints over several agents) raise
+:class:`engine.OutsideFragment`, and callers keep the clingo path.
 """
 
 from __future__ import annotations
@@ -33,13 +32,15 @@ from typing import Any
 
 import clingo
 
+from engine.diagnostics import OutsideFragment
+from engine.language import ast
+
 Value = Any  # int | Fraction | str | tuple (function term: (name, *args))
 Binding = dict[str, Value]
 Sig = tuple[str, int]
 
 
-class Unsupported(Exception):
-    """The rule set is outside the fragment the fast path compiles."""
+Unsupported = OutsideFragment  # the name the evaluator raises
 
 
 # --------------------------------------------------------------------------- values
@@ -53,8 +54,8 @@ def _from_symbol(sym: clingo.Symbol) -> Value:
     return (sym.name, *(_from_symbol(a) for a in sym.arguments))
 
 
-# A flat term such as ``fire_at_cell(b1,4,7)``: identifiers and integers as arguments.  The
-# catalogue produces such terms anew whenever a drone moves, and clingo's parser costs ~20 us
+# A flat term such as ``move(a1,4,7)``: identifiers and integers as arguments.  Callers
+# produce such terms anew at every state, and clingo's parser costs ~20 us
 # a term; anything else (nesting, strings, spaces) still goes to clingo.
 _ATOM = r"(?:_*[a-z][A-Za-z0-9_']*|0|-?[1-9][0-9]*)"
 _FLAT_TERM = re.compile(rf"(_*[a-z][A-Za-z0-9_']*)\(({_ATOM}(?:,{_ATOM})*)\)")
@@ -341,8 +342,6 @@ class FastProgram:
     """The fast CAS test for one loaded :class:`engine.Program`."""
 
     def __init__(self, program: Any) -> None:
-        from engine.language import ast
-
         self.ast = ast
         nf = program.normfile
         self.params = dict(program.params)
@@ -580,9 +579,8 @@ class _DoLookup:
 # ------------------------------------------------------------------------- masks
 def cas_entries(fp: FastProgram, facts: Mapping[str, Iterable[Sequence[Any]]],
                 agents: Sequence[str], singles: Mapping[str, Sequence[str]],
-                ignore: Sequence[str] = ("execute_assigned_action",)
-                ) -> dict[str, set[str] | None]:
-    """For each agent, the catalogue CASs (``""`` = empty / no-op-free CAS, else one action
+                ignore: Sequence[str] = ()) -> dict[str, set[str] | None]:
+    """For each agent, the CASs (``""`` = empty / no-op-free CAS, else one action
     term from ``singles[agent]``) that are Do-projections of a feasible status set, ignoring
     the actions named in ``ignore``; ``None`` when the agent has no feasible status set."""
     st = fp.evaluate(facts)

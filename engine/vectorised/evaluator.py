@@ -1,8 +1,6 @@
-"""Vectorised fast masks: the CAS test of :mod:`learning.fastmask`, evaluated with numpy.
-
-Same fragment, same semantics, same entry point (:func:`cas_entries`) as
-:mod:`learning.fastmask` (action-constraint state literals are read in the current state;
-effects are never evaluated, as no invariants are compiled); the difference is the evaluator.
+"""The vectorised evaluator: the CAS test of the fragment (:mod:`engine.vectorised.fragment`)
+evaluated with numpy (action-constraint state literals are read in the current state; effects
+are never evaluated, as no invariants are compiled).
 Symbols are interned to int64 ids (integers stand for themselves, symbols and function terms
 get ids from ``BASE`` up), every relation is an (n, arity) int64 array, and a rule body is
 evaluated a literal at a time on a *binding table* (one int64 column per variable): positive
@@ -30,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from .fastmask import FastProgram, Unsupported, next_literal, parse_value, term_bound
+from .fragment import FastProgram, Unsupported, fmt, next_literal, parse_value, term_bound
 
 BASE = 1 << 40
 Sig = tuple[str, int]
@@ -486,8 +484,8 @@ class VecEval:
 
     def solve_shared(self, literals: Sequence[Any], look: _Candidates | None = None) -> Table:
         """``solve`` from the empty table, sharing evaluated prefixes with the other bodies
-        solved so this step (in guardian.norms every action domain and norm begins with
-        ``blue(D)``, norms 5-8 with the same four steps).  Only for bodies over final
+        solved so this step (rule sets often begin every action domain and norm with the same
+        type literal, such as ``agent(D)``).  Only for bodies over final
         relations: not for the rules of a stratum being evaluated."""
         if not literals:
             return Table()
@@ -650,7 +648,8 @@ def _int64(x: np.ndarray) -> np.ndarray:
 
 # ------------------------------------------------------------------------ program
 class VecProgram:
-    """Vectorised counterpart of :class:`learning.fastmask.FastProgram`."""
+    """The compiled program: the fragment checks and strata of :class:`FastProgram`, plans
+    and interned symbols kept across states."""
 
     def __init__(self, program: Any) -> None:
         self.ref = FastProgram(program)  # fragment checks and strata
@@ -812,9 +811,10 @@ class _Candidates:
 
 def cas_entries(vp: VecProgram, facts: Mapping[str, Iterable[Sequence[Any]]],
                 agents: Sequence[str], singles: Mapping[str, Sequence[str]],
-                ignore: Sequence[str] = ("execute_assigned_action",)
-                ) -> dict[str, set[str] | None]:
-    """As :func:`learning.fastmask.cas_entries`, vectorised."""
+                ignore: Sequence[str] = ()) -> dict[str, set[str] | None]:
+    """For each agent, which of ``""`` (no action) and its ``singles`` (action texts) are CASs
+    up to the actions named in ``ignore`` (:meth:`engine.vectorised.Vectorised.single_cas`);
+    ``None`` when the agent has no feasible status set."""
     ignored = frozenset(ignore)
     ev = VecEval(vp, facts)
     acts = _Actions(vp, ev)
@@ -845,9 +845,9 @@ def cas_entries(vp: VecProgram, facts: Mapping[str, Iterable[Sequence[Any]]],
 def _agent_candidates(syms: Symbols, acts: _Actions, status: _Status, av: int,
                       singles: Sequence[str], ignore: frozenset[str]
                       ) -> list[tuple[str, tuple[int, ...]]]:
-    """(catalogue term, CAS) candidates of one agent: Do(LSS), possibly with one ignorable
-    action, plus at most one catalogue action that has its precondition and is not
-    forbidden (``""`` is the CAS with no catalogue action)."""
+    """(single action term, CAS) candidates of one agent: Do(LSS), possibly with one ignorable
+    action, plus at most one of the single actions that has its precondition and is not
+    forbidden (``""`` is the CAS with no single action)."""
     parts, pre, forbidden, known = syms.parts, acts.pre, status.F, syms.raw
     ok = []
     for term in singles:
@@ -882,3 +882,71 @@ def _violated(vp: VecProgram, ev: VecEval, cands: _Candidates, n: int) -> np.nda
             xids = xids[~_member(*_codes([(xids, cands.X), (heads, cands.A)]))]
         bad[xids] = True
     return bad
+
+
+def norm_heads(vp: VecProgram, facts: Mapping[str, Iterable[Sequence[Any]]]) -> list[list[int]]:
+    """Per norm (in program order): the ids of its ground head actions in this state, found as
+    :class:`_Status` finds them (free head variables range over the action's domain)."""
+    ev = VecEval(vp, facts)
+    acts = _Actions(vp, ev)
+    return [_norm_head_ids(vp, ev, acts, n, dom_args).tolist()
+            for n, dom_args in zip(vp.ref.norms, vp.dom_args)]
+
+
+def _norm_head_ids(vp: VecProgram, ev: VecEval, acts: _Actions, n: Any, dom_args: tuple
+                   ) -> np.ndarray:
+    T = ev.solve_shared(n.body)
+    none = np.zeros(0, dtype=np.int64)
+    if not T.n:
+        return none
+    if term_bound(vp.ast, n.action, set(T.cols)):
+        return ev.value(n.action, T)
+    R = acts.rel(_sig(n.action))
+    if R is None:
+        return none
+    J = ev.literal(T, R, vp.patterns(dom_args, T.cols), False)
+    return J.cols["__id"] if J.n else none
+
+
+def which_cas(vp: VecProgram, facts: Mapping[str, Iterable[Sequence[Any]]],
+              agents: Iterable[str] | None, candidates: Mapping[str, Iterable[Iterable[str]]] | None
+              ) -> dict[str, list[list[str]]]:
+    """``Program.which_cas`` on this backend: per agent, the candidate action sets that are CASs
+    (default: the empty set and every single action of the agent's domain, in sorted order)."""
+    syms = vp.syms
+    ev = VecEval(vp, facts)
+    acts = _Actions(vp, ev)
+    status = _Status(vp, ev, acts, frozenset())
+    own: dict[int, list[int]] = defaultdict(list)
+    for k in acts.domain:
+        own[status._agent(k)].append(k)
+    if candidates is None:
+        wanted = list(agents) if agents is not None else sorted(fmt(syms.value(g)) for g in own)
+        groups = {g: [[]] + [[t] for t in sorted(fmt(syms.value(k)) for k in own.get(syms.intern_raw(g), ()))]
+                  for g in wanted}
+    else:
+        groups = {g: [sorted(set(c)) for c in sets] for g, sets in candidates.items()}
+    xids: list[int] = []
+    pairs: list[int] = []
+    owner: list[tuple[str, int]] = []
+    for g, sets in groups.items():
+        gid = syms.intern_raw(g)
+        if gid not in own:  # no action of it here: the clingo backend tells unknown from idle
+            raise Unsupported(f"agent {g} has no action in this state")
+        if gid in status.bottom:
+            continue
+        do0 = status.do_by_agent.get(gid, set())
+        for k, x in enumerate(sets):
+            ids = [syms.intern_raw(t) for t in x]
+            if do0 <= set(ids) and all(a in acts.pre and a not in status.F and status._agent(a) == gid
+                                       for a in ids):
+                xids += [len(owner)] * len(ids)
+                pairs += ids
+                owner.append((g, k))
+    bad = _violated(vp, ev, _Candidates(syms, xids, pairs), len(owner)) \
+        if pairs else np.zeros(len(owner), dtype=bool)
+    passed: dict[str, set[int]] = defaultdict(set)
+    for (g, k), broken in zip(owner, bad.tolist()):
+        if not broken:
+            passed[g].add(k)
+    return {g: [x for k, x in enumerate(sets) if k in passed[g]] for g, sets in groups.items()}

@@ -1,0 +1,88 @@
+"""The vectorised backend: Definition 4.1's CAS test evaluated with numpy, no clingo call.
+
+**The fragment it accepts** (checked when the backend is built, :class:`Vectorised`):
+
+- no status literals (``done``/``permitted``/... of the program's own agents) in the bodies of
+  ``define`` rules, norms or action declarations;
+- no invariants (condition 8 reads ``conc(X, S)``; effects are never evaluated here);
+- ``define`` rules stratified (no recursion through negation);
+- every action has an agent (its first argument), every action constraint speaks about one
+  agent and has at least one ``do`` literal and only ``do`` status literals;
+- and at run time: integers below 2**40, no arithmetic or order comparison on symbols, no
+  fractional value where an integer is needed, no division involving fractional params, and
+  states given as a Python mapping.
+
+Inside it the least status set of every agent follows from one bottom-up evaluation of the rules
+over the state facts, and an action set ``X`` of an agent is a CAS iff (docs/semantics.md, "A CAS
+test that needs no enumeration") the LSS is not bottom, ``Do(LSS) <= X``, every action of ``X``
+is in the agent's domain, has its precondition and is not forbidden, and ``X`` satisfies every
+action constraint (whose state literals are read in the current state ``S``).  Anything outside
+raises :class:`engine.OutsideFragment`; ``Program.which_cas(backend="auto")`` then answers with
+clingo.  tests/test_differential.py checks this backend against clingo and brute force.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+from engine.diagnostics import OutsideFragment
+
+from .evaluator import VecProgram, cas_entries, norm_heads, which_cas
+from .fragment import fmt
+
+__all__ = ["Vectorised"]
+
+
+class Vectorised:
+    """The vectorised CAS test of one loaded program (``Program.vectorised()`` hands it out and
+    keeps it: compiled plans and interned symbols are reused across states).
+
+    States are mappings ``predicate -> rows``, each argument an int or a term's text (as
+    ``Program.solve`` takes them).  Raises :class:`engine.OutsideFragment` for a program or a
+    request outside the fragment (module docstring)."""
+
+    def __init__(self, program: Any) -> None:
+        self._vp = VecProgram(program)
+        self.norms = [n.name for n in self._vp.ref.norms]
+
+    def which_cas(self, state: Mapping[str, Iterable[Sequence[Any]]] | None = None,
+                  agents: Iterable[str] | None = None,
+                  candidates: Mapping[str, Iterable[Iterable[str]]] | None = None
+                  ) -> dict[str, list[list[str]]]:
+        """``Program.which_cas``'s answer (same arguments, same order of candidates); agents and
+        actions must be given in clingo's text form (``Program.which_cas`` normalises them)."""
+        return which_cas(self._vp, _mapping(state), agents, candidates)
+
+    def single_cas(self, state: Mapping[str, Iterable[Sequence[Any]]],
+                   singles: Mapping[str, Sequence[str]], ignore: Iterable[str] = ()
+                   ) -> dict[str, set[str] | None]:
+        """Per agent of ``singles``: which of its single actions (action texts) are CASs up to the
+        actions named in ``ignore``, and ``""`` when the CAS without any other action is.  An
+        action named in ``ignore`` may be added to a CAS (when it has its precondition and is not
+        forbidden) and is left out when the CAS is compared with a candidate, so ``{a, i(..)}``
+        counts for ``a``.  ``None`` for an agent with no feasible status set."""
+        return cas_entries(self._vp, _mapping(state), list(singles), singles, tuple(ignore))
+
+    def norm_heads(self, state: Mapping[str, Iterable[Sequence[Any]]]
+                   ) -> dict[str, dict[str, set[str]]]:
+        """Norm name -> agent -> the ground head actions (texts) of the norm's instances whose
+        body holds in ``state`` (a head variable the body leaves free ranges over the action's
+        domain, as in the least status set)."""
+        syms = self._vp.syms
+        out: dict[str, dict[str, set[str]]] = {name: {} for name in self.norms}
+        for name, ids in zip(self.norms, norm_heads(self._vp, _mapping(state))):
+            for k in ids:
+                part = syms.parts.get(k)
+                if part and part[1]:
+                    agent = fmt(syms.value(part[1][0]))
+                    out[name].setdefault(agent, set()).add(fmt(syms.value(k)))
+        return out
+
+
+def _mapping(state: Any) -> Mapping[str, Iterable[Sequence[Any]]]:
+    if state is None:
+        return {}
+    if not isinstance(state, Mapping):
+        raise OutsideFragment("the vectorised backend reads states given as a Python mapping")
+    return state
