@@ -2,7 +2,7 @@
 
 clingo's integers are 32-bit and wrap silently; the compiler's exact comparisons
 (engine.compiler.ExactArithmetic) and the vectorised path's exact columns
-(learning.vecmask.exact_mul) must give the same masks for every param value."""
+(engine.vectorised.evaluator.exact_mul) must give the same masks for every param value."""
 
 from __future__ import annotations
 

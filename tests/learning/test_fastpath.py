@@ -193,7 +193,7 @@ STATE_READ_CONSTRAINTS = {
 def test_action_constraint_state_literals_are_read_in_the_current_state(tmp_path, name):
     _engine()
     from engine.vectorised.fragment import FastProgram
-    from engine.vectorised.fragment import cas_entries as plain_entries
+    from plain_cas import cas_entries as plain_entries
     from engine.vectorised.evaluator import cas_entries as vec_entries
 
     f = tmp_path / f"{name}.norms"

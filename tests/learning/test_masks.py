@@ -390,7 +390,8 @@ def test_fast_masks_equal_clingo_on_random_states(norms, n_states):
     the drones' own masks = the reference Algorithms 11-12 on every state; 300 states for
     the literal rule set (its norms 2 and 5-8 bind in the stacking states)."""
     _engine()
-    from engine.vectorised.fragment import FastProgram, cas_entries as py_entries
+    from engine.vectorised.fragment import FastProgram
+    from plain_cas import cas_entries as py_entries
     from learning.masks import NormMasks
 
     fast = NormMasks(norms, mask_path="fast")
