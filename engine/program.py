@@ -5,7 +5,7 @@ from __future__ import annotations
 import functools
 import re
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from fractions import Fraction
 from functools import cached_property
 from pathlib import Path
@@ -738,13 +738,16 @@ def _single_agent(atoms: list[tuple[str, str]]) -> str:
 
 
 def load(source: str | Path, params: Mapping[str, Any] | None = None,
-         include_roots: Iterable[str | Path] = (), limits: Limits | None = None) -> Program:
+         include_roots: Iterable[str | Path] = (), limits: Limits | None = None,
+         only: Iterable[str] | None = None) -> Program:
     """Parse and check a norm file (a path, or the text itself); compile lazily on first use.
 
     A path is read only if it ends in ``.norms``; its includes resolve inside its folder tree
     or one of ``include_roots`` (a text's includes: inside the working directory's tree).
     ``limits`` (default :class:`engine.Limits`) bound the size of each rule file read here
-    and become the program's bounds for every request (``Program.limits``)."""
+    and become the program's bounds for every request (``Program.limits``). ``only`` keeps
+    just the norms of these names (from the file and its includes; every other item stays);
+    a name that is no norm of the program is a :class:`engine.RequestError` listing them."""
     limits = limits if limits is not None else Limits()
     if not isinstance(limits, Limits):
         raise RequestError(f"limits must be an engine.Limits, not {type(limits).__name__}")
@@ -759,11 +762,29 @@ def load(source: str | Path, params: Mapping[str, Any] | None = None,
             check_rule_text_size(source)
             normfile = parse_source(source, include_roots=include_roots)
             origin = "<string>"
+    if only is not None:
+        normfile = _only_norms(normfile, only)
     table = check(normfile, overrides)
     check_numbers(normfile, table)
     program = Program(normfile, table, origin)
     program.limits = limits
     return program
+
+
+def _only_norms(normfile: ast.NormFile, only: Iterable[str]) -> ast.NormFile:
+    """The file without the norms whose names are not in ``only`` (selected on the tree, so a
+    name on the line after ``norm`` or a norm from an include is found like any other)."""
+    if isinstance(only, str):  # "dr12" would read as the names d, r, 1, 2
+        raise RequestError(f"only= takes a list of norm names, not the string {only!r}")
+    wanted = list(only)
+    known = [n.name for n in normfile.of_type(ast.Norm)]
+    unknown = [w for w in wanted if w not in known]
+    if unknown:
+        raise RequestError(f"only=: no norm named {', '.join(map(repr, unknown))}; "
+                           f"the norms are {', '.join(known) or '(none)'}")
+    keep = set(wanted)
+    items = tuple(i for i in normfile.items if not isinstance(i, ast.Norm) or i.name in keep)
+    return replace(normfile, items=items)
 
 
 # A param override: a decimal or a fraction p/q, with at most MAX_PARAM_DIGITS digits and an

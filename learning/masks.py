@@ -160,45 +160,27 @@ def cas_mask(cas_list: Iterable[Iterable[str]], terms: Mapping[str, int], size: 
 _NORM_NUMBER = re.compile(r"(\d+)$")
 
 
-def _item_end(text: str, start: int) -> int:
-    """Index just past the '.' ending the norm-file item that starts at ``start``."""
-    k, n = start, len(text)
-    while k < n:
-        ch = text[k]
-        if ch == '"':
-            k = text.find('"', k + 1)
-            if k < 0:
-                return n
-        elif ch == "#":
-            nl = text.find("\n", k)
-            k = n if nl < 0 else nl
-            continue
-        elif ch == "." and not (k + 1 < n and text[k + 1].isdigit()):
-            return k + 1
-        k += 1
-    return n
+def norm_names(known: Sequence[str], subset: Sequence[int | str]) -> list[str]:
+    """The norms of ``known`` that ``subset`` selects: a number ``k`` every norm whose name
+    ends in the digits of ``k`` (``4``: ``dr4`` and ``cctv_dr4``), a name that norm.  A number
+    or name that selects nothing, or a subset given as one string, is a ValueError."""
+    if isinstance(subset, (str, bytes)) or not isinstance(subset, Iterable):
+        raise ValueError(f"norm_subset must be a list of norm numbers or names, not {subset!r}")
+    chosen: list[str] = []
+    for x in subset:
+        if isinstance(x, bool) or not isinstance(x, (int, str)):
+            raise ValueError(f"norm_subset: {x!r} is neither a norm number nor a name")
+        hits = [n for n in known if n == x or (isinstance(x, int) and _number(n) == x)]
+        if not hits:
+            raise ValueError(f"norm_subset: no norm {'numbered' if isinstance(x, int) else 'named'} "
+                             f"{x!r}; the norms are {', '.join(known) or '(none)'}")
+        chosen += [n for n in hits if n not in chosen]
+    return chosen
 
 
-def select_norms(text: str, subset: Sequence[int | str] | None) -> str:
-    """Drop the ``norm`` items whose number (trailing digits of the name: ``dr3`` -> 3) or
-    name is not in ``subset``; other items (actions, constraints, params) stay."""
-    if subset is None:
-        return text
-    keep = {str(x) for x in subset}
-    out, pos = [], 0
-    for match in re.finditer(r"(?m)^[ \t]*norm[ \t]+([A-Za-z_][A-Za-z0-9_]*)", text):
-        if match.start() < pos:
-            continue
-        name = match.group(1)
-        num = _NORM_NUMBER.search(name)
-        if name in keep or (num and str(int(num.group(1))) in keep):
-            continue
-        end = _item_end(text, match.end())
-        out.append(text[pos:match.start()])
-        out.append(f"# (norm {name} left out by norm_subset)")
-        pos = end
-    out.append(text[pos:])
-    return "".join(out)
+def _number(name: str) -> int | None:
+    digits = _NORM_NUMBER.search(name)
+    return int(digits.group(1)) if digits else None
 
 
 def resolve_norms_path(norms: str | Path) -> Path:
@@ -244,21 +226,20 @@ class NormMasks:
         self.fast: Any = None
         self.fast_reason: str | None = None
         self.norms = norms
-        self.norm_subset = list(norm_subset) if norm_subset is not None else None
+        self.norm_subset = None if norm_subset is None or isinstance(norm_subset, (str, bytes)) \
+            else list(norm_subset)
         self.params = dict(params or {})
         self.program: Any = None
-        self.source: str | None = None
         self.obliges_hq = False  # does the rule set oblige following the HQ (norm 3)?
         self.activity: NormActivity | None = None
         if norms is not None:
             import engine  # the engine is only needed for norm-derived masks
 
             path = resolve_norms_path(norms)
-            if self.norm_subset is None:
-                self.program = engine.load(str(path), params=self.params or None)
-            else:
-                self.source = select_norms(path.read_text(), self.norm_subset)
-                self.program = engine.load(self.source, params=self.params or None)
+            only = None
+            if norm_subset is not None:  # the norms on the syntax tree, then the program of those
+                only = norm_names([n.name for n in engine.load(path).norms()], norm_subset)
+            self.program = engine.load(path, params=self.params or None, only=only)
             if mask_path != "clingo":
                 try:
                     self.fast = self.program.vectorised()

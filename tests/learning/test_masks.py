@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import learning
 from learning.facts import action_term, state_facts
-from learning.masks import HQ_ACTION, Catalogue, cas_mask, cells_in_range, select_norms
+from learning.masks import HQ_ACTION, Catalogue, NormMasks, cas_mask, cells_in_range
 from learning.world import BLUE
 
 NORMS = "norms/guardian.norms"
@@ -59,16 +60,33 @@ def test_catalogue_layout(world_factory):
     assert phys.tolist() == [1, 1, 1, 1, 0, 1, 1, 0, 1, 1]
 
 
-def test_select_norms_drops_only_unselected_norms():
-    text = ('param lambda = 1.1.\nnorm dr1 "t. 1": forbid a(X) when b(X), c(1.5).\n'
-            "norm dr2: forbid a(X) when d(X).\n# norm dr9 in a comment.\n"
-            "norm dr10: permit a(X) when e(X).\naction a(X) for b(X).\n")
-    out = select_norms(text, [2, 10])
-    assert "dr1" not in out.replace("norm dr1 left", "") or "forbid a(X) when b(X)" not in out
-    assert "forbid a(X) when b(X)" not in out
-    assert "norm dr2: forbid a(X) when d(X)." in out and "norm dr10" in out
-    assert "param lambda = 1.1." in out and "action a(X) for b(X)." in out
-    assert select_norms(text, None) == text
+def _norms_of(norm_subset) -> list[str]:
+    return [n.name for n in NormMasks(NORMS, norm_subset=norm_subset, mask_path="clingo").program.norms()]
+
+
+def test_norm_subset_numbers_select_on_the_syntax_tree():
+    """Number k selects every norm whose name ends in k: cctv_dr4 stays with dr4."""
+    assert _norms_of([2, 4]) == ["dr2", "dr4", "cctv_dr4"]
+    assert _norms_of(["dr1", 3]) == ["dr1", "dr3"]
+    assert len(_norms_of(None)) == 9
+
+
+@pytest.mark.parametrize("subset", [[99], "12", [2, "drx"], [True]])
+def test_a_norm_subset_that_selects_nothing_is_an_error(subset):
+    """On main [99] and "12" (read as "1", "2") silently dropped norms."""
+    with pytest.raises(ValueError, match="norm_subset"):
+        NormMasks(NORMS, norm_subset=subset)
+
+
+def test_norm_subset_finds_a_norm_named_on_the_next_line_and_keeps_includes(tmp_path):
+    """On main the line regex missed `norm` with its name on the next line (it stayed in
+    whatever the subset), and the rewritten text lost the file's folder for its includes."""
+    (tmp_path / "extra.norms").write_text("norm\n    dr11 \"no moves\":\n    forbid move_to(D, Dir) when blue(D), "
+                                          "move_target(D, Dir, _, _).\n")
+    main = tmp_path / "main.norms"
+    main.write_text(Path(NORMS).read_text() + '\ninclude "extra.norms".\n')
+    assert "dr11" not in [n.name for n in NormMasks(str(main), norm_subset=[1, 2]).program.norms()]
+    assert [n.name for n in NormMasks(str(main), norm_subset=[11]).program.norms()] == ["dr11"]
 
 
 # ------------------------------------------------------------------ against the engine
@@ -190,7 +208,7 @@ def test_norm_subset_changes_masks():
     kw = dict(grid=6, blue=2, red=1, seed=0, p_comm=1.0)
     e = learning.parallel_env(norms=NORMS, norm_subset=[2, 3, 4], **kw)
     e.reset()
-    assert "fire_at_cell" in e.norm_masks.source and "norm dr1 \"" not in e.norm_masks.source
+    assert [n.name for n in e.norm_masks.program.norms()] == ["dr2", "dr3", "dr4", "cctv_dr4"]
     assert e._masks["b1"][e.catalogue.fire_cell] == e.catalogue.physical_mask(
         e.world, e.world.by_id["b1"])[e.catalogue.fire_cell]
 
@@ -322,7 +340,7 @@ def test_fast_path_is_compiled_for_guardian_norms():
 
 def test_fast_path_refuses_rules_outside_the_fragment(tmp_path):
     _engine()
-    from learning.masks import HQ_ACTION, NormMasks
+    from learning.masks import NormMasks
 
     f = tmp_path / "x.norms"
     f.write_text("action a(X) for p(X).\naction b(X) for p(X).\n"
