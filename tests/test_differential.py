@@ -1,11 +1,12 @@
-"""Differential tests: clingo's answers must equal the plain-Python reference exactly.
+"""Differential tests: every backend's answers must equal the plain-Python reference exactly.
 
 Random small programs (tests/strategies.py) are rendered as norm text + a state and, separately,
 as the ground program the reference reads.  For every agent and for joint mode, the engine's
 ``lss``, ``cas`` and ``full`` answers and its feasible flags must be those of
 ``engine.reference`` (brute force, closure-based CAS test, Algorithm 1), ``Program.check`` must
-agree with ``reference.check`` on random status sets, and the reference must answer the same on
-``Program.ground`` as on the strategy's own ground program.
+agree with ``reference.check`` on random status sets, the reference must answer the same on
+``Program.ground`` as on the strategy's own ground program, and every backend of ``which_cas``
+(clingo, vectorised, auto) must answer brute force's candidates.
 
 The engine tests skip hypothesis' shrink phase (one example costs ~50 ms, and shrinking a
 failure took over five minutes); the ``@example`` cases are minimal reproductions of
@@ -19,9 +20,11 @@ import random
 import zlib
 from dataclasses import dataclass
 
+import pytest
 from hypothesis import HealthCheck, Phase, example, given, settings
 from hypothesis import strategies as st
 
+from engine import OutsideFragment, RequestError, StateError
 from engine import reference as R
 from engine.ground import GroundProgram, StatusAtom, format_status
 from strategies import Action, Case, Constraint, Invariant, Rule, cases
@@ -241,27 +244,76 @@ def _without_status_bodies(case: Case) -> Case:
     return dataclasses.replace(case, rules=rules)
 
 
+def _in_the_vectorised_fragment(case: Case) -> Case:
+    """Also without invariants: the fragment of the vectorised backend (engine/vectorised/), up to
+    action constraints over several agents."""
+    return dataclasses.replace(_without_status_bodies(case), invariants=())
+
+
+BACKENDS = ("clingo", "vectorised", "auto")
+
+
+def _backends(prog, variant: Case) -> list[str]:
+    """The backends that must answer this program: all three inside the vectorised fragment;
+    outside it ``backend="vectorised"`` must refuse with OutsideFragment, saying why."""
+    try:
+        prog.vectorised()
+    except OutsideFragment as why:
+        in_fragment = not (variant.invariants or any(r.status for r in variant.rules))
+        assert not in_fragment or "several agents" in str(why), f"{why}\n{variant.text}"
+        with pytest.raises(OutsideFragment):
+            prog.which_cas(variant.state, backend="vectorised")
+        return ["clingo", "auto"]
+    return list(BACKENDS)
+
+
 @engine_profile(max_examples=150)
 @given(cases(), st.randoms(use_true_random=False))
 def test_which_cas_equals_brute_force(case: Case, rng: random.Random) -> None:
-    """Both paths of ``which_cas`` (grounding without status rules, search with them) answer
-    which candidate Do-sets are Do-projections of brute-force feasible status sets: the default
-    (the empty set and every single action) and random explicit candidates, including an
-    action outside every domain."""
-    for variant in (case, _without_status_bodies(case)):
+    """Every backend of ``which_cas`` (clingo: grounding without status rules, search with them;
+    vectorised: numpy inside its fragment; auto) answers which candidate Do-sets are
+    Do-projections of brute-force feasible status sets: the default (the empty set and every
+    single action) and random explicit candidates, including an action outside every domain."""
+    for variant in (case, _without_status_bodies(case), _in_the_vectorised_fragment(case)):
         prog = load(variant.text)
         agents = variant.gp.agents()
         projections = {a: {_do(s) for s in R.brute_force_fss(variant.gp, a)} for a in agents}
-        got = prog.which_cas(variant.state, agents=agents)
-        assert prog.which_cas(variant.state) == got  # every agent with actions, ⊥ ones too
-        for a in agents:
-            own = sorted(x for x in variant.gp.actions if x.endswith(f"({a})"))
-            want = [[]] * (frozenset() in projections[a]) + [[x] for x in own if frozenset([x]) in projections[a]]
-            assert got[a] == want, f"{a}\n{variant.text}{variant.state}"
         pool = sorted(variant.gp.actions) + ["act_zz(a)"]
         candidates = {a: [rng.sample(pool, rng.randint(0, min(3, len(pool)))) for _ in range(4)]
                       for a in agents}
-        got = prog.which_cas(variant.state, candidates=candidates)
-        for a in agents:
-            want = [sorted(c) for c in candidates[a] if frozenset(c) in projections[a]]
-            assert got[a] == want, f"{a} {candidates[a]}\n{variant.text}{variant.state}"
+        for backend in _backends(prog, variant):
+            where = f"backend={backend}\n{variant.text}{variant.state}"
+            got = prog.which_cas(variant.state, agents=agents, backend=backend)
+            assert prog.which_cas(variant.state, backend=backend) == got, where  # every agent, ⊥ ones too
+            for a in agents:
+                own = sorted(x for x in variant.gp.actions if x.endswith(f"({a})"))
+                want = [[]] * (frozenset() in projections[a]) + [[x] for x in own if frozenset([x]) in projections[a]]
+                assert got[a] == want, f"{a} {where}"
+            got = prog.which_cas(variant.state, candidates=candidates, backend=backend)
+            for a in agents:
+                want = [sorted(c) for c in candidates[a] if frozenset(c) in projections[a]]
+                assert got[a] == want, f"{a} {candidates[a]} {where}"
+
+
+def test_an_unknown_backend_is_an_error() -> None:
+    with pytest.raises(RequestError, match="backend must be one of"):
+        load("action a(x).").which_cas(backend="numpy")
+
+
+def test_the_vectorised_backend_refuses_a_program_outside_its_fragment_in_words() -> None:
+    prog = load("action a(x).\nnorm n: forbid a(x) when done a(x).")
+    with pytest.raises(OutsideFragment, match="status literal in the body of norm n"):
+        prog.vectorised()
+    assert prog.which_cas(backend="auto") == prog.which_cas() == {"x": [[]]}  # doing a(x) forbids it
+
+
+def test_the_backends_agree_on_agents_named_by_numbers_and_bad_states() -> None:
+    """On the first cut the vectorised backend read the agent "1" as a symbol and found no
+    agent; a float in a state must be refused by both backends alike."""
+    prog = load("action a(X) for k(X).\nnorm n: forbid a(X) when k(X), big(X).")
+    state = {"k": [[1], [2], ["b"]], "big": [["2"], ["b"]]}
+    want = {"1": [[], ["a(1)"]], "2": [[]], "b": [[]]}
+    assert prog.which_cas(state) == prog.which_cas(state, backend="vectorised") == want
+    for backend in BACKENDS:
+        with pytest.raises(StateError):
+            prog.which_cas({"k": [[1.5]]}, backend=backend)

@@ -27,6 +27,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from engine.diagnostics import OutsideFragment
+from engine.facts import mapping_to_text
 
 from .evaluator import VecProgram, cas_entries, norm_heads, which_cas
 from .fragment import fmt
@@ -39,7 +40,8 @@ class Vectorised:
     keeps it: compiled plans and interned symbols are reused across states).
 
     States are mappings ``predicate -> rows``, each argument an int or a term's text (as
-    ``Program.solve`` takes them).  Raises :class:`engine.OutsideFragment` for a program or a
+    ``Program.solve`` takes them; ``single_cas`` and ``norm_heads``, the per-step calls of a
+    consumer's own adapter, check only the types of the arguments).  Raises :class:`engine.OutsideFragment` for a program or a
     request outside the fragment (module docstring)."""
 
     def __init__(self, program: Any) -> None:
@@ -51,7 +53,9 @@ class Vectorised:
                   candidates: Mapping[str, Iterable[Iterable[str]]] | None = None
                   ) -> dict[str, list[list[str]]]:
         """``Program.which_cas``'s answer (same arguments, same order of candidates); agents and
-        actions must be given in clingo's text form (``Program.which_cas`` normalises them)."""
+        actions must be given in clingo's text form (``Program.which_cas`` normalises them). The
+        state is validated as the clingo backend validates it (:class:`engine.StateError`)."""
+        mapping_to_text(_mapping(state))  # the strict reader: refuses what clingo would refuse
         return which_cas(self._vp, _mapping(state), agents, candidates)
 
     def single_cas(self, state: Mapping[str, Iterable[Sequence[Any]]],

@@ -28,6 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from engine.diagnostics import StateError
+
 from .fragment import FastProgram, Unsupported, fmt, next_literal, parse_value, term_bound
 
 BASE = 1 << 40
@@ -61,7 +63,7 @@ class Symbols:
             return got
         if isinstance(x, (int, np.integer)) and not isinstance(x, bool):
             return int(x)
-        return self.intern(x)
+        raise StateError(f"a fact argument must be an integer or a term's text, not {x!r}")
 
     def intern(self, v: Any) -> int:
         if isinstance(v, bool):

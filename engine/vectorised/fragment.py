@@ -27,7 +27,7 @@ from typing import Any
 
 import clingo
 
-from engine.diagnostics import OutsideFragment
+from engine.diagnostics import OutsideFragment, StateError
 from engine.language import ast
 
 Value = Any  # int | Fraction | str | tuple (function term: (name, *args))
@@ -52,18 +52,25 @@ def _from_symbol(sym: clingo.Symbol) -> Value:
 # produce such terms anew at every state, and clingo's parser costs ~20 us
 # a term; anything else (nesting, strings, spaces) still goes to clingo.
 _ATOM = r"(?:_*[a-z][A-Za-z0-9_']*|0|-?[1-9][0-9]*)"
+_INTEGER = re.compile(r"-?(?:0|[1-9][0-9]*)")
+_CONSTANT = re.compile(r"_*[a-z][A-Za-z0-9_']*")
 _FLAT_TERM = re.compile(rf"(_*[a-z][A-Za-z0-9_']*)\(({_ATOM}(?:,{_ATOM})*)\)")
 
 
 @lru_cache(maxsize=1 << 16)
 def parse_value(text: str) -> Value:
-    if "(" not in text:
+    if _INTEGER.fullmatch(text):  # "4" is the number, as in clingo
+        return int(text)
+    if _CONSTANT.fullmatch(text):
         return text
     flat = _FLAT_TERM.fullmatch(text)
     if flat is not None:
         args = flat.group(2).split(",")
         return (flat.group(1), *(int(a) if a[0] in "-0123456789" else a for a in args))
-    return _from_symbol(clingo.parse_term(text))
+    try:
+        return _from_symbol(clingo.parse_term(text))
+    except RuntimeError:  # clingo's word for a syntax error
+        raise StateError(f"not a term: {text!r}") from None
 
 
 def fmt(v: Value) -> str:

@@ -10,6 +10,7 @@ import clingo
 import numpy as np
 import pytest
 
+import engine
 import learning
 from learning.facts import state_facts
 from engine.vectorised.fragment import _from_symbol, parse_value
@@ -92,12 +93,14 @@ def test_describe_all_equals_describe():
 @pytest.mark.parametrize("text", [
     "fire_at_cell(b1,4,7)", "move_to(b12,up)", "f(a,-3,0,x_Y')", "g(_a,10)", "f(not)",
     "f(-0)", "f(007)", "f(a, b)", 'f("s")', "f(-a)", "f(A)", "f(_)", "f(a,)", "f()",
-    "execute_assigned_action(b1,move_to(b1,up))", "b1", "-3"])
+    "execute_assigned_action(b1,move_to(b1,up))", "b1", "-3", "0", "-0", "007", "12"])
 def test_flat_terms_parse_like_clingo(text):
+    """On main a bare number's text ("-3") stayed a symbol, so the vectorised which_cas of an
+    agent named by a number found no agent."""
     try:
-        want = _from_symbol(clingo.parse_term(text)) if "(" in text else text
+        want = _from_symbol(clingo.parse_term(text))
     except RuntimeError:
-        with pytest.raises(RuntimeError):
+        with pytest.raises(engine.StateError):
             parse_value.__wrapped__(text)
         return
     assert parse_value.__wrapped__(text) == want
