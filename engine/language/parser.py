@@ -60,7 +60,32 @@ KNOWN_MISTAKES: dict[tuple[str, str], list[str]] = {
 
 @lru_cache(maxsize=1)
 def _parser() -> Lark:
-    return Lark.open("norms.lark", rel_to=__file__, parser="lalr", propagate_positions=True)
+    """The LALR parser, its tables kept between runs in a private cache file (building them is
+    ~0.3 s, most of a ``guardian norms check``; loading them ~15 ms)."""
+    return Lark.open("norms.lark", rel_to=__file__, parser="lalr", propagate_positions=True,
+                     cache=_private_cache_file() or False)
+
+
+def _private_cache_file() -> str | None:
+    """Where Lark may keep its tables: a folder only this user can write to, or None.
+
+    Lark reads its cache file with pickle, so the file must be this user's own: never a
+    predictable name in a shared temporary folder (Lark's ``cache=True``), where another user
+    could plant one. Lark keys the file's content by the grammar and its options."""
+    import os
+    import lark
+
+    if os.environ.get("GUARDIAN_NO_PARSER_CACHE") or not hasattr(os, "getuid"):
+        return None
+    folder = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "guardian"
+    try:
+        folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+        info = folder.stat()
+    except (OSError, RuntimeError):  # no home, a read-only one: build the tables each time
+        return None
+    if info.st_uid != os.getuid() or info.st_mode & 0o022:
+        return None
+    return str(folder / f"norms-lalr-lark{lark.__version__}.cache")
 
 
 # How deep a parse tree may nest (terms in terms, sums, negations, ...). The tree is built
