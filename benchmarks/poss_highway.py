@@ -98,7 +98,7 @@ class Setting:
 def flipped_program():
     text = H.OBJECTIVES.read_text(encoding="utf-8").replace("minimize count", "maximize count")
     text = text.replace('include "highway.norms".', f'include "{H.NORMS.as_posix()}".')
-    return engine.load(text)
+    return engine.load(text, include_roots=[H.NORMS.parent])
 
 
 def run_setting(param: str, value: int, args, programs) -> Setting:

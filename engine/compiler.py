@@ -504,11 +504,16 @@ class Compiler:
         return str(value.numerator)
 
     def comparison(self, lit: ast.Comparison) -> str:
-        if not (_has_fraction(lit.left, self.table) or _has_fraction(lit.right, self.table)):
+        fractional = _has_fraction(lit.left, self.table) or _has_fraction(lit.right, self.table)
+        # A product with a variable (`W >= lambda_high * V`, integer param or not) can wrap in
+        # clingo's 32-bit arithmetic for large state values: it goes the exact way too.
+        if not (fractional or _has_product(lit.left) or _has_product(lit.right)):
             return f"{self.term(lit.left)}{lit.op}{self.term(lit.right)}"
         try:
             poly = _sub(_poly(lit.left, self.table), _poly(lit.right, self.table))
         except _NotPolynomial as err:
+            if not fractional:  # division or modulo around integers: clingo's own arithmetic
+                return f"{self.term(lit.left)}{lit.op}{self.term(lit.right)}"
             raise NormSemanticError(
                 "a fractional param is used with division or modulo", err.span or lit.span,
                 source=self._source(lit),
@@ -558,6 +563,27 @@ class _NotPolynomial(Exception):
 
 
 Monomial = tuple[str, ...]
+
+
+def _has_product(term: ast.Term) -> bool:
+    """Whether the term multiplies something by a variable (where a state value can overflow)."""
+    if isinstance(term, ast.BinOp):
+        if term.op == "*" and (_has_var(term.left) or _has_var(term.right)):
+            return True
+        return _has_product(term.left) or _has_product(term.right)
+    if isinstance(term, ast.Neg):
+        return _has_product(term.operand)
+    return False
+
+
+def _has_var(term: ast.Term) -> bool:
+    if isinstance(term, ast.Var):
+        return True
+    if isinstance(term, ast.BinOp):
+        return _has_var(term.left) or _has_var(term.right)
+    if isinstance(term, ast.Neg):
+        return _has_var(term.operand)
+    return False
 
 
 def _has_fraction(term: ast.Term, table: SymbolTable) -> bool:

@@ -135,6 +135,13 @@ class Program:
         self.limits = Limits()  # the bounds of every request unless one names its own
 
     # ------------------------------------------------------------ introspection
+    @functools.cached_property
+    def _declared_agents(self) -> frozenset[str]:
+        """Agents named as constants (not params) in the first argument of an action declaration."""
+        heads = (a.head for a in self.normfile.of_type(ast.Action))
+        return frozenset(h.args[0].name for h in heads
+                         if h.args and isinstance(h.args[0], ast.Const) and h.args[0].name not in self.table.params)
+
     @property
     def params(self) -> dict[str, Fraction]:
         return dict(self.table.params)
@@ -204,7 +211,7 @@ class Program:
                                  _parts(mode, one_at_a_time, compiled.has_status_rules), wanted,
                                  project=mode != "cas",  # cas shows every choice atom (_do, _focus)
                                  budget=Budget(limits))
-        _refuse_unknown_agents(grounded.control, wanted)
+        _refuse_unknown_agents(grounded.control, wanted, self._declared_agents)
         solver.read_lss(grounded, sources=explain)
         if not one_at_a_time and not solver.solve_focus(grounded, limits.max_answers):
             # A group has more answers than the cap: answer one group at a time, each capped (lss
@@ -330,7 +337,7 @@ class Program:
         budget = Budget(limits)
         grounded = solver.ground(self._meta, compiled, state, ["lss", "fss", "one", "pareto"], wanted,
                                  budget=budget)
-        _refuse_unknown_agents(grounded.control, wanted)
+        _refuse_unknown_agents(grounded.control, wanted, self._declared_agents)
         time_limit = limits.time_limit
         solver.read_lss(grounded, sources=explain)
         terms = pareto.objective_terms(grounded.control)
@@ -632,11 +639,12 @@ def _check_count(name: str, value: Any) -> None:
         raise RequestError(f"{name} must be a positive integer, got {value!r}")
 
 
-def _refuse_unknown_agents(control: clingo.Control, wanted: list[str]) -> None:
-    """An agent asked for by name must be in the state: with an action there, or named by a fact.
+def _refuse_unknown_agents(control: clingo.Control, wanted: list[str], declared: frozenset[str]) -> None:
+    """An agent asked for by name must be known: with an action in the state, named by a fact, or
+    named as a constant agent in an action declaration (whose domain may be empty here).
     Otherwise a typo would read as "feasible, with the empty CAS only"."""
     acting = {str(a.symbol.arguments[0]) for a in control.symbolic_atoms.by_signature("_act", 2)}
-    missing = [g for g in wanted if g not in acting]
+    missing = [g for g in wanted if g not in acting and g not in declared]
     if not missing:
         return
     named: set[str] = set()

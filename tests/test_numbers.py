@@ -100,3 +100,19 @@ def _decimal(value: Fraction) -> str:
     whole = value.numerator // value.denominator
     digits = (value - whole) * 10**40
     return f"{sign}{whole}.{int(digits):040d}".rstrip("0").rstrip(".") + ("" if digits else ".0")
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(-(10**6), 10**6), _ints, _ints)
+def test_products_with_integer_params_do_not_wrap(k, v, w):
+    """`W < k * V` with an integer param: 235755 * 10000 wrapped in clingo (the fast mask path,
+    exact, disagreed with it on three drones); now it is decided exactly like a fraction."""
+    program = load(LAMBDA_RULES.format(lam=k))
+    want = ["F fire(x)"] if w < k * v else []
+    assert _lss(program, v, w, False) == want
+
+
+def test_a_product_of_two_state_values_does_not_wrap():
+    program = load("action fire(X) for v(X, V).\nnorm n: forbid fire(X) when v(X, V), w(X, W), W < V * V.")
+    assert _lss(program, 70000, 5, False) == ["F fire(x)"]  # 70000 * 70000 wraps to 605032704... > 5 either way
+    assert _lss(program, 70000, 2**31 - 1, False) == ["F fire(x)"]  # exact: 4.9e9 > 2147483647
