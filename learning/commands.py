@@ -9,3 +9,7 @@ demo = Command(help="the main job: GUARDIAN norms on the Figure 5.1 scenario",
                register="learning.demo:register", extra="learning")
 env = Command(help="run, render or benchmark GUARDIAN episodes", register="learning.cli:register",
               extra="learning")
+train = Command(help="train BLUE (masked IQL drones or a QMIX HQ); resumable runs",
+                register="learning.train:register", extra="learning")
+evaluate = Command(help="evaluate a trained run or a baseline BLUE, with 95-percent intervals",
+                   register="learning.evaluate:register", extra="learning")
