@@ -179,8 +179,9 @@ def make_learner(cfg: TrainConfig, env):
                lcfg, cfg.device)
 
 
-def episode_seed(cfg: TrainConfig, episode: int) -> int:
-    return cfg.seed * 1_000_003 + episode
+def episode_seed(seed: int, episode: int) -> int:
+    """The environment seed of episode ``episode`` (from 1) of a run or test seeded ``seed``."""
+    return seed * 1_000_003 + episode
 
 
 # ----------------------------------------------------------------- checkpoints
@@ -299,7 +300,7 @@ def train(cfg: TrainConfig, run: Path, resume: bool = False, progress: bool = Tr
         writer = csv.writer(fh, lineterminator="\n")
         for episode in range(start + 1, cfg.episodes + 1):
             epsilon = cfg.epsilon(env_steps)
-            result = play_episode(env, policy, episode_seed(cfg, episode), epsilon, rng,
+            result = play_episode(env, policy, episode_seed(cfg.seed, episode), epsilon, rng,
                                   record=True)
             buffer.add(result.episode)
             env_steps += result.steps
