@@ -16,6 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
     ("poss_highway.py", "|"),
     ("dews_simulated.py", "| seed | 3 |"),
     ("dews_runtime.py", "| what | min ms | median ms | target ms |"),
+    ("train_throughput.py", "| grid | BLUE | RED |"),
 ])
 def test_benchmark_quick_run_prints_its_table(script, header, tmp_path):
     result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), "--quick"], cwd=tmp_path,
