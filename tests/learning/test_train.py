@@ -128,3 +128,12 @@ def test_bad_config_file_and_existing_run_exit_2(tmp_path, capsys):
     assert (run / CSV_NAME).read_bytes() == before
     err = capsys.readouterr().err
     assert "must be int" in err and "unknown configuration keys" in err and "already holds" in err
+
+
+def test_cuda_without_a_device_exits_2(tmp_path, capsys):
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("a CUDA device is present")
+    assert main(["train", *TINY, "--device", "cuda", "--out", str(tmp_path / "g")]) == 2
+    assert "no CUDA device" in capsys.readouterr().err
