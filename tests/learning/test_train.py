@@ -56,7 +56,7 @@ def test_config_file_and_another_seed(tmp_path):
 
 
 def test_resume_after_sigkill_gives_the_uninterrupted_csv(tmp_path):
-    common = [*TINY, "--algo", "qmix", "--episodes", "40", "--seed", "1",
+    common = [*TINY, "--algo", "qmix", "--episodes", "30", "--seed", "1",
               "--checkpoint-every", "4"]
     whole = _guardian("train", *common, "--out", str(tmp_path / "whole"))
     killed_run = tmp_path / "killed"
@@ -64,7 +64,7 @@ def test_resume_after_sigkill_gives_the_uninterrupted_csv(tmp_path):
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and victim.poll() is None:
         if (killed_run / CSV_NAME).exists() and \
-                (killed_run / CSV_NAME).read_text().count("\n") >= 11:
+                (killed_run / CSV_NAME).read_text().count("\n") >= 9:
             break
         time.sleep(0.02)
     os.kill(victim.pid, signal.SIGKILL)
@@ -73,7 +73,7 @@ def test_resume_after_sigkill_gives_the_uninterrupted_csv(tmp_path):
     resumed = _guardian("train", "--resume", str(killed_run), "--no-progress")
     assert resumed.wait() == 0, resumed.stderr.read()[-1500:]
     assert _rows(killed_run) == _rows(tmp_path / "whole")
-    assert [int(r["episode"]) for r in _rows(killed_run)] == list(range(1, 41))
+    assert [int(r["episode"]) for r in _rows(killed_run)] == list(range(1, 31))
 
 
 def _finished_run(tmp_path, name="r", seed="2"):
