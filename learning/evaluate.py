@@ -206,7 +206,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> dict[str, Any]:
         raise BadInput("--audit needs a rule file (with --norms none there is nothing to check)")
     if policy_name == "learned":
         learner = make_learner(cfg, env)
-        state = load_checkpoint(args.run_dir, _as_trained(args.run_dir))
+        state = load_checkpoint(args.run_dir, _as_trained(args.run_dir), mmap=True)
         try:
             learner.load_state_dict(state["learner"])
         except (KeyError, RuntimeError, ValueError) as exc:

@@ -200,12 +200,14 @@ def save_checkpoint(run: Path, cfg: TrainConfig, episode: int, env_steps: int, l
     write_atomic(run / CHECKPOINT, data.getvalue())
 
 
-def load_checkpoint(run: Path, cfg: TrainConfig) -> dict[str, Any]:
+def load_checkpoint(run: Path, cfg: TrainConfig, mmap: bool = False) -> dict[str, Any]:
+    """The run's checkpoint, validated; ``mmap`` maps the file instead of reading it (the
+    evaluation needs the weights, not the replay buffer of a gigabyte or more)."""
     import torch
 
     path = run / CHECKPOINT
     try:
-        state = torch.load(path, weights_only=True, map_location="cpu")
+        state = torch.load(path, weights_only=True, map_location="cpu", mmap=mmap)
     except Exception as exc:  # truncated, corrupt, or not a checkpoint at all
         raise BadInput(f"checkpoint {path} is unreadable ({type(exc).__name__}); "
                        f"nothing was changed") from None

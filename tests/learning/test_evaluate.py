@@ -83,3 +83,13 @@ def test_bad_input_exit_2(argv, message, capsys):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert message in err and err.strip().count("\n") == 0
+
+
+def test_corrupt_checkpoint_exits_2(tmp_path, capsys):
+    run = tmp_path / "run"
+    assert main(["train", *ENV, "--algo", "iql", "--episodes", "2", "--batch-size", "2",
+                 "--hidden", "8", "--no-progress", "--out", str(run)]) == 0
+    ckpt = run / "checkpoint.pt"
+    ckpt.write_bytes(ckpt.read_bytes()[:1000])
+    assert main(["evaluate", str(run), "--episodes", "1"]) == 2
+    assert "unreadable" in capsys.readouterr().err
