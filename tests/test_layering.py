@@ -121,3 +121,16 @@ def test_the_engine_names_no_consumer() -> None:
             if hits:
                 named.setdefault(path.relative_to(ROOT).as_posix(), []).extend(hits)
     assert not named, f"engine modules naming a consumer: {named}"
+
+
+def test_every_package_folder_ships():
+    """A package folder missing from pyproject's list works in the editable install (the tests)
+    and is absent from a real one (engine.vectorised was)."""
+    import tomllib
+
+    root = Path(__file__).resolve().parents[1]
+    listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    found = {str(p.parent.relative_to(root)).replace("/", ".")
+             for top in ("engine", "learning", "dews", "state", "highway", "norms")
+             for p in (root / top).rglob("__init__.py")}
+    assert found - listed == set()
