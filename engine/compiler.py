@@ -568,21 +568,11 @@ Monomial = tuple[str, ...]
 def _has_product(term: ast.Term) -> bool:
     """Whether the term multiplies something by a variable (where a state value can overflow)."""
     if isinstance(term, ast.BinOp):
-        if term.op == "*" and (_has_var(term.left) or _has_var(term.right)):
+        if term.op == "*" and next(ast.term_vars(term), None) is not None:
             return True
         return _has_product(term.left) or _has_product(term.right)
     if isinstance(term, ast.Neg):
         return _has_product(term.operand)
-    return False
-
-
-def _has_var(term: ast.Term) -> bool:
-    if isinstance(term, ast.Var):
-        return True
-    if isinstance(term, ast.BinOp):
-        return _has_var(term.left) or _has_var(term.right)
-    if isinstance(term, ast.Neg):
-        return _has_var(term.operand)
     return False
 
 
