@@ -80,6 +80,9 @@ def distance(a: np.ndarray, b: np.ndarray, metric: str = "chebyshev") -> np.ndar
     raise ValueError(f"unknown distance {metric!r}: use chebyshev, manhattan or euclidean")
 
 
+MAX_GRID_SIDE = 4096  # 16.7M cells: far past the seed's 128x128, still fits in memory
+
+
 @dataclass(frozen=True)
 class WorldConfig:
     """Static configuration of a GUARDIAN world (defaults: seed section 5.5.1)."""
@@ -113,6 +116,8 @@ class WorldConfig:
         m, n = self.grid
         if m < 1 or n < 1:
             raise ValueError(f"grid must be positive, got {self.grid}")
+        if m > MAX_GRID_SIDE or n > MAX_GRID_SIDE:  # numpy's own overflow message names no option
+            raise ValueError(f"grid sides are at most {MAX_GRID_SIDE}, got {m}x{n}")
         if self.n_blue < 1 or self.n_red < 0:
             raise ValueError("need at least one BLUE drone and a non-negative RED count")
         if self.n_blue + self.n_red > m * n:

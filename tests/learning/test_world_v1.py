@@ -340,3 +340,11 @@ def test_render_into_a_missing_folder_exits_2(tmp_path, capsys):
                               "--steps", "2", "--blue", "1", "--grid", "6", "--norms", "none"])
     assert args.func(args) == 2
     assert "does not exist" in capsys.readouterr().err
+
+
+def test_a_grid_too_large_for_memory_is_refused_in_words():
+    """A 99999999999-cell side reached numpy's 'array is too big' message."""
+    from learning.world import WorldConfig
+
+    with pytest.raises(ValueError, match="at most 4096"):
+        WorldConfig(grid=(99_999_999_999, 64))
