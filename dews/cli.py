@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import argparse
 import csv
-import json
-import math
 import sys
 import time
 from pathlib import Path
 from typing import Sequence
+
+import engine
 
 from .config import CONFIG
 
@@ -60,20 +60,9 @@ def _seed(value: int, option: str = "--seed") -> int:
     return value
 
 
-def _finite_or_none(value):
-    """JSON has no NaN or infinity: a non-finite number is written as null."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _finite_or_none(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_finite_or_none(v) for v in value]
-    return value
-
-
 def _print_json(value) -> None:
-    """Strict JSON on stdout (non-finite numbers as null, see :func:`_finite_or_none`)."""
-    print(json.dumps(_finite_or_none(value), allow_nan=False))
+    """Strict JSON on stdout (non-finite numbers as null: engine.json_dumps)."""
+    print(engine.json_dumps(value))
 
 
 def _output_folder(path: Path) -> Path:

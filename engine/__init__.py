@@ -35,6 +35,7 @@ if TYPE_CHECKING:  # what the lazy names below are, for type checkers and IDEs
     from engine.ground import GroundActionConstraint, GroundInvariant, GroundObjective, GroundProgram, GroundRule
     from engine.plugins import Command
     from engine.limits import Limits
+    from engine.output import json_dumps
     from engine.program import AgentAnswer, Answer, CheckResult, NormInfo, Program, Violation, load
     from engine.vectorised import Vectorised
 
@@ -57,6 +58,7 @@ _LAZY = {
     "GroundInvariant": "engine.ground",
     "GroundObjective": "engine.ground",
     "Limits": "engine.limits",
+    "json_dumps": "engine.output",
 }
 
 __all__ = [
@@ -87,6 +89,7 @@ __all__ = [
     "__version__",
     "LimitExceeded",
     "Limits",
+    "json_dumps",
     "RequestError",
     "UnknownAgentError",
 ]

@@ -14,7 +14,7 @@ from engine import limits as bounds
 from engine import plugins
 from engine.diagnostics import DEFAULT_MAX_FRONT, DEFAULT_MAX_STATUS_SETS, GuardianError, LimitExceeded
 from engine.facts import read_text_file
-from engine.output import dumps as json_dumps
+from engine.output import json_dumps
 
 if TYPE_CHECKING:
     from engine.program import Answer, CheckResult, Program

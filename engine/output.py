@@ -22,6 +22,6 @@ def finite(data: Any) -> Any:
     return data
 
 
-def dumps(data: Any, **options: Any) -> str:
+def json_dumps(data: Any, **options: Any) -> str:
     """``json.dumps`` of :func:`finite` data, with ``allow_nan=False`` as the guarantee."""
     return json.dumps(finite(data), allow_nan=False, **options)

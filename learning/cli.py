@@ -14,13 +14,14 @@ and the per-step timings.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+import engine
 
 
 def _params(items: list[str]) -> dict[str, Any]:
@@ -147,7 +148,7 @@ def cmd_run(args: argparse.Namespace) -> int:
               "norms": args.norms, "norm_subset": args.norm_subset, "seed": args.seed,
               "red_policy": args.red_policy, "hq": args.hq}
     if args.format == "json":
-        print(json.dumps({"config": config, "metrics": metrics, "timing": timing}, indent=2))
+        print(engine.json_dumps({"config": config, "metrics": metrics, "timing": timing}, indent=2))
     else:
         print(f"GUARDIAN episode: {config['grid'][0]}x{config['grid'][1]}, "
               f"{config['blue']} BLUE vs {config['red']} RED, norms={args.norms}")
@@ -238,7 +239,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     except Exception as exc:
         print(f"guardian env bench: {exc}", file=sys.stderr)
         return 2
-    print(json.dumps(rows, indent=2) if args.format == "json" else format_table(rows))
+    print(engine.json_dumps(rows, indent=2) if args.format == "json" else format_table(rows))
     return 0
 
 

@@ -23,13 +23,14 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+import engine
 
 from .train import (CONFIG_NAME, BadInput, TrainConfig, config_from_mapping, episode_seed,
                     load_checkpoint, make_env, make_learner, read_toml)
@@ -171,7 +172,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     except BadInput as exc:
         print(f"guardian evaluate: {exc}", file=sys.stderr)
         return 2
-    print(json.dumps(report, indent=2) if args.format == "json" else format_table(report))
+    print(engine.json_dumps(report, indent=2) if args.format == "json" else format_table(report))
     return 0
 
 

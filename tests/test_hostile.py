@@ -19,7 +19,7 @@ from clingo import ast as cast
 import engine
 from engine.facts import MAX_TERM_DEPTH, facts_text, state_to_text
 from engine.language.parser import MAX_NESTING
-from engine.output import dumps
+from engine.output import json_dumps as dumps
 from engine.vocabulary import is_reserved
 
 ROOT = Path(__file__).resolve().parent.parent
