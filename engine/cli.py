@@ -7,6 +7,7 @@ import json
 import math
 import os
 import sys
+from fractions import Fraction
 from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
 
@@ -89,6 +90,32 @@ def cmd_norms_check(args) -> int:
     return EXIT_OK
 
 
+def cmd_norms_lint(args) -> int:
+    """Exit 0: clean (notes only); 1: warnings or lint errors; 2: the file is refused by `norms check`."""
+    from engine.lint import lint_file
+
+    params = {name: _param_value(name, value) for name, value in parse_params(args.param).items()}
+    with bounds.file_bound(_limits(args).max_file_bytes):
+        result = lint_file(Path(args.file), params, args.include_root or ())
+    counted = [f for f in result.findings if f.severity != "note"]
+    if args.format == "json":
+        print(json_dumps({"file": args.file, "ok": not counted, "refused": result.refused,
+                          "findings": [f.to_dict() for f in result.findings]}, indent=2))
+    else:
+        for finding in result.findings:
+            print(finding.render(result.sources))
+        errors = sum(f.severity == "error" for f in counted)
+        print(f"{args.file}: {errors} error(s), {len(counted) - errors} warning(s)")
+    return EXIT_BAD_INPUT if result.refused else (1 if counted else EXIT_OK)
+
+
+def _param_value(name: str, value: str) -> Fraction:
+    try:
+        return Fraction(value)
+    except (ValueError, ZeroDivisionError):
+        raise UsageError(f"--param {name}: expected a number, got {value!r}") from None
+
+
 def cmd_norms_compile(args) -> int:
     program = _load(args)
     print(program.asp(joint=args.joint, with_meta=args.with_meta))
@@ -99,7 +126,10 @@ def cmd_norms_compile(args) -> int:
 
 
 def cmd_solve(args) -> int:
+    from engine.state_vocabulary import check_state
+
     program = _load(args)
+    check_state(program.table.facts, args.state)  # a declared vocabulary refuses unknown facts
     if args.mode == "check-poss":
         if not args.status_set:
             raise UsageError("--mode check-poss needs --status-set FILE")
@@ -203,6 +233,11 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     _file_args(check)
     check.add_argument("--format", choices=["text", "json"], default="text")
     check.set_defaults(run=cmd_norms_check)
+    lint = norms_sub.add_parser("lint", help="report mistakes that pass `check`: unknown predicates, unused "
+                                "variables, norms that never fire, ... (exit 1 on findings)")
+    _file_args(lint)
+    lint.add_argument("--format", choices=["text", "json"], default="text")
+    lint.set_defaults(run=cmd_norms_lint)
     comp = norms_sub.add_parser("compile", help="print the generated ASP program")
     _file_args(comp)
     comp.add_argument("--joint", action="store_true", help="compile for joint (all agents at once) reasoning")
@@ -334,6 +369,14 @@ def _report_limit(err: LimitExceeded, args) -> int:
     return _leave(EXIT_LIMIT)
 
 
+def _error_object(err: GuardianError) -> dict:
+    """Bad input under --format json: a JSON object on stdout (the words stay on stderr)."""
+    span = getattr(err, "span", None)
+    return {"error": "bad input", "message": getattr(err, "message", None) or str(err).splitlines()[0],
+            "file": span.filename if span else None, "line": span.line if span else None,
+            "column": span.column if span else None}
+
+
 def _main(argv: Sequence[str] | None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
@@ -351,6 +394,8 @@ def _main(argv: Sequence[str] | None) -> int:
     except LimitExceeded as err:
         return _report_limit(err, args)
     except GuardianError as err:
+        if getattr(args, "format", "text") == "json":
+            print(json_dumps(_error_object(err)))
         print(str(err), file=sys.stderr)
         return EXIT_BAD_INPUT
     except ModuleNotFoundError as err:  # a plugin command that imports its extra's packages late

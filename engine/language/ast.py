@@ -228,7 +228,32 @@ class Objective:
     span: Span | None = field(default=None, compare=False)
 
 
-Item = Union[Include, Param, Define, Action, Norm, Invariant, Constraint, Objective]
+FACT_TYPES = ("int", "symbol", "string", "any")
+
+
+@dataclass(frozen=True)
+class FactArg:
+    """One argument of a fact declaration: a name for readers, and an optional type."""
+
+    name: str
+    type: str | None = None  # one of FACT_TYPES; None: any term
+    span: Span | None = field(default=None, compare=False)
+
+
+@dataclass(frozen=True)
+class FactDecl:
+    """``fact position(D, I: int, J: int).``: a state predicate the rule set reads."""
+
+    predicate: str
+    args: tuple[FactArg, ...] = ()
+    span: Span | None = field(default=None, compare=False)
+
+    @property
+    def signature(self) -> tuple[str, int]:
+        return self.predicate, len(self.args)
+
+
+Item = Union[FactDecl, Include, Param, Define, Action, Norm, Invariant, Constraint, Objective]
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,8 @@ class SymbolTable:
     # affected, plus the defined predicates that depend on an affected one (they change with conc)
     changed: set[tuple[str, int]] = field(default_factory=set)
     names: dict[str, ast.Item] = field(default_factory=dict)
+    # the declared vocabulary (`fact p(X, Y).`); empty when the file declares none
+    facts: dict[tuple[str, int], ast.FactDecl] = field(default_factory=dict)
 
 
 class Checker:
@@ -135,8 +137,21 @@ class Checker:
         self.table.names[name] = item
 
     # ------------------------------------------------------------ predicate arities
+    def _fact_declarations(self, action_names: set[str]) -> None:
+        for decl in self.file.of_type(ast.FactDecl):
+            if decl.predicate in action_names:
+                raise self.error(f"'{decl.predicate}' is an action, declared here as a state fact", decl.span,
+                                 hint="actions are declared with `action`; `fact` names what the state holds")
+            if decl.signature in self.table.facts:
+                first = self.table.facts[decl.signature].span
+                raise self.error(f"fact {decl.predicate}/{len(decl.args)} is declared twice", decl.span,
+                                 notes=[f"first declared at {_where(first)}"], hint="keep one declaration")
+            self._arity(ast.Atom(decl.predicate, tuple(ast.Var(a.name) for a in decl.args), decl.span))
+            self.table.facts[decl.signature] = decl
+
     def _predicates(self) -> None:
         action_names = {name for name, _ in self.table.actions}
+        self._fact_declarations(action_names)
         for atom in _state_atoms(self.file):
             if atom.name in action_names:
                 raise self.error(f"'{atom.name}' is an action, used here as a state condition", atom.span,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 import re
 from fractions import Fraction
 from functools import lru_cache
@@ -275,11 +276,32 @@ def _syntax_error(err: UnexpectedInput, text: str, filename: str) -> NormSyntaxE
         rows = text.rstrip().splitlines() or [""]
         line, column = len(rows), len(rows[-1]) + 1
     span = Span(filename, line, column)
+    misspelt = _misspelt_keyword(err)
+    if misspelt is not None:
+        word, keyword = misspelt
+        return NormSyntaxError(f"unknown keyword '{word}'", span, hint=f"did you mean '{keyword}'?", source=text)
     known = _known_mistake(err) or _known_mistake_in_item(err, text)
     if known is not None:
         message, hint = known
         return NormSyntaxError(message, span, hint=hint, source=text)
     return NormSyntaxError(_describe(err), span, hint=_expected_hint(err), source=text)
+
+
+def _misspelt_keyword(err: UnexpectedInput) -> tuple[str, str] | None:
+    """A name where a keyword was expected and close to one (``nrom``, ``forbd``): both words."""
+    if not isinstance(err, UnexpectedToken) or err.token.type != "NAME":
+        return None
+    keywords = [_KEYWORD_TEXT[kind] for kind in err.expected if kind in _KEYWORD_TEXT]
+    close = difflib.get_close_matches(str(err.token), keywords, n=1, cutoff=0.6)
+    return (str(err.token), close[0]) if close else None
+
+
+# Token names of the keywords -> their text (Lark names an anonymous "norm" token NORM).
+_KEYWORD_TEXT = {word.upper(): word for word in (
+    "include", "param", "define", "action", "norm", "invariant", "constraint", "objective", "fact",
+    "forbid", "permit", "oblige", "do", "when", "for", "requires", "adds", "deletes", "never", "not",
+    "maximize", "minimize", "sum", "count")}
+_KEYWORD_TEXT.update({"SENSE": "maximize", "AGGREGATE": "sum"})
 
 
 def _known_mistake(err: UnexpectedInput) -> tuple[str, str] | None:
@@ -289,7 +311,7 @@ def _known_mistake(err: UnexpectedInput) -> tuple[str, str] | None:
         return None
 
 
-_ITEM_START = re.compile(r"(?m)^\s*(include|param|define|action|norm|invariant|constraint|objective)\b")
+_ITEM_START = re.compile(r"(?m)^\s*(include|param|define|action|norm|invariant|constraint|objective|fact)\b")
 
 
 def _known_mistake_in_item(err: UnexpectedInput, text: str) -> tuple[str, str] | None:
@@ -388,6 +410,18 @@ class _Builder(Transformer):
 
     def neg_number(self, meta, children):
         return -Fraction(str(children[0]))
+
+    def fact_decl(self, meta, children):
+        return ast.FactDecl(str(children[0]), tuple(children[1:]), self._s(meta))
+
+    def fact_arg(self, meta, children):
+        kind = str(children[1]) if len(children) > 1 else None
+        if kind is not None and kind not in ast.FACT_TYPES:
+            close = difflib.get_close_matches(kind, ast.FACT_TYPES, n=1)
+            raise NormSemanticError(f"unknown argument type '{kind}'", self._tok_span(children[1]), source=self.text,
+                                    hint=(f"did you mean '{close[0]}'? " if close else "")
+                                    + "the types are " + ", ".join(ast.FACT_TYPES))
+        return ast.FactArg(str(children[0]), kind, self._s(meta))
 
     def define(self, meta, children):
         head = children[0]
