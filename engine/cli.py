@@ -109,6 +109,20 @@ def cmd_norms_lint(args) -> int:
     return EXIT_BAD_INPUT if result.refused else (1 if counted else EXIT_OK)
 
 
+def cmd_norms_test(args) -> int:
+    """Exit 0: every scenario passed; 1: a scenario failed or could not run; 2: a bad test file."""
+    from engine import scenarios
+
+    quiet = args.format == "json"
+    outcomes, seconds = scenarios.run_paths(args.paths, report=(lambda line: None) if quiet else print)
+    if quiet:
+        print(json_dumps({"passed": sum(o.passed for o in outcomes), "total": len(outcomes),
+                          "seconds": round(seconds, 3), "scenarios": [o.to_dict() for o in outcomes]}, indent=2))
+    else:
+        print("\n".join(scenarios.summary_lines(outcomes, seconds)))
+    return EXIT_OK if all(o.passed for o in outcomes) else 1
+
+
 def _param_value(name: str, value: str) -> Fraction:
     try:
         return Fraction(value)
@@ -238,6 +252,10 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     _file_args(lint)
     lint.add_argument("--format", choices=["text", "json"], default="text")
     lint.set_defaults(run=cmd_norms_lint)
+    test = norms_sub.add_parser("test", help="run the scenario tests (*.test) of rule sets (exit 1 on a failure)")
+    test.add_argument("paths", nargs="+", metavar="PATH", help="a .test file or a folder searched for them")
+    test.add_argument("--format", choices=["text", "json"], default="text")
+    test.set_defaults(run=cmd_norms_test)
     comp = norms_sub.add_parser("compile", help="print the generated ASP program")
     _file_args(comp)
     comp.add_argument("--joint", action="store_true", help="compile for joint (all agents at once) reasoning")
