@@ -1,4 +1,4 @@
-"""guardian: a declarative norm engine for responsible drone defence (exit 0: answered, 2: bad input, 3: a bound was reached, 130: interrupted)."""
+"""guardian: a declarative norm engine for responsible drone defence (exit 0: answered, 2: bad input, 3: a bound was reached, 4: solve answered and an agent is infeasible, 130: interrupted)."""
 
 from __future__ import annotations
 
@@ -21,7 +21,8 @@ if TYPE_CHECKING:
     from engine.program import Answer, CheckResult, Program
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_LIMIT, EXIT_INTERRUPTED = 0, 2, 3, 130
-BUILTIN_COMMANDS = frozenset({"norms", "solve"})
+EXIT_INFEASIBLE = 4  # `solve` answered, and some agent asked about has no feasible status set
+BUILTIN_COMMANDS = frozenset({"norms", "solve", "explain"})
 
 
 class UsageError(GuardianError):
@@ -163,9 +164,28 @@ def cmd_solve(args) -> int:
         return EXIT_OK
     answer = program.solve(args.state, mode=args.mode, agents=args.agent or None, limit=args.limit,
                            joint=args.joint, max_status_sets=args.max_status_sets,
-                           explain=args.format == "text", choose=args.choose, time_limit=args.time_limit,
+                           explain=True, choose=args.choose, time_limit=args.time_limit,
                            all_front=args.all, max_front=args.max_front)
     print(json_dumps(answer.to_dict(), indent=2) if args.format == "json" else format_answer(answer))
+    return EXIT_INFEASIBLE if any(not result.feasible for result in answer.agents.values()) else EXIT_OK
+
+
+def cmd_explain(args) -> int:
+    """Exit 0 with the explanation (whatever its answer), 2 on bad input."""
+    from engine import explain
+    from engine.state_vocabulary import check_state
+
+    program = _load(args)
+    check_state(program.table.facts, args.state)
+    if args.why is not None:
+        result = explain.why(program, args.state, args.why, joint=args.joint)
+    elif args.why_not is not None:
+        result = explain.why_not(program, args.state, args.why_not, joint=args.joint)
+    else:
+        if not args.agent and not args.joint:
+            raise UsageError("--why-infeasible needs --agent NAME (or --joint)")
+        result = explain.why_infeasible(program, args.state, args.agent, joint=args.joint)
+    print(json_dumps(result.to_dict(), indent=2) if args.format == "json" else result.text())
     return EXIT_OK
 
 
@@ -290,6 +310,20 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     solve.add_argument("--max-front", type=_positive, default=DEFAULT_MAX_FRONT, help="refuse fronts above this size")
     solve.add_argument("--format", choices=["text", "json"], default="text")
     solve.set_defaults(run=cmd_solve)
+
+    expl = sub.add_parser("explain", help="why a status atom holds, why an action is in no CAS, why an agent "
+                          "is infeasible")
+    _file_args(expl)
+    expl.add_argument("--state", required=True, type=Path, help="state file (.lp or .json)")
+    question = expl.add_mutually_exclusive_group(required=True)
+    question.add_argument("--why", metavar="STATUS_ATOM", help='e.g. "F fire_at_drone(b1,r1)": the rules behind it')
+    question.add_argument("--why-not", metavar="ACTION", help="e.g. fire_at_drone(b1,r1): every reason it is in no CAS")
+    question.add_argument("--why-infeasible", action="store_true",
+                          help="a minimal clashing set of norms/constraints and state facts whose removal helps")
+    expl.add_argument("--agent", metavar="NAME", help="the agent (--why-infeasible)")
+    expl.add_argument("--joint", action="store_true", help="reason about all agents at once")
+    expl.add_argument("--format", choices=["text", "json"], default="text")
+    expl.set_defaults(run=cmd_explain)
 
     called = _command_word(argv)
     if called not in BUILTIN_COMMANDS:  # reading the entry points costs more than a fast command

@@ -69,6 +69,9 @@ class AgentAnswer:
     complete: bool = True
     # With explain=True: for each status atom of the LSS, the norms (and bindings) behind it.
     sources: dict[str, list[str]] | None = None
+    # With explain=True, the same as data: status atom -> [{"rule", "kind", "title", "file",
+    # "line", "bindings", "via"}] (engine.explain reads it; `solve --format json` prints it).
+    provenance: dict[str, list[dict[str, Any]]] | None = None
     # Pareto modes: {"status_set", "cas", "objectives", "optimal"} and the front's points.
     poss: dict[str, Any] | None = None
     front: list[dict[str, Any]] | None = None
@@ -250,6 +253,7 @@ class Program:
         if explain:
             for group, answer in answers.items():
                 answer.sources = _sources(grounded.fired.get(group, []), compiled)
+                answer.provenance = _provenance(grounded.fired.get(group, []), compiled)
         return Answer(mode, answers)
 
     def which_cas(self, state: State | None = None, agents: Iterable[str] | None = None,
@@ -652,6 +656,24 @@ def _sources(fired: list[clingo.Symbol], compiled: Compiled) -> dict[str, list[s
         for derived in implied:
             label = cite if derived == op_text else f"{cite} (via {op_text})"
             out.setdefault(f"{derived} {action}", []).append(label)
+    return out
+
+
+def _provenance(fired: list[clingo.Symbol], compiled: Compiled) -> dict[str, list[dict[str, Any]]]:
+    """:func:`_sources` as data: the rule, where it is written and the binding it fired with."""
+    out: dict[str, list[dict[str, Any]]] = {}
+    for symbol in fired:
+        rid, _, op, action, values = symbol.arguments
+        info = compiled.info.get(str(rid))
+        args = values.arguments if values.type == clingo.SymbolType.Function and not values.name else [values]
+        file, _, line = (info.location if info else "").rpartition(":")
+        cited = {"rule": str(rid), "kind": info.kind if info else None, "title": info.title if info else None,
+                 "file": file or None, "line": int(line) if line.isdigit() else None,
+                 "bindings": dict(zip(info.variables, map(str, args))) if info else {}}
+        op_text = CONST_OP[op.name]
+        for derived in {"O": ["O", "P", "Do"], "Do": ["Do", "P"]}.get(op_text, [op_text]):
+            entry = dict(cited, via=None if derived == op_text else op_text)
+            out.setdefault(f"{derived} {action}", []).append(entry)
     return out
 
 

@@ -35,7 +35,7 @@ def test_solve_json_contract(files, capsys):
     norms, state = files
     code, out, _ = run(capsys, "solve", norms, "--state", state, "--format", "json")
     data = json.loads(out)
-    assert code == 0 and data["mode"] == "cas"
+    assert code == 4 and data["mode"] == "cas"  # answered, and agent y is infeasible
     x, y = data["agents"]["x"], data["agents"]["y"]
     assert set(x) >= {"feasible", "lss", "cas", "status_sets", "reason"}
     assert x["feasible"] and x["cas"] == [[], ["a(x)"], ["a(x)", "b(x)"], ["b(x)"]]
@@ -45,7 +45,7 @@ def test_solve_json_contract(files, capsys):
 def test_solve_text_output_names_the_norms(files, capsys):
     norms, state = files
     code, out, _ = run(capsys, "solve", norms, "--state", state, "--mode", "lss", "--agent", "y")
-    assert code == 0 and "INFEASIBLE" in out and "must do a" in out
+    assert code == 4 and "INFEASIBLE" in out and "must do a" in out
 
 
 def test_lp_state_and_full_mode(files, capsys, tmp_path):
@@ -112,7 +112,7 @@ def test_python_dash_m_engine_and_console_script(files):
     norms, state = files
     result = subprocess.run([sys.executable, "-m", "engine", "solve", str(norms), "--state", str(state),
                              "--format", "json"], capture_output=True, text=True, check=False)
-    assert result.returncode == 0 and json.loads(result.stdout)["agents"]["x"]["feasible"]
+    assert result.returncode == 4 and json.loads(result.stdout)["agents"]["x"]["feasible"]  # y is infeasible
 
 
 def test_demo_runs_the_shipped_scenario(capsys):

@@ -1,0 +1,313 @@
+"""``guardian explain``: why a status atom holds, why an action is in no CAS, why an agent is
+infeasible. Every answer cites the rule (name, title, file:line) and the binding it used.
+
+* ``why``: the rules that derive a status atom of the least status set (Definition 4.1's
+  closure adds P and Do to an O);
+* ``why_not``: every reason an action is in no CAS: it is not an action of this state (a ``for``
+  condition fails), its precondition fails (the first failing ``requires`` condition with the
+  missing fact, or the fact that must be absent), a norm forbids it, or adding it breaks an
+  action constraint or an invariant (the conditions of Definition 4.1 that fail);
+* ``why_infeasible``: a minimal set of norms, constraints and invariants that clash (deletion
+  based: each is left out in turn and stays out while the agent stays infeasible, so no member
+  of the set can be dropped), and the single state facts whose removal makes the agent feasible.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+from engine.diagnostics import RequestError
+from engine.language import ast
+
+MAX_STATE_FACTS_TRIED = 200  # why_infeasible tries removing each fact of a state up to this size
+MAX_ITEMS_TRIED = 500  # and leaving out each norm/constraint/invariant of a program up to this size
+
+
+@dataclass
+class Explanation:
+    question: str
+    agent: str
+    holds: bool  # the atom is derived / the action is available / the agent is feasible
+    reasons: list[dict[str, Any]] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"question": self.question, "agent": self.agent, "holds": self.holds, "reasons": self.reasons}
+
+    def text(self) -> str:
+        lines = [f"{self.question} (agent {self.agent}): {'yes' if self.holds else 'no'}"]
+        lines.extend(f"  - {reason['text']}" for reason in self.reasons)
+        return "\n".join(lines)
+
+
+def _ground_term(text: str, what: str):
+    from engine.facts import read_term
+
+    symbol = read_term(text.strip(), what)
+    if symbol is None or symbol.type.name != "Function" or not symbol.arguments:
+        raise RequestError(f"{what}: {text.strip()!r} is not a ground action such as fire_at_drone(b1,r1)")
+    return symbol
+
+
+def _status(text: str) -> tuple[str, Any]:
+    op, _, rest = text.strip().partition(" ")
+    if op not in ("F", "P", "O", "Do"):
+        raise RequestError(f"--why: a status atom starts with F, P, O or Do, e.g. \"F fire_at_drone(b1,r1)\", "
+                           f"not {text.strip()!r}")
+    return op, _ground_term(rest, "--why")
+
+
+def _cite(entry: dict[str, Any]) -> str:
+    title = f' "{entry["title"]}"' if entry.get("title") else ""
+    where = f" at {entry['file']}:{entry['line']}" if entry.get("file") else ""
+    binding = ", ".join(f"{k}={v}" for k, v in entry.get("bindings", {}).items())
+    via = f" (via {entry['via']})" if entry.get("via") else ""
+    return f"{entry['rule']}{title}{where}" + (f" with {binding}" if binding else "") + via
+
+
+# ---------------------------------------------------------------- why
+
+
+def why(program, state, atom_text: str, joint: bool = False) -> Explanation:
+    op, action = _status(atom_text)
+    atom = f"{op} {action}"
+    agent = "joint" if joint else str(action.arguments[0])
+    result = _lss(program, state, agent, joint)
+    if not result.feasible and result.lss is None:
+        return Explanation(f"why {atom}", agent, False, [{"kind": "infeasible", "text": result.reason}])
+    if atom not in (result.lss or []):
+        return Explanation(f"why {atom}", agent, False, [
+            {"kind": "not-derived", "text": f"{atom} is not in the least status set: no norm derives it"
+             + ("" if op != "Do" else " (a Do outside the LSS is a choice of some feasible status sets)")}])
+    entries = (result.provenance or {}).get(atom, [])
+    reasons = [dict(entry, kind="rule", text=_cite(entry)) for entry in entries]
+    return Explanation(f"why {atom}", agent, True, reasons or [{"kind": "closure", "text": "the closure"}])
+
+
+def _lss(program, state, agent: str, joint: bool):
+    answer = program.solve(state, mode="lss", agents=None if joint else [agent], joint=joint, explain=True)
+    return answer.agents["joint"] if joint else answer[agent]
+
+
+# ---------------------------------------------------------------- why not
+
+
+def why_not(program, state, action_text: str, joint: bool = False) -> Explanation:
+    action = _ground_term(action_text, "--why-not")
+    agent = "joint" if joint else str(action.arguments[0])
+    question = f"why not {action}"
+    declared = program.table.actions.get((action.name, len(action.arguments)))
+    if declared is None:
+        raise RequestError(f"--why-not: {action.name}/{len(action.arguments)} is not a declared action")
+    reasons = _precondition_reasons(program, state, declared, action)
+    if reasons and reasons[0]["kind"] == "not-an-action":
+        return Explanation(question, agent, False, reasons)
+    result = program.solve(state, mode="cas", agents=None if joint else [agent], joint=joint, explain=True)
+    group = result.agents["joint"] if joint else result[agent]
+    if group.feasible and any(str(action) in cas for cas in group.cas):
+        return Explanation(question, agent, True, [{"kind": "available", "text": f"{action} is in a CAS: "
+                                                    + "{" + ", ".join(next(c for c in group.cas if str(action) in c))
+                                                    + "}"}])
+    if not group.feasible:
+        reasons.append({"kind": "infeasible", "text": f"the agent has no feasible status set: {group.reason}"})
+        return Explanation(question, agent, False, reasons)
+    forbidden = f"F {action}"
+    for entry in (group.provenance or {}).get(forbidden, []):
+        reasons.append(dict(entry, kind="forbidden", text=f"forbidden by {_cite(entry)}"))
+    if not reasons:
+        reasons.extend(_violation_reasons(program, state, group, action, agent, joint))
+    return Explanation(question, agent, False, reasons)
+
+
+def _violation_reasons(program, state, group, action, agent: str, joint: bool) -> list[dict[str, Any]]:
+    """What fails when the action is added to the least status set (Definition 4.1)."""
+    wanted = sorted(set(group.lss or []) | {f"P {action}", f"Do {action}"})
+    check = program.check(state, wanted, agent=None if joint else agent, joint=joint)
+    found = [{"kind": "condition", "condition": v.condition, "rule": v.source, "text": v.message}
+             for v in check.violations]
+    return found or [{"kind": "choice", "text": "its status set is feasible, but every extension to a CAS with it "
+                      "violates an action constraint or an invariant together with other actions"}]
+
+
+def _precondition_reasons(program, state, declared: ast.Action, action) -> list[dict[str, Any]]:
+    """The first ``for`` and ``requires`` condition that fails for this action instance."""
+    binding = _head_binding(declared.head, action)
+    if binding is None:
+        return [{"kind": "not-an-action", "text": f"{action} does not match the declaration of {declared.head.name}"}]
+    for kind, literals in (("not-an-action", declared.domain), ("precondition", declared.requires)):
+        failed = _first_failing(program, state, literals, binding)
+        if failed is not None:
+            literal, reason = failed
+            clause = "for" if kind == "not-an-action" else "requires"
+            where = f"{literal.span.filename}:{literal.span.line}" if literal.span else "?"
+            lead = (f"{action} is not an action in this state" if kind == "not-an-action"
+                    else f"its precondition fails")
+            return [{"kind": kind, "condition": _literal_text(literal, binding), "file": where,
+                     "text": f"{lead}: `{clause} {_literal_text(literal, binding)}` ({where}) {reason}"}]
+    return []
+
+
+def _head_binding(head: ast.Atom, action) -> dict[str, str] | None:
+    binding: dict[str, str] = {}
+    for term, value in zip(head.args, action.arguments):
+        if isinstance(term, ast.Var):
+            if binding.setdefault(term.name, str(value)) != str(value):
+                return None
+        elif isinstance(term, ast.Const) and term.name != str(value):
+            return None
+    return binding
+
+
+def _first_failing(program, state, literals, binding: dict[str, str]):
+    """(literal, why) of the first literal whose prefix of conditions has no solution, or None.
+    Positive conditions are tried first, in order, then the others (their variables are bound
+    by then, as the checker's safety rule guarantees)."""
+    ordered = [lit for lit in literals if isinstance(lit, ast.StateLiteral) and not lit.negated]
+    ordered += [lit for lit in literals if lit not in ordered]
+    for index, literal in enumerate(ordered):
+        if _solutions(program, state, ordered[:index + 1], binding):
+            continue
+        free = sorted({v.name for v in ast.literal_vars(literal)} - set(binding))
+        witnesses = _solutions(program, state, ordered[:index], binding, free) if free else []
+        return literal, _why_failing(literal, {**binding, **(witnesses[0] if witnesses else {})})
+    return None
+
+
+def _why_failing(literal, binding: dict[str, str]) -> str:
+    text = _literal_text(literal, binding)
+    if isinstance(literal, ast.StateLiteral) and not literal.negated:
+        ground = not any(v.name not in binding for arg in literal.atom.args for v in ast.term_vars(arg))
+        return f"is false: the state lacks {text}" if ground else f"is false: no fact matches {text}"
+    if isinstance(literal, ast.StateLiteral):
+        return f"is false: the state holds {text[4:]}"
+    return "is false in this state"
+
+
+def _solutions(program, state, literals, binding: dict[str, str], shown: list[str] = ()) -> list[dict[str, str]]:
+    """The bindings of ``shown`` that satisfy ``literals`` in ``state`` and the program's
+    definitions ([{}] when some binding does and nothing is shown; [] when none does)."""
+    import clingo
+
+    from engine.compiler import Compiler
+    from engine.facts import state_to_text
+
+    compiler = Compiler(program.normfile, program.table)
+    rules = [_define_rule(compiler, item) for item in program.normfile.of_type(ast.Define)]
+    fixed = [f"{name}={value}" for name, value in binding.items()]
+    body = ", ".join(fixed + [compiler.literal(lit, None, None) for lit in literals]) or "#true"
+    head = f"__wn_ok(({','.join(shown)},))" if shown else "__wn_ok"
+    control = clingo.Control(["--warn=none"])
+    try:
+        control.add("base", [], "\n".join([state_to_text(state), *rules, f"{head} :- {body}.",
+                                           f"#show __wn_ok/{1 if shown else 0}."]))
+        control.ground([("base", [])], context=compiler.out.context())
+    except RuntimeError:  # a condition clingo cannot ground alone here: no detail, not a failure
+        return [{}]
+    found: list[dict[str, str]] = []
+
+    def read(model) -> None:
+        for symbol in sorted(model.symbols(shown=True)):
+            values = symbol.arguments[0].arguments if shown else []
+            found.append(dict(zip(shown, map(str, values))))
+    control.solve(on_model=read)
+    return found
+
+
+def _define_rule(compiler, item: ast.Define) -> str:
+    head = compiler.atom(item.head)
+    body = compiler.state_body(item.body)
+    return f"{head} :- {body}." if body else f"{head}."
+
+
+def _literal_text(literal, binding: dict[str, str]) -> str:
+    def term(t) -> str:
+        if isinstance(t, ast.Var):
+            return binding.get(t.name, t.name)
+        if isinstance(t, ast.Anon):
+            return "_"
+        if isinstance(t, ast.Const):
+            return t.name
+        if isinstance(t, ast.Num):
+            return str(t.value)
+        if isinstance(t, ast.Str):
+            return t.value
+        if isinstance(t, ast.Func):
+            return f"{t.name}({', '.join(term(a) for a in t.args)})"
+        if isinstance(t, ast.BinOp):
+            return f"{term(t.left)} {t.op} {term(t.right)}"
+        return f"-{term(t.operand)}"
+
+    if isinstance(literal, ast.Comparison):
+        return f"{term(literal.left)} {literal.op} {term(literal.right)}"
+    atom = literal.atom
+    text = atom.name + (f"({', '.join(term(a) for a in atom.args)})" if atom.args else "")
+    return ("not " if getattr(literal, "negated", False) else "") + text
+
+
+# ---------------------------------------------------------------- why infeasible
+
+
+def why_infeasible(program, state, agent: str, joint: bool = False) -> Explanation:
+    from engine.program import Program
+
+    agent = "joint" if joint else agent
+    question = "why infeasible"
+    if _feasible(program, state, agent, joint):
+        return Explanation(question, agent, True, [{"kind": "feasible", "text": "the agent is feasible"}])
+    kinds = (ast.Norm, ast.Constraint, ast.Invariant)
+    items = [item for item in program.normfile.items if isinstance(item, kinds)]
+    if len(items) > MAX_ITEMS_TRIED:
+        raise RequestError(f"--why-infeasible tries each of at most {MAX_ITEMS_TRIED} norms, constraints and "
+                           f"invariants; this program has {len(items)}")
+    kept = list(items)
+    for item in items:
+        trial = [i for i in kept if i is not item]
+        if not _feasible(_without(program, Program, set(map(id, trial)), kinds), state, agent, joint):
+            kept = trial
+    reasons = [{"kind": "clash", "rules": [i.name for i in kept],
+                "text": "a minimal clashing set (leaving out any one of them makes the agent feasible): "
+                + "; ".join(_item_text(i) for i in kept)}]
+    reasons.extend(_state_repairs(program, state, agent, joint))
+    return Explanation(question, agent, False, reasons)
+
+
+def _feasible(program, state, agent: str, joint: bool) -> bool:
+    """Has the agent a feasible status set? (one CAS is enough to know)"""
+    answer = program.solve(state, mode="cas", agents=None if joint else [agent], joint=joint, limit=1)
+    return answer.agents["joint" if joint else agent].feasible
+
+
+def _without(program, program_class, keep: set[int], kinds) -> Any:
+    items = tuple(i for i in program.normfile.items if not isinstance(i, kinds) or id(i) in keep)
+    trimmed = program_class(replace(program.normfile, items=items), program.table, program.origin)
+    trimmed.limits = program.limits
+    return trimmed
+
+
+def _item_text(item) -> str:
+    kind = type(item).__name__.lower()
+    title = f' "{item.title}"' if item.title else ""
+    where = f" at {item.span.filename}:{item.span.line}" if item.span else ""
+    return f"{kind} {item.name}{title}{where}"
+
+
+def _state_repairs(program, state, agent: str, joint: bool) -> list[dict[str, Any]]:
+    """Single facts whose removal from the state makes the agent feasible (the smallest changes
+    of the kind "this fact should not hold"), the agent keeping an action."""
+    from engine.facts import read_facts, state_to_text
+
+    facts = [f"{symbol}." for symbol in read_facts(state_to_text(state))]
+    if len(facts) > MAX_STATE_FACTS_TRIED:
+        return [{"kind": "repair", "text": f"state repairs not searched: more than {MAX_STATE_FACTS_TRIED} facts"}]
+    found = []
+    for fact in facts:
+        rest = "\n".join(f for f in facts if f != fact)
+        # every group with an action: a fact without which the agent has none repairs nothing
+        answer = program.solve(rest, mode="cas", joint=joint, limit=1)
+        result = answer.agents.get("joint" if joint else agent)
+        if result is not None and result.feasible:
+            found.append(fact[:-1])
+    if not found:
+        return [{"kind": "repair", "text": "no single fact's removal makes the agent feasible"}]
+    return [{"kind": "repair", "facts": found, "text": "without any one of these facts the agent is feasible: "
+             + ", ".join(found)}]
