@@ -124,6 +124,43 @@ def cmd_norms_test(args) -> int:
     return EXIT_OK if all(o.passed for o in outcomes) else 1
 
 
+def cmd_norms_fmt(args) -> int:
+    """Rewrite each file in the canonical layout (atomically); --check: exit 1 if one would change."""
+    from engine.fmt import format_text
+
+    changed = []
+    for name in args.files:
+        path = Path(name)
+        if path.suffix != ".norms":
+            raise UsageError(f"not a norm file: {name} (norm files end in `.norms`)")
+        with bounds.file_bound(_limits(args).max_file_bytes):
+            bounds.check_rule_file_size(path)  # before reading: formatting parses the whole file
+        text = read_text_file(path, "norm file", UsageError)
+        formatted = format_text(text, name)
+        if formatted == text:
+            continue
+        changed.append(name)
+        if not args.check:
+            _write_atomically(path, formatted)
+    for name in changed:
+        print(f"{'would reformat' if args.check else 'reformatted'} {name}")
+    return 1 if changed and args.check else EXIT_OK
+
+
+def _write_atomically(path: Path, text: str) -> None:
+    """Write next to the file and rename over it: a crash leaves the old file or the new one."""
+    import tempfile
+
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(handle, "w", encoding="utf-8") as out:
+            out.write(text)
+        os.replace(temporary, path)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
 def _param_value(name: str, value: str) -> Fraction:
     try:
         return Fraction(value)
@@ -276,6 +313,12 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     test.add_argument("paths", nargs="+", metavar="PATH", help="a .test file or a folder searched for them")
     test.add_argument("--format", choices=["text", "json"], default="text")
     test.set_defaults(run=cmd_norms_test)
+    fmt = norms_sub.add_parser("fmt", help="rewrite norm files in the canonical layout (comments kept)")
+    fmt.add_argument("files", nargs="+", metavar="FILE", help="norm files (.norms); includes are not followed")
+    fmt.add_argument("--check", action="store_true", help="change nothing; exit 1 if a file would be reformatted")
+    fmt.add_argument("--max-file-bytes", type=_positive, metavar="BYTES",
+                     help=f"refuse a file above this size (default {bounds.DEFAULT_MAX_FILE_BYTES:,})")
+    fmt.set_defaults(run=cmd_norms_fmt)
     comp = norms_sub.add_parser("compile", help="print the generated ASP program")
     _file_args(comp)
     comp.add_argument("--joint", action="store_true", help="compile for joint (all agents at once) reasoning")

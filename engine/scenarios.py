@@ -109,7 +109,9 @@ _EXPECT_POSS = re.compile(rf"expect\s+{_AGENT}\s+poss\s+(.+?)\s*$")
 
 def read_test_file(path: Path) -> TestFile:
     from engine.facts import read_text_file
+    from engine.limits import check_rule_file_size
 
+    check_rule_file_size(path)  # a test file is bounded like a rule file (--max-file-bytes' default)
     text = read_text_file(path, "test file", ScenarioError)
     rules = [path.with_suffix(".norms")]
     scenarios: list[Scenario] = []
