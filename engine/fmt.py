@@ -27,7 +27,8 @@ from engine.language import ast
 WIDTH = 100
 INDENT = "    "
 CONTINUE = "        "
-_ITEM_START = re.compile(r"(?m)^[ \t]*(include|param|define|action|norm|invariant|constraint|objective|fact)\b")
+ITEM_START = re.compile(r"(?m)^[ \t]*(include|param|define|action|closed(?=\s+action\b)|norm|invariant|constraint|objective|fact)\b"
+    r"(?![ \t]*[(,.)])")  # a keyword, not a predicate of that name at a line's start
 STATUS_WORDS = {"F": "forbidden", "P": "permitted", "O": "obligatory", "Do": "do"}
 DEONTIC_WORDS = {"F": "forbid", "P": "permit", "O": "oblige", "Do": "do"}
 PRECEDENCE = {"+": 1, "-": 1, "*": 2, "/": 2, "\\": 2}
@@ -39,7 +40,7 @@ def format_text(text: str, filename: str = "<string>") -> str:
 
     parse_text(text, filename)  # every syntax error first, as `norms check` reports it
     pieces: list[str] = []
-    starts = [m.start(1) for m in _ITEM_START.finditer(text)]
+    starts = [m.start(1) for m in ITEM_START.finditer(text)]
     pieces.append(_between(text[:starts[0]] if starts else text, first=True))
     for index, begin in enumerate(starts):
         end = starts[index + 1] if index + 1 < len(starts) else len(text)
@@ -160,7 +161,7 @@ def _action(item: ast.Action) -> str:
         if group.when:
             parts.append("when " + literals(group.when))
         clauses.append(("", (" ".join(parts),)))
-    return _clauses(f"action {atom(item.head)}", clauses)
+    return _clauses(f"{'closed ' if item.closed else ''}action {atom(item.head)}", clauses)
 
 
 def _clauses(head: str, clauses: list[tuple[str, tuple]]) -> str:
@@ -177,7 +178,10 @@ def _header(kind: str, name: str, title: str | None) -> str:
 
 def _norm(item: ast.Norm) -> str:
     body = f"{DEONTIC_WORDS[item.op]} {atom(item.action)}" + (f" when {literals(item.body)}" if item.body else "")
-    return _headed(_header("norm", item.name, item.title), body)
+    header = _header("norm", item.name, item.title)
+    if item.overrides:
+        header = header[:-1] + f" overrides {', '.join(item.overrides)}:"
+    return _headed(header, body)
 
 
 def _headed(header: str, body: str) -> str:

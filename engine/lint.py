@@ -41,14 +41,12 @@ from pathlib import Path
 from typing import Iterable, Iterator
 
 from engine.diagnostics import NormError, NormSemanticError, NormSyntaxError, Span, render
-from engine.language import ast
+from engine.fmt import ITEM_START
+from engine.language import ast, parser
 from engine.language.checks import SymbolTable, check
 
-KEYWORDS = frozenset({
-    "include", "param", "define", "action", "norm", "invariant", "constraint", "objective", "fact",
-    "forbid", "permit", "oblige", "do", "when", "for", "requires", "adds", "deletes", "never", "not",
-    "forbidden", "permitted", "obligatory", "done", "maximize", "minimize", "sum", "count"})
-ITEM_START = re.compile(r"(?m)^[ \t]*(include|param|define|action|norm|invariant|constraint|objective|fact)\b")
+# Names that read as keywords: the grammar's, and the status words of rule bodies.
+KEYWORDS = frozenset(parser.KEYWORDS) | {"forbidden", "permitted", "obligatory", "done"}
 IGNORE = re.compile(r"#\s*lint:\s*ignore\s+([\w, -]+)")
 MAX_CHECK_ROUNDS = 200  # the checker re-runs once per refused item; a file has at most this many errors
 SEVERITY_ORDER = {"error": 0, "warning": 1, "note": 2}
@@ -143,13 +141,15 @@ def _static_findings(normfile: ast.NormFile, params) -> tuple[list[Finding], Sym
     """The checker's errors, all of them: after each, the item holding it is left out."""
     from engine.compiler import check_numbers
 
+    from engine.exceptions import compile_exceptions
+
     findings: list[Finding] = []
     items = list(normfile.items)
     for _ in range(MAX_CHECK_ROUNDS):
         current = ast.NormFile(tuple(items), normfile.sources)
         try:
-            table = check(current, params)
-            check_numbers(current, table)
+            table = check(compile_exceptions(current), params)
+            check_numbers(compile_exceptions(current), table)
             return findings, table
         except NormSemanticError as err:
             findings.append(Finding("check", "error", err.message, err.span, err.hint))
@@ -385,30 +385,37 @@ def _read_statuses(normfile: ast.NormFile) -> set[tuple[str, str]]:
             if isinstance(lit, ast.StatusLiteral)}
 
 
+def _overriding(first: ast.Norm, second: ast.Norm) -> bool:
+    """One is an exception to the other: where the exception holds, the other does not fire."""
+    return first.name in second.overrides or second.name in first.overrides
+
+
 def _permissions(normfile: ast.NormFile, table: SymbolTable) -> Iterator[Finding]:
     read = _read_statuses(normfile)
+    closed = {a.head.signature for a in normfile.of_type(ast.Action) if a.closed}
     for signature, norms in _norms_by_action(normfile).items():
         forbids = [n for n in norms if n.op == "F"]
         for permit in (n for n in norms if n.op == "P"):
-            if not forbids and ("P", signature[0]) not in read:
+            if not forbids and ("P", signature[0]) not in read and signature not in closed:
                 yield Finding("permit-no-effect", "warning",
                               f"norm '{permit.name}' permits {signature[0]}, which nothing forbids: it has no effect",
                               permit.span, "whatever no norm forbids is permitted (Definition 4.1); to allow "
                               "the action only under these conditions, forbid it under the others")
             for forbid in forbids:
-                if _can_both_fire(permit, forbid):
+                if not _overriding(permit, forbid) and _can_both_fire(permit, forbid):
                     yield Finding("permit-vs-forbid", "warning",
                                   f"norms '{permit.name}' (permit) and '{forbid.name}' (forbid) can both fire on "
                                   f"{signature[0]}: the agent is then infeasible", permit.span,
-                                  "a permission is no exception to a prohibition; add the permission's "
-                                  f"conditions negated to '{forbid.name}' instead")
+                                  f"a permission is no exception to a prohibition; write `norm {permit.name} overrides "
+                                  f"{forbid.name}: ...` if it is an exception, or negate its conditions in "
+                                  f"'{forbid.name}'")
 
 
 def _obligation_conflicts(normfile: ast.NormFile, table: SymbolTable) -> Iterator[Finding]:
     for signature, norms in _norms_by_action(normfile).items():
         for must in (n for n in norms if n.op in ("O", "Do")):
             for forbid in (n for n in norms if n.op == "F"):
-                if _can_both_fire(must, forbid):
+                if not _overriding(must, forbid) and _can_both_fire(must, forbid):
                     word = "obliges" if must.op == "O" else "does"
                     yield Finding("obligation-conflict", "warning",
                                   f"norm '{must.name}' {word} and '{forbid.name}' forbids {signature[0]}; both can "

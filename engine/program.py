@@ -26,6 +26,7 @@ from engine.compiler import (
 )
 from engine.diagnostics import (DEFAULT_MAX_FRONT, DEFAULT_MAX_STATUS_SETS, LimitExceeded, OutsideFragment,
                                 RequestError, SolveLimitError, StatusSetError, UnknownAgentError)
+from engine.exceptions import compile_exceptions
 from engine.facts import State, read_term, state_to_text
 from engine.limits import Budget, Limits, check_rule_text_size, file_bound
 from engine.ground import (
@@ -794,6 +795,7 @@ def load(source: str | Path, params: Mapping[str, Any] | None = None,
             origin = "<string>"
     if only is not None:
         normfile = _only_norms(normfile, only)
+    normfile = compile_exceptions(normfile)  # `overrides` and closed actions as plain items
     table = check(normfile, overrides)
     check_numbers(normfile, table)
     program = Program(normfile, table, origin)

@@ -75,6 +75,11 @@ def test_several_items_on_one_line_and_files_without_items():
     assert same_tree("# only a comment\n") == "# only a comment\n" and same_tree("") == ""
 
 
+def test_a_predicate_named_like_a_keyword_at_a_line_start():
+    text = "action a(X) for p(X).\nnorm n: forbid a(X) when p(X),\n    fact(X), closed(X),\n    norm(X).\n"
+    assert same_tree(text) == "action a(X) for p(X).\nnorm n:\n    forbid a(X) when p(X), fact(X), closed(X), norm(X).\n"
+
+
 def test_long_conditions_wrap_at_commas():
     body = ", ".join(f"condition_number_{i}(X)" for i in range(8))
     formatted = same_tree(f"action a(X) for p(X).\nnorm n: forbid a(X) when {body}.\n")

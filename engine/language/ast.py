@@ -176,6 +176,7 @@ class Action:
     requires: tuple[Literal, ...] = ()
     effects: tuple[EffectGroup, ...] = ()
     span: Span | None = field(default=None, compare=False)
+    closed: bool = False  # `closed action ...`: forbidden wherever no norm permits or obliges it
 
 
 @dataclass(frozen=True)
@@ -186,6 +187,9 @@ class Norm:
     action: Atom
     body: tuple[Literal, ...] = ()
     span: Span | None = field(default=None, compare=False)
+    # `norm n2 overrides n1, n3: ...`: where n2's conditions hold for an action, n1 and n3 do not
+    # fire on it (engine.exceptions compiles this away, docs/semantics.md "Exceptions")
+    overrides: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)

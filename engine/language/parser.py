@@ -296,11 +296,11 @@ def _misspelt_keyword(err: UnexpectedInput) -> tuple[str, str] | None:
     return (str(err.token), close[0]) if close else None
 
 
-# Token names of the keywords -> their text (Lark names an anonymous "norm" token NORM).
-_KEYWORD_TEXT = {word.upper(): word for word in (
-    "include", "param", "define", "action", "norm", "invariant", "constraint", "objective", "fact",
-    "forbid", "permit", "oblige", "do", "when", "for", "requires", "adds", "deletes", "never", "not",
-    "maximize", "minimize", "sum", "count")}
+# The keywords of the grammar; Lark names an anonymous "norm" token NORM.
+KEYWORDS = ("include", "param", "define", "action", "norm", "invariant", "constraint", "objective", "fact",
+            "closed", "overrides", "forbid", "permit", "oblige", "do", "when", "for", "requires", "adds",
+            "deletes", "never", "not", "maximize", "minimize", "sum", "count")
+_KEYWORD_TEXT = {word.upper(): word for word in KEYWORDS}
 _KEYWORD_TEXT.update({"SENSE": "maximize", "AGGREGATE": "sum"})
 
 
@@ -311,7 +311,7 @@ def _known_mistake(err: UnexpectedInput) -> tuple[str, str] | None:
         return None
 
 
-_ITEM_START = re.compile(r"(?m)^\s*(include|param|define|action|norm|invariant|constraint|objective|fact)\b")
+_ITEM_START = re.compile(r"(?m)^\s*(include|param|define|action|closed|norm|invariant|constraint|objective|fact)\b")
 
 
 def _known_mistake_in_item(err: UnexpectedInput, text: str) -> tuple[str, str] | None:
@@ -429,6 +429,8 @@ class _Builder(Transformer):
         return ast.Define(head, tuple(body), self._s(meta))
 
     def action(self, meta, children):
+        closed = isinstance(children[0], Token) and children[0].type == "CLOSED"
+        children = children[1:] if closed else children
         head, domain, requires, effects = children[0], (), (), []
         for child in children[1:]:
             if isinstance(child, tuple) and child and child[0] == "for":
@@ -437,7 +439,7 @@ class _Builder(Transformer):
                 requires = child[1]
             else:
                 effects.append(child)
-        return ast.Action(head, tuple(domain), tuple(requires), tuple(effects), self._s(meta))
+        return ast.Action(head, tuple(domain), tuple(requires), tuple(effects), self._s(meta), closed)
 
     def for_clause(self, meta, children):
         return ("for", tuple(children[0]))
@@ -470,9 +472,13 @@ class _Builder(Transformer):
     def norm(self, meta, children):
         name, rest = str(children[0]), list(children[1:])
         title = rest.pop(0) if rest and isinstance(rest[0], _Title) else None
+        overrides = rest.pop(0).names if rest and isinstance(rest[0], _Overrides) else ()
         op, action = rest[0], rest[1]
         body = tuple(rest[2]) if len(rest) > 2 else ()
-        return ast.Norm(name, title and title.text, op, action, body, self._s(meta))
+        return ast.Norm(name, title and title.text, op, action, body, self._s(meta), overrides)
+
+    def overrides(self, meta, children):
+        return _Overrides(tuple(str(child) for child in children))
 
     def deontic(self, meta, children):
         return DEONTIC_OPS[str(children[0])]
@@ -575,6 +581,13 @@ class _Builder(Transformer):
 
     def neg(self, meta, children):
         return ast.Neg(children[0], self._s(meta))
+
+
+class _Overrides:
+    __slots__ = ("names",)
+
+    def __init__(self, names: tuple[str, ...]) -> None:
+        self.names = names
 
 
 class _Title:
