@@ -161,6 +161,30 @@ def _write_atomically(path: Path, text: str) -> None:
         raise
 
 
+def cmd_norms_diff(args) -> int:
+    """Exit 0: no difference in the states searched; 1: differences (listed); 2: bad input."""
+    from engine import semantic_diff
+    from engine.program import load
+
+    old, new = (load(Path(name), include_roots=args.include_root or (), limits=_limits(args))
+                for name in (args.old, args.new))
+    if args.domain is not None:
+        states = semantic_diff.domain_states(args.domain, args.max_states)
+    elif args.states.is_dir():
+        states = semantic_diff.folder_states(args.states, args.max_states)
+    else:
+        raise UsageError(f"--states {args.states}: not a folder")
+    differences, searched = semantic_diff.compare(old, new, states)
+    if args.format == "json":
+        print(json_dumps({"old": args.old, "new": args.new, "states_searched": searched,
+                          "differences": [d.to_dict() for d in differences]}, indent=2))
+    else:
+        for difference in differences:
+            print(difference.text(args.old, args.new))
+        print(f"{len(differences)} difference(s) in {searched} state(s) searched")
+    return 1 if differences else EXIT_OK
+
+
 def _param_value(name: str, value: str) -> Fraction:
     try:
         return Fraction(value)
@@ -319,6 +343,20 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     fmt.add_argument("--max-file-bytes", type=_positive, metavar="BYTES",
                      help=f"refuse a file above this size (default {bounds.DEFAULT_MAX_FILE_BYTES:,})")
     fmt.set_defaults(run=cmd_norms_fmt)
+    diff = norms_sub.add_parser("diff", help="states where two rule sets give the agents different CASs")
+    diff.add_argument("old", metavar="OLD", help="the old norm file (.norms)")
+    diff.add_argument("new", metavar="NEW", help="the new norm file (.norms)")
+    where = diff.add_mutually_exclusive_group(required=True)
+    where.add_argument("--domain", type=Path, metavar="FILE",
+                       help="candidate facts (.lp/.json): every subset is a state, smallest first")
+    where.add_argument("--states", type=Path, metavar="DIR", help="a folder of states (.lp/.json)")
+    diff.add_argument("--max-states", type=_positive, default=512, metavar="N",
+                      help="search at most N states (default %(default)s)")
+    diff.add_argument("--include-root", action="append", metavar="DIR", help="as for `norms check`")
+    diff.add_argument("--max-file-bytes", type=_positive, metavar="BYTES", help="as for `norms check`")
+    diff.add_argument("--time-limit", type=_time_limit, metavar="SECONDS", help="per solve, as for `solve`")
+    diff.add_argument("--format", choices=["text", "json"], default="text")
+    diff.set_defaults(run=cmd_norms_diff)
     comp = norms_sub.add_parser("compile", help="print the generated ASP program")
     _file_args(comp)
     comp.add_argument("--joint", action="store_true", help="compile for joint (all agents at once) reasoning")
