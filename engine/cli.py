@@ -62,7 +62,16 @@ def _load(args) -> Program:
     from engine.program import load  # the parser and compiler, only for commands that read a file
 
     return load(Path(args.file), params=parse_params(getattr(args, "param", None)),
-                include_roots=getattr(args, "include_root", None) or (), limits=_limits(args))
+                include_roots=getattr(args, "include_root", None) or (), limits=_limits(args),
+                valid_on=_valid_on(args))
+
+
+def _valid_on(args):
+    """The --valid-on date of the command, if it has one."""
+    from engine.metadata import parse_day
+
+    text = getattr(args, "valid_on", None)
+    return None if text is None else parse_day(text)
 
 
 def _limits(args) -> bounds.Limits:
@@ -97,7 +106,7 @@ def cmd_norms_lint(args) -> int:
 
     params = {name: _param_value(name, value) for name, value in parse_params(args.param).items()}
     with bounds.file_bound(_limits(args).max_file_bytes):
-        result = lint_file(Path(args.file), params, args.include_root or ())
+        result = lint_file(Path(args.file), params, args.include_root or (), _valid_on(args))
     counted = [f for f in result.findings if f.severity != "note"]
     if args.format == "json":
         print(json_dumps({"file": args.file, "ok": not counted, "refused": result.refused,
@@ -452,6 +461,8 @@ def _file_args(parser: argparse.ArgumentParser) -> None:
                         help="a folder includes may also resolve in (repeatable; default: the file's folder tree)")
     parser.add_argument("--max-file-bytes", type=_positive, metavar="BYTES",
                         help=f"refuse a rule file or include above this size (default {bounds.DEFAULT_MAX_FILE_BYTES:,})")
+    parser.add_argument("--valid-on", metavar="YYYY-MM-DD",
+                        help="keep only the norms in force on this date (their valid_from / valid_to)")
 
 
 def _positive(text: str) -> int:

@@ -57,12 +57,21 @@ def _status(text: str) -> tuple[str, Any]:
     return op, _ground_term(rest, "--why")
 
 
+def _with_metadata(program, entries: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The provenance entries with their norms' metadata (article, jurisdiction, validity)."""
+    from engine.metadata import describe
+
+    norms = {n.name: n for n in program.normfile.of_type(ast.Norm)}
+    return [dict(entry, metadata=dict(norms[entry["rule"]].metadata) if entry["rule"] in norms else {},
+                 cited=describe(norms.get(entry["rule"]))) for entry in entries]
+
+
 def _cite(entry: dict[str, Any]) -> str:
     title = f' "{entry["title"]}"' if entry.get("title") else ""
     where = f" at {entry['file']}:{entry['line']}" if entry.get("file") else ""
     binding = ", ".join(f"{k}={v}" for k, v in entry.get("bindings", {}).items())
     via = f" (via {entry['via']})" if entry.get("via") else ""
-    return f"{entry['rule']}{title}{where}" + (f" with {binding}" if binding else "") + via
+    return f"{entry['rule']}{title}{entry.get('cited', '')}{where}" + (f" with {binding}" if binding else "") + via
 
 
 # ---------------------------------------------------------------- why
@@ -79,7 +88,7 @@ def why(program, state, atom_text: str, joint: bool = False) -> Explanation:
         return Explanation(f"why {atom}", agent, False, [
             {"kind": "not-derived", "text": f"{atom} is not in the least status set: no norm derives it"
              + ("" if op != "Do" else " (a Do outside the LSS is a choice of some feasible status sets)")}])
-    entries = (result.provenance or {}).get(atom, [])
+    entries = _with_metadata(program, (result.provenance or {}).get(atom, []))
     reasons = [dict(entry, kind="rule", text=_cite(entry)) for entry in entries]
     return Explanation(f"why {atom}", agent, True, reasons or [{"kind": "closure", "text": "the closure"}])
 
@@ -112,7 +121,7 @@ def why_not(program, state, action_text: str, joint: bool = False) -> Explanatio
         reasons.append({"kind": "infeasible", "text": f"the agent has no feasible status set: {group.reason}"})
         return Explanation(question, agent, False, reasons)
     forbidden = f"F {action}"
-    for entry in (group.provenance or {}).get(forbidden, []):
+    for entry in _with_metadata(program, (group.provenance or {}).get(forbidden, [])):
         reasons.append(dict(entry, kind="forbidden", text=f"forbidden by {_cite(entry)}"))
     if not reasons:
         reasons.extend(_violation_reasons(program, state, group, action, agent, joint))

@@ -179,6 +179,8 @@ def _header(kind: str, name: str, title: str | None) -> str:
 def _norm(item: ast.Norm) -> str:
     body = f"{DEONTIC_WORDS[item.op]} {atom(item.action)}" + (f" when {literals(item.body)}" if item.body else "")
     header = _header("norm", item.name, item.title)
+    if item.metadata:
+        header = header[:-1] + " with " + ", ".join(f"{key} {_quote(value)}" for key, value in item.metadata) + ":"
     if item.overrides:
         header = header[:-1] + f" overrides {', '.join(item.overrides)}:"
     return _headed(header, body)

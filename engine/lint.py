@@ -14,6 +14,7 @@ unknown-predicate    error    a body predicate that no fact declaration, definit
 unused-variable      warning  a named variable written once (write ``_``)
 unused-param         warning  a param no rule reads
 never-fires          warning  a norm whose body cannot hold (``p(X), not p(X)``, ``1 > 2``)
+never-valid          warning  a norm whose ``valid_to`` is before its ``valid_from``
 permit-no-effect     warning  ``permit`` on an action that nothing forbids and no rule reads
 permit-vs-forbid     warning  ``permit`` and ``forbid`` of one action that can both fire (the
                               agent is then infeasible: a permission is no exception)
@@ -79,7 +80,7 @@ class LintResult:
 
 
 def lint_file(path: str | Path, params: dict[str, Fraction] | None = None,
-              include_roots: Iterable[str | Path] = ()) -> LintResult:
+              include_roots: Iterable[str | Path] = (), valid_on=None) -> LintResult:
     """Every finding of one rule file (and its includes). Unreadable files raise NormError."""
     from engine.language.parser import parse_file
 
@@ -90,10 +91,13 @@ def lint_file(path: str | Path, params: dict[str, Fraction] | None = None,
         if err.span is None or err.source is None:
             raise
         return LintResult(_syntax_findings(err.source, err.span.filename), {err.span.filename: err.source}, True)
-    return lint_normfile(normfile, params)
+    return lint_normfile(normfile, params, valid_on)
 
 
-def lint_normfile(normfile: ast.NormFile, params: dict[str, Fraction] | None = None) -> LintResult:
+def lint_normfile(normfile: ast.NormFile, params: dict[str, Fraction] | None = None, valid_on=None) -> LintResult:
+    from engine.metadata import valid_on as in_force_on
+
+    normfile = in_force_on(normfile, valid_on)
     findings, table = _static_findings(normfile, params)
     kept = _without_refused(normfile, findings)
     findings.extend(_lint_checks(kept, table))
@@ -197,7 +201,7 @@ def _lint_checks(normfile: ast.NormFile, table: SymbolTable) -> list[Finding]:
         return [Finding("empty-file", "warning", "the rule set is empty", None,
                         "declare actions and norms: `action a(A) for agent(A).`")]
     findings: list[Finding] = []
-    for check_ in (_unknown_predicates, _unused_variables, _unused_params, _never_fires, _permissions,
+    for check_ in (_unknown_predicates, _unused_variables, _unused_params, _never_fires, _never_valid, _permissions,
                    _obligation_conflicts, _cross_agent, _duplicates, _reserved_names):
         findings.extend(check_(normfile, table))
     return findings
@@ -324,6 +328,14 @@ def _never_fires(normfile: ast.NormFile, table: SymbolTable) -> Iterator[Finding
         if reason:
             yield Finding("never-fires", "warning", f"norm '{norm.name}' can never fire: {reason}", norm.span,
                           "remove the contradictory condition")
+
+
+def _never_valid(normfile: ast.NormFile, table: SymbolTable) -> Iterator[Finding]:
+    for norm in normfile.of_type(ast.Norm):
+        start, end = norm.meta("valid_from"), norm.meta("valid_to")
+        if start and end and end < start:  # ISO dates compare as text
+            yield Finding("never-valid", "warning", f"norm '{norm.name}' is valid from {start} to {end}: never",
+                          norm.span, "swap the dates, or remove the norm")
 
 
 def _contradiction(body: tuple[ast.Literal, ...], table: SymbolTable) -> str | None:

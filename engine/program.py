@@ -6,6 +6,7 @@ import functools
 import re
 import time
 from dataclasses import asdict, dataclass, field, replace
+from datetime import date
 from fractions import Fraction
 from functools import cached_property
 from pathlib import Path
@@ -13,7 +14,7 @@ from typing import Any, Iterable, Mapping
 
 import clingo
 
-from engine import solver
+from engine import metadata, solver
 from engine.compiler import (
     CONST_OP,
     JOINT,
@@ -770,7 +771,7 @@ def _single_agent(atoms: list[tuple[str, str]]) -> str:
 
 def load(source: str | Path, params: Mapping[str, Any] | None = None,
          include_roots: Iterable[str | Path] = (), limits: Limits | None = None,
-         only: Iterable[str] | None = None) -> Program:
+         only: Iterable[str] | None = None, valid_on: date | None = None) -> Program:
     """Parse and check a norm file (a path, or the text itself); compile lazily on first use.
 
     A path is read only if it ends in ``.norms``; its includes resolve inside its folder tree
@@ -778,7 +779,8 @@ def load(source: str | Path, params: Mapping[str, Any] | None = None,
     ``limits`` (default :class:`engine.Limits`) bound the size of each rule file read here
     and become the program's bounds for every request (``Program.limits``). ``only`` keeps
     just the norms of these names (from the file and its includes; every other item stays);
-    a name that is no norm of the program is a :class:`engine.RequestError` listing them."""
+    a name that is no norm of the program is a :class:`engine.RequestError` listing them.
+    ``valid_on`` keeps just the norms in force on that date (their ``valid_from``/``valid_to``)."""
     limits = limits if limits is not None else Limits()
     if not isinstance(limits, Limits):
         raise RequestError(f"limits must be an engine.Limits, not {type(limits).__name__}")
@@ -795,7 +797,7 @@ def load(source: str | Path, params: Mapping[str, Any] | None = None,
             origin = "<string>"
     if only is not None:
         normfile = _only_norms(normfile, only)
-    normfile = compile_exceptions(normfile)  # `overrides` and closed actions as plain items
+    normfile = compile_exceptions(metadata.valid_on(normfile, valid_on))  # then as plain items
     table = check(normfile, overrides)
     check_numbers(normfile, table)
     program = Program(normfile, table, origin)

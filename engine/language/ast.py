@@ -190,6 +190,11 @@ class Norm:
     # `norm n2 overrides n1, n3: ...`: where n2's conditions hold for an action, n1 and n3 do not
     # fire on it (engine.exceptions compiles this away, docs/semantics.md "Exceptions")
     overrides: tuple[str, ...] = ()
+    # `with article "...", jurisdiction "...", valid_from "YYYY-MM-DD", valid_to "..."`
+    metadata: tuple[tuple[str, str], ...] = ()
+
+    def meta(self, key: str) -> str | None:
+        return dict(self.metadata).get(key)
 
 
 @dataclass(frozen=True)
@@ -233,6 +238,8 @@ class Objective:
 
 
 FACT_TYPES = ("int", "symbol", "string", "any")
+METADATA_KEYS = ("article", "source", "jurisdiction", "valid_from", "valid_to")
+DATE_KEYS = ("valid_from", "valid_to")
 
 
 @dataclass(frozen=True)

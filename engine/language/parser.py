@@ -298,7 +298,7 @@ def _misspelt_keyword(err: UnexpectedInput) -> tuple[str, str] | None:
 
 # The keywords of the grammar; Lark names an anonymous "norm" token NORM.
 KEYWORDS = ("include", "param", "define", "action", "norm", "invariant", "constraint", "objective", "fact",
-            "closed", "overrides", "forbid", "permit", "oblige", "do", "when", "for", "requires", "adds",
+            "closed", "overrides", "with", "forbid", "permit", "oblige", "do", "when", "for", "requires", "adds",
             "deletes", "never", "not", "maximize", "minimize", "sum", "count")
 _KEYWORD_TEXT = {word.upper(): word for word in KEYWORDS}
 _KEYWORD_TEXT.update({"SENSE": "maximize", "AGGREGATE": "sum"})
@@ -472,10 +472,30 @@ class _Builder(Transformer):
     def norm(self, meta, children):
         name, rest = str(children[0]), list(children[1:])
         title = rest.pop(0) if rest and isinstance(rest[0], _Title) else None
+        metadata = rest.pop(0).pairs if rest and isinstance(rest[0], _Metadata) else ()
         overrides = rest.pop(0).names if rest and isinstance(rest[0], _Overrides) else ()
         op, action = rest[0], rest[1]
         body = tuple(rest[2]) if len(rest) > 2 else ()
-        return ast.Norm(name, title and title.text, op, action, body, self._s(meta), overrides)
+        return ast.Norm(name, title and title.text, op, action, body, self._s(meta), overrides, metadata)
+
+    def metadata(self, meta, children):
+        keys = [key for key, _ in children]
+        repeated = next((key for key in keys if keys.count(key) > 1), None)
+        if repeated:
+            raise NormSemanticError(f"metadata '{repeated}' is given twice", self._s(meta), source=self.text,
+                                    hint="give each of " + ", ".join(ast.METADATA_KEYS) + " at most once")
+        return _Metadata(tuple(children))
+
+    def meta_pair(self, meta, children):
+        key, value = str(children[0]), _unquote(children[1], self.filename, self.text)
+        if key not in ast.METADATA_KEYS:
+            close = difflib.get_close_matches(key, ast.METADATA_KEYS, n=1)
+            raise NormSemanticError(f"unknown metadata '{key}'", self._tok_span(children[0]), source=self.text,
+                                    hint=(f"did you mean '{close[0]}'? " if close else "")
+                                    + "the keys are " + ", ".join(ast.METADATA_KEYS))
+        if key in ast.DATE_KEYS:
+            _iso_date(value, self._tok_span(children[1]), self.text)
+        return key, value
 
     def overrides(self, meta, children):
         return _Overrides(tuple(str(child) for child in children))
@@ -581,6 +601,25 @@ class _Builder(Transformer):
 
     def neg(self, meta, children):
         return ast.Neg(children[0], self._s(meta))
+
+
+def _iso_date(value: str, span: Span, text: str) -> None:
+    from datetime import date
+
+    try:
+        if not re.fullmatch(r"\d{4}-\d{2}-\d{2}", value):
+            raise ValueError(value)
+        date.fromisoformat(value)
+    except ValueError:
+        raise NormSemanticError(f"{value!r} is not a date", span, source=text,
+                                hint="write dates as YYYY-MM-DD, e.g. \"2027-01-01\"") from None
+
+
+class _Metadata:
+    __slots__ = ("pairs",)
+
+    def __init__(self, pairs: tuple[tuple[str, str], ...]) -> None:
+        self.pairs = pairs
 
 
 class _Overrides:
