@@ -107,6 +107,14 @@ def test_each_expectation_can_fail(tmp_path, expectation, words):
     assert not outcome.passed and words in outcome.failures[0] and outcome.failures[0].startswith("line 3:")
 
 
+def test_joint_scenarios_name_the_agent_joint(tmp_path):
+    path = write(tmp_path, "scenario s\n  state agent(a). agent(b). blocked(b).\n  joint\n"
+                           "  expect joint feasible\n  expect some cas of joint contain go(a)\n"
+                           "  expect none cas of joint contain go(b)\n  expect exactly 8 cas of joint\n")
+    (outcome,) = outcomes(path)
+    assert outcome.passed, outcome.to_dict()
+
+
 def test_an_infeasible_agent_fails_cas_expectations_in_words(tmp_path):
     path = write(tmp_path, "scenario s\n  state agent(a). told(a). far(a, 5).\n  expect a available stay(a)\n")
     (outcome,) = outcomes(path)
