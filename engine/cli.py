@@ -325,7 +325,8 @@ def format_check(result: CheckResult) -> str:
 def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     """The ``guardian`` parser. Plugin commands get a stub (their help line only), except the one
     ``argv`` calls, whose consumer module is imported to add its full subparser."""
-    parser = argparse.ArgumentParser(prog="guardian", description=__doc__.splitlines()[0] if __doc__ else None)
+    parser = _Parser(prog="guardian", description=__doc__.splitlines()[0] if __doc__ else None)
+    _Parser.json_errors = _asks_json(argv)
     parser.add_argument("--version", action=_Version, nargs=0, help="show the installed version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
@@ -419,6 +420,22 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     if called not in BUILTIN_COMMANDS:  # reading the entry points costs more than a fast command
         _add_plugins(sub, called)
     return parser
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, whose usage errors under ``--format json`` also print a JSON object on stdout."""
+
+    json_errors = False
+
+    def error(self, message: str):
+        if _Parser.json_errors:
+            print(json_dumps({"error": "bad input", "message": message, "file": None, "line": None, "column": None}))
+        super().error(message)
+
+
+def _asks_json(argv: Sequence[str]) -> bool:
+    words = list(argv)
+    return "--format=json" in words or any(a == "--format" and b == "json" for a, b in zip(words, words[1:]))
 
 
 def _add_plugins(sub: argparse._SubParsersAction, called: str | None) -> None:

@@ -168,3 +168,15 @@ def test_bad_fact_declarations(tmp_path, capsys, text, words):
     path.write_text(text)
     code, _, err = run(capsys, "norms", "check", path)
     assert code == 2 and words in err and err.startswith(f"{path}:")
+
+
+def test_usage_errors_under_format_json_are_json_too(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["norms", "lint", "--format", "json"])
+    out, err = capsys.readouterr()
+    assert exit_.value.code == 2 and json.loads(out)["message"].startswith("the following arguments are required")
+    assert "usage:" in err
+    with pytest.raises(SystemExit):
+        main(["norms", "lint"])
+    out, _ = capsys.readouterr()
+    assert out == ""  # text mode: the usage on stderr only
