@@ -60,7 +60,10 @@ def _close(items: list, action: ast.Action, normfile: ast.NormFile) -> list:
         _state_only(norm, normfile, f"grants the closed-world action {name}")
         defines.append(ast.Define(ast.Atom(permitted, norm.action.args, norm.span),
                                   _with_domain(norm.body, norm.action, action), norm.span))
-    body = (ast.StateLiteral(ast.Atom(permitted, action.head.args), negated=True),) if granting else ()
+    # the domain written out (not left to the action's range): every backend can then evaluate it
+    body = _with_domain((), action.head, action)
+    if granting:
+        body += (ast.StateLiteral(ast.Atom(permitted, action.head.args), negated=True),)
     closing = ast.Norm(f"{name}{CLOSED_SUFFIX}", f"closed-world action: only what a norm permits may be done",
                        "F", action.head, body, action.span)
     at = items.index(action) + 1

@@ -9,6 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import engine
+from engine import OutsideFragment
 from engine.cli import main
 from engine.fmt import format_text
 from engine.language.parser import parse_text
@@ -64,7 +65,15 @@ def test_exceptions_and_closed_actions_match_the_reference(program):
     state = {"agent": [[f"x{i}"] for i in range(len(STATES))]}
     for atom in ATOMS:
         state[atom] = [[f"x{i}"] for i, s in enumerate(STATES) if atom in s]
-    answer = compiled.solve({k: v for k, v in state.items() if v}, mode="lss")
+    state = {k: v for k, v in state.items() if v}
+    answer = compiled.solve(state, mode="lss")
+    # the compiled-away forms are plain rules: every backend answers them alike
+    try:
+        vectorised = compiled.which_cas(state, backend="vectorised")
+    except OutsideFragment:
+        vectorised = None
+    if vectorised is not None:
+        assert vectorised == compiled.which_cas(state), render(closed, norms)
     for index, facts in enumerate(STATES):
         want = expected_lss(closed, norms, facts)
         got = answer[f"x{index}"].lss
