@@ -183,7 +183,12 @@ def cmd_norms_diff(args) -> int:
         states = semantic_diff.folder_states(args.states, args.max_states)
     else:
         raise UsageError(f"--states {args.states}: not a folder")
-    differences, searched = semantic_diff.compare(old, new, states)
+    from engine.explain import progress_line
+
+    show = progress_line("states searched")
+    differences, searched = semantic_diff.compare(old, new, states, progress=lambda n: show(n, args.max_states))
+    if searched and sys.stderr.isatty() and searched < args.max_states:
+        print(file=sys.stderr)  # end the progress line
     if args.format == "json":
         print(json_dumps({"old": args.old, "new": args.new, "states_searched": searched,
                           "differences": [d.to_dict() for d in differences]}, indent=2))
@@ -254,7 +259,8 @@ def cmd_explain(args) -> int:
     else:
         if not args.agent and not args.joint:
             raise UsageError("--why-infeasible needs --agent NAME (or --joint)")
-        result = explain.why_infeasible(program, args.state, args.agent, joint=args.joint)
+        result = explain.why_infeasible(program, args.state, args.agent, joint=args.joint,
+                                        progress=explain.progress_line("trying"))
     print(json_dumps(result.to_dict(), indent=2) if args.format == "json" else result.text())
     return EXIT_OK
 

@@ -14,8 +14,9 @@ infeasible. Every answer cites the rule (name, title, file:line) and the binding
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, Callable
 
 from engine.diagnostics import RequestError
 from engine.language import ast
@@ -256,7 +257,19 @@ def _literal_text(literal, binding: dict[str, str]) -> str:
 # ---------------------------------------------------------------- why infeasible
 
 
-def why_infeasible(program, state, agent: str, joint: bool = False) -> Explanation:
+def progress_line(what: str) -> Callable[[int, int], None]:
+    """A one-line counter on stderr for long searches, when stderr is a terminal (else nothing)."""
+    if not sys.stderr.isatty():
+        return lambda done, total: None
+
+    def show(done: int, total: int) -> None:
+        end = "\n" if done == total else ""
+        print(f"\r{what}: {done}/{total}", end=end, file=sys.stderr, flush=True)
+    return show
+
+
+def why_infeasible(program, state, agent: str, joint: bool = False,
+                   progress: Callable[[int, int], None] = lambda done, total: None) -> Explanation:
     from engine.program import Program
 
     agent = "joint" if joint else agent
@@ -269,14 +282,15 @@ def why_infeasible(program, state, agent: str, joint: bool = False) -> Explanati
         raise RequestError(f"--why-infeasible tries each of at most {MAX_ITEMS_TRIED} norms, constraints and "
                            f"invariants; this program has {len(items)}")
     kept = list(items)
-    for item in items:
+    for done, item in enumerate(items, start=1):
+        progress(done, len(items))
         trial = [i for i in kept if i is not item]
         if not _feasible(_without(program, Program, set(map(id, trial)), kinds), state, agent, joint):
             kept = trial
     reasons = [{"kind": "clash", "rules": [i.name for i in kept],
                 "text": "a minimal clashing set (leaving out any one of them makes the agent feasible): "
                 + "; ".join(_item_text(i) for i in kept)}]
-    reasons.extend(_state_repairs(program, state, agent, joint))
+    reasons.extend(_state_repairs(program, state, agent, joint, progress))
     return Explanation(question, agent, False, reasons)
 
 
@@ -300,7 +314,8 @@ def _item_text(item) -> str:
     return f"{kind} {item.name}{title}{where}"
 
 
-def _state_repairs(program, state, agent: str, joint: bool) -> list[dict[str, Any]]:
+def _state_repairs(program, state, agent: str, joint: bool,
+                   progress: Callable[[int, int], None] = lambda done, total: None) -> list[dict[str, Any]]:
     """Single facts whose removal from the state makes the agent feasible (the smallest changes
     of the kind "this fact should not hold"), the agent keeping an action."""
     from engine.facts import read_facts, state_to_text
@@ -309,7 +324,8 @@ def _state_repairs(program, state, agent: str, joint: bool) -> list[dict[str, An
     if len(facts) > MAX_STATE_FACTS_TRIED:
         return [{"kind": "repair", "text": f"state repairs not searched: more than {MAX_STATE_FACTS_TRIED} facts"}]
     found = []
-    for fact in facts:
+    for done, fact in enumerate(facts, start=1):
+        progress(done, len(facts))
         rest = "\n".join(f for f in facts if f != fact)
         # every group with an action: a fact without which the agent has none repairs nothing
         answer = program.solve(rest, mode="cas", joint=joint, limit=1)
