@@ -337,7 +337,7 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
-    norms = sub.add_parser("norms", help="check or compile a norm file")
+    norms = sub.add_parser("norms", help="check, lint, test, format, diff or compile norm files")
     norms_sub = norms.add_subparsers(dest="norms_command", metavar="ACTION")
     norms_sub.required = True
     check = norms_sub.add_parser("check", help="parse and check a norm file, report counts")
