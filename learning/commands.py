@@ -13,3 +13,6 @@ train = Command(help="train BLUE (masked IQL drones or a QMIX HQ); resumable run
                 register="learning.train:register", extra="learning")
 evaluate = Command(help="evaluate a trained run or a baseline BLUE, with 95-percent intervals",
                    register="learning.evaluate:register", extra="learning")
+experiments = Command(help="the chapter-5 experiment grid (Tables 5.1/C.1, Figures 5.3/5.4), "
+                      "on a process pool or Ray", register="learning.experiments:register",
+                      extra="learning")
