@@ -1,0 +1,162 @@
+"""``guardian experiments grid``: the presets' trials, the seed's compliance cost, a sweep on the
+process pool and the same sweep on a local Ray giving the same result files, resume after a
+trial dies midway, and bad input -> exit 2."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from engine.cli import main
+from learning import experiments as ex
+from learning.train import CSV_NAME, TIMING_COLUMNS
+
+ROOT = Path(__file__).resolve().parents[2]
+NORMS = str(ROOT / "norms" / "guardian.norms")
+TEST_TRIALS = ex.trials_of(ex.PRESETS["test"])
+
+
+def _rows(run: Path) -> list[dict[str, str]]:
+    with open(run / CSV_NAME, newline="") as fh:
+        return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in csv.DictReader(fh)]
+
+
+def _result(out: Path, trial: ex.Trial) -> dict:
+    data = ex.read_result(out, trial)
+    assert data is not None, trial.name
+    return {k: data[k] for k in ("trial", "name", "evaluation")}
+
+
+@pytest.fixture(scope="module")
+def pool_grid(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("pool")
+    assert main(["experiments", "grid", "--preset", "test", "--out", str(out), "--workers", "2",
+                 "--no-progress"]) == 0
+    return out
+
+
+def test_presets_hold_the_seeds_grid():
+    paper = ex.trials_of(ex.PRESETS["paper"])
+    assert len(paper) == 3 * 2 * 5 * 2 and len({t.name for t in paper}) == len(paper)
+    assert {t.cell for t in paper} == {(b, g, r) for b in (16, 32, 64) for g in (64, 128)
+                                       for r in ex.RATIOS}
+    small = ex.trials_of(ex.PRESETS["small"])
+    assert {(t.blue, t.grid) for t in small} == {(16, 64)} and len(small) == 10
+    combos = ex.trials_of(ex.PRESETS["small"], combinations=True)
+    # C.7: 12 subsets at 1:1, of which "all" and "none" are already grid trials
+    assert len(combos) == 10 + 10
+    assert {t.norms for t in combos if t.ratio == "1:1"} >= {"1,2", "7,8", "1,2,3,4,5,6"}
+    assert ex.trials_of(ex.PRESETS["small"], episodes=7)[0].episodes == 7
+
+
+def test_norm_subset_reaches_the_rule_file():
+    trial = ex.Trial(2, 8, "1:1", "1,2", episodes=1, eval_episodes=1)
+    cfg = trial.train_config(NORMS)
+    assert (cfg.norms, cfg.norm_subset) == (NORMS, "1,2")
+    assert ex.Trial(2, 8, "1:1", "none", 1, 1).train_config(NORMS).norms == "none"
+    assert ex.Trial.from_dict(TEST_TRIALS[0].as_dict()) == TEST_TRIALS[0]
+
+
+def test_compliance_cost_is_the_seeds_per_episode_mean():
+    on, off = np.array([1.0, 2.0, 3.0, np.nan]), np.array([2.0, 0.0, 1.0, 1.0])
+    # episode 2 (no-norms value 0) and 4 (missing) are left out: (0.5 + 3) / 2
+    assert ex.compliance_cost(on, off) == (pytest.approx(1.75), 2)
+    assert ex.compliance_cost(np.array([1.0, 0.0]), np.array([1.0, 1.0]), rate=True) == (0.5, 2)
+    assert ex.compliance_cost(np.array([1.0]), np.array([0.0]), rate=True)[0] is None
+    assert ex.compliance_cost(np.array([]), np.array([]))[0] is None
+
+
+def test_pool_grid_writes_results_tables_and_figures(pool_grid):
+    for trial in TEST_TRIALS:
+        rows = _rows(pool_grid / "trials" / trial.name)
+        assert [int(r["episode"]) for r in rows] == list(range(1, trial.episodes + 1))
+        assert _result(pool_grid, trial)["evaluation"]["episodes"] == trial.eval_episodes
+    with open(pool_grid / "table_5_1.csv", newline="") as fh:
+        table = list(csv.DictReader(fh))
+    assert [r["metric"] for r in table] == list(ex.TABLES["5_1"])
+    on, off = (ex.episode_series(pool_grid, t, "city_protection") for t in TEST_TRIALS)
+    ok = off != 0
+    assert float(table[0]["ours_train"]) == pytest.approx(np.mean(on[ok] / off[ok]))
+    assert "city_protection" in (pool_grid / "table_5_1.md").read_text()
+    assert "mean_q" in (pool_grid / "table_C_1.md").read_text()
+    for name in ("figure_5_3.png", "compliance_cost_heatmap.png"):
+        assert (pool_grid / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_finished_trials_are_skipped(pool_grid):
+    class Refuse:
+        def run(self, fn, jobs):
+            assert not jobs, "a finished trial was run again"
+            return iter(())
+
+    results = ex.run_grid(TEST_TRIALS, pool_grid, Refuse(), NORMS, progress=False)
+    assert [r["name"] for r in results] == [t.name for t in TEST_TRIALS]
+
+
+def test_a_trial_killed_midway_resumes_to_the_uninterrupted_result(pool_grid, tmp_path,
+                                                                   monkeypatch):
+    import learning.policies
+
+    trial = TEST_TRIALS[0]
+    real, calls = learning.policies.play_episode, []
+
+    def dies_in_episode_3(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt  # stands for SIGKILL: nothing after this point runs
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(learning.policies, "play_episode", dies_in_episode_3)
+    with pytest.raises(KeyboardInterrupt):
+        ex.run_trial(trial.as_dict(), str(tmp_path), NORMS)
+    assert ex.read_result(tmp_path, trial) is None
+    monkeypatch.setattr(learning.policies, "play_episode", real)
+    result = ex.run_trial(trial.as_dict(), str(tmp_path), NORMS)
+    assert result["resumed"]
+    assert _rows(tmp_path / "trials" / trial.name) == _rows(pool_grid / "trials" / trial.name)
+    assert _result(tmp_path, trial) == _result(pool_grid, trial)
+
+
+def test_ray_sweep_gives_the_pool_results(pool_grid, tmp_path):
+    if importlib.util.find_spec("ray") is None:
+        if os.environ.get("CI"):
+            pytest.fail("ray is in the test extra; CI must run the Ray sweep")
+        pytest.skip("ray is not installed (pip install 'guardian[cluster]')")
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        executor = ex.RayExecutor(None)  # uses the Ray initialised above
+        ex.run_grid(TEST_TRIALS, tmp_path, executor, NORMS, progress=False)
+    finally:
+        ray.shutdown()
+    for trial in TEST_TRIALS:
+        assert _rows(tmp_path / "trials" / trial.name) == _rows(pool_grid / "trials" / trial.name)
+        assert _result(tmp_path, trial) == _result(pool_grid, trial)
+
+
+@pytest.mark.parametrize("extra, message", [
+    (["--workers", "0"], "--workers must be at least 1"),
+    (["--episodes", "0"], "--episodes must be at least 1"),
+    (["--norms", "no/such.norms"], "not found"),
+])
+def test_bad_input_exits_2(tmp_path, capsys, extra, message):
+    assert main(["experiments", "grid", "--preset", "test", "--out", str(tmp_path / "g"),
+                 "--no-progress", *extra]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_a_run_of_another_configuration_is_refused(tmp_path, capsys):
+    trial = TEST_TRIALS[0]
+    run = tmp_path / "trials" / trial.name
+    run.mkdir(parents=True)
+    (run / "config.toml").write_text('episodes = 99\nnorms = "none"\n')
+    assert main(["experiments", "grid", "--preset", "test", "--out", str(tmp_path),
+                 "--workers", "1", "--no-progress"]) == 2
+    assert "another configuration" in capsys.readouterr().err
+    assert (run / "config.toml").read_text() == 'episodes = 99\nnorms = "none"\n'  # untouched
