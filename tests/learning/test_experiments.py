@@ -6,7 +6,10 @@ from __future__ import annotations
 
 import csv
 import importlib.util
+import json
 import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -160,3 +163,15 @@ def test_a_run_of_another_configuration_is_refused(tmp_path, capsys):
                  "--workers", "1", "--no-progress"]) == 2
     assert "another configuration" in capsys.readouterr().err
     assert (run / "config.toml").read_text() == 'episodes = 99\nnorms = "none"\n'  # untouched
+
+
+def test_decision_time_benchmark_quick_prints_its_table(tmp_path):
+    """Table 5.2's benchmark end to end at CI size, every mask path labelled (no timed assert)."""
+    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "decision_time.py"),
+                             "--quick", "--json", str(tmp_path / "rows.json")], cwd=tmp_path,
+                            capture_output=True, text=True, timeout=600, check=False)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "| grid | BLUE | mask path |" in result.stdout
+    rows = json.loads((tmp_path / "rows.json").read_text())
+    assert [r["path"] for r in rows] == ["fast", "clingo", "none"]
+    assert all(r["steps"] > 0 and r["mask_ms"][0] >= 0 and r["qmix_ms"][0] > 0 for r in rows)
