@@ -253,11 +253,28 @@ class RayExecutor:
             self.ray.shutdown()
 
 
+def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
+    """A HOST:PORT (or ray://HOST:PORT) address must answer a TCP connection: Ray itself
+    retries a dead address for minutes before it gives up."""
+    import socket
+
+    if address == "auto":
+        return  # Ray finds the local cluster (or says at once that there is none)
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not host or not port.isdigit():
+        raise BadInput(f"--ray expects auto, HOST:PORT or ray://HOST:PORT, got {address!r}")
+    try:
+        socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s).close()
+    except (OSError, ValueError) as exc:
+        raise BadInput(f"cannot reach the Ray cluster at {address!r}: {exc}") from None
+
+
 def make_executor(ray_address: str | None, workers: int):
     """Ray when an address is given (or RAY_ADDRESS is set), else the local pool."""
     address = ray_address or os.environ.get("RAY_ADDRESS")
     if not address:
         return PoolExecutor(workers)
+    _check_reachable(address)
     try:
         return RayExecutor(address)
     except ModuleNotFoundError:
@@ -575,8 +592,8 @@ def _cmd_grid(args: argparse.Namespace) -> int:
                        args.eval_episodes, args.seed)
     for trial in trials:  # refuse a configuration the environment cannot build, up front
         trial.train_config(norms_file)
-    args.out.mkdir(parents=True, exist_ok=True)
     executor = make_executor(args.ray, args.workers)
+    args.out.mkdir(parents=True, exist_ok=True)
     try:
         results = run_grid(trials, args.out, executor, norms_file, not args.no_progress)
     finally:

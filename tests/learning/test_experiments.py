@@ -147,11 +147,14 @@ def test_ray_sweep_gives_the_pool_results(pool_grid, tmp_path):
     (["--workers", "0"], "--workers must be at least 1"),
     (["--episodes", "0"], "--episodes must be at least 1"),
     (["--norms", "no/such.norms"], "not found"),
+    (["--ray", "nonsense"], "--ray expects auto, HOST:PORT"),
+    (["--ray", "127.0.0.1:1"], "cannot reach the Ray cluster"),
 ])
 def test_bad_input_exits_2(tmp_path, capsys, extra, message):
     assert main(["experiments", "grid", "--preset", "test", "--out", str(tmp_path / "g"),
                  "--no-progress", *extra]) == 2
     assert message in capsys.readouterr().err
+    assert not (tmp_path / "g").exists()  # refused before anything was written
 
 
 def test_a_run_of_another_configuration_is_refused(tmp_path, capsys):
