@@ -11,7 +11,8 @@ evaluates the last checkpoint with ``learning.evaluate.evaluate`` on unseen seed
 (default, ``--workers``) or Ray (``--ray auto|ADDRESS``, or ``RAY_ADDRESS`` set), both behind the
 same two-method interface, so the trial code is the same on both.  Run the command again to
 resume: a trial with a result is skipped, one killed midway continues through train's resume
-(no lost or repeated episode), and the tables are rebuilt from every result there.
+(no lost or repeated episode), and the tables are rebuilt from every result there;
+``--report-only`` writes the tables and figures of the trials finished so far, running nothing.
 
 Presets (section 5.5.1): ``paper`` is 16/32/64 BLUE x 64/128 x 1:1, 2:1, 3:1, 1:2, 1:3 x norms
 on/off at 5000 episodes; ``small`` is 16 BLUE on 64x64, all five ratios, norms on/off, 300
@@ -562,6 +563,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
                    help="test episodes per trial (default: the preset's)")
     g.add_argument("--seed", type=int, default=0)
     g.add_argument("--norms", default="norms/guardian.norms", help="the rule file of 'norms on'")
+    g.add_argument("--report-only", action="store_true",
+                   help="run nothing: the tables and figures of the trials finished so far")
     g.add_argument("--no-progress", action="store_true")
     g.set_defaults(func=cmd_grid)
     return p
@@ -592,12 +595,18 @@ def _cmd_grid(args: argparse.Namespace) -> int:
                        args.eval_episodes, args.seed)
     for trial in trials:  # refuse a configuration the environment cannot build, up front
         trial.train_config(norms_file)
-    executor = make_executor(args.ray, args.workers)
-    args.out.mkdir(parents=True, exist_ok=True)
-    try:
-        results = run_grid(trials, args.out, executor, norms_file, not args.no_progress)
-    finally:
-        executor.close()
+    if args.report_only:
+        finished = [(t, r) for t in trials if (r := read_result(args.out, t)) is not None]
+        if not finished:
+            raise BadInput(f"{args.out} holds no finished trial of this grid")
+        trials, results = [t for t, _ in finished], [r for _, r in finished]
+    else:
+        executor = make_executor(args.ray, args.workers)
+        args.out.mkdir(parents=True, exist_ok=True)
+        try:
+            results = run_grid(trials, args.out, executor, norms_file, not args.no_progress)
+        finally:
+            executor.close()
     for path in write_outputs(args.out, trials, results):
         print(path)
     return 0

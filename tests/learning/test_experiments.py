@@ -91,6 +91,16 @@ def test_pool_grid_writes_results_tables_and_figures(pool_grid):
         assert (pool_grid / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_report_only_runs_nothing(pool_grid, tmp_path, capsys):
+    (pool_grid / "table_5_1.csv").unlink()
+    assert main(["experiments", "grid", "--preset", "test", "--out", str(pool_grid),
+                 "--report-only"]) == 0
+    assert (pool_grid / "table_5_1.csv").exists()
+    assert main(["experiments", "grid", "--preset", "test", "--out", str(tmp_path),
+                 "--report-only"]) == 2
+    assert "no finished trial" in capsys.readouterr().err
+
+
 def test_finished_trials_are_skipped(pool_grid):
     class Refuse:
         def run(self, fn, jobs):
