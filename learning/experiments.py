@@ -126,9 +126,13 @@ class Preset:
     overrides: tuple[tuple[str, Any], ...] = ()
 
 
+# The replay buffer holds whole episodes (about 15 MB for 16 drones on 64x64, docs/learning.md), so
+# EPyMARL's 5000 episodes would need 75 GB and more per trial: the presets keep the last 200 / 100.
 PRESETS = {
-    "paper": Preset((16, 32, 64), (64, 128), RATIOS, episodes=5000, eval_episodes=100),
-    "small": Preset((16,), (64,), RATIOS, episodes=300, eval_episodes=50),
+    "paper": Preset((16, 32, 64), (64, 128), RATIOS, episodes=5000, eval_episodes=100,
+                    overrides=(("buffer_size", 200),)),
+    "small": Preset((16,), (64,), RATIOS, episodes=300, eval_episodes=50,
+                    overrides=(("buffer_size", 100),)),
     # CI size: small networks, a short buffer warm-up so that the learner really updates
     "test": Preset((2,), (8,), ("1:1",), episodes=4, eval_episodes=2, max_steps=10,
                    overrides=(("batch_size", 2), ("hidden", 8), ("target_update", 2),
@@ -196,6 +200,20 @@ def run_trial(trial_data: dict[str, Any], out: str, norms_file: str) -> dict[str
     result = {"trial": trial.as_dict(), "name": trial.name, "evaluation": report,
               "train_s": t1 - t0, "eval_s": time.perf_counter() - t1, "resumed": resumed}
     write_atomic(run / RESULT_NAME, engine.json_dumps(result, indent=1).encode())
+    # the driver keeps a copy where the worker's disk is not its own (a cluster without a
+    # shared file system): the tables and figures need only these two files
+    return {**result, "episodes_csv": (run / CSV_NAME).read_text()}
+
+
+def keep_result(out: Path, trial: Trial, result: dict[str, Any]) -> dict[str, Any]:
+    """Write a worker's result and training CSV here unless the worker already did (a shared
+    file system); the result without the CSV's text."""
+    csv_text = result.pop("episodes_csv")
+    if read_result(out, trial) is None:
+        run = out / "trials" / trial.name
+        run.mkdir(parents=True, exist_ok=True)
+        write_atomic(run / CSV_NAME, csv_text.encode())
+        write_atomic(run / RESULT_NAME, engine.json_dumps(result, indent=1).encode())
     return result
 
 
@@ -295,8 +313,9 @@ def run_grid(trials: list[Trial], out: Path, executor, norms_file: str,
     with tqdm(total=len(trials), initial=len(done), unit="trial", disable=not progress,
               file=sys.stderr, desc="grid") as bar:
         jobs = [(t.as_dict(), str(out), norms_file) for t in todo]
+        by_name = {t.name: t for t in todo}
         for result in executor.run(run_trial, jobs):
-            done[result["name"]] = result
+            done[result["name"]] = keep_result(out, by_name[result["name"]], result)
             bar.update(1)
             bar.set_postfix_str(result["name"])
     return [done[t.name] for t in trials]

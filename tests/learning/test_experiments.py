@@ -101,6 +101,15 @@ def test_report_only_runs_nothing(pool_grid, tmp_path, capsys):
     assert "no finished trial" in capsys.readouterr().err
 
 
+def test_a_workers_files_reach_a_driver_on_another_disk(pool_grid, tmp_path):
+    trial = TEST_TRIALS[0]
+    result = {**ex.read_result(pool_grid, trial),
+              "episodes_csv": (pool_grid / "trials" / trial.name / CSV_NAME).read_text()}
+    ex.keep_result(tmp_path, trial, result)
+    assert _result(tmp_path, trial) == _result(pool_grid, trial)
+    assert _rows(tmp_path / "trials" / trial.name) == _rows(pool_grid / "trials" / trial.name)
+
+
 def test_finished_trials_are_skipped(pool_grid):
     class Refuse:
         def run(self, fn, jobs):
@@ -168,10 +177,10 @@ def test_bad_input_exits_2(tmp_path, capsys, extra, message):
 
 
 def test_a_run_of_another_configuration_is_refused(tmp_path, capsys):
-    trial = TEST_TRIALS[0]
-    run = tmp_path / "trials" / trial.name
-    run.mkdir(parents=True)
-    (run / "config.toml").write_text('episodes = 99\nnorms = "none"\n')
+    for trial in TEST_TRIALS:  # both, so that no trial trains in full
+        run = tmp_path / "trials" / trial.name
+        run.mkdir(parents=True)
+        (run / "config.toml").write_text('episodes = 99\nnorms = "none"\n')
     assert main(["experiments", "grid", "--preset", "test", "--out", str(tmp_path),
                  "--workers", "1", "--no-progress"]) == 2
     assert "another configuration" in capsys.readouterr().err
