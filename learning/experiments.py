@@ -22,7 +22,8 @@ steps).  ``--norm-combinations`` adds C.7's norm subsets (0, 2, 4, 6, 8 norms) a
 Outputs in DIR: ``table_5_1.csv``/``.md`` (city protection, win rate, threat neutralisation
 steps) and ``table_C_1.csv``/``.md`` (payload efficiency, action entropy, mean Q), the seed's
 compliance cost beside ours; ``figure_5_3.png`` (BLUE's reward while training, norms against
-none, rolling mean with a one-sd band), ``figure_5_4.png`` (the same across norm subsets, with
+none, rolling mean with a one-sd band) and ``figure_C_1.png`` ... ``figure_C_6.png`` (the same
+for each metric of Tables 5.1/C.1), ``figure_5_4.png`` (reward across norm subsets, with
 ``--norm-combinations``) and ``compliance_cost_heatmap.png``.
 
 Compliance cost is the seed's (section 5.5.3): ``CC(B:R, M) = 1/N_ep sum_e M_norms(e) /
@@ -337,7 +338,8 @@ def episode_series(out: Path, trial: Trial, column: str) -> np.ndarray:
     return np.array([value(r) for r in rows], dtype=float)
 
 
-def compliance_cost(norms: np.ndarray, none: np.ndarray, rate: bool = False) -> tuple[float | None, int]:
+def compliance_cost(norms: np.ndarray, none: np.ndarray,
+                    rate: bool = False) -> tuple[float | None, int]:
     """The seed's CC over paired episodes and the number of episodes it averages: the mean of
     ``norms[e] / none[e]`` where both exist and ``none[e] != 0``; for a rate, the ratio of
     the means.  None where nothing is defined."""
@@ -442,15 +444,22 @@ def write_tables(out: Path, rows: list[dict[str, Any]]) -> list[Path]:
 
 # ----------------------------------------------------------------------- figures
 def rolling_band(values: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarray]:
-    """Rolling mean and standard deviation over the last ``window`` episodes."""
-    mean = np.array([np.nanmean(values[max(0, i - window + 1):i + 1])
-                     for i in range(len(values))])
-    sd = np.array([np.nanstd(values[max(0, i - window + 1):i + 1]) for i in range(len(values))])
-    return mean, sd
+    """Rolling mean and standard deviation over the last ``window`` episodes, missing values
+    (NaN) left out; NaN where a window holds none."""
+    present = ~np.isnan(values)
+    filled = np.where(present, values, 0.0)
+    sums = [np.concatenate([[0.0], np.cumsum(a)]) for a in (present, filled, filled ** 2)]
+    hi = np.arange(1, len(values) + 1)
+    lo = np.maximum(0, hi - window)
+    count, total, squares = (c[hi] - c[lo] for c in sums)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(count > 0, total / count, np.nan)
+        var = np.where(count > 0, squares / count - mean ** 2, np.nan)
+    return mean, np.sqrt(np.maximum(var, 0.0))
 
 
-def _curve(ax, out: Path, trial: Trial, label: str, **style) -> None:
-    values = episode_series(out, trial, "return")
+def _curve(ax, out: Path, trial: Trial, label: str, column: str = "return", **style) -> None:
+    values = episode_series(out, trial, column)
     mean, sd = rolling_band(values, max(1, len(values) // 20))
     x = np.arange(1, len(values) + 1)
     (line,) = ax.plot(x, mean, label=label, **style)
@@ -464,11 +473,22 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
-def figure_rewards(out: Path, trials: list[Trial]) -> Path | None:
-    """Figure 5.3: BLUE's training reward per (BLUE, grid) panel, each ratio norms (solid)
-    against none (dashed)."""
+# Figure 5.3 (BLUE's reward) and Appendix C.6's Figures C.1-C.6, one training column each
+CURVES = {"figure_5_3.png": ("return", "BLUE reward"),
+          "figure_C_1.png": ("city_protection", "city protection"),
+          "figure_C_2.png": ("win", "win rate"),
+          "figure_C_3.png": ("threat_neutralisation_steps", "threat neutralisation steps"),
+          "figure_C_4.png": ("payload_efficiency", "payload efficiency"),
+          "figure_C_5.png": ("action_entropy", "action entropy"),
+          "figure_C_6.png": ("mean_q", "mean Q")}
+
+
+def figure_curves(out: Path, trials: list[Trial], filename: str) -> Path | None:
+    """One training column per (BLUE, grid) panel, each ratio with norms (solid) against
+    none (dashed)."""
     import matplotlib.pyplot as plt
 
+    column, ylabel = CURVES[filename]
     pairs = [t for t in trials if t.norms == ALL_NORMS
              and dataclasses.replace(t, norms=NO_NORMS) in trials]
     panels = sorted({(t.blue, t.grid) for t in pairs})
@@ -478,13 +498,13 @@ def figure_rewards(out: Path, trials: list[Trial]) -> Path | None:
     for ax, (b, g) in zip(axes[0], panels):
         for i, t in enumerate(p for p in pairs if (p.blue, p.grid) == (b, g)):
             colour = f"C{i}"
-            _curve(ax, out, t, f"{t.ratio} norms", color=colour)
-            _curve(ax, out, dataclasses.replace(t, norms=NO_NORMS), f"{t.ratio} none",
+            _curve(ax, out, t, f"{t.ratio} norms", column, color=colour)
+            _curve(ax, out, dataclasses.replace(t, norms=NO_NORMS), f"{t.ratio} none", column,
                    color=colour, linestyle="--")
-        ax.set(title=f"{b} BLUE, {g}x{g}", xlabel="episode", ylabel="BLUE reward")
+        ax.set(title=f"{b} BLUE, {g}x{g}", xlabel="episode", ylabel=ylabel)
         ax.legend(fontsize=7)
     fig.tight_layout()
-    path = _save(fig, out / "figure_5_3.png")
+    path = _save(fig, out / filename)
     plt.close(fig)
     return path
 
@@ -530,7 +550,8 @@ def figure_heatmaps(out: Path, rows: list[dict[str, Any]]) -> Path | None:
                 grid[ratios.index(r["ratio"]), cols.index((r["blue"], r["grid"]))] = r["ours_train"]
         image = ax.imshow(grid, cmap="RdBu", vmin=0, vmax=2, aspect="auto")
         for (i, j), v in np.ndenumerate(grid):
-            ax.text(j, i, "–" if np.isnan(v) else f"{v:.2f}", ha="center", va="center", fontsize=8)
+            ax.text(j, i, "–" if np.isnan(v) else f"{v:.2f}", ha="center", va="center",
+                    fontsize=8)
         ax.set_xticks(range(len(cols)), [f"{b}/{g}" for b, g in cols], fontsize=7)
         ax.set_yticks(range(len(ratios)), ratios)
         ax.set_title(metric, fontsize=9)
@@ -553,8 +574,8 @@ def write_outputs(out: Path, trials: list[Trial], results: list[dict]) -> list[P
         print("guardian experiments: matplotlib is not installed; no figures "
               "(pip install matplotlib)", file=sys.stderr)
         return written
-    for path in (figure_rewards(out, trials), figure_norm_combinations(out, trials),
-                 figure_heatmaps(out, rows)):
+    for path in (*(figure_curves(out, trials, name) for name in CURVES),
+                 figure_norm_combinations(out, trials), figure_heatmaps(out, rows)):
         if path is not None:
             written.append(path)
     return written

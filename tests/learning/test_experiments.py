@@ -74,6 +74,22 @@ def test_compliance_cost_is_the_seeds_per_episode_mean():
     assert ex.compliance_cost(np.array([]), np.array([]))[0] is None
 
 
+def test_rolling_band_is_the_windowed_nanmean_and_sd():
+    rng = np.random.default_rng(3)
+    values = rng.normal(size=40)
+    values[rng.random(40) < 0.3] = np.nan
+    values[:3] = np.nan
+    mean, sd = ex.rolling_band(values, 5)
+    for i in range(40):
+        window = values[max(0, i - 4):i + 1]
+        window = window[~np.isnan(window)]
+        if len(window):
+            assert mean[i] == pytest.approx(window.mean())
+            assert sd[i] == pytest.approx(window.std(), abs=1e-7)
+        else:
+            assert np.isnan(mean[i]) and np.isnan(sd[i])
+
+
 def test_pool_grid_writes_results_tables_and_figures(pool_grid):
     for trial in TEST_TRIALS:
         rows = _rows(pool_grid / "trials" / trial.name)
@@ -87,8 +103,24 @@ def test_pool_grid_writes_results_tables_and_figures(pool_grid):
     assert float(table[0]["ours_train"]) == pytest.approx(np.mean(on[ok] / off[ok]))
     assert "city_protection" in (pool_grid / "table_5_1.md").read_text()
     assert "mean_q" in (pool_grid / "table_C_1.md").read_text()
-    for name in ("figure_5_3.png", "compliance_cost_heatmap.png"):
+    for name in (*ex.CURVES, "compliance_cost_heatmap.png"):
         assert (pool_grid / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_figure_5_4_draws_every_norm_subset(pool_grid, tmp_path):
+    """With --norm-combinations: one curve per C.7 subset (their CSVs stand in as copies)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    trials = ex.trials_of(ex.PRESETS["test"], combinations=True)
+    assert len(trials) == 2 + 10
+    source = (pool_grid / "trials" / TEST_TRIALS[0].name / CSV_NAME).read_text()
+    for trial in trials:
+        (tmp_path / "trials" / trial.name).mkdir(parents=True)
+        (tmp_path / "trials" / trial.name / CSV_NAME).write_text(source)
+    path = ex.figure_norm_combinations(tmp_path, trials)
+    assert path == tmp_path / "figure_5_4.png" and path.read_bytes()[:4] == b"\x89PNG"
+    assert ex.figure_norm_combinations(tmp_path, TEST_TRIALS) is None  # none without subsets
 
 
 def test_report_only_runs_nothing(pool_grid, tmp_path, capsys):
