@@ -460,7 +460,7 @@ def rolling_band(values: np.ndarray, window: int) -> tuple[np.ndarray, np.ndarra
 
 def _curve(ax, out: Path, trial: Trial, label: str, column: str = "return", **style) -> None:
     values = episode_series(out, trial, column)
-    mean, sd = rolling_band(values, max(1, len(values) // 20))
+    mean, sd = rolling_band(values, max(5, len(values) // 20))  # at least 5 for short runs
     x = np.arange(1, len(values) + 1)
     (line,) = ax.plot(x, mean, label=label, **style)
     ax.fill_between(x, mean - sd, mean + sd, color=line.get_color(), alpha=0.15)
