@@ -117,6 +117,37 @@ class _Counter(clingo.Observer):
         if self.stop or (self.cap is not None and self.budget.ground_rules > self.cap):
             raise _Stop
 
+    def register(self, control: clingo.Control) -> None:
+        """Observe ``control``'s grounding. Through clingo's C API where the wrapper exposes it:
+        clingo's Python observer builds two lists per ground rule, which doubled the grounding
+        time of a small request (about 2 us per rule); a bare callback costs a fraction of that."""
+        mem = getattr(control, "_mem", None)  # where clingo's wrapper keeps its callbacks alive
+        if _lib is None or mem is None:
+            control.register_observer(self)
+            return
+        budget, cap = self.budget, self.cap
+
+        def counted(*_: Any) -> bool:  # False: clingo stops grounding with a RuntimeError
+            budget.ground_rules += 1
+            return not (self.stop or (cap is not None and budget.ground_rules > cap))
+
+        callbacks = [_ffi.callback(_RULE, counted, error=False),
+                     _ffi.callback(_WEIGHT_RULE, counted, error=False)]
+        mem.extend(callbacks)  # alive as long as the control (the struct holds bare pointers)
+        observer = _ffi.new("clingo_ground_program_observer_t*")  # clingo copies the struct
+        observer.rule, observer.weight_rule = callbacks
+        if not _lib.clingo_control_register_observer(control._rep, observer, False, _ffi.NULL):
+            raise RuntimeError(f"clingo: {_ffi.string(_lib.clingo_error_message()).decode()}")
+
+
+try:  # clingo's cffi layer, for the cheap observer above
+    from clingo._internal import _ffi, _lib
+except ImportError:  # pragma: no cover - another clingo build: the Python observer still works
+    _ffi = _lib = None
+_RULE = "bool(bool, clingo_atom_t const *, size_t, clingo_literal_t const *, size_t, void *)"
+_WEIGHT_RULE = ("bool(bool, clingo_atom_t const *, size_t, clingo_weight_t, "
+                "clingo_weighted_literal_t const *, size_t, void *)")
+
 
 # Grounding threads given up on, by their "finished" events. (Their Thread objects cannot be
 # asked: a Thread.join() interrupted by Ctrl-C can leave is_alive() False for a running thread.)
@@ -133,7 +164,7 @@ def ground(control: clingo.Control, parts: list[tuple[str, list]], budget: Budge
     """``control.ground(parts, context)`` within the budget's time and rule count; Ctrl-C in the
     calling thread stops it within ``POLL_SECONDS`` (KeyboardInterrupt)."""
     counter = _Counter(budget)
-    control.register_observer(counter)
+    counter.register(control)
     failure: list[BaseException] = []
     finished = threading.Event()
 
@@ -182,7 +213,8 @@ def _exit_past_busy_workers() -> None:
 
 def _raise_ground_failure(err: BaseException, budget: Budget, counter: _Counter) -> None:
     cap = budget.limits.max_ground_rules
-    if isinstance(err, _Stop) or (isinstance(err, RuntimeError) and counter.stop):
+    past_cap = counter.cap is not None and budget.ground_rules > counter.cap
+    if isinstance(err, _Stop) or (isinstance(err, RuntimeError) and (counter.stop or past_cap)):
         if counter.stop:
             budget.check("grounding")
         raise LimitExceeded(f"grounding exceeded {cap:,} ground rules: the rules join too many facts "
