@@ -273,9 +273,7 @@ class Program:
         (tests/test_differential.py)."""
         if backend not in BACKENDS:
             raise RequestError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
-        explicit = None if candidates is None else {
-            _agent_text(agent): [sorted({_action_text(a) for a in c}) for c in sets]
-            for agent, sets in candidates.items()}
+        explicit = _explicit_candidates(candidates)
         wanted = list(explicit) if explicit is not None else [_agent_text(a) for a in (agents or [])]
         if backend != "clingo":
             try:
@@ -286,22 +284,16 @@ class Program:
         compiled = self.compiled(False)
         if compiled.has_status_rules:
             return self._which_cas_by_search(state, wanted, explicit, self._limits(limits))
-        if explicit is None:
-            extra = "".join(f"_single({g})." for g in wanted) if wanted else "_single(G) :- _solving(G)."
-        else:
-            extra = "".join(f"_xcand({g},{k}).{''.join(f'_xcand_do({g},{k},{a}).' for a in c)}"
-                            for g, sets in explicit.items() for k, c in enumerate(sets))
-        grounded = solver.ground(self._meta, compiled, state, ["lss", "cand"], wanted, extra=extra,
-                                 budget=Budget(self._limits(limits)))
-        found: dict[str, set[str]] = {}
-        for group, key in solver.cas_candidates(grounded.control):
-            found.setdefault(group, set()).add(key)
-        if explicit is not None:
-            return {g: [c for k, c in enumerate(sets) if str(k) in found.get(g, ())]
-                    for g, sets in explicit.items()}
-        groups = wanted or solver.groups_of(grounded.control)
-        return {g: [[] if k == "_empty" else [k] for k in sorted(found.get(g, ()), key=_empty_first)]
-                for g in groups}
+        grounded = solver.ground(self._meta, compiled, state, ["lss", "cand"], wanted,
+                                 extra=_candidate_facts(explicit, wanted), budget=Budget(self._limits(limits)))
+        return _cas_answer(grounded.control, explicit, wanted)
+
+    def session(self, limits: Limits | None = None) -> Any:
+        """An :class:`engine.session.Session`: ``which_cas`` over a sequence of states (an RL
+        episode), grounding less per state than :meth:`which_cas` and answering the same."""
+        from engine.session import Session
+
+        return Session(self, limits)
 
     def _which_cas_by_search(self, state: State | None, wanted: list[str],
                              explicit: dict[str, list[list[str]]] | None,
@@ -703,6 +695,36 @@ def _collect_terms(symbol: clingo.Symbol, into: set[str]) -> None:
         into.add(str(term))
         if term.type == clingo.SymbolType.Function:
             stack.extend(term.arguments)
+
+
+def _explicit_candidates(candidates: Mapping[str, Iterable[Iterable[str]]] | None
+                         ) -> dict[str, list[list[str]]] | None:
+    """``which_cas``'s candidates normalised: agent -> sorted action texts per candidate."""
+    return None if candidates is None else {
+        _agent_text(agent): [sorted({_action_text(a) for a in c}) for c in sets]
+        for agent, sets in candidates.items()}
+
+
+def _candidate_facts(explicit: dict[str, list[list[str]]] | None, wanted: list[str]) -> str:
+    """The cand part's input (encodings/fss.lp): the explicit candidates, or single actions."""
+    if explicit is None:
+        return "".join(f"_single({g})." for g in wanted) if wanted else "_single(G) :- _solving(G)."
+    return "".join(f"_xcand({g},{k}).{''.join(f'_xcand_do({g},{k},{a}).' for a in c)}"
+                   for g, sets in explicit.items() for k, c in enumerate(sets))
+
+
+def _cas_answer(control: clingo.Control, explicit: dict[str, list[list[str]]] | None,
+                wanted: list[str]) -> dict[str, list[list[str]]]:
+    """``which_cas``'s answer read off a control grounded with the cand part."""
+    found: dict[str, set[str]] = {}
+    for group, key in solver.cas_candidates(control):
+        found.setdefault(group, set()).add(key)
+    if explicit is not None:
+        return {g: [c for k, c in enumerate(sets) if str(k) in found.get(g, ())]
+                for g, sets in explicit.items()}
+    groups = wanted or solver.groups_of(control)
+    return {g: [[] if k == "_empty" else [k] for k in sorted(found.get(g, ()), key=_empty_first)]
+            for g in groups}
 
 
 @functools.lru_cache(maxsize=65536)

@@ -232,6 +232,7 @@ class NormMasks:
         self.program: Any = None
         self.obliges_hq = False  # does the rule set oblige following the HQ (norm 3)?
         self.activity: NormActivity | None = None
+        self._which_cas_session: Any = None  # the engine's session, made on the first clingo call
         if norms is not None:
             import engine  # the engine is only needed for norm-derived masks
 
@@ -279,14 +280,25 @@ class NormMasks:
                 plain = [[term]] + ([[]] if terms_of[d.id].get(term) == 0 else [])
                 wrapped = [c + [f"{HQ_ACTION}({d.id},{term})"] for c in plain]
                 candidates[d.id] = plain + wrapped
-            found = self.program.which_cas(facts, candidates=candidates)
+            found = self._session().which_cas(facts, candidates=candidates)
         else:
-            found = self.program.which_cas(facts, agents=[d.id for d in drones])
+            found = self._session().which_cas(facts, agents=[d.id for d in drones])
         out: dict[str, np.ndarray | None] = {}
         for d in drones:
             mask = cas_mask(found.get(d.id, ()), terms_of[d.id], len(cat)) & phys[d.id]
             out[d.id] = mask if mask.any() else None
         return out
+
+    def _session(self) -> Any:
+        """The engine's which_cas session (engine.session): one per rule set, kept across steps
+        so that each state grounds less than a fresh request. No bound on ground rules: the
+        states come from the simulator, whose size the world config bounds, and counting the
+        rules of every step costs about a third of the grounding."""
+        if self._which_cas_session is None:
+            import engine
+
+            self._which_cas_session = self.program.session(engine.Limits(max_ground_rules=None))
+        return self._which_cas_session
 
     def _fast_masks(self, facts: Any, cat: Catalogue, drones: list[Drone],
                     phys: dict[str, np.ndarray], terms_of: dict[str, dict[str, int]]

@@ -1,0 +1,194 @@
+"""engine.session: a session's which_cas answers what a fresh request answers, state after state.
+
+Differential: random programs with random sequences of states (each predicate kept from the
+previous state or drawn afresh, so that derived predicates are sometimes taken over and
+sometimes grounded again), checked against ``Program.which_cas`` and, inside the vectorised
+fragment, against the plain-Python oracle (tests/plain_cas.py); random programs of
+tests/strategies.py on random sequences of their states; GUARDIAN episodes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import random
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from engine import Limits, StateError, load
+from engine.vectorised.fragment import FastProgram
+from plain_cas import cas_entries
+from strategies import cases
+
+AGENTS = ("a", "b")
+PLACES = (1, 2, 3)
+
+# Derived predicates in chains (r3 reads r1 and r2, r5 has two rules), exact comparisons (r4),
+# and one that reads an engine-facing predicate of the state (ag) besides state predicates.
+DEFINES = """
+param k = 1.5.
+define r1(X) when e(X, Y), s(Y).
+define r2(X) when e(X, Y), not s(Y).
+define r3(X) when r1(X), not r2(X).
+define r4(X) when u(X, V), e(X, Y), u(Y, W), W >= k * V.
+define r5(X) when r3(X).
+define r5(X) when t(X).
+define near(A, X) when ag(A), e(A, X).
+action stay(A) for ag(A).
+action go(A, X) for near(A, X) requires not r2(X).
+action mark(A, X) for ag(A), t(X) requires s(X).
+"""
+NORMS = (
+    "norm n1: forbid go(A, X) when ag(A), r3(X).",
+    "norm n2: oblige stay(A) when ag(A), r4(A).",
+    "norm n3: forbid mark(A, X) when ag(A), r5(X), not r4(X).",
+    "norm n4: permit go(A, X) when ag(A), r4(X).",
+    "norm n5: oblige mark(A, X) when ag(A), t(X), r1(X).",
+    "constraint c1: never do go(A, X), do go(A, Y), X != Y.",
+    "constraint c2: never do stay(A), do go(A, _).",
+)
+
+
+def _terms() -> list:
+    return list(AGENTS) + list(PLACES)
+
+
+@st.composite
+def states(draw, previous: dict | None) -> dict:
+    """A state over e/2, s/1, t/1, u/2 and ag/1: each predicate kept from ``previous`` or new."""
+    terms = _terms()
+    fresh = {
+        "ag": [(a,) for a in AGENTS if draw(st.booleans()) or a == "a"],
+        "e": sorted(set(draw(st.lists(st.tuples(st.sampled_from(terms), st.sampled_from(terms)), max_size=8))), key=str),
+        "s": [(x,) for x in terms if draw(st.booleans())],
+        "t": [(x,) for x in terms if draw(st.integers(0, 3)) == 0],
+        "u": [(x, draw(st.integers(-4, 6))) for x in terms if draw(st.booleans())],
+    }
+    if previous is None:
+        return fresh
+    return {name: rows if draw(st.booleans()) else previous[name] for name, rows in fresh.items()}
+
+
+@st.composite
+def sequences(draw) -> tuple[str, list[dict]]:
+    norms = [n for n in NORMS if draw(st.booleans())]
+    out = [draw(states(None))]
+    for _ in range(draw(st.integers(2, 5))):
+        out.append(draw(states(out[-1])))
+    return DEFINES + "\n".join(norms) + "\n", out
+
+
+def _oracle(program, state: dict) -> dict:
+    """Per agent, the empty set and the single actions that are CASs, by the plain-Python oracle
+    (None: no feasible status set)."""
+    agents = [a for (a,) in state["ag"]]
+    actions = sorted(program.ground(state).actions)
+    singles = {a: [x for x in actions if x.split("(")[1].rstrip(")").split(",")[0] == a] for a in agents}
+    return cas_entries(FastProgram(program), state, agents, singles)
+
+
+@settings(max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(sequences(), st.randoms(use_true_random=False))
+def test_a_session_answers_what_fresh_requests_answer(case, rng: random.Random) -> None:
+    text, sequence = case
+    program = load(text)
+    session = program.session()
+    for step, state in enumerate(sequence):
+        agents = [a for (a,) in state["ag"]] + ["zz"]  # and an agent with no actions
+        where = f"step {step}\n{text}{sequence[:step + 1]}"
+        assert session.which_cas(state, agents=agents) == program.which_cas(state, agents=agents), where
+        assert session.which_cas(state) == program.which_cas(state), where
+        pool = sorted(program.ground(state).actions) + ["go(a,9)"]
+        candidates = {a: [rng.sample(pool, rng.randint(0, min(3, len(pool)))) for _ in range(3)]
+                      for a in agents}
+        assert session.which_cas(state, candidates=candidates) == \
+            program.which_cas(state, candidates=candidates), where
+        mine = session.which_cas(state, agents=[a for (a,) in state["ag"]])
+        for a, allowed in _oracle(program, state).items():
+            want = [] if allowed is None else [[] if x == "" else [x] for x in allowed]
+            assert sorted(mine[a]) == sorted(want), f"{a} {where}"
+
+
+def _zero_ary(case, rng: random.Random) -> dict:
+    """A random state over a strategies.py case's atoms: its own facts, some dropped, some added."""
+    state = {name: list(rows) for name, rows in case.state.items() if rng.random() < 0.7}
+    for atom in ("q1", "q2", "q3", "q4"):
+        if rng.random() < 0.3:
+            state[atom] = [()]
+    return state
+
+
+@settings(max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(cases(), st.randoms(use_true_random=False))
+def test_a_session_agrees_on_random_programs_and_state_sequences(case, rng: random.Random) -> None:
+    without_status = dataclasses.replace(case, rules=tuple(dataclasses.replace(r, status=()) for r in case.rules))
+    for variant in (case, without_status):  # with status literals the session asks which_cas itself
+        program = load(variant.text)
+        session = program.session()
+        agents = variant.gp.agents()
+        for _ in range(3):
+            state = _zero_ary(variant, rng)
+            where = f"{variant.text}{state}"
+            assert session.which_cas(state, agents=agents) == program.which_cas(state, agents=agents), where
+
+
+def test_a_session_takes_over_derived_predicates_only_while_their_inputs_stay() -> None:
+    program = load(DEFINES + NORMS[0] + "\n")
+    session = program.session()
+    state = {"ag": [("a",)], "e": [("a", 1), (1, 2)], "s": [(2,)], "t": [], "u": [(1, 1), (2, 3)]}
+    first = session.which_cas(state, agents=["a"])
+    again = session.which_cas(dict(state), agents=["a"])
+    assert first == again == program.which_cas(state, agents=["a"])
+    assert ("r3", 1) in session._previous[2] and ("r4", 1) in session._previous[2]
+    state["s"] = [(1,)]  # r1, r2, r3, r5 read s: grounded again; r4 reads only u and e
+    assert session.which_cas(state, agents=["a"]) == program.which_cas(state, agents=["a"])
+    assert ("r4", 1) in session._previous[2] and ("r3", 1) not in session._previous[2]
+    state["e"].append((2, 1))  # the caller changes a list in place: the session notices
+    assert session.which_cas(state, agents=["a"]) == program.which_cas(state, agents=["a"])
+    assert ("r4", 1) not in session._previous[2]
+
+
+def test_a_session_refuses_bad_states_like_a_fresh_request_and_goes_on() -> None:
+    program = load(DEFINES)
+    session = program.session(Limits(max_ground_rules=None))
+    for bad in ({"Ag": [("a",)]}, {"_act": [("a", "stay(a)")]}, {"ag": [(1.5,)]}):
+        with pytest.raises(StateError) as fresh:
+            program.which_cas(bad)
+        with pytest.raises(StateError) as mine:
+            session.which_cas(bad)
+        assert str(mine.value) == str(fresh.value)
+    state = {"ag": [("a",)], "e": [("a", 1)], "s": [], "t": [], "u": []}
+    assert session.which_cas(state) == program.which_cas(state)
+    assert session.which_cas(None) == program.which_cas(None)  # not a mapping: a fresh request
+
+
+def test_a_session_keeps_the_ground_rule_bound() -> None:
+    from engine import LimitExceeded
+
+    program = load("define pair(X, Y) when p(X), p(Y).\naction a(X) for p(X).\n")
+    state = {"p": [(i,) for i in range(200)]}
+    with pytest.raises(LimitExceeded):
+        program.session(Limits(max_ground_rules=5_000)).which_cas(state)
+
+
+def test_a_session_answers_what_fresh_requests_answer_on_guardian_episodes() -> None:
+    np = pytest.importorskip("numpy")
+    learning = pytest.importorskip("learning")
+    from learning.facts import state_facts
+
+    program = load("norms/guardian.norms")
+    session = program.session()
+    compared = 0
+    for seed in range(2):
+        env = learning.parallel_env(grid=32, blue=12, norms=None, seed=seed, max_steps=8)
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        while env.agents:
+            facts = state_facts(env.world)
+            blue = [d for (d,) in facts["blue"]]
+            assert session.which_cas(facts, agents=blue) == program.which_cas(facts, agents=blue)
+            compared += 1
+            acts = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}
+            obs, *_ = env.step(acts)
+    assert compared >= 10
