@@ -162,9 +162,13 @@ def busy_workers() -> int:
 def ground(control: clingo.Control, parts: list[tuple[str, list]], budget: Budget,
            context: Any = None) -> None:
     """``control.ground(parts, context)`` within the budget's time and rule count; Ctrl-C in the
-    calling thread stops it within ``POLL_SECONDS`` (KeyboardInterrupt)."""
+    calling thread stops it within ``POLL_SECONDS`` (KeyboardInterrupt). Without a bound on
+    ground rules no observer counts them (counting costs about a third of a small grounding):
+    the calling thread still returns at the deadline or on Ctrl-C, and the grounding then ends
+    on its own (:func:`busy_workers`)."""
     counter = _Counter(budget)
-    counter.register(control)
+    if counter.cap is not None:
+        counter.register(control)
     failure: list[BaseException] = []
     finished = threading.Event()
 
