@@ -10,7 +10,7 @@ from __future__ import annotations
 import difflib
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Iterable, Iterator
+from typing import Any, Iterable, Iterator
 
 import networkx as nx
 
@@ -39,6 +39,7 @@ class Checker:
         self.file = normfile
         self.overrides = dict(overrides or {})
         self.table = SymbolTable()
+        self._first_use: dict[str, tuple[int, Any]] = {}  # predicate name -> (arity, span) first met
 
     # ------------------------------------------------------------ entry point
     def run(self) -> SymbolTable:
@@ -164,12 +165,14 @@ class Checker:
         self.table.changed = changed
 
     def _arity(self, atom: ast.Atom) -> None:
-        for (name, arity), span in self.table.predicates.items():
-            if name == atom.name and arity != len(atom.args):
-                raise self.error(f"'{atom.name}' is used with {len(atom.args)} argument(s) here "
-                                 f"and with {arity} elsewhere", atom.span,
-                                 notes=[f"used with {arity} at {_where(span)}"],
-                                 hint="a predicate has one arity; rename one of them")
+        # Looked up by name: scanning every predicate for each atom made a 1 MB file take seconds.
+        first = self._first_use.setdefault(atom.name, (len(atom.args), atom.span))
+        arity, span = first
+        if arity != len(atom.args):
+            raise self.error(f"'{atom.name}' is used with {len(atom.args)} argument(s) here "
+                             f"and with {arity} elsewhere", atom.span,
+                             notes=[f"used with {arity} at {_where(span)}"],
+                             hint="a predicate has one arity; rename one of them")
         self.table.predicates.setdefault(atom.signature, atom.span)
 
     # ------------------------------------------------------------ numbers and params

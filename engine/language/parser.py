@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import gc
 import re
+from contextlib import contextmanager
 from fractions import Fraction
 from functools import lru_cache
 from pathlib import Path
-from typing import Iterable
+from typing import Iterable, Iterator
 
 from lark import Lark, Token, Transformer, Tree, v_args
 from lark.exceptions import VisitError, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
@@ -100,17 +102,32 @@ def parse_text(text: str, filename: str = "<string>") -> list[ast.Item]:
         line = text[:text.index("\x00")].count("\n") + 1
         raise NormSyntaxError("a NUL character in the text", Span(filename, line, 1),
                               hint="a norm file is plain UTF-8 text")
+    with _no_cyclic_gc():
+        try:
+            tree = _parser().parse(text)
+        except UnexpectedInput as err:
+            raise _syntax_error(err, text, filename) from None
+        _check_nesting(tree, text, filename)
+        try:
+            return _Builder(filename, text).transform(tree)
+        except VisitError as err:  # a builder method rejected a construct: surface our own error
+            if isinstance(err.orig_exc, (NormSemanticError, NormSyntaxError)):
+                raise err.orig_exc from None
+            raise
+
+
+@contextmanager
+def _no_cyclic_gc() -> Iterator[None]:
+    """Python's cyclic collector off while a text is parsed: the parser allocates a few objects
+    per token, and the collector's full passes over the growing tree made parsing superlinear
+    (a 1 MB file took 10.4 s with it, 5.7 s without; the tree holds no cycles to collect)."""
+    enabled = gc.isenabled()
+    gc.disable()
     try:
-        tree = _parser().parse(text)
-    except UnexpectedInput as err:
-        raise _syntax_error(err, text, filename) from None
-    _check_nesting(tree, text, filename)
-    try:
-        return _Builder(filename, text).transform(tree)
-    except VisitError as err:  # a builder method rejected a construct: surface our own error
-        if isinstance(err.orig_exc, (NormSemanticError, NormSyntaxError)):
-            raise err.orig_exc from None
-        raise
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 def _check_nesting(tree: Tree, text: str, filename: str) -> None:
