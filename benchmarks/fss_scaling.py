@@ -1,19 +1,21 @@
 """FSS scaling: every BLUE drone's LSS and CASs on random dense GUARDIAN states.
 
-For 16, 32 and 64 BLUE drones (1:1 RED) on a 64x64 grid, the median time per state to compute
+For 16 to 512 BLUE drones (1:1 RED) on a 64x64 grid, the median time per state to compute
 every BLUE drone's least status set and concurrent action sets
 
 - through the engine (``Program.solve(state, mode="cas")``: one grounding, one enumeration), and
 - through the reference Algorithms 11-12 (``engine.reference``: LSS, then the exhaustive
   ethical-status-set enumeration, one status set per CAS) on the same ground program,
 
-side by side in one run, with their ratio (per state the fastest of ``--repeats`` runs, then the
-median over states). Grounding the state for the reference (clingo) is
+side by side in one run, with their ratio and each one's cost per BLUE drone (per state the
+fastest of ``--repeats`` runs, then the median over states). The cost per drone must stay flat
+as the swarm grows: one grounding answers every drone, and a drone's part of the ground program
+depends on its neighbourhood, not on the number of drones. Grounding the state for the reference (clingo) is
 *not* counted in its time, which favours the reference. Both must give the same CASs: the
 script checks it on every state. The seed's Table 5.2 reports 215.6 / 446.8 / 554.9 ms of CAS
 computation per step.
 
-    python benchmarks/fss_scaling.py            # the full table (16/32/64 drones, 9 states each)
+    python benchmarks/fss_scaling.py            # the full table (16 to 512 drones, 9 states each)
     python benchmarks/fss_scaling.py --quick    # CI size
 """
 
@@ -34,6 +36,7 @@ from learning.facts import state_facts  # noqa: E402
 from learning.world import World, WorldConfig  # noqa: E402
 
 SEED_TABLE_5_2 = {16: 215.6, 32: 446.8, 64: 554.9}
+SIZES = [16, 32, 64, 128, 256, 512]
 
 
 def dense_world(n_blue: int, grid: int, seed: int) -> World:
@@ -62,18 +65,21 @@ def reference_answer(ground, blue: list[str]) -> dict[str, tuple]:
     return out
 
 
-def best_of(repeats: int, job):
+CLOCKS = {"wall": time.perf_counter, "cpu": time.process_time}
+
+
+def best_of(repeats: int, job, clock=time.perf_counter):
     """(result, the fastest of ``repeats`` timed runs): other jobs on a shared machine only
     ever add time, so the minimum is the least disturbed measurement."""
     best, result = float("inf"), None
     for _ in range(repeats):
-        start = time.perf_counter()
+        start = clock()
         result = job()
-        best = min(best, time.perf_counter() - start)
+        best = min(best, clock() - start)
     return result, best
 
 
-def run(sizes: list[int], states: int, grid: int, repeats: int = 3) -> list[dict]:
+def run(sizes: list[int], states: int, grid: int, repeats: int = 3, clock=time.perf_counter) -> list[dict]:
     program = engine.load(ROOT / "norms" / "guardian.norms")
     rows = []
     for n in sizes:
@@ -81,38 +87,46 @@ def run(sizes: list[int], states: int, grid: int, repeats: int = 3) -> list[dict
         for k in range(states):
             world = dense_world(n, grid, seed=1000 * n + k)
             facts = state_facts(world)
-            ours, seconds = best_of(repeats, lambda: engine_answer(program, facts))
+            ours, seconds = best_of(repeats, lambda: engine_answer(program, facts), clock)
             t_engine.append(seconds)
             ground = program.ground(facts)
-            theirs, seconds = best_of(repeats, lambda: reference_answer(ground, [f[0] for f in facts["blue"]]))
+            theirs, seconds = best_of(repeats, lambda: reference_answer(ground, [f[0] for f in facts["blue"]]), clock)
             t_ref.append(seconds)
             mismatch = [d for d in theirs if theirs[d][1] != ours.get(d, (None, ()))[1]]
             if mismatch:
                 raise SystemExit(f"CAS mismatch for {mismatch[:3]} at n={n}, state {k}: a bug to report")
         e, r = statistics.median(t_engine) * 1000, statistics.median(t_ref) * 1000
-        rows.append({"blue": n, "engine_ms": e, "reference_ms": r, "ratio": r / e, "seed_ms": SEED_TABLE_5_2.get(n)})
+        rows.append({"blue": n, "engine_ms": e, "reference_ms": r, "ratio": r / e, "seed_ms": SEED_TABLE_5_2.get(n),
+                     "engine_us_per_drone": 1000 * e / n, "reference_us_per_drone": 1000 * r / n})
     return rows
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| BLUE drones | engine (clingo) ms | reference Alg. 11-12 ms | reference / engine | seed Table 5.2 ms |",
-             "| ---: | ---: | ---: | ---: | ---: |"]
+    lines = ["| BLUE drones | engine (clingo) ms | engine us per drone | reference Alg. 11-12 ms "
+             "| reference us per drone | reference / engine | seed Table 5.2 ms |",
+             "| ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for row in rows:
         seed = f"{row['seed_ms']:.1f}" if row["seed_ms"] else "-"
-        lines.append(f"| {row['blue']} | {row['engine_ms']:.1f} | {row['reference_ms']:.1f} | {row['ratio']:.1f}x | {seed} |")
+        lines.append(f"| {row['blue']} | {row['engine_ms']:.1f} | {row['engine_us_per_drone']:.0f} "
+                     f"| {row['reference_ms']:.1f} | {row['reference_us_per_drone']:.0f} | {row['ratio']:.1f}x | {seed} |")
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="CI size: 16 drones, 2 states")
-    parser.add_argument("--sizes", type=int, nargs="+", default=[16, 32, 64])
+    parser.add_argument("--quick", action="store_true", help="CI size: 16 and 128 drones, 2 states")
+    parser.add_argument("--sizes", type=int, nargs="+", default=SIZES)
     parser.add_argument("--states", type=int, default=9, help="random states per size (median over them)")
     parser.add_argument("--grid", type=int, default=64)
     parser.add_argument("--repeats", type=int, default=3, help="timed runs per state (the fastest counts)")
+    parser.add_argument("--clock", choices=sorted(CLOCKS), default="wall",
+                        help="wall time, or this process's CPU time (less disturbed by other jobs)")
     args = parser.parse_args(argv)
-    sizes, states, repeats = ([16], 2, 1) if args.quick else (args.sizes, args.states, args.repeats)
-    print(table(run(sizes, states, args.grid, repeats)))
+    if any(n < 1 or 2 * n > args.grid * args.grid for n in args.sizes) or args.states < 1 or args.repeats < 1:
+        parser.error("sizes need 1 <= 2 x BLUE <= grid cells (1:1 RED); --states and --repeats at least 1")
+    sizes, states, repeats = ([16, 128], 2, 1) if args.quick else (args.sizes, args.states, args.repeats)
+    print(f"({args.clock} clock)")
+    print(table(run(sizes, states, args.grid, repeats, CLOCKS[args.clock])))
     return 0
 
 
