@@ -190,13 +190,13 @@ class Session:
 
 
 def _frozen(rows: Any) -> Any:
-    """Rows in a form that a later change to the caller's lists cannot alter (None: absent)."""
+    """Rows in a form that a later change to the caller's lists cannot alter (None: absent).
+    Anything but a list or tuple (an iterator would be used up here) compares unequal to all."""
     if rows is None:
         return None
-    try:
-        return tuple(tuple(row) if isinstance(row, (list, tuple)) else row for row in rows)
-    except TypeError:  # not iterable: the facts reader says why when it reads the state
-        return rows
+    if not isinstance(rows, (list, tuple)):
+        return object()
+    return tuple(tuple(row) if isinstance(row, (list, tuple)) else row for row in rows)
 
 
 def add_symbol_facts(control: clingo.Control, handles: list[int]) -> None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import random
+import re
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -161,6 +162,14 @@ def test_a_session_refuses_bad_states_like_a_fresh_request_and_goes_on() -> None
     state = {"ag": [("a",)], "e": [("a", 1)], "s": [], "t": [], "u": []}
     assert session.which_cas(state) == program.which_cas(state)
     assert session.which_cas(None) == program.which_cas(None)  # not a mapping: a fresh request
+    rows = {"ag": [("a",)], "e": iter([("a", 1)]), "s": [], "t": [], "u": []}  # an iterator of rows
+    try:
+        fresh = program.which_cas({**rows, "e": iter([("a", 1)])})
+    except StateError as refused:
+        with pytest.raises(StateError, match=re.escape(str(refused))):
+            session.which_cas(rows)
+    else:
+        assert session.which_cas(rows) == fresh
 
 
 def test_a_session_keeps_the_ground_rule_bound() -> None:
