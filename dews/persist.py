@@ -34,7 +34,7 @@ from pathlib import Path
 from typing import Any
 
 __all__ = ["MODEL_FORMAT_VERSION", "TRUSTED_TYPES", "ModelFileError", "SavedModel", "check_writable",
-           "save_model", "load_model", "read_header"]
+           "save_model", "load_model", "read_header", "write_atomically"]
 
 MAGIC = b"GUARDIAN-DEWS-MODEL\n"
 MODEL_FORMAT_VERSION = 2
@@ -156,6 +156,10 @@ def _write_atomically(p: Path, data: bytes) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+#: Public name of the atomic writer, for STATE's run folders (state/io.py) to share.
+write_atomically = _write_atomically
 
 
 def save_model(model: SavedModel, path: str | Path) -> Path:

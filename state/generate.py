@@ -1,0 +1,101 @@
+"""From a trained STATE to flights: sample planar projections over a region, reconstruct each
+into ordered waypoints (``M^T`` picks the candidate), give them altitudes from the real class
+profiles and times from the class's mean speed, and write them as DEWS reads them (one CSV of
+``dews.trajectory.Trajectory`` rows) with one 128x128 planar PNG per flight, like the real ones.
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .altitude import sample_altitudes
+from .data import AltitudeProfiles, load_altitude_profiles
+from .geo import Region, pixel_to_xy, region_tensor
+from .io import write_text
+from .reconstruct import reconstruct
+
+__all__ = ["CLASS_SPEED_KMH", "Generated", "generate", "to_trajectory", "write_generated"]
+
+#: Mean speed per class in the real data (seed Table 3.1: safe 8.36, threatening 14.1 km/h),
+#: used to time-stamp the reconstructed waypoints.
+CLASS_SPEED_KMH = {0: 8.36, 1: 14.1}
+
+
+@dataclass
+class Generated:
+    planar: np.ndarray           # (128, 128) bool, the generator's projection
+    path: np.ndarray             # (m, 2) row/col, reconstructed order
+    trajectory: object           # dews.trajectory.Trajectory
+
+
+def to_trajectory(path: np.ndarray, region: Region, city, theta: int, profiles: AltitudeProfiles,
+                  rng: np.random.Generator, flight_id: str):
+    from dews.trajectory import Trajectory
+
+    x, y = pixel_to_xy(region, path[:, 0], path[:, 1])
+    lat, lon = city.projection.to_latlon(x, y)
+    step = np.hypot(np.diff(x), np.diff(y))
+    t = np.concatenate([[0.0], np.cumsum(step / (CLASS_SPEED_KMH[int(theta)] / 3.6))])
+    alt = sample_altitudes(profiles, theta, len(path), rng)
+    return Trajectory(t=t, lat=lat, lon=lon, alt=alt, drone_id="state-synthetic", model="Unknown model",
+                      flight_id=flight_id, meta={"threat": int(theta), "region": region.name})
+
+
+def generate(trained, city, region: Region, theta: int, n: int, seed: int = 0, *, longest: bool = False,
+             profiles: AltitudeProfiles | None = None, progress: bool = False) -> list[Generated]:
+    """``n`` flights of class ``theta`` over ``region`` (seeded). Projections with no waypoint
+    are drawn again (up to 10 rounds), so every flight has at least one waypoint."""
+    from tqdm import tqdm
+
+    profiles = load_altitude_profiles() if profiles is None else profiles
+    gen = torch.Generator().manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    f1 = torch.as_tensor(region_tensor(city, region))[None]
+    planars: list[np.ndarray] = []
+    for _ in range(10):
+        need = n - len(planars)
+        if need <= 0:
+            break
+        batch = trained.sample(f1.expand(need, -1, -1, -1), torch.full((need,), float(theta)), gen)
+        planars += [p for p in batch if p.any()]
+    target = theta if theta == 1 else 0
+
+    def score(images):
+        p = trained.threat_probability(images, f1.expand(len(images), -1, -1, -1))
+        return p if target == 1 else 1 - p
+
+    out = []
+    for k, planar in enumerate(tqdm(planars[:n], desc="reconstructing", unit="flight", disable=not progress)):
+        path = reconstruct(planar, rng, score=score, longest=longest)
+        out.append(Generated(planar, path, to_trajectory(path, region, city, theta, profiles, rng,
+                                                         f"state-{region.name}-{'high' if theta else 'low'}-{k:05d}")))
+    return out
+
+
+def png_bytes(planar: np.ndarray) -> bytes:
+    """A 128x128 RGB PNG, white waypoints on black, as the released real projections."""
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray((np.asarray(planar, bool) * 255).astype(np.uint8)).convert("RGB").save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def write_generated(out: Path, flights: list[Generated]) -> Path:
+    """``out/planar/NNNNN.png`` per flight and ``out/trajectories.csv`` (DEWS's format), atomically."""
+    import pandas as pd
+
+    from dews.persist import write_atomically
+
+    out = Path(out)
+    (out / "planar").mkdir(parents=True, exist_ok=True)
+    for k, g in enumerate(flights):
+        write_atomically(out / "planar" / f"{k:05d}.png", png_bytes(g.planar))
+    frame = pd.concat([g.trajectory.to_frame() for g in flights]) if flights else pd.DataFrame()
+    write_text(out / "trajectories.csv", frame.to_csv(index=False))
+    return out / "trajectories.csv"

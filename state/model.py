@@ -1,0 +1,155 @@
+"""STATE's potential-waypoint set generator (seed section 3.4.2): the waypoint generator ``G``,
+the trajectory-validity discriminator ``M^V`` and the threat-alignment network ``M^T``, their
+losses (3.4.2.1: lambda_V = 0.6, lambda_T = 0.4, logits-based binary cross-entropy), and the
+configuration presets.
+
+Shapes: planar projections are (n, 1, 128, 128) in [0, 1]; region tensors ``F`` are
+(n, C, 128, 128); threat labels ``theta`` are (n,) floats in {0, 1}.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, replace
+
+import torch
+from torch import nn
+
+from .data import GRID
+from .geo import CHANNELS
+
+__all__ = ["PRESETS", "Generator", "StateConfig", "ThreatAlignment", "ValidityDiscriminator", "discriminator_loss",
+           "generator_loss", "threat_loss"]
+
+
+@dataclass(frozen=True)
+class StateConfig:
+    """Everything a run depends on; saved beside the weights (``config.json``)."""
+
+    preset: str = "default"
+    width: int = 16             # channels of the first convolution (doubling as maps shrink)
+    encoder: str = "autoencoder"
+    encoder_dim: int = 64       # h, the map embedding
+    theta_dim: int = 16         # k, the threat embedding
+    noise_dim: int = 32         # d, the latent noise
+    autoencoder_epochs: int = 20
+    threat_epochs: int = 30     # M^T pre-training
+    gan_epochs: int = 150
+    batch: int = 32
+    lr: float = 2e-4
+    lambda_v: float = 0.6
+    lambda_t: float = 0.4
+    use_f: bool = True          # False: the "w/o F" ablation (G and M^V see no map)
+    sub_regions: int = 4        # k x k sub-regions of the city (unseen-region protocol)
+    seed: int = 0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "StateConfig":
+        names = set(cls.__dataclass_fields__)
+        unknown = set(d) - names
+        if unknown:
+            raise ValueError(f"unknown configuration fields {sorted(unknown)}")
+        return cls(**d)
+
+
+#: test: CI-sized (seconds); default: the demo (<= 20 min on 2 uncontended cores, docs/state.md);
+#: full: the seed's schedule (1000 epochs, batch 64, lr 1e-4).
+PRESETS = {
+    "test": StateConfig(preset="test", width=4, encoder_dim=16, theta_dim=4, noise_dim=8, autoencoder_epochs=1,
+                        threat_epochs=2, gan_epochs=2, batch=64),
+    "default": StateConfig(),
+    "full": StateConfig(preset="full", width=32, encoder_dim=128, autoencoder_epochs=100, threat_epochs=100,
+                        gan_epochs=1000, batch=64, lr=1e-4),
+}
+
+
+def preset(name: str, **overrides) -> StateConfig:
+    if name not in PRESETS:
+        raise ValueError(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")
+    return replace(PRESETS[name], **overrides)
+
+
+def _conv_stack(cin: int, width: int, *, norm: bool) -> nn.Sequential:
+    """Five stride-2 convolutions 128 -> 4 with LeakyReLU (BatchNorm between them when ``norm``)."""
+    layers, c = [], cin
+    for i in range(5):
+        out = width * min(2 ** i, 8)
+        layers += [nn.Conv2d(c, out, 4, 2, 1)]
+        if norm and i:
+            layers += [nn.BatchNorm2d(out)]
+        layers += [nn.LeakyReLU(0.2)]
+        c = out
+    return nn.Sequential(*layers, nn.Flatten())
+
+
+class Generator(nn.Module):
+    """``G(X_F, theta, z)``: [X_F + FFN(theta) + z] -> FC -> five transposed convolutions -> logits."""
+
+    def __init__(self, cfg: StateConfig, encoder_dim: int):
+        super().__init__()
+        w = cfg.width * 8
+        self.start = w
+        self.theta = nn.Sequential(nn.Linear(1, cfg.theta_dim), nn.ReLU())
+        self.project = nn.Sequential(nn.Linear(encoder_dim + cfg.theta_dim + cfg.noise_dim, w * 16), nn.ReLU())
+        ups, c = [], w
+        for i in range(5):
+            out = 1 if i == 4 else max(c // 2, cfg.width)
+            ups += [nn.ConvTranspose2d(c, out, 4, 2, 1)]
+            if i < 4:
+                ups += [nn.BatchNorm2d(out), nn.ReLU()]
+            c = out
+        self.decode = nn.Sequential(*ups)
+
+    def forward(self, x_f: torch.Tensor, theta: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        h = self.project(torch.cat([x_f, self.theta(theta[:, None]), z], dim=1))
+        return self.decode(h.reshape(-1, self.start, 4, 4))  # (n, 1, 128, 128) logits
+
+
+class ValidityDiscriminator(nn.Module):
+    """``M^V(tau, F, theta)``: the projection, the map and a constant theta plane -> real/synthetic logit."""
+
+    def __init__(self, cfg: StateConfig):
+        super().__init__()
+        self.body = _conv_stack(1 + len(CHANNELS) + 1, cfg.width, norm=True)
+        self.head = nn.Linear(cfg.width * 8 * 16, 1)
+
+    def embed(self, tau, f, theta) -> torch.Tensor:
+        plane = theta[:, None, None, None].expand(-1, 1, GRID, GRID)
+        return self.body(torch.cat([tau, f, plane], dim=1))
+
+    def forward(self, tau, f, theta) -> torch.Tensor:
+        return self.head(self.embed(tau, f, theta)).squeeze(1)
+
+
+class ThreatAlignment(nn.Module):
+    """``M^T(tau, F)``: convolutional features then two fully-connected layers -> threat logit."""
+
+    def __init__(self, cfg: StateConfig):
+        super().__init__()
+        self.body = _conv_stack(1 + len(CHANNELS), cfg.width, norm=False)
+        self.head = nn.Sequential(nn.Linear(cfg.width * 8 * 16, 32), nn.ReLU(), nn.Linear(32, 1))
+
+    def forward(self, tau, f) -> torch.Tensor:
+        return self.head(self.body(torch.cat([tau, f], dim=1))).squeeze(1)
+
+
+_bce = nn.functional.binary_cross_entropy_with_logits
+
+
+def threat_loss(logits: torch.Tensor, theta: torch.Tensor, pos_weight: float = 1.0) -> torch.Tensor:
+    """M^T pre-training: BCE on logits, positives weighted by ``pos_weight`` (the class imbalance)."""
+    return _bce(logits, theta, pos_weight=torch.tensor(pos_weight))
+
+
+def generator_loss(validity_logits, threat_logits, theta, cfg: StateConfig) -> torch.Tensor:
+    """L_G = lambda_V * (-log M^V(G(...))) + lambda_T * (-log P(M^T(G(...)) = theta))."""
+    l_v = _bce(validity_logits, torch.ones_like(validity_logits))
+    l_t = _bce(threat_logits, theta)
+    return cfg.lambda_v * l_v + cfg.lambda_t * l_t
+
+
+def discriminator_loss(real_logits, fake_logits) -> torch.Tensor:
+    """L_MV = -log M^V(real) - log(1 - M^V(fake))."""
+    return _bce(real_logits, torch.ones_like(real_logits)) + _bce(fake_logits, torch.zeros_like(fake_logits))

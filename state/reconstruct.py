@@ -1,0 +1,142 @@
+"""Trajectory reconstruction (seed section 3.4.3.1): from a planar projection to an ordered
+sequence of waypoints.
+
+The largest 8-connected component of the projection; its contour ``Omega`` (component pixels
+with a neighbour outside it); waypoint pairs ``(w_s, w_e)`` of the contour within Manhattan
+distance ``xi``; for each pair a stochastic random walk inside the component from ``w_s`` to
+``w_e``; the candidate the scorer (``M^T``) rates highest for the target class wins.
+``longest_path`` is the STATE authors' released variant: the longest shortest path (two BFS
+sweeps) through the component, deterministic.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Callable
+
+import numpy as np
+from scipy import ndimage
+
+__all__ = ["candidates", "contour", "largest_component", "longest_path", "path_image", "random_walk", "reconstruct"]
+
+_EIGHT = np.ones((3, 3), bool)
+_STEPS = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
+
+
+def largest_component(tau: np.ndarray) -> np.ndarray:
+    """Mask of the largest 8-connected component (ties: the first in row-major order); empty stays empty."""
+    labels, n = ndimage.label(np.asarray(tau, bool), structure=_EIGHT)
+    if n == 0:
+        return np.zeros_like(tau, bool)
+    sizes = np.bincount(labels.ravel())[1:]
+    return labels == (int(np.argmax(sizes)) + 1)
+
+
+def contour(mask: np.ndarray) -> np.ndarray:
+    """(l, 2) row/col of the component's boundary pixels, row-major."""
+    edge = mask & ~ndimage.binary_erosion(mask, structure=_EIGHT, border_value=0)
+    return np.argwhere(edge)
+
+
+def _neighbours(mask: np.ndarray, r: int, c: int):
+    h, w = mask.shape
+    for dr, dc in _STEPS:
+        rr, cc = r + dr, c + dc
+        if 0 <= rr < h and 0 <= cc < w and mask[rr, cc]:
+            yield rr, cc
+
+
+def _bfs(mask: np.ndarray, start: tuple[int, int]) -> tuple[np.ndarray, dict]:
+    """Steps from ``start`` to every component pixel (-1 elsewhere) and the BFS parents."""
+    dist = np.full(mask.shape, -1, int)
+    dist[start] = 0
+    parent = {start: None}
+    queue = deque([start])
+    while queue:
+        r, c = queue.popleft()
+        for nb in _neighbours(mask, r, c):
+            if dist[nb] < 0:
+                dist[nb] = dist[r, c] + 1
+                parent[nb] = (r, c)
+                queue.append(nb)
+    return dist, parent
+
+
+def random_walk(mask: np.ndarray, start, end, rng: np.random.Generator, *, greed: float = 0.6,
+                max_steps: int | None = None) -> np.ndarray:
+    """A stochastic walk inside ``mask`` from ``start`` to ``end`` ((m, 2) row/col). Each step goes
+    to a random neighbour, or (with probability ``greed``) to one nearer ``end`` along the
+    component; past ``max_steps`` it descends straight to ``end``, so it always arrives (both
+    ends lie in one component, footnote 5)."""
+    start, end = tuple(int(v) for v in start), tuple(int(v) for v in end)
+    to_end, _ = _bfs(mask, end)
+    if to_end[start] < 0:
+        raise ValueError("start and end lie in different components")
+    limit = max_steps if max_steps is not None else 4 * int(mask.sum())
+    path, here = [start], start
+    while here != end:
+        nbs = list(_neighbours(mask, *here))
+        nearer = [n for n in nbs if to_end[n] < to_end[here]]
+        if len(path) > limit or rng.random() < greed:
+            here = nearer[int(rng.integers(len(nearer)))]
+        else:
+            here = nbs[int(rng.integers(len(nbs)))]
+        path.append(here)
+    return np.asarray(path, int)
+
+
+def longest_path(mask: np.ndarray) -> np.ndarray:
+    """The authors' variant: BFS from a pixel to the farthest one ``a``, BFS from ``a`` to the
+    farthest ``b``, the BFS path ``a -> b``."""
+    pixels = np.argwhere(mask)
+    if len(pixels) == 0:
+        return np.zeros((0, 2), int)
+    dist, _ = _bfs(mask, tuple(pixels[0]))
+    a = np.unravel_index(int(np.argmax(dist)), mask.shape)
+    dist, parent = _bfs(mask, a)
+    node = np.unravel_index(int(np.argmax(dist)), mask.shape)
+    path = []
+    while node is not None:
+        path.append(node)
+        node = parent[node]
+    return np.asarray(path[::-1], int)
+
+
+def candidates(tau: np.ndarray, rng: np.random.Generator, *, xi: int = 64, max_candidates: int = 4) -> list[np.ndarray]:
+    """Random-walk candidates over pairs of contour waypoints within Manhattan distance ``xi``
+    (at most ``max_candidates`` pairs, drawn without replacement)."""
+    mask = largest_component(tau)
+    omega = contour(mask)
+    if len(omega) == 0:
+        return []
+    if len(omega) == 1:
+        return [omega.copy()]
+    i, j = np.triu_indices(len(omega), k=1)
+    close = np.abs(omega[i] - omega[j]).sum(axis=1) < xi
+    i, j = i[close], j[close]
+    if len(i) == 0:
+        return [longest_path(mask)]
+    pick = rng.choice(len(i), min(max_candidates, len(i)), replace=False)
+    return [random_walk(mask, omega[i[p]], omega[j[p]], rng) for p in pick]
+
+
+def path_image(path: np.ndarray, shape=(128, 128)) -> np.ndarray:
+    out = np.zeros(shape, bool)
+    if len(path):
+        out[path[:, 0], path[:, 1]] = True
+    return out
+
+
+def reconstruct(tau: np.ndarray, rng: np.random.Generator, *, score: Callable[[np.ndarray], np.ndarray] | None = None,
+                xi: int = 64, max_candidates: int = 4, longest: bool = False) -> np.ndarray:
+    """The ordered waypoints (m, 2) of one projection: the candidate ``score`` (P(target class) of
+    candidate images, batched) rates highest, or the longest-BFS path when ``longest``."""
+    if longest:
+        return longest_path(largest_component(tau))
+    cands = candidates(tau, rng, xi=xi, max_candidates=max_candidates)
+    if not cands:
+        return np.zeros((0, 2), int)
+    if score is None or len(cands) == 1:
+        return cands[0]
+    probs = score(np.stack([path_image(c, tau.shape) for c in cands]))
+    return cands[int(np.argmax(probs))]

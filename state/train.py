@@ -1,0 +1,241 @@
+"""Training STATE end to end, resumable: the map autoencoder, then ``M^T`` on the labelled real
+shapes (then frozen), then the adversarial training of ``G`` and ``M^V`` (seed 3.4.2.1).
+
+The real shapes carry no coordinates (the release has none), so each real flight is placed, by
+its id, on one of the city's ``k x k`` sub-regions and conditioned on that sub-region's ``F``
+(docs/state.md says what this means for the "w/o F" ablation). After each phase and each GAN
+epoch ``checkpoint.pt`` is rewritten atomically; a rerun with the same configuration resumes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from .data import Shapes, StateDataError, load_shapes
+from .encoders import ConvAutoencoder, make_encoder, train_autoencoder
+from .geo import Region, region_tensor, sub_regions
+from .io import FORMAT, VERSION, load_weights, read_config, save_weights, write_json
+from .model import (Generator, StateConfig, ThreatAlignment, ValidityDiscriminator, discriminator_loss,
+                    generator_loss, threat_loss)
+
+__all__ = ["Trained", "Context", "load_context", "load_trained", "train"]
+
+
+@dataclass
+class Context:
+    """The data a run trains and is evaluated on."""
+
+    shapes: Shapes
+    city: object
+    regions: list[Region]
+    tensors: np.ndarray          # (n_regions, C, 128, 128)
+    flight_region: np.ndarray    # (n_flights,) index into regions
+
+    def f_of(self, rows: np.ndarray) -> torch.Tensor:
+        return torch.as_tensor(self.tensors[self.flight_region[rows]])
+
+
+def load_context(cfg: StateConfig, city=None) -> Context:
+    from dews.city import builtin_city
+
+    shapes = load_shapes()
+    city = builtin_city(cfg.seed) if city is None else city
+    regions = sub_regions(city, cfg.sub_regions)
+    tensors = np.stack([region_tensor(city, r) for r in regions])
+    return Context(shapes, city, regions, tensors, (shapes.ids % len(regions)).astype(int))
+
+
+@dataclass
+class Trained:
+    cfg: StateConfig
+    encoder: torch.nn.Module
+    generator: Generator
+    validity: ValidityDiscriminator
+    threat: ThreatAlignment
+
+    def embed(self, f: torch.Tensor) -> torch.Tensor:
+        with torch.no_grad():
+            x = self.encoder(f)
+        return x if self.cfg.use_f else torch.zeros_like(x)
+
+    def map_input(self, f: torch.Tensor) -> torch.Tensor:
+        return f if self.cfg.use_f else torch.zeros_like(f)
+
+    @torch.no_grad()
+    def sample(self, f: torch.Tensor, theta: torch.Tensor, gen: torch.Generator) -> np.ndarray:
+        """Planar projections (n, 128, 128) bool for maps ``f`` and labels ``theta``."""
+        self.generator.eval()
+        z = torch.randn(len(theta), self.cfg.noise_dim, generator=gen)
+        logits = self.generator(self.embed(f), theta.float(), z)
+        return (logits[:, 0] > 0).numpy()
+
+    @torch.no_grad()
+    def threat_probability(self, tau: np.ndarray, f: torch.Tensor) -> np.ndarray:
+        """``M^T``'s P(threatening) of planar projections over maps ``f``."""
+        self.threat.eval()
+        return torch.sigmoid(self.threat(torch.as_tensor(tau, dtype=torch.float32)[:, None], f)).numpy()
+
+
+def _build(cfg: StateConfig) -> Trained:
+    torch.manual_seed(cfg.seed)
+    encoder = make_encoder(cfg.encoder, width=max(cfg.width // 2, 4), dim=cfg.encoder_dim)
+    dim = encoder.dim
+    return Trained(cfg, encoder, Generator(cfg, dim), ValidityDiscriminator(cfg), ThreatAlignment(cfg))
+
+
+def _modules(t: Trained) -> dict:
+    return {"encoder": t.encoder, "generator": t.generator, "validity": t.validity, "threat": t.threat}
+
+
+def _dihedral(tensors: np.ndarray) -> np.ndarray:
+    """The eight rotations and flips of each tensor: more maps for the autoencoder to fit."""
+    out = [np.rot90(tensors, k, axes=(2, 3)) for k in range(4)]
+    out += [np.flip(a, axis=3) for a in out]
+    return np.ascontiguousarray(np.concatenate(out))
+
+
+def _train_threat(t: Trained, ctx: Context, gen: torch.Generator) -> list[float]:
+    rows = ctx.shapes.train
+    y = torch.as_tensor(ctx.shapes.label[rows], dtype=torch.float32)
+    tau = torch.as_tensor(ctx.shapes.images[rows], dtype=torch.float32)[:, None]
+    f = ctx.f_of(rows)
+    pos_weight = float((y == 0).sum() / max(1, (y == 1).sum()))
+    opt = torch.optim.Adam(t.threat.parameters(), lr=1e-3)
+    losses = []
+    t.threat.train()
+    for _ in range(t.cfg.threat_epochs):
+        total = 0.0
+        for idx in torch.randperm(len(rows), generator=gen).split(t.cfg.batch):
+            loss = threat_loss(t.threat(tau[idx], f[idx]), y[idx], pos_weight)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            total += loss.item() * len(idx)
+        losses.append(total / len(rows))
+    return losses
+
+
+def _gan_epoch(t: Trained, ctx: Context, opts, gen: torch.Generator) -> tuple[float, float]:
+    cfg = t.cfg
+    rows = ctx.shapes.train
+    theta_all = torch.as_tensor(ctx.shapes.label[rows], dtype=torch.float32)
+    real_all = torch.as_tensor(ctx.shapes.images[rows], dtype=torch.float32)[:, None]
+    f_all = ctx.f_of(rows)
+    opt_g, opt_v = opts
+    t.generator.train()
+    t.validity.train()
+    t.threat.eval()
+    sums = np.zeros(2)
+    for idx in torch.randperm(len(rows), generator=gen).split(cfg.batch):
+        real, f, theta = real_all[idx], f_all[idx], theta_all[idx]
+        x_f, f_in = t.embed(f), t.map_input(f)
+        z = torch.randn(len(idx), cfg.noise_dim, generator=gen)
+        fake = torch.sigmoid(t.generator(x_f, theta, z))
+        loss_v = discriminator_loss(t.validity(real, f_in, theta), t.validity(fake.detach(), f_in, theta))
+        opt_v.zero_grad()
+        loss_v.backward()
+        opt_v.step()
+        loss_g = generator_loss(t.validity(fake, f_in, theta), t.threat(fake, f), theta, cfg)
+        opt_g.zero_grad()
+        loss_g.backward()
+        opt_g.step()
+        sums += (loss_g.item(), loss_v.item())
+    n = -(-len(rows) // cfg.batch)
+    return float(sums[0] / n), float(sums[1] / n)
+
+
+def _check_resumable(out: Path, cfg: StateConfig) -> None:
+    if (out / "config.json").exists():
+        saved = read_config(out)["config"]
+        if saved != cfg.to_dict():
+            raise StateDataError(f"{out} holds a run of another configuration (preset {saved.get('preset')!r}); "
+                                 "use a new --out folder")
+
+
+def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: bool = False) -> Trained:
+    """Train (or resume) a run into ``out``; returns the trained networks."""
+    from tqdm import tqdm
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    _check_resumable(out, cfg)
+    write_json(out / "config.json", {"format": FORMAT, "version": VERSION, "config": cfg.to_dict()})
+    ctx = load_context(cfg) if ctx is None else ctx
+    t = _build(cfg)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    opts = (torch.optim.Adam(t.generator.parameters(), lr=cfg.lr, betas=(0.5, 0.999)),
+            torch.optim.Adam(t.validity.parameters(), lr=cfg.lr, betas=(0.5, 0.999)))
+    state = {"phase": "start", "epoch": 0, "history": {"autoencoder": [], "threat": [], "g": [], "v": []}}
+    ckpt = out / "checkpoint.pt"
+    if ckpt.exists():
+        state = _restore(load_weights(ckpt), t, opts, gen)
+
+    def save():
+        save_weights(ckpt, {**{k: m.state_dict() for k, m in _modules(t).items()},
+                            "opt_g": opts[0].state_dict(), "opt_v": opts[1].state_dict(),
+                            "rng": gen.get_state(), "state": _plain(state)})
+
+    if state["phase"] == "start":
+        if isinstance(t.encoder, ConvAutoencoder):
+            state["history"]["autoencoder"] = train_autoencoder(t.encoder, _dihedral(ctx.tensors),
+                                                                epochs=cfg.autoencoder_epochs, seed=cfg.seed)
+        state["history"]["threat"] = _train_threat(t, ctx, gen)
+        state["phase"] = "gan"
+        save()
+    for p in t.threat.parameters():
+        p.requires_grad_(False)  # M^T stays fixed during adversarial training
+    bar = tqdm(range(state["epoch"], cfg.gan_epochs), desc="STATE GAN", unit="epoch", disable=not progress,
+               initial=state["epoch"], total=cfg.gan_epochs)
+    for epoch in bar:
+        g, v = _gan_epoch(t, ctx, opts, gen)
+        state["history"]["g"].append(g)
+        state["history"]["v"].append(v)
+        state["epoch"] = epoch + 1
+        bar.set_postfix(loss_g=f"{g:.3f}", loss_v=f"{v:.3f}")
+        save()
+    save_weights(out / "model.pt", {k: m.state_dict() for k, m in _modules(t).items()})
+    write_json(out / "history.json", _plain(state["history"]))
+    return t
+
+
+def _plain(value):
+    """JSON- and weights_only-safe copy (lists of floats, ints, strings)."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [float(v) for v in value]
+    return value
+
+
+def _restore(saved: dict, t: Trained, opts, gen: torch.Generator) -> dict:
+    try:
+        for k, m in _modules(t).items():
+            m.load_state_dict(saved[k])
+        opts[0].load_state_dict(saved["opt_g"])
+        opts[1].load_state_dict(saved["opt_v"])
+        gen.set_state(saved["rng"])
+        return saved["state"]
+    except (KeyError, RuntimeError, ValueError, TypeError) as exc:
+        raise StateDataError(f"the checkpoint does not fit this configuration ({exc}); use a new --out folder") from None
+
+
+def load_trained(run: Path) -> Trained:
+    """A finished run (``model.pt`` + ``config.json``), its version checked."""
+    run = Path(run)
+    raw = read_config(run)
+    try:
+        cfg = StateConfig.from_dict(raw["config"])
+    except (TypeError, ValueError) as exc:
+        raise StateDataError(f"{run / 'config.json'}: bad configuration ({exc})") from None
+    t = _build(cfg)
+    weights = load_weights(run / "model.pt")
+    try:
+        for k, m in _modules(t).items():
+            m.load_state_dict(weights[k])
+    except (KeyError, RuntimeError, TypeError) as exc:
+        raise StateDataError(f"{run / 'model.pt'} does not match its configuration ({exc})") from None
+    return t

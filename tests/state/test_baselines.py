@@ -1,0 +1,47 @@
+"""The baselines under one interface: shapes, seeding, and what each must preserve."""
+
+import numpy as np
+import pytest
+
+from state.baselines import BASELINES, MonteCarlo, RandomWalk, make_baseline
+from state.reconstruct import largest_component
+
+QUICK = {"LSTM": {"epochs": 1, "max_len": 60, "hidden": 16}, "VAE": {"epochs": 1, "width": 4}}
+
+
+@pytest.fixture(scope="module")
+def few(shapes):
+    rows = shapes.train[:40]
+    return shapes.images[rows], shapes.label[rows]
+
+
+@pytest.mark.parametrize("name", list(BASELINES))
+def test_every_baseline_samples_seeded_projections_per_label(name, few):
+    images, labels = few
+    model = make_baseline(name, **QUICK.get(name, {})).fit(images, labels, None, seed=0)
+    want = np.array([0, 1, 1])
+    a, b = model.sample(want, None, seed=3), model.sample(want, None, seed=3)
+    assert a.shape == (3, 128, 128) and a.dtype == bool
+    np.testing.assert_array_equal(a, b)
+
+
+def test_random_walk_draws_one_connected_walk(few):
+    out = RandomWalk().fit(*few).sample(np.zeros(5, int), seed=1)
+    for im in out:
+        assert largest_component(im).sum() == im.sum()
+
+
+def test_monte_carlo_follows_the_class_headings():
+    # safe shapes: horizontal lines; threatening ones: vertical lines
+    images = np.zeros((4, 128, 128), bool)
+    images[0, 10, 5:90] = images[1, 60, 20:120] = True
+    images[2, 5:90, 10] = images[3, 20:120, 60] = True
+    mc = MonteCarlo().fit(images, np.array([0, 0, 1, 1]))
+    out = mc.sample(np.array([0, 1]), seed=0)
+    rows0, rows1 = np.argwhere(out[0])[:, 0], np.argwhere(out[1])[:, 0]
+    assert np.ptp(rows0) <= 1 and np.ptp(rows1) > 20  # safe stays on one row, threatening moves along rows
+
+
+def test_unknown_baseline_is_refused_in_words():
+    with pytest.raises(ValueError, match="unknown baseline"):
+        make_baseline("GPT")
