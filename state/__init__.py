@@ -1,1 +1,9 @@
-"""STATE: threat-conditioned trajectory synthesis (dissertation chapter 3). Not built yet: no issue asks for it so far."""
+"""STATE: threat-conditioned trajectory synthesis (dissertation chapter 3; docs/state.md).
+
+Modules: ``data`` (the real shapes and labels), ``geo`` (the geographic tensor F), ``encoders``,
+``model`` (G, M^V, M^T and their losses), ``train``, ``reconstruct``, ``altitude``, ``generate``,
+``baselines``, ``metrics``, ``evaluate`` and the ``guardian state`` CLI (``cli``). Importing this
+package is light: torch comes with the modules that need it.
+"""
+
+__all__: list[str] = []

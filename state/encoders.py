@@ -78,10 +78,10 @@ def make_encoder(name: str, *, width: int = 8, dim: int = 64) -> nn.Module:
 
 
 def train_autoencoder(model: ConvAutoencoder, tensors: np.ndarray, *, epochs: int, seed: int,
-                      lr: float = 1e-3, batch: int = 16) -> list[float]:
+                      lr: float = 1e-3, batch: int = 16, device: str = "cpu") -> list[float]:
     """Fit reconstruction (binary cross-entropy on the [0, 1] channels); returns the loss per epoch."""
     gen = torch.Generator().manual_seed(seed)
-    x = torch.as_tensor(np.asarray(tensors, np.float32))
+    x = torch.as_tensor(np.asarray(tensors, np.float32)).to(device)
     opt = torch.optim.Adam(model.parameters(), lr=lr)
     losses = []
     for _ in range(epochs):

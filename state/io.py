@@ -59,3 +59,13 @@ def read_config(run: Path) -> dict:
     if not isinstance(raw.get("config"), dict):
         raise StateDataError(f"{path} lacks its configuration")
     return raw
+
+
+def write_atomically_figure(fig, path: Path) -> None:
+    """Save a matplotlib figure as PNG atomically, then close it."""
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    write_atomically(Path(path), buf.getvalue())

@@ -33,13 +33,14 @@ class StateConfig:
     noise_dim: int = 32         # d, the latent noise
     autoencoder_epochs: int = 20
     threat_epochs: int = 30     # M^T pre-training
-    gan_epochs: int = 150
+    gan_epochs: int = 100
     batch: int = 32
     lr: float = 2e-4
     lambda_v: float = 0.6
     lambda_t: float = 0.4
     use_f: bool = True          # False: the "w/o F" ablation (G and M^V see no map)
     sub_regions: int = 4        # k x k sub-regions of the city (unseen-region protocol)
+    baseline_epochs: int = 30   # LSTM and VAE baselines (guardian state evaluate)
     seed: int = 0
 
     def to_dict(self) -> dict:
@@ -58,10 +59,10 @@ class StateConfig:
 #: full: the seed's schedule (1000 epochs, batch 64, lr 1e-4).
 PRESETS = {
     "test": StateConfig(preset="test", width=4, encoder_dim=16, theta_dim=4, noise_dim=8, autoencoder_epochs=1,
-                        threat_epochs=2, gan_epochs=2, batch=64),
+                        threat_epochs=2, gan_epochs=2, batch=64, baseline_epochs=1),
     "default": StateConfig(),
     "full": StateConfig(preset="full", width=32, encoder_dim=128, autoencoder_epochs=100, threat_epochs=100,
-                        gan_epochs=1000, batch=64, lr=1e-4),
+                        gan_epochs=1000, batch=64, lr=1e-4, baseline_epochs=100),
 }
 
 
@@ -69,6 +70,12 @@ def preset(name: str, **overrides) -> StateConfig:
     if name not in PRESETS:
         raise ValueError(f"unknown preset {name!r}; choose from {', '.join(PRESETS)}")
     return replace(PRESETS[name], **overrides)
+
+
+START_LOGIT = -4.0
+#: Std of the Gaussian noise added to every input of M^V (instance noise): without it M^V tells
+#: binary real projections from the generator's soft ones at once and G gets no gradient.
+INSTANCE_NOISE = 0.1
 
 
 def _conv_stack(cin: int, width: int, *, norm: bool) -> nn.Sequential:
@@ -101,6 +108,8 @@ class Generator(nn.Module):
                 ups += [nn.BatchNorm2d(out), nn.ReLU()]
             c = out
         self.decode = nn.Sequential(*ups)
+        # start sparse: real projections have ~1.5 % of pixels on (logit -4), not half of them
+        nn.init.constant_(ups[-1].bias, START_LOGIT)
 
     def forward(self, x_f: torch.Tensor, theta: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         h = self.project(torch.cat([x_f, self.theta(theta[:, None]), z], dim=1))

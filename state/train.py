@@ -19,10 +19,14 @@ from .data import Shapes, StateDataError, load_shapes
 from .encoders import ConvAutoencoder, make_encoder, train_autoencoder
 from .geo import Region, region_tensor, sub_regions
 from .io import FORMAT, VERSION, load_weights, read_config, save_weights, write_json
-from .model import (Generator, StateConfig, ThreatAlignment, ValidityDiscriminator, discriminator_loss,
+from .model import (INSTANCE_NOISE, Generator, StateConfig, ThreatAlignment, ValidityDiscriminator, discriminator_loss,
                     generator_loss, threat_loss)
 
-__all__ = ["Trained", "Context", "load_context", "load_trained", "train"]
+__all__ = ["FALLBACK_PIXELS", "Trained", "Context", "load_context", "load_trained", "train"]
+
+#: A sampled projection with no pixel over 1/2 keeps its this many most probable pixels: the
+#: median number of pixels on in the real projections (167).
+FALLBACK_PIXELS = 167
 
 
 @dataclass
@@ -35,8 +39,8 @@ class Context:
     tensors: np.ndarray          # (n_regions, C, 128, 128)
     flight_region: np.ndarray    # (n_flights,) index into regions
 
-    def f_of(self, rows: np.ndarray) -> torch.Tensor:
-        return torch.as_tensor(self.tensors[self.flight_region[rows]])
+    def f_of(self, rows: np.ndarray, device: str = "cpu") -> torch.Tensor:
+        return torch.as_tensor(self.tensors[self.flight_region[rows]]).to(device)
 
 
 def load_context(cfg: StateConfig, city=None) -> Context:
@@ -56,6 +60,13 @@ class Trained:
     generator: Generator
     validity: ValidityDiscriminator
     threat: ThreatAlignment
+    device: str = "cpu"
+
+    def to(self, device: str) -> "Trained":
+        for m in _modules(self).values():
+            m.to(device)
+        self.device = device
+        return self
 
     def embed(self, f: torch.Tensor) -> torch.Tensor:
         with torch.no_grad():
@@ -69,15 +80,21 @@ class Trained:
     def sample(self, f: torch.Tensor, theta: torch.Tensor, gen: torch.Generator) -> np.ndarray:
         """Planar projections (n, 128, 128) bool for maps ``f`` and labels ``theta``."""
         self.generator.eval()
-        z = torch.randn(len(theta), self.cfg.noise_dim, generator=gen)
-        logits = self.generator(self.embed(f), theta.float(), z)
-        return (logits[:, 0] > 0).numpy()
+        z = torch.randn(len(theta), self.cfg.noise_dim, generator=gen).to(self.device)
+        f = f.to(self.device)
+        logits = self.generator(self.embed(f), theta.float().to(self.device), z)[:, 0].cpu()
+        out = (logits > 0).numpy()
+        for k in np.flatnonzero(~out.any(axis=(1, 2))):
+            # nothing over 1/2: the FALLBACK_PIXELS most probable pixels (docs/state.md)
+            out[k].flat[np.argsort(-logits[k].numpy().ravel(), kind="stable")[:FALLBACK_PIXELS]] = True
+        return out
 
     @torch.no_grad()
     def threat_probability(self, tau: np.ndarray, f: torch.Tensor) -> np.ndarray:
         """``M^T``'s P(threatening) of planar projections over maps ``f``."""
         self.threat.eval()
-        return torch.sigmoid(self.threat(torch.as_tensor(tau, dtype=torch.float32)[:, None], f)).numpy()
+        tau = torch.as_tensor(tau, dtype=torch.float32)[:, None].to(self.device)
+        return torch.sigmoid(self.threat(tau, f.to(self.device))).cpu().numpy()
 
 
 def _build(cfg: StateConfig) -> Trained:
@@ -91,6 +108,10 @@ def _modules(t: Trained) -> dict:
     return {"encoder": t.encoder, "generator": t.generator, "validity": t.validity, "threat": t.threat}
 
 
+def _cpu_weights(t: Trained) -> dict:
+    return {k: {n: v.detach().cpu() for n, v in m.state_dict().items()} for k, m in _modules(t).items()}
+
+
 def _dihedral(tensors: np.ndarray) -> np.ndarray:
     """The eight rotations and flips of each tensor: more maps for the autoencoder to fit."""
     out = [np.rot90(tensors, k, axes=(2, 3)) for k in range(4)]
@@ -99,10 +120,10 @@ def _dihedral(tensors: np.ndarray) -> np.ndarray:
 
 
 def _train_threat(t: Trained, ctx: Context, gen: torch.Generator) -> list[float]:
-    rows = ctx.shapes.train
-    y = torch.as_tensor(ctx.shapes.label[rows], dtype=torch.float32)
-    tau = torch.as_tensor(ctx.shapes.images[rows], dtype=torch.float32)[:, None]
-    f = ctx.f_of(rows)
+    rows, dev = ctx.shapes.train, t.device
+    y = torch.as_tensor(ctx.shapes.label[rows], dtype=torch.float32).to(dev)
+    tau = torch.as_tensor(ctx.shapes.images[rows], dtype=torch.float32)[:, None].to(dev)
+    f = ctx.f_of(rows, dev)
     pos_weight = float((y == 0).sum() / max(1, (y == 1).sum()))
     opt = torch.optim.Adam(t.threat.parameters(), lr=1e-3)
     losses = []
@@ -120,11 +141,11 @@ def _train_threat(t: Trained, ctx: Context, gen: torch.Generator) -> list[float]
 
 
 def _gan_epoch(t: Trained, ctx: Context, opts, gen: torch.Generator) -> tuple[float, float]:
-    cfg = t.cfg
+    cfg, dev = t.cfg, t.device
     rows = ctx.shapes.train
-    theta_all = torch.as_tensor(ctx.shapes.label[rows], dtype=torch.float32)
-    real_all = torch.as_tensor(ctx.shapes.images[rows], dtype=torch.float32)[:, None]
-    f_all = ctx.f_of(rows)
+    theta_all = torch.as_tensor(ctx.shapes.label[rows], dtype=torch.float32).to(dev)
+    real_all = torch.as_tensor(ctx.shapes.images[rows], dtype=torch.float32)[:, None].to(dev)
+    f_all = ctx.f_of(rows, dev)
     opt_g, opt_v = opts
     t.generator.train()
     t.validity.train()
@@ -133,13 +154,16 @@ def _gan_epoch(t: Trained, ctx: Context, opts, gen: torch.Generator) -> tuple[fl
     for idx in torch.randperm(len(rows), generator=gen).split(cfg.batch):
         real, f, theta = real_all[idx], f_all[idx], theta_all[idx]
         x_f, f_in = t.embed(f), t.map_input(f)
-        z = torch.randn(len(idx), cfg.noise_dim, generator=gen)
+        z = torch.randn(len(idx), cfg.noise_dim, generator=gen).to(dev)
         fake = torch.sigmoid(t.generator(x_f, theta, z))
-        loss_v = discriminator_loss(t.validity(real, f_in, theta), t.validity(fake.detach(), f_in, theta))
+        def noisy(x):
+            return x + INSTANCE_NOISE * torch.randn(x.shape, generator=gen).to(dev)
+
+        loss_v = discriminator_loss(t.validity(noisy(real), f_in, theta), t.validity(noisy(fake.detach()), f_in, theta))
         opt_v.zero_grad()
         loss_v.backward()
         opt_v.step()
-        loss_g = generator_loss(t.validity(fake, f_in, theta), t.threat(fake, f), theta, cfg)
+        loss_g = generator_loss(t.validity(noisy(fake), f_in, theta), t.threat(fake, f), theta, cfg)
         opt_g.zero_grad()
         loss_g.backward()
         opt_g.step()
@@ -156,8 +180,11 @@ def _check_resumable(out: Path, cfg: StateConfig) -> None:
                                  "use a new --out folder")
 
 
-def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: bool = False) -> Trained:
-    """Train (or resume) a run into ``out``; returns the trained networks."""
+def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: bool = False,
+          device: str = "cpu") -> Trained:
+    """Train (or resume) a run into ``out`` on ``device`` (cpu or cuda); returns the trained networks.
+    Random draws come from one CPU generator, so a run's data order and noise do not depend on
+    the device (the arithmetic may differ in the last bits on a GPU)."""
     from tqdm import tqdm
 
     out = Path(out)
@@ -167,6 +194,7 @@ def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: 
     ctx = load_context(cfg) if ctx is None else ctx
     t = _build(cfg)
     gen = torch.Generator().manual_seed(cfg.seed)
+    t.to(device)
     opts = (torch.optim.Adam(t.generator.parameters(), lr=cfg.lr, betas=(0.5, 0.999)),
             torch.optim.Adam(t.validity.parameters(), lr=cfg.lr, betas=(0.5, 0.999)))
     state = {"phase": "start", "epoch": 0, "history": {"autoencoder": [], "threat": [], "g": [], "v": []}}
@@ -175,14 +203,15 @@ def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: 
         state = _restore(load_weights(ckpt), t, opts, gen)
 
     def save():
-        save_weights(ckpt, {**{k: m.state_dict() for k, m in _modules(t).items()},
+        save_weights(ckpt, {**_cpu_weights(t),
                             "opt_g": opts[0].state_dict(), "opt_v": opts[1].state_dict(),
                             "rng": gen.get_state(), "state": _plain(state)})
 
     if state["phase"] == "start":
         if isinstance(t.encoder, ConvAutoencoder):
             state["history"]["autoencoder"] = train_autoencoder(t.encoder, _dihedral(ctx.tensors),
-                                                                epochs=cfg.autoencoder_epochs, seed=cfg.seed)
+                                                                epochs=cfg.autoencoder_epochs, seed=cfg.seed,
+                                                                device=device)
         state["history"]["threat"] = _train_threat(t, ctx, gen)
         state["phase"] = "gan"
         save()
@@ -197,7 +226,7 @@ def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: 
         state["epoch"] = epoch + 1
         bar.set_postfix(loss_g=f"{g:.3f}", loss_v=f"{v:.3f}")
         save()
-    save_weights(out / "model.pt", {k: m.state_dict() for k, m in _modules(t).items()})
+    save_weights(out / "model.pt", _cpu_weights(t))
     write_json(out / "history.json", _plain(state["history"]))
     return t
 

@@ -1,0 +1,204 @@
+"""``guardian state train|generate|evaluate`` (also ``python -m state ...``).
+
+Bad input (an unknown preset, a region outside the city, a model folder of another version, a
+corrupt checkpoint, a missing data file) prints one line on stderr and exits 2; outputs are
+written atomically, so nothing half-written is left behind.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Sequence
+
+__all__ = ["build_parser", "main", "register"]
+
+EXIT_USAGE = 2
+MAX_SEED = 2**31 - 1
+MAX_FLIGHTS = 100_000
+
+
+class _UserError(Exception):
+    pass
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"bad seed {text!r}: use a whole number") from None
+    if not 0 <= value <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"bad seed {value}: use 0 .. {MAX_SEED}")
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"bad count {text!r}: use a whole number") from None
+    if not 1 <= value <= MAX_FLIGHTS:
+        raise argparse.ArgumentTypeError(f"bad count {value}: use 1 .. {MAX_FLIGHTS}")
+    return value
+
+
+def _common(p) -> None:
+    p.add_argument("--seed", type=_seed, default=0, help="seed of every random draw (default 0)")
+    p.add_argument("--device", choices=("cpu", "cuda"), default="cpu", help="where the networks run (default cpu)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def _add_train(sub) -> None:
+    p = sub.add_parser("train", help="train STATE (M^T first, then G and M^V) into a run folder; resumable")
+    p.add_argument("--preset", choices=("test", "default", "full"), default="default",
+                   help="test: CI-sized; default: the demo (docs/state.md); full: the seed's 1000 epochs")
+    p.add_argument("--encoder", choices=("autoencoder", "histogram"), default=None,
+                   help="map encoder (default: the preset's, autoencoder)")
+    p.add_argument("--out", type=Path, required=True, help="run folder (rerun with the same options to resume)")
+    _common(p)
+    p.set_defaults(_state=_cmd_train)
+
+
+def _add_generate(sub) -> None:
+    p = sub.add_parser("generate", help="synthesise flights of a threat class over a region")
+    p.add_argument("--model", type=Path, required=True, help="a run folder of guardian state train")
+    p.add_argument("--city", default="builtin",
+                   help="builtin (default), helsinki, synthetic[:SEED] or a folder with assets.geojson")
+    p.add_argument("--region", default="all", help="all (default), a sub-region r0-0 .. r3-3, or X0,Y0,SIDE metres")
+    p.add_argument("--threat", choices=("high", "low"), required=True, help="high: threatening; low: safe")
+    p.add_argument("--n", type=_count, default=100, help="number of flights (default 100)")
+    p.add_argument("--longest", action="store_true", help="the authors' longest-BFS ordering instead of M^T's pick")
+    p.add_argument("--out", type=Path, required=True, help="folder for planar/*.png and trajectories.csv")
+    _common(p)
+    p.set_defaults(_state=_cmd_generate)
+
+
+def _add_evaluate(sub) -> None:
+    p = sub.add_parser("evaluate", help="Table 3.2 on the real shapes: every method and ablation, CSV + Markdown")
+    p.add_argument("--preset", choices=("test", "default", "full"), default="default")
+    p.add_argument("--out", type=Path, required=True, help="folder for table.csv, table.md, figures and runs/")
+    _common(p)
+    p.set_defaults(_state=_cmd_evaluate)
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    """Add ``state`` (with ``train``, ``generate``, ``evaluate``) to ``subparsers``."""
+    from state.commands import state as command
+
+    p = subparsers.add_parser("state", help=command.help, description=command.help + ".")
+    sub = p.add_subparsers(dest="state_command", metavar="{train,generate,evaluate}")
+    sub.required = True
+    _add_train(sub)
+    _add_generate(sub)
+    _add_evaluate(sub)
+    p.set_defaults(func=run, run=run)
+    return p
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="guardian")
+    sub = parser.add_subparsers(dest="command", metavar="state")
+    sub.required = True
+    register(sub)
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Execute a parsed ``state`` command; user errors become one line on stderr and exit 2."""
+    import torch
+
+    from dews.data import DewsDataError
+
+    from .data import StateDataError
+
+    torch.set_num_threads(1)  # small networks on shared cores: threads only contend
+    try:
+        return args._state(args)
+    except (_UserError, StateDataError, DewsDataError) as exc:
+        print(f"guardian state {args.state_command}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as exc:
+        where = f" {exc.filename}" if exc.filename else ""
+        print(f"guardian state {args.state_command}: error: cannot use{where}: {exc.strerror or exc}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] != "state":
+        argv = ["state", *argv]
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    return run(args)
+
+
+def _device(name: str) -> str:
+    import torch
+
+    if name == "cuda" and not torch.cuda.is_available():
+        raise _UserError("--device cuda: no CUDA device is available here (use --device cpu)")
+    return name
+
+
+def _folder(path: Path, option: str = "--out") -> Path:
+    if path.exists() and not path.is_dir():
+        raise _UserError(f"{option} {path} is a file, not a folder")
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def _config(args):
+    from .model import preset
+
+    overrides = {"seed": args.seed}
+    if getattr(args, "encoder", None):
+        overrides["encoder"] = args.encoder
+    return preset(args.preset, **overrides)
+
+
+def _cmd_train(args) -> int:
+    from .train import train
+
+    device = _device(args.device)
+    out = _folder(args.out)
+    cfg = _config(args)
+    train(cfg, out, progress=not args.no_progress, device=device)
+    print(f"trained STATE (preset {cfg.preset}) into {out}")
+    return 0
+
+
+def _cmd_generate(args) -> int:
+    from dews.cli import load_city
+
+    from .generate import generate, write_generated
+    from .geo import parse_region
+    from .train import load_trained
+
+    device = _device(args.device)
+    trained = load_trained(args.model).to(device)
+    try:
+        city = load_city(args.city)
+    except Exception as exc:  # dews's own worded errors (unknown city, missing files)
+        raise _UserError(str(exc)) from None
+    region = parse_region(city, args.region, k=trained.cfg.sub_regions)
+    out = _folder(args.out)
+    theta = 1 if args.threat == "high" else 0
+    flights = generate(trained, city, region, theta, args.n, args.seed, longest=args.longest,
+                       progress=not args.no_progress)
+    path = write_generated(out, flights)
+    print(f"{len(flights)} {args.threat}-threat flights over {region.name} -> {path} and {out / 'planar'}/")
+    return 0
+
+
+def _cmd_evaluate(args) -> int:
+    from .evaluate import evaluate
+
+    _device(args.device)
+    out = _folder(args.out)
+    evaluate(_config(args), out, progress=not args.no_progress)
+    print((out / "table.md").read_text(), end="")
+    return 0

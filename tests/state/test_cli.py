@@ -1,0 +1,85 @@
+"""``guardian state train|generate``: a test-size run end to end, and bad input as exit 2."""
+
+import json
+import shutil
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from state.cli import main
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    assert main(["train", "--preset", "test", "--out", str(out), "--no-progress"]) == 0
+    return out
+
+
+def test_generate_writes_pngs_and_trajectories_dews_reads(run, tmp_path, capsys):
+    from dews.trajectory import read_trajectories
+
+    out = tmp_path / "gen"
+    assert main(["generate", "--model", str(run), "--city", "synthetic", "--region", "r1-1", "--threat", "high",
+                 "--n", "3", "--out", str(out), "--no-progress"]) == 0
+    pngs = sorted((out / "planar").glob("*.png"))
+    assert len(pngs) == 3
+    im = np.asarray(Image.open(pngs[0]))
+    assert im.shape == (128, 128, 3) and set(np.unique(im)) <= {0, 255}
+    flights = read_trajectories(out / "trajectories.csv")
+    assert len(flights) == 3 and all(len(f) >= 1 for f in flights)
+    assert all((f.alt >= 0).all() and f.duration >= 0 for f in flights)
+
+
+def _fails(argv, capsys, match):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert match in err and "Traceback" not in err
+    return err
+
+
+def test_a_region_outside_the_city_is_refused_and_nothing_is_written(run, tmp_path, capsys):
+    out = tmp_path / "never"
+    _fails(["generate", "--model", str(run), "--city", "synthetic", "--region", "9000,9000,100", "--threat", "low",
+            "--out", str(out)], capsys, "outside the city")
+    assert not out.exists()
+
+
+def test_a_corrupt_model_file_is_a_worded_error(run, tmp_path, capsys):
+    bad = tmp_path / "bad"
+    shutil.copytree(run, bad)
+    (bad / "model.pt").write_bytes(b"\x00garbage")
+    _fails(["generate", "--model", str(bad), "--threat", "low", "--out", str(tmp_path / "o")], capsys,
+           "not a readable STATE weights file")
+
+
+def test_a_model_of_another_version_is_refused(run, tmp_path, capsys):
+    old = tmp_path / "old"
+    shutil.copytree(run, old)
+    cfg = json.loads((old / "config.json").read_text())
+    cfg["version"] = 99
+    (old / "config.json").write_text(json.dumps(cfg))
+    _fails(["generate", "--model", str(old), "--threat", "low", "--out", str(tmp_path / "o")], capsys, "version 99")
+
+
+def test_a_corrupt_checkpoint_is_not_resumed(run, tmp_path, capsys):
+    broken = tmp_path / "broken"
+    shutil.copytree(run, broken)
+    (broken / "checkpoint.pt").write_bytes(b"PK\x03\x04 truncated")
+    _fails(["train", "--preset", "test", "--out", str(broken)], capsys, "checkpoint.pt")
+
+
+def test_bad_options_are_usage_errors(tmp_path, capsys):
+    assert main(["train", "--preset", "huge", "--out", str(tmp_path)]) == 2
+    assert main(["generate", "--model", str(tmp_path), "--threat", "high", "--n", "0", "--out", str(tmp_path)]) == 2
+    (tmp_path / "file").write_text("x")
+    _fails(["train", "--preset", "test", "--out", str(tmp_path / "file")], capsys, "is a file")
+
+
+def test_cuda_is_refused_in_words_without_a_gpu(tmp_path, capsys):
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("this machine has CUDA")
+    _fails(["train", "--preset", "test", "--device", "cuda", "--out", str(tmp_path)], capsys, "no CUDA device")

@@ -1,0 +1,111 @@
+"""STATE's losses by hand, and a test-size training: seeded, resumable, M^T frozen."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from state import model, train
+
+
+def test_generator_loss_is_the_weighted_sum_of_the_two_bces():
+    cfg = model.StateConfig()
+    v, t, theta = torch.tensor([0.0]), torch.tensor([2.0]), torch.tensor([0.0])
+    # -log sigmoid(0) = log 2; target 0 with logit 2: -log(1 - sigmoid(2)) = log(1 + e^2)
+    want = 0.6 * math.log(2) + 0.4 * math.log(1 + math.e ** 2)
+    assert float(model.generator_loss(v, t, theta, cfg)) == pytest.approx(want)
+
+
+def test_discriminator_loss_by_hand():
+    want = math.log(1 + math.exp(-1.0)) + math.log(1 + math.exp(-1.0))  # real logit 1, fake logit -1
+    assert float(model.discriminator_loss(torch.tensor([1.0]), torch.tensor([-1.0]))) == pytest.approx(want)
+
+
+def test_presets_keep_the_seeds_lambdas():
+    for cfg in model.PRESETS.values():
+        assert (cfg.lambda_v, cfg.lambda_t) == (0.6, 0.4)
+    with pytest.raises(ValueError, match="unknown preset"):
+        model.preset("huge")
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    return train.load_context(model.preset("test"))
+
+
+@pytest.fixture(scope="module")
+def reference(ctx, tmp_path_factory):
+    """One test-size run, recording M^T's parameters before each adversarial epoch."""
+    seen = []
+    real_epoch = train._gan_epoch
+
+    def record(t, *a, **k):
+        seen.append({n: p.detach().clone() for n, p in t.threat.named_parameters()})
+        return real_epoch(t, *a, **k)
+
+    folder = tmp_path_factory.mktemp("ref")
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(train, "_gan_epoch", record)
+        trained = train.train(model.preset("test"), folder, ctx=ctx)
+    return trained, folder, seen
+
+
+def test_m_t_is_frozen_during_adversarial_training(reference):
+    trained, _, seen = reference
+    assert len(seen) == model.preset("test").gan_epochs
+    for name, p in trained.threat.named_parameters():
+        assert not p.requires_grad
+        for before in seen:
+            torch.testing.assert_close(p, before[name])
+
+
+def test_an_interrupted_run_resumes_to_the_same_weights(ctx, reference, tmp_path, monkeypatch):
+    calls = {"n": 0}
+    real_epoch = train._gan_epoch
+
+    def stop_after_one(*a, **k):
+        if calls["n"] == 1:
+            raise KeyboardInterrupt
+        calls["n"] += 1
+        return real_epoch(*a, **k)
+
+    monkeypatch.setattr(train, "_gan_epoch", stop_after_one)
+    with pytest.raises(KeyboardInterrupt):
+        train.train(model.preset("test"), tmp_path, ctx=ctx)
+    assert not (tmp_path / "model.pt").exists()
+    monkeypatch.setattr(train, "_gan_epoch", real_epoch)
+    resumed = train.train(model.preset("test"), tmp_path, ctx=ctx)
+    for k, v in reference[0].generator.state_dict().items():
+        torch.testing.assert_close(resumed.generator.state_dict()[k], v)
+
+
+def test_a_run_of_another_configuration_is_not_resumed(ctx, reference):
+    from state.data import StateDataError
+
+    with pytest.raises(StateDataError, match="another configuration"):
+        train.train(model.preset("test", seed=5), reference[1], ctx=ctx)
+
+
+def test_a_trained_run_loads_back_and_samples_the_same(ctx, reference):
+    trained, folder, _ = reference
+    loaded = train.load_trained(folder)
+    rows = ctx.shapes.test[:4]
+    theta = torch.as_tensor(ctx.shapes.label[rows], dtype=torch.float32)
+    a = trained.sample(ctx.f_of(rows), theta, torch.Generator().manual_seed(3))
+    b = loaded.sample(ctx.f_of(rows), theta, torch.Generator().manual_seed(3))
+    np.testing.assert_array_equal(a, b)
+    assert a.any(axis=(1, 2)).all()  # never an empty projection (the fallback pixels)
+
+
+def test_m_t_ranks_held_out_threats_better_than_chance_after_pretraining(ctx):
+    # M^T alone, a little longer than the test preset: the real labels carry signal in the shapes
+    cfg = model.preset("test", threat_epochs=8, width=4)
+    t = train._build(cfg)
+    train._train_threat(t, ctx, torch.Generator().manual_seed(0))
+    rows = ctx.shapes.test
+    p = t.threat_probability(ctx.shapes.images[rows], ctx.f_of(rows))
+    y = ctx.shapes.label[rows]
+    from sklearn.metrics import roc_auc_score
+
+    assert np.isfinite(p).all() and roc_auc_score(y, p) > 0.5
