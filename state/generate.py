@@ -17,7 +17,7 @@ from .altitude import sample_altitudes
 from .data import AltitudeProfiles, load_altitude_profiles
 from .geo import Region, pixel_to_xy, region_tensor
 from .io import write_text
-from .reconstruct import reconstruct
+from .reconstruct import candidates, path_image, reconstruct
 
 __all__ = ["CLASS_SPEED_KMH", "Generated", "generate", "to_trajectory", "write_generated"]
 
@@ -63,17 +63,29 @@ def generate(trained, city, region: Region, theta: int, n: int, seed: int = 0, *
             break
         batch = trained.sample(f1.expand(need, -1, -1, -1), torch.full((need,), float(theta)), gen)
         planars += [p for p in batch if p.any()]
-    target = theta if theta == 1 else 0
+    paths = _order(trained, planars[:n], f1, theta, rng, longest)
+    return [Generated(planar, path, to_trajectory(path, region, city, theta, profiles, rng,
+                                                  f"state-{region.name}-{'high' if theta else 'low'}-{k:05d}"))
+            for k, (planar, path) in enumerate(zip(tqdm(planars[:n], desc="reconstructing", unit="flight",
+                                                        disable=not progress), paths))]
 
-    def score(images):
-        p = trained.threat_probability(images, f1.expand(len(images), -1, -1, -1))
-        return p if target == 1 else 1 - p
 
-    out = []
-    for k, planar in enumerate(tqdm(planars[:n], desc="reconstructing", unit="flight", disable=not progress)):
-        path = reconstruct(planar, rng, score=score, longest=longest)
-        out.append(Generated(planar, path, to_trajectory(path, region, city, theta, profiles, rng,
-                                                         f"state-{region.name}-{'high' if theta else 'low'}-{k:05d}")))
+def _order(trained, planars: list[np.ndarray], f1: torch.Tensor, theta: int, rng: np.random.Generator,
+           longest: bool) -> list[np.ndarray]:
+    """Each projection's waypoint order: the candidates of every projection are scored by M^T
+    in one batch (one network call instead of one per flight), the best per projection kept."""
+    if longest:
+        return [reconstruct(p, rng, longest=True) for p in planars]
+    cands = [candidates(p, rng) for p in planars]
+    images = [path_image(c) for cs in cands for c in cs]
+    if not images:
+        return [np.zeros((0, 2), int) for _ in planars]
+    prob = trained.threat_probability(np.stack(images), f1.expand(len(images), -1, -1, -1))
+    prob = prob if theta == 1 else 1 - prob
+    out, at = [], 0
+    for cs in cands:
+        out.append(cs[int(np.argmax(prob[at:at + len(cs)]))] if cs else np.zeros((0, 2), int))
+        at += len(cs)
     return out
 
 

@@ -1,7 +1,6 @@
 """Reconstruction (3.4.3.1) and altitude profiling (3.4.3.2)."""
 
 import numpy as np
-import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
