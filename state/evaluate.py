@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 from . import metrics
-from .baselines import BASELINES, make_baseline
+from .baselines import BASELINES, SLOW_BASELINES, make_baseline
 from .geo import asset_map
 from .io import write_json, write_text
 from .model import StateConfig
@@ -65,13 +65,15 @@ def evaluate(cfg: StateConfig, out: Path, *, progress: bool = False, ctx: Contex
     labels, real = ctx.shapes.label[test], ctx.shapes.images[test]
     assets = np.stack([asset_map(f) for f in ctx.tensors[ctx.flight_region[test]]])
     synthetic: dict[str, np.ndarray] = {}
-    methods = list(BASELINES) + ["STATE", *ABLATIONS]
+    baselines = list(BASELINES) + (list(SLOW_BASELINES) if cfg.preset == "full" else [])
+    methods = baselines + ["STATE", *ABLATIONS]
+    f_train, f_test = ctx.tensors[ctx.flight_region[train_rows]], ctx.tensors[ctx.flight_region[test]]
     for name in tqdm(methods, desc="methods", unit="method", disable=not progress):
-        if name in BASELINES:
-            kwargs = {"epochs": cfg.baseline_epochs} if name in ("LSTM", "VAE") else {}
+        if name in baselines:
+            kwargs = {"epochs": cfg.baseline_epochs} if name in ("LSTM", "VAE", "Diffusion-Synthesis") else {}
             model = make_baseline(name, **kwargs).fit(ctx.shapes.images[train_rows], ctx.shapes.label[train_rows],
-                                                      None, seed=cfg.seed)
-            synthetic[name] = model.sample(labels, None, seed=cfg.seed + 1)
+                                                      f_train, seed=cfg.seed)
+            synthetic[name] = model.sample(labels, f_test, seed=cfg.seed + 1)
         else:
             variant = cfg if name == "STATE" else replace(cfg, **ABLATIONS[name])
             folder = "state" if name == "STATE" else name.replace("/", "").replace("^", "").replace(" ", "-").lower()
@@ -131,8 +133,8 @@ def _write(out: Path, rows: list[dict], cfg: StateConfig) -> None:
     intro = (f"# Table 3.2 on the real shapes (preset {cfg.preset}, seed {cfg.seed})\n\n"
              "Ours, then the seed's value in brackets. MDE in % of the 128x128 pixels (the seed does not "
              "state its scale). `(STATE***)`: STATE's per-flight MDE is lower than this method's with "
-             "Bonferroni-corrected one-sided Mann-Whitney p < 0.001. Traj-GAN and Diffusion-Synthesis are "
-             "not built yet (docs/state.md).\n\n")
+             "Bonferroni-corrected one-sided Mann-Whitney p < 0.001. Traj-GAN is not built yet; "
+             "Diffusion-Synthesis runs in the full preset only (docs/state.md).\n\n")
     write_text(out / "table.md", intro + markdown_table(rows))
     write_json(out / "table.json", rows)
 

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from state.baselines import BASELINES, MonteCarlo, RandomWalk, make_baseline
+from state.baselines import BASELINES, DiffusionBaseline, MonteCarlo, RandomWalk, make_baseline
+from state.baselines.diffusion import linear_betas
 from state.reconstruct import largest_component
 
 QUICK = {"LSTM": {"epochs": 1, "max_len": 60, "hidden": 16}, "VAE": {"epochs": 1, "width": 4}}
@@ -45,3 +46,14 @@ def test_monte_carlo_follows_the_class_headings():
 def test_unknown_baseline_is_refused_in_words():
     with pytest.raises(ValueError, match="unknown baseline"):
         make_baseline("GPT")
+
+
+def test_diffusion_uses_the_seeds_schedule_and_samples_conditioned_projections(few):
+    betas = linear_betas()
+    assert len(betas) == 500 and float(betas[0]) == pytest.approx(1e-4) and float(betas[-1]) == pytest.approx(0.02)
+    images, labels = few
+    tensors = np.zeros((len(images), 5, 128, 128), np.float32)
+    model = DiffusionBaseline(epochs=1, width=4, steps=5).fit(images[:8], labels[:8], tensors[:8], seed=0)
+    a = model.sample(np.array([0, 1]), tensors[:2], seed=2)
+    assert a.shape == (2, 128, 128) and a.dtype == bool
+    np.testing.assert_array_equal(a, model.sample(np.array([0, 1]), tensors[:2], seed=2))
