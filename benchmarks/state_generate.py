@@ -4,7 +4,7 @@ profiling, then with the longest-BFS ordering instead, side by side in one run. 
 target: >= 100 flights per second, reconstruction included.
 
     python benchmarks/state_generate.py --model runs/state-default   # a trained run, 500 flights
-    python benchmarks/state_generate.py --quick                      # CI size: trains the test preset, 20 flights
+    python benchmarks/state_generate.py --quick                      # CI size: untrained test-preset nets, 10 flights
 
 Times are the best of ``--repeat`` runs (other jobs on a shared machine only ever add time).
 """
@@ -26,7 +26,7 @@ from dews.city import builtin_city  # noqa: E402
 from state.generate import generate  # noqa: E402
 from state.geo import city_region, region_tensor  # noqa: E402
 from state.model import preset  # noqa: E402
-from state.train import load_trained, train  # noqa: E402
+from state.train import build, load_trained, train  # noqa: E402
 
 
 def _best(fn, repeat: int) -> float:
@@ -40,14 +40,17 @@ def _best(fn, repeat: int) -> float:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--model", type=Path, help="a run folder of guardian state train (default: train the test preset)")
+    ap.add_argument("--model", type=Path, help="a run folder of guardian state train (default: train the test preset; "
+                    "--quick: its untrained networks, which cost the same per flight)")
     ap.add_argument("--n", type=int, default=500)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
-    n, repeat = (20, 1) if args.quick else (args.n, args.repeat)
-    if args.model is None:
+    n, repeat = (10, 1) if args.quick else (args.n, args.repeat)
+    if args.model is None and args.quick:
+        trained = build(preset("test"))
+    elif args.model is None:
         trained = train(preset("test"), Path(tempfile.mkdtemp(prefix="state-bench-")))
     else:
         trained = load_trained(args.model)

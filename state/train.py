@@ -22,7 +22,7 @@ from .io import FORMAT, VERSION, load_weights, read_config, save_weights, write_
 from .model import (INSTANCE_NOISE, Generator, StateConfig, ThreatAlignment, ValidityDiscriminator, discriminator_loss,
                     generator_loss, threat_loss)
 
-__all__ = ["FALLBACK_PIXELS", "Trained", "Context", "load_context", "load_trained", "train"]
+__all__ = ["FALLBACK_PIXELS", "Trained", "Context", "build", "load_context", "load_trained", "train"]
 
 #: A sampled projection with no pixel over 1/2 keeps its this many most probable pixels: the
 #: median number of pixels on in the real projections (167).
@@ -97,7 +97,8 @@ class Trained:
         return torch.sigmoid(self.threat(tau, f.to(self.device))).cpu().numpy()
 
 
-def _build(cfg: StateConfig) -> Trained:
+def build(cfg: StateConfig) -> Trained:
+    """Untrained networks of ``cfg`` (seeded)."""
     torch.manual_seed(cfg.seed)
     encoder = make_encoder(cfg.encoder, width=max(cfg.width // 2, 4), dim=cfg.encoder_dim)
     dim = encoder.dim
@@ -192,7 +193,7 @@ def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: 
     _check_resumable(out, cfg)
     write_json(out / "config.json", {"format": FORMAT, "version": VERSION, "config": cfg.to_dict()})
     ctx = load_context(cfg) if ctx is None else ctx
-    t = _build(cfg)
+    t = build(cfg)
     gen = torch.Generator().manual_seed(cfg.seed)
     t.to(device)
     opts = (torch.optim.Adam(t.generator.parameters(), lr=cfg.lr, betas=(0.5, 0.999)),
@@ -260,7 +261,7 @@ def load_trained(run: Path) -> Trained:
         cfg = StateConfig.from_dict(raw["config"])
     except (TypeError, ValueError) as exc:
         raise StateDataError(f"{run / 'config.json'}: bad configuration ({exc})") from None
-    t = _build(cfg)
+    t = build(cfg)
     weights = load_weights(run / "model.pt")
     try:
         for k, m in _modules(t).items():

@@ -101,7 +101,7 @@ def test_a_trained_run_loads_back_and_samples_the_same(ctx, reference):
 def test_m_t_ranks_held_out_threats_better_than_chance_after_pretraining(ctx):
     # M^T alone, a little longer than the test preset: the real labels carry signal in the shapes
     cfg = model.preset("test", threat_epochs=8, width=4)
-    t = train._build(cfg)
+    t = train.build(cfg)
     train._train_threat(t, ctx, torch.Generator().manual_seed(0))
     rows = ctx.shapes.test
     p = t.threat_probability(ctx.shapes.images[rows], ctx.f_of(rows))
