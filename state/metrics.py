@@ -14,8 +14,10 @@ import numpy as np
 __all__ = ["ASSET_BINS", "LENGTH_BINS", "asset_visits", "bonferroni_mann_whitney", "jsd", "jsd_av", "jsd_tl",
            "mde", "pairwise_ssim", "trajectory_lengths"]
 
-#: Trajectory-length bins (pixels on): 0, 25, ..., 2000, then everything above in the last bin.
-LENGTH_BINS = np.append(np.arange(0, 2001, 25, dtype=float), np.inf)
+#: Trajectory-length bins (pixels on): 0, 100, ..., 2000, then everything above in the last bin.
+#: (Bins of 25 put the 10 threatening hold-out flights and any synthetic set of 10 in disjoint
+#: bins, JSD-TL = 1 for every method: docs/state.md.)
+LENGTH_BINS = np.append(np.arange(0, 2001, 100, dtype=float), np.inf)
 #: Asset-value bins over the city's 1..100 scale: [1, 10), [10, 20), ..., [90, 100].
 ASSET_BINS = np.array([1, 10, 20, 30, 40, 50, 60, 70, 80, 90, 100.0 + 1e-9])
 

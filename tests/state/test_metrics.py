@@ -41,7 +41,7 @@ def test_jsd_is_symmetric_and_within_one_bit(p, q):
 
 def test_jsd_tl_uses_fixed_bins():
     real = np.zeros((2, 8, 8), bool)
-    real[:, 0, :3] = True  # both length 3: bin [0, 25)
+    real[:, 0, :3] = True  # both length 3: bin [0, 100)
     far = np.zeros((2, 40, 40), bool)
     far[:, :, :] = True  # length 1600
     assert metrics.jsd_tl(real, real) == 0
