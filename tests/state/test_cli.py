@@ -83,3 +83,20 @@ def test_cuda_is_refused_in_words_without_a_gpu(tmp_path, capsys):
     if torch.cuda.is_available():
         pytest.skip("this machine has CUDA")
     _fails(["train", "--preset", "test", "--device", "cuda", "--out", str(tmp_path)], capsys, "no CUDA device")
+
+
+@pytest.mark.slow
+def test_evaluate_writes_table_3_2_for_every_method(tmp_path, capsys):
+    import pandas as pd
+
+    from state.evaluate import SEED_TABLE
+
+    out = tmp_path / "report"
+    assert main(["evaluate", "--preset", "test", "--out", str(out), "--no-progress"]) == 0
+    for name in ("table.csv", "table.md", "table.json", "shapes.png", "histograms.png"):
+        assert (out / name).is_file()
+    table = pd.read_csv(out / "table.csv")
+    assert list(table.method) == ["Random Walk", "Monte Carlo", "LSTM", "VAE", "STATE", "w/o F", "w/o CLIP", "w/o M^T"]
+    assert table.loc[table.method == "STATE", "seed threatening MDE"].item() == SEED_TABLE["STATE"][0]
+    assert (table["threatening n"] == 10).all() and (table["safe n"] == 50).all()
+    assert "| STATE |" in capsys.readouterr().out
