@@ -29,6 +29,7 @@ import torch
 from torch import nn
 
 NEG_INF = float("-inf")
+REWARD_KEYS = ("reward", "comply", "team_comply")
 
 
 @dataclass
@@ -42,6 +43,7 @@ class LearnerConfig:
     double_q: bool = True
     td_lambda: float = 0.0  # 0: one-step targets; PyMARL2's QMIX uses 0.6
     compliance_weight: float = 1.0
+    reward_scale: float = 1.0  # multiplies every reward in the update (guardian train: 0.01)
     grad_clip: float = 10.0
     mixer_embed: int = 32  # QMIX only
     hypernet_embed: int = 64  # QMIX only
@@ -208,6 +210,8 @@ class IQL:
 
     def learn(self, batch: dict[str, np.ndarray]) -> float:
         b = to_tensors(batch, self.device)
+        for key in REWARD_KEYS:  # scaling leaves the combined Q's argmax unchanged
+            b[key] = b[key] * self.cfg.reward_scale
         loss = self.loss(b)
         self.optimiser.zero_grad()
         loss.backward()

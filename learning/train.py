@@ -6,12 +6,15 @@
     guardian train --resume runs/NAME                      # after a crash or SIGKILL
 
 A run folder holds ``config.toml`` (the full configuration), ``episodes.csv`` (one row per
-episode, ``episode`` from 1, flushed as each episode ends) and ``checkpoint.pt`` (written
-every ``checkpoint_every`` episodes and at the end, atomically: a temporary file then
-``os.replace``). A checkpoint holds the learner's state dicts, the optimiser, the NumPy and
-torch RNG states and the replay buffer as arrays; it is read back with
-``torch.load(weights_only=True)``. On resume the CSV is cut back to the checkpoint's episode,
-so a kill at any moment loses no row and repeats none. Episode ``k`` plays
+episode, ``episode`` from 1, flushed as each episode ends), ``replay/`` (one compressed shard
+per episode, written once as the episode ends: ``learning.replay.write_shard``) and
+``checkpoint.pt`` (written every ``checkpoint_every`` episodes and at the end, atomically: a
+temporary file then ``os.replace``). A checkpoint holds the learner's state dicts, the
+optimiser, the NumPy and torch RNG states and the episode count, not the buffer (a few MB
+however long the run): on resume the buffer is rebuilt from the shards of its last
+``buffer_size`` episodes, slot for slot, and shards older than that are deleted after each
+checkpoint. It is read back with ``torch.load(weights_only=True)``. On resume the CSV is cut
+back to the checkpoint's episode, so a kill at any moment loses no row and repeats none. Episode ``k`` plays
 ``env.reset(seed=seed * 1_000_003 + k)``, so the environment needs no state across episodes;
 on CPU the same seed gives the same CSV (except the timing columns).
 """
@@ -36,7 +39,8 @@ import numpy as np
 CHECKPOINT = "checkpoint.pt"
 CSV_NAME = "episodes.csv"
 CONFIG_NAME = "config.toml"
-FORMAT = 1
+REPLAY_DIR = "replay"
+FORMAT = 2  # 1 held the whole buffer in the checkpoint
 ALGOS = ("iql", "qmix")
 COLUMNS = ["episode", "return", "city_protection", "win", "threat_neutralisation_steps",
            "masked_out", "rejected", "norm_violations", "empty_masks", "epsilon", "loss",
@@ -78,6 +82,9 @@ class TrainConfig:
     double_q: bool = True
     td_lambda: float = 0.0
     compliance_weight: float = 1.0
+    reward_scale: float = 0.01  # rewards (both heads) are multiplied by this in the update
+    updates_per_episode: int = 1
+    sample_window: int = 0  # steps per sampled episode in an update; 0: whole episodes
     device: str = "cpu"
     threads: int = 1
 
@@ -87,11 +94,14 @@ class TrainConfig:
         if self.device not in ("cpu", "cuda"):
             raise BadInput(f"--device must be cpu or cuda, got {self.device!r}")
         for name in ("grid", "blue", "max_steps", "episodes", "checkpoint_every", "buffer_size",
-                     "batch_size", "target_update", "threads", "hidden"):
+                     "batch_size", "target_update", "threads", "hidden",
+                     "updates_per_episode"):
             if getattr(self, name) < 1:
                 raise BadInput(f"{name} must be at least 1, got {getattr(self, name)}")
         if not 0.0 <= self.td_lambda <= 1.0 or not 0.0 < self.gamma <= 1.0:
             raise BadInput("td_lambda must be in [0, 1] and gamma in (0, 1]")
+        if not self.reward_scale > 0.0 or self.sample_window < 0:
+            raise BadInput("reward_scale must be positive and sample_window at least 0")
         if not 0.0 <= self.epsilon_finish <= self.epsilon_start <= 1.0:
             raise BadInput("need 0 <= epsilon_finish <= epsilon_start <= 1")
 
@@ -173,7 +183,8 @@ def make_learner(cfg: TrainConfig, env):
     obs_dim = env.observation_space(agents[0])["observation"].shape[0]
     lcfg = LearnerConfig(gamma=cfg.gamma, lr=cfg.lr, hidden=cfg.hidden, shared=cfg.shared,
                          double_q=cfg.double_q, td_lambda=cfg.td_lambda,
-                         compliance_weight=cfg.compliance_weight)
+                         compliance_weight=cfg.compliance_weight,
+                         reward_scale=cfg.reward_scale)
     cls = QMIX if cfg.algo == "qmix" else IQL
     return cls(obs_dim, len(env.catalogue), len(agents), pooled_state_dim(env.config.grid),
                lcfg, cfg.device)
@@ -185,24 +196,31 @@ def episode_seed(seed: int, episode: int) -> int:
 
 
 # ----------------------------------------------------------------- checkpoints
-def save_checkpoint(run: Path, cfg: TrainConfig, episode: int, env_steps: int, learner, buffer,
+def shard_path(run: Path, episode: int) -> Path:
+    return run / REPLAY_DIR / f"ep{episode:07d}.npz"
+
+
+def save_checkpoint(run: Path, cfg: TrainConfig, episode: int, env_steps: int, learner,
                     rng: np.random.Generator) -> None:
+    """The learner and RNG states after ``episode`` (the buffer is in the shards), then the
+    shards no later resume needs are deleted."""
     import torch
 
     state = {"format": FORMAT, "config": json.dumps(dataclasses.asdict(cfg), sort_keys=True),
              "episode": episode, "env_steps": env_steps, "learner": learner.state_dict(),
              "numpy_rng": json.dumps(rng.bit_generator.state),
-             "torch_rng": torch.get_rng_state(),
-             "buffer": {k: torch.as_tensor(v) if isinstance(v, np.ndarray) else v
-                        for k, v in buffer.to_arrays().items()}}
+             "torch_rng": torch.get_rng_state()}
     data = io.BytesIO()
     torch.save(state, data)
     write_atomic(run / CHECKPOINT, data.getvalue())
+    oldest_kept = episode - cfg.buffer_size + 1
+    for path in (run / REPLAY_DIR).glob("ep*.npz"):
+        if path.stem[2:].isdigit() and int(path.stem[2:]) < oldest_kept:
+            path.unlink()
 
 
 def load_checkpoint(run: Path, cfg: TrainConfig, mmap: bool = False) -> dict[str, Any]:
-    """The run's checkpoint, validated; ``mmap`` maps the file instead of reading it (the
-    evaluation needs the weights, not the replay buffer of a gigabyte or more)."""
+    """The run's checkpoint, validated; ``mmap`` maps the file instead of reading it."""
     import torch
 
     path = run / CHECKPOINT
@@ -219,21 +237,31 @@ def load_checkpoint(run: Path, cfg: TrainConfig, mmap: bool = False) -> dict[str
     return state
 
 
-def restore(state: dict[str, Any], learner, cfg: TrainConfig):
+def restore(state: dict[str, Any], learner, cfg: TrainConfig, run: Path):
     import torch
-
-    from .replay import EpisodeBuffer
 
     try:
         learner.load_state_dict(state["learner"])
-        buffer = EpisodeBuffer.from_arrays({k: v.numpy() if hasattr(v, "numpy") else v
-                                            for k, v in state["buffer"].items()})
+        buffer = rebuild_buffer(run, cfg, int(state["episode"]))
         rng = np.random.default_rng()
         rng.bit_generator.state = json.loads(state["numpy_rng"])
         torch.set_rng_state(state["torch_rng"])
     except (KeyError, ValueError, TypeError, RuntimeError, IndexError) as exc:
         raise BadInput(f"checkpoint does not fit this run: {exc}".splitlines()[0]) from None
     return buffer, rng
+
+
+def rebuild_buffer(run: Path, cfg: TrainConfig, episode: int):
+    """The buffer as it was after ``episode``: episodes ``episode - buffer_size + 1 ..
+    episode`` from their shards, each in the slot it had (``ValueError`` if one is missing,
+    damaged or does not fit)."""
+    from .replay import EpisodeBuffer, read_shard
+
+    buffer = EpisodeBuffer(cfg.buffer_size, cfg.max_steps)
+    for k in range(max(1, episode - cfg.buffer_size + 1), episode + 1):
+        buffer.put((k - 1) % cfg.buffer_size, read_shard(shard_path(run, k)))
+    buffer.added = episode
+    return buffer
 
 
 # ---------------------------------------------------------------------- CSV
@@ -279,22 +307,24 @@ def train(cfg: TrainConfig, run: Path, resume: bool = False, progress: bool = Tr
     from tqdm import tqdm
 
     from .policies import LearnedPolicy, play_episode
-    from .replay import EpisodeBuffer
+    from .replay import EpisodeBuffer, write_shard
 
     torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     env = make_env(cfg)
     learner = make_learner(cfg, env)
     start, env_steps = 0, 0
-    buffer, rng = EpisodeBuffer(cfg.buffer_size), np.random.default_rng(cfg.seed)
+    buffer = EpisodeBuffer(cfg.buffer_size, cfg.max_steps)
+    rng = np.random.default_rng(cfg.seed)
     if resume and (run / CHECKPOINT).exists():
         state = load_checkpoint(run, cfg)
-        buffer, rng = restore(state, learner, cfg)
+        buffer, rng = restore(state, learner, cfg, run)
         start, env_steps = int(state["episode"]), int(state["env_steps"])
     if resume:
         truncate_csv(run / CSV_NAME, start)
     else:
         (run / CSV_NAME).write_text(",".join(COLUMNS) + "\n")
+    (run / REPLAY_DIR).mkdir(exist_ok=True)
     policy = LearnedPolicy(learner)
     with open(run / CSV_NAME, "a", newline="") as fh, \
             tqdm(total=cfg.episodes, initial=start, disable=not progress, unit="ep",
@@ -304,24 +334,34 @@ def train(cfg: TrainConfig, run: Path, resume: bool = False, progress: bool = Tr
             epsilon = cfg.epsilon(env_steps)
             result = play_episode(env, policy, episode_seed(cfg.seed, episode), epsilon, rng,
                                   record=True)
+            write_shard(shard_path(run, episode), result.episode)
             buffer.add(result.episode)
             env_steps += result.steps
             t0 = time.perf_counter()
-            loss = None
-            if len(buffer) >= cfg.batch_size:
-                loss = learner.learn(buffer.sample(cfg.batch_size, rng))
-            if episode % cfg.target_update == 0:
-                learner.update_target()
+            loss = learn_step(cfg, learner, buffer, episode, rng)
             learn_s = time.perf_counter() - t0
             row = csv_row(episode, result, epsilon, loss, learn_s, result.seconds + learn_s)
             writer.writerow([_format(row[c]) for c in COLUMNS])
             fh.flush()
             if episode % cfg.checkpoint_every == 0 or episode == cfg.episodes:
-                save_checkpoint(run, cfg, episode, env_steps, learner, buffer, rng)
+                save_checkpoint(run, cfg, episode, env_steps, learner, rng)
             bar.update(1)
             bar.set_postfix(ret=f"{row['return']:.1f}", prot=f"{row['city_protection']:.2f}",
                             eps=f"{epsilon:.2f}")
     return 0
+
+
+def learn_step(cfg: TrainConfig, learner, buffer, episode: int,
+               rng: np.random.Generator) -> float | None:
+    """The updates after ``episode`` (none until ``batch_size`` episodes are stored) and the
+    target refresh every ``target_update`` episodes; the mean loss, or ``None``."""
+    losses = []
+    if len(buffer) >= cfg.batch_size:
+        for _ in range(cfg.updates_per_episode):
+            losses.append(learner.learn(buffer.sample(cfg.batch_size, rng, cfg.sample_window)))
+    if episode % cfg.target_update == 0:
+        learner.update_target()
+    return float(np.mean(losses)) if losses else None
 
 
 # ----------------------------------------------------------------------- CLI

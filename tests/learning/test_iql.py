@@ -14,7 +14,8 @@ import learning
 from learning.iql import IQL, LearnerConfig, epsilon_greedy, lambda_returns, masked_argmax
 from learning.policies import (GreedyPolicy, LearnedPolicy, RandomPolicy, blue_agents,
                                play_episode)
-from learning.replay import EpisodeBuffer, pad_and_stack
+from learning.replay import (KEYS, EpisodeBuffer, compact, expand, pad_and_stack, read_shard,
+                             write_shard)
 
 torch.set_num_threads(1)
 N_ACTIONS = 7
@@ -125,20 +126,65 @@ def _episode(length, n=2, n_actions=4, value=0.0):
     return {k: v[0] for k, v in ep.items() if k != "filled"}
 
 
-def test_buffer_ring_sample_and_array_round_trip():
+def test_buffer_ring_sample_and_compact_round_trip(tmp_path):
     buf = EpisodeBuffer(capacity=3)
-    for i in range(5):
-        buf.add(_episode(2 + i, value=float(i)))
-    assert len(buf) == 3 and sorted(float(e["reward"][0, 0]) for e in buf.episodes) == [2, 3, 4]
-    again = EpisodeBuffer.from_arrays(buf.to_arrays())
-    assert again.next_slot == buf.next_slot
-    for a, b in zip(buf.episodes, again.episodes):
-        assert all(np.array_equal(a[k], b[k]) for k in a)
+    episodes = [_episode(2 + i, value=float(i)) for i in range(5)]
+    for ep in episodes:
+        buf.add(ep)
+    assert len(buf) == 3 and buf.next_slot == 2
+    assert sorted(float(buf.episode(i)["reward"][0, 0]) for i in range(3)) == [2, 3, 4]
+    for slot, ep in ((0, episodes[3]), (1, episodes[4]), (2, episodes[2])):
+        back = buf.episode(slot)
+        assert all(np.array_equal(back[k], ep[k]) for k in KEYS)
+        write_shard(tmp_path / "s.npz", ep)
+        shard = read_shard(tmp_path / "s.npz")
+        assert all(np.array_equal(shard[k], ep[k]) and shard[k].dtype == ep[k].dtype for k in KEYS)
+    # the same slots put back in another buffer sample alike (what resume relies on)
+    again = EpisodeBuffer(capacity=3, horizon=6)
+    for slot in range(3):
+        again.put(slot, buf.episode(slot))
+    again.added = buf.added
     s1 = buf.sample(2, np.random.default_rng(7))
     s2 = again.sample(2, np.random.default_rng(7))
     assert all(np.array_equal(s1[k], s2[k]) for k in s1)
     horizon = s1["actions"].shape[1]
     assert s1["obs"].shape[1] == horizon + 1 and s1["filled"].sum() < s1["filled"].size
+    padded = ~s1["filled"]
+    assert not s1["alive"][padded].any() and s1["avail"][:, 1:][padded].sum(-1).max() == 1
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(1, 40), st.integers(1, 300), st.integers(0, 2**31 - 1))
+def test_compact_form_is_exact(length, n_actions, seed):
+    rng = np.random.default_rng(seed)
+    ep = _episode(length, n=3, n_actions=n_actions)
+    ep["avail"] = rng.random(ep["avail"].shape) < 0.5
+    ep["acted"] = rng.random(ep["acted"].shape) < 0.5
+    ep["actions"] = rng.integers(0, n_actions, ep["actions"].shape)
+    ep["obs"] = rng.random(ep["obs"].shape).astype(np.float16)
+    back = expand(compact(ep))
+    assert all(np.array_equal(back[k], ep[k]) and back[k].dtype == ep[k].dtype for k in KEYS)
+
+
+def test_windowed_sample_cuts_consecutive_steps():
+    buf = EpisodeBuffer(capacity=4, horizon=12)
+    for i in range(4):
+        ep = _episode(12)
+        ep["reward"] = np.repeat(np.arange(12, dtype=np.float32)[:, None], 2, 1)
+        buf.add(ep)
+    s = buf.sample(4, np.random.default_rng(3), window=5)
+    assert s["reward"].shape == (4, 5, 2) and s["obs"].shape[1] == 6 and s["filled"].all()
+    assert (np.diff(s["reward"][..., 0], axis=1) == 1).all()
+
+
+def test_shard_damage_is_a_value_error(tmp_path):
+    path = tmp_path / "s.npz"
+    write_shard(path, _episode(3))
+    path.write_bytes(path.read_bytes()[:100])
+    with pytest.raises(ValueError, match="unreadable"):
+        read_shard(path)
+    with pytest.raises(ValueError, match="unreadable"):
+        read_shard(tmp_path / "missing.npz")
 
 
 @pytest.mark.parametrize("policy", ["random", "greedy", "iql", "iql-unshared"])

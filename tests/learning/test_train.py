@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from engine.cli import main
-from learning.train import CHECKPOINT, COLUMNS, CSV_NAME, TIMING_COLUMNS
+from learning.train import CHECKPOINT, COLUMNS, CSV_NAME, REPLAY_DIR, TIMING_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[2]
 NORMS = str(ROOT / "norms" / "guardian.norms")
@@ -76,6 +76,10 @@ def test_resume_after_sigkill_gives_the_uninterrupted_csv(tmp_path):
     assert [int(r["episode"]) for r in _rows(killed_run)] == list(range(1, 31))
 
 
+def _files(run: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(run)): p.read_bytes() for p in run.rglob("*") if p.is_file()}
+
+
 def _finished_run(tmp_path, name="r", seed="2"):
     run = tmp_path / name
     assert main(["train", *TINY, "--algo", "iql", "--episodes", "4", "--seed", seed,
@@ -89,11 +93,61 @@ def test_corrupt_checkpoint_exits_2_and_changes_nothing(tmp_path, damage, capsys
     ckpt = run / CHECKPOINT
     data = ckpt.read_bytes()
     ckpt.write_bytes(data[: len(data) // 2] if damage == "truncate" else b"not a checkpoint")
-    before = {p.name: p.read_bytes() for p in run.iterdir()}
+    before = _files(run)
     assert main(["train", "--resume", str(run), "--no-progress"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "unreadable" in err
-    assert {p.name: p.read_bytes() for p in run.iterdir()} == before
+    assert _files(run) == before
+
+
+def test_checkpoint_holds_no_buffer_and_old_shards_are_pruned(tmp_path):
+    sizes = []
+    for name, episodes in (("short", "4"), ("long", "12")):
+        run = tmp_path / name
+        assert main(["train", *TINY, "--algo", "qmix", "--episodes", episodes,
+                     "--buffer-size", "3", "--checkpoint-every", "2", "--out", str(run)]) == 0
+        sizes.append((run / CHECKPOINT).stat().st_size)
+    assert abs(sizes[0] - sizes[1]) < 2000  # the checkpoint does not grow with the episodes
+    kept = sorted(p.name for p in (tmp_path / "long" / REPLAY_DIR).iterdir())
+    assert kept == ["ep0000010.npz", "ep0000011.npz", "ep0000012.npz"]
+
+
+@pytest.mark.parametrize("damage", ["missing", "truncated"])
+def test_damaged_replay_shard_exits_2_and_changes_nothing(tmp_path, damage, capsys):
+    run = _finished_run(tmp_path)
+    shard = run / REPLAY_DIR / "ep0000004.npz"
+    if damage == "missing":
+        shard.unlink()
+    else:
+        shard.write_bytes(shard.read_bytes()[:200])
+    before = _files(run)
+    assert main(["train", "--resume", str(run), "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "replay shard" in err and "unreadable" in err
+    assert _files(run) == before
+
+
+def test_windowed_updates_resume_like_an_uninterrupted_run(tmp_path, monkeypatch):
+    """Resume from the checkpoint of episode 3 of a run that went on to 7 (its rows and shards
+    past 3 are there, as after a kill): the CSV equals the uninterrupted run's."""
+    import learning.train as train_module
+
+    opts = [*TINY, "--algo", "iql", "--seed", "6", "--sample-window", "3", "--episodes", "7",
+            "--updates-per-episode", "2", "--checkpoint-every", "3", "--reward-scale", "0.5"]
+    real_save = train_module.save_checkpoint
+
+    def save_and_keep(run, cfg, episode, *rest):
+        real_save(run, cfg, episode, *rest)
+        if episode == 3:
+            (run / "episode3.pt").write_bytes((run / CHECKPOINT).read_bytes())
+
+    monkeypatch.setattr(train_module, "save_checkpoint", save_and_keep)
+    assert main(["train", *opts, "--out", str(tmp_path / "whole")]) == 0
+    part = tmp_path / "whole"
+    expected = _rows(part)
+    os.replace(part / "episode3.pt", part / CHECKPOINT)
+    assert main(["train", "--resume", str(part), "--no-progress"]) == 0
+    assert _rows(part) == expected and expected[-1]["loss"] != ""
 
 
 def test_checkpoint_from_another_configuration_exits_2(tmp_path, capsys):
