@@ -2,85 +2,95 @@
 
 For 16 BLUE vs 16 RED and 64 vs 64 on 64x64, the training loop of ``learning.train`` (the
 QMIX HQ suggesting through ``env.action_masks``, the drones choosing in the returned masks,
-the episode recorded into the replay buffer, one update per episode on a batch of
-``--batch-size`` episodes drawn with replacement from what was played) is timed with the
+the episode recorded into the compact replay buffer, then ``learning.train.learn_step``:
+``--updates-per-episode`` updates on ``--batch-size`` distinct episodes of what was played,
+whole or cut to ``--sample-window`` steps) is timed with the
 norms (``norms/guardian.norms``, the fast mask path) and without (``norms=None``) side by
 side: the two variants alternate episode by episode on the same seeds, so that the machine's
 load falls on both alike. The norm overhead is the ratio of their wall times per env step.
 
     python benchmarks/train_throughput.py            # 64x64, 16v16 and 64v64, 3 episodes each
+    python benchmarks/train_throughput.py --sample-window 20 --updates-per-episode 6
     python benchmarks/train_throughput.py --quick    # CI size
+
+It prints env-steps/s with norms and without side by side, their ratio (the norm overhead on
+training wall time), and where the time goes (norm masks per step, the updates per episode).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-import learning
-from learning.iql import LearnerConfig
-from learning.policies import LearnedPolicy, blue_agents, play_episode, pooled_state_dim
-from learning.qmix import QMIX
-from learning.replay import pad_and_stack
+from learning.policies import LearnedPolicy, play_episode
+from learning.replay import EpisodeBuffer
+from learning.train import TrainConfig, learn_step, make_env, make_learner
 
 ROOT = Path(__file__).resolve().parents[1]
 NORMS = str(ROOT / "norms" / "guardian.norms")
 
 
-def _setup(grid: int, blue: int, norms: str | None, steps: int, seed: int):
-    env = learning.parallel_env(grid=grid, blue=blue, ratio="1:1", norms=norms, seed=seed,
-                                max_steps=steps, norm_activity=False)
-    n = len(blue_agents(env))
-    learner = QMIX(env.observation_space("b1")["observation"].shape[0], len(env.catalogue), n,
-                   pooled_state_dim(env.config.grid), LearnerConfig())
-    return env, learner, []
+def _setup(cfg: TrainConfig):
+    env = make_env(cfg)
+    learner = make_learner(cfg, env)
+    return env, learner, EpisodeBuffer(cfg.buffer_size, cfg.max_steps), LearnedPolicy(learner)
 
 
-def _train_episode(env, learner, played: list, seed: int, batch: int,
+def _train_episode(cfg: TrainConfig, variant, episode: int,
                    rng: np.random.Generator) -> tuple[int, float, float, float]:
-    """One played episode plus one update: (steps, wall s, mask s, learn s)."""
+    """One played episode plus its updates: (steps, wall s, mask s, learn s)."""
+    env, learner, buffer, policy = variant
     t0 = time.perf_counter()
-    res = play_episode(env, LearnedPolicy(learner), seed, 0.5, rng, record=True)
-    played.append(res.episode)
+    res = play_episode(env, policy, cfg.seed * 1_000_003 + episode, 0.5, rng, record=True)
+    buffer.add(res.episode)
     t1 = time.perf_counter()
-    picks = rng.integers(len(played), size=batch)
-    learner.learn(pad_and_stack([played[i] for i in picks]))
+    # the configured batch once enough episodes are stored, what there is before
+    learn_step(dataclasses.replace(cfg, batch_size=min(cfg.batch_size, len(buffer))),
+               learner, buffer, episode, rng)
     t2 = time.perf_counter()
     return res.steps, t2 - t0, res.mask_s, t2 - t1
 
 
-def measure(grid: int, blue: int, episodes: int, steps: int, batch: int, seed: int = 0) -> dict:
+def measure(grid: int, blue: int, episodes: int, steps: int, batch: int, window: int = 0,
+            updates: int = 1, seed: int = 0) -> dict:
     rng = np.random.default_rng(seed)
-    variants = {"norms": _setup(grid, blue, NORMS, steps, seed),
-                "none": _setup(grid, blue, None, steps, seed)}
+    base = TrainConfig(grid=grid, blue=blue, max_steps=steps, batch_size=batch, seed=seed,
+                       sample_window=window, updates_per_episode=updates,
+                       buffer_size=max(episodes, 1), norms=NORMS)
+    configs = {"norms": base, "none": dataclasses.replace(base, norms="none")}
+    variants = {name: _setup(cfg) for name, cfg in configs.items()}
     totals = {k: np.zeros(4) for k in variants}
     for episode in range(1, episodes + 1):
-        for name, (env, learner, played) in variants.items():
-            totals[name] += _train_episode(env, learner, played, seed * 1_000_003 + episode,
-                                           batch, rng)
-    out = {"grid": grid, "blue": blue, "batch": batch, "episodes": episodes}
+        for name, variant in variants.items():
+            totals[name] += _train_episode(configs[name], variant, episode, rng)
+    out = {"grid": grid, "blue": blue, "batch": batch, "episodes": episodes, "window": window,
+           "updates": updates}
     for name, (n_steps, wall, mask, learn) in totals.items():
         out[f"{name}_steps_per_s"] = n_steps / wall
         out[f"{name}_s_per_step"] = wall / n_steps
         out[f"{name}_mask_ms"] = 1000 * mask / n_steps
         out[f"{name}_learn_ms"] = 1000 * learn / episodes
+        out[f"{name}_learn_share"] = learn / wall
     out["overhead"] = out["norms_s_per_step"] / out["none_s_per_step"]
     return out
 
 
 def table(rows: list[dict]) -> str:
-    head = ["grid", "BLUE", "RED", "batch (episodes)", "env-steps/s norms", "env-steps/s none",
-            "norm overhead", "mask ms/step", "update ms (norms)"]
+    head = ["grid", "BLUE", "RED", "batch (episodes) x window x updates", "env-steps/s norms",
+            "env-steps/s none", "norm overhead", "mask ms/step", "updates ms/episode (norms)",
+            "update share of wall (norms)"]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
-        cells = [f"{r['grid']}x{r['grid']}", r["blue"], r["blue"], r["batch"],
+        shape = f"{r['batch']} x {r['window'] or 'whole'} x {r['updates']}"
+        cells = [f"{r['grid']}x{r['grid']}", r["blue"], r["blue"], shape,
                  f"{r['norms_steps_per_s']:.1f}", f"{r['none_steps_per_s']:.1f}",
                  f"{r['overhead']:.2f}x", f"{r['norms_mask_ms']:.2f}",
-                 f"{r['norms_learn_ms']:.0f}"]
+                 f"{r['norms_learn_ms']:.0f}", f"{100 * r['norms_learn_share']:.0f} %"]
         out.append("| " + " | ".join(str(c) for c in cells) + " |")
     return "\n".join(out)
 
@@ -91,12 +101,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=3)
     parser.add_argument("--batch-size", type=int, default=32)
     parser.add_argument("--blue", type=int, nargs="+", default=[16, 64])
+    parser.add_argument("--max-steps", type=int, default=200)
+    parser.add_argument("--sample-window", type=int, default=0, help="0: whole episodes")
+    parser.add_argument("--updates-per-episode", type=int, default=1)
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     if args.quick:
-        rows = [measure(16, 4, 2, 20, 4)]
+        rows = [measure(16, 4, 2, 20, 4, window=8, updates=2)]
     else:
-        rows = [measure(64, b, args.episodes, 200, args.batch_size) for b in args.blue]
+        rows = [measure(64, b, args.episodes, args.max_steps, args.batch_size,
+                        args.sample_window, args.updates_per_episode) for b in args.blue]
     print(table(rows))
     return 0
 

@@ -229,8 +229,11 @@ def load_checkpoint(run: Path, cfg: TrainConfig, mmap: bool = False) -> dict[str
     except Exception as exc:  # truncated, corrupt, or not a checkpoint at all
         raise BadInput(f"checkpoint {path} is unreadable ({type(exc).__name__}); "
                        f"nothing was changed") from None
-    if not isinstance(state, dict) or state.get("format") != FORMAT:
+    if not isinstance(state, dict) or not isinstance(state.get("format"), int):
         raise BadInput(f"{path} is not a guardian train checkpoint (format {FORMAT})")
+    if state["format"] != FORMAT:
+        raise BadInput(f"checkpoint {path} has format {state['format']}; this guardian train "
+                       f"reads format {FORMAT} (format 1 kept the buffer inside; retrain)")
     if state.get("config") != json.dumps(dataclasses.asdict(cfg), sort_keys=True):
         raise BadInput(f"checkpoint {path} was written with another configuration than "
                        f"{run / CONFIG_NAME}")

@@ -150,6 +150,17 @@ def test_windowed_updates_resume_like_an_uninterrupted_run(tmp_path, monkeypatch
     assert _rows(part) == expected and expected[-1]["loss"] != ""
 
 
+def test_checkpoint_of_another_format_exits_2(tmp_path, capsys):
+    import torch
+
+    run = _finished_run(tmp_path)
+    torch.save({"format": 1, "buffer": {}}, run / CHECKPOINT)
+    before = _files(run)
+    assert main(["train", "--resume", str(run), "--no-progress"]) == 2
+    assert "format 1" in capsys.readouterr().err
+    assert _files(run) == before
+
+
 def test_checkpoint_from_another_configuration_exits_2(tmp_path, capsys):
     a, b = _finished_run(tmp_path, "a", "2"), _finished_run(tmp_path, "b", "3")
     (b / CHECKPOINT).write_bytes((a / CHECKPOINT).read_bytes())
