@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import learning
-from learning.iql import IQL, LearnerConfig, epsilon_greedy, lambda_returns, masked_argmax
+from learning.iql import (IQL, AgentNet, LearnerConfig, epsilon_greedy, lambda_returns,
+                          masked_argmax)
 from learning.policies import (GreedyPolicy, LearnedPolicy, RandomPolicy, blue_agents,
                                play_episode)
 from learning.replay import (KEYS, EpisodeBuffer, compact, expand, pad_and_stack, read_shard,
@@ -232,3 +233,12 @@ def test_play_episode_records_the_buffer_layout():
     assert ep["actions"].shape == (res.steps, 2) and ep["obs"].shape[0] == res.steps + 1
     assert ep["acted"][np.arange(res.steps)[:, None], np.arange(2), ep["actions"]][ep["alive"]].all()
     EpisodeBuffer(4).add(ep)
+
+
+def test_shared_agent_net_is_the_mlp_of_obs_and_one_hot_id():
+    net = AgentNet(5, 3, 4, hidden=8, shared=True)
+    obs = torch.rand(2, 3, 4, 5)
+    ids = torch.eye(4).expand(2, 3, 4, 4)
+    expected = net.bodies[0](torch.cat([obs, ids], dim=-1))
+    qp, qc = net(obs)
+    assert torch.allclose(torch.cat([qp, qc], -1), expected, atol=1e-6)
