@@ -48,10 +48,10 @@ def _train_episode(cfg: TrainConfig, variant, episode: int,
     t0 = time.perf_counter()
     res = play_episode(env, policy, cfg.seed * 1_000_003 + episode, 0.5, rng, record=True)
     buffer.add(res.episode)
+    while len(buffer) < cfg.batch_size:  # the first episode fills a whole batch, so that
+        buffer.add(res.episode)  # every update costs what a full batch of this size costs
     t1 = time.perf_counter()
-    # the configured batch once enough episodes are stored, what there is before
-    learn_step(dataclasses.replace(cfg, batch_size=min(cfg.batch_size, len(buffer))),
-               learner, buffer, episode, rng)
+    learn_step(cfg, learner, buffer, episode, rng)
     t2 = time.perf_counter()
     return res.steps, t2 - t0, res.mask_s, t2 - t1
 
@@ -61,7 +61,7 @@ def measure(grid: int, blue: int, episodes: int, steps: int, batch: int, window:
     rng = np.random.default_rng(seed)
     base = TrainConfig(grid=grid, blue=blue, max_steps=steps, batch_size=batch, seed=seed,
                        sample_window=window, updates_per_episode=updates,
-                       buffer_size=max(episodes, 1), norms=NORMS)
+                       buffer_size=batch + episodes, norms=NORMS)
     configs = {"norms": base, "none": dataclasses.replace(base, norms="none")}
     variants = {name: _setup(cfg) for name, cfg in configs.items()}
     totals = {k: np.zeros(4) for k in variants}

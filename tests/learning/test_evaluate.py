@@ -4,6 +4,7 @@ re-checks every executed BLUE action on the engine's clingo path."""
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -89,6 +90,8 @@ def test_corrupt_checkpoint_exits_2(tmp_path, capsys):
     run = tmp_path / "run"
     assert main(["train", *ENV, "--algo", "iql", "--episodes", "2", "--batch-size", "2",
                  "--hidden", "8", "--no-progress", "--out", str(run)]) == 0
+    shutil.rmtree(run / "replay")  # the weights are all evaluation needs
+    assert main(["evaluate", str(run), "--episodes", "1", "--format", "json"]) == 0
     ckpt = run / "checkpoint.pt"
     ckpt.write_bytes(ckpt.read_bytes()[:1000])
     assert main(["evaluate", str(run), "--episodes", "1"]) == 2
