@@ -26,7 +26,7 @@ actions are ``uint8`` (``uint16`` past 255 catalogue entries), observations and 
 float16 (the recorder's dtype: values in [0, 1]), rewards float32.  The ring holds the compact
 form in preallocated arrays of ``capacity`` slots x the longest episode (allocated lazily:
 untouched pages of a large ``capacity`` cost no memory), so sampling slices arrays instead of
-stacking dicts.  A 16-drone 64 x 64 episode of 200 steps is about 7.2 MB in the ring (7.7 MB
+stacking dicts.  A 16-drone 64 x 64 episode of 200 steps is about 7.6 MB in the ring (7.7 MB
 as recorded); on disk (:func:`write_shard`, zlib) about a tenth of that, because
 observations are mostly zeros.
 
