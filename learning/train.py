@@ -14,9 +14,9 @@ optimiser, the NumPy and torch RNG states and the episode count, not the buffer 
 however long the run): on resume the buffer is rebuilt from the shards of its last
 ``buffer_size`` episodes, slot for slot, and shards older than that are deleted after each
 checkpoint. It is read back with ``torch.load(weights_only=True)``. On resume the CSV is cut
-back to the checkpoint's episode, so a kill at any moment loses no row and repeats none. Episode ``k`` plays
-``env.reset(seed=seed * 1_000_003 + k)``, so the environment needs no state across episodes;
-on CPU the same seed gives the same CSV (except the timing columns).
+back to the checkpoint's episode, so a kill at any moment loses no row and repeats none.
+Episode ``k`` plays ``env.reset(seed=seed * 1_000_003 + k)``, so the environment needs no
+state across episodes; on CPU the same seed gives the same CSV (except the timing columns).
 """
 
 from __future__ import annotations
