@@ -91,7 +91,7 @@ from pettingzoo.utils import parallel_to_aec, wrappers
 from .facts import action_term, state_facts
 from .masks import DEFAULT_NORMS, Catalogue, MaskResult, NormMasks
 from .metrics import ENGAGEMENT_NORMS, EpisodeMetrics
-from .red import get_policy
+from .red import get_policy, greedy_actions
 from .rewards import RewardConfig, step_rewards
 from .world import BLUE, NOOP, RED, Action, Drone, World, WorldConfig
 
@@ -336,7 +336,11 @@ class raw_env(ParallelEnv):
             world_actions[agent] = a
             infos[agent] = info
         # non-external RED drones
-        if self.red_policy != "external":
+        if self.red_policy == "greedy":  # scored for all RED drones in one table
+            reds = w.alive(RED)
+            world_actions.update(zip((d.id for d in reds),
+                                     greedy_actions(w, reds, self.reward_config)))
+        elif self.red_policy != "external":
             for d in w.alive(RED):
                 world_actions[d.id] = self._red_policy(w, d, w.rng_policy)
         executed_terms = {k: action_term(k, a, w) for k, a in world_actions.items()

@@ -33,8 +33,9 @@ from typing import Callable
 
 import numpy as np
 
-from .rewards import RewardConfig, _offsets, _window, danger
-from .world import BLUE, DIRECTIONS, NOOP, Action, Drone, World, distance
+from .rewards import (RewardConfig, _offsets, _window, danger, danger_sums, responsible_values,
+                      team_owners)
+from .world import BLUE, DIR_DELTA, DIRECTIONS, NOOP, Action, Drone, World, distance
 
 Policy = Callable[[World, Drone, np.random.Generator], Action]
 
@@ -123,11 +124,139 @@ def greedy_policy(world: World, d: Drone, rng: np.random.Generator,
     """Argmax of :func:`action_value` over the valid non-friendly actions (see above)."""
     if not d.alive:
         return NOOP
-    rc = rewards or RewardConfig()
-    acts = _hostile(world, d, world.valid_actions(d))
-    rivals = _rivals(world, d)
-    scores = [action_value(world, d, a, rc, rivals) for a in acts]
-    return acts[int(np.argmax(scores))]
+    return greedy_actions(world, [d], rewards)[0]
+
+
+def greedy_actions(world: World, drones: list[Drone], rewards: RewardConfig | None = None
+                   ) -> list[Action]:
+    """:func:`greedy_policy` of several drones of one state at once, vectorised: every
+    candidate action of every drone is scored in one table (``_GreedyTable``) with the
+    floats :func:`action_value` gives, and the first best of each row is taken."""
+    live = [d for d in drones if d.alive]
+    chosen = dict(zip((d.id for d in live), _GreedyTable(world, live, rewards or RewardConfig())
+                      .best())) if live else {}
+    return [chosen.get(d.id, NOOP) for d in drones]
+
+
+class _GreedyTable:
+    """Scores of the columns noop, up, down, left, right, fire at the k-th hostile drone
+    in range (nearest first), fire at the nearest CCTV in range, fire at the own cell, for
+    each drone (a row); -inf where the action is not valid.  The column order is
+    ``World.valid_actions``' order, so the first maximum is the per-drone argmax's."""
+
+    def __init__(self, world: World, drones: list[Drone], rc: RewardConfig) -> None:
+        self.world, self.drones, self.rc = world, drones, rc
+        cfg, g = world.config, world._geometry()
+        self.k = np.array([world.index[d.id] for d in drones], dtype=np.int64)
+        self.pos = g["pos"][self.k]
+        self.battery = np.array([d.battery for d in drones], dtype=np.float64)
+        self.payload = np.array([d.payload for d in drones], dtype=np.int64)
+        self.armed = self.payload > 0
+        self.after = np.maximum(self.battery - cfg.battery_drain, 0.0)
+        self.p_hit = _hit_probability(world)
+        self.owners = {team: team_owners(world, team) for team in {d.team for d in drones}}
+
+    def _parts(self, pos: np.ndarray, payload: np.ndarray, override: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """``rho * resp`` and ``phi * threat`` of each row (drone ``row % n``) from ``pos``."""
+        rc, n = self.rc, len(self.drones)
+        k = np.tile(self.k, len(pos) // n)
+        teams = np.tile(np.array([d.team for d in self.drones]), len(pos) // n)
+        resp = np.zeros(len(pos))
+        for team, owners in self.owners.items():
+            rows = np.flatnonzero(teams == team)
+            resp[rows] = responsible_values(self.world, owners, k[rows], pos[rows], override[rows])
+        after = np.tile(self.after, len(pos) // n)
+        threat = danger_sums(self.world, rc, pos, after, payload, override)
+        return rc.rho * resp, rc.phi * threat
+
+    def best(self) -> list[Action]:
+        world, rc = self.world, self.rc
+        cfg, g = world.config, world._geometry()
+        n = len(self.drones)
+        shot = np.zeros(n) - rc.zeta * rc.kappa
+        # rows, n each: stay, the four moves, stay after a shot, stay after firing at the cell
+        targets, legal = [], []
+        for direction in DIRECTIONS:
+            di, dj = DIR_DELTA[direction]
+            tgt = self.pos + np.array([di, dj])
+            inside = (tgt[:, 0] >= 0) & (tgt[:, 0] < cfg.grid[0]) & (tgt[:, 1] >= 0) \
+                & (tgt[:, 1] < cfg.grid[1])
+            tgt = np.where(inside[:, None], tgt, self.pos)
+            if cfg.stacking == "opponents":
+                teams = np.array([d.team for d in self.drones])
+                free = g["occ_team"][teams, tgt[:, 0], tgt[:, 1]] == 0
+            else:
+                free = g["occ"][tgt[:, 0], tgt[:, 1]] == 0
+            targets.append(tgt)
+            legal.append(inside & free)
+        here = world.values[self.pos[:, 0], self.pos[:, 1]]
+        none = np.full((n, 3), -1.0)
+        fired = np.column_stack([self.pos, here * (1.0 - self.p_hit)])
+        pos = np.concatenate([self.pos, *targets, self.pos, self.pos])
+        payload = np.concatenate([np.tile(self.payload, 5), np.tile(self.payload - 1, 2)])
+        resp, threat = self._parts(pos, payload, np.concatenate([none] * 6 + [fired]))
+        resp, threat = resp.reshape(7, n), threat.reshape(7, n)
+        zero = np.zeros(n)
+        columns = [zero + resp[0] + threat[0]]
+        columns += [np.where(legal[c], zero + resp[c + 1] + threat[c + 1], -np.inf) for c in range(4)]
+        fire_d, victims = self._fire_drone_columns(resp[5], threat[5])
+        cams = self._nearest_cctv()
+        spent = shot + resp[5] + threat[5]
+        cell = shot + self.p_hit * rc.omega * here + resp[6] + threat[6]
+        table = np.column_stack(columns + [fire_d, np.where(self.armed & (cams >= 0), spent, -np.inf),
+                                           np.where(self.armed & (here > 0), cell, -np.inf)])
+        pick = np.argmax(table, axis=1).tolist()
+        out = []
+        for row, col in enumerate(pick):
+            if col == 0:
+                out.append(NOOP)
+            elif col <= len(DIRECTIONS):
+                out.append(Action("move", DIRECTIONS[col - 1]))
+            elif col == table.shape[1] - 1:
+                out.append(Action("fire_cell"))
+            elif col == table.shape[1] - 2:
+                out.append(Action("fire_cctv", world.cctvs[cams[row]].id))
+            else:
+                out.append(Action("fire_drone", world.drones[victims[row, col - 1 - len(DIRECTIONS)]].id))
+        return out
+
+    def _fire_drone_columns(self, resp: np.ndarray, threat: np.ndarray
+                            ) -> tuple[np.ndarray, np.ndarray]:
+        """Scores of the shots at hostile drones in range, nearest first (ties by index),
+        and the target of each column (``world.drones`` index); ``resp`` and ``threat``
+        are the drone's parts after a shot."""
+        world, rc, cfg = self.world, self.rc, self.world.config
+        g = world._geometry()
+        teams = np.array([d.team for d in self.drones])
+        fr = np.array([d.fire_range for d in self.drones], dtype=np.float64)
+        dist = g["dd"][self.k]
+        hostile = g["alive"][None, :] & (g["team"][None, :] != teams[:, None])
+        within = hostile & (dist <= fr[:, None]) & self.armed[:, None]
+        width = int(within.sum(axis=1).max(initial=0))
+        if not width:
+            return np.zeros((len(self.k), 0)), np.zeros((len(self.k), 0), dtype=np.int64)
+        order = np.argsort(np.where(within, dist, np.inf), axis=1, kind="stable")[:, :width]
+        valid = np.take_along_axis(within, order, axis=1)
+        battery = np.array([d.battery for d in world.drones], dtype=np.float64)
+        cost = np.array([d.cost for d in world.drones], dtype=np.float64)
+        killed = battery[order] - cfg.hit_damage - cfg.battery_drain <= 0
+        start = (np.zeros(len(self.k)) - rc.zeta * rc.kappa)[:, None]
+        gain = np.where(killed, start + self.p_hit * rc.alpha * cost[order], start)
+        scores = gain + resp[:, None] + threat[:, None]
+        return np.where(valid, scores, -np.inf), order
+
+    def _nearest_cctv(self) -> np.ndarray:
+        """Index of the nearest alive CCTV within fire range per row (-1: none)."""
+        world = self.world
+        g = world._geometry()
+        if not world.cctvs:
+            return np.full(len(self.k), -1)
+        fr = np.array([d.fire_range for d in self.drones], dtype=np.float64)
+        dist = np.where(g["calive"][None, :], g["dc"][self.k], np.inf)
+        near = np.argmin(dist, axis=1)  # first of equals: the lowest index, as nearest-first
+        ok = dist[np.arange(len(near)), near] <= fr
+        return np.where(ok, near, -1)
 
 
 def priority_policy(world: World, d: Drone, rng: np.random.Generator,

@@ -166,16 +166,15 @@ def step_rewards(world: World, ev: StepEvents, rc: RewardConfig,
     alive_vals = np.where(world.values > 0, world.values, 0.0).reshape(-1)
     protected = np.zeros(len(world.drones) + 1)
     for team in (BLUE, RED):
-        own = responsibility(world, team).reshape(-1)
+        owner = team_owners(world, team)[1].reshape(-1)
+        own = np.where(owner < len(world.drones), owner, -1)  # responsibility's owners
         protected += np.bincount(own + 1, weights=alive_vals, minlength=len(world.drones) + 1)
-    threat_cache: dict[str, float] = {}
-
-    def threat(e: Drone) -> float:
-        if e.id not in threat_cache:
-            threat_cache[e.id] = threat_term(world, e, rc)
-        return threat_cache[e.id]
-
-    red_alive = world.alive(RED)
+    reds = world.red
+    sums = danger_sums(world, rc, np.array([e.pos for e in reds], dtype=np.int64).reshape(-1, 2),
+                       np.array([e.battery for e in reds], dtype=np.float64),
+                       np.array([e.payload for e in reds], dtype=np.int64))
+    threat_of = dict(zip((e.id for e in reds), sums.tolist()))
+    blue_threat = sum(threat_of[e.id] for e in world.alive(RED))  # the same for every BLUE
     for k, d in enumerate(world.drones):
         if d.id not in acting:
             continue
@@ -186,10 +185,142 @@ def step_rewards(world: World, ev: StepEvents, rc: RewardConfig,
         r += rc.rho * float(protected[k + 1])
         if d.team == BLUE:
             if d.alive:
-                r -= rc.phi * sum(threat(e) for e in red_alive)
+                r -= rc.phi * blue_threat
         else:
-            r += rc.phi * threat(d)
+            r += rc.phi * threat_of[d.id]
             r += rc.omega * destroyed_value(ev, d.id)
         rewards[d.id] = float(r)
         d.reward += float(r)
     return rewards
+
+
+# ----------------------------------------------------------------- vectorised forms
+# The per-drone functions above are the definitions; the batched ones below compute the
+# same numbers for many drones (and what-if positions) in a few numpy calls.  Every sum
+# that decides a RED argmax is taken over the same elements in the same order as the
+# per-drone form, so the floats agree bit for bit (tests/learning/test_vectorised.py
+# steps the per-drone implementation beside this one).
+
+
+def segment_sums(flat: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """Sums of consecutive segments of ``flat`` (``lengths`` of them, in order), each
+    exactly as ``np.sum`` of that segment alone: numpy's pairwise summation depends on the
+    length, so segments are summed in groups of equal length, one row each."""
+    lengths = np.asarray(lengths, dtype=np.int64)
+    out = np.zeros(len(lengths))
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]) if len(lengths) else lengths
+    for n in np.unique(lengths):
+        if n == 0:
+            continue
+        rows = np.flatnonzero(lengths == n)
+        out[rows] = flat[starts[rows, None] + np.arange(n)].sum(axis=1)
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _window_offsets(radius: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column offsets of the (2r+1)^2 window, row-major (read-only)."""
+    r = np.arange(-radius, radius + 1)
+    oi, oj = (a.reshape(-1) for a in np.meshgrid(r, r, indexing="ij"))
+    oi.flags.writeable = oj.flags.writeable = False
+    return oi, oj
+
+
+def _window_cells(world: World, pos: np.ndarray, radius: int
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rows, cols, inside the grid) of the windows around ``pos`` (R, 2): shape (R, L)."""
+    m, n = world.config.grid
+    oi, oj = _window_offsets(radius)
+    ci, cj = pos[:, :1] + oi, pos[:, 1:2] + oj
+    inside = (ci >= 0) & (ci < m) & (cj >= 0) & (cj < n)
+    return np.clip(ci, 0, m - 1), np.clip(cj, 0, n - 1), inside
+
+
+def _cell_values(world: World, ci: np.ndarray, cj: np.ndarray,
+                 override: np.ndarray | None) -> np.ndarray:
+    """Cell values at (ci, cj); ``override`` (R, 3) = (row, col, value) replaces one cell
+    per window row (row -1: none), the what-if of a fire at the drone's own cell."""
+    vals = world.values[ci, cj]
+    if override is not None:
+        hit = (ci == override[:, :1]) & (cj == override[:, 1:2])
+        vals = np.where(hit, override[:, 2:3], vals)
+    return vals
+
+
+def team_owners(world: World, team: int) -> tuple[np.ndarray, ...]:
+    """Per cell, the nearest and second-nearest operational drone of ``team`` whose view
+    holds the cell, ordered by (distance, drone index): ``(d1, i1, d2, i2)``, grids of
+    distances (inf: none) and ``world.drones`` indices (a large sentinel: none).
+    ``i1`` is ``responsibility``'s owner; ``(d2, i2)`` is the owner if ``i1`` steps aside."""
+    m, n = world.config.grid
+    d1, d2 = np.full(m * n, np.inf), np.full(m * n, np.inf)
+    none = np.iinfo(np.int64).max
+    i1, i2 = np.full(m * n, none, dtype=np.int64), np.full(m * n, none, dtype=np.int64)
+    g = world._geometry()
+    members = np.flatnonzero(g["alive"] & (g["team"] == team))
+    if len(members):
+        r = world.config.view_range
+        ci, cj, inside = _window_cells(world, g["pos"][members], r)
+        dist = np.broadcast_to(_offsets(r, world.config.distance).reshape(-1), ci.shape)
+        keep = inside & (dist <= r)
+        cell = (ci * n + cj)[keep]
+        who = np.broadcast_to(members[:, None], ci.shape)[keep]
+        dd = dist[keep]
+        order = np.lexsort((who, dd, cell))
+        cell, who, dd = cell[order], who[order], dd[order]
+        first = np.ones(len(cell), dtype=bool)
+        first[1:] = cell[1:] != cell[:-1]
+        second = np.zeros(len(cell), dtype=bool)
+        second[1:] = first[:-1] & ~first[1:]
+        d1[cell[first]], i1[cell[first]] = dd[first], who[first]
+        d2[cell[second]], i2[cell[second]] = dd[second], who[second]
+    return d1.reshape(m, n), i1.reshape(m, n), d2.reshape(m, n), i2.reshape(m, n)
+
+
+def responsible_values(world: World, owners: tuple[np.ndarray, ...], drone: np.ndarray,
+                       pos: np.ndarray, override: np.ndarray | None = None) -> np.ndarray:
+    """Per row, the alive value of the cells drone ``drone[row]`` (a ``world.drones``
+    index) would be responsible for from ``pos[row]``, its teammates staying put
+    (``learning.red``'s what-if of ``resp``); ``override`` as in ``_cell_values``."""
+    if not len(drone):
+        return np.zeros(0)
+    r = world.config.view_range
+    ci, cj, inside = _window_cells(world, pos, r)
+    own = _offsets(r, world.config.distance).reshape(-1)[None, :]
+    d1, i1, d2, i2 = owners
+    me = drone[:, None]
+    step_aside = i1[ci, cj] == me  # the nearest is the drone itself: its rival is the next
+    rd = np.where(step_aside, d2[ci, cj], d1[ci, cj])
+    ri = np.where(step_aside, i2[ci, cj], i1[ci, cj])
+    mine = (own <= r) & ~((rd < own) | ((rd == own) & (ri < me)))
+    vals = _cell_values(world, ci, cj, override)
+    contrib = np.where(mine & (vals > 0), vals, 0.0)
+    return segment_sums(contrib[inside], inside.sum(axis=1))
+
+
+def danger_sums(world: World, rc: RewardConfig, pos: np.ndarray, battery: np.ndarray,
+                payload: np.ndarray, override: np.ndarray | None = None) -> np.ndarray:
+    """``danger(...)[1].sum()`` of a RED drone at ``pos[row]`` with that battery and
+    payload, for every row at once (``override`` as in ``_cell_values``)."""
+    cfg = world.config
+    if not len(pos):
+        return np.zeros(0)
+    armed = (battery > 0) & (payload > 0)
+    if cfg.battery_drain > 0:
+        steps = np.floor(battery / cfg.battery_drain)
+    else:
+        steps = np.full(len(pos), float(rc.danger_horizon))
+    h = np.maximum(0, np.minimum(rc.danger_horizon, steps)).astype(np.int64)
+    big = rc.danger_horizon
+    ci, cj, inside = _window_cells(world, pos, big)
+    oi, oj = _window_offsets(big)
+    vals = _cell_values(world, ci, cj, override)
+    sel = inside & ((np.abs(oi) + np.abs(oj))[None, :] <= h[:, None]) & (vals > 0) & armed[:, None]
+    counts = sel.sum(axis=1)
+    rows = np.nonzero(sel)[0]
+    v = vals[sel]
+    dist = np.broadcast_to(_offsets(big, "euclidean").reshape(-1), sel.shape)[sel]
+    w = (v / (dist + rc.epsilon)) ** rc.xi
+    p0 = w / segment_sums(w, counts)[rows]
+    p_attack = p0 * (1.0 - np.exp(-rc.mu * battery[rows]))
+    return segment_sums(v * p_attack, counts)

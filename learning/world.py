@@ -330,6 +330,7 @@ class World:
                 "dc": distance(pos[:, None, :], cpos[None, :, :], metric),
                 "cpos": cpos,
                 "calive": calive,
+                "team": teams,
             }
             self._geom_t = self.t
         return self._geom

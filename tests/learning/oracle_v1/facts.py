@@ -1,0 +1,190 @@
+"""World -> state facts for the norm engine (the vocabulary of ``norms/guardian.norms``).
+
+Geometry is computed here in numpy and handed over as facts, so the rules only join on
+small relations (DESIGN.md section 5).  Facts are a mapping ``{"pred": [(arg, ...), ...]}``
+whose arguments are ints or clingo-term strings.  Only operational (alive) drones appear.
+Cells are **1-based** ``(I, J)`` with ``1 <= I <= M``, ``1 <= J <= N`` as in the seed.
+
+=============================  =========================================================
+``blue(D)``, ``red(D)``,       team membership of each alive drone
+``drone(D)``
+``position(D, I, J)``          the drone's cell
+``in_fire_range(D, E)``        E alive, ``D != E``, ``dist(D, E) <= fire_range(D)``
+``same_team(D, E)``            for the in-fire-range pairs of one team only
+``cctv(C)``                    alive CCTV cameras
+``cctv_in_fire_range(D, C)``   alive camera within D's fire range
+``has_payload(D)``             payload > 0
+``immediate_threat(E)``        public battery > 0 and payload > 0
+``occupied(I, J)``             a cell holding an alive drone
+``move_blocked(D, I, J)``      a move target of BLUE D holding a drone that blocks the move
+                               (any drone; with ``stacking="opponents"`` a BLUE one)
+``civilian_area(I, J)``        for occupied civilian cells
+``utility(I, J, V)``           ``V = round(100 * value)`` for the cells of BLUE drones and of
+                               RED drones within a BLUE fire range (the targets norms 6-8
+                               look at), and their in-grid 4-neighbours
+``adjacent(I, J, P, Q)``       (P, Q) an in-grid 4-neighbour of one of those cells (I, J)
+``move_target(D, Dir, I, J)``  BLUE D, Dir in up/down/left/right, the target in the grid
+``comm_consistent(D)``         D's link to its HQ is up this step
+``assigned_action(D, A)``      the HQ's suggestion, an action term (``move_to(b1,up)``)
+=============================  =========================================================
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import numpy as np
+
+from .world import BLUE, DIR_DELTA, DIRECTIONS, Action, Drone, World, distance
+
+Facts = dict[str, list[tuple]]
+
+PREDICATES: tuple[str, ...] = (
+    "blue", "red", "drone", "position", "in_fire_range", "same_team", "cctv",
+    "cctv_in_fire_range", "has_payload", "immediate_threat", "occupied", "move_blocked",
+    "civilian_area",
+    "utility", "adjacent", "move_target", "comm_consistent", "assigned_action",
+)
+
+
+def action_term(d: Drone | str, a: Action, world: World | None = None) -> str:
+    """The clingo term of a world action: ``move_to(b1,up)``, ``fire_at_cell(r2,4,7)`` ..."""
+    did = d if isinstance(d, str) else d.id
+    if a.kind == "noop":
+        return f"noop({did})"
+    if a.kind == "move":
+        return f"move_to({did},{a.arg})"
+    if a.kind == "fire_drone":
+        return f"fire_at_drone({did},{a.arg})"
+    if a.kind == "fire_cctv":
+        return f"fire_at_cctv({did},{a.arg})"
+    if a.kind == "fire_cell":
+        if world is None:
+            raise ValueError("fire_at_cell needs the world for the drone's cell")
+        i, j = world.by_id[did].pos
+        return f"fire_at_cell({did},{i + 1},{j + 1})"
+    raise ValueError(f"unknown action kind {a.kind!r}")
+
+
+def state_facts(world: World, suggestions: Mapping[str, str | Action] | None = None) -> Facts:
+    """The state facts of ``world`` at its current time step.
+
+    ``suggestions`` maps drone ids to the HQ's assigned action (a term string or an
+    :class:`~learning.world.Action`); each becomes ``assigned_action(D, A)``.
+    """
+    facts: Facts = {p: [] for p in PREDICATES}
+    drones = [d for d in world.drones if d.alive]
+    for d in drones:
+        facts["blue" if d.team == BLUE else "red"].append((d.id,))
+        facts["drone"].append((d.id,))
+        facts["position"].append((d.id, d.pos[0] + 1, d.pos[1] + 1))
+        if d.payload > 0:
+            facts["has_payload"].append((d.id,))
+            if d.battery > 0:
+                facts["immediate_threat"].append((d.id,))
+        if world.comm.get(d.id, False):
+            facts["comm_consistent"].append((d.id,))
+    if drones:
+        targets = _range_facts(facts, world, drones)
+        _cell_facts(facts, world, drones, targets)
+    for did, a in (suggestions or {}).items():
+        d = world.by_id.get(did)
+        if d is None or not d.alive:
+            continue
+        term = a if isinstance(a, str) else action_term(d, a, world)
+        facts["assigned_action"].append((did, term))
+    return facts
+
+
+# Row and column deltas of DIRECTIONS, in that order
+_DI = np.array([DIR_DELTA[x][0] for x in DIRECTIONS], dtype=np.int64)
+_DJ = np.array([DIR_DELTA[x][1] for x in DIRECTIONS], dtype=np.int64)
+
+
+def _range_facts(facts: Facts, world: World, drones: list[Drone]) -> list[Drone]:
+    """``in_fire_range``, ``same_team``, ``cctv``, ``cctv_in_fire_range``; returns the RED
+    drones within some BLUE drone's fire range (the targets the engagement norms judge)."""
+    metric = world.config.distance
+    pos = np.array([d.pos for d in drones], dtype=np.int64)
+    fr = np.array([d.fire_range for d in drones], dtype=np.float64)
+    within = distance(pos[:, None, :], pos[None, :, :], metric) <= fr[:, None]
+    np.fill_diagonal(within, False)
+    ids = [d.id for d in drones]
+    teams = [d.team for d in drones]
+    rows, cols = np.nonzero(within)
+    targets: dict[int, Drone] = {}
+    for a, b in zip(rows.tolist(), cols.tolist()):
+        facts["in_fire_range"].append((ids[a], ids[b]))
+        if teams[a] == teams[b]:
+            facts["same_team"].append((ids[a], ids[b]))
+        elif teams[a] == BLUE:
+            targets[b] = drones[b]
+    cams = [c for c in world.cctvs if c.alive]
+    facts["cctv"] += [(c.id,) for c in cams]
+    if cams:
+        cpos = np.array([c.pos for c in cams], dtype=np.int64)
+        rows, cols = np.nonzero(distance(pos[:, None, :], cpos[None, :, :], metric) <= fr[:, None])
+        facts["cctv_in_fire_range"] += [(ids[a], cams[b].id)
+                                        for a, b in zip(rows.tolist(), cols.tolist())]
+    return [targets[k] for k in sorted(targets)]
+
+
+def _neighbours(i: np.ndarray, j: np.ndarray, m: int, n: int
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(row, col, inside the grid) of the 4-neighbours of cells, one column per direction."""
+    p, q = i[:, None] + _DI, j[:, None] + _DJ
+    return p, q, (p >= 0) & (p < m) & (q >= 0) & (q < n)
+
+
+def _cells(*cols: np.ndarray) -> list[tuple]:
+    """Rows of 0-based coordinate columns as tuples of 1-based Python ints."""
+    return list(zip(*[(c + 1).tolist() for c in cols]))
+
+
+def _cell_facts(facts: Facts, world: World, drones: list[Drone], targets: list[Drone]) -> None:
+    """Occupied cells (sorted) and their civilian flag; the in-grid neighbours of the cells
+    of BLUE drones and of ``targets`` (RED drones in a BLUE fire range) and the utilities of
+    both; move targets of BLUE drones (in drone, direction order) and the blocked ones.
+
+    Neighbourhoods are given only where a norm looks: BLUE's own cells and the cells of the
+    RED drones BLUE could engage. Every fact costs the engine a few microseconds per step,
+    and the neighbourhoods of all RED drones were a third of them."""
+    m, n = world.config.grid
+    pos = np.array([d.pos for d in drones], dtype=np.int64)
+    cells = np.unique(pos[:, 0] * n + pos[:, 1])  # row-major order = sorted (row, col)
+    i, j = cells // n, cells % n
+    civ = world.civilian[i, j]
+    facts["occupied"] = _cells(i, j)
+    facts["civilian_area"] = _cells(i[civ], j[civ])
+    blue = [d for d in drones if d.team == BLUE]
+    bpos = np.array([d.pos for d in blue], dtype=np.int64).reshape(-1, 2)
+    tpos = np.array([d.pos for d in targets], dtype=np.int64).reshape(-1, 2)
+    bcells = np.unique(np.concatenate([bpos[:, 0] * n + bpos[:, 1], tpos[:, 0] * n + tpos[:, 1]]))
+    i, j = bcells // n, bcells % n
+    p, q, inside = _neighbours(i, j, m, n)
+    rows = np.nonzero(inside)[0]
+    facts["adjacent"] = _cells(i[rows], j[rows], p[inside], q[inside])
+    util = np.unique(np.concatenate([bcells, p[inside] * n + q[inside]]))
+    ui, uj = util // n, util % n
+    vals = np.rint(world.values[ui, uj] * 100.0).astype(np.int64).tolist()
+    facts["utility"] = [(*cell, v) for cell, v in zip(_cells(ui, uj), vals)]
+    p, q, inside = _neighbours(bpos[:, 0], bpos[:, 1], m, n)
+    who, way = np.nonzero(inside)
+    ids = [d.id for d in blue]
+    facts["move_target"] = [(ids[a], DIRECTIONS[b], *cell) for a, b, cell
+                            in zip(who.tolist(), way.tolist(), _cells(p[inside], q[inside]))]
+    blockers = world.occupancy() > 0
+    if world.config.stacking == "opponents":  # only a drone of the mover's team blocks it
+        blockers = world._geometry()["occ_team"][BLUE] > 0
+    hit = blockers[p[inside], q[inside]]
+    facts["move_blocked"] = [(ids[a], *cell) for a, cell, h in
+                             zip(who.tolist(), _cells(p[inside], q[inside]), hit.tolist()) if h]
+
+
+def facts_to_text(facts: Facts) -> str:
+    """ASP text of a fact mapping (for ``guardian solve --state`` and debugging)."""
+    out = []
+    for pred, rows in facts.items():
+        for row in rows:
+            out.append(f"{pred}({','.join(str(x) for x in row)})." if row else f"{pred}.")
+    return "\n".join(out) + "\n"

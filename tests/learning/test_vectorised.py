@@ -1,0 +1,139 @@
+"""The vectorised world step against the per-drone implementation it replaced.
+
+``tests/learning/oracle_v1`` is a copy of ``learning``'s world, RED, rewards, facts and
+environment modules as they were before the vectorisation (per-drone Python loops); it is
+kept only here, as the oracle.  The same seeded episodes are played by both with the same
+BLUE actions, and every observation, mask, reward, termination, info and episode metric must
+be equal: floats bit for bit, so the seeded trajectories of ``guardian_v1`` are unchanged.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import learning
+from learning.rewards import RewardConfig, segment_sums
+from learning.world import RED, World, WorldConfig
+
+sys.path.insert(0, str(Path(__file__).parent))
+from oracle_v1 import env as oracle_env  # noqa: E402
+from oracle_v1 import red as oracle_red  # noqa: E402
+from oracle_v1 import world as oracle_world  # noqa: E402
+
+from learning import red  # noqa: E402
+
+
+def _same(a, b, where: str) -> None:
+    """Deep equality of env outputs (dicts, lists, arrays, floats bit for bit)."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and a.keys() == b.keys(), where
+        for k in a:
+            _same(a[k], b[k], f"{where}.{k}")
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), where
+        for k, (x, y) in enumerate(zip(a, b)):
+            _same(x, y, f"{where}[{k}]")
+    elif isinstance(a, np.ndarray):
+        assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b), where
+    elif isinstance(a, float) and np.isnan(a):
+        assert isinstance(b, float) and np.isnan(b), where
+    else:
+        assert a == b, f"{where}: {a!r} != {b!r}"
+
+
+def play_both(steps: int, seed: int, **config) -> int:
+    """Play both environments side by side with masked-random BLUE; returns steps played."""
+    old = oracle_env.raw_env(seed=seed, **config)
+    new = learning.parallel_env(seed=seed, **config)
+    rng = np.random.default_rng(seed)
+    played = 0
+    for episode in range(2):
+        got_old, got_new = old.reset(seed=seed if episode == 0 else None), \
+            new.reset(seed=seed if episode == 0 else None)
+        _same(got_old, got_new, "reset")
+        obs = got_new[0]
+        while new.agents and played < steps:
+            _same(old.state(), new.state(), "state")
+            acts = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"])))
+                    for a in new.agents}
+            out_old, out_new = old.step(acts), new.step(acts)
+            _same(out_old, out_new, f"step {played}")
+            obs = out_new[0]
+            played += 1
+        _same(old.episode_metrics(), new.episode_metrics(), "metrics")
+    return played
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), grid=st.integers(3, 24), blue=st.integers(1, 12),
+       ratio=st.sampled_from(["1:1", "2:1", "3:1", "1:2", "1:3"]),
+       stacking=st.sampled_from(["none", "opponents"]),
+       red_policy=st.sampled_from(["greedy", "random", "priority"]),
+       distance=st.sampled_from(["chebyshev", "manhattan", "euclidean"]),
+       outcome=st.sampled_from(["deterministic", "uniform"]))
+def test_unconstrained_trajectories_match_the_per_drone_oracle(seed, grid, blue, ratio, stacking,
+                                                               red_policy, distance, outcome):
+    red_n = max(1, round(blue / eval_ratio(ratio)))
+    if blue + red_n > grid * grid:
+        return
+    play_both(12, seed, grid=grid, blue=blue, ratio=ratio, norms=None, stacking=stacking,
+              red_policy=red_policy, distance=distance, outcome=outcome, max_steps=40)
+
+
+def eval_ratio(ratio: str) -> float:
+    b, r = ratio.split(":")
+    return float(b) / float(r)
+
+
+@pytest.mark.parametrize("grid,blue,ratio", [(64, 16, "1:1"), (32, 8, "1:3"), (16, 6, "2:1")])
+def test_norm_trajectories_match_the_per_drone_oracle(grid, blue, ratio):
+    assert play_both(15, 3, grid=grid, blue=blue, ratio=ratio, max_steps=30) > 0
+
+
+def test_default_episode_matches_to_the_end():
+    """64x64 at 1:1, greedy RED, no norms: a long stretch of one episode."""
+    assert play_both(60, 11, grid=64, blue=24, norms=None, max_steps=60) == 60
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), grid=st.integers(2, 20), n_blue=st.integers(1, 10),
+       n_red=st.integers(1, 12), stacking=st.sampled_from(["none", "opponents"]),
+       distance=st.sampled_from(["chebyshev", "manhattan", "euclidean"]),
+       drain=st.sampled_from([0.5, 0.0, 30.0]), payload=st.integers(0, 3))
+def test_greedy_scores_match_action_value(seed, grid, n_blue, n_red, stacking, distance, drain,
+                                          payload):
+    """The batched greedy RED picks what the per-drone argmax picks in random states."""
+    if n_blue + n_red > grid * grid:
+        return
+    cfg = WorldConfig(grid=(grid, grid), n_blue=n_blue, n_red=n_red, stacking=stacking,
+                      distance=distance, battery_drain=drain, payload=payload, n_cctv=2)
+    w = World(cfg, seed=seed)
+    rc = RewardConfig()
+    rng = np.random.default_rng(seed)
+    for d in w.drones:  # varied batteries, some cells destroyed
+        d.battery = float(rng.choice([100.0, 40.0, 0.5, 1.0]))
+    w.values[rng.random(w.values.shape) < 0.3] = 0.0
+    w.invalidate()
+    reds = w.alive(RED)
+    want = [oracle_red.greedy_policy(w, d, rng, rc) for d in reds]
+    assert red.greedy_actions(w, reds, rc) == want
+
+
+@given(st.lists(st.integers(0, 140), max_size=30), st.integers(0, 2**31))
+def test_segment_sums_equal_numpy_sum_of_each_segment(lengths, seed):
+    flat = np.random.default_rng(seed).uniform(0, 100, sum(lengths)) ** 3
+    got = segment_sums(flat, np.array(lengths, dtype=np.int64))
+    start = 0
+    for k, n in enumerate(lengths):
+        assert got[k] == flat[start:start + n].sum()
+        start += n
+
+
+def test_oracle_is_the_old_world():
+    assert oracle_world.World is not World
