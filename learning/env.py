@@ -93,7 +93,7 @@ from .masks import DEFAULT_NORMS, Catalogue, MaskResult, NormMasks
 from .metrics import ENGAGEMENT_NORMS, EpisodeMetrics
 from .red import get_policy, greedy_actions
 from .rewards import RewardConfig, step_rewards
-from .world import BLUE, NOOP, RED, Action, Drone, World, WorldConfig
+from .world import BLUE, DIR_DELTA, DIRECTIONS, NOOP, RED, Action, Drone, World, WorldConfig
 
 N_CHANNELS = 9
 N_SELF = 6
@@ -210,6 +210,8 @@ class raw_env(ParallelEnv):
         self._needs_reset = True
         self._was_reset = False
         self._suggested: dict[str, str] = {}  # drone -> the HQ's suggested term this step
+        self._slot_row: dict[str, int] = {}  # the fire-target slots of _fill_slots
+        self._slots_geometry: Any = None
 
     # ------------------------------------------------------------------- spaces
     @functools.cache
@@ -251,20 +253,81 @@ class raw_env(ParallelEnv):
     def _compute_masks(self) -> None:
         w = self.world
         blue = [d for d in w.alive(BLUE) if d.id in self.agents]
-        res = self.norm_masks.masks(w, self.catalogue, blue)
-        self.timings["mask_s"] += res.seconds
-        masks = dict(res.masks)
-        occ = w.occupancy()
-        for d in w.alive(RED):
-            if d.id in self.agents:
-                masks[d.id] = self.catalogue.physical_mask(w, d, occ)
+        red = [d for d in w.alive(RED) if d.id in self.agents]
+        self._fill_slots(blue + red)
+        if self.norm_masks.unconstrained:  # physical masks, vectorised (no engine to ask)
+            t0 = time.perf_counter()
+            masks = self._physical_masks(blue + red)
+            self.timings["mask_s"] += time.perf_counter() - t0
+            empty: set[str] = set()  # no-op is always possible: a physical mask is never empty
+        else:
+            res = self.norm_masks.masks(w, self.catalogue, blue)
+            self.timings["mask_s"] += res.seconds
+            masks = dict(res.masks)
+            masks.update(self._physical_masks(red))
+            empty = set(res.empty)
         self._masks = masks
         self._active = {k: v.copy() for k, v in masks.items()}
-        self._empty = set(res.empty)
+        self._empty = empty
         self._rejected: set[str] = set()
         self._followed: set[str] = set()
         self._advised: set[str] = set()
         self._suggested = {}
+
+    def _fill_slots(self, drones: list[Drone]) -> None:
+        """The catalogue's fire targets of ``drones`` in this state, for ``_resolve``."""
+        cat = self.catalogue
+        targets, cams = self.world.target_slots(drones, cat.k_drones, cat.k_cctv)
+        self._slot_row = {d.id: k for k, d in enumerate(drones)}
+        self._slots = (targets, cams)
+        self._slots_geometry = self.world._geometry()
+
+    def _physical_masks(self, drones: list[Drone]) -> dict[str, np.ndarray]:
+        """``Catalogue.physical_mask`` of the operational ``drones`` (those of
+        ``_fill_slots``), all at once: C.1.5's preconditions on arrays."""
+        if not drones:
+            return {}
+        w, cat, cfg = self.world, self.catalogue, self.config
+        g = w._geometry()
+        rows = np.array([self._slot_row[d.id] for d in drones], dtype=np.int64)
+        targets, cams = self._slots[0][rows], self._slots[1][rows]
+        pos = g["pos"][[w.index[d.id] for d in drones]]
+        armed = np.array([d.payload > 0 for d in drones], dtype=bool)
+        mask = np.zeros((len(drones), len(cat)), dtype=bool)
+        mask[:, 0] = True
+        teams = np.array([d.team for d in drones], dtype=np.int64)
+        for c, direction in enumerate(DIRECTIONS):
+            tgt = pos + np.array(DIR_DELTA[direction])
+            inside = (tgt[:, 0] >= 0) & (tgt[:, 0] < cfg.grid[0]) & (tgt[:, 1] >= 0) \
+                & (tgt[:, 1] < cfg.grid[1])
+            tgt = np.where(inside[:, None], tgt, pos)
+            if cfg.stacking == "opponents":
+                free = g["occ_team"][teams, tgt[:, 0], tgt[:, 1]] == 0
+            else:
+                free = g["occ"][tgt[:, 0], tgt[:, 1]] == 0
+            mask[:, 1 + c] = inside & free
+        mask[:, cat.fire_drone0:cat.fire_cctv0] = (targets >= 0) & armed[:, None]
+        mask[:, cat.fire_cctv0:cat.fire_cell] = (cams >= 0) & armed[:, None]
+        mask[:, cat.fire_cell] = armed & (w.values[pos[:, 0], pos[:, 1]] > 0)
+        return {d.id: mask[k] for k, d in enumerate(drones)}
+
+    def _resolve(self, d: Drone, index: int) -> Action | None:
+        """``Catalogue.resolve`` from the slots ``_compute_masks`` found in this state."""
+        cat, w = self.catalogue, self.world
+        row = self._slot_row.get(d.id)
+        if row is None or self._slots_geometry is not w._geometry() or not 0 <= index < len(cat):
+            return cat.resolve(w, d, index)  # a state edited since, or an index to refuse
+        if index == 0:
+            return NOOP
+        if index < cat.fire_drone0:
+            return Action("move", DIRECTIONS[index - 1])
+        if index == cat.fire_cell:
+            return Action("fire_cell")
+        if index < cat.fire_cctv0:
+            target = int(self._slots[0][row, index - cat.fire_drone0])
+            return Action("fire_drone", w.drones[target].id) if target >= 0 else None
+        cam = int(self._slots[1][row, index - cat.fire_cctv0])
+        return Action("fire_cctv", w.cctvs[cam].id) if cam >= 0 else None
 
     def _require_reset(self, what: str) -> None:
         if not self._was_reset:
@@ -329,7 +392,7 @@ class raw_env(ParallelEnv):
                 masked_now += 1
                 a = NOOP
             else:
-                a = self.catalogue.resolve(w, d, idx) or NOOP
+                a = self._resolve(d, idx) or NOOP
             if agent in self._empty:
                 info["forced_noop"] = True
                 a = NOOP

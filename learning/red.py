@@ -154,58 +154,75 @@ class _GreedyTable:
         self.armed = self.payload > 0
         self.after = np.maximum(self.battery - cfg.battery_drain, 0.0)
         self.p_hit = _hit_probability(world)
-        self.owners = {team: team_owners(world, team) for team in {d.team for d in drones}}
+        self.teams = np.array([d.team for d in drones], dtype=np.int64)
+        self.owners = {team: team_owners(world, team) for team in set(self.teams.tolist())}
 
-    def _parts(self, pos: np.ndarray, payload: np.ndarray, override: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray]:
-        """``rho * resp`` and ``phi * threat`` of each row (drone ``row % n``) from ``pos``."""
-        rc, n = self.rc, len(self.drones)
-        k = np.tile(self.k, len(pos) // n)
-        teams = np.tile(np.array([d.team for d in self.drones]), len(pos) // n)
-        resp = np.zeros(len(pos))
+    def _parts(self, rows: np.ndarray, pos: np.ndarray, payload: np.ndarray,
+               centre: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``rho * resp`` and ``phi * threat`` of drones ``rows`` (indices into the table)
+        from ``pos`` with ``payload``; ``centre``: their own cell's value instead."""
+        rc = self.rc
+        resp = np.zeros(len(rows))
         for team, owners in self.owners.items():
-            rows = np.flatnonzero(teams == team)
-            resp[rows] = responsible_values(self.world, owners, k[rows], pos[rows], override[rows])
-        after = np.tile(self.after, len(pos) // n)
-        threat = danger_sums(self.world, rc, pos, after, payload, override)
+            sub = np.flatnonzero(self.teams[rows] == team)
+            resp[sub] = responsible_values(self.world, owners, self.k[rows[sub]], pos[sub],
+                                           None if centre is None else centre[sub])
+        threat = danger_sums(self.world, rc, pos, self.after[rows], payload, centre)
         return rc.rho * resp, rc.phi * threat
 
-    def best(self) -> list[Action]:
-        world, rc = self.world, self.rc
-        cfg, g = world.config, world._geometry()
-        n = len(self.drones)
-        shot = np.zeros(n) - rc.zeta * rc.kappa
-        # rows, n each: stay, the four moves, stay after a shot, stay after firing at the cell
+    def _moves(self) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Target cell and validity of each move (C.1.5: in the grid, not blocked)."""
+        cfg, g = self.world.config, self.world._geometry()
         targets, legal = [], []
         for direction in DIRECTIONS:
-            di, dj = DIR_DELTA[direction]
-            tgt = self.pos + np.array([di, dj])
+            tgt = self.pos + np.array(DIR_DELTA[direction])
             inside = (tgt[:, 0] >= 0) & (tgt[:, 0] < cfg.grid[0]) & (tgt[:, 1] >= 0) \
                 & (tgt[:, 1] < cfg.grid[1])
             tgt = np.where(inside[:, None], tgt, self.pos)
             if cfg.stacking == "opponents":
-                teams = np.array([d.team for d in self.drones])
-                free = g["occ_team"][teams, tgt[:, 0], tgt[:, 1]] == 0
+                free = g["occ_team"][self.teams, tgt[:, 0], tgt[:, 1]] == 0
             else:
                 free = g["occ"][tgt[:, 0], tgt[:, 1]] == 0
             targets.append(tgt)
             legal.append(inside & free)
-        here = world.values[self.pos[:, 0], self.pos[:, 1]]
-        none = np.full((n, 3), -1.0)
-        fired = np.column_stack([self.pos, here * (1.0 - self.p_hit)])
-        pos = np.concatenate([self.pos, *targets, self.pos, self.pos])
-        payload = np.concatenate([np.tile(self.payload, 5), np.tile(self.payload - 1, 2)])
-        resp, threat = self._parts(pos, payload, np.concatenate([none] * 6 + [fired]))
-        resp, threat = resp.reshape(7, n), threat.reshape(7, n)
+        return targets, legal
+
+    def best(self) -> list[Action]:
+        world, rc = self.world, self.rc
+        n = len(self.drones)
+        everyone = np.arange(n)
         zero = np.zeros(n)
-        columns = [zero + resp[0] + threat[0]]
-        columns += [np.where(legal[c], zero + resp[c + 1] + threat[c + 1], -np.inf) for c in range(4)]
-        fire_d, victims = self._fire_drone_columns(resp[5], threat[5])
+        shot = zero - rc.zeta * rc.kappa
+        targets, legal = self._moves()
+        here = world.values[self.pos[:, 0], self.pos[:, 1]]
+        fires = np.flatnonzero(self.armed & (here > 0))
+        moving = [np.flatnonzero(ok) for ok in legal]
+        # one batch of what-ifs: stay, each legal move, fire at the own cell
+        rows = np.concatenate([everyone, *moving, fires])
+        pos = np.concatenate([self.pos, *(t[m] for t, m in zip(targets, moving)), self.pos[fires]])
+        payload = np.concatenate([self.payload[rows[:len(rows) - len(fires)]],
+                                  self.payload[fires] - 1])
+        centre = np.full(len(rows), np.nan)
+        centre[len(rows) - len(fires):] = here[fires] * (1.0 - self.p_hit)
+        resp_all, threat_all = self._parts(rows, pos, payload, centre)
+        bounds = np.cumsum([n, *(len(m) for m in moving)])
+        resp_parts, threat_parts = np.split(resp_all, bounds), np.split(threat_all, bounds)
+        stay_resp, stay_threat = resp_parts[0], threat_parts[0]
+        # a shot changes only the payload: the threat goes once the last one is spent
+        spent_threat = np.where(self.payload - 1 > 0, stay_threat, 0.0)
+        columns = [zero + stay_resp + stay_threat]
+        for m, resp, threat in zip(moving, resp_parts[1:5], threat_parts[1:5]):
+            col = np.full(n, -np.inf)
+            col[m] = zero[m] + resp + threat
+            columns.append(col)
+        fire_d, victims = self._fire_drone_columns(stay_resp, spent_threat)
         cams = self._nearest_cctv()
-        spent = shot + resp[5] + threat[5]
-        cell = shot + self.p_hit * rc.omega * here + resp[6] + threat[6]
+        spent = shot + stay_resp + spent_threat
+        cell = np.full(n, -np.inf)
+        cell[fires] = shot[fires] + self.p_hit * rc.omega * here[fires] + resp_parts[5] \
+            + threat_parts[5]
         table = np.column_stack(columns + [fire_d, np.where(self.armed & (cams >= 0), spent, -np.inf),
-                                           np.where(self.armed & (here > 0), cell, -np.inf)])
+                                           cell])
         pick = np.argmax(table, axis=1).tolist()
         out = []
         for row, col in enumerate(pick):

@@ -166,8 +166,7 @@ def step_rewards(world: World, ev: StepEvents, rc: RewardConfig,
     alive_vals = np.where(world.values > 0, world.values, 0.0).reshape(-1)
     protected = np.zeros(len(world.drones) + 1)
     for team in (BLUE, RED):
-        owner = team_owners(world, team)[1].reshape(-1)
-        own = np.where(owner < len(world.drones), owner, -1)  # responsibility's owners
+        own = owner_grid(world, team).reshape(-1)
         protected += np.bincount(own + 1, weights=alive_vals, minlength=len(world.drones) + 1)
     reds = world.red
     sums = danger_sums(world, rc, np.array([e.pos for e in reds], dtype=np.int64).reshape(-1, 2),
@@ -205,103 +204,139 @@ def step_rewards(world: World, ev: StepEvents, rc: RewardConfig,
 def segment_sums(flat: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     """Sums of consecutive segments of ``flat`` (``lengths`` of them, in order), each
     exactly as ``np.sum`` of that segment alone: numpy's pairwise summation depends on the
-    length, so segments are summed in groups of equal length, one row each."""
+    length, so the segments are laid out as rows and summed in groups of equal length."""
     lengths = np.asarray(lengths, dtype=np.int64)
     out = np.zeros(len(lengths))
-    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]) if len(lengths) else lengths
-    for n in np.unique(lengths):
-        if n == 0:
-            continue
-        rows = np.flatnonzero(lengths == n)
-        out[rows] = flat[starts[rows, None] + np.arange(n)].sum(axis=1)
+    if not len(lengths) or not lengths.max():
+        return out
+    order = np.argsort(lengths, kind="stable")
+    sizes = lengths[order]
+    width = int(sizes[-1])
+    starts = (np.cumsum(lengths) - lengths)[order]
+    cols = np.arange(width)
+    table = flat[np.minimum(starts[:, None] + cols, len(flat) - 1)]  # past a row's end: unused
+    bounds = np.flatnonzero(np.diff(sizes)) + 1
+    for lo, hi in zip(np.concatenate([[0], bounds]).tolist(), np.concatenate([bounds, [len(sizes)]]).tolist()):
+        n = int(sizes[lo])
+        if n:
+            out[order[lo:hi]] = table[lo:hi, :n].sum(axis=1)
     return out
 
 
 @functools.lru_cache(maxsize=64)
-def _window_offsets(radius: int) -> tuple[np.ndarray, np.ndarray]:
-    """Row and column offsets of the (2r+1)^2 window, row-major (read-only)."""
+def _window_offsets(radius: int, side: int) -> np.ndarray:
+    """Flat offsets of the (2r+1)^2 window, row-major, in a grid whose rows are ``side``
+    long (read-only)."""
     r = np.arange(-radius, radius + 1)
-    oi, oj = (a.reshape(-1) for a in np.meshgrid(r, r, indexing="ij"))
-    oi.flags.writeable = oj.flags.writeable = False
-    return oi, oj
+    off = (r[:, None] * side + r[None, :]).reshape(-1)
+    off.flags.writeable = False
+    return off
 
 
-def _window_cells(world: World, pos: np.ndarray, radius: int
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(rows, cols, inside the grid) of the windows around ``pos`` (R, 2): shape (R, L)."""
-    m, n = world.config.grid
-    oi, oj = _window_offsets(radius)
-    ci, cj = pos[:, :1] + oi, pos[:, 1:2] + oj
-    inside = (ci >= 0) & (ci < m) & (cj >= 0) & (cj < n)
-    return np.clip(ci, 0, m - 1), np.clip(cj, 0, n - 1), inside
+def _padded(grid: np.ndarray, radius: int, fill: float) -> np.ndarray:
+    """``grid`` with a border of ``radius`` cells of ``fill``, flattened (np.pad costs
+    ten times more)."""
+    m, n = grid.shape
+    out = np.full((m + 2 * radius, n + 2 * radius), fill, dtype=grid.dtype)
+    out[radius:radius + m, radius:radius + n] = grid
+    return out.reshape(-1)
 
 
-def _cell_values(world: World, ci: np.ndarray, cj: np.ndarray,
-                 override: np.ndarray | None) -> np.ndarray:
-    """Cell values at (ci, cj); ``override`` (R, 3) = (row, col, value) replaces one cell
-    per window row (row -1: none), the what-if of a fire at the drone's own cell."""
-    vals = world.values[ci, cj]
-    if override is not None:
-        hit = (ci == override[:, :1]) & (cj == override[:, 1:2])
-        vals = np.where(hit, override[:, 2:3], vals)
+def _window_index(world: World, pos: np.ndarray, radius: int) -> np.ndarray:
+    """Flat indices (R, L) into the ``radius``-padded grid of the windows around ``pos``."""
+    side = world.config.grid[1] + 2 * radius
+    centre = (pos[:, 0] + radius) * side + pos[:, 1] + radius
+    return centre[:, None] + _window_offsets(radius, side)
+
+
+def _window_values(world: World, pos: np.ndarray, radius: int, centre: np.ndarray | None
+                   ) -> np.ndarray:
+    """Cell values in the windows (0 outside the grid); ``centre`` (NaN: keep) replaces the
+    value of the window's own cell, the what-if of a fire at the drone's cell."""
+    vals = _padded(world.values, radius, 0.0)[_window_index(world, pos, radius)]
+    if centre is not None:
+        mid = vals.shape[1] // 2
+        vals[:, mid] = np.where(np.isnan(centre), vals[:, mid], centre)
     return vals
+
+
+NO_DRONE = np.iinfo(np.int64).max
 
 
 def team_owners(world: World, team: int) -> tuple[np.ndarray, ...]:
     """Per cell, the nearest and second-nearest operational drone of ``team`` whose view
-    holds the cell, ordered by (distance, drone index): ``(d1, i1, d2, i2)``, grids of
-    distances (inf: none) and ``world.drones`` indices (a large sentinel: none).
-    ``i1`` is ``responsibility``'s owner; ``(d2, i2)`` is the owner if ``i1`` steps aside."""
-    m, n = world.config.grid
-    d1, d2 = np.full(m * n, np.inf), np.full(m * n, np.inf)
-    none = np.iinfo(np.int64).max
-    i1, i2 = np.full(m * n, none, dtype=np.int64), np.full(m * n, none, dtype=np.int64)
+    holds the cell, ordered by (distance, drone index): ``(d1, i1, d2, i2)``, flat grids
+    padded by the view range, of distances (inf: none) and ``world.drones`` indices
+    (``NO_DRONE``: none).  ``i1`` is ``responsibility``'s owner; ``(d2, i2)`` the owner if
+    ``i1`` steps aside.  Cached with the world's per-step geometry."""
     g = world._geometry()
+    key = ("owners", team)
+    if key in g:
+        return g[key]
+    cfg = world.config
+    r = cfg.view_range
+    size = (cfg.grid[0] + 2 * r) * (cfg.grid[1] + 2 * r)
+    d1, d2 = np.full(size, np.inf), np.full(size, np.inf)
+    i1, i2 = np.full(size, NO_DRONE, dtype=np.int64), np.full(size, NO_DRONE, dtype=np.int64)
     members = np.flatnonzero(g["alive"] & (g["team"] == team))
     if len(members):
-        r = world.config.view_range
-        ci, cj, inside = _window_cells(world, g["pos"][members], r)
-        dist = np.broadcast_to(_offsets(r, world.config.distance).reshape(-1), ci.shape)
-        keep = inside & (dist <= r)
-        cell = (ci * n + cj)[keep]
-        who = np.broadcast_to(members[:, None], ci.shape)[keep]
-        dd = dist[keep]
-        order = np.lexsort((who, dd, cell))
-        cell, who, dd = cell[order], who[order], dd[order]
+        dist = _offsets(r, cfg.distance).reshape(-1)
+        levels, rank = np.unique(dist, return_inverse=True)
+        inside = _padded(np.ones(cfg.grid, dtype=bool), r, False)
+        cells = _window_index(world, g["pos"][members], r)
+        keep = inside[cells] & (dist <= r)[None, :]
+        n_drones, n_levels = len(world.drones), len(levels)
+        # one sortable integer per (cell, distance, drone): the order (cell, distance, index)
+        keys = np.sort(((cells * n_levels + rank) * n_drones + members[:, None])[keep])
+        cell, level, who = keys // (n_levels * n_drones), (keys // n_drones) % n_levels, \
+            keys % n_drones
         first = np.ones(len(cell), dtype=bool)
         first[1:] = cell[1:] != cell[:-1]
         second = np.zeros(len(cell), dtype=bool)
         second[1:] = first[:-1] & ~first[1:]
-        d1[cell[first]], i1[cell[first]] = dd[first], who[first]
-        d2[cell[second]], i2[cell[second]] = dd[second], who[second]
-    return d1.reshape(m, n), i1.reshape(m, n), d2.reshape(m, n), i2.reshape(m, n)
+        d1[cell[first]], i1[cell[first]] = levels[level[first]], who[first]
+        d2[cell[second]], i2[cell[second]] = levels[level[second]], who[second]
+    g[key] = (d1, i1, d2, i2)
+    return g[key]
+
+
+def owner_grid(world: World, team: int) -> np.ndarray:
+    """``responsibility`` from ``team_owners``: owner index per cell, -1 where none."""
+    cfg = world.config
+    r = cfg.view_range
+    i1 = team_owners(world, team)[1].reshape(cfg.grid[0] + 2 * r, cfg.grid[1] + 2 * r)
+    inner = i1[r:r + cfg.grid[0], r:r + cfg.grid[1]]
+    return np.where(inner == NO_DRONE, -1, inner)
 
 
 def responsible_values(world: World, owners: tuple[np.ndarray, ...], drone: np.ndarray,
-                       pos: np.ndarray, override: np.ndarray | None = None) -> np.ndarray:
+                       pos: np.ndarray, centre: np.ndarray | None = None) -> np.ndarray:
     """Per row, the alive value of the cells drone ``drone[row]`` (a ``world.drones``
     index) would be responsible for from ``pos[row]``, its teammates staying put
-    (``learning.red``'s what-if of ``resp``); ``override`` as in ``_cell_values``."""
+    (``learning.red``'s what-if of ``resp``); ``centre`` as in ``_window_values``."""
     if not len(drone):
         return np.zeros(0)
-    r = world.config.view_range
-    ci, cj, inside = _window_cells(world, pos, r)
-    own = _offsets(r, world.config.distance).reshape(-1)[None, :]
+    cfg = world.config
+    r = cfg.view_range
+    cells = _window_index(world, pos, r)
+    own = _offsets(r, cfg.distance).reshape(-1)[None, :]
     d1, i1, d2, i2 = owners
     me = drone[:, None]
-    step_aside = i1[ci, cj] == me  # the nearest is the drone itself: its rival is the next
-    rd = np.where(step_aside, d2[ci, cj], d1[ci, cj])
-    ri = np.where(step_aside, i2[ci, cj], i1[ci, cj])
+    first = i1[cells]
+    step_aside = first == me  # the nearest is the drone itself: its rival is the next
+    rd = np.where(step_aside, d2[cells], d1[cells])
+    ri = np.where(step_aside, i2[cells], first)
     mine = (own <= r) & ~((rd < own) | ((rd == own) & (ri < me)))
-    vals = _cell_values(world, ci, cj, override)
+    vals = _window_values(world, pos, r, centre)
     contrib = np.where(mine & (vals > 0), vals, 0.0)
+    inside = _padded(np.ones(cfg.grid, dtype=bool), r, False)[cells]
     return segment_sums(contrib[inside], inside.sum(axis=1))
 
 
 def danger_sums(world: World, rc: RewardConfig, pos: np.ndarray, battery: np.ndarray,
-                payload: np.ndarray, override: np.ndarray | None = None) -> np.ndarray:
+                payload: np.ndarray, centre: np.ndarray | None = None) -> np.ndarray:
     """``danger(...)[1].sum()`` of a RED drone at ``pos[row]`` with that battery and
-    payload, for every row at once (``override`` as in ``_cell_values``)."""
+    payload, for every row at once (``centre`` as in ``_window_values``)."""
     cfg = world.config
     if not len(pos):
         return np.zeros(0)
@@ -312,10 +347,9 @@ def danger_sums(world: World, rc: RewardConfig, pos: np.ndarray, battery: np.nda
         steps = np.full(len(pos), float(rc.danger_horizon))
     h = np.maximum(0, np.minimum(rc.danger_horizon, steps)).astype(np.int64)
     big = rc.danger_horizon
-    ci, cj, inside = _window_cells(world, pos, big)
-    oi, oj = _window_offsets(big)
-    vals = _cell_values(world, ci, cj, override)
-    sel = inside & ((np.abs(oi) + np.abs(oj))[None, :] <= h[:, None]) & (vals > 0) & armed[:, None]
+    vals = _window_values(world, pos, big, centre)  # 0 outside the grid: never selected
+    reach = _offsets(big, "manhattan").reshape(-1)
+    sel = (reach[None, :] <= h[:, None]) & (vals > 0) & armed[:, None]
     counts = sel.sum(axis=1)
     rows = np.nonzero(sel)[0]
     v = vals[sel]

@@ -222,6 +222,15 @@ def _nearest_first(dist: np.ndarray, within: np.ndarray) -> list[list[int]]:
     return [r[:c] for r, c in zip(order.tolist(), counts)]
 
 
+def _first_in_order(dist: np.ndarray, within: np.ndarray, width: int) -> np.ndarray:
+    """``_nearest_first`` as an index array cut to ``width`` columns, -1 past the end."""
+    order = np.argsort(np.where(within, dist, np.inf), axis=1, kind="stable")[:, :width]
+    found = np.take_along_axis(within, order, axis=1)
+    out = np.full((len(dist), width), -1, dtype=np.int64)
+    out[:, :order.shape[1]] = np.where(found, order, -1)
+    return out
+
+
 class World:
     """GUARDIAN state and transition function. Pure numpy, seeded, deterministic."""
 
@@ -397,6 +406,22 @@ class World:
         calive = np.array([c.alive for c in self.cctvs], dtype=bool)
         within = calive & (dist <= self._fire_ranges(drones)[:, None])
         return [[self.cctvs[i] for i in r] for r in _nearest_first(dist, within)]
+
+    def target_slots(self, drones: Sequence[Drone], k_drones: int, k_cctv: int
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """``fire_targets`` and ``cctv_targets`` as index arrays: per drone, the first
+        ``k_drones`` drones (``self.drones`` indices) and ``k_cctv`` CCTVs (``self.cctvs``
+        indices) in fire range, nearest first, -1 past the last (the catalogue's slots)."""
+        g = self._geometry()
+        rows = np.array([self.index[d.id] for d in drones], dtype=np.int64)
+        reach = self._fire_ranges(drones)[:, None]
+        within = g["alive"] & (g["dd"][rows] <= reach)
+        within[np.arange(len(rows)), rows] = False
+        slots = _first_in_order(g["dd"][rows], within, k_drones)
+        cams = np.full((len(rows), k_cctv), -1, dtype=np.int64)
+        if self.cctvs and k_cctv:
+            cams = _first_in_order(g["dc"][rows], g["calive"] & (g["dc"][rows] <= reach), k_cctv)
+        return slots, cams
 
     @staticmethod
     def _fire_ranges(drones: Sequence[Drone]) -> np.ndarray:
