@@ -484,23 +484,33 @@ class raw_env(ParallelEnv):
         m, n = cfg.grid
         ch = np.zeros((N_CHANNELS, m + 2 * r, n + 2 * r), dtype=np.float32)
         ch[6] = 1.0
-        inner = (slice(None), slice(r, r + m), slice(r, r + n))
+        inner = (slice(r, r + m), slice(r, r + n))
         vmax = cfg.v_max if cfg.v_max > 0 else 1.0
-        ch[0][inner[1:]] = np.clip(w.values / vmax, 0.0, 1.0)
-        ch[1][inner[1:]] = w.civilian
-        ch[2][inner[1:]] = w.values > 0
-        ch[6][inner[1:]] = 0.0
-        for d in w.alive():
-            cell = (d.pos[0] + r, d.pos[1] + r)
-            ch[(3 if d.team == BLUE else 4, *cell)] = 1.0
-            # battery and payload of the drone seen there: whether it is an immediate threat
-            ch[(7, *cell)] = np.clip(d.battery / cfg.battery, 0, 1) if cfg.battery > 0 else 0.0
-            ch[(8, *cell)] = d.payload / cfg.payload if cfg.payload > 0 else 0.0
-        for c in w.cctvs:
-            if c.alive:
-                ch[5, c.pos[0] + r, c.pos[1] + r] = 1.0
+        ch[0][inner] = np.clip(w.values / vmax, 0.0, 1.0)
+        ch[1][inner] = w.civilian
+        ch[2][inner] = w.values > 0
+        ch[6][inner] = 0.0
+        alive = w.alive()
+        if alive:
+            pos = np.array([d.pos for d in alive], dtype=np.int64) + r
+            team = np.array([d.team for d in alive])
+            ch[np.where(team == BLUE, 3, 4), pos[:, 0], pos[:, 1]] = 1.0
+            # battery and payload of the drone seen there (the last one, where two share a
+            # cell): whether it is an immediate threat
+            flat = pos[:, 0] * (n + 2 * r) + pos[:, 1]
+            last = len(flat) - 1 - np.unique(flat[::-1], return_index=True)[1]
+            battery = np.array([d.battery for d in alive], dtype=np.float64)[last]
+            payload = np.array([d.payload for d in alive], dtype=np.float64)[last]
+            cells = (pos[last, 0], pos[last, 1])
+            ch[(7, *cells)] = np.clip(battery / cfg.battery, 0, 1) if cfg.battery > 0 else 0.0
+            ch[(8, *cells)] = payload / cfg.payload if cfg.payload > 0 else 0.0
+        cams = [c.pos for c in w.cctvs if c.alive]
+        if cams:
+            cpos = np.array(cams, dtype=np.int64) + r
+            ch[5, cpos[:, 0], cpos[:, 1]] = 1.0
         return ch
 
+    @functools.cached_property
     def _view_mask(self) -> np.ndarray:
         r = self.config.view_range
         off = np.arange(-r, r + 1)
@@ -510,36 +520,39 @@ class raw_env(ParallelEnv):
         return distance(np.stack([oi, oj], -1), np.zeros(2), self.config.distance) <= r
 
     def _observations(self, agents: Sequence[str] | None = None) -> dict[str, Any]:
-        agents = self.agents if agents is None else agents
+        """Every agent's observation from one channel stack, windows cut all at once."""
+        agents = list(self.agents if agents is None else agents)
+        if not agents:
+            return {}
         w, cfg = self.world, self.config
         win = self._window
         m, n = cfg.grid
-        ch = self._channels()
-        vm = self._view_mask()
+        drones = [w.by_id[a] for a in agents]
+        pos = np.array([d.pos for d in drones], dtype=np.int64)
+        windows = np.lib.stride_tricks.sliding_window_view(self._channels(), (win, win), axis=(1, 2))
+        patch = windows[:, pos[:, 0], pos[:, 1]].transpose(1, 0, 2, 3)  # (A, C, win, win)
+        red = np.array([d.team == RED for d in drones])
+        if red.any():  # own team / enemy channels are relative to the observer
+            patch[red, 3:5] = patch[red][:, [4, 3]]
+        patch[:, 3:6] *= self._view_mask  # entities only within view range
+        patch[:, 7:9] *= self._view_mask
+        battery = np.array([d.battery for d in drones], dtype=np.float64)
+        payload = np.array([d.payload for d in drones], dtype=np.float64)
+        own = np.column_stack([
+            pos[:, 0] / max(m - 1, 1), pos[:, 1] / max(n - 1, 1),
+            np.clip(battery / cfg.battery, 0, 1) if cfg.battery > 0 else np.zeros(len(drones)),
+            payload / cfg.payload if cfg.payload > 0 else np.zeros(len(drones)),
+            [float(w.comm.get(a, False)) for a in agents],
+            np.full(len(drones), min(w.t / cfg.max_steps, 1.0) if cfg.max_steps else 0.0),
+        ]).astype(np.float32)
+        vectors = np.concatenate([patch.reshape(len(agents), -1), own], axis=1)
+        noop_only = np.zeros(len(self.catalogue), dtype=np.int8)
+        noop_only[0] = 1
         out = {}
-        for agent in agents:
-            d = w.by_id[agent]
-            i, j = d.pos
-            patch = ch[:, i:i + win, j:j + win].copy()
-            if d.team == RED:  # own team / enemy channels are relative to the observer
-                patch[[3, 4]] = patch[[4, 3]]
-            patch[3:6] *= vm  # entities only within view range
-            patch[7:9] *= vm
-            own = np.array([
-                i / max(m - 1, 1), j / max(n - 1, 1),
-                np.clip(d.battery / cfg.battery, 0, 1) if cfg.battery > 0 else 0.0,
-                d.payload / cfg.payload if cfg.payload > 0 else 0.0,
-                float(w.comm.get(agent, False)),
-                min(w.t / cfg.max_steps, 1.0) if cfg.max_steps else 0.0,
-            ], dtype=np.float32)
+        for k, agent in enumerate(agents):
             mask = self._masks.get(agent)
-            if mask is None:
-                mask = np.zeros(len(self.catalogue), dtype=bool)
-                mask[0] = True
-            out[agent] = {
-                "observation": np.concatenate([patch.reshape(-1), own]).astype(np.float32),
-                "action_mask": mask.astype(np.int8),
-            }
+            out[agent] = {"observation": vectors[k],
+                          "action_mask": noop_only.copy() if mask is None else mask.astype(np.int8)}
         return out
 
     def observe(self, agent: str) -> dict[str, Any]:

@@ -201,25 +201,46 @@ def step_rewards(world: World, ev: StepEvents, rc: RewardConfig,
 # steps the per-drone implementation beside this one).
 
 
-def segment_sums(flat: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-    """Sums of consecutive segments of ``flat`` (``lengths`` of them, in order), each
-    exactly as ``np.sum`` of that segment alone: numpy's pairwise summation depends on the
-    length, so the segments are laid out as rows and summed in groups of equal length."""
-    lengths = np.asarray(lengths, dtype=np.int64)
-    out = np.zeros(len(lengths))
-    if not len(lengths) or not lengths.max():
-        return out
-    order = np.argsort(lengths, kind="stable")
-    sizes = lengths[order]
-    width = int(sizes[-1])
-    starts = (np.cumsum(lengths) - lengths)[order]
-    cols = np.arange(width)
-    table = flat[np.minimum(starts[:, None] + cols, len(flat) - 1)]  # past a row's end: unused
-    bounds = np.flatnonzero(np.diff(sizes)) + 1
-    for lo, hi in zip(np.concatenate([[0], bounds]).tolist(), np.concatenate([bounds, [len(sizes)]]).tolist()):
-        n = int(sizes[lo])
-        if n:
-            out[order[lo:hi]] = table[lo:hi, :n].sum(axis=1)
+def segment_sums(flat: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Sums of the consecutive segments of ``flat`` (``counts`` long, in order), each bit
+    for bit ``np.sum`` of that segment alone, all segments at once."""
+    counts = np.asarray(counts, dtype=np.int64)
+    starts = np.cumsum(counts) - counts
+    return 0.0 + _pairwise(np.append(flat, 0.0), starts, counts)
+
+
+def _pairwise(flat: np.ndarray, starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """numpy's pairwise float64 summation of ``flat[s:s + n]`` for every (s, n), replayed
+    on all segments together (``flat`` ends with one 0.0 that padding reads).
+
+    numpy sums below 8 elements one after the other; up to 128, in eight running sums over
+    blocks of 8, combined as ((0+1)+(2+3))+((4+5)+(6+7)), then the last ``n % 8`` one
+    after the other; longer ones as the sum of two halves (the first a multiple of 8).
+    A segment that has run out adds 0.0, which changes no sum.
+    """
+    out = np.zeros(len(counts))
+    big = counts > 128
+    if big.any():
+        half = counts[big] // 2
+        half -= half % 8
+        out[big] = _pairwise(flat, starts[big], half) + \
+            _pairwise(flat, starts[big] + half, counts[big] - half)
+    small = np.flatnonzero(~big)
+    s, n = starts[small], counts[small]
+    pad = len(flat) - 1
+    full = np.where(n >= 8, n - n % 8, 0)
+    part = np.zeros(len(small))
+    if len(small) and full.max() >= 8:
+        lane = np.arange(8)[None, :]
+        acc = flat[np.where(full[:, None] >= 8, s[:, None] + lane, pad)]
+        for start in range(8, int(full.max()), 8):
+            acc += flat[np.where(full[:, None] > start, s[:, None] + start + lane, pad)]
+        part = ((acc[:, 0] + acc[:, 1]) + (acc[:, 2] + acc[:, 3])) \
+            + ((acc[:, 4] + acc[:, 5]) + (acc[:, 6] + acc[:, 7]))
+    rest = n - full
+    for t in range(int(rest.max(initial=0))):  # the last n % 8, one after the other
+        part = part + flat[np.where(t < rest, s + full + t, pad)]
+    out[small] = part
     return out
 
 
@@ -263,12 +284,13 @@ def _window_values(world: World, pos: np.ndarray, radius: int, centre: np.ndarra
 NO_DRONE = np.iinfo(np.int64).max
 
 
-def team_owners(world: World, team: int) -> tuple[np.ndarray, ...]:
+def team_owners(world: World, team: int) -> tuple[np.ndarray, np.ndarray]:
     """Per cell, the nearest and second-nearest operational drone of ``team`` whose view
-    holds the cell, ordered by (distance, drone index): ``(d1, i1, d2, i2)``, flat grids
-    padded by the view range, of distances (inf: none) and ``world.drones`` indices
-    (``NO_DRONE``: none).  ``i1`` is ``responsibility``'s owner; ``(d2, i2)`` the owner if
-    ``i1`` steps aside.  Cached with the world's per-step geometry."""
+    holds the cell, as keys ``distance level * len(drones) + drone index`` that order by
+    (distance, index) (``NO_DRONE``: none), on flat grids padded by the view range.  The
+    first is ``responsibility``'s owner, the second the owner if the first steps aside;
+    levels number ``_offsets(view_range, metric)``'s distinct values.  Cached with the
+    world's per-step geometry."""
     g = world._geometry()
     key = ("owners", team)
     if key in g:
@@ -276,40 +298,46 @@ def team_owners(world: World, team: int) -> tuple[np.ndarray, ...]:
     cfg = world.config
     r = cfg.view_range
     size = (cfg.grid[0] + 2 * r) * (cfg.grid[1] + 2 * r)
-    d1, d2 = np.full(size, np.inf), np.full(size, np.inf)
-    i1, i2 = np.full(size, NO_DRONE, dtype=np.int64), np.full(size, NO_DRONE, dtype=np.int64)
+    first_key = np.full(size, NO_DRONE, dtype=np.int64)
+    second_key = np.full(size, NO_DRONE, dtype=np.int64)
     members = np.flatnonzero(g["alive"] & (g["team"] == team))
     if len(members):
-        dist = _offsets(r, cfg.distance).reshape(-1)
-        levels, rank = np.unique(dist, return_inverse=True)
+        level, n_levels = _levels(r, cfg.distance)
         inside = _padded(np.ones(cfg.grid, dtype=bool), r, False)
         cells = _window_index(world, g["pos"][members], r)
-        keep = inside[cells] & (dist <= r)[None, :]
-        n_drones, n_levels = len(world.drones), len(levels)
+        keep = inside[cells] & (_offsets(r, cfg.distance).reshape(-1) <= r)[None, :]
+        n_drones = len(world.drones)
         # one sortable integer per (cell, distance, drone): the order (cell, distance, index)
-        keys = np.sort(((cells * n_levels + rank) * n_drones + members[:, None])[keep])
-        cell, level, who = keys // (n_levels * n_drones), (keys // n_drones) % n_levels, \
-            keys % n_drones
+        keys = np.sort(((cells * n_levels + level) * n_drones + members[:, None])[keep])
+        cell, rank = keys // (n_levels * n_drones), keys % (n_levels * n_drones)
         first = np.ones(len(cell), dtype=bool)
         first[1:] = cell[1:] != cell[:-1]
         second = np.zeros(len(cell), dtype=bool)
         second[1:] = first[:-1] & ~first[1:]
-        d1[cell[first]], i1[cell[first]] = levels[level[first]], who[first]
-        d2[cell[second]], i2[cell[second]] = levels[level[second]], who[second]
-    g[key] = (d1, i1, d2, i2)
+        first_key[cell[first]] = rank[first]
+        second_key[cell[second]] = rank[second]
+    g[key] = (first_key, second_key)
     return g[key]
+
+
+@functools.lru_cache(maxsize=64)
+def _levels(radius: int, metric: str) -> tuple[np.ndarray, int]:
+    """Rank of each window offset's distance among the distinct distances, and their count."""
+    distinct, level = np.unique(_offsets(radius, metric).reshape(-1), return_inverse=True)
+    level.flags.writeable = False
+    return level, len(distinct)
 
 
 def owner_grid(world: World, team: int) -> np.ndarray:
     """``responsibility`` from ``team_owners``: owner index per cell, -1 where none."""
     cfg = world.config
     r = cfg.view_range
-    i1 = team_owners(world, team)[1].reshape(cfg.grid[0] + 2 * r, cfg.grid[1] + 2 * r)
-    inner = i1[r:r + cfg.grid[0], r:r + cfg.grid[1]]
-    return np.where(inner == NO_DRONE, -1, inner)
+    first = team_owners(world, team)[0].reshape(cfg.grid[0] + 2 * r, cfg.grid[1] + 2 * r)
+    inner = first[r:r + cfg.grid[0], r:r + cfg.grid[1]]
+    return np.where(inner == NO_DRONE, -1, inner % len(world.drones))
 
 
-def responsible_values(world: World, owners: tuple[np.ndarray, ...], drone: np.ndarray,
+def responsible_values(world: World, owners: tuple[np.ndarray, np.ndarray], drone: np.ndarray,
                        pos: np.ndarray, centre: np.ndarray | None = None) -> np.ndarray:
     """Per row, the alive value of the cells drone ``drone[row]`` (a ``world.drones``
     index) would be responsible for from ``pos[row]``, its teammates staying put
@@ -318,18 +346,22 @@ def responsible_values(world: World, owners: tuple[np.ndarray, ...], drone: np.n
         return np.zeros(0)
     cfg = world.config
     r = cfg.view_range
+    n_drones = len(world.drones)
     cells = _window_index(world, pos, r)
-    own = _offsets(r, cfg.distance).reshape(-1)[None, :]
-    d1, i1, d2, i2 = owners
-    me = drone[:, None]
-    first = i1[cells]
-    step_aside = first == me  # the nearest is the drone itself: its rival is the next
-    rd = np.where(step_aside, d2[cells], d1[cells])
-    ri = np.where(step_aside, i2[cells], first)
-    mine = (own <= r) & ~((rd < own) | ((rd == own) & (ri < me)))
-    vals = _window_values(world, pos, r, centre)
+    level, _ = _levels(r, cfg.distance)
+    mine_key = level[None, :] * n_drones + drone[:, None]
+    first_key, second_key = owners
+    rival = first_key[cells]
+    aside = rival % n_drones == drone[:, None]  # the nearest is the drone itself: the next
+    rival = np.where(aside & (rival != NO_DRONE), second_key[cells], rival)
+    # (distance, index) below every other teammate's: resp's "nearer, ties to the lower index"
+    mine = (_offsets(r, cfg.distance).reshape(-1) <= r)[None, :] & (mine_key < rival)
+    vals = _padded(world.values, r, -1.0)[cells]  # -1 outside the grid
+    if centre is not None:
+        mid = vals.shape[1] // 2
+        vals[:, mid] = np.where(np.isnan(centre), vals[:, mid], centre)
     contrib = np.where(mine & (vals > 0), vals, 0.0)
-    inside = _padded(np.ones(cfg.grid, dtype=bool), r, False)[cells]
+    inside = vals >= 0
     return segment_sums(contrib[inside], inside.sum(axis=1))
 
 
@@ -351,7 +383,7 @@ def danger_sums(world: World, rc: RewardConfig, pos: np.ndarray, battery: np.nda
     reach = _offsets(big, "manhattan").reshape(-1)
     sel = (reach[None, :] <= h[:, None]) & (vals > 0) & armed[:, None]
     counts = sel.sum(axis=1)
-    rows = np.nonzero(sel)[0]
+    rows = np.repeat(np.arange(len(pos)), counts)
     v = vals[sel]
     dist = np.broadcast_to(_offsets(big, "euclidean").reshape(-1), sel.shape)[sel]
     w = (v / (dist + rc.epsilon)) ** rc.xi

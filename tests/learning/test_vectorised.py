@@ -125,9 +125,12 @@ def test_greedy_scores_match_action_value(seed, grid, n_blue, n_red, stacking, d
     assert red.greedy_actions(w, reds, rc) == want
 
 
-@given(st.lists(st.integers(0, 140), max_size=30), st.integers(0, 2**31))
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.integers(0, 300), max_size=12), st.integers(0, 2**31))
 def test_segment_sums_equal_numpy_sum_of_each_segment(lengths, seed):
-    flat = np.random.default_rng(seed).uniform(0, 100, sum(lengths)) ** 3
+    """numpy's pairwise summation replayed (segments below 8, up to 128 and beyond)."""
+    rng = np.random.default_rng(seed)
+    flat = rng.uniform(0, 1, sum(lengths)) * 10.0 ** rng.integers(-8, 9, sum(lengths))
     got = segment_sums(flat, np.array(lengths, dtype=np.int64))
     start = 0
     for k, n in enumerate(lengths):
