@@ -364,6 +364,8 @@ class raw_env(ParallelEnv):
     def _action_index(value: Any, agent: str) -> int:
         """A catalogue index from an int, a numpy scalar or a one-element array; a
         non-integral value (1.7) is refused instead of being truncated."""
+        if type(value) is int:  # the common case, and not a bool
+            return value
         arr = np.asarray(value)
         if arr.size != 1:
             raise ValueError(f"action of {agent} must be one integer, got {value!r}")

@@ -209,6 +209,18 @@ def segment_sums(flat: np.ndarray, counts: np.ndarray) -> np.ndarray:
     return 0.0 + _pairwise(np.append(flat, 0.0), starts, counts)
 
 
+def masked_row_sums(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Per row ``r``, ``np.sum(values[r][mask[r]])`` bit for bit: rows selected whole are
+    summed as rows (numpy sums a row as it would the row alone), the others as segments."""
+    out = np.zeros(len(values))
+    whole = mask.all(axis=1)
+    out[whole] = values[whole].sum(axis=1)
+    part = ~whole
+    if part.any():
+        out[part] = segment_sums(values[part][mask[part]], mask[part].sum(axis=1))
+    return out
+
+
 def _pairwise(flat: np.ndarray, starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
     """numpy's pairwise float64 summation of ``flat[s:s + n]`` for every (s, n), replayed
     on all segments together (``flat`` ends with one 0.0 that padding reads).
@@ -361,8 +373,7 @@ def responsible_values(world: World, owners: tuple[np.ndarray, np.ndarray], dron
         mid = vals.shape[1] // 2
         vals[:, mid] = np.where(np.isnan(centre), vals[:, mid], centre)
     contrib = np.where(mine & (vals > 0), vals, 0.0)
-    inside = vals >= 0
-    return segment_sums(contrib[inside], inside.sum(axis=1))
+    return masked_row_sums(contrib, vals >= 0)
 
 
 def danger_sums(world: World, rc: RewardConfig, pos: np.ndarray, battery: np.ndarray,

@@ -314,7 +314,10 @@ class World:
         return [d for d in self.drones if d.team == RED]
 
     def alive(self, team: int | None = None) -> list[Drone]:
-        return [d for d in self.drones if d.alive and (team is None or d.team == team)]
+        # battery > 0 is Drone.alive, inlined: this runs a dozen times per step
+        if team is None:
+            return [d for d in self.drones if d.battery > 0]
+        return [d for d in self.drones if d.battery > 0 and d.team == team]
 
     def _geometry(self) -> dict[str, np.ndarray]:
         """Per-step cache of positions, alive flags, occupancy and distance matrices."""
@@ -556,7 +559,7 @@ class World:
         ev.value_before = float(self.values.sum())
         occ = self.occupancy()
         battery0 = {d.id: d.battery for d in self.drones}
-        alive0 = {d.id for d in self.drones if d.alive}
+        alive0 = {d.id for d in self.drones if d.battery > 0}
         # 1. preconditions at time t
         chosen: dict[str, Action] = {}
         for d in self.drones:

@@ -18,7 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import learning
-from learning.rewards import RewardConfig, segment_sums
+from learning.rewards import RewardConfig, masked_row_sums, segment_sums
 from learning.world import RED, World, WorldConfig
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -136,6 +136,18 @@ def test_segment_sums_equal_numpy_sum_of_each_segment(lengths, seed):
     for k, n in enumerate(lengths):
         assert got[k] == flat[start:start + n].sum()
         start += n
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**31), st.integers(1, 12), st.integers(1, 200), st.floats(0.0, 1.0))
+def test_masked_row_sums_equal_numpy_sum_of_each_row(seed, rows, width, density):
+    rng = np.random.default_rng(seed)
+    values = rng.uniform(0, 1, (rows, width)) * 10.0 ** rng.integers(-8, 9, (rows, width))
+    mask = rng.random((rows, width)) < density
+    mask[0] = True  # a whole row, summed as a row
+    got = masked_row_sums(values, mask)
+    for r in range(rows):
+        assert got[r] == values[r][mask[r]].sum()
 
 
 def test_oracle_is_the_old_world():
