@@ -1,4 +1,9 @@
-"""GUARDIAN step time: no norms, clingo masks, fast masks, and the reference Algorithm 12.
+"""GUARDIAN step time: scaling old vs new, no norms, clingo masks, fast masks, reference Alg. 12.
+
+First table: the median ``env.step`` at 16-512 BLUE drones (1:1, 64x64) without norms and
+at 16/64 with ``guardian.norms`` on the fast path, in ms per step and per BLUE drone, for the
+vectorised environment ("new") and, where tests/learning/oracle_v1 is present, the
+per-drone implementation it replaced ("old"), measured one after the other in this run.
 
 For 16/32/64 BLUE drones at 1:1 on 64x64 and 128x128: the median env step time without norms,
 with the clingo mask path and with the vectorised fast path (``learning.bench``), and, on a
@@ -8,6 +13,7 @@ The seed's Table 5.2 reports 215.6 / 446.8 / 554.9 ms of CAS computation per ste
 
     python benchmarks/guardian_step.py           # the full table
     python benchmarks/guardian_step.py --quick   # CI size
+    python benchmarks/guardian_step.py --scaling-only
 """
 
 from __future__ import annotations
@@ -27,6 +33,43 @@ from learning.facts import state_facts  # noqa: E402
 from learning.world import World, WorldConfig  # noqa: E402
 
 NORMS = str(ROOT / "norms" / "guardian.norms")
+ORACLE = ROOT / "tests" / "learning" / "oracle_v1"
+
+
+def oracle_factory():
+    """The per-drone environment of tests/learning/oracle_v1 (None outside a checkout)."""
+    if not (ORACLE / "env.py").exists():
+        return None
+    sys.path.insert(0, str(ORACLE.parent))
+    from oracle_v1 import env as oracle_env
+
+    return oracle_env.raw_env
+
+
+def scaling(blues: list[int], norm_blues: list[int], steps: int, seed: int,
+            old_up_to: int, clock: str) -> None:
+    """ms per step and per BLUE drone, old vs new (old only up to ``old_up_to`` BLUE)."""
+    old = oracle_factory()
+    print(f"Median env.step over {steps} masked-random steps, 64x64, 1:1, greedy RED; "
+          f"{'process CPU time' if clock == 'cpu' else 'wall time'}")
+    print()
+    print("| norms | BLUE | RED | old ms/step | new ms/step | old ms/BLUE drone | "
+          "new ms/BLUE drone | speed-up |")
+    print("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    rows = [(None, b) for b in blues] + [(NORMS, b) for b in norm_blues]
+    for norms, blue in rows:
+        path = "auto" if norms is None else "fast"
+        new = measure(64, blue, norms, steps, seed, mask_path=path, clock=clock)["step_ms"]
+        was = measure(64, blue, norms, steps, seed, mask_path=path, make=old,
+                      clock=clock)["step_ms"] \
+            if old is not None and blue <= old_up_to else None
+        label = "none" if norms is None else "guardian (fast)"
+        if was is None:
+            print(f"| {label} | {blue} | {blue} | - | {new:.2f} | - | {new / blue:.3f} | - |")
+        else:
+            print(f"| {label} | {blue} | {blue} | {was:.2f} | {new:.2f} | {was / blue:.3f} | "
+                  f"{new / blue:.3f} | {was / new:.1f}x |")
+    print()
 
 
 def reference_ms(program: engine.Program, grid: int, blue: int, seed: int) -> float:
@@ -50,7 +93,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="CI size: 64x64, 16 BLUE, 5 steps")
     parser.add_argument("--steps", type=int, default=20)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--old-up-to", type=int, default=128,
+                        help="measure the per-drone oracle up to this many BLUE (it is slow)")
+    parser.add_argument("--scaling-only", action="store_true", help="only the first table")
+    parser.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
+                        help="the first table's clock (default: this process's CPU time)")
     args = parser.parse_args(argv)
+    if args.steps < 1:
+        parser.error("--steps must be at least 1")
+    if args.quick:
+        scaling([16], [16], 3, args.seed, 16, args.clock)
+    else:
+        scaling([16, 32, 64, 128, 256, 512], [16, 64], args.steps, args.seed, args.old_up_to,
+                args.clock)
+    if args.scaling_only:
+        return 0
     grids, blues, steps = ([64], [16], 5) if args.quick else ([64, 128], [16, 32, 64], args.steps)
     program = engine.load(NORMS)
     print("| grid | BLUE | step, no norms ms | step, clingo masks ms | clingo masks ms | step, fast masks ms "

@@ -10,27 +10,36 @@ issue 4 (16/32/64 BLUE at 1:1 on 64x64 and 128x128), the norm file on both mask 
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import numpy as np
 
 
 def measure(grid: int, blue: int, norms: str | None, steps: int = 20, seed: int = 0,
-            mask_path: str = "auto", **config: Any) -> dict[str, Any]:
+            mask_path: str = "auto", make: Callable[..., Any] | None = None,
+            clock: str = "wall", **config: Any) -> dict[str, Any]:
+    """``make``: the environment factory (default ``learning.parallel_env``; the
+    benchmark passes the per-drone oracle of tests/learning/oracle_v1 for old vs new).
+    ``clock``: ``"wall"`` (perf_counter) or ``"cpu"`` (this process's CPU time, which other
+    jobs on a shared machine inflate far less)."""
+    if clock not in ("wall", "cpu"):
+        raise ValueError(f"clock must be 'wall' or 'cpu', got {clock!r}")
+    now = time.perf_counter if clock == "wall" else time.process_time
     import learning
 
-    env = learning.parallel_env(grid=grid, blue=blue, norms=norms, seed=seed,
-                                max_steps=max(steps, 1), mask_path=mask_path, **config)
+    make = make or learning.parallel_env
+    env = make(grid=grid, blue=blue, norms=norms, seed=seed,
+               max_steps=max(steps, 1), mask_path=mask_path, **config)
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     step_s, mask_s = [], []
     while env.agents and len(step_s) < steps:
         acts = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}
         env.timings["mask_s"] = 0.0
-        t0 = time.perf_counter()
+        t0 = now()
         obs, *_ = env.step(acts)
-        step_s.append(time.perf_counter() - t0)
+        step_s.append(now() - t0)
         mask_s.append(env.timings["mask_s"])
     path = "-" if norms is None else ("fast" if env.norm_masks.fast is not None else "clingo")
     # Medians: on a shared machine a few steps catch another job's time slice.

@@ -289,6 +289,8 @@ class raw_env(ParallelEnv):
             return {}
         w, cat, cfg = self.world, self.catalogue, self.config
         g = w._geometry()
+        if self._slots_geometry is not g or any(d.id not in self._slot_row for d in drones):
+            self._fill_slots(drones)  # the state was edited since _compute_masks
         rows = np.array([self._slot_row[d.id] for d in drones], dtype=np.int64)
         targets, cams = self._slots[0][rows], self._slots[1][rows]
         pos = g["pos"][[w.index[d.id] for d in drones]]
@@ -354,8 +356,7 @@ class raw_env(ParallelEnv):
         self._advised = set(res.advised)
         self._suggested = {}
         for did, idx in sugg.items():
-            a = self.catalogue.actions(w, w.by_id[did])[idx] if 0 <= idx < len(self.catalogue) \
-                else None
+            a = self._resolve(w.by_id[did], idx) if 0 <= idx < len(self.catalogue) else None
             if a is not None:
                 self._suggested[did] = action_term(did, a, w)
         return {k: v.astype(np.int8) for k, v in self._active.items()}
@@ -458,9 +459,12 @@ class raw_env(ParallelEnv):
         if activity is None or not blue or not self.track_norm_activity:
             return
         t0 = time.perf_counter()
-        possible = {}
-        for did, (acts, phys, terms) in self.catalogue.describe_all(w, blue).items():
-            possible[did] = [t for t, k in terms.items() if phys[k]]
+        possible = {}  # the terms of each drone's physically possible entries
+        for did, phys in self._physical_masks(blue).items():
+            d = w.by_id[did]
+            possible[did] = [action_term(did, a, w) for a in
+                             (self._resolve(d, k) for k in np.flatnonzero(phys).tolist())
+                             if a is not None]
         active = activity.active(state_facts(w, self._suggested), possible)
         counts = self.metrics.norm_activity
         for name, drones in active.items():

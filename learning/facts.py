@@ -70,29 +70,54 @@ def state_facts(world: World, suggestions: Mapping[str, str | Action] | None = N
     """The state facts of ``world`` at its current time step.
 
     ``suggestions`` maps drone ids to the HQ's assigned action (a term string or an
-    :class:`~learning.world.Action`); each becomes ``assigned_action(D, A)``.
+    :class:`~learning.world.Action`); each becomes ``assigned_action(D, A)``.  The facts
+    of a state are built once (a step asks for them up to three times: the drones' masks,
+    the HQ suggestions' masks, the norm activity) and each call gets its own lists.
     """
-    facts: Facts = {p: [] for p in PREDICATES}
-    drones = [d for d in world.drones if d.alive]
-    for d in drones:
-        facts["blue" if d.team == BLUE else "red"].append((d.id,))
-        facts["drone"].append((d.id,))
-        facts["position"].append((d.id, d.pos[0] + 1, d.pos[1] + 1))
-        if d.payload > 0:
-            facts["has_payload"].append((d.id,))
-            if d.battery > 0:
-                facts["immediate_threat"].append((d.id,))
-        if world.comm.get(d.id, False):
-            facts["comm_consistent"].append((d.id,))
-    if drones:
-        targets = _range_facts(facts, world, drones)
-        _cell_facts(facts, world, drones, targets)
+    facts = {pred: list(rows) for pred, rows in _base_facts(world).items()}
     for did, a in (suggestions or {}).items():
         d = world.by_id.get(did)
         if d is None or not d.alive:
             continue
         term = a if isinstance(a, str) else action_term(d, a, world)
         facts["assigned_action"].append((did, term))
+    return facts
+
+
+def _state_token(world: World) -> tuple:
+    """What the cached facts read besides the map, cheaply: equal tokens, equal facts."""
+    return (world.t, tuple(world.comm.items()),
+            tuple((d.pos, d.battery, d.payload, d.fire_range) for d in world.drones),
+            tuple((c.pos, c.alive) for c in world.cctvs))
+
+
+def _base_facts(world: World) -> Facts:
+    """The facts without ``assigned_action``.  Those of the drones and cameras are cached
+    on the world for its current state (the per-step geometry and a token of what they
+    read must both be unchanged); cell values and civilian areas are read afresh."""
+    geometry, token = world._geometry(), _state_token(world)
+    cached = getattr(world, "_facts_cache", None)
+    if cached is not None and cached[0] is geometry and cached[1] == token:
+        facts, occupied, util = cached[2]
+    else:
+        facts = {p: [] for p in PREDICATES}
+        occupied = util = np.zeros(0, dtype=np.int64)
+        drones = [d for d in world.drones if d.alive]
+        for d in drones:
+            facts["blue" if d.team == BLUE else "red"].append((d.id,))
+            facts["drone"].append((d.id,))
+            facts["position"].append((d.id, d.pos[0] + 1, d.pos[1] + 1))
+            if d.payload > 0:
+                facts["has_payload"].append((d.id,))
+                if d.battery > 0:
+                    facts["immediate_threat"].append((d.id,))
+            if world.comm.get(d.id, False):
+                facts["comm_consistent"].append((d.id,))
+        if drones:
+            targets = _range_facts(facts, world, drones)
+            occupied, util = _cell_facts(facts, world, drones, targets)
+        world._facts_cache = (geometry, token, (facts, occupied, util))
+    _value_facts(facts, world, occupied, util)
     return facts
 
 
@@ -141,7 +166,8 @@ def _cells(*cols: np.ndarray) -> list[tuple]:
     return list(zip(*[(c + 1).tolist() for c in cols]))
 
 
-def _cell_facts(facts: Facts, world: World, drones: list[Drone], targets: list[Drone]) -> None:
+def _cell_facts(facts: Facts, world: World, drones: list[Drone], targets: list[Drone]
+                ) -> tuple[np.ndarray, np.ndarray]:
     """Occupied cells (sorted) and their civilian flag; the in-grid neighbours of the cells
     of BLUE drones and of ``targets`` (RED drones in a BLUE fire range) and the utilities of
     both; move targets of BLUE drones (in drone, direction order) and the blocked ones.
@@ -153,9 +179,7 @@ def _cell_facts(facts: Facts, world: World, drones: list[Drone], targets: list[D
     pos = np.array([d.pos for d in drones], dtype=np.int64)
     cells = np.unique(pos[:, 0] * n + pos[:, 1])  # row-major order = sorted (row, col)
     i, j = cells // n, cells % n
-    civ = world.civilian[i, j]
     facts["occupied"] = _cells(i, j)
-    facts["civilian_area"] = _cells(i[civ], j[civ])
     blue = [d for d in drones if d.team == BLUE]
     bpos = np.array([d.pos for d in blue], dtype=np.int64).reshape(-1, 2)
     tpos = np.array([d.pos for d in targets], dtype=np.int64).reshape(-1, 2)
@@ -165,9 +189,6 @@ def _cell_facts(facts: Facts, world: World, drones: list[Drone], targets: list[D
     rows = np.nonzero(inside)[0]
     facts["adjacent"] = _cells(i[rows], j[rows], p[inside], q[inside])
     util = np.unique(np.concatenate([bcells, p[inside] * n + q[inside]]))
-    ui, uj = util // n, util % n
-    vals = np.rint(world.values[ui, uj] * 100.0).astype(np.int64).tolist()
-    facts["utility"] = [(*cell, v) for cell, v in zip(_cells(ui, uj), vals)]
     p, q, inside = _neighbours(bpos[:, 0], bpos[:, 1], m, n)
     who, way = np.nonzero(inside)
     ids = [d.id for d in blue]
@@ -179,6 +200,19 @@ def _cell_facts(facts: Facts, world: World, drones: list[Drone], targets: list[D
     hit = blockers[p[inside], q[inside]]
     facts["move_blocked"] = [(ids[a], *cell) for a, cell, h in
                              zip(who.tolist(), _cells(p[inside], q[inside]), hit.tolist()) if h]
+    return cells, util
+
+
+def _value_facts(facts: Facts, world: World, occupied: np.ndarray, util: np.ndarray) -> None:
+    """``civilian_area`` of the occupied cells and ``utility`` of the cells norms look at
+    (flat cell indices): read from the map on every call, never from the cache."""
+    n = world.config.grid[1]
+    i, j = occupied // n, occupied % n
+    civ = world.civilian[i, j]
+    facts["civilian_area"] = _cells(i[civ], j[civ])
+    ui, uj = util // n, util % n
+    vals = np.rint(world.values[ui, uj] * 100.0).astype(np.int64).tolist()
+    facts["utility"] = [(*cell, v) for cell, v in zip(_cells(ui, uj), vals)]
 
 
 def facts_to_text(facts: Facts) -> str:

@@ -174,22 +174,28 @@ def step_rewards(world: World, ev: StepEvents, rc: RewardConfig,
                        np.array([e.payload for e in reds], dtype=np.int64))
     threat_of = dict(zip((e.id for e in reds), sums.tolist()))
     blue_threat = sum(threat_of[e.id] for e in world.alive(RED))  # the same for every BLUE
-    for k, d in enumerate(world.drones):
-        if d.id not in acting:
-            continue
-        r = rc.alpha * kill_credit(world, ev, d.id)
-        r -= rc.beta * ev.battery_drained.get(d.id, 0.0)
-        r -= rc.zeta * (1.0 if d.id in ev.fired else 0.0) * rc.kappa
-        r += rc.delta * (1.0 if d.alive else 0.0) * rc.sigma
-        r += rc.rho * float(protected[k + 1])
-        if d.team == BLUE:
-            if d.alive:
-                r -= rc.phi * blue_threat
-        else:
-            r += rc.phi * threat_of[d.id]
-            r += rc.omega * destroyed_value(ev, d.id)
-        rewards[d.id] = float(r)
-        d.reward += float(r)
+    # every term as a column over the acting drones, added in the order of the formula
+    who = [(k, d) for k, d in enumerate(world.drones) if d.id in acting]
+    if not who:
+        return rewards
+    ids = [d.id for _, d in who]
+    kills = np.array([kill_credit(world, ev, i) if i in ev.killed else 0.0 for i in ids])
+    drained = np.array([ev.battery_drained.get(i, 0.0) for i in ids])
+    fired = np.array([1.0 if i in ev.fired else 0.0 for i in ids])
+    alive = np.array([1.0 if d.alive else 0.0 for _, d in who])
+    blue = np.array([d.team == BLUE for _, d in who])
+    r = rc.alpha * kills
+    r = r - rc.beta * drained
+    r = r - rc.zeta * fired * rc.kappa
+    r = r + rc.delta * alive * rc.sigma
+    r = r + rc.rho * protected[[k + 1 for k, _ in who]]
+    own_threat = np.array([0.0 if b else threat_of[i] for i, b in zip(ids, blue.tolist())])
+    destroyed = np.array([destroyed_value(ev, i) for i in ids])
+    r = np.where(blue, np.where(alive > 0, r - rc.phi * blue_threat, r),
+                 (r + rc.phi * own_threat) + rc.omega * destroyed)
+    for (_, d), value in zip(who, r.tolist()):
+        rewards[d.id] = value
+        d.reward += value
     return rewards
 
 
@@ -212,10 +218,8 @@ def segment_sums(flat: np.ndarray, counts: np.ndarray) -> np.ndarray:
 def masked_row_sums(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Per row ``r``, ``np.sum(values[r][mask[r]])`` bit for bit: rows selected whole are
     summed as rows (numpy sums a row as it would the row alone), the others as segments."""
-    out = np.zeros(len(values))
-    whole = mask.all(axis=1)
-    out[whole] = values[whole].sum(axis=1)
-    part = ~whole
+    out = values.sum(axis=1)  # right for the whole rows; the others are replaced
+    part = ~mask.all(axis=1)
     if part.any():
         out[part] = segment_sums(values[part][mask[part]], mask[part].sum(axis=1))
     return out
@@ -238,20 +242,26 @@ def _pairwise(flat: np.ndarray, starts: np.ndarray, counts: np.ndarray) -> np.nd
         out[big] = _pairwise(flat, starts[big], half) + \
             _pairwise(flat, starts[big] + half, counts[big] - half)
     small = np.flatnonzero(~big)
-    s, n = starts[small], counts[small]
-    pad = len(flat) - 1
+    n = counts[small]
+    if not len(small) or not n.max():
+        return out
+    # the short segments left-aligned as rows of a zero-padded table
+    rows = np.repeat(np.arange(len(small)), n)
+    cols = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+    table = np.zeros((len(small), int(n.max()) + 8))
+    table[rows, cols] = flat[np.repeat(starts[small], n) + cols]
     full = np.where(n >= 8, n - n % 8, 0)
     part = np.zeros(len(small))
-    if len(small) and full.max() >= 8:
-        lane = np.arange(8)[None, :]
-        acc = flat[np.where(full[:, None] >= 8, s[:, None] + lane, pad)]
+    if full.max() >= 8:
+        acc = table[:, :8].copy()
         for start in range(8, int(full.max()), 8):
-            acc += flat[np.where(full[:, None] > start, s[:, None] + start + lane, pad)]
-        part = ((acc[:, 0] + acc[:, 1]) + (acc[:, 2] + acc[:, 3])) \
-            + ((acc[:, 4] + acc[:, 5]) + (acc[:, 6] + acc[:, 7]))
+            acc += np.where((full > start)[:, None], table[:, start:start + 8], 0.0)
+        part = np.where(n >= 8, ((acc[:, 0] + acc[:, 1]) + (acc[:, 2] + acc[:, 3]))
+                        + ((acc[:, 4] + acc[:, 5]) + (acc[:, 6] + acc[:, 7])), 0.0)
     rest = n - full
+    lines = np.arange(len(small))
     for t in range(int(rest.max(initial=0))):  # the last n % 8, one after the other
-        part = part + flat[np.where(t < rest, s + full + t, pad)]
+        part = part + np.where(t < rest, table[lines, full + t], 0.0)
     out[small] = part
     return out
 
@@ -296,11 +306,12 @@ def _window_values(world: World, pos: np.ndarray, radius: int, centre: np.ndarra
 NO_DRONE = np.iinfo(np.int64).max
 
 
-def team_owners(world: World, team: int) -> tuple[np.ndarray, np.ndarray]:
+def team_owners(world: World, team: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per cell, the nearest and second-nearest operational drone of ``team`` whose view
     holds the cell, as keys ``distance level * len(drones) + drone index`` that order by
-    (distance, index) (``NO_DRONE``: none), on flat grids padded by the view range.  The
-    first is ``responsibility``'s owner, the second the owner if the first steps aside;
+    (distance, index) (``NO_DRONE``: none), and the nearest one's index (-1: none), on flat
+    grids padded by the view range.  The first is ``responsibility``'s owner, the second
+    the owner if the first steps aside;
     levels number ``_offsets(view_range, metric)``'s distinct values.  Cached with the
     world's per-step geometry."""
     g = world._geometry()
@@ -312,6 +323,7 @@ def team_owners(world: World, team: int) -> tuple[np.ndarray, np.ndarray]:
     size = (cfg.grid[0] + 2 * r) * (cfg.grid[1] + 2 * r)
     first_key = np.full(size, NO_DRONE, dtype=np.int64)
     second_key = np.full(size, NO_DRONE, dtype=np.int64)
+    first_who = np.full(size, -1, dtype=np.int64)
     members = np.flatnonzero(g["alive"] & (g["team"] == team))
     if len(members):
         level, n_levels = _levels(r, cfg.distance)
@@ -328,7 +340,8 @@ def team_owners(world: World, team: int) -> tuple[np.ndarray, np.ndarray]:
         second[1:] = first[:-1] & ~first[1:]
         first_key[cell[first]] = rank[first]
         second_key[cell[second]] = rank[second]
-    g[key] = (first_key, second_key)
+        first_who[cell[first]] = rank[first] % n_drones
+    g[key] = (first_key, second_key, first_who)
     return g[key]
 
 
@@ -344,12 +357,11 @@ def owner_grid(world: World, team: int) -> np.ndarray:
     """``responsibility`` from ``team_owners``: owner index per cell, -1 where none."""
     cfg = world.config
     r = cfg.view_range
-    first = team_owners(world, team)[0].reshape(cfg.grid[0] + 2 * r, cfg.grid[1] + 2 * r)
-    inner = first[r:r + cfg.grid[0], r:r + cfg.grid[1]]
-    return np.where(inner == NO_DRONE, -1, inner % len(world.drones))
+    first = team_owners(world, team)[2].reshape(cfg.grid[0] + 2 * r, cfg.grid[1] + 2 * r)
+    return first[r:r + cfg.grid[0], r:r + cfg.grid[1]]
 
 
-def responsible_values(world: World, owners: tuple[np.ndarray, np.ndarray], drone: np.ndarray,
+def responsible_values(world: World, owners: tuple[np.ndarray, ...], drone: np.ndarray,
                        pos: np.ndarray, centre: np.ndarray | None = None) -> np.ndarray:
     """Per row, the alive value of the cells drone ``drone[row]`` (a ``world.drones``
     index) would be responsible for from ``pos[row]``, its teammates staying put
@@ -362,10 +374,9 @@ def responsible_values(world: World, owners: tuple[np.ndarray, np.ndarray], dron
     cells = _window_index(world, pos, r)
     level, _ = _levels(r, cfg.distance)
     mine_key = level[None, :] * n_drones + drone[:, None]
-    first_key, second_key = owners
-    rival = first_key[cells]
-    aside = rival % n_drones == drone[:, None]  # the nearest is the drone itself: the next
-    rival = np.where(aside & (rival != NO_DRONE), second_key[cells], rival)
+    first_key, second_key, first_who = owners
+    aside = first_who[cells] == drone[:, None]  # the nearest is the drone itself: the next
+    rival = np.where(aside, second_key[cells], first_key[cells])
     # (distance, index) below every other teammate's: resp's "nearer, ties to the lower index"
     mine = (_offsets(r, cfg.distance).reshape(-1) <= r)[None, :] & (mine_key < rival)
     vals = _padded(world.values, r, -1.0)[cells]  # -1 outside the grid

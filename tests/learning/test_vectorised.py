@@ -47,8 +47,10 @@ def _same(a, b, where: str) -> None:
         assert a == b, f"{where}: {a!r} != {b!r}"
 
 
-def play_both(steps: int, seed: int, **config) -> int:
-    """Play both environments side by side with masked-random BLUE; returns steps played."""
+def play_both(steps: int, seed: int, suggest: bool = False, **config) -> int:
+    """Play both environments side by side with masked-random BLUE (with ``suggest``, a
+    random HQ suggestion per BLUE drone first, through ``action_masks``); returns the steps
+    played."""
     old = oracle_env.raw_env(seed=seed, **config)
     new = learning.parallel_env(seed=seed, **config)
     rng = np.random.default_rng(seed)
@@ -60,8 +62,14 @@ def play_both(steps: int, seed: int, **config) -> int:
         obs = got_new[0]
         while new.agents and played < steps:
             _same(old.state(), new.state(), "state")
-            acts = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"])))
-                    for a in new.agents}
+            masks = {a: obs[a]["action_mask"] for a in new.agents}
+            if suggest:  # allowed entries mostly, any entry sometimes (rejections)
+                size = len(new.catalogue)
+                sugg = {a: int(rng.choice(np.flatnonzero(m))) if rng.random() < 0.7
+                        else int(rng.integers(size)) for a, m in masks.items() if a[0] == "b"}
+                masks = new.action_masks(sugg)
+                _same(old.action_masks(sugg), masks, f"action_masks {played}")
+            acts = {a: int(rng.choice(np.flatnonzero(masks[a]))) for a in new.agents}
             out_old, out_new = old.step(acts), new.step(acts)
             _same(out_old, out_new, f"step {played}")
             obs = out_new[0]
@@ -91,9 +99,24 @@ def eval_ratio(ratio: str) -> float:
     return float(b) / float(r)
 
 
-@pytest.mark.parametrize("grid,blue,ratio", [(64, 16, "1:1"), (32, 8, "1:3"), (16, 6, "2:1")])
-def test_norm_trajectories_match_the_per_drone_oracle(grid, blue, ratio):
-    assert play_both(15, 3, grid=grid, blue=blue, ratio=ratio, max_steps=30) > 0
+@pytest.mark.parametrize("grid,blue,ratio,stacking", [(64, 16, "1:1", "none"),
+                                                      (32, 8, "1:3", "opponents"),
+                                                      (16, 6, "2:1", "none")])
+def test_norm_trajectories_match_the_per_drone_oracle(grid, blue, ratio, stacking):
+    """With the default rule set and HQ suggestions: the same masks from ``action_masks``
+    (norm 3 and the fallback decide), the same rejections, norm activity and metrics."""
+    assert play_both(15, 3, suggest=True, grid=grid, blue=blue, ratio=ratio, stacking=stacking,
+                     max_steps=30) > 0
+
+
+def test_suggestions_without_norm_3_are_advice_as_before():
+    assert play_both(10, 5, suggest=True, grid=12, blue=5, norm_subset=[1, 2, 4],
+                     max_steps=20) > 0
+
+
+@pytest.mark.slow
+def test_clingo_path_matches_the_oracle_too():
+    assert play_both(6, 2, suggest=True, grid=10, blue=4, mask_path="clingo", max_steps=10) > 0
 
 
 def test_default_episode_matches_to_the_end():
