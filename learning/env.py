@@ -93,7 +93,7 @@ from .masks import DEFAULT_NORMS, Catalogue, MaskResult, NormMasks
 from .metrics import ENGAGEMENT_NORMS, EpisodeMetrics
 from .red import get_policy, greedy_actions
 from .rewards import RewardConfig, step_rewards
-from .world import BLUE, DIR_DELTA, DIRECTIONS, NOOP, RED, Action, Drone, World, WorldConfig
+from .world import BLUE, DIRECTIONS, NOOP, RED, Action, Drone, World, WorldConfig
 
 N_CHANNELS = 9
 N_SELF = 6
@@ -287,7 +287,7 @@ class raw_env(ParallelEnv):
         ``_fill_slots``), all at once: C.1.5's preconditions on arrays."""
         if not drones:
             return {}
-        w, cat, cfg = self.world, self.catalogue, self.config
+        w, cat = self.world, self.catalogue
         g = w._geometry()
         if self._slots_geometry is not g or any(d.id not in self._slot_row for d in drones):
             self._fill_slots(drones)  # the state was edited since _compute_masks
@@ -298,16 +298,8 @@ class raw_env(ParallelEnv):
         mask = np.zeros((len(drones), len(cat)), dtype=bool)
         mask[:, 0] = True
         teams = np.array([d.team for d in drones], dtype=np.int64)
-        for c, direction in enumerate(DIRECTIONS):
-            tgt = pos + np.array(DIR_DELTA[direction])
-            inside = (tgt[:, 0] >= 0) & (tgt[:, 0] < cfg.grid[0]) & (tgt[:, 1] >= 0) \
-                & (tgt[:, 1] < cfg.grid[1])
-            tgt = np.where(inside[:, None], tgt, pos)
-            if cfg.stacking == "opponents":
-                free = g["occ_team"][teams, tgt[:, 0], tgt[:, 1]] == 0
-            else:
-                free = g["occ"][tgt[:, 0], tgt[:, 1]] == 0
-            mask[:, 1 + c] = inside & free
+        for c, (_, legal) in enumerate(w.move_targets(pos, teams)):
+            mask[:, 1 + c] = legal
         mask[:, cat.fire_drone0:cat.fire_cctv0] = (targets >= 0) & armed[:, None]
         mask[:, cat.fire_cctv0:cat.fire_cell] = (cams >= 0) & armed[:, None]
         mask[:, cat.fire_cell] = armed & (w.values[pos[:, 0], pos[:, 1]] > 0)

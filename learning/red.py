@@ -35,7 +35,7 @@ import numpy as np
 
 from .rewards import (RewardConfig, _offsets, _window, danger, danger_sums, responsible_values,
                       team_owners)
-from .world import BLUE, DIR_DELTA, DIRECTIONS, NOOP, Action, Drone, World, distance
+from .world import BLUE, DIRECTIONS, NOOP, Action, Drone, World, distance
 
 Policy = Callable[[World, Drone, np.random.Generator], Action]
 
@@ -170,30 +170,13 @@ class _GreedyTable:
         threat = danger_sums(self.world, rc, pos, self.after[rows], payload, centre)
         return rc.rho * resp, rc.phi * threat
 
-    def _moves(self) -> tuple[list[np.ndarray], list[np.ndarray]]:
-        """Target cell and validity of each move (C.1.5: in the grid, not blocked)."""
-        cfg, g = self.world.config, self.world._geometry()
-        targets, legal = [], []
-        for direction in DIRECTIONS:
-            tgt = self.pos + np.array(DIR_DELTA[direction])
-            inside = (tgt[:, 0] >= 0) & (tgt[:, 0] < cfg.grid[0]) & (tgt[:, 1] >= 0) \
-                & (tgt[:, 1] < cfg.grid[1])
-            tgt = np.where(inside[:, None], tgt, self.pos)
-            if cfg.stacking == "opponents":
-                free = g["occ_team"][self.teams, tgt[:, 0], tgt[:, 1]] == 0
-            else:
-                free = g["occ"][tgt[:, 0], tgt[:, 1]] == 0
-            targets.append(tgt)
-            legal.append(inside & free)
-        return targets, legal
-
     def best(self) -> list[Action]:
         world, rc = self.world, self.rc
         n = len(self.drones)
         everyone = np.arange(n)
         zero = np.zeros(n)
         shot = zero - rc.zeta * rc.kappa
-        targets, legal = self._moves()
+        targets, legal = zip(*world.move_targets(self.pos, self.teams))
         here = world.values[self.pos[:, 0], self.pos[:, 1]]
         fires = np.flatnonzero(self.armed & (here > 0))
         moving = [np.flatnonzero(ok) for ok in legal]

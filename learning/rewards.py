@@ -292,11 +292,13 @@ def _window_index(world: World, pos: np.ndarray, radius: int) -> np.ndarray:
     return centre[:, None] + _window_offsets(radius, side)
 
 
-def _window_values(world: World, pos: np.ndarray, radius: int, centre: np.ndarray | None
-                   ) -> np.ndarray:
-    """Cell values in the windows (0 outside the grid); ``centre`` (NaN: keep) replaces the
-    value of the window's own cell, the what-if of a fire at the drone's cell."""
-    vals = _padded(world.values, radius, 0.0)[_window_index(world, pos, radius)]
+def _window_values(world: World, pos: np.ndarray, radius: int, centre: np.ndarray | None,
+                   offsets: np.ndarray | None = None) -> np.ndarray:
+    """Cell values in the windows (0 outside the grid), or in the window cells of the
+    symmetric selection ``offsets`` (indices into the row-major window); ``centre`` (NaN:
+    keep) replaces the value of the window's own cell, the what-if of a fire at it."""
+    cells = _window_index(world, pos, radius)
+    vals = _padded(world.values, radius, 0.0)[cells if offsets is None else cells[:, offsets]]
     if centre is not None:
         mid = vals.shape[1] // 2
         vals[:, mid] = np.where(np.isnan(centre), vals[:, mid], centre)
@@ -401,13 +403,15 @@ def danger_sums(world: World, rc: RewardConfig, pos: np.ndarray, battery: np.nda
         steps = np.full(len(pos), float(rc.danger_horizon))
     h = np.maximum(0, np.minimum(rc.danger_horizon, steps)).astype(np.int64)
     big = rc.danger_horizon
-    vals = _window_values(world, pos, big, centre)  # 0 outside the grid: never selected
     reach = _offsets(big, "manhattan").reshape(-1)
+    diamond = np.flatnonzero(reach <= big)  # row-major, so the cells keep danger()'s order
+    vals = _window_values(world, pos, big, centre, diamond)  # 0 outside: never selected
+    reach = reach[diamond]
     sel = (reach[None, :] <= h[:, None]) & (vals > 0) & armed[:, None]
     counts = sel.sum(axis=1)
     rows = np.repeat(np.arange(len(pos)), counts)
     v = vals[sel]
-    dist = np.broadcast_to(_offsets(big, "euclidean").reshape(-1), sel.shape)[sel]
+    dist = np.broadcast_to(_offsets(big, "euclidean").reshape(-1)[diamond], sel.shape)[sel]
     w = (v / (dist + rc.epsilon)) ** rc.xi
     p0 = w / segment_sums(w, counts)[rows]
     p_attack = p0 * (1.0 - np.exp(-rc.mu * battery[rows]))

@@ -410,6 +410,25 @@ class World:
         within = calive & (dist <= self._fire_ranges(drones)[:, None])
         return [[self.cctvs[i] for i in r] for r in _nearest_first(dist, within)]
 
+    def move_targets(self, pos: np.ndarray, teams: np.ndarray
+                     ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per direction (``DIRECTIONS`` order), the target cell of a move from each of
+        ``pos`` (R, 2) by a drone of ``teams`` (R,) and whether the move's precondition
+        holds there (C.1.5: inside the grid, not blocked); off-grid targets are ``pos``."""
+        cfg, g = self.config, self._geometry()
+        out = []
+        for direction in DIRECTIONS:
+            tgt = pos + np.array(DIR_DELTA[direction])
+            inside = (tgt[:, 0] >= 0) & (tgt[:, 0] < cfg.grid[0]) & (tgt[:, 1] >= 0) \
+                & (tgt[:, 1] < cfg.grid[1])
+            tgt = np.where(inside[:, None], tgt, pos)
+            if cfg.stacking == "opponents":  # only a drone of the mover's own team blocks
+                free = g["occ_team"][teams, tgt[:, 0], tgt[:, 1]] == 0
+            else:
+                free = g["occ"][tgt[:, 0], tgt[:, 1]] == 0
+            out.append((tgt, inside & free))
+        return out
+
     def target_slots(self, drones: Sequence[Drone], k_drones: int, k_cctv: int
                      ) -> tuple[np.ndarray, np.ndarray]:
         """``fire_targets`` and ``cctv_targets`` as index arrays: per drone, the first
