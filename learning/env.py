@@ -549,7 +549,8 @@ class raw_env(ParallelEnv):
         out = {}
         for k, agent in enumerate(agents):
             mask = self._masks.get(agent)
-            out[agent] = {"observation": vectors[k],
+            # each its own array, as before: a view would keep every row alive in a buffer
+            out[agent] = {"observation": vectors[k].copy(),
                           "action_mask": noop_only.copy() if mask is None else mask.astype(np.int8)}
         return out
 

@@ -204,8 +204,8 @@ class _GreedyTable:
         cell = np.full(n, -np.inf)
         cell[fires] = shot[fires] + self.p_hit * rc.omega * here[fires] + resp_parts[5] \
             + threat_parts[5]
-        table = np.column_stack(columns + [fire_d, np.where(self.armed & (cams >= 0), spent, -np.inf),
-                                           cell])
+        cctv = np.where(self.armed & (cams >= 0) & (self.teams != BLUE), spent, -np.inf)
+        table = np.column_stack(columns + [fire_d, cctv, cell])  # BLUE spares its own CCTVs
         pick = np.argmax(table, axis=1).tolist()
         out = []
         for row, col in enumerate(pick):
@@ -218,7 +218,8 @@ class _GreedyTable:
             elif col == table.shape[1] - 2:
                 out.append(Action("fire_cctv", world.cctvs[cams[row]].id))
             else:
-                out.append(Action("fire_drone", world.drones[victims[row, col - 1 - len(DIRECTIONS)]].id))
+                victim = victims[row, col - 1 - len(DIRECTIONS)]
+                out.append(Action("fire_drone", world.drones[victim].id))
         return out
 
     def _fire_drone_columns(self, resp: np.ndarray, threat: np.ndarray

@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 import learning
 from learning.rewards import RewardConfig, masked_row_sums, segment_sums
-from learning.world import RED, World, WorldConfig
+from learning.world import BLUE, RED, World, WorldConfig
 
 sys.path.insert(0, str(Path(__file__).parent))
 from oracle_v1 import env as oracle_env  # noqa: E402
@@ -82,7 +82,7 @@ def play_both(steps: int, seed: int, suggest: bool = False, **config) -> int:
 @given(seed=st.integers(0, 10_000), grid=st.integers(3, 24), blue=st.integers(1, 12),
        ratio=st.sampled_from(["1:1", "2:1", "3:1", "1:2", "1:3"]),
        stacking=st.sampled_from(["none", "opponents"]),
-       red_policy=st.sampled_from(["greedy", "random", "priority"]),
+       red_policy=st.sampled_from(["greedy", "random", "priority", "external"]),
        distance=st.sampled_from(["chebyshev", "manhattan", "euclidean"]),
        outcome=st.sampled_from(["deterministic", "uniform"]))
 def test_unconstrained_trajectories_match_the_per_drone_oracle(seed, grid, blue, ratio, stacking,
@@ -143,9 +143,10 @@ def test_greedy_scores_match_action_value(seed, grid, n_blue, n_red, stacking, d
         d.battery = float(rng.choice([100.0, 40.0, 0.5, 1.0]))
     w.values[rng.random(w.values.shape) < 0.3] = 0.0
     w.invalidate()
-    reds = w.alive(RED)
-    want = [oracle_red.greedy_policy(w, d, rng, rc) for d in reds]
-    assert red.greedy_actions(w, reds, rc) == want
+    for team in (RED, BLUE):  # BLUE too: the policy is defined for any drone
+        drones = w.alive(team)
+        want = [oracle_red.greedy_policy(w, d, rng, rc) for d in drones]
+        assert red.greedy_actions(w, drones, rc) == want
 
 
 @settings(max_examples=60, deadline=None)
