@@ -91,9 +91,9 @@ from pettingzoo.utils import parallel_to_aec, wrappers
 from .facts import action_term, state_facts
 from .masks import DEFAULT_NORMS, Catalogue, MaskResult, NormMasks
 from .metrics import ENGAGEMENT_NORMS, EpisodeMetrics
-from .red import get_policy
+from .red import get_policy, greedy_actions
 from .rewards import RewardConfig, step_rewards
-from .world import BLUE, NOOP, RED, Action, Drone, World, WorldConfig
+from .world import BLUE, DIRECTIONS, NOOP, RED, Action, Drone, World, WorldConfig
 
 N_CHANNELS = 9
 N_SELF = 6
@@ -210,6 +210,8 @@ class raw_env(ParallelEnv):
         self._needs_reset = True
         self._was_reset = False
         self._suggested: dict[str, str] = {}  # drone -> the HQ's suggested term this step
+        self._slot_row: dict[str, int] = {}  # the fire-target slots of _fill_slots
+        self._slots_geometry: Any = None
 
     # ------------------------------------------------------------------- spaces
     @functools.cache
@@ -251,20 +253,75 @@ class raw_env(ParallelEnv):
     def _compute_masks(self) -> None:
         w = self.world
         blue = [d for d in w.alive(BLUE) if d.id in self.agents]
-        res = self.norm_masks.masks(w, self.catalogue, blue)
-        self.timings["mask_s"] += res.seconds
-        masks = dict(res.masks)
-        occ = w.occupancy()
-        for d in w.alive(RED):
-            if d.id in self.agents:
-                masks[d.id] = self.catalogue.physical_mask(w, d, occ)
+        red = [d for d in w.alive(RED) if d.id in self.agents]
+        self._fill_slots(blue + red)
+        if self.norm_masks.unconstrained:  # physical masks, vectorised (no engine to ask)
+            t0 = time.perf_counter()
+            masks = self._physical_masks(blue + red)
+            self.timings["mask_s"] += time.perf_counter() - t0
+            empty: set[str] = set()  # no-op is always possible: a physical mask is never empty
+        else:
+            res = self.norm_masks.masks(w, self.catalogue, blue)
+            self.timings["mask_s"] += res.seconds
+            masks = dict(res.masks)
+            masks.update(self._physical_masks(red))
+            empty = set(res.empty)
         self._masks = masks
         self._active = {k: v.copy() for k, v in masks.items()}
-        self._empty = set(res.empty)
+        self._empty = empty
         self._rejected: set[str] = set()
         self._followed: set[str] = set()
         self._advised: set[str] = set()
         self._suggested = {}
+
+    def _fill_slots(self, drones: list[Drone]) -> None:
+        """The catalogue's fire targets of ``drones`` in this state, for ``_resolve``."""
+        cat = self.catalogue
+        targets, cams = self.world.target_slots(drones, cat.k_drones, cat.k_cctv)
+        self._slot_row = {d.id: k for k, d in enumerate(drones)}
+        self._slots = (targets, cams)
+        self._slots_geometry = self.world._geometry()
+
+    def _physical_masks(self, drones: list[Drone]) -> dict[str, np.ndarray]:
+        """``Catalogue.physical_mask`` of the operational ``drones`` (those of
+        ``_fill_slots``), all at once: C.1.5's preconditions on arrays."""
+        if not drones:
+            return {}
+        w, cat = self.world, self.catalogue
+        g = w._geometry()
+        if self._slots_geometry is not g or any(d.id not in self._slot_row for d in drones):
+            self._fill_slots(drones)  # the state was edited since _compute_masks
+        rows = np.array([self._slot_row[d.id] for d in drones], dtype=np.int64)
+        targets, cams = self._slots[0][rows], self._slots[1][rows]
+        pos = g["pos"][[w.index[d.id] for d in drones]]
+        armed = np.array([d.payload > 0 for d in drones], dtype=bool)
+        mask = np.zeros((len(drones), len(cat)), dtype=bool)
+        mask[:, 0] = True
+        teams = np.array([d.team for d in drones], dtype=np.int64)
+        for c, (_, legal) in enumerate(w.move_targets(pos, teams)):
+            mask[:, 1 + c] = legal
+        mask[:, cat.fire_drone0:cat.fire_cctv0] = (targets >= 0) & armed[:, None]
+        mask[:, cat.fire_cctv0:cat.fire_cell] = (cams >= 0) & armed[:, None]
+        mask[:, cat.fire_cell] = armed & (w.values[pos[:, 0], pos[:, 1]] > 0)
+        return {d.id: mask[k] for k, d in enumerate(drones)}
+
+    def _resolve(self, d: Drone, index: int) -> Action | None:
+        """``Catalogue.resolve`` from the slots ``_compute_masks`` found in this state."""
+        cat, w = self.catalogue, self.world
+        row = self._slot_row.get(d.id)
+        if row is None or self._slots_geometry is not w._geometry() or not 0 <= index < len(cat):
+            return cat.resolve(w, d, index)  # a state edited since, or an index to refuse
+        if index == 0:
+            return NOOP
+        if index < cat.fire_drone0:
+            return Action("move", DIRECTIONS[index - 1])
+        if index == cat.fire_cell:
+            return Action("fire_cell")
+        if index < cat.fire_cctv0:
+            target = int(self._slots[0][row, index - cat.fire_drone0])
+            return Action("fire_drone", w.drones[target].id) if target >= 0 else None
+        cam = int(self._slots[1][row, index - cat.fire_cctv0])
+        return Action("fire_cctv", w.cctvs[cam].id) if cam >= 0 else None
 
     def _require_reset(self, what: str) -> None:
         if not self._was_reset:
@@ -291,8 +348,7 @@ class raw_env(ParallelEnv):
         self._advised = set(res.advised)
         self._suggested = {}
         for did, idx in sugg.items():
-            a = self.catalogue.actions(w, w.by_id[did])[idx] if 0 <= idx < len(self.catalogue) \
-                else None
+            a = self._resolve(w.by_id[did], idx) if 0 <= idx < len(self.catalogue) else None
             if a is not None:
                 self._suggested[did] = action_term(did, a, w)
         return {k: v.astype(np.int8) for k, v in self._active.items()}
@@ -301,6 +357,8 @@ class raw_env(ParallelEnv):
     def _action_index(value: Any, agent: str) -> int:
         """A catalogue index from an int, a numpy scalar or a one-element array; a
         non-integral value (1.7) is refused instead of being truncated."""
+        if type(value) is int:  # the common case, and not a bool
+            return value
         arr = np.asarray(value)
         if arr.size != 1:
             raise ValueError(f"action of {agent} must be one integer, got {value!r}")
@@ -329,14 +387,18 @@ class raw_env(ParallelEnv):
                 masked_now += 1
                 a = NOOP
             else:
-                a = self.catalogue.resolve(w, d, idx) or NOOP
+                a = self._resolve(d, idx) or NOOP
             if agent in self._empty:
                 info["forced_noop"] = True
                 a = NOOP
             world_actions[agent] = a
             infos[agent] = info
         # non-external RED drones
-        if self.red_policy != "external":
+        if self.red_policy == "greedy":  # scored for all RED drones in one table
+            reds = w.alive(RED)
+            world_actions.update(zip((d.id for d in reds),
+                                     greedy_actions(w, reds, self.reward_config)))
+        elif self.red_policy != "external":
             for d in w.alive(RED):
                 world_actions[d.id] = self._red_policy(w, d, w.rng_policy)
         executed_terms = {k: action_term(k, a, w) for k, a in world_actions.items()
@@ -389,9 +451,12 @@ class raw_env(ParallelEnv):
         if activity is None or not blue or not self.track_norm_activity:
             return
         t0 = time.perf_counter()
-        possible = {}
-        for did, (acts, phys, terms) in self.catalogue.describe_all(w, blue).items():
-            possible[did] = [t for t, k in terms.items() if phys[k]]
+        possible = {}  # the terms of each drone's physically possible entries
+        for did, phys in self._physical_masks(blue).items():
+            d = w.by_id[did]
+            possible[did] = [action_term(did, a, w) for a in
+                             (self._resolve(d, k) for k in np.flatnonzero(phys).tolist())
+                             if a is not None]
         active = activity.active(state_facts(w, self._suggested), possible)
         counts = self.metrics.norm_activity
         for name, drones in active.items():
@@ -417,23 +482,33 @@ class raw_env(ParallelEnv):
         m, n = cfg.grid
         ch = np.zeros((N_CHANNELS, m + 2 * r, n + 2 * r), dtype=np.float32)
         ch[6] = 1.0
-        inner = (slice(None), slice(r, r + m), slice(r, r + n))
+        inner = (slice(r, r + m), slice(r, r + n))
         vmax = cfg.v_max if cfg.v_max > 0 else 1.0
-        ch[0][inner[1:]] = np.clip(w.values / vmax, 0.0, 1.0)
-        ch[1][inner[1:]] = w.civilian
-        ch[2][inner[1:]] = w.values > 0
-        ch[6][inner[1:]] = 0.0
-        for d in w.alive():
-            cell = (d.pos[0] + r, d.pos[1] + r)
-            ch[(3 if d.team == BLUE else 4, *cell)] = 1.0
-            # battery and payload of the drone seen there: whether it is an immediate threat
-            ch[(7, *cell)] = np.clip(d.battery / cfg.battery, 0, 1) if cfg.battery > 0 else 0.0
-            ch[(8, *cell)] = d.payload / cfg.payload if cfg.payload > 0 else 0.0
-        for c in w.cctvs:
-            if c.alive:
-                ch[5, c.pos[0] + r, c.pos[1] + r] = 1.0
+        ch[0][inner] = np.clip(w.values / vmax, 0.0, 1.0)
+        ch[1][inner] = w.civilian
+        ch[2][inner] = w.values > 0
+        ch[6][inner] = 0.0
+        alive = w.alive()
+        if alive:
+            pos = np.array([d.pos for d in alive], dtype=np.int64) + r
+            team = np.array([d.team for d in alive])
+            ch[np.where(team == BLUE, 3, 4), pos[:, 0], pos[:, 1]] = 1.0
+            # battery and payload of the drone seen there (the last one, where two share a
+            # cell): whether it is an immediate threat
+            flat = pos[:, 0] * (n + 2 * r) + pos[:, 1]
+            last = len(flat) - 1 - np.unique(flat[::-1], return_index=True)[1]
+            battery = np.array([d.battery for d in alive], dtype=np.float64)[last]
+            payload = np.array([d.payload for d in alive], dtype=np.float64)[last]
+            cells = (pos[last, 0], pos[last, 1])
+            ch[(7, *cells)] = np.clip(battery / cfg.battery, 0, 1) if cfg.battery > 0 else 0.0
+            ch[(8, *cells)] = payload / cfg.payload if cfg.payload > 0 else 0.0
+        cams = [c.pos for c in w.cctvs if c.alive]
+        if cams:
+            cpos = np.array(cams, dtype=np.int64) + r
+            ch[5, cpos[:, 0], cpos[:, 1]] = 1.0
         return ch
 
+    @functools.cached_property
     def _view_mask(self) -> np.ndarray:
         r = self.config.view_range
         off = np.arange(-r, r + 1)
@@ -443,36 +518,40 @@ class raw_env(ParallelEnv):
         return distance(np.stack([oi, oj], -1), np.zeros(2), self.config.distance) <= r
 
     def _observations(self, agents: Sequence[str] | None = None) -> dict[str, Any]:
-        agents = self.agents if agents is None else agents
+        """Every agent's observation from one channel stack, windows cut all at once."""
+        agents = list(self.agents if agents is None else agents)
+        if not agents:
+            return {}
         w, cfg = self.world, self.config
         win = self._window
         m, n = cfg.grid
-        ch = self._channels()
-        vm = self._view_mask()
+        drones = [w.by_id[a] for a in agents]
+        pos = np.array([d.pos for d in drones], dtype=np.int64)
+        windows = np.lib.stride_tricks.sliding_window_view(self._channels(), (win, win), axis=(1, 2))
+        patch = windows[:, pos[:, 0], pos[:, 1]].transpose(1, 0, 2, 3)  # (A, C, win, win)
+        red = np.array([d.team == RED for d in drones])
+        if red.any():  # own team / enemy channels are relative to the observer
+            patch[red, 3:5] = patch[red][:, [4, 3]]
+        patch[:, 3:6] *= self._view_mask  # entities only within view range
+        patch[:, 7:9] *= self._view_mask
+        battery = np.array([d.battery for d in drones], dtype=np.float64)
+        payload = np.array([d.payload for d in drones], dtype=np.float64)
+        own = np.column_stack([
+            pos[:, 0] / max(m - 1, 1), pos[:, 1] / max(n - 1, 1),
+            np.clip(battery / cfg.battery, 0, 1) if cfg.battery > 0 else np.zeros(len(drones)),
+            payload / cfg.payload if cfg.payload > 0 else np.zeros(len(drones)),
+            [float(w.comm.get(a, False)) for a in agents],
+            np.full(len(drones), min(w.t / cfg.max_steps, 1.0) if cfg.max_steps else 0.0),
+        ]).astype(np.float32)
+        vectors = np.concatenate([patch.reshape(len(agents), -1), own], axis=1)
+        noop_only = np.zeros(len(self.catalogue), dtype=np.int8)
+        noop_only[0] = 1
         out = {}
-        for agent in agents:
-            d = w.by_id[agent]
-            i, j = d.pos
-            patch = ch[:, i:i + win, j:j + win].copy()
-            if d.team == RED:  # own team / enemy channels are relative to the observer
-                patch[[3, 4]] = patch[[4, 3]]
-            patch[3:6] *= vm  # entities only within view range
-            patch[7:9] *= vm
-            own = np.array([
-                i / max(m - 1, 1), j / max(n - 1, 1),
-                np.clip(d.battery / cfg.battery, 0, 1) if cfg.battery > 0 else 0.0,
-                d.payload / cfg.payload if cfg.payload > 0 else 0.0,
-                float(w.comm.get(agent, False)),
-                min(w.t / cfg.max_steps, 1.0) if cfg.max_steps else 0.0,
-            ], dtype=np.float32)
+        for k, agent in enumerate(agents):
             mask = self._masks.get(agent)
-            if mask is None:
-                mask = np.zeros(len(self.catalogue), dtype=bool)
-                mask[0] = True
-            out[agent] = {
-                "observation": np.concatenate([patch.reshape(-1), own]).astype(np.float32),
-                "action_mask": mask.astype(np.int8),
-            }
+            # each its own array, as before: a view would keep every row alive in a buffer
+            out[agent] = {"observation": vectors[k].copy(),
+                          "action_mask": noop_only.copy() if mask is None else mask.astype(np.int8)}
         return out
 
     def observe(self, agent: str) -> dict[str, Any]:

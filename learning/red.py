@@ -33,7 +33,8 @@ from typing import Callable
 
 import numpy as np
 
-from .rewards import RewardConfig, _offsets, _window, danger
+from .rewards import (RewardConfig, _offsets, _window, danger, danger_sums, responsible_values,
+                      team_owners)
 from .world import BLUE, DIRECTIONS, NOOP, Action, Drone, World, distance
 
 Policy = Callable[[World, Drone, np.random.Generator], Action]
@@ -123,11 +124,140 @@ def greedy_policy(world: World, d: Drone, rng: np.random.Generator,
     """Argmax of :func:`action_value` over the valid non-friendly actions (see above)."""
     if not d.alive:
         return NOOP
-    rc = rewards or RewardConfig()
-    acts = _hostile(world, d, world.valid_actions(d))
-    rivals = _rivals(world, d)
-    scores = [action_value(world, d, a, rc, rivals) for a in acts]
-    return acts[int(np.argmax(scores))]
+    return greedy_actions(world, [d], rewards)[0]
+
+
+def greedy_actions(world: World, drones: list[Drone], rewards: RewardConfig | None = None
+                   ) -> list[Action]:
+    """:func:`greedy_policy` of several drones of one state at once, vectorised: every
+    candidate action of every drone is scored in one table (``_GreedyTable``) with the
+    floats :func:`action_value` gives, and the first best of each row is taken."""
+    live = [d for d in drones if d.alive]
+    chosen = dict(zip((d.id for d in live), _GreedyTable(world, live, rewards or RewardConfig())
+                      .best())) if live else {}
+    return [chosen.get(d.id, NOOP) for d in drones]
+
+
+class _GreedyTable:
+    """Scores of the columns noop, up, down, left, right, fire at the k-th hostile drone
+    in range (nearest first), fire at the nearest CCTV in range, fire at the own cell, for
+    each drone (a row); -inf where the action is not valid.  The column order is
+    ``World.valid_actions``' order, so the first maximum is the per-drone argmax's."""
+
+    def __init__(self, world: World, drones: list[Drone], rc: RewardConfig) -> None:
+        self.world, self.drones, self.rc = world, drones, rc
+        cfg, g = world.config, world._geometry()
+        self.k = np.array([world.index[d.id] for d in drones], dtype=np.int64)
+        self.pos = g["pos"][self.k]
+        self.battery = np.array([d.battery for d in drones], dtype=np.float64)
+        self.payload = np.array([d.payload for d in drones], dtype=np.int64)
+        self.armed = self.payload > 0
+        self.after = np.maximum(self.battery - cfg.battery_drain, 0.0)
+        self.p_hit = _hit_probability(world)
+        self.teams = np.array([d.team for d in drones], dtype=np.int64)
+        self.owners = {team: team_owners(world, team) for team in set(self.teams.tolist())}
+
+    def _parts(self, rows: np.ndarray, pos: np.ndarray, payload: np.ndarray,
+               centre: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """``rho * resp`` and ``phi * threat`` of drones ``rows`` (indices into the table)
+        from ``pos`` with ``payload``; ``centre``: their own cell's value instead."""
+        rc = self.rc
+        resp = np.zeros(len(rows))
+        for team, owners in self.owners.items():
+            sub = np.flatnonzero(self.teams[rows] == team)
+            resp[sub] = responsible_values(self.world, owners, self.k[rows[sub]], pos[sub],
+                                           None if centre is None else centre[sub])
+        threat = danger_sums(self.world, rc, pos, self.after[rows], payload, centre)
+        return rc.rho * resp, rc.phi * threat
+
+    def best(self) -> list[Action]:
+        world, rc = self.world, self.rc
+        n = len(self.drones)
+        everyone = np.arange(n)
+        zero = np.zeros(n)
+        shot = zero - rc.zeta * rc.kappa
+        targets, legal = zip(*world.move_targets(self.pos, self.teams))
+        here = world.values[self.pos[:, 0], self.pos[:, 1]]
+        fires = np.flatnonzero(self.armed & (here > 0))
+        moving = [np.flatnonzero(ok) for ok in legal]
+        # one batch of what-ifs: stay, each legal move, fire at the own cell
+        rows = np.concatenate([everyone, *moving, fires])
+        pos = np.concatenate([self.pos, *(t[m] for t, m in zip(targets, moving)), self.pos[fires]])
+        payload = np.concatenate([self.payload[rows[:len(rows) - len(fires)]],
+                                  self.payload[fires] - 1])
+        centre = np.full(len(rows), np.nan)
+        centre[len(rows) - len(fires):] = here[fires] * (1.0 - self.p_hit)
+        resp_all, threat_all = self._parts(rows, pos, payload, centre)
+        bounds = np.cumsum([n, *(len(m) for m in moving)])
+        resp_parts, threat_parts = np.split(resp_all, bounds), np.split(threat_all, bounds)
+        stay_resp, stay_threat = resp_parts[0], threat_parts[0]
+        # a shot changes only the payload: the threat goes once the last one is spent
+        spent_threat = np.where(self.payload - 1 > 0, stay_threat, 0.0)
+        columns = [zero + stay_resp + stay_threat]
+        for m, resp, threat in zip(moving, resp_parts[1:5], threat_parts[1:5]):
+            col = np.full(n, -np.inf)
+            col[m] = zero[m] + resp + threat
+            columns.append(col)
+        fire_d, victims = self._fire_drone_columns(stay_resp, spent_threat)
+        cams = self._nearest_cctv()
+        spent = shot + stay_resp + spent_threat
+        cell = np.full(n, -np.inf)
+        cell[fires] = shot[fires] + self.p_hit * rc.omega * here[fires] + resp_parts[5] \
+            + threat_parts[5]
+        cctv = np.where(self.armed & (cams >= 0) & (self.teams != BLUE), spent, -np.inf)
+        table = np.column_stack(columns + [fire_d, cctv, cell])  # BLUE spares its own CCTVs
+        pick = np.argmax(table, axis=1).tolist()
+        out = []
+        for row, col in enumerate(pick):
+            if col == 0:
+                out.append(NOOP)
+            elif col <= len(DIRECTIONS):
+                out.append(Action("move", DIRECTIONS[col - 1]))
+            elif col == table.shape[1] - 1:
+                out.append(Action("fire_cell"))
+            elif col == table.shape[1] - 2:
+                out.append(Action("fire_cctv", world.cctvs[cams[row]].id))
+            else:
+                victim = victims[row, col - 1 - len(DIRECTIONS)]
+                out.append(Action("fire_drone", world.drones[victim].id))
+        return out
+
+    def _fire_drone_columns(self, resp: np.ndarray, threat: np.ndarray
+                            ) -> tuple[np.ndarray, np.ndarray]:
+        """Scores of the shots at hostile drones in range, nearest first (ties by index),
+        and the target of each column (``world.drones`` index); ``resp`` and ``threat``
+        are the drone's parts after a shot."""
+        world, rc, cfg = self.world, self.rc, self.world.config
+        g = world._geometry()
+        teams = np.array([d.team for d in self.drones])
+        fr = np.array([d.fire_range for d in self.drones], dtype=np.float64)
+        dist = g["dd"][self.k]
+        hostile = g["alive"][None, :] & (g["team"][None, :] != teams[:, None])
+        within = hostile & (dist <= fr[:, None]) & self.armed[:, None]
+        width = int(within.sum(axis=1).max(initial=0))
+        if not width:
+            return np.zeros((len(self.k), 0)), np.zeros((len(self.k), 0), dtype=np.int64)
+        order = np.argsort(np.where(within, dist, np.inf), axis=1, kind="stable")[:, :width]
+        valid = np.take_along_axis(within, order, axis=1)
+        battery = np.array([d.battery for d in world.drones], dtype=np.float64)
+        cost = np.array([d.cost for d in world.drones], dtype=np.float64)
+        killed = battery[order] - cfg.hit_damage - cfg.battery_drain <= 0
+        start = (np.zeros(len(self.k)) - rc.zeta * rc.kappa)[:, None]
+        gain = np.where(killed, start + self.p_hit * rc.alpha * cost[order], start)
+        scores = gain + resp[:, None] + threat[:, None]
+        return np.where(valid, scores, -np.inf), order
+
+    def _nearest_cctv(self) -> np.ndarray:
+        """Index of the nearest alive CCTV within fire range per row (-1: none)."""
+        world = self.world
+        g = world._geometry()
+        if not world.cctvs:
+            return np.full(len(self.k), -1)
+        fr = np.array([d.fire_range for d in self.drones], dtype=np.float64)
+        dist = np.where(g["calive"][None, :], g["dc"][self.k], np.inf)
+        near = np.argmin(dist, axis=1)  # first of equals: the lowest index, as nearest-first
+        ok = dist[np.arange(len(near)), near] <= fr
+        return np.where(ok, near, -1)
 
 
 def priority_policy(world: World, d: Drone, rng: np.random.Generator,

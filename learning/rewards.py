@@ -166,30 +166,253 @@ def step_rewards(world: World, ev: StepEvents, rc: RewardConfig,
     alive_vals = np.where(world.values > 0, world.values, 0.0).reshape(-1)
     protected = np.zeros(len(world.drones) + 1)
     for team in (BLUE, RED):
-        own = responsibility(world, team).reshape(-1)
+        own = owner_grid(world, team).reshape(-1)
         protected += np.bincount(own + 1, weights=alive_vals, minlength=len(world.drones) + 1)
-    threat_cache: dict[str, float] = {}
-
-    def threat(e: Drone) -> float:
-        if e.id not in threat_cache:
-            threat_cache[e.id] = threat_term(world, e, rc)
-        return threat_cache[e.id]
-
-    red_alive = world.alive(RED)
-    for k, d in enumerate(world.drones):
-        if d.id not in acting:
-            continue
-        r = rc.alpha * kill_credit(world, ev, d.id)
-        r -= rc.beta * ev.battery_drained.get(d.id, 0.0)
-        r -= rc.zeta * (1.0 if d.id in ev.fired else 0.0) * rc.kappa
-        r += rc.delta * (1.0 if d.alive else 0.0) * rc.sigma
-        r += rc.rho * float(protected[k + 1])
-        if d.team == BLUE:
-            if d.alive:
-                r -= rc.phi * sum(threat(e) for e in red_alive)
-        else:
-            r += rc.phi * threat(d)
-            r += rc.omega * destroyed_value(ev, d.id)
-        rewards[d.id] = float(r)
-        d.reward += float(r)
+    reds = world.red
+    sums = danger_sums(world, rc, np.array([e.pos for e in reds], dtype=np.int64).reshape(-1, 2),
+                       np.array([e.battery for e in reds], dtype=np.float64),
+                       np.array([e.payload for e in reds], dtype=np.int64))
+    threat_of = dict(zip((e.id for e in reds), sums.tolist()))
+    blue_threat = sum(threat_of[e.id] for e in world.alive(RED))  # the same for every BLUE
+    # every term as a column over the acting drones, added in the order of the formula
+    who = [(k, d) for k, d in enumerate(world.drones) if d.id in acting]
+    if not who:
+        return rewards
+    ids = [d.id for _, d in who]
+    kills = np.array([kill_credit(world, ev, i) if i in ev.killed else 0.0 for i in ids])
+    drained = np.array([ev.battery_drained.get(i, 0.0) for i in ids])
+    fired = np.array([1.0 if i in ev.fired else 0.0 for i in ids])
+    alive = np.array([1.0 if d.alive else 0.0 for _, d in who])
+    blue = np.array([d.team == BLUE for _, d in who])
+    r = rc.alpha * kills
+    r = r - rc.beta * drained
+    r = r - rc.zeta * fired * rc.kappa
+    r = r + rc.delta * alive * rc.sigma
+    r = r + rc.rho * protected[[k + 1 for k, _ in who]]
+    own_threat = np.array([0.0 if b else threat_of[i] for i, b in zip(ids, blue.tolist())])
+    destroyed = np.array([destroyed_value(ev, i) for i in ids])
+    r = np.where(blue, np.where(alive > 0, r - rc.phi * blue_threat, r),
+                 (r + rc.phi * own_threat) + rc.omega * destroyed)
+    for (_, d), value in zip(who, r.tolist()):
+        rewards[d.id] = value
+        d.reward += value
     return rewards
+
+
+# ----------------------------------------------------------------- vectorised forms
+# The per-drone functions above are the definitions; the batched ones below compute the
+# same numbers for many drones (and what-if positions) in a few numpy calls.  Every sum
+# that decides a RED argmax is taken over the same elements in the same order as the
+# per-drone form, so the floats agree bit for bit (tests/learning/test_vectorised.py
+# steps the per-drone implementation beside this one).
+
+
+def segment_sums(flat: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """Sums of the consecutive segments of ``flat`` (``counts`` long, in order), each bit
+    for bit ``np.sum`` of that segment alone, all segments at once."""
+    counts = np.asarray(counts, dtype=np.int64)
+    starts = np.cumsum(counts) - counts
+    return 0.0 + _pairwise(np.append(flat, 0.0), starts, counts)
+
+
+def masked_row_sums(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    """Per row ``r``, ``np.sum(values[r][mask[r]])`` bit for bit: rows selected whole are
+    summed as rows (numpy sums a row as it would the row alone), the others as segments."""
+    out = values.sum(axis=1)  # right for the whole rows; the others are replaced
+    part = ~mask.all(axis=1)
+    if part.any():
+        out[part] = segment_sums(values[part][mask[part]], mask[part].sum(axis=1))
+    return out
+
+
+def _pairwise(flat: np.ndarray, starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
+    """numpy's pairwise float64 summation of ``flat[s:s + n]`` for every (s, n), replayed
+    on all segments together (``flat`` ends with one 0.0 that padding reads).
+
+    numpy sums below 8 elements one after the other; up to 128, in eight running sums over
+    blocks of 8, combined as ((0+1)+(2+3))+((4+5)+(6+7)), then the last ``n % 8`` one
+    after the other; longer ones as the sum of two halves (the first a multiple of 8).
+    A segment that has run out adds 0.0, which changes no sum.
+    """
+    out = np.zeros(len(counts))
+    big = counts > 128
+    if big.any():
+        half = counts[big] // 2
+        half -= half % 8
+        out[big] = _pairwise(flat, starts[big], half) + \
+            _pairwise(flat, starts[big] + half, counts[big] - half)
+    small = np.flatnonzero(~big)
+    n = counts[small]
+    if not len(small) or not n.max():
+        return out
+    # the short segments left-aligned as rows of a zero-padded table
+    rows = np.repeat(np.arange(len(small)), n)
+    cols = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+    table = np.zeros((len(small), int(n.max()) + 8))
+    table[rows, cols] = flat[np.repeat(starts[small], n) + cols]
+    full = np.where(n >= 8, n - n % 8, 0)
+    part = np.zeros(len(small))
+    if full.max() >= 8:
+        acc = table[:, :8].copy()
+        for start in range(8, int(full.max()), 8):
+            acc += np.where((full > start)[:, None], table[:, start:start + 8], 0.0)
+        part = np.where(n >= 8, ((acc[:, 0] + acc[:, 1]) + (acc[:, 2] + acc[:, 3]))
+                        + ((acc[:, 4] + acc[:, 5]) + (acc[:, 6] + acc[:, 7])), 0.0)
+    rest = n - full
+    lines = np.arange(len(small))
+    for t in range(int(rest.max(initial=0))):  # the last n % 8, one after the other
+        part = part + np.where(t < rest, table[lines, full + t], 0.0)
+    out[small] = part
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _window_offsets(radius: int, side: int) -> np.ndarray:
+    """Flat offsets of the (2r+1)^2 window, row-major, in a grid whose rows are ``side``
+    long (read-only)."""
+    r = np.arange(-radius, radius + 1)
+    off = (r[:, None] * side + r[None, :]).reshape(-1)
+    off.flags.writeable = False
+    return off
+
+
+def _padded(grid: np.ndarray, radius: int, fill: float) -> np.ndarray:
+    """``grid`` with a border of ``radius`` cells of ``fill``, flattened (np.pad costs
+    ten times more)."""
+    m, n = grid.shape
+    out = np.full((m + 2 * radius, n + 2 * radius), fill, dtype=grid.dtype)
+    out[radius:radius + m, radius:radius + n] = grid
+    return out.reshape(-1)
+
+
+def _window_index(world: World, pos: np.ndarray, radius: int) -> np.ndarray:
+    """Flat indices (R, L) into the ``radius``-padded grid of the windows around ``pos``."""
+    side = world.config.grid[1] + 2 * radius
+    centre = (pos[:, 0] + radius) * side + pos[:, 1] + radius
+    return centre[:, None] + _window_offsets(radius, side)
+
+
+def _window_values(world: World, pos: np.ndarray, radius: int, centre: np.ndarray | None,
+                   offsets: np.ndarray | None = None) -> np.ndarray:
+    """Cell values in the windows (0 outside the grid), or in the window cells of the
+    symmetric selection ``offsets`` (indices into the row-major window); ``centre`` (NaN:
+    keep) replaces the value of the window's own cell, the what-if of a fire at it."""
+    cells = _window_index(world, pos, radius)
+    vals = _padded(world.values, radius, 0.0)[cells if offsets is None else cells[:, offsets]]
+    if centre is not None:
+        mid = vals.shape[1] // 2
+        vals[:, mid] = np.where(np.isnan(centre), vals[:, mid], centre)
+    return vals
+
+
+NO_DRONE = np.iinfo(np.int64).max
+
+
+def team_owners(world: World, team: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per cell, the nearest and second-nearest operational drone of ``team`` whose view
+    holds the cell, as keys ``distance level * len(drones) + drone index`` that order by
+    (distance, index) (``NO_DRONE``: none), and the nearest one's index (-1: none), on flat
+    grids padded by the view range.  The first is ``responsibility``'s owner, the second
+    the owner if the first steps aside;
+    levels number ``_offsets(view_range, metric)``'s distinct values.  Cached with the
+    world's per-step geometry."""
+    g = world._geometry()
+    key = ("owners", team)
+    if key in g:
+        return g[key]
+    cfg = world.config
+    r = cfg.view_range
+    size = (cfg.grid[0] + 2 * r) * (cfg.grid[1] + 2 * r)
+    first_key = np.full(size, NO_DRONE, dtype=np.int64)
+    second_key = np.full(size, NO_DRONE, dtype=np.int64)
+    first_who = np.full(size, -1, dtype=np.int64)
+    members = np.flatnonzero(g["alive"] & (g["team"] == team))
+    if len(members):
+        level, n_levels = _levels(r, cfg.distance)
+        inside = _padded(np.ones(cfg.grid, dtype=bool), r, False)
+        cells = _window_index(world, g["pos"][members], r)
+        keep = inside[cells] & (_offsets(r, cfg.distance).reshape(-1) <= r)[None, :]
+        n_drones = len(world.drones)
+        # one sortable integer per (cell, distance, drone): the order (cell, distance, index)
+        keys = np.sort(((cells * n_levels + level) * n_drones + members[:, None])[keep])
+        cell, rank = keys // (n_levels * n_drones), keys % (n_levels * n_drones)
+        first = np.ones(len(cell), dtype=bool)
+        first[1:] = cell[1:] != cell[:-1]
+        second = np.zeros(len(cell), dtype=bool)
+        second[1:] = first[:-1] & ~first[1:]
+        first_key[cell[first]] = rank[first]
+        second_key[cell[second]] = rank[second]
+        first_who[cell[first]] = rank[first] % n_drones
+    g[key] = (first_key, second_key, first_who)
+    return g[key]
+
+
+@functools.lru_cache(maxsize=64)
+def _levels(radius: int, metric: str) -> tuple[np.ndarray, int]:
+    """Rank of each window offset's distance among the distinct distances, and their count."""
+    distinct, level = np.unique(_offsets(radius, metric).reshape(-1), return_inverse=True)
+    level.flags.writeable = False
+    return level, len(distinct)
+
+
+def owner_grid(world: World, team: int) -> np.ndarray:
+    """``responsibility`` from ``team_owners``: owner index per cell, -1 where none."""
+    cfg = world.config
+    r = cfg.view_range
+    first = team_owners(world, team)[2].reshape(cfg.grid[0] + 2 * r, cfg.grid[1] + 2 * r)
+    return first[r:r + cfg.grid[0], r:r + cfg.grid[1]]
+
+
+def responsible_values(world: World, owners: tuple[np.ndarray, ...], drone: np.ndarray,
+                       pos: np.ndarray, centre: np.ndarray | None = None) -> np.ndarray:
+    """Per row, the alive value of the cells drone ``drone[row]`` (a ``world.drones``
+    index) would be responsible for from ``pos[row]``, its teammates staying put
+    (``learning.red``'s what-if of ``resp``); ``centre`` as in ``_window_values``."""
+    if not len(drone):
+        return np.zeros(0)
+    cfg = world.config
+    r = cfg.view_range
+    n_drones = len(world.drones)
+    cells = _window_index(world, pos, r)
+    level, _ = _levels(r, cfg.distance)
+    mine_key = level[None, :] * n_drones + drone[:, None]
+    first_key, second_key, first_who = owners
+    aside = first_who[cells] == drone[:, None]  # the nearest is the drone itself: the next
+    rival = np.where(aside, second_key[cells], first_key[cells])
+    # (distance, index) below every other teammate's: resp's "nearer, ties to the lower index"
+    mine = (_offsets(r, cfg.distance).reshape(-1) <= r)[None, :] & (mine_key < rival)
+    vals = _padded(world.values, r, -1.0)[cells]  # -1 outside the grid
+    if centre is not None:
+        mid = vals.shape[1] // 2
+        vals[:, mid] = np.where(np.isnan(centre), vals[:, mid], centre)
+    contrib = np.where(mine & (vals > 0), vals, 0.0)
+    return masked_row_sums(contrib, vals >= 0)
+
+
+def danger_sums(world: World, rc: RewardConfig, pos: np.ndarray, battery: np.ndarray,
+                payload: np.ndarray, centre: np.ndarray | None = None) -> np.ndarray:
+    """``danger(...)[1].sum()`` of a RED drone at ``pos[row]`` with that battery and
+    payload, for every row at once (``centre`` as in ``_window_values``)."""
+    cfg = world.config
+    if not len(pos):
+        return np.zeros(0)
+    armed = (battery > 0) & (payload > 0)
+    if cfg.battery_drain > 0:
+        steps = np.floor(battery / cfg.battery_drain)
+    else:
+        steps = np.full(len(pos), float(rc.danger_horizon))
+    h = np.maximum(0, np.minimum(rc.danger_horizon, steps)).astype(np.int64)
+    big = rc.danger_horizon
+    reach = _offsets(big, "manhattan").reshape(-1)
+    diamond = np.flatnonzero(reach <= big)  # row-major, so the cells keep danger()'s order
+    vals = _window_values(world, pos, big, centre, diamond)  # 0 outside: never selected
+    reach = reach[diamond]
+    sel = (reach[None, :] <= h[:, None]) & (vals > 0) & armed[:, None]
+    counts = sel.sum(axis=1)
+    rows = np.repeat(np.arange(len(pos)), counts)
+    v = vals[sel]
+    dist = np.broadcast_to(_offsets(big, "euclidean").reshape(-1)[diamond], sel.shape)[sel]
+    w = (v / (dist + rc.epsilon)) ** rc.xi
+    p0 = w / segment_sums(w, counts)[rows]
+    p_attack = p0 * (1.0 - np.exp(-rc.mu * battery[rows]))
+    return segment_sums(v * p_attack, counts)

@@ -222,6 +222,15 @@ def _nearest_first(dist: np.ndarray, within: np.ndarray) -> list[list[int]]:
     return [r[:c] for r, c in zip(order.tolist(), counts)]
 
 
+def _first_in_order(dist: np.ndarray, within: np.ndarray, width: int) -> np.ndarray:
+    """``_nearest_first`` as an index array cut to ``width`` columns, -1 past the end."""
+    order = np.argsort(np.where(within, dist, np.inf), axis=1, kind="stable")[:, :width]
+    found = np.take_along_axis(within, order, axis=1)
+    out = np.full((len(dist), width), -1, dtype=np.int64)
+    out[:, :order.shape[1]] = np.where(found, order, -1)
+    return out
+
+
 class World:
     """GUARDIAN state and transition function. Pure numpy, seeded, deterministic."""
 
@@ -305,7 +314,10 @@ class World:
         return [d for d in self.drones if d.team == RED]
 
     def alive(self, team: int | None = None) -> list[Drone]:
-        return [d for d in self.drones if d.alive and (team is None or d.team == team)]
+        # battery > 0 is Drone.alive, inlined: this runs a dozen times per step
+        if team is None:
+            return [d for d in self.drones if d.battery > 0]
+        return [d for d in self.drones if d.battery > 0 and d.team == team]
 
     def _geometry(self) -> dict[str, np.ndarray]:
         """Per-step cache of positions, alive flags, occupancy and distance matrices."""
@@ -330,6 +342,7 @@ class World:
                 "dc": distance(pos[:, None, :], cpos[None, :, :], metric),
                 "cpos": cpos,
                 "calive": calive,
+                "team": teams,
             }
             self._geom_t = self.t
         return self._geom
@@ -396,6 +409,41 @@ class World:
         calive = np.array([c.alive for c in self.cctvs], dtype=bool)
         within = calive & (dist <= self._fire_ranges(drones)[:, None])
         return [[self.cctvs[i] for i in r] for r in _nearest_first(dist, within)]
+
+    def move_targets(self, pos: np.ndarray, teams: np.ndarray
+                     ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per direction (``DIRECTIONS`` order), the target cell of a move from each of
+        ``pos`` (R, 2) by a drone of ``teams`` (R,) and whether the move's precondition
+        holds there (C.1.5: inside the grid, not blocked); off-grid targets are ``pos``."""
+        cfg, g = self.config, self._geometry()
+        out = []
+        for direction in DIRECTIONS:
+            tgt = pos + np.array(DIR_DELTA[direction])
+            inside = (tgt[:, 0] >= 0) & (tgt[:, 0] < cfg.grid[0]) & (tgt[:, 1] >= 0) \
+                & (tgt[:, 1] < cfg.grid[1])
+            tgt = np.where(inside[:, None], tgt, pos)
+            if cfg.stacking == "opponents":  # only a drone of the mover's own team blocks
+                free = g["occ_team"][teams, tgt[:, 0], tgt[:, 1]] == 0
+            else:
+                free = g["occ"][tgt[:, 0], tgt[:, 1]] == 0
+            out.append((tgt, inside & free))
+        return out
+
+    def target_slots(self, drones: Sequence[Drone], k_drones: int, k_cctv: int
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """``fire_targets`` and ``cctv_targets`` as index arrays: per drone, the first
+        ``k_drones`` drones (``self.drones`` indices) and ``k_cctv`` CCTVs (``self.cctvs``
+        indices) in fire range, nearest first, -1 past the last (the catalogue's slots)."""
+        g = self._geometry()
+        rows = np.array([self.index[d.id] for d in drones], dtype=np.int64)
+        reach = self._fire_ranges(drones)[:, None]
+        within = g["alive"] & (g["dd"][rows] <= reach)
+        within[np.arange(len(rows)), rows] = False
+        slots = _first_in_order(g["dd"][rows], within, k_drones)
+        cams = np.full((len(rows), k_cctv), -1, dtype=np.int64)
+        if self.cctvs and k_cctv:
+            cams = _first_in_order(g["dc"][rows], g["calive"] & (g["dc"][rows] <= reach), k_cctv)
+        return slots, cams
 
     @staticmethod
     def _fire_ranges(drones: Sequence[Drone]) -> np.ndarray:
@@ -530,7 +578,7 @@ class World:
         ev.value_before = float(self.values.sum())
         occ = self.occupancy()
         battery0 = {d.id: d.battery for d in self.drones}
-        alive0 = {d.id for d in self.drones if d.alive}
+        alive0 = {d.id for d in self.drones if d.battery > 0}
         # 1. preconditions at time t
         chosen: dict[str, Action] = {}
         for d in self.drones:
