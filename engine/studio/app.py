@@ -1,0 +1,129 @@
+"""The studio's HTTP API and page (Starlette). JSON in, JSON out; every asset from ``static/``.
+
+=========================  ====================================================================
+``GET  /``                 the page
+``GET  /api/files``        the rule sets, tests and states of the folder
+``GET  /api/file?path=``   one file's text
+``POST /api/file``         ``{"path", "text"}``: save a ``.norms`` file (backup, atomic write)
+``POST /api/diagnostics``  ``{"path", "text"}``: the engine's errors and lint findings
+``POST /api/solve``        ``{"path", "text", "state"}``: per agent feasibility, LSS, CASs
+=========================  ====================================================================
+
+Errors are ``{"error": message}`` with 403 (a path outside the folder), 404 (no such file),
+413 (a body over ``max_body_bytes``), 422 (the engine refused the input or ran past the time
+limit). The engine runs in worker threads, so a long solve never blocks the other requests.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any, Awaitable, Callable
+
+from anyio import to_thread
+from starlette.applications import Starlette
+from starlette.requests import Request
+from starlette.responses import FileResponse, JSONResponse, Response
+from starlette.routing import Mount, Route
+from starlette.staticfiles import StaticFiles
+
+from engine.diagnostics import GuardianError
+from engine.studio.workspace import Missing, Refused, Workspace
+
+STATIC = Path(__file__).with_name("static")
+DEFAULT_MAX_BODY_BYTES = 1_000_000  # the engine's rule-file bound: no larger text is worth sending
+DEFAULT_SOLVE_SECONDS = 10.0  # a page that waits longer is a page that looks broken
+
+
+class TooLarge(Exception):
+    pass
+
+
+def create_app(workspace: Workspace, max_body_bytes: int = DEFAULT_MAX_BODY_BYTES,
+               solve_seconds: float = DEFAULT_SOLVE_SECONDS) -> Starlette:
+    async def files(request: Request) -> Response:
+        return JSONResponse(await to_thread.run_sync(workspace.files))
+
+    async def read_file(request: Request) -> Response:
+        path = request.query_params.get("path")
+        return JSONResponse({"path": path, "text": await to_thread.run_sync(workspace.read, path)})
+
+    async def save_file(request: Request) -> Response:
+        body = await _json_body(request, max_body_bytes)
+        return JSONResponse(await to_thread.run_sync(workspace.save, body.get("path"), _text(body)))
+
+    async def diagnostics(request: Request) -> Response:
+        body = await _json_body(request, max_body_bytes)
+        found = await to_thread.run_sync(workspace.diagnostics, body.get("path"), _text(body))
+        return JSONResponse({"diagnostics": found})
+
+    async def solve(request: Request) -> Response:
+        body = await _json_body(request, max_body_bytes)
+        answer = await to_thread.run_sync(workspace.solve, body.get("path"), _text(body), body.get("state"),
+                                          solve_seconds)
+        return JSONResponse(answer)
+
+    async def page(request: Request) -> Response:
+        return FileResponse(STATIC / "index.html")
+
+    routes = [
+        Route("/", page),
+        Route("/api/files", _guarded(files)),
+        Route("/api/file", _guarded(read_file), methods=["GET"]),
+        Route("/api/file", _guarded(save_file), methods=["POST"]),
+        Route("/api/diagnostics", _guarded(diagnostics), methods=["POST"]),
+        Route("/api/solve", _guarded(solve), methods=["POST"]),
+        Mount("/static", StaticFiles(directory=STATIC), name="static"),
+    ]
+    return Starlette(routes=routes)
+
+
+def _guarded(endpoint: Callable[[Request], Awaitable[Response]]) -> Callable[[Request], Awaitable[Response]]:
+    """The endpoint with the engine's and the workspace's errors turned into JSON answers."""
+    async def guarded(request: Request) -> Response:
+        try:
+            return await endpoint(request)
+        except Refused as err:
+            return _error(403, err)
+        except Missing as err:
+            return _error(404, err)
+        except TooLarge as err:
+            return _error(413, err)
+        except GuardianError as err:  # a rule set or state the engine refused, a time limit reached
+            return _error(422, err)
+    return guarded
+
+
+def _error(status: int, err: Exception) -> JSONResponse:
+    return JSONResponse({"error": str(err), "kind": type(err).__name__}, status_code=status)
+
+
+async def _json_body(request: Request, limit: int) -> dict[str, Any]:
+    """The request's JSON object, read in chunks and refused (413) past ``limit`` bytes, whatever
+    its Content-Length says."""
+    declared = request.headers.get("content-length", "")
+    if declared.isdigit() and int(declared) > limit:
+        raise TooLarge(f"a request body of {int(declared):,} bytes is over the limit of {limit:,}")
+    received = bytearray()
+    async for chunk in request.stream():
+        received += chunk
+        if len(received) > limit:
+            raise TooLarge(f"a request body over the limit of {limit:,} bytes")
+    try:
+        body = json.loads(received.decode("utf-8"))
+    except (UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise BadRequest(f"the request body is not JSON: {err}") from None
+    if not isinstance(body, dict):
+        raise BadRequest("the request body must be a JSON object")
+    return body
+
+
+class BadRequest(GuardianError):
+    pass
+
+
+def _text(body: dict[str, Any]) -> str:
+    text = body.get("text")
+    if not isinstance(text, str):
+        raise BadRequest('the request needs "text": the rule set as a string')
+    return text

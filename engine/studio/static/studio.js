@@ -1,0 +1,195 @@
+// guardian studio: a textarea editor with line numbers, diagnostics on edit, solve of a state.
+"use strict";
+
+const DEBOUNCE_MS = 150;  // a pause in typing this long asks for diagnostics
+const $ = (id) => document.getElementById(id);
+let currentPath = null;
+let diagnosticsTimer = null;
+let diagnosticsAsked = 0;  // answers to older requests are dropped
+
+async function api(method, url, body) {
+  const options = { method, headers: { "Content-Type": "application/json" } };
+  if (body !== undefined) options.body = JSON.stringify(body);
+  const response = await fetch(url, options);
+  const data = await response.json().catch(() => ({ error: response.statusText }));
+  if (!response.ok) throw Object.assign(new Error(data.error || response.statusText), { status: response.status });
+  return data;
+}
+
+function setStatus(text, isError) {
+  $("status").textContent = text;
+  $("status").className = isError ? "error" : "";
+}
+
+function element(tag, text, className) {
+  const node = document.createElement(tag);
+  if (text !== undefined) node.textContent = text;
+  if (className) node.className = className;
+  return node;
+}
+
+// ------------------------------------------------------------------ editor and gutter
+function drawGutter(marks) {
+  const lines = $("source").value.split("\n").length;
+  const gutter = $("gutter");
+  gutter.replaceChildren();
+  for (let line = 1; line <= lines; line++) {
+    const number = element("span", String(line));
+    number.dataset.line = line;
+    if (marks[line]) { number.className = marks[line].severity; number.title = marks[line].message; }
+    gutter.appendChild(number);
+  }
+  gutter.scrollTop = $("source").scrollTop;
+}
+
+function goToLine(line, column) {
+  const source = $("source");
+  const lines = source.value.split("\n");
+  let offset = 0;
+  for (let i = 0; i < line - 1 && i < lines.length; i++) offset += lines[i].length + 1;
+  offset += Math.max(0, (column || 1) - 1);
+  source.focus();
+  source.setSelectionRange(offset, offset);
+  const lineHeight = source.scrollHeight / Math.max(1, lines.length);
+  source.scrollTop = Math.max(0, (line - 5) * lineHeight);
+}
+
+function showDiagnostics(found) {
+  const list = $("diagnostics");
+  list.replaceChildren();
+  const marks = {};
+  const order = { error: 0, warning: 1, note: 2 };
+  for (const d of found) {
+    const mine = !d.file || d.file === currentPath;
+    if (mine && d.line && (!marks[d.line] || order[d.severity] < order[marks[d.line].severity])) marks[d.line] = d;
+    const where = `${d.file || currentPath}:${d.line ?? "?"}:${d.column ?? "?"}`;
+    const item = element("li", `${where} ${d.severity}: ${d.message} [${d.code}]`, d.severity);
+    item.dataset.line = d.line ?? "";
+    if (d.hint) item.appendChild(element("span", `hint: ${d.hint}`, "hint"));
+    if (mine && d.line) item.addEventListener("click", () => goToLine(d.line, d.column));
+    list.appendChild(item);
+  }
+  $("diagnostic-count").textContent = `(${found.length})`;
+  drawGutter(marks);
+}
+
+async function askDiagnostics() {
+  if (!currentPath) return;
+  const asked = ++diagnosticsAsked;
+  try {
+    const data = await api("POST", "/api/diagnostics", { path: currentPath, text: $("source").value });
+    if (asked === diagnosticsAsked) showDiagnostics(data.diagnostics);
+  } catch (err) {
+    setStatus(`diagnostics: ${err.message}`, true);
+  }
+}
+
+function onEdit() {
+  drawGutter({});
+  clearTimeout(diagnosticsTimer);
+  diagnosticsTimer = setTimeout(askDiagnostics, DEBOUNCE_MS);
+}
+
+// ------------------------------------------------------------------ files
+async function openFile(path) {
+  try {
+    const data = await api("GET", `/api/file?path=${encodeURIComponent(path)}`);
+    currentPath = data.path;
+    $("source").value = data.text;
+    $("norms-file").value = path;
+    setStatus(`opened ${path}`);
+    await askDiagnostics();
+  } catch (err) {
+    setStatus(`refused: ${err.message} (${err.status})`, true);
+  }
+}
+
+async function saveFile() {
+  try {
+    const data = await api("POST", "/api/file", { path: currentPath, text: $("source").value });
+    setStatus(`saved ${data.saved}` + (data.backup ? ` (previous version in ${data.backup})` : ""));
+  } catch (err) {
+    setStatus(`not saved: ${err.message}`, true);
+  }
+}
+
+function fillSelect(select, names) {
+  select.replaceChildren(...names.map((name) => { const o = element("option", name); o.value = name; return o; }));
+}
+
+async function loadFiles() {
+  const data = await api("GET", "/api/files");
+  fillSelect($("norms-file"), data.files.filter((f) => f.endsWith(".norms")));
+  fillSelect($("state-file"), data.files.filter((f) => f.endsWith(".lp") || f.endsWith(".json")));
+  const wanted = decodeURIComponent(location.hash.slice(1)) || data.start || $("norms-file").value;
+  if (wanted) await openFile(wanted);
+}
+
+// ------------------------------------------------------------------ solve
+function atomList(atoms, provenance) {
+  const list = element("ul");
+  for (const atom of atoms) {
+    const item = element("li");
+    item.appendChild(element("code", atom));
+    for (const source of (provenance && provenance[atom]) || []) {
+      const cited = `${source.rule}${source.title ? " " + JSON.stringify(source.title) : ""}` +
+        (source.file ? ` at ${source.file}:${source.line}` : "") +
+        (source.bindings && Object.keys(source.bindings).length ? ` with ${JSON.stringify(source.bindings)}` : "");
+      const link = element("span", ` ← ${cited}`, "source-of");
+      if (source.line && (!source.file || source.file === currentPath)) {
+        link.style.cursor = "pointer";
+        link.addEventListener("click", () => goToLine(source.line, 1));
+      }
+      item.appendChild(link);
+    }
+    list.appendChild(item);
+  }
+  return list;
+}
+
+function showAnswer(answer) {
+  const results = $("results");
+  results.replaceChildren();
+  for (const [agent, result] of Object.entries(answer.agents)) {
+    const box = element("div", undefined, "agent");
+    box.dataset.agent = agent;
+    box.appendChild(element("h3", `${agent}: ${result.feasible ? "feasible" : "infeasible"}`,
+                            result.feasible ? "feasible" : "infeasible"));
+    if (!result.feasible && result.reason) box.appendChild(element("p", result.reason, "infeasible"));
+    if (result.lss) {
+      box.appendChild(element("div", `least status set (${result.lss.length} atoms)`));
+      box.appendChild(atomList(result.lss, result.provenance));
+    }
+    box.appendChild(element("div", `CASs (${result.cas.length}${result.complete ? "" : ", more exist"})`));
+    const cases = element("ul", undefined, "cas-list");
+    for (const cas of result.cas) {
+      const item = element("li", undefined, "cas");
+      item.appendChild(element("code", `{${cas.join(", ")}}`));
+      cases.appendChild(item);
+    }
+    box.appendChild(cases);
+    results.appendChild(box);
+  }
+}
+
+async function solve() {
+  const results = $("results");
+  results.replaceChildren(element("p", "solving…"));
+  try {
+    const answer = await api("POST", "/api/solve",
+                             { path: currentPath, text: $("source").value, state: $("state-file").value });
+    showAnswer(answer);
+    setStatus(`solved ${$("state-file").value}`);
+  } catch (err) {
+    results.replaceChildren(element("p", `not solved: ${err.message}`, "error-box"));
+  }
+}
+
+// ------------------------------------------------------------------ wiring
+$("source").addEventListener("input", onEdit);
+$("source").addEventListener("scroll", () => { $("gutter").scrollTop = $("source").scrollTop; });
+$("norms-file").addEventListener("change", (e) => openFile(e.target.value));
+$("open-button").addEventListener("click", () => openFile($("open-path").value));
+$("save-button").addEventListener("click", saveFile);
+$("solve-button").addEventListener("click", solve);
+loadFiles().catch((err) => setStatus(`cannot list the folder: ${err.message}`, true));

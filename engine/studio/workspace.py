@@ -1,0 +1,168 @@
+"""The folder a studio serves: every path a request names stays inside it, and what the page
+asks of the engine (diagnostics, a solve) comes back as plain data.
+
+A request path is relative to the folder, ``/``-separated, with no ``..`` part; after the
+symlinks are resolved it must still lie inside the (resolved) folder, so a link that points out
+is refused like ``../``. :class:`Refused` (HTTP 403) and :class:`Missing` (404) say which.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path, PurePosixPath
+from typing import Any
+
+from engine.cli import _write_atomically as write_atomically  # `norms fmt` writes the same way
+from engine.diagnostics import GuardianError, NormError, NormSyntaxError
+
+NORMS_SUFFIX = ".norms"
+STATE_SUFFIXES = (".lp", ".json")
+LISTED_SUFFIXES = (NORMS_SUFFIX, ".test", *STATE_SUFFIXES)
+MAX_LISTED_FILES = 2000  # a folder with more is not a rule-set folder; the list says it is cut
+BACKUP_SUFFIX = ".bak"
+
+
+class Refused(GuardianError):
+    """A path outside the served folder, or a file the studio does not write."""
+
+
+class Missing(GuardianError):
+    """A path inside the folder that names no readable file."""
+
+
+@dataclass(frozen=True)
+class Workspace:
+    root: Path  # resolved
+    start_file: str | None = None  # the file `guardian studio FILE` was started on
+
+    @classmethod
+    def open(cls, target: str | Path) -> "Workspace":
+        """The workspace of a folder, or of a file's folder with that file selected."""
+        path = Path(target).resolve()
+        if path.is_dir():
+            return cls(path)
+        if path.is_file():
+            return cls(path.parent, path.name)
+        raise Missing(f"{target}: no such folder or file")
+
+    # ------------------------------------------------------------ paths
+    def resolve(self, relative: Any, must_exist: bool = True) -> Path:
+        """The file a request names, or Refused/Missing."""
+        if not isinstance(relative, str) or not relative or "\x00" in relative or "\\" in relative:
+            raise Refused(f"not a path inside the studio's folder: {relative!r}")
+        parts = PurePosixPath(relative)
+        if parts.is_absolute() or ".." in parts.parts:
+            raise Refused(f"{relative}: outside the studio's folder")
+        path = (self.root / parts).resolve()
+        if path != self.root and self.root not in path.parents:
+            raise Refused(f"{relative}: outside the studio's folder (a link that points out)")
+        if must_exist and not path.is_file():
+            raise Missing(f"{relative}: no such file in the studio's folder")
+        return path
+
+    def shown(self, path: Path) -> str:
+        return path.relative_to(self.root).as_posix()
+
+    def files(self) -> dict[str, Any]:
+        """The rule sets, tests and states under the folder (links out of it left out)."""
+        found: list[str] = []
+        for folder, subfolders, names in os.walk(self.root):
+            subfolders[:] = sorted(d for d in subfolders if not d.startswith("."))
+            for name in sorted(names):
+                if name.endswith(LISTED_SUFFIXES) and self._inside(Path(folder) / name):
+                    found.append(self.shown(Path(folder) / name))
+                    if len(found) >= MAX_LISTED_FILES:
+                        return {"files": found, "complete": False, "start": self.start_file}
+        return {"files": found, "complete": True, "start": self.start_file}
+
+    def _inside(self, path: Path) -> bool:
+        try:
+            self.resolve(self.shown(path))
+            return True
+        except GuardianError:
+            return False
+
+    # ------------------------------------------------------------ reading and saving
+    def read(self, relative: Any) -> str:
+        path = self.resolve(relative)
+        try:
+            return path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as err:
+            raise Missing(f"{relative}: cannot be read ({err.__class__.__name__})") from None
+
+    def save(self, relative: Any, text: str) -> dict[str, Any]:
+        """Write a rule set atomically, the previous version kept as ``NAME.norms.bak``."""
+        path = self.resolve(relative, must_exist=False)
+        if path.suffix != NORMS_SUFFIX:
+            raise Refused(f"{relative}: the studio saves only {NORMS_SUFFIX} files")
+        if not path.parent.is_dir():
+            raise Missing(f"{relative}: no such folder in the studio's folder")
+        backup = None
+        if path.is_file():
+            backup = path.with_name(path.name + BACKUP_SUFFIX)
+            write_atomically(backup, path.read_text(encoding="utf-8"))
+        write_atomically(path, text)
+        return {"saved": self.shown(path), "backup": self.shown(backup) if backup else None}
+
+    # ------------------------------------------------------------ the engine
+    def diagnostics(self, relative: Any, text: str) -> list[dict[str, Any]]:
+        """The engine's errors and lint findings for the editor's text of ``relative``."""
+        from engine import lint
+
+        path = self.resolve(relative, must_exist=False)
+        name = self.shown(path)
+        try:
+            normfile = _parse(text, name, path.parent)
+        except NormSyntaxError as err:
+            findings = lint._syntax_findings(text, name) if err.span else []
+            return [f.to_dict() for f in findings] or [_error_dict(err, name)]
+        except NormError as err:
+            return [_error_dict(err, name)]
+        return [f.to_dict() for f in lint.lint_normfile(normfile).findings]
+
+    def solve(self, relative: Any, text: str, state: Any, time_limit: float) -> dict[str, Any]:
+        """Per agent: feasible or not (why), the least status set with provenance, the CASs."""
+        from engine.limits import Limits
+        from engine.state_vocabulary import check_state
+
+        path = self.resolve(relative, must_exist=False)
+        state_path = self.resolve(state)
+        if state_path.suffix not in STATE_SUFFIXES:
+            raise Refused(f"{state}: a state is a {' or '.join(STATE_SUFFIXES)} file")
+        program = _program(text, self.shown(path), path.parent)
+        check_state(program.table.facts, state_path)
+        answer = program.solve(state_path, mode="cas", explain=True, limits=Limits(time_limit=time_limit))
+        return answer.to_dict()
+
+
+def _parse(text: str, name: str, folder: Path):
+    """The rule set of an editor text; its includes resolve inside its own folder's tree."""
+    from engine.language.parser import parse_source
+    from engine.limits import check_rule_text_size
+
+    check_rule_text_size(text)
+    return parse_source(text, name, base=folder)
+
+
+def _program(text: str, name: str, folder: Path):
+    """:func:`engine.load` of an editor text, includes kept inside ``folder`` (``load`` of a
+    text resolves them from the working directory, which the studio does not serve)."""
+    from engine import metadata
+    from engine.compiler import check_numbers
+    from engine.exceptions import compile_exceptions
+    from engine.language.checks import check
+    from engine.program import Program
+
+    normfile = compile_exceptions(metadata.valid_on(_parse(text, name, folder), None))
+    table = check(normfile, {})
+    check_numbers(normfile, table)
+    return Program(normfile, table, name)
+
+
+def _error_dict(err: NormError, name: str) -> dict[str, Any]:
+    span = err.span
+    return {"code": "check" if not isinstance(err, NormSyntaxError) else "syntax", "severity": "error",
+            "message": err.message, "hint": err.hint, "file": span.filename if span else name,
+            "line": span.line if span else None, "column": span.column if span else None}
+

@@ -1,0 +1,150 @@
+"""The studio's HTTP API through Starlette's TestClient: paths stay in the folder, bodies are
+bounded, diagnostics land on the right line, Figure 5.1 solves as the seed says."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+from starlette.testclient import TestClient
+
+from engine.studio.app import create_app
+from engine.studio.workspace import Workspace
+
+RULES = "guardian.norms"
+FIGURE_5_1 = "scenarios/figure_5_1.lp"
+BROKEN_LINE = 60  # a comment line of guardian.norms ("# Helpers for the effects below.")
+
+
+@pytest.fixture
+def client(studio_folder: Path) -> TestClient:
+    return TestClient(create_app(Workspace.open(studio_folder), max_body_bytes=200_000))
+
+
+def rules_text(client: TestClient) -> str:
+    return client.get("/api/file", params={"path": RULES}).json()["text"]
+
+
+def test_the_page_and_its_assets_are_served_locally(client: TestClient) -> None:
+    page = client.get("/")
+    assert page.status_code == 200 and "studio.js" in page.text
+    assert "http" not in page.text.replace('lang="en"', "")  # no CDN: every asset is a local path
+    assert client.get("/static/studio.js").status_code == 200
+
+
+def test_the_folder_lists_rule_sets_and_states(client: TestClient) -> None:
+    files = client.get("/api/files").json()["files"]
+    assert RULES in files and FIGURE_5_1 in files and "outside.norms" not in files
+
+
+@pytest.mark.parametrize("path", ["../outside.norms", "scenarios/../../outside.norms", "/etc/passwd",
+                                  "..", "a\\..\\..\\outside.norms"])
+def test_a_path_out_of_the_folder_is_refused(client: TestClient, path: str, outside_text: str) -> None:
+    answer = client.get("/api/file", params={"path": path})
+    assert answer.status_code == 403 and outside_text not in answer.text
+    saved = client.post("/api/file", json={"path": path, "text": "x"})
+    assert saved.status_code == 403
+
+
+def test_a_symlink_out_of_the_folder_is_refused(client: TestClient, studio_folder: Path, outside_text: str) -> None:
+    os.symlink(studio_folder.parent / "outside.norms", studio_folder / "link.norms")
+    os.symlink(studio_folder.parent, studio_folder / "up")
+    for path in ("link.norms", "up/outside.norms"):
+        answer = client.get("/api/file", params={"path": path})
+        assert answer.status_code == 403, path
+        assert outside_text not in answer.text
+    assert client.post("/api/file", json={"path": "link.norms", "text": "x"}).status_code == 403
+    assert (studio_folder.parent / "outside.norms").read_text() == outside_text
+    assert "link.norms" not in client.get("/api/files").json()["files"]
+
+
+def test_a_missing_file_is_404(client: TestClient) -> None:
+    assert client.get("/api/file", params={"path": "nothing.norms"}).status_code == 404
+
+
+def test_a_body_over_the_limit_is_413(client: TestClient) -> None:
+    big = {"path": RULES, "text": "# " + "x" * 300_000}
+    assert client.post("/api/diagnostics", json=big).status_code == 413
+
+    def chunks():  # no Content-Length: the server counts what arrives
+        for _ in range(30):
+            yield b"x" * 10_000
+
+    assert client.post("/api/diagnostics", content=chunks()).status_code == 413
+
+
+def test_a_body_that_is_not_a_json_object_is_422(client: TestClient) -> None:
+    assert client.post("/api/diagnostics", content=b"[1, 2]").status_code == 422
+    assert client.post("/api/diagnostics", content=b"{nope").status_code == 422
+    assert client.post("/api/diagnostics", json={"path": RULES}).status_code == 422
+
+
+def test_a_syntax_error_is_reported_on_its_line(client: TestClient, with_syntax_error) -> None:
+    broken = with_syntax_error(rules_text(client), BROKEN_LINE)
+    found = client.post("/api/diagnostics", json={"path": RULES, "text": broken}).json()["diagnostics"]
+    errors = [d for d in found if d["severity"] == "error"]
+    assert [(d["code"], d["line"], d["file"]) for d in errors] == [("syntax", BROKEN_LINE, RULES)]
+    assert errors[0]["column"] >= 1 and errors[0]["message"]
+
+
+def test_the_unchanged_rule_set_has_no_error(client: TestClient) -> None:
+    found = client.post("/api/diagnostics", json={"path": RULES, "text": rules_text(client)}).json()["diagnostics"]
+    assert not [d for d in found if d["severity"] == "error"]
+
+
+def test_lint_findings_come_with_a_hint(client: TestClient) -> None:
+    text = "action a(x).\nnorm n: forbid a(x) when p(X).\n"
+    found = client.post("/api/diagnostics", json={"path": "new.norms", "text": text}).json()["diagnostics"]
+    unused = [d for d in found if d["code"] == "unused-variable"]
+    assert unused and unused[0]["line"] == 2 and unused[0]["hint"]
+
+
+def test_figure_5_1_solves_as_the_seed_says(client: TestClient) -> None:
+    answer = client.post("/api/solve", json={"path": RULES, "text": rules_text(client), "state": FIGURE_5_1})
+    assert answer.status_code == 200
+    b1 = answer.json()["agents"]["b1"]
+    assert b1["feasible"] and len(b1["cas"]) == 7  # norms/guardian.test, scenario figure_5_1
+    assert ["move_to(b1,up)"] in b1["cas"] and ["fire_at_drone(b1,r1)"] in b1["cas"]
+    cited = b1["provenance"]["P fire_at_drone(b1,r1)"][0]
+    assert cited["file"] == RULES and cited["bindings"]["E"] == "r1"
+
+
+def test_the_solve_uses_the_editor_text_not_the_saved_file(client: TestClient) -> None:
+    text = rules_text(client) + "\nnorm never_move: forbid move_to(D, Dir) when blue(D).\n"
+    b1 = client.post("/api/solve", json={"path": RULES, "text": text, "state": FIGURE_5_1}).json()["agents"]["b1"]
+    assert not any(a.startswith("move_to") for cas in b1["cas"] for a in cas)
+
+
+def test_a_solve_past_the_time_limit_is_an_error_and_the_server_answers_on(studio_folder: Path) -> None:
+    client = TestClient(create_app(Workspace.open(studio_folder), solve_seconds=1e-6))
+    text = client.get("/api/file", params={"path": RULES}).json()["text"]
+    answer = client.post("/api/solve", json={"path": RULES, "text": text, "state": FIGURE_5_1})
+    assert answer.status_code == 422 and "time limit" in answer.json()["error"]
+    assert client.get("/api/files").status_code == 200
+
+
+def test_a_state_with_a_script_is_refused(client: TestClient, studio_folder: Path) -> None:
+    (studio_folder / "evil.lp").write_text('#script (python)\nimport os\nos.system("touch pwned")\n#end.\n')
+    answer = client.post("/api/solve", json={"path": RULES, "text": rules_text(client), "state": "evil.lp"})
+    assert answer.status_code == 422 and "directive" in answer.json()["error"]
+    assert not (studio_folder / "pwned").exists() and not Path("pwned").exists()
+
+
+def test_a_state_must_be_a_state_file(client: TestClient) -> None:
+    answer = client.post("/api/solve", json={"path": RULES, "text": rules_text(client), "state": "guardian.test"})
+    assert answer.status_code == 403
+
+
+def test_save_keeps_the_previous_version(client: TestClient, studio_folder: Path) -> None:
+    before = rules_text(client)
+    saved = client.post("/api/file", json={"path": RULES, "text": before + "\n# edited\n"})
+    assert saved.json() == {"saved": RULES, "backup": RULES + ".bak"}
+    assert (studio_folder / (RULES + ".bak")).read_text() == before
+    assert rules_text(client).endswith("# edited\n")
+    assert not [p for p in studio_folder.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_save_writes_only_norm_files(client: TestClient) -> None:
+    assert client.post("/api/file", json={"path": FIGURE_5_1, "text": "x."}).status_code == 403
+    assert client.post("/api/file", json={"path": "nofolder/x.norms", "text": ""}).status_code == 404
