@@ -1,0 +1,44 @@
+"""``guardian studio``'s command line: bad input is one line and exit 2, never a traceback."""
+
+from __future__ import annotations
+
+import socket
+import sys
+from pathlib import Path
+
+import pytest
+
+from engine import cli
+
+
+def test_a_missing_folder_is_exit_2(tmp_path: Path, capsys) -> None:
+    assert cli.main(["studio", str(tmp_path / "nowhere")]) == 2
+    assert "no such folder or file" in capsys.readouterr().err
+
+
+def test_a_port_in_use_is_exit_2(studio_folder: Path, capsys) -> None:
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen(1)
+        port = taken.getsockname()[1]
+        assert cli.main(["studio", str(studio_folder), "--port", str(port)]) == 2
+    assert f"cannot serve on 127.0.0.1:{port}" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("port", ["0", "65536", "http"])
+def test_a_bad_port_is_a_usage_error(port: str) -> None:
+    with pytest.raises(SystemExit) as exited:
+        cli.main(["studio", "--port", port])
+    assert exited.value.code == 2
+
+
+def test_without_the_studio_extra_it_names_the_extra(studio_folder: Path, monkeypatch, capsys) -> None:
+    monkeypatch.setitem(sys.modules, "uvicorn", None)  # `import uvicorn` raises ModuleNotFoundError
+    assert cli.main(["studio", str(studio_folder)]) == 2
+    assert "pip install 'guardian[studio]'" in capsys.readouterr().err
+
+
+def test_help_lists_the_studio() -> None:
+    from engine.plugins import discover
+
+    assert discover()["studio"].extra == "studio"
