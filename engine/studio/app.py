@@ -11,7 +11,7 @@
 
 Errors are ``{"error": message}`` with 403 (a path outside the folder), 404 (no such file),
 413 (a body over ``max_body_bytes``), 422 (the engine refused the input or ran past the time
-limit). The engine runs in worker threads, so a long solve never blocks the other requests.
+limit, or the body is not declared ``application/json``); a Host other than the loopback's is 400. The engine runs in worker threads, so a long solve never blocks the other requests.
 """
 
 from __future__ import annotations
@@ -22,6 +22,8 @@ from typing import Any, Awaitable, Callable
 
 from anyio import to_thread
 from starlette.applications import Starlette
+from starlette.middleware import Middleware
+from starlette.middleware.trustedhost import TrustedHostMiddleware
 from starlette.requests import Request
 from starlette.responses import FileResponse, JSONResponse, Response
 from starlette.routing import Mount, Route
@@ -32,7 +34,9 @@ from engine.studio.workspace import Missing, Refused, Workspace
 
 STATIC = Path(__file__).with_name("static")
 DEFAULT_MAX_BODY_BYTES = 1_000_000  # the engine's rule-file bound: no larger text is worth sending
-DEFAULT_SOLVE_SECONDS = 10.0  # a page that waits longer is a page that looks broken
+DEFAULT_SOLVE_SECONDS = 10.0
+# "testserver": the name Starlette's TestClient sends
+ALLOWED_HOSTS = ["127.0.0.1", "localhost", "testserver"]  # a page that waits longer is a page that looks broken
 
 
 class TooLarge(Exception):
@@ -75,7 +79,10 @@ def create_app(workspace: Workspace, max_body_bytes: int = DEFAULT_MAX_BODY_BYTE
         Route("/api/solve", _guarded(solve), methods=["POST"]),
         Mount("/static", StaticFiles(directory=STATIC), name="static"),
     ]
-    return Starlette(routes=routes)
+    # Another site's page in the user's browser must not reach the studio: a host name other than
+    # the loopback's (DNS rebinding) is refused, and so is a body that is not declared JSON (a
+    # form or text/plain post needs no CORS preflight; application/json does, and none is answered).
+    return Starlette(routes=routes, middleware=[Middleware(TrustedHostMiddleware, allowed_hosts=ALLOWED_HOSTS)])
 
 
 def _guarded(endpoint: Callable[[Request], Awaitable[Response]]) -> Callable[[Request], Awaitable[Response]]:
@@ -101,6 +108,8 @@ def _error(status: int, err: Exception) -> JSONResponse:
 async def _json_body(request: Request, limit: int) -> dict[str, Any]:
     """The request's JSON object, read in chunks and refused (413) past ``limit`` bytes, whatever
     its Content-Length says."""
+    if request.headers.get("content-type", "").split(";")[0].strip() != "application/json":
+        raise BadRequest("the request body must be sent as application/json")
     declared = request.headers.get("content-length", "")
     if declared.isdigit() and int(declared) > limit:
         raise TooLarge(f"a request body of {int(declared):,} bytes is over the limit of {limit:,}")

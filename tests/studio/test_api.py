@@ -3,7 +3,9 @@ bounded, diagnostics land on the right line, Figure 5.1 solves as the seed says.
 
 from __future__ import annotations
 
+import json
 import os
+import threading
 from pathlib import Path
 
 import pytest
@@ -71,13 +73,28 @@ def test_a_body_over_the_limit_is_413(client: TestClient) -> None:
         for _ in range(30):
             yield b"x" * 10_000
 
-    assert client.post("/api/diagnostics", content=chunks()).status_code == 413
+    assert client.post("/api/diagnostics", content=chunks(),
+                       headers={"Content-Type": "application/json"}).status_code == 413
 
 
 def test_a_body_that_is_not_a_json_object_is_422(client: TestClient) -> None:
-    assert client.post("/api/diagnostics", content=b"[1, 2]").status_code == 422
-    assert client.post("/api/diagnostics", content=b"{nope").status_code == 422
+    json_type = {"Content-Type": "application/json"}
+    assert client.post("/api/diagnostics", content=b"[1, 2]", headers=json_type).status_code == 422
+    assert client.post("/api/diagnostics", content=b"{nope", headers=json_type).status_code == 422
     assert client.post("/api/diagnostics", json={"path": RULES}).status_code == 422
+
+
+def test_another_sites_page_cannot_save(client: TestClient, studio_folder: Path) -> None:
+    """A cross-site form or text/plain post (no CORS preflight) and a rebound host name are refused."""
+    before = (studio_folder / RULES).read_text()
+    body = json.dumps({"path": RULES, "text": "# overwritten"})
+    for kind in ("text/plain", "application/x-www-form-urlencoded", "multipart/form-data; boundary=x"):
+        assert client.post("/api/file", content=body, headers={"Content-Type": kind}).status_code == 422
+    rebound = client.post("/api/file", content=body, headers={"Content-Type": "application/json",
+                                                               "Host": "attacker.example"})
+    assert rebound.status_code == 400
+    assert client.get("/api/files", headers={"Host": "attacker.example:8737"}).status_code == 400
+    assert (studio_folder / RULES).read_text() == before
 
 
 def test_a_syntax_error_is_reported_on_its_line(client: TestClient, with_syntax_error) -> None:
@@ -148,3 +165,29 @@ def test_save_keeps_the_previous_version(client: TestClient, studio_folder: Path
 def test_save_writes_only_norm_files(client: TestClient) -> None:
     assert client.post("/api/file", json={"path": FIGURE_5_1, "text": "x."}).status_code == 403
     assert client.post("/api/file", json={"path": "nofolder/x.norms", "text": ""}).status_code == 404
+
+
+class _SolveStarted(Workspace):
+    """A workspace that says when a solve has begun (the test then asks for something else)."""
+
+    started = threading.Event()
+
+    def solve(self, *args, **kwargs):
+        self.started.set()
+        return super().solve(*args, **kwargs)
+
+
+def test_other_requests_are_answered_during_a_long_solve(tmp_path: Path) -> None:
+    (tmp_path / "many.lp").write_text(" ".join(f"k({i})." for i in range(120)))  # 1.7M ground rules
+    text = "action a(x).\ndefine p(A, B, C) when k(A), k(B), k(C).\nnorm n: forbid a(x) when p(1, 2, 3).\n"
+    workspace = _SolveStarted(tmp_path.resolve())
+    with TestClient(create_app(workspace, solve_seconds=2.0)) as client:
+        answers: list = []
+        solving = threading.Thread(target=lambda: answers.append(client.post(
+            "/api/solve", json={"path": "r.norms", "text": text, "state": "many.lp"})))
+        solving.start()
+        assert workspace.started.wait(60)
+        assert client.get("/api/files").json()["files"] == ["many.lp"]
+        assert solving.is_alive()  # the listing was answered while the solve still ran
+        solving.join(120)
+    assert answers[0].status_code == 422 and "time limit" in answers[0].json()["error"]
