@@ -30,17 +30,13 @@ from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 
 from engine.diagnostics import GuardianError
-from engine.studio.workspace import Missing, Refused, Workspace
+from engine.studio.workspace import Missing, Refused, TooLarge, Workspace
 
 STATIC = Path(__file__).with_name("static")
 DEFAULT_MAX_BODY_BYTES = 1_000_000  # the engine's rule-file bound: no larger text is worth sending
 DEFAULT_SOLVE_SECONDS = 10.0
 # "testserver": the name Starlette's TestClient sends
 ALLOWED_HOSTS = ["127.0.0.1", "localhost", "testserver"]  # a page that waits longer is a page that looks broken
-
-
-class TooLarge(Exception):
-    pass
 
 
 def create_app(workspace: Workspace, max_body_bytes: int = DEFAULT_MAX_BODY_BYTES,

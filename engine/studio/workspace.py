@@ -15,16 +15,22 @@ from typing import Any
 
 from engine.cli import _write_atomically as write_atomically  # `norms fmt` writes the same way
 from engine.diagnostics import GuardianError, NormError, NormSyntaxError
+from engine.limits import DEFAULT_MAX_FILE_BYTES, Limits, check_rule_text_size
 
 NORMS_SUFFIX = ".norms"
 STATE_SUFFIXES = (".lp", ".json")
 LISTED_SUFFIXES = (NORMS_SUFFIX, ".test", *STATE_SUFFIXES)
 MAX_LISTED_FILES = 2000  # a folder with more is not a rule-set folder; the list says it is cut
 BACKUP_SUFFIX = ".bak"
+MAX_READ_BYTES = DEFAULT_MAX_FILE_BYTES  # a larger file would not load as a rule set anyway
 
 
 class Refused(GuardianError):
     """A path outside the served folder, or a file the studio does not write."""
+
+
+class TooLarge(GuardianError):
+    """A file or a request body over the studio's size bound (HTTP 413)."""
 
 
 class Missing(GuardianError):
@@ -87,6 +93,8 @@ class Workspace:
     def read(self, relative: Any) -> str:
         path = self.resolve(relative)
         try:
+            if path.stat().st_size > MAX_READ_BYTES:
+                raise TooLarge(f"{relative}: more than {MAX_READ_BYTES:,} bytes, the engine's rule-file bound")
             return path.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as err:
             raise Missing(f"{relative}: cannot be read ({err.__class__.__name__})") from None
@@ -123,7 +131,6 @@ class Workspace:
 
     def solve(self, relative: Any, text: str, state: Any, time_limit: float) -> dict[str, Any]:
         """Per agent: feasible or not (why), the least status set with provenance, the CASs."""
-        from engine.limits import Limits
         from engine.state_vocabulary import check_state
 
         path = self.resolve(relative, must_exist=False)
@@ -139,7 +146,6 @@ class Workspace:
 def _parse(text: str, name: str, folder: Path):
     """The rule set of an editor text; its includes resolve inside its own folder's tree."""
     from engine.language.parser import parse_source
-    from engine.limits import check_rule_text_size
 
     check_rule_text_size(text)
     return parse_source(text, name, base=folder)

@@ -77,6 +77,11 @@ def test_a_body_over_the_limit_is_413(client: TestClient) -> None:
                        headers={"Content-Type": "application/json"}).status_code == 413
 
 
+def test_a_file_over_the_size_bound_is_413(client: TestClient, studio_folder: Path) -> None:
+    (studio_folder / "huge.norms").write_text("#" * 1_000_001)
+    assert client.get("/api/file", params={"path": "huge.norms"}).status_code == 413
+
+
 def test_a_body_that_is_not_a_json_object_is_422(client: TestClient) -> None:
     json_type = {"Content-Type": "application/json"}
     assert client.post("/api/diagnostics", content=b"[1, 2]", headers=json_type).status_code == 422
