@@ -196,3 +196,12 @@ def test_other_requests_are_answered_during_a_long_solve(tmp_path: Path) -> None
         assert solving.is_alive()  # the listing was answered while the solve still ran
         solving.join(120)
     assert answers[0].status_code == 422 and "time limit" in answers[0].json()["error"]
+
+
+def test_an_include_out_of_the_folder_is_an_error_not_a_read(client: TestClient, outside_text: str) -> None:
+    text = 'include "../outside.norms".\naction b(y).\n'
+    found = client.post("/api/diagnostics", json={"path": "new.norms", "text": text}).json()["diagnostics"]
+    assert [(d["severity"], d["line"]) for d in found if d["severity"] == "error"] == [("error", 1)]
+    assert "outside" in found[0]["message"] and outside_text not in json.dumps(found)
+    solved = client.post("/api/solve", json={"path": "new.norms", "text": text, "state": FIGURE_5_1})
+    assert solved.status_code == 422 and "outside" in solved.json()["error"]
