@@ -130,10 +130,11 @@ def test_edit_diagnose_solve_and_refuse_in_chromium(browser, studio_url: str, ou
     listed = browser.find_element(By.CSS_SELECTOR, "#diagnostics li.error").text
     assert f"guardian.norms:{BROKEN_LINE}:" in listed
 
-    # fixed again: the mark goes
+    # fixed again: the mark stays until the engine's answer, then goes
     source.send_keys(Keys.BACKSPACE, Keys.BACKSPACE)
-    _wait(browser, lambda d: _error_lines(d) == [] and d.find_elements(By.CSS_SELECTOR, "#gutter span"),
+    _wait(browser, lambda d: _error_lines(d) == [] and not d.find_elements(By.CSS_SELECTOR, "#diagnostics li.error"),
           "the error mark goes once the line is fixed")
+    assert browser.find_elements(By.CSS_SELECTOR, "#gutter span")
 
     # Figure 5.1: b1's seven CASs (norms/guardian.test)
     Select(browser.find_element(By.ID, "state-file")).select_by_value("scenarios/figure_5_1.lp")

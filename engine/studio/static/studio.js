@@ -1,11 +1,12 @@
 // guardian studio: a textarea editor with line numbers, diagnostics on edit, solve of a state.
 "use strict";
 
-const DEBOUNCE_MS = 150;  // a pause in typing this long asks for diagnostics
+const DEBOUNCE_MS = 100;  // a pause in typing this long asks for diagnostics
 const $ = (id) => document.getElementById(id);
 let currentPath = null;
 let diagnosticsTimer = null;
 let diagnosticsAsked = 0;  // answers to older requests are dropped
+let shownMarks = {};  // the marks of the last diagnostics, kept while the next ones are asked for
 
 async function api(method, url, body) {
   const options = { method, headers: { "Content-Type": "application/json" } };
@@ -70,6 +71,7 @@ function showDiagnostics(found) {
     list.appendChild(item);
   }
   $("diagnostic-count").textContent = `(${found.length})`;
+  shownMarks = marks;
   drawGutter(marks);
 }
 
@@ -85,7 +87,7 @@ async function askDiagnostics() {
 }
 
 function onEdit() {
-  drawGutter({});
+  drawGutter(shownMarks);  // the line count may have changed; the marks stay until the engine answers
   clearTimeout(diagnosticsTimer);
   diagnosticsTimer = setTimeout(askDiagnostics, DEBOUNCE_MS);
 }
