@@ -34,9 +34,8 @@ from engine.studio.workspace import Missing, Refused, TooLarge, Workspace
 
 STATIC = Path(__file__).with_name("static")
 DEFAULT_MAX_BODY_BYTES = 1_000_000  # the engine's rule-file bound: no larger text is worth sending
-DEFAULT_SOLVE_SECONDS = 10.0
-# "testserver": the name Starlette's TestClient sends
-ALLOWED_HOSTS = ["127.0.0.1", "localhost", "testserver"]  # a page that waits longer is a page that looks broken
+DEFAULT_SOLVE_SECONDS = 10.0  # a page that waits longer is a page that looks broken
+ALLOWED_HOSTS = ["127.0.0.1", "localhost", "testserver"]  # "testserver": the name Starlette's TestClient sends
 
 
 def create_app(workspace: Workspace, max_body_bytes: int = DEFAULT_MAX_BODY_BYTES,
