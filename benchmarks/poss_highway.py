@@ -19,6 +19,12 @@ on stdout or ``--out FILE.md``, JSON with ``--json FILE``, and ``--plot FILE.png
     python benchmarks/poss_highway.py --quick              # CI size, < 60 s
     python benchmarks/poss_highway.py --small              # sizes where the baseline finishes
     python benchmarks/poss_highway.py --agents 10 --time-limit 30 --out docs/poss_highway.md --plot poss.png
+    python benchmarks/poss_highway.py --climb [--quick]   # instances where W-A-M climbs levels
+
+``--climb`` (``highway.climbing``): instances where the least status set is infeasible and W-A-M
+must climb to level ``2 * escorts + 1``, for growing numbers of cars and escorts; the engine's
+``front`` (median of ``--repeats`` warm calls) side by side with W-A-M in one run, and whether
+W-A-M's answer lies on the engine's front.
 """
 
 from __future__ import annotations
@@ -40,6 +46,7 @@ from engine import reference as R  # noqa: E402
 from engine import reference_pareto as RP  # noqa: E402
 from engine.ground import GroundActionConstraint, GroundProgram  # noqa: E402
 import highway as H  # noqa: E402
+from highway import climbing  # noqa: E402
 
 ANTI = ("baseline (A-M)", "W-A-M", "S-A-M")
 MONO = ("baseline (M)", "W-M-approx", "S-M-approx")
@@ -259,6 +266,72 @@ def plot(settings: list[Setting], path: str, args) -> None:
     fig.savefig(path, dpi=100)
 
 
+CLIMB_SIZES = ((1, 0), (1, 1), (2, 1), (3, 1), (2, 2), (3, 2), (4, 2), (3, 3))
+CLIMB_QUICK = ((1, 0), (1, 1), (2, 1))
+
+
+def climb_row(cars: int, escorts: int, prog, args) -> dict:
+    """One ``--climb`` instance: engine front (median of warm calls) and W-A-M, side by side."""
+    inst = climbing.instance(cars, escorts, seed=args.seed)
+    front = prog.solve(inst.state, mode="front", agents=[inst.car])[inst.car]  # warm-up: compile, caches
+    times, cpu = [], []
+    for _ in range(args.repeats):
+        t0, c0 = time.perf_counter(), time.process_time()
+        front = prog.solve(inst.state, mode="front", agents=[inst.car])[inst.car]
+        times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)  # all threads of the process: the load-independent figure
+    view = R.GroupView.of(prog.ground(inst.state), inst.car)
+    objectives = H.ground_objectives(inst.scenario, inst.car)
+    t0, c0 = time.perf_counter(), time.process_time()
+    try:
+        wam = RP.poss_wam(view, objectives, inst.car, time_limit=args.time_limit)
+        wam_out, wam_values, inspected = False, wam.values, wam.inspected
+    except RP.ReferenceTimeout:
+        wam_out, wam_values, inspected = True, None, None
+    wam_s, wam_cpu = time.perf_counter() - t0, time.process_time() - c0
+    points = [p["objectives"] for p in front.front or []]
+    return {"cars": 3 * cars, "escorts": escorts, "level": inst.first_feasible_level,
+            "free": len(view.actions), "engine_ms": statistics.median(times) * 1000,
+            "engine_cpu_ms": statistics.median(cpu) * 1000, "wam_s": wam_s, "wam_cpu_s": wam_cpu, "wam_timeout": wam_out, "inspected": inspected, "points": len(points),
+            "on_front": None if wam_values is None else wam_values in points}
+
+
+def climb_report(rows: list[dict], args) -> str:
+    lines = ["# POSS front where W-A-M climbs levels (`--climb`, highway.climbing)", "",
+             f"seed {args.seed}; engine front: median of {args.repeats} warm calls; W-A-M: one run, "
+             f"time limit {args.time_limit:g} s wall (`>=`: it hit the limit). Wall and CPU (process) "
+             "times: on a loaded machine the CPU time is the figure to compare; the ratio is CPU/CPU.", "",
+             "| cars | escorts | W-A-M level | car's actions | engine front ms wall | engine front ms CPU "
+             "| W-A-M s wall | W-A-M s CPU | W-A-M candidates | front points | W-A-M on the front "
+             "| W-A-M / engine (CPU) |",
+             "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|"]
+    for r in rows:
+        mark = ">=" if r["wam_timeout"] else ""
+        on = {None: "n/a", True: "yes", False: "**no**"}[r["on_front"]]
+        lines.append(f"| {r['cars']} | {r['escorts']} | {r['level']} | {r['free']} | {r['engine_ms']:.1f} | "
+                     f"{r['engine_cpu_ms']:.1f} | {mark}{r['wam_s']:.3f} | {mark}{r['wam_cpu_s']:.3f} | "
+                     f"{r['inspected'] if r['inspected'] is not None else '-'} | {r['points']} | {on} | "
+                     f"{mark}{r['wam_cpu_s'] * 1000 / max(r['engine_cpu_ms'], 1e-3):.0f}x |")
+    return "\n".join(lines) + "\n"
+
+
+def run_climb(args) -> int:
+    prog = climbing.program()
+    rows = []
+    t0 = time.perf_counter()
+    for cars, escorts in (CLIMB_QUICK if args.quick else CLIMB_SIZES):
+        rows.append(climb_row(cars, escorts, prog, args))
+        print(f"[{time.perf_counter() - t0:6.1f} s] {3 * cars} cars, {escorts} escorts done", file=sys.stderr)
+    text = climb_report(rows, args)
+    if args.out:
+        Path(args.out).write_text(text, encoding="utf-8")
+    else:
+        print(text)
+    if args.json:
+        Path(args.json).write_text(json.dumps(rows, indent=1), encoding="utf-8")
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="CI size: few settings, 2 agents, 0.3 s limit")
@@ -273,10 +346,17 @@ def main(argv=None) -> int:
                     help="the regime where the baseline finishes: 1 car of each colour, 3 lanes, length 20 "
                          "by default, each varied over 3 small values; implies --scope motion")
     ap.add_argument("--no-engine", action="store_true")
+    ap.add_argument("--climb", action="store_true",
+                    help="instances where W-A-M climbs levels: engine front vs W-A-M (highway.climbing)")
+    ap.add_argument("--repeats", type=int, default=5, help="warm engine calls per --climb instance")
     ap.add_argument("--out", help="write the markdown report here (default: stdout)")
     ap.add_argument("--json", help="write every run as JSON here")
     ap.add_argument("--plot", help="write a PNG like Figure 4.3 here")
     args = ap.parse_args(argv)
+    if args.climb:
+        if args.quick:
+            args.time_limit, args.repeats = min(args.time_limit, 0.5), min(args.repeats, 2)
+        return run_climb(args)
     values = {p: H.TABLE_4_1[p] for p in args.params}
     args.defaults = dict(H.DEFAULTS)
     if args.small:

@@ -16,13 +16,15 @@ ROOT = Path(__file__).resolve().parents[1]
     ("guardian_step.py", "| grid | BLUE |"),
     ("norm_activity.py", "| rule set | RED | grid | BLUE |"),
     ("poss_highway.py", "|"),
+    ("poss_highway.py --climb", "| cars | escorts | W-A-M level |"),
     ("dews_simulated.py", "| seed | 3 |"),
     ("dews_runtime.py", "| what | min ms | median ms | target ms |"),
     ("fuzz.py", "| reader | inputs tried | documented errors | clean answers | failures |"),
     ("train_throughput.py", "| grid | BLUE | RED |"),
 ])
 def test_benchmark_quick_run_prints_its_table(script, header, tmp_path):
-    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), "--quick"], cwd=tmp_path,
+    name, *options = script.split()
+    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / name), *options, "--quick"], cwd=tmp_path,
                             capture_output=True, text=True, timeout=600, check=False)
     assert result.returncode == 0, result.stderr[-2000:]
     assert header in result.stdout
