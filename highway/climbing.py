@@ -75,7 +75,7 @@ def instance(cars: int, escorts: int, lanes: int = 3, length: int = 40, seed: in
     if escorts > len(others):
         raise ValueError(f"{escorts} escorts asked for, only {len(others)} other cars")
     chosen = tuple(sorted(rng.sample(others, escorts)))
-    sc.messages = [f"req(r1,g1,go_left(r1))"]
+    sc.messages = ["req(r1,g1,go_left(r1))"]
     state = sc.state()
     state["escort"] = [["g1", e] for e in chosen]
     return Climb(sc, state, "g1", "r1", chosen)
