@@ -37,6 +37,7 @@ down ignores the HQ.  The HQ can therefore never widen a mask.
 from __future__ import annotations
 
 import re
+from collections import Counter
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -233,6 +234,9 @@ class NormMasks:
         self.obliges_hq = False  # does the rule set oblige following the HQ (norm 3)?
         self.activity: NormActivity | None = None
         self._which_cas_session: Any = None  # the engine's session, made on the first clingo call
+        self.hq_norms: tuple[str, ...] | None = None  # separable_hq_norms of the rule set
+        self._own_answers: tuple[Any, dict[str, list[str]], dict[str, set[str] | None]] | None \
+            = None
         if norms is not None:
             import engine  # the engine is only needed for norm-derived masks
 
@@ -249,6 +253,7 @@ class NormMasks:
                         raise ValueError(f"no fast mask path for this rule set: {exc}") from None
                     self.fast_reason = str(exc)
             self.obliges_hq = obliges_hq(self.program)
+            self.hq_norms = separable_hq_norms(self.program)
             self.activity = NormActivity.build(self.program, self.fast)
 
     @property
@@ -266,11 +271,13 @@ class NormMasks:
             import engine
 
             try:
-                return self._fast_masks(facts, cat, drones, phys, terms_of)
+                return self._fast_masks(facts, cat, drones, phys, terms_of,
+                                        keep=not suggestions)
             except engine.OutsideFragment as exc:  # met at run time: stay on clingo from now on
                 if self.mask_path == "fast":
                     raise ValueError(f"no fast mask path for this rule set: {exc}") from None
                 self.fast, self.fast_reason = None, str(exc)
+                self._own_answers = None
         if suggestions:
             # The HQ's order adds execute_assigned_action(D, A) to the Do-set (norm dr3 and the
             # follow_* constraints): the suggested entry's CAS is {A} plus that action.
@@ -301,10 +308,14 @@ class NormMasks:
         return self._which_cas_session
 
     def _fast_masks(self, facts: Any, cat: Catalogue, drones: list[Drone],
-                    phys: dict[str, np.ndarray], terms_of: dict[str, dict[str, int]]
-                    ) -> dict[str, np.ndarray | None]:
+                    phys: dict[str, np.ndarray], terms_of: dict[str, dict[str, int]],
+                    keep: bool = False) -> dict[str, np.ndarray | None]:
+        """``keep``: remember the answer with its facts (the drones' own masks), from which
+        ``_derived_suggestion_masks`` reads the HQ's suggestions."""
         singles = {d.id: list(terms_of[d.id]) for d in drones}
         got = self.fast.single_cas(facts, singles, ignore=(HQ_ACTION,))
+        if keep:
+            self._own_answers = (facts, singles, got)
         out: dict[str, np.ndarray | None] = {}
         for d in drones:
             allowed = got.get(d.id)
@@ -313,6 +324,31 @@ class NormMasks:
                 mask[0 if term == "" else terms_of[d.id][term]] = True
             mask &= phys[d.id]
             out[d.id] = mask if mask.any() else None
+        return out
+
+    def _derived_suggestion_masks(self, world: World, cat: Catalogue, terms: Mapping[str, str],
+                                  sugg: Mapping[str, int]) -> dict[str, np.ndarray | None] | None:
+        """The engine's answer for the HQ's orders ``terms`` (drone -> action term of the
+        physically possible entry ``sugg[drone]``, link up), read from the drones' own answer
+        in this state without a second evaluation; None where that is not exact: a rule set
+        whose HQ norms are not separable (``separable_hq_norms``), or no own answer from the
+        fast path for these very facts.  Per drone: None if it has no feasible status set,
+        else the one-hot of its entry if the own answer allows the action, else no entry."""
+        if self.hq_norms is None or self._own_answers is None:
+            return None
+        facts, singles, got = self._own_answers
+        if any(did not in got or term not in singles[did] for did, term in terms.items()) \
+                or state_facts(world) != facts:
+            return None
+        out: dict[str, np.ndarray | None] = {}
+        for did, term in terms.items():
+            allowed = got[did]
+            if allowed is None:
+                out[did] = None
+                continue
+            mask = np.zeros(len(cat), dtype=bool)
+            mask[sugg[did]] = term in allowed
+            out[did] = mask if mask.any() else None
         return out
 
     def masks(self, world: World, cat: Catalogue, drones: list[Drone] | None = None,
@@ -364,8 +400,10 @@ class NormMasks:
                 else:
                     terms[did] = action_term(did, a, world)
             if terms:
-                sub = [world.by_id[did] for did in terms]
-                allowed = self._engine_masks(world, cat, sub, terms, phys, terms_of)
+                allowed = self._derived_suggestion_masks(world, cat, terms, sugg)
+                if allowed is None:
+                    sub = [world.by_id[did] for did in terms]
+                    allowed = self._engine_masks(world, cat, sub, terms, phys, terms_of)
                 for did in terms:
                     m = allowed.get(did)
                     idx = sugg[did]
@@ -386,6 +424,107 @@ def obliges_hq(program: Any) -> bool:
     norm 3): only then does an HQ suggestion narrow a drone's mask (section 5.5.4 removes
     norm 3 to see what following the HQ costs)."""
     return any(n.op == "O" and n.action == HQ_ACTION for n in program.norms())
+
+
+def separable_hq_norms(program: Any) -> tuple[str, ...] | None:
+    """The names of the norms that read the HQ's orders when the rule set uses them only as
+    the seed's norm 3 does, else None.
+
+    "As norm 3 does" means: ``assigned_action`` is read by nothing but the domain of
+    ``action execute_assigned_action(D, A) for blue(D), assigned_action(D, A)`` (no
+    precondition, not closed) and the bodies of norms ``oblige execute_assigned_action(D, A)
+    when blue(D), comm_consistent(D), assigned_action(D, A)`` (no overrides, none
+    overridden); ``execute_assigned_action`` is the head of no other norm and appears in
+    constraints only as ``do X when do execute_assigned_action(D, X)``.  Then an order for
+    a linked drone adds exactly ``O``/``Do execute_assigned_action(D, A)`` to its least
+    status set and that constraint ties it to ``A``: the suggested entry is allowed iff the
+    drone's own answer allows ``A`` (``NormMasks._derived_suggestion_masks``), and such a
+    norm is active for exactly the linked drones with an order (``NormActivity``).  Anything
+    else (None) is left to the engine."""
+    from engine.language import ast
+
+    hq_norms: list[str] = []
+    overridden = {o for n in program.normfile.of_type(ast.Norm) for o in n.overrides}
+    hq_actions = 0
+    for item in program.normfile.items:
+        if isinstance(item, ast.Action) and item.head.name == HQ_ACTION:
+            if not _is_hq_action(ast, item):
+                return None
+            hq_actions += 1
+        elif isinstance(item, ast.Norm) and (item.action.name == HQ_ACTION
+                                             or _reads(ast, item.body, "assigned_action")):
+            if not _is_hq_norm(ast, item) or item.name in overridden:
+                return None
+            hq_norms.append(item.name)
+        elif isinstance(item, ast.Constraint) and _mentions(ast, item, HQ_ACTION):
+            if not _is_follow_constraint(ast, item):
+                return None
+        elif _mentions(ast, item, "assigned_action") or isinstance(item, ast.Invariant):
+            return None
+    return tuple(hq_norms) if hq_actions == 1 else None
+
+
+def _state(ast: Any, name: str, *args: Any) -> Any:
+    return ast.StateLiteral(ast.Atom(name, tuple(args)))
+
+
+def _two_vars(ast: Any, atom: Any) -> tuple[Any, Any] | None:
+    args = atom.args
+    if len(args) == 2 and all(isinstance(x, ast.Var) for x in args) and args[0] != args[1]:
+        return args[0], args[1]
+    return None
+
+
+def _is_hq_action(ast: Any, item: Any) -> bool:
+    vs = _two_vars(ast, item.head)
+    return (vs is not None and not item.requires and not item.closed
+            and Counter(item.domain) == Counter((
+                _state(ast, "blue", vs[0]), _state(ast, "assigned_action", *vs))))
+
+
+def _is_hq_norm(ast: Any, item: Any) -> bool:
+    vs = _two_vars(ast, item.action) if item.action.name == HQ_ACTION else None
+    return (vs is not None and item.op == "O" and not item.overrides
+            and Counter(item.body) == Counter((
+                _state(ast, "blue", vs[0]), _state(ast, "comm_consistent", vs[0]),
+                _state(ast, "assigned_action", *vs))))
+
+
+def _is_follow_constraint(ast: Any, item: Any) -> bool:
+    """``do X when do execute_assigned_action(D, X)`` with X an action of D."""
+    if item.head is None or len(item.body) != 1:
+        return False
+    lit = item.body[0]
+    if not (isinstance(lit, ast.StatusLiteral) and lit.op == "Do" and lit.atom.name == HQ_ACTION
+            and len(lit.atom.args) == 2):
+        return False
+    agent, order = lit.atom.args
+    head = item.head
+    return (isinstance(agent, ast.Var) and isinstance(order, ast.Func)
+            and order.name == head.name and tuple(order.args) == tuple(head.args)
+            and bool(head.args) and head.args[0] == agent and head.name != HQ_ACTION)
+
+
+def _atoms(ast: Any, body: Any) -> list[Any]:
+    return [lit.atom for lit in body if isinstance(lit, (ast.StateLiteral, ast.StatusLiteral))]
+
+
+def _reads(ast: Any, body: Any, name: str) -> bool:
+    return any(a.name == name for a in _atoms(ast, body))
+
+
+def _mentions(ast: Any, item: Any, name: str) -> bool:
+    """Whether ``name`` is a predicate of any atom of the item (heads, bodies, effects)."""
+    atoms: list[Any] = []
+    for attr in ("head", "action"):
+        x = getattr(item, attr, None)
+        if isinstance(x, ast.Atom):
+            atoms.append(x)
+    for attr in ("body", "domain", "requires"):
+        atoms += _atoms(ast, getattr(item, attr, ()) or ())
+    for group in getattr(item, "effects", ()) or ():
+        atoms += [*group.adds, *group.deletes, *_atoms(ast, group.when)]
+    return any(a.name == name for a in atoms)
 
 
 class NormActivity:
