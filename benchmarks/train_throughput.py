@@ -12,6 +12,7 @@ load falls on both alike. The norm overhead is the ratio of their wall times per
     python benchmarks/train_throughput.py            # 64x64, 16v16 and 64v64, 3 episodes each
     python benchmarks/train_throughput.py --sample-window 20 --updates-per-episode 6
     python benchmarks/train_throughput.py --quick    # CI size
+    python benchmarks/train_throughput.py --old-suggestions   # and the norms as before issue 13
 
 It prints env-steps/s with norms and without side by side, their ratio (the norm overhead on
 training wall time), and where the time goes (norm masks per step, the updates per episode).
@@ -57,13 +58,17 @@ def _train_episode(cfg: TrainConfig, variant, episode: int,
 
 
 def measure(grid: int, blue: int, episodes: int, steps: int, batch: int, window: int = 0,
-            updates: int = 1, seed: int = 0) -> dict:
+            updates: int = 1, seed: int = 0, old_suggestions: bool = False) -> dict:
     rng = np.random.default_rng(seed)
     base = TrainConfig(grid=grid, blue=blue, max_steps=steps, batch_size=batch, seed=seed,
                        sample_window=window, updates_per_episode=updates,
                        buffer_size=batch + episodes, norms=NORMS)
     configs = {"norms": base, "none": dataclasses.replace(base, norms="none")}
+    if old_suggestions:  # the HQ's suggestions through a second engine evaluation, as before
+        configs["norms_old"] = base
     variants = {name: _setup(cfg) for name, cfg in configs.items()}
+    if old_suggestions:
+        variants["norms_old"][0].unwrapped.norm_masks.hq_norms = None
     totals = {k: np.zeros(4) for k in variants}
     for episode in range(1, episodes + 1):
         for name, variant in variants.items():
@@ -77,6 +82,8 @@ def measure(grid: int, blue: int, episodes: int, steps: int, batch: int, window:
         out[f"{name}_learn_ms"] = 1000 * learn / episodes
         out[f"{name}_learn_share"] = learn / wall
     out["overhead"] = out["norms_s_per_step"] / out["none_s_per_step"]
+    if old_suggestions:
+        out["overhead_old"] = out["norms_old_s_per_step"] / out["none_s_per_step"]
     return out
 
 
@@ -84,6 +91,10 @@ def table(rows: list[dict]) -> str:
     head = ["grid", "BLUE", "RED", "batch (episodes) x window x updates", "env-steps/s norms",
             "env-steps/s none", "norm overhead", "mask ms/step", "updates ms/episode (norms)",
             "update share of wall (norms)"]
+    old = "overhead_old" in rows[0]
+    if old:
+        head += ["env-steps/s norms, old suggestions", "norm overhead, old suggestions",
+                 "mask ms/step, old suggestions"]
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         shape = f"{r['batch']} x {r['window'] or 'whole'} x {r['updates']}"
@@ -91,6 +102,9 @@ def table(rows: list[dict]) -> str:
                  f"{r['norms_steps_per_s']:.1f}", f"{r['none_steps_per_s']:.1f}",
                  f"{r['overhead']:.2f}x", f"{r['norms_mask_ms']:.2f}",
                  f"{r['norms_learn_ms']:.0f}", f"{100 * r['norms_learn_share']:.0f} %"]
+        if old:
+            cells += [f"{r['norms_old_steps_per_s']:.1f}", f"{r['overhead_old']:.2f}x",
+                      f"{r['norms_old_mask_ms']:.2f}"]
         out.append("| " + " | ".join(str(c) for c in cells) + " |")
     return "\n".join(out)
 
@@ -104,13 +118,18 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-steps", type=int, default=200)
     parser.add_argument("--sample-window", type=int, default=0, help="0: whole episodes")
     parser.add_argument("--updates-per-episode", type=int, default=1)
+    parser.add_argument("--old-suggestions", action="store_true",
+                        help="also time the norms with the HQ's suggestions evaluated by the "
+                             "engine a second time (before issue 13's derivation), alternating")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     if args.quick:
-        rows = [measure(16, 4, 2, 20, 4, window=8, updates=2)]
+        rows = [measure(16, 4, 2, 20, 4, window=8, updates=2,
+                        old_suggestions=args.old_suggestions)]
     else:
         rows = [measure(64, b, args.episodes, args.max_steps, args.batch_size,
-                        args.sample_window, args.updates_per_episode) for b in args.blue]
+                        args.sample_window, args.updates_per_episode,
+                        old_suggestions=args.old_suggestions) for b in args.blue]
     print(table(rows))
     return 0
 
