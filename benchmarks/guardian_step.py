@@ -5,6 +5,10 @@ at 16/64 with ``guardian.norms`` on the fast path, in ms per step and per BLUE d
 vectorised environment ("new") and, where tests/learning/oracle_v1 is present, the
 per-drone implementation it replaced ("old"), measured one after the other in this run.
 
+Second table: ``action_masks(suggestions)`` + ``env.step`` with the norms and an HQ suggestion
+for every BLUE drone, the suggestions' masks derived from the drones' own answer (issue 13)
+against a second engine evaluation (before), one after the other in this run.
+
 For 16/32/64 BLUE drones at 1:1 on 64x64 and 128x128: the median env step time without norms,
 with the clingo mask path and with the vectorised fast path (``learning.bench``), and, on a
 state of the same configuration in the same run, the time of the reference Algorithms 11-12
@@ -72,6 +76,43 @@ def scaling(blues: list[int], norm_blues: list[int], steps: int, seed: int,
     print()
 
 
+def suggestion_step_ms(blue: int, steps: int, seed: int, derived: bool) -> float:
+    """Median CPU ms of ``action_masks(suggestions)`` + ``step`` with guardian.norms on the
+    fast path, a masked-random HQ suggestion for every BLUE drone; ``derived=False`` asks
+    the engine a second time for the suggestions (as before issue 13's derivation)."""
+    import numpy as np
+
+    import learning
+
+    env = learning.parallel_env(grid=64, blue=blue, norms=NORMS, seed=seed, max_steps=steps,
+                                mask_path="fast")
+    if not derived:
+        env.norm_masks.hq_norms = None
+    obs, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    times = []
+    while env.agents and len(times) < steps:
+        t0 = time.process_time()
+        sugg = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}
+        masks = env.action_masks(sugg)
+        obs, *_ = env.step({a: int(rng.choice(np.flatnonzero(masks[a]))) for a in env.agents})
+        times.append(time.process_time() - t0)
+    return 1000 * float(np.median(times))
+
+
+def suggestions(blues: list[int], steps: int, seed: int) -> None:
+    print(f"Median action_masks(suggestions) + env.step over {steps} steps, 64x64, 1:1, "
+          "guardian.norms (fast), a suggestion per BLUE drone; process CPU time")
+    print()
+    print("| BLUE | second evaluation ms/step | derived ms/step | speed-up |")
+    print("| ---: | ---: | ---: | ---: |")
+    for blue in blues:
+        old = suggestion_step_ms(blue, steps, seed, derived=False)
+        new = suggestion_step_ms(blue, steps, seed, derived=True)
+        print(f"| {blue} | {old:.2f} | {new:.2f} | {old / new:.2f}x |")
+    print()
+
+
 def reference_ms(program: engine.Program, grid: int, blue: int, seed: int) -> float:
     world = World(WorldConfig(grid=(grid, grid), n_blue=blue, n_red=blue), seed=seed)
     facts = state_facts(world)
@@ -103,9 +144,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("--steps must be at least 1")
     if args.quick:
         scaling([16], [16], 3, args.seed, 16, args.clock)
+        suggestions([16], 3, args.seed)
     else:
         scaling([16, 32, 64, 128, 256, 512], [16, 64], args.steps, args.seed, args.old_up_to,
                 args.clock)
+        suggestions([16, 64], args.steps, args.seed)
     if args.scaling_only:
         return 0
     grids, blues, steps = ([64], [16], 5) if args.quick else ([64, 128], [16, 32, 64], args.steps)
