@@ -59,7 +59,6 @@ def _train_episode(cfg: TrainConfig, variant, episode: int,
 
 def measure(grid: int, blue: int, episodes: int, steps: int, batch: int, window: int = 0,
             updates: int = 1, seed: int = 0, old_suggestions: bool = False) -> dict:
-    rng = np.random.default_rng(seed)
     base = TrainConfig(grid=grid, blue=blue, max_steps=steps, batch_size=batch, seed=seed,
                        sample_window=window, updates_per_episode=updates,
                        buffer_size=batch + episodes, norms=NORMS)
@@ -70,9 +69,12 @@ def measure(grid: int, blue: int, episodes: int, steps: int, batch: int, window:
     if old_suggestions:
         variants["norms_old"][0].unwrapped.norm_masks.hq_norms = None
     totals = {k: np.zeros(4) for k in variants}
+    # one generator per variant, all from the same seed: the two norm variants play the very
+    # same episodes (their masks are equal), so their times compare like for like
+    rngs = {k: np.random.default_rng(seed) for k in variants}
     for episode in range(1, episodes + 1):
         for name, variant in variants.items():
-            totals[name] += _train_episode(configs[name], variant, episode, rng)
+            totals[name] += _train_episode(configs[name], variant, episode, rngs[name])
     out = {"grid": grid, "blue": blue, "batch": batch, "episodes": episodes, "window": window,
            "updates": updates}
     for name, (n_steps, wall, mask, learn) in totals.items():
