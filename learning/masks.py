@@ -51,6 +51,7 @@ from .world import BLUE, CCTV, DIRECTIONS, NOOP, Action, Drone, World, distance
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_NORMS = "norms/guardian.norms"
 HQ_ACTION = "execute_assigned_action"  # the action the HQ's order adds (norm dr3)
+NOOP_ACTION = "noop"  # the action of catalogue entry 0 (facts.action_term)
 
 
 def cells_in_range(radius: int, metric: str) -> int:
@@ -435,33 +436,37 @@ def separable_hq_norms(program: Any) -> tuple[str, ...] | None:
     precondition, not closed) and the bodies of norms ``oblige execute_assigned_action(D, A)
     when blue(D), comm_consistent(D), assigned_action(D, A)`` (no overrides, none
     overridden); ``execute_assigned_action`` is the head of no other norm and appears in
-    constraints only as ``do X when do execute_assigned_action(D, X)``.  Then an order for
-    a linked drone adds exactly ``O``/``Do execute_assigned_action(D, A)`` to its least
-    status set and that constraint ties it to ``A``: the suggested entry is allowed iff the
-    drone's own answer allows ``A`` (``NormMasks._derived_suggestion_masks``), and such a
-    norm is active for exactly the linked drones with an order (``NormActivity``).  Anything
-    else (None) is left to the engine."""
+    constraints only as ``do X when do execute_assigned_action(D, X)``, one of them for
+    ``noop``; no invariant.  Then an order for a linked drone adds exactly ``O``/``Do
+    execute_assigned_action(D, A)`` to its least status set and that constraint ties it to
+    ``A``, while every other constraint sees the drone's own candidate: the suggested entry is
+    allowed iff the drone's own answer allows ``A`` (``NormMasks._derived_suggestion_masks``).
+    Anything else (None) is left to the engine."""
     from engine.language import ast
 
     hq_norms: list[str] = []
     overridden = {o for n in program.normfile.of_type(ast.Norm) for o in n.overrides}
     hq_actions = 0
+    follows: set[str] = set()
     for item in program.normfile.items:
         if isinstance(item, ast.Action) and item.head.name == HQ_ACTION:
             if not _is_hq_action(ast, item):
                 return None
             hq_actions += 1
-        elif isinstance(item, ast.Norm) and (item.action.name == HQ_ACTION
-                                             or _reads(ast, item.body, "assigned_action")):
+        elif isinstance(item, ast.Norm) and (_mentions(ast, item, HQ_ACTION)
+                                             or _mentions(ast, item, "assigned_action")):
             if not _is_hq_norm(ast, item) or item.name in overridden:
                 return None
             hq_norms.append(item.name)
         elif isinstance(item, ast.Constraint) and _mentions(ast, item, HQ_ACTION):
             if not _is_follow_constraint(ast, item):
                 return None
+            follows.add(item.head.name)
         elif _mentions(ast, item, "assigned_action") or isinstance(item, ast.Invariant):
             return None
-    return tuple(hq_norms) if hq_actions == 1 else None
+    # without a follow constraint on the no-op, an order to do nothing would also let the
+    # empty CAS through (entry 0 twice over): left to the engine
+    return tuple(hq_norms) if hq_actions == 1 and NOOP_ACTION in follows else None
 
 
 def _state(ast: Any, name: str, *args: Any) -> Any:
@@ -507,10 +512,6 @@ def _is_follow_constraint(ast: Any, item: Any) -> bool:
 
 def _atoms(ast: Any, body: Any) -> list[Any]:
     return [lit.atom for lit in body if isinstance(lit, (ast.StateLiteral, ast.StatusLiteral))]
-
-
-def _reads(ast: Any, body: Any, name: str) -> bool:
-    return any(a.name == name for a in _atoms(ast, body))
 
 
 def _mentions(ast: Any, item: Any, name: str) -> bool:

@@ -140,6 +140,12 @@ def test_other_uses_of_the_orders_do_not_qualify(tmp_path, change):
     assert separable_hq_norms(_load(tmp_path, BASE + change + "\n")) is None
 
 
+def test_no_follow_constraint_on_the_noop_does_not_qualify(tmp_path):
+    text = BASE.replace("constraint follow_noop: do noop(D) when do execute_assigned_action(D, noop(D)).\n", "")
+    assert "follow_noop" not in text
+    assert separable_hq_norms(_load(tmp_path, text)) is None
+
+
 def test_a_norm_3_with_another_body_does_not_qualify(tmp_path):
     text = BASE.replace("comm_consistent(D), assigned_action", "assigned_action")
     assert separable_hq_norms(_load(tmp_path, text)) is None
