@@ -11,6 +11,13 @@ dozen inner positives (HTP) one greedy walk over-fits the inner folds, so by def
 model library and the weights are averaged. The decision threshold is by default the one that
 maximises F1 on the same inner out-of-fold fused scores (``threshold="f1"``). Finally every
 base model is refitted on all training rows.
+
+How the members' probabilities are combined is ``combine``: ``"sum"`` (the weighted sum of the
+probabilities, section 2.4.3), ``"logit"`` (the sigmoid of the weighted mean of their logits) or
+``"rank"`` (the weighted mean of their mid-ranks among the inner out-of-fold scores of the same
+member). The weights are searched on the transformed columns, so that the walk maximises the
+average precision of the score that is actually output; the threshold is chosen afterwards on
+that score, separately from the ranking.
 """
 
 from __future__ import annotations
@@ -29,7 +36,32 @@ from sklearn.utils.validation import check_is_fitted, check_random_state, valida
 from .config import CONFIG
 from .splits import chrono_splits
 
-__all__ = ["LateFusionClassifier", "bagged_weights", "best_f1_threshold", "greedy_weights"]
+__all__ = ["COMBINE_RULES", "LateFusionClassifier", "bagged_weights", "best_f1_threshold", "greedy_weights",
+           "logit_columns", "rank_columns"]
+
+#: How a fusion combines its members' probabilities (``LateFusionClassifier(combine=...)``).
+COMBINE_RULES = ("sum", "logit", "rank")
+#: Probabilities are clipped to [LOGIT_CLIP, 1 - LOGIT_CLIP] before the logit: a tree model's
+#: 0 or 1 would otherwise be an infinite vote (at 1e-3 one member's vote is at most +-6.9).
+LOGIT_CLIP = 1e-3
+
+
+def logit_columns(P: np.ndarray) -> np.ndarray:
+    """``log(p / (1 - p))`` of every entry, ``p`` clipped to ``[LOGIT_CLIP, 1 - LOGIT_CLIP]``."""
+    p = np.clip(P, LOGIT_CLIP, 1.0 - LOGIT_CLIP)
+    return np.log(p) - np.log1p(-p)
+
+
+def rank_columns(P: np.ndarray, reference: np.ndarray) -> np.ndarray:
+    """Mid-rank of each entry of column ``j`` among the sorted ``reference[:, j]``, in [0, 1]:
+    the share of reference values below it plus half the share equal to it (an empirical CDF
+    that a new row can be placed in without refitting anything)."""
+    n = reference.shape[0]
+    out = np.empty(P.shape, dtype=np.float64)
+    for j in range(P.shape[1]):
+        ref = reference[:, j]
+        out[:, j] = (np.searchsorted(ref, P[:, j], "left") + np.searchsorted(ref, P[:, j], "right")) / (2.0 * n)
+    return out
 
 
 def _positive_proba(estimator, X, positive) -> np.ndarray:
@@ -141,6 +173,9 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         with scikit-learn's ``FixedThresholdClassifier``).
     random_state : int, RandomState or None, default=0
         Seed of the bags.
+    combine : {"sum", "logit", "rank"}, default="sum"
+        How the members' probabilities are combined (module docstring); the weights are searched
+        on the combined columns and the threshold is chosen on the combined score.
 
     Attributes
     ----------
@@ -148,6 +183,7 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
     weights_ : ndarray of shape (n_estimators,)
     threshold_ : float
     oof_scores_ : ndarray, inner out-of-fold probabilities (rows x models), NaN where unscored
+    rank_reference_ : ndarray (scored rows x models), each column sorted; only with ``combine="rank"``
 
     Examples
     --------
@@ -167,6 +203,7 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         "n_bags": [Interval(Integral, 0, None, closed="left")],
         "threshold": [StrOptions({"f1"}), Interval(Real, 0, 1, closed="both")],
         "random_state": ["random_state"],
+        "combine": [StrOptions(set(COMBINE_RULES))],
     }
 
     def __init__(
@@ -177,6 +214,7 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         n_bags: int = CONFIG.fusion_bags,
         threshold: str | float = "f1",
         random_state: Any = CONFIG.seed,
+        combine: str = "sum",
     ):
         self.estimators = estimators
         self.n_splits = n_splits
@@ -184,6 +222,7 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         self.n_bags = n_bags
         self.threshold = threshold
         self.random_state = random_state
+        self.combine = combine
 
     def _base(self) -> list[tuple[str, Any]]:
         if self.estimators is None:
@@ -213,13 +252,17 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
                 P[test, j] = _positive_proba(model, X[test], positive)
         scored = ~np.isnan(P).any(axis=1)
         self.oof_scores_ = P
+        if self.combine == "rank":
+            # an all-unscored reference (too few rows) ranks every score at 0.5: equal votes
+            self.rank_reference_ = np.sort(P[scored], axis=0) if scored.any() else np.full((1, len(base)), np.nan)
         if scored.sum() and np.unique(yb[scored]).size == 2:
+            T = self._transform(P[scored])
             if self.n_bags:
-                self.weights_ = bagged_weights(P[scored], yb[scored], self.n_rounds, self.n_bags,
+                self.weights_ = bagged_weights(T, yb[scored], self.n_rounds, self.n_bags,
                                                random_state=self.random_state)
             else:
-                self.weights_ = greedy_weights(P[scored], yb[scored], self.n_rounds)
-            fused = P[scored] @ self.weights_
+                self.weights_ = greedy_weights(T, yb[scored], self.n_rounds)
+            fused = self._link(T @ self.weights_)
             self.threshold_ = (
                 best_f1_threshold(fused, yb[scored]) if self.threshold == "f1" else float(self.threshold)
             )
@@ -244,7 +287,7 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
     def __setstate__(self, state):
         # Files written before bagging fused with one unbagged walk: say so, so that
         # get_params() and clone() work on them and describe what they do.
-        state = {"n_bags": 0, "random_state": CONFIG.seed, **state}
+        state = {"n_bags": 0, "random_state": CONFIG.seed, "combine": "sum", **state}
         super().__setstate__(state)
         if "estimators_" in self.__dict__:
             self._compile()
@@ -297,11 +340,42 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
     def _fused(self, X) -> np.ndarray:
         return self.fuse(self.model_scores(X))
 
-    def fuse(self, S: np.ndarray) -> np.ndarray:
-        """``sum_i w_i M_i`` from a :meth:`model_scores` matrix (unclipped; zero-weight columns
-        are ignored, so ``used_only=False`` scores give the same sum)."""
+    def _transform(self, S: np.ndarray) -> np.ndarray:
+        """The members' probabilities as the columns that are averaged (``combine``)."""
+        combine = getattr(self, "combine", "sum")
+        if combine == "logit":
+            return logit_columns(S)
+        if combine == "rank":
+            return rank_columns(S, self.rank_reference_)
+        return S
+
+    def _link(self, mean: np.ndarray) -> np.ndarray:
+        """The weighted mean of the transformed columns as the fused score in [0, 1] (the plain
+        sum is left unclipped, as it always was; ``predict_proba`` clips it)."""
+        return 1.0 / (1.0 + np.exp(-mean)) if getattr(self, "combine", "sum") == "logit" else mean
+
+    def _transformed_members(self, S: np.ndarray) -> np.ndarray:
+        """:meth:`_transform` of the columns with ``w_i > 0`` (the others, which need not have
+        been scored, are 0)."""
         used = self.weights_ > 0
-        return S[:, used] @ self.weights_[used]
+        T = np.zeros(S.shape)
+        if self.combine == "rank":  # the reference has a column per member, zero weights included
+            T[:, used] = rank_columns(S[:, used], self.rank_reference_[:, used])
+        else:
+            T[:, used] = self._transform(S[:, used])
+        return T
+
+    def fuse(self, S: np.ndarray) -> np.ndarray:
+        """The fused score from a :meth:`model_scores` matrix (for ``combine="sum"``
+        ``sum_i w_i M_i``, unclipped; zero-weight columns are ignored, so ``used_only=False``
+        scores give the same result)."""
+        used = self.weights_ > 0  # the sum over the used columns only, as before (same bits)
+        return self._link(self._transformed_members(S)[:, used] @ self.weights_[used])
+
+    def contributions(self, S: np.ndarray) -> np.ndarray:
+        """How much each member weighs in each row's fused score: ``|w_i T(M_i)|`` (``T`` the
+        ``combine`` transform: the probability, its logit or its rank), 0 for zero weights."""
+        return np.abs(self._transformed_members(S) * self.weights_)
 
     def predict_proba(self, X) -> np.ndarray:
         s = np.clip(self._fused(X), 0.0, 1.0)
