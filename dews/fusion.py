@@ -22,6 +22,7 @@ that score, separately from the ranking.
 
 from __future__ import annotations
 
+import copy
 from numbers import Integral, Real
 from typing import Any
 
@@ -250,11 +251,20 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
             for j, (_, est) in enumerate(base):
                 model = clone(est).fit(X[train], y[train])
                 P[test, j] = _positive_proba(model, X[test], positive)
+        self.oof_scores_, self.oof_labels_ = P, yb
+        self._choose_combination()
+        # every model is refitted (their single scores are reported); only w_i > 0 ones predict
+        self.estimators_ = [clone(est).fit(X, y) for _, est in base]
+        self._compile()
+        return self
+
+    def _choose_combination(self) -> None:
+        """Weights and threshold (and the rank reference) from the inner out-of-fold scores."""
+        P, yb = self.oof_scores_, self.oof_labels_
         scored = ~np.isnan(P).any(axis=1)
-        self.oof_scores_ = P
         if self.combine == "rank":
-            # an all-unscored reference (too few rows) ranks every score at 0.5: equal votes
-            self.rank_reference_ = np.sort(P[scored], axis=0) if scored.any() else np.full((1, len(base)), np.nan)
+            # without scored rows every member votes at 0.5 (below: rank 0, above: 1)
+            self.rank_reference_ = np.sort(P[scored], axis=0) if scored.any() else np.full((1, P.shape[1]), 0.5)
         if scored.sum() and np.unique(yb[scored]).size == 2:
             T = self._transform(P[scored])
             if self.n_bags:
@@ -267,12 +277,22 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
                 best_f1_threshold(fused, yb[scored]) if self.threshold == "f1" else float(self.threshold)
             )
         else:  # too few rows or positives for inner folds: equal weights
-            self.weights_ = np.full(len(base), 1.0 / len(base))
+            self.weights_ = np.full(P.shape[1], 1.0 / P.shape[1])
             self.threshold_ = 0.5 if self.threshold == "f1" else float(self.threshold)
-        # every model is refitted (their single scores are reported); only w_i > 0 ones predict
-        self.estimators_ = [clone(est).fit(X, y) for _, est in base]
-        self._compile()
-        return self
+
+    def with_combine(self, combine: str) -> "LateFusionClassifier":
+        """A copy of this fitted fusion with another ``combine`` rule: the same fitted members
+        and inner out-of-fold scores, weights and threshold chosen again. Equal to fitting with
+        ``combine`` from the start (tested), without refitting a model."""
+        self._check_fitted()
+        if "oof_labels_" not in self.__dict__:
+            raise ValueError("this fusion was fitted before with_combine existed (no oof_labels_); refit it")
+        other = copy.copy(self)
+        other.combine = combine
+        other._validate_params()
+        other.__dict__.pop("rank_reference_", None)
+        other._choose_combination()
+        return other
 
     def _compile(self) -> None:
         from ._fast import compile_pipeline
