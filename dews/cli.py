@@ -16,7 +16,7 @@ from typing import Sequence
 
 import engine
 
-from .config import CONFIG
+from .config import COMBINE_RULES, CONFIG
 
 __all__ = ["register", "main", "build_parser"]
 
@@ -108,7 +108,8 @@ def _fusion_bags(text: str) -> int:
 
 
 def _fusion_params(args) -> dict:
-    return {"threshold": _fusion_threshold(args.fusion_threshold), "n_bags": _fusion_bags(args.fusion_bags)}
+    return {"threshold": _fusion_threshold(args.fusion_threshold), "n_bags": _fusion_bags(args.fusion_bags),
+            "combine": args.fusion_combine}
 
 
 def _add_fusion_options(p) -> None:
@@ -118,6 +119,10 @@ def _add_fusion_options(p) -> None:
     p.add_argument("--fusion-bags", default=str(CONFIG.fusion_bags), metavar="N",
                    help="bagged ensemble selection of the fusion weights: N greedy walks on random halves of the "
                    f"models, averaged; 0 = one greedy walk over all models (default: {CONFIG.fusion_bags})")
+    p.add_argument("--fusion-combine", default=CONFIG.fusion_combine, choices=COMBINE_RULES,
+                   help="how the fusion combines its members: sum (weighted sum of probabilities), logit (sigmoid "
+                   "of the weighted mean logit) or rank (weighted mean rank among the inner out-of-fold scores) "
+                   f"(default: {CONFIG.fusion_combine})")
 
 
 def _add_fit(sub) -> None:
@@ -409,7 +414,8 @@ def _cmd_fit(args) -> int:
                        meta={"models": list(names), "weights": [float(w) for w in fusion.weights_],
                              "fusion_threshold": float(fusion.threshold_),
                              "fusion_threshold_rule": fusion_params["threshold"],
-                             "fusion_bags": fusion_params["n_bags"], "rows": len(y),
+                             "fusion_bags": fusion_params["n_bags"], "fusion_combine": fusion_params["combine"],
+                             "rows": len(y),
                              "positives": n_pos, "search": bool(args.search), "seed": seed})
     save_model(saved, args.out)
     summary = {"model": str(args.out), "rows": len(y), "positives": n_pos, "features": len(columns),
@@ -531,14 +537,35 @@ def _cmd_predict(args) -> int:
     est = model.estimator
     proba = est.predict_proba(X)[:, 1]
     pred = np.asarray(est.predict(X)).astype(int)
+    top = _top_models(est, X)
     ids = df[args.id_column].tolist() if args.id_column in df.columns else list(range(len(df)))
     if args.format == "json":
-        _print_json([{"id": _plain(i), "probability": float(p), "predicted": int(c)} for i, p, c in zip(ids, proba, pred)])
+        _print_json([{"id": _plain(i), "probability": float(p), "predicted": int(c), "top_models": t}
+                     for i, p, c, t in zip(ids, proba, pred, top)])
     else:  # the csv module quotes ids holding commas, quotes or line breaks
         writer = csv.writer(sys.stdout, lineterminator="\n")
-        writer.writerow(["id", "probability", "predicted"])
-        writer.writerows([_plain(i), f"{p:.6f}", int(c)] for i, p, c in zip(ids, proba, pred))
+        writer.writerow(["id", "probability", "predicted", *(f"top_model_{k + 1}" for k in range(TOP_MODELS))])
+        writer.writerows([_plain(i), f"{p:.6f}", int(c), *t, *[""] * (TOP_MODELS - len(t))]
+                         for i, p, c, t in zip(ids, proba, pred, top))
     return 0
+
+
+#: ``predict`` names the members that weigh most in each row's fused score.
+TOP_MODELS = 3
+
+
+def _top_models(est, X) -> list[list[str]]:
+    """Per row, the (up to) three members with the largest weighted contribution to the fused
+    score (``LateFusionClassifier.contributions``; ties in suite order, zero-weight members never
+    named); empty lists for a model file whose estimator is not a fusion."""
+    import numpy as np
+
+    if not hasattr(est, "contributions"):
+        return [[] for _ in range(len(X))]
+    C = est.contributions(est.model_scores(X))
+    n_used = int((est.weights_ > 0).sum())
+    order = np.argsort(-C, axis=1, kind="stable")[:, :min(TOP_MODELS, n_used)]
+    return [[est.names_[j] for j in row] for row in order]
 
 
 def _plain(v):
@@ -567,7 +594,8 @@ def _evaluate_trajectories(args, levels, names, fusion_params) -> int:
     scores = [by_id[f.flight_id] for f in flights]
     args.out.mkdir(parents=True, exist_ok=True)
     lines = ["# DEWS early threat prediction", "", f"- flights: {len(flights)}", f"- models: {', '.join(names)}",
-             f"- fusion threshold: {fusion_params['threshold']}", f"- fusion bags: {fusion_params['n_bags']}", ""]
+             f"- fusion threshold: {fusion_params['threshold']}", f"- fusion bags: {fusion_params['n_bags']}",
+             f"- fusion combine: {fusion_params['combine']}", ""]
     summary = {}
     for level in levels:
         if args.format != "json":
@@ -638,7 +666,7 @@ def _cmd_evaluate(args) -> int:
                             exclude=_split(args.exclude), progress=progress, fusion_params=fusion_params)
     written = report.write(args.out)
     summary = {
-        level: {k: round(float(v), 4) for k, v in table.loc[FUSION, ["precision", "recall", "f1", "pr_auc"]].items()}
+        level: {k: round(float(v), 4) for k, v in table.loc[FUSION, ["precision", "recall", "f1", "pr_auc", "roc_auc"]].items()}
         for level, table in report.holdout.items()
     }
     if args.format == "json":
@@ -647,6 +675,6 @@ def _cmd_evaluate(args) -> int:
     else:
         for level, m in summary.items():
             print(f"{level}: late fusion hold-out P={m['precision']:.3f} R={m['recall']:.3f} "
-                  f"F1={m['f1']:.3f} PR-AUC={m['pr_auc']:.3f}")
+                  f"F1={m['f1']:.3f} PR-AUC={m['pr_auc']:.3f} ROC-AUC={m['roc_auc']:.3f}")
         print(f"report: {args.out / 'report.md'} ({len(written)} files)")
     return 0

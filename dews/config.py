@@ -10,7 +10,10 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Mapping
 
-__all__ = ["DewsConfig", "CONFIG", "THREAT_LEVELS", "threat_threshold"]
+__all__ = ["DewsConfig", "CONFIG", "COMBINE_RULES", "THREAT_LEVELS", "threat_threshold"]
+
+#: How a late fusion may combine its members' probabilities (``LateFusionClassifier(combine=...)``).
+COMBINE_RULES = ("sum", "logit", "rank")
 
 
 @dataclass(frozen=True)
@@ -40,6 +43,9 @@ class DewsConfig:
     fusion_bags:
         Bagged ensemble selection of the late-fusion weights: greedy walks on this many random
         halves of the models, averaged (0: one walk over all models).
+    fusion_combine:
+        How the late fusion combines its members' probabilities: ``"sum"``, ``"logit"`` or
+        ``"rank"`` (chosen by nested chronological evaluation, docs/dews.md).
     seed:
         Default random seed.
     """
@@ -56,6 +62,7 @@ class DewsConfig:
     asset_radii_m: tuple[int, ...] = (50, 250, 1000)
     history_k: int = 5
     fusion_bags: int = 25
+    fusion_combine: str = "sum"
     seed: int = 0
 
 

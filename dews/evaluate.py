@@ -25,6 +25,7 @@ from sklearn.metrics import (
     precision_recall_curve,
     precision_score,
     recall_score,
+    roc_auc_score,
 )
 from sklearn.model_selection import GridSearchCV
 
@@ -41,6 +42,10 @@ __all__ = [
     "holdout",
     "holdout_predictions",
     "bootstrap_intervals",
+    "precision_at_k",
+    "ranking_table",
+    "plot_ranking",
+    "TOP_K",
     "pooled_oof",
     "ablation",
     "relevance",
@@ -55,6 +60,28 @@ __all__ = [
 ]
 
 FUSION = "late_fusion"
+#: The ranking report's cut-offs: precision among the k highest-scored test flights.
+TOP_K = (5, 10, 20)
+
+
+def precision_at_k(y: np.ndarray, score: np.ndarray, ks: Sequence[int] = TOP_K) -> dict[str, float]:
+    """Share of positives among the ``k`` highest-scored rows, for each ``k`` (a police user's
+    sorted list). Ties are broken by row order (earlier flights first), so the value is defined
+    for every score; ``k`` beyond the rows counts all rows."""
+    order = np.argsort(-np.asarray(score, dtype=np.float64), kind="stable")
+    y = np.asarray(y)[order]
+    return {f"precision_at_{k}": float(y[:k].mean()) if len(y) else float("nan") for k in ks}
+
+
+def _roc_auc(y: np.ndarray, score: np.ndarray) -> float:
+    """ROC-AUC as the Mann-Whitney statistic (mid-ranks for ties), equal to scikit-learn's
+    ``roc_auc_score`` for 0/1 ``y`` with both classes, without its input checks."""
+    from scipy.stats import rankdata
+
+    ranks = rankdata(score)
+    n_pos = int(y.sum())
+    n_neg = len(y) - n_pos
+    return float((ranks[y == 1].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
 
 
 def _metrics(y: np.ndarray, score: np.ndarray, pred: np.ndarray) -> dict[str, float]:
@@ -64,6 +91,7 @@ def _metrics(y: np.ndarray, score: np.ndarray, pred: np.ndarray) -> dict[str, fl
         "recall": float(recall_score(y, pred, zero_division=0)),
         "f1": float(f1_score(y, pred, zero_division=0)),
         "pr_auc": float(average_precision_score(y, score)) if has_pos else float("nan"),
+        "roc_auc": float(roc_auc_score(y, score)) if has_pos and not y.all() else float("nan"),
         "n_pos": int(y.sum()),
         "n": int(len(y)),
     }
@@ -104,15 +132,16 @@ def fit_fusion(
     search: bool = False,
     threshold: float | str = "f1",
     n_bags: int = CONFIG.fusion_bags,
+    combine: str = CONFIG.fusion_combine,
     random_state: int = CONFIG.seed,
 ) -> LateFusionClassifier:
     """Fit the suite and its late fusion on training rows (time-ordered): bagged ensemble
-    selection of the weights (``n_bags`` bags; 0 = one greedy walk) and the decision
-    threshold (``"f1"``: tuned for F1 on inner folds of these rows, or a fixed number)."""
+    selection of the weights (``n_bags`` bags; 0 = one greedy walk), the ``combine`` rule and
+    the decision threshold (``"f1"``: tuned for F1 on inner folds of these rows, or a fixed number)."""
     suite = tune_suite(X, y, names, random_state=random_state) if search else make_suite(names, random_state=random_state)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
-        return LateFusionClassifier(suite, threshold=threshold, n_bags=n_bags,
+        return LateFusionClassifier(suite, threshold=threshold, n_bags=n_bags, combine=combine,
                                     random_state=random_state).fit(X, y)
 
 
@@ -137,14 +166,18 @@ def _bootstrap_rows(y: np.ndarray, n_boot: int, rng: np.random.Generator) -> np.
     return np.hstack([rng.choice(part, size=(n_boot, part.size)) for part in parts if part.size])
 
 
-def _resampled_metrics(y: np.ndarray, score: np.ndarray, pred: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """F1 and PR-AUC of one model on every resample (``rows``: ``n_boot x n`` indices)."""
+def _resampled_metrics(y: np.ndarray, score: np.ndarray, pred: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, ...]:
+    """F1, PR-AUC and ROC-AUC of one model on every resample (``rows``: ``n_boot x n`` indices)."""
     yy, pp = y[rows].astype(bool), pred[rows].astype(bool)
     tp = (yy & pp).sum(axis=1)
     wrong = (yy != pp).sum(axis=1)
     f1 = np.where(2 * tp + wrong > 0, 2 * tp / np.maximum(2 * tp + wrong, 1), 0.0)
     ap = np.array([_average_precision(yy[b].astype(int), score[rows[b]]) for b in range(len(rows))])
-    return f1, ap
+    roc = np.array([_roc_auc(yy[b], score[rows[b]]) for b in range(len(rows))])
+    return f1, ap, roc
+
+
+_INTERVAL_COLUMNS = ("f1_lo", "f1_hi", "pr_auc_lo", "pr_auc_hi", "roc_auc_lo", "roc_auc_hi")
 
 
 def bootstrap_intervals(
@@ -160,8 +193,8 @@ def bootstrap_intervals(
     """How much of a hold-out ranking is noise: a stratified bootstrap of the test rows.
 
     ``S`` / ``P`` hold one column of scores / 0-1 predictions per model, the last being the late
-    fusion (named ``names[-1]``). Returns (1) per model the percentile interval of F1 and of
-    PR-AUC at ``level``, and (2) the *paired* comparison of the fusion with the single model of
+    fusion (named ``names[-1]``). Returns (1) per model the percentile interval of F1, of
+    PR-AUC and of ROC-AUC at ``level``, and (2) the *paired* comparison of the fusion with the single model of
     the best hold-out F1 (chosen on the test part itself, as the target states it) and with
     logistic regression: the observed difference, its interval, and the share of resamples in
     which the fusion is at least as good. With six test positives one hit moves F1 by ~0.1; the
@@ -169,15 +202,14 @@ def bootstrap_intervals(
     """
     y = np.asarray(y).astype(int)
     if y.min() == y.max():  # no positive (or no negative) to test on: nothing to bracket
-        columns = ["f1_lo", "f1_hi", "pr_auc_lo", "pr_auc_hi"]
-        return pd.DataFrame(np.nan, index=list(names), columns=columns), pd.DataFrame()
+        return pd.DataFrame(np.nan, index=list(names), columns=list(_INTERVAL_COLUMNS)), pd.DataFrame()
     rows = _bootstrap_rows(y, n_boot, np.random.default_rng(random_state))
     per = [_resampled_metrics(y, S[:, j], P[:, j], rows) for j in range(S.shape[1])]
     alpha = (1 - level) / 2
     q = [alpha, 1 - alpha]
     intervals = pd.DataFrame(
-        [[*np.quantile(f1, q), *np.quantile(ap, q)] for f1, ap in per],
-        index=list(names), columns=["f1_lo", "f1_hi", "pr_auc_lo", "pr_auc_hi"],
+        [[*np.quantile(f1, q), *np.quantile(ap, q), *np.quantile(roc, q)] for f1, ap, roc in per],
+        index=list(names), columns=list(_INTERVAL_COLUMNS),
     )
     observed = [(m["f1"], m["pr_auc"]) for m in (_metrics(y, S[:, j], P[:, j]) for j in range(S.shape[1]))]
     singles = list(range(S.shape[1] - 1))
@@ -332,6 +364,7 @@ class Report:
     runtime: dict[str, dict[str, float]] = field(default_factory=dict)
     comparison: dict[str, pd.DataFrame] = field(default_factory=dict)
     curves: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    ranking: dict[str, pd.DataFrame] = field(default_factory=dict)
     meta: dict[str, str] = field(default_factory=dict)
 
     def markdown(self) -> str:
@@ -349,6 +382,9 @@ class Report:
                 if tables is self.holdout and len(self.comparison.get(level, ())):
                     lines += [f"### {level}: late fusion against single models", "", _COMPARISON_NOTE, "",
                               _md(self.comparison[level]), ""]
+        for level, df in self.ranking.items():
+            lines += [f"## Ranking on the hold-out: {level} (precision among the k highest-scored test flights)", "",
+                      _md(df), ""]
         for level, w in self.weights.items():
             lines += [f"## Fusion weights: {level}", "", _md(w.to_frame("weight")), ""]
         for level, df in self.relevance.items():
@@ -364,7 +400,8 @@ class Report:
         written = [out / "report.md"]
         written[0].write_text(self.markdown())
         for kind, tables in (("holdout", self.holdout), ("pooled", self.pooled), ("ablation", self.ablation),
-                             ("relevance", self.relevance), ("comparison", self.comparison)):
+                             ("relevance", self.relevance), ("comparison", self.comparison),
+                             ("ranking", self.ranking)):
             for level, df in tables.items():
                 p = out / f"{kind}_{level}.csv"
                 df.to_csv(p, index=kind != "relevance")
@@ -412,6 +449,8 @@ class Report:
                 axes[0, c].set_title(f"{level}: selected-feature share")
                 axes[0, c].tick_params(axis="x", rotation=45)
             paths.append(_save_figure(fig, out / "relevance.png"))
+        if self.ranking:
+            paths.append(plot_ranking(self.ranking, out / "ranking.png"))
         if self.curves:
             fig, ax = plt.subplots(figsize=(5, 4))
             for level, (yy, s) in self.curves.items():
@@ -423,6 +462,29 @@ class Report:
             ax.legend()
             paths.append(_save_figure(fig, out / "pr_curves.png"))
         return paths
+
+
+def ranking_table(y: np.ndarray, S: np.ndarray, names: Sequence[str], ks: Sequence[int] = TOP_K) -> pd.DataFrame:
+    """Precision at the top ``k`` test flights of every model (one column of ``S`` each)."""
+    return pd.DataFrame([precision_at_k(y, S[:, j], ks) for j in range(S.shape[1])], index=list(names))
+
+
+def plot_ranking(ranking: Mapping[str, pd.DataFrame], path: str | Path) -> Path:
+    """Precision at the top k flights per model, one panel per level (the fusion in red)."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(ranking), figsize=(6 * len(ranking), 4), squeeze=False)
+    for c, (level, df) in enumerate(ranking.items()):
+        ax = axes[0, c]
+        width = 0.8 / len(df.columns)
+        for i, column in enumerate(df.columns):
+            colors = ["tab:red" if m == FUSION else f"C{i}" for m in df.index]
+            ax.bar(np.arange(len(df)) + i * width, df[column].astype(float), width, color=colors,
+                   alpha=0.4 + 0.6 * (i + 1) / len(df.columns), label=column.replace("precision_at_", "top "))
+        ax.set_xticks(np.arange(len(df)) + 0.4 - width / 2, df.index, rotation=70, fontsize=7)
+        ax.set_ylim(0, 1)
+        ax.set_title(f"{level}: precision at the top k test flights")
+        ax.legend(fontsize=7)
+    return _save_figure(fig, Path(path))
 
 
 def _pyplot():
@@ -486,9 +548,10 @@ def evaluate_table(
         y = labels(df[label], thr)
         if progress:
             progress(f"{name}: hold-out")
-        table, fusion, _, report.comparison[name] = _holdout_with_intervals(
+        table, fusion, S, report.comparison[name] = _holdout_with_intervals(
             X, y, names, search=search, fusion_params=fusion_params)
         report.holdout[name] = table
+        report.ranking[name] = ranking_table(y[-len(S):], S, [*fusion.names_, FUSION])
         report.weights[name] = pd.Series(fusion.weights_, index=fusion.names_)
         report.relevance[name] = relevance(fusion, columns)
         report.runtime[name] = prediction_runtime(fusion, X)

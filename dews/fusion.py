@@ -34,14 +34,12 @@ from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.multiclass import check_classification_targets, type_of_target
 from sklearn.utils.validation import check_is_fitted, check_random_state, validate_data
 
-from .config import CONFIG
+from .config import COMBINE_RULES, CONFIG
 from .splits import chrono_splits
 
 __all__ = ["COMBINE_RULES", "LateFusionClassifier", "bagged_weights", "best_f1_threshold", "greedy_weights",
            "logit_columns", "rank_columns"]
 
-#: How a fusion combines its members' probabilities (``LateFusionClassifier(combine=...)``).
-COMBINE_RULES = ("sum", "logit", "rank")
 #: Probabilities are clipped to [LOGIT_CLIP, 1 - LOGIT_CLIP] before the logit: a tree model's
 #: 0 or 1 would otherwise be an infinite vote (at 1e-3 one member's vote is at most +-6.9).
 LOGIT_CLIP = 1e-3
@@ -174,7 +172,7 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         with scikit-learn's ``FixedThresholdClassifier``).
     random_state : int, RandomState or None, default=0
         Seed of the bags.
-    combine : {"sum", "logit", "rank"}, default="sum"
+    combine : {"sum", "logit", "rank"}, default=CONFIG.fusion_combine
         How the members' probabilities are combined (module docstring); the weights are searched
         on the combined columns and the threshold is chosen on the combined score.
 
@@ -215,7 +213,7 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         n_bags: int = CONFIG.fusion_bags,
         threshold: str | float = "f1",
         random_state: Any = CONFIG.seed,
-        combine: str = "sum",
+        combine: str = CONFIG.fusion_combine,
     ):
         self.estimators = estimators
         self.n_splits = n_splits

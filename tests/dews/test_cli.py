@@ -28,15 +28,36 @@ def test_fit_predict_round_trip_csv_and_json(model, capsys):
     capsys.readouterr()
     assert main(["predict", "--model", str(model), "--table", str(hague_path())]) == 0
     lines = capsys.readouterr().out.strip().splitlines()
-    assert lines[0] == "id,probability,predicted"
+    assert lines[0] == "id,probability,predicted,top_model_1,top_model_2,top_model_3"
     rows = [line.split(",") for line in lines[1:]]
     ids = pd.read_csv(hague_path()).id.astype(str).tolist()
     assert [r[0] for r in rows] == ids
     assert all(0.0 <= float(r[1]) <= 1.0 and r[2] in ("0", "1") for r in rows)
     assert main(["predict", "--model", str(model), "--table", str(hague_path()), "--format", "json"]) == 0
     js = json.loads(capsys.readouterr().out)
-    assert len(js) == 241 and set(js[0]) == {"id", "probability", "predicted"}
+    assert len(js) == 241 and set(js[0]) == {"id", "probability", "predicted", "top_models"}
     assert [float(r[1]) for r in rows[:5]] == pytest.approx([j["probability"] for j in js[:5]], abs=1e-6)
+    assert [r[3:] for r in rows] == [j["top_models"] + [""] * (3 - len(j["top_models"])) for j in js]
+
+
+def test_predict_names_the_members_that_weigh_most(model, capsys):
+    """The three named members are those with the largest w_i * T(M_i) in the row, brute force."""
+    from dews.data import as_feature_matrix, load_table
+    from dews.persist import load_model
+
+    capsys.readouterr()
+    assert main(["predict", "--model", str(model), "--table", str(hague_path()), "--format", "json"]) == 0
+    js = json.loads(capsys.readouterr().out)
+    saved = load_model(model)
+    fusion = saved.estimator
+    X = as_feature_matrix(load_table(hague_path()), saved.features)
+    S = fusion.model_scores(X)
+    used = [j for j, w in enumerate(fusion.weights_) if w > 0]
+    for row, out in zip(S[:40], js[:40]):
+        weigh = {fusion.names_[j]: fusion.weights_[j] * row[j] for j in used}  # combine="sum": w_i * M_i
+        named = out["top_models"]
+        assert len(named) == min(3, len(used)) and len(set(named)) == len(named)
+        assert min(weigh[n] for n in named) >= max([v for n, v in weigh.items() if n not in named], default=-1)
 
 
 def test_predict_on_a_table_without_label_or_id(model, tmp_path, capsys):

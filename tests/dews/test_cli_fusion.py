@@ -76,13 +76,14 @@ def test_fit_passes_the_options_to_the_fusion(tmp_path, capsys):
     capsys.readouterr()
     assert main(["fit", "--table", str(hague_path()), "--threshold", "MTP", "--time-column", "t_start",
                  "--models", TWO, "--fusion-threshold", "0.4", "--fusion-bags", "0", "--out", str(out),
-                 "--format", "json"]) == 0
+                 "--fusion-combine", "rank", "--format", "json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["fusion_threshold"] == 0.4 and summary["fusion_bags"] == 0
     saved = load_model(out)
     fusion = saved.estimator
     assert fusion.threshold == 0.4 and fusion.threshold_ == 0.4 and fusion.n_bags == 0
     assert saved.meta["fusion_threshold_rule"] == 0.4 and saved.meta["fusion_bags"] == 0
+    assert fusion.combine == "rank" and saved.meta["fusion_combine"] == "rank"
     # one greedy walk: weights are multiples of 1/n_rounds
     assert all(math.isclose(w * fusion.n_rounds, round(w * fusion.n_rounds), abs_tol=1e-9)
                for w in fusion.weights_)
@@ -92,6 +93,14 @@ def test_evaluate_records_the_options(tmp_path, capsys):
     out = tmp_path / "r"
     assert main(["evaluate", "--table", str(hague_path()), "--time-column", "t_start", "--levels", "MTP",
                  "--models", TWO, "--no-pooled", "--no-ablation", "--fusion-threshold", "0.3",
-                 "--fusion-bags", "2", "--out", str(out), "--format", "json"]) == 0
+                 "--fusion-bags", "2", "--fusion-combine", "logit", "--out", str(out), "--format", "json"]) == 0
     report = (out / "report.md").read_text()
     assert "- fusion threshold: 0.3" in report and "- fusion bags: 2" in report
+    assert "- fusion combine: logit" in report
+
+
+def test_an_unknown_combine_rule_exits_2(tmp_path, capsys):
+    assert main(["fit", "--table", str(hague_path()), "--out", str(tmp_path / "m.dews"),
+                 "--fusion-combine", "max"]) == 2
+    err = capsys.readouterr().err
+    assert "--fusion-combine" in err and "Traceback" not in err and not (tmp_path / "m.dews").exists()

@@ -109,8 +109,8 @@ def test_csv_output_quotes_ids_so_they_round_trip(model, real, tmp_path, capsys)
     capsys.readouterr()
     assert main(["predict", "--model", str(model), "--table", str(table)]) == 0
     rows = list(csv.reader(io.StringIO(capsys.readouterr().out)))
-    assert rows[0] == ["id", "probability", "predicted"]
-    assert [r[0] for r in rows[1:]] == HOSTILE_IDS and all(len(r) == 3 for r in rows)
+    assert rows[0] == ["id", "probability", "predicted", "top_model_1", "top_model_2", "top_model_3"]
+    assert [r[0] for r in rows[1:]] == HOSTILE_IDS and all(len(r) == 6 for r in rows)
 
 
 def _strict_json(text):

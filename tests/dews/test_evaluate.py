@@ -1,7 +1,9 @@
 import numpy as np
 import pandas as pd
 import pytest
-from sklearn.metrics import average_precision_score, f1_score
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from sklearn.metrics import average_precision_score, f1_score, roc_auc_score
 
 from dews.data import load_hague
 from dews.evaluate import FUSION, evaluate_table
@@ -14,7 +16,8 @@ def test_evaluate_writes_markdown_csv_and_png(tmp_path):
     files = report.write(tmp_path)
     names = {p.name for p in files}
     assert {"report.md", "holdout_LTP.csv", "pooled_LTP.csv", "ablation_LTP.csv", "relevance_LTP.csv",
-            "holdout_metrics.png", "ablation.png", "relevance.png", "pr_curves.png"} <= names
+            "holdout_metrics.png", "ablation.png", "relevance.png", "pr_curves.png", "ranking.png",
+            "ranking_LTP.csv"} <= names
     hold = pd.read_csv(tmp_path / "holdout_LTP.csv", index_col=0)
     assert list(hold.index) == ["logistic_regression", "naive_bayes", FUSION]
     assert hold.loc[FUSION, "n"] == 60
@@ -24,8 +27,14 @@ def test_evaluate_writes_markdown_csv_and_png(tmp_path):
     assert "all" in abl.index and "-history" in abl.index
     md = (tmp_path / "report.md").read_text()
     assert "Chronological hold-out" in md and "late_fusion" in md
-    assert {"f1_lo", "f1_hi", "pr_auc_lo", "pr_auc_hi"} <= set(hold.columns)
-    assert (hold.f1_lo <= hold.f1).all() and (hold.f1 <= hold.f1_hi).all()
+    assert {"f1", "pr_auc", "roc_auc", "f1_lo", "f1_hi", "pr_auc_lo", "pr_auc_hi", "roc_auc_lo",
+            "roc_auc_hi"} <= set(hold.columns)
+    for metric in ("f1", "roc_auc"):
+        assert (hold[f"{metric}_lo"] <= hold[metric]).all() and (hold[metric] <= hold[f"{metric}_hi"]).all()
+    ranking = pd.read_csv(tmp_path / "ranking_LTP.csv", index_col=0)
+    assert list(ranking.index) == list(hold.index)
+    assert list(ranking.columns) == ["precision_at_5", "precision_at_10", "precision_at_20"]
+    assert "Ranking on the hold-out" in md
     assert "late fusion against single models" in md and "logistic regression" in md
     compare = pd.read_csv(tmp_path / "comparison_LTP.csv", index_col=0)
     assert compare.loc["logistic regression", "f1_diff"] == pytest.approx(
@@ -70,10 +79,25 @@ def test_resampled_metrics_equal_scikit_learn_on_every_resample():
 
     y, S, P = _scored_test_part()
     rows = _bootstrap_rows(y, 40, np.random.default_rng(2))
-    f1, ap = _resampled_metrics(y, S[:, 0], P[:, 0], rows)
+    S[::3, 0] = np.round(S[::3, 0], 1)  # ties, which ROC-AUC counts as half
+    f1, ap, roc = _resampled_metrics(y, S[:, 0], P[:, 0], rows)
     for b in range(len(rows)):
         assert f1[b] == pytest.approx(f1_score(y[rows[b]], P[rows[b], 0], zero_division=0), abs=1e-12)
         assert ap[b] == pytest.approx(average_precision_score(y[rows[b]], S[rows[b], 0]), abs=1e-12)
+        assert roc[b] == pytest.approx(roc_auc_score(y[rows[b]], S[rows[b], 0]), abs=1e-12)
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.tuples(st.booleans(), st.integers(0, 5)), min_size=1, max_size=40), st.integers(1, 45))
+def test_precision_at_k_is_the_share_of_positives_among_the_k_best_scored(rows, k):
+    from dews.evaluate import precision_at_k
+
+    y = np.array([int(p) for p, _ in rows])
+    score = np.array([float(s) for _, s in rows])
+    got = precision_at_k(y, score, ks=(k,))[f"precision_at_{k}"]
+    # brute force: sort by score, highest first, ties by row order
+    ranked = sorted(range(len(y)), key=lambda i: (-score[i], i))[:k]
+    assert got == pytest.approx(np.mean([y[i] for i in ranked]))
 
 
 def test_bootstrap_intervals_bracket_the_observed_metrics_and_compare_in_pairs():
@@ -90,6 +114,8 @@ def test_bootstrap_intervals_bracket_the_observed_metrics_and_compare_in_pairs()
         assert 0 <= lo < f1_score(y, P[:, j]) < hi <= 1
         lo, hi = intervals.loc[name, ["pr_auc_lo", "pr_auc_hi"]]
         assert lo < average_precision_score(y, S[:, j]) < hi
+        lo, hi = intervals.loc[name, ["roc_auc_lo", "roc_auc_hi"]]
+        assert lo < roc_auc_score(y, S[:, j]) < hi
     assert list(compare.index) == [f"best single ({names[best]})", "logistic regression"]
     same = compare.loc[f"best single ({names[best]})"]
     assert same.f1_diff == same.f1_diff_lo == same.f1_diff_hi == 0 and same.share_fusion_f1_ge == 1
@@ -118,5 +144,5 @@ def test_bootstrap_intervals_of_a_test_part_of_one_class_are_missing_not_an_erro
 
     y, S, P = _scored_test_part()
     intervals, compare = bootstrap_intervals(np.zeros_like(y), S, P, ["a", "b", FUSION])
-    assert intervals.shape == (3, 4) and intervals.isna().all().all()
+    assert intervals.shape == (3, 6) and intervals.isna().all().all()
     assert compare.empty
