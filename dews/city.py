@@ -179,12 +179,45 @@ class City:
                    catalogue if catalogue is not None else capability_catalogue())
 
 
+#: Sites of at least this value are the targets that threatening flights are launched at.
+TARGET_VALUE = 80.0
+
+
+def _zoned_targets(sites: dict, rng: np.random.Generator) -> list[tuple[float, float, float]]:
+    """The target sites that get a no-fly zone: each with probability 1/2, but never all or none
+    (a city with both kinds is what the no-fly features must tell apart from the asset ones)."""
+    targets = [site for site in sites.values() if site[2] >= TARGET_VALUE]
+    zoned = rng.random(len(targets)) < 0.5
+    if len(targets) >= 2 and zoned.all() == zoned.any():  # all or none: flip one, chosen by the seed
+        zoned[rng.integers(len(targets))] ^= True
+    return [site for site, z in zip(targets, zoned) if z]
+
+
+def _prison_site(sites: dict, rng: np.random.Generator, half: float) -> tuple[float, float]:
+    """A seeded spot in the central 80 % of the map at least 900 m from every site (the first
+    of up to 1000 draws; the farthest draw if none is that far)."""
+    best, best_d = (0.0, 0.0), -1.0
+    for _ in range(1000):
+        x, y = rng.uniform(-0.8 * half, 0.8 * half, 2)
+        d = min(np.hypot(x - sx, y - sy) for sx, sy, _ in sites.values())
+        if d >= 900:
+            return float(x), float(y)
+        if d > best_d:
+            best, best_d = (float(x), float(y)), d
+    return best
+
+
 def synthetic_city(seed: int = 0, *, size_m: float = 6000.0, cell_m: float = 50.0,
                    centre: tuple[float, float] = (52.08, 4.30)) -> City:
     """A small seeded city (the fallback built-in city): low-value background (5-50: residential
     blocks, a denser centre) and five sites, 120 m discs: government 98, police 90, hospital 85,
-    utility 80, stadium 70; the first three are ringed by 350 m no-fly zones, and an airfield
-    corner is a no-fly zone without high-value assets."""
+    utility 80, stadium 70.
+
+    No-fly zones are drawn independently of the target sites (value >= 80), as in a real city:
+    each target site is ringed by a 350 m zone with probability 1/2, at least one inside a zone
+    and one outside; and two zones hold no target: an airport control zone (the airfield corner,
+    900 m square) and a prison (a 250 m zone around a 100 m compound of value 30, placed 900 m or
+    more from every site)."""
     rng = np.random.default_rng(seed)
     n = int(size_m / cell_m)
     half = size_m / 2
@@ -194,15 +227,18 @@ def synthetic_city(seed: int = 0, *, size_m: float = 6000.0, cell_m: float = 50.
     blocks = rng.random((n // 4 + 1, n // 4 + 1)) < 0.35
     values += 15 * np.kron(blocks, np.ones((4, 4)))[:n, :n]
     kinds = [("government", 98), ("police", 90), ("hospital", 85), ("utility", 80), ("stadium", 70)]
-    sites, nofly = {}, []
-    for i, (kind, v) in enumerate(kinds):
+    sites = {}
+    for kind, v in kinds:
         ang, dist = rng.uniform(0, 2 * np.pi), rng.uniform(600, 2000)
         sx, sy = dist * np.cos(ang), dist * np.sin(ang)
         sites[kind] = (float(sx), float(sy), float(v))
         values[np.hypot(gx - sx, gy - sy) < 120] = v
-        if i < 3:
-            nofly.append(Point(sx, sy).buffer(350.0))
-    nofly.append(box(half - 900, -half, half, -half + 900))  # an airfield corner
+    # drawn after the sites, so that the asset raster and the sites are those of earlier versions
+    nofly = [Point(sx, sy).buffer(350.0) for sx, sy, _ in _zoned_targets(sites, rng)]
+    nofly.append(box(half - 900, -half, half, -half + 900))  # the airport control zone: no target
+    px, py = _prison_site(sites, rng, half)
+    values[np.hypot(gx - px, gy - py) < 100] = 30  # a walled compound, not a high-value site
+    nofly.append(Point(px, py).buffer(250.0))
     values = np.clip(values, 1, 100)
     return City("synthetic", LocalProjection(*centre), values, (-half, -half), cell_m, nofly,
                 capability_catalogue(), sites)

@@ -206,3 +206,24 @@ def test_cli_ablation_window_and_builtin_city(tmp_path, capsys):
         assert main(["simulate", "--n", "10", "--out", str(tmp_path / "b")]) == 0
         captured = capsys.readouterr()
         assert "synthetic city" in captured.out and "pyrosm is not installed" in captured.err
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_synthetic_no_fly_zones_are_independent_of_the_targets(seed):
+    """Issue 17: some target sites (value >= 80) inside a zone, some outside, and zones that
+    hold no target (the airport control zone, the prison)."""
+    from shapely.geometry import Point
+
+    from dews.city import synthetic_city
+
+    city = synthetic_city(seed)
+    targets = [Point(x, y) for x, y, v in city.sites.values() if v >= 80]
+    inside = [any(z.contains(t) for z in city.nofly) for t in targets]
+    assert any(inside) and not all(inside)
+    empty = [z for z in city.nofly if not any(z.buffer(120).contains(t) for t in targets)]
+    assert len(empty) >= 2  # airport and prison (a site zone may also hold no other target)
+    prison = city.nofly[-1]
+    assert prison.area == pytest.approx(np.pi * 250 ** 2, rel=0.01)
+    px, py = prison.centroid.x, prison.centroid.y
+    assert min(np.hypot(px - x, py - y) for x, y, _ in city.sites.values()) >= 900
+    assert city.value_at(np.array([px]), np.array([py]))[0] == pytest.approx(30)
