@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import pandas as pd
+import numpy as np
 import pytest
 
 from dews.cli import build_parser, main, register
@@ -40,6 +41,17 @@ def test_fit_predict_round_trip_csv_and_json(model, capsys):
     assert [r[3:] for r in rows] == [j["top_models"] + [""] * (3 - len(j["top_models"])) for j in js]
 
 
+def _transformed(fusion, j, p):
+    """A member's probability as the fusion averages it, from the definitions (docs/dews.md)."""
+    if fusion.combine == "logit":
+        p = min(max(p, 1e-3), 1 - 1e-3)
+        return np.log(p / (1 - p))
+    if fusion.combine == "rank":
+        ref = fusion.rank_reference_[:, j]
+        return (np.sum(ref < p) + 0.5 * np.sum(ref == p)) / len(ref)
+    return p
+
+
 def test_predict_names_the_members_that_weigh_most(model, capsys):
     """The three named members are those with the largest w_i * T(M_i) in the row, brute force."""
     from dews.data import as_feature_matrix, load_table
@@ -54,7 +66,7 @@ def test_predict_names_the_members_that_weigh_most(model, capsys):
     S = fusion.model_scores(X)
     used = [j for j, w in enumerate(fusion.weights_) if w > 0]
     for row, out in zip(S[:40], js[:40]):
-        weigh = {fusion.names_[j]: fusion.weights_[j] * row[j] for j in used}  # combine="sum": w_i * M_i
+        weigh = {fusion.names_[j]: abs(fusion.weights_[j] * _transformed(fusion, j, row[j])) for j in used}
         named = out["top_models"]
         assert len(named) == min(3, len(used)) and len(set(named)) == len(named)
         assert min(weigh[n] for n in named) >= max([v for n, v in weigh.items() if n not in named], default=-1)
