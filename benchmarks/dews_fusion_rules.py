@@ -35,7 +35,7 @@ from sklearn.metrics import average_precision_score, f1_score, roc_auc_score  # 
 from dews.config import CONFIG, THREAT_LEVELS  # noqa: E402
 from dews.data import as_feature_matrix, feature_columns, labels, load_hague  # noqa: E402
 from dews.evaluate import fit_fusion  # noqa: E402
-from dews.fusion import COMBINE_RULES, best_f1_threshold  # noqa: E402
+from dews.fusion import COMBINE_RULES  # noqa: E402
 from dews.models import MODEL_NAMES  # noqa: E402
 from dews.splits import chrono_splits  # noqa: E402
 
@@ -46,16 +46,8 @@ RULES = (*COMBINE_RULES, *(f"equal {r}" for r in COMBINE_RULES))
 
 
 def _candidate(base, rule: str):
-    """The fold's fitted fusion with the candidate's combine rule and weights (threshold for F1
-    on the inner out-of-fold scores of that combination, as the fusion chooses it)."""
-    combine = rule.removeprefix("equal ")
-    f = base.with_combine(combine)
-    if rule.startswith("equal "):
-        f.weights_ = np.full(len(f.weights_), 1.0 / len(f.weights_))
-        P = f.oof_scores_
-        scored = ~np.isnan(P).any(axis=1)
-        f.threshold_ = best_f1_threshold(f.fuse(P[scored]), f.oof_labels_[scored])
-    return f
+    """The fold's fitted fusion with the candidate's combine rule and weighting."""
+    return base.with_combine(rule.removeprefix("equal "), "equal" if rule.startswith("equal ") else "search")
 
 
 def nested(X: np.ndarray, y: np.ndarray, names) -> dict:

@@ -46,6 +46,8 @@ class DewsConfig:
     fusion_combine:
         How the late fusion combines its members' probabilities: ``"sum"``, ``"logit"`` or
         ``"rank"`` (chosen by nested chronological evaluation, docs/dews.md).
+    fusion_weighting:
+        ``"search"`` (the bagged greedy weights) or ``"equal"`` (``1/n`` per member).
     seed:
         Default random seed.
     """
@@ -63,6 +65,7 @@ class DewsConfig:
     history_k: int = 5
     fusion_bags: int = 25
     fusion_combine: str = "sum"
+    fusion_weighting: str = "search"
     seed: int = 0
 
 

@@ -172,6 +172,9 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         with scikit-learn's ``FixedThresholdClassifier``).
     random_state : int, RandomState or None, default=0
         Seed of the bags.
+    weighting : {"search", "equal"}, default=CONFIG.fusion_weighting
+        ``"search"``: the (bagged) greedy weights above; ``"equal"``: ``1 / n`` for every member
+        (nothing fitted to the few inner positives; the threshold is still chosen on them).
     combine : {"sum", "logit", "rank"}, default=CONFIG.fusion_combine
         How the members' probabilities are combined (module docstring); the weights are searched
         on the combined columns and the threshold is chosen on the combined score.
@@ -203,6 +206,7 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         "threshold": [StrOptions({"f1"}), Interval(Real, 0, 1, closed="both")],
         "random_state": ["random_state"],
         "combine": [StrOptions(set(COMBINE_RULES))],
+        "weighting": [StrOptions({"search", "equal"})],
     }
 
     def __init__(
@@ -214,6 +218,7 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         threshold: str | float = "f1",
         random_state: Any = CONFIG.seed,
         combine: str = CONFIG.fusion_combine,
+        weighting: str = CONFIG.fusion_weighting,
     ):
         self.estimators = estimators
         self.n_splits = n_splits
@@ -222,6 +227,7 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         self.threshold = threshold
         self.random_state = random_state
         self.combine = combine
+        self.weighting = weighting
 
     def _base(self) -> list[tuple[str, Any]]:
         if self.estimators is None:
@@ -265,7 +271,9 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
             self.rank_reference_ = np.sort(P[scored], axis=0) if scored.any() else np.full((1, P.shape[1]), 0.5)
         if scored.sum() and np.unique(yb[scored]).size == 2:
             T = self._transform(P[scored])
-            if self.n_bags:
+            if getattr(self, "weighting", "search") == "equal":
+                self.weights_ = np.full(P.shape[1], 1.0 / P.shape[1])
+            elif self.n_bags:
                 self.weights_ = bagged_weights(T, yb[scored], self.n_rounds, self.n_bags,
                                                random_state=self.random_state)
             else:
@@ -278,7 +286,7 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
             self.weights_ = np.full(P.shape[1], 1.0 / P.shape[1])
             self.threshold_ = 0.5 if self.threshold == "f1" else float(self.threshold)
 
-    def with_combine(self, combine: str) -> "LateFusionClassifier":
+    def with_combine(self, combine: str, weighting: str | None = None) -> "LateFusionClassifier":
         """A copy of this fitted fusion with another ``combine`` rule: the same fitted members
         and inner out-of-fold scores, weights and threshold chosen again. Equal to fitting with
         ``combine`` from the start (tested), without refitting a model."""
@@ -287,6 +295,8 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
             raise ValueError("this fusion was fitted before with_combine existed (no oof_labels_); refit it")
         other = copy.copy(self)
         other.combine = combine
+        if weighting is not None:
+            other.weighting = weighting
         other._validate_params()
         other.__dict__.pop("rank_reference_", None)
         other._choose_combination()
@@ -305,7 +315,7 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
     def __setstate__(self, state):
         # Files written before bagging fused with one unbagged walk: say so, so that
         # get_params() and clone() work on them and describe what they do.
-        state = {"n_bags": 0, "random_state": CONFIG.seed, "combine": "sum", **state}
+        state = {"n_bags": 0, "random_state": CONFIG.seed, "combine": "sum", "weighting": "search", **state}
         super().__setstate__(state)
         if "estimators_" in self.__dict__:
             self._compile()

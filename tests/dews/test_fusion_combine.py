@@ -121,3 +121,13 @@ def test_model_file_round_trip_keeps_the_rule_and_its_reference(fitted, rule, to
     assert back.combine == rule
     np.testing.assert_array_equal(back.predict_proba(X), f.predict_proba(X))
     np.testing.assert_array_equal(back.predict(X), f.predict(X))
+
+
+@pytest.mark.parametrize("rule", COMBINE_RULES)
+def test_equal_weighting_gives_every_member_the_same_weight(fitted, rule, toy):
+    X, y = toy
+    direct = LateFusionClassifier(_members(), combine=rule, n_bags=5, weighting="equal").fit(X, y)
+    np.testing.assert_array_equal(direct.weights_, np.full(3, 1 / 3))
+    other = fitted["sum"].with_combine(rule, "equal")
+    assert other.threshold_ == direct.threshold_
+    np.testing.assert_array_equal(other.predict_proba(X), direct.predict_proba(X))
