@@ -21,23 +21,9 @@ from hypothesis import strategies as st
 
 import learning
 from learning.masks import separable_hq_norms
+from deep_equal import same as _same
 
 NORMS = Path(__file__).resolve().parents[2] / "norms"
-
-
-def _same(a, b, where: str) -> None:
-    if isinstance(a, dict):
-        assert isinstance(b, dict) and a.keys() == b.keys(), where
-        for k in a:
-            _same(a[k], b[k], f"{where}.{k}")
-    elif isinstance(a, (list, tuple)):
-        assert len(a) == len(b), where
-        for k, (x, y) in enumerate(zip(a, b)):
-            _same(x, y, f"{where}[{k}]")
-    elif isinstance(a, np.ndarray):
-        assert a.dtype == b.dtype and np.array_equal(a, b), where
-    else:
-        assert a == b, f"{where}: {a!r} != {b!r}"
 
 
 def play_pair(seed: int, steps: int, p_allowed: float, **config) -> tuple[int, int]:

@@ -20,6 +20,7 @@ from hypothesis import strategies as st
 import learning
 from learning.rewards import RewardConfig, masked_row_sums, segment_sums
 from learning.world import BLUE, RED, World, WorldConfig
+from deep_equal import same as _same
 
 sys.path.insert(0, str(Path(__file__).parent))
 from oracle_v1 import env as oracle_env  # noqa: E402
@@ -27,24 +28,6 @@ from oracle_v1 import red as oracle_red  # noqa: E402
 from oracle_v1 import world as oracle_world  # noqa: E402
 
 from learning import red  # noqa: E402
-
-
-def _same(a, b, where: str) -> None:
-    """Deep equality of env outputs (dicts, lists, arrays, floats bit for bit)."""
-    if isinstance(a, dict):
-        assert isinstance(b, dict) and a.keys() == b.keys(), where
-        for k in a:
-            _same(a[k], b[k], f"{where}.{k}")
-    elif isinstance(a, (list, tuple)):
-        assert len(a) == len(b), where
-        for k, (x, y) in enumerate(zip(a, b)):
-            _same(x, y, f"{where}[{k}]")
-    elif isinstance(a, np.ndarray):
-        assert a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b), where
-    elif isinstance(a, float) and np.isnan(a):
-        assert isinstance(b, float) and np.isnan(b), where
-    else:
-        assert a == b, f"{where}: {a!r} != {b!r}"
 
 
 def play_both(steps: int, seed: int, suggest: bool = False, **config) -> int:
