@@ -92,6 +92,7 @@ __all__ = [
     "json_dumps",
     "RequestError",
     "UnknownAgentError",
+    "syntax",
 ]
 
 
@@ -99,6 +100,10 @@ _lazy_getattr, __dir__ = lazy_exports(__name__, _LAZY)
 
 
 def __getattr__(name: str) -> Any:
+    if name == "syntax":  # a module, not a name of one: the public syntax tree (engine/syntax.py)
+        import importlib
+
+        return importlib.import_module("engine.syntax")
     if name == "__version__":
         from importlib.metadata import version
 

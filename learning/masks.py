@@ -442,7 +442,7 @@ def separable_hq_norms(program: Any) -> tuple[str, ...] | None:
     ``A``, while every other constraint sees the drone's own candidate: the suggested entry is
     allowed iff the drone's own answer allows ``A`` (``NormMasks._derived_suggestion_masks``).
     Anything else (None) is left to the engine."""
-    from engine.language import ast
+    from engine import syntax as ast
 
     hq_norms: list[str] = []
     overridden = {o for n in program.normfile.of_type(ast.Norm) for o in n.overrides}

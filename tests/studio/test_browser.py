@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 
 webdriver = pytest.importorskip("selenium.webdriver")
+from selenium.common.exceptions import StaleElementReferenceException  # noqa: E402
 from selenium.webdriver.chrome.service import Service  # noqa: E402
 from selenium.webdriver.common.by import By  # noqa: E402
 from selenium.webdriver.common.keys import Keys  # noqa: E402
@@ -100,11 +101,15 @@ def browser(chromedriver_path: str):
 
 
 def _wait(driver, condition, what: str):
-    return WebDriverWait(driver, WAIT_SECONDS, poll_frequency=0.05).until(condition, message=what)
+    # the page redraws lists while it is read: an element gone stale is read again at the next poll
+    return WebDriverWait(driver, WAIT_SECONDS, poll_frequency=0.05,
+                         ignored_exceptions=(StaleElementReferenceException,)).until(condition, message=what)
 
 
 def _error_lines(driver) -> list[int]:
-    return [int(e.get_attribute("data-line")) for e in driver.find_elements(By.CSS_SELECTOR, "#gutter span.error")]
+    # one script, so a gutter redrawn between finding the marks and reading them cannot go stale
+    return driver.execute_script(
+        "return [...document.querySelectorAll('#gutter span.error')].map(e => Number(e.dataset.line));")
 
 
 def _put_cursor_at_line(driver, line: int) -> None:
