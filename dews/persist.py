@@ -24,7 +24,6 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import os
 import pickle
 import struct
 import tempfile
@@ -33,8 +32,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from engine import write_atomically
+
 __all__ = ["MODEL_FORMAT_VERSION", "TRUSTED_TYPES", "ModelFileError", "SavedModel", "check_writable",
-           "save_model", "load_model", "read_header", "write_atomically"]
+           "save_model", "load_model", "read_header"]
 
 MAGIC = b"GUARDIAN-DEWS-MODEL\n"
 MODEL_FORMAT_VERSION = 2
@@ -144,24 +145,6 @@ def check_writable(path: str | Path) -> Path:
     return p
 
 
-def _write_atomically(p: Path, data: bytes) -> None:
-    """Write to a temporary file beside ``p``, then rename: a reader never sees half a file."""
-    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-#: Public name of the atomic writer, for STATE's run folders (state/io.py) to share.
-write_atomically = _write_atomically
-
-
 def save_model(model: SavedModel, path: str | Path) -> Path:
     """Write ``model`` in format 2 (skops payload), atomically; :class:`ModelFileError` if it cannot."""
     import skops.io as sio
@@ -184,7 +167,7 @@ def save_model(model: SavedModel, path: str | Path) -> Path:
     raw = json.dumps(header, allow_nan=False).encode()
     p = check_writable(path)
     try:
-        _write_atomically(p, MAGIC + _LENGTH.pack(len(raw)) + raw + payload)
+        write_atomically(p, MAGIC + _LENGTH.pack(len(raw)) + raw + payload)
     except OSError as exc:
         raise ModelFileError(f"cannot write the model to {p}: {exc.strerror or exc}") from None
     return p

@@ -35,6 +35,7 @@ if TYPE_CHECKING:  # what the lazy names below are, for type checkers and IDEs
     from engine.ground import GroundActionConstraint, GroundInvariant, GroundObjective, GroundProgram, GroundRule
     from engine.plugins import Command
     from engine.limits import Limits
+    from engine.atomic import write_atomically
     from engine.output import json_dumps
     from engine.program import AgentAnswer, Answer, CheckResult, NormInfo, Program, Violation, load
     from engine.vectorised import Vectorised
@@ -59,6 +60,7 @@ _LAZY = {
     "GroundObjective": "engine.ground",
     "Limits": "engine.limits",
     "json_dumps": "engine.output",
+    "write_atomically": "engine.atomic",
 }
 
 __all__ = [
@@ -90,6 +92,7 @@ __all__ = [
     "LimitExceeded",
     "Limits",
     "json_dumps",
+    "write_atomically",
     "RequestError",
     "UnknownAgentError",
     "syntax",

@@ -13,6 +13,7 @@ from typing import TYPE_CHECKING, Sequence
 
 from engine import limits as bounds
 from engine import plugins
+from engine.atomic import write_atomically
 from engine.diagnostics import DEFAULT_MAX_FRONT, DEFAULT_MAX_STATUS_SETS, GuardianError, LimitExceeded
 from engine.facts import read_text_file
 from engine.output import json_dumps
@@ -150,24 +151,10 @@ def cmd_norms_fmt(args) -> int:
             continue
         changed.append(name)
         if not args.check:
-            _write_atomically(path, formatted)
+            write_atomically(path, formatted)
     for name in changed:
         print(f"{'would reformat' if args.check else 'reformatted'} {name}")
     return 1 if changed and args.check else EXIT_OK
-
-
-def _write_atomically(path: Path, text: str) -> None:
-    """Write next to the file and rename over it: a crash leaves the old file or the new one."""
-    import tempfile
-
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(handle, "w", encoding="utf-8") as out:
-            out.write(text)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
 
 
 def cmd_norms_diff(args) -> int:

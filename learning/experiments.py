@@ -56,7 +56,7 @@ import numpy as np
 import engine
 
 from .train import (CONFIG_NAME, CSV_NAME, BadInput, TrainConfig, config_from_mapping, read_toml,
-                    toml_text, write_atomic)
+                    toml_text)
 
 RESULT_NAME = "result.json"
 RATIOS = ("1:1", "2:1", "3:1", "1:2", "1:3")
@@ -173,7 +173,7 @@ def _start_run(trial: Trial, cfg: TrainConfig, run: Path) -> bool:
             raise BadInput(f"{run} holds a run of another configuration than trial {trial.name}")
         return True
     run.mkdir(parents=True, exist_ok=True)
-    write_atomic(run / CONFIG_NAME, toml_text(cfg).encode())
+    engine.write_atomically(run / CONFIG_NAME, toml_text(cfg).encode())
     return False
 
 
@@ -200,7 +200,7 @@ def run_trial(trial_data: dict[str, Any], out: str, norms_file: str) -> dict[str
     report = evaluate(env, LearnedPolicy(learner), trial.eval_episodes, trial.eval_seed)
     result = {"trial": trial.as_dict(), "name": trial.name, "evaluation": report,
               "train_s": t1 - t0, "eval_s": time.perf_counter() - t1, "resumed": resumed}
-    write_atomic(run / RESULT_NAME, engine.json_dumps(result, indent=1).encode())
+    engine.write_atomically(run / RESULT_NAME, engine.json_dumps(result, indent=1).encode())
     # the driver keeps a copy where the worker's disk is not its own (a cluster without a
     # shared file system): the tables and figures need only these two files
     return {**result, "episodes_csv": (run / CSV_NAME).read_text()}
@@ -213,8 +213,8 @@ def keep_result(out: Path, trial: Trial, result: dict[str, Any]) -> dict[str, An
     if read_result(out, trial) is None:
         run = out / "trials" / trial.name
         run.mkdir(parents=True, exist_ok=True)
-        write_atomic(run / CSV_NAME, csv_text.encode())
-        write_atomic(run / RESULT_NAME, engine.json_dumps(result, indent=1).encode())
+        engine.write_atomically(run / CSV_NAME, csv_text.encode())
+        engine.write_atomically(run / RESULT_NAME, engine.json_dumps(result, indent=1).encode())
     return result
 
 
@@ -437,7 +437,7 @@ def write_tables(out: Path, rows: list[dict[str, Any]]) -> list[Path]:
         writer.writerows({k: ("" if r[k] is None else r[k]) for k in fields} for r in mine)
         for path, data in ((out / f"table_{table}.csv", text.getvalue()),
                            (out / f"table_{table}.md", table_markdown(rows, table) + "\n")):
-            write_atomic(path, data.encode())
+            engine.write_atomically(path, data.encode())
             written.append(path)
     return written
 
@@ -469,7 +469,7 @@ def _curve(ax, out: Path, trial: Trial, label: str, column: str = "return", **st
 def _save(fig, path: Path) -> Path:
     data = io.BytesIO()
     fig.savefig(data, format="png", dpi=110)
-    write_atomic(path, data.getvalue())
+    engine.write_atomically(path, data.getvalue())
     return path
 
 

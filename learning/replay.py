@@ -38,10 +38,11 @@ only ``E`` to rebuild it exactly (:meth:`EpisodeBuffer.put`).
 
 from __future__ import annotations
 
-import os
+import io
 import zipfile
 from pathlib import Path
 
+import engine
 import numpy as np
 
 KEYS = ("obs", "state", "avail", "acted", "actions", "reward", "comply", "alive", "done",
@@ -79,15 +80,12 @@ def expand(packed: dict[str, np.ndarray], n_actions: int | None = None) -> dict[
 
 
 def write_shard(path: Path, episode: dict[str, np.ndarray]) -> int:
-    """One episode's compact form as a compressed ``.npz``, atomically (temporary file, fsync,
-    ``os.replace``); returns the bytes written."""
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        np.savez_compressed(fh, **compact(episode))
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-    return path.stat().st_size
+    """One episode's compact form as a compressed ``.npz``, written atomically; returns the
+    bytes written."""
+    data = io.BytesIO()
+    np.savez_compressed(data, **compact(episode))
+    engine.write_atomically(path, data.getvalue())
+    return len(data.getvalue())
 
 
 def read_shard(path: Path) -> dict[str, np.ndarray]:

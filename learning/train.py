@@ -9,7 +9,7 @@ A run folder holds ``config.toml`` (the full configuration), ``episodes.csv`` (o
 episode, ``episode`` from 1, flushed as each episode ends), ``replay/`` (one compressed shard
 per episode, written once as the episode ends: ``learning.replay.write_shard``) and
 ``checkpoint.pt`` (written every ``checkpoint_every`` episodes and at the end, atomically: a
-temporary file then ``os.replace``). A checkpoint holds the learner's state dicts, the
+``engine.write_atomically``). A checkpoint holds the learner's state dicts, the
 optimiser, the NumPy and torch RNG states and the episode count, not the buffer (a few MB
 however long the run): on resume the buffer is rebuilt from the shards of its last
 ``buffer_size`` episodes, slot for slot, and shards older than that are deleted after each
@@ -26,7 +26,6 @@ import csv
 import dataclasses
 import io
 import json
-import os
 import sys
 import time
 import tomllib
@@ -34,6 +33,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import engine
 import numpy as np
 
 CHECKPOINT = "checkpoint.pt"
@@ -146,15 +146,6 @@ def toml_text(cfg: TrainConfig) -> str:
     return "\n".join(lines) + "\n"
 
 
-def write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
 # --------------------------------------------------------- environment, learner
 def make_env(cfg: TrainConfig):
     import learning
@@ -212,7 +203,7 @@ def save_checkpoint(run: Path, cfg: TrainConfig, episode: int, env_steps: int, l
              "torch_rng": torch.get_rng_state()}
     data = io.BytesIO()
     torch.save(state, data)
-    write_atomic(run / CHECKPOINT, data.getvalue())
+    engine.write_atomically(run / CHECKPOINT, data.getvalue())
     oldest_kept = episode - cfg.buffer_size + 1
     for path in (run / REPLAY_DIR).glob("ep*.npz"):
         if path.stem[2:].isdigit() and int(path.stem[2:]) < oldest_kept:
@@ -278,7 +269,7 @@ def truncate_csv(path: Path, episodes: int) -> None:
     kept = [header] + lines[1:1 + episodes]
     if len(kept) != episodes + 1 or any(not row for row in kept):
         raise BadInput(f"{path} holds fewer rows than the checkpoint's {episodes} episodes")
-    write_atomic(path, b"\n".join(kept) + b"\n")
+    engine.write_atomically(path, b"\n".join(kept) + b"\n")
 
 
 def csv_row(episode: int, result, epsilon: float, loss: float | None, learn_s: float,
@@ -429,5 +420,5 @@ def _cmd_train(args: argparse.Namespace) -> int:
             raise BadInput("--device cuda: no CUDA device is available")
     make_env(cfg)  # refuse a configuration the environment cannot build before writing
     run.mkdir(parents=True, exist_ok=True)
-    write_atomic(run / CONFIG_NAME, toml_text(cfg).encode())
+    engine.write_atomically(run / CONFIG_NAME, toml_text(cfg).encode())
     return train(cfg, run, progress=not args.no_progress)

@@ -102,7 +102,7 @@ def write_generated(out: Path, flights: list[Generated]) -> Path:
     """``out/planar/NNNNN.png`` per flight and ``out/trajectories.csv`` (DEWS's format), atomically."""
     import pandas as pd
 
-    from dews.persist import write_atomically
+    from engine import write_atomically
 
     out = Path(out)
     (out / "planar").mkdir(parents=True, exist_ok=True)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import torch
 
-from dews.persist import write_atomically
+from engine import write_atomically
 
 from .data import StateDataError
 

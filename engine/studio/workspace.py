@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from typing import Any
 
-from engine.cli import _write_atomically as write_atomically  # `norms fmt` writes the same way
+from engine.atomic import write_atomically
 from engine.diagnostics import GuardianError, NormError, NormSyntaxError
 from engine.limits import DEFAULT_MAX_FILE_BYTES, Limits, check_rule_text_size
 
