@@ -44,7 +44,7 @@ from typing import Iterable, Iterator
 from engine.diagnostics import NormError, NormSemanticError, NormSyntaxError, Span, render
 from engine.fmt import ITEM_START
 from engine.language import ast, parser
-from engine.language.checks import SymbolTable, check
+from engine.language.checks import SymbolTable, check, item_conditions
 
 # Names that read as keywords: the grammar's, and the status words of rule bodies.
 KEYWORDS = frozenset(parser.KEYWORDS) | {"forbidden", "permitted", "obligatory", "done"}
@@ -209,23 +209,9 @@ def _lint_checks(normfile: ast.NormFile, table: SymbolTable) -> list[Finding]:
 
 def _body_atoms(item: ast.Item) -> Iterator[ast.Atom]:
     """State atoms read by conditions (not heads, not effects)."""
-    for literal in _conditions(item):
+    for literal in item_conditions(item):
         if isinstance(literal, ast.StateLiteral):
             yield literal.atom
-
-
-def _conditions(item: ast.Item) -> Iterator[ast.Literal]:
-    if isinstance(item, (ast.Define, ast.Norm, ast.Invariant, ast.Constraint)):
-        yield from item.body
-    elif isinstance(item, ast.Action):
-        yield from item.domain
-        yield from item.requires
-        for group in item.effects:
-            yield from group.when
-    elif isinstance(item, ast.Objective):
-        for element in item.elements:
-            yield element.literal
-            yield from element.conditions
 
 
 def _unknown_predicates(normfile: ast.NormFile, table: SymbolTable) -> Iterator[Finding]:
@@ -281,7 +267,7 @@ def _variable_groups(item: ast.Item) -> Iterator[tuple[list[ast.Var], set[str]]]
         heads.append(item.action)
     elif isinstance(item, (ast.Invariant, ast.Constraint)) and item.head is not None:
         heads.append(item.head)
-    found = [v for lit in _conditions(item) for v in ast.literal_vars(lit)]
+    found = [v for lit in item_conditions(item) for v in ast.literal_vars(lit)]
     for head in heads:
         found.extend(ast.literal_vars(head) if isinstance(head, ast.Comparison)
                      else (v for arg in head.args for v in ast.term_vars(arg)))
@@ -393,7 +379,7 @@ def _norms_by_action(normfile: ast.NormFile) -> dict[tuple[str, int], list[ast.N
 
 def _read_statuses(normfile: ast.NormFile) -> set[tuple[str, str]]:
     """(op, action name) of every status literal some rule reads."""
-    return {(lit.op, lit.atom.name) for item in normfile.items for lit in _conditions(item)
+    return {(lit.op, lit.atom.name) for item in normfile.items for lit in item_conditions(item)
             if isinstance(lit, ast.StatusLiteral)}
 
 

@@ -371,11 +371,11 @@ def bound_by(literals: tuple[ast.Literal, ...], start: set[str]) -> set[str]:
     return bound
 
 
-def _all_literals(item: ast.Item) -> Iterator[ast.Literal]:
+def item_conditions(item: ast.Item) -> Iterator[ast.Literal]:
+    """The literals an item's conditions read: bodies, domains, requirements, effect and
+    objective conditions (not heads)."""
     if isinstance(item, (ast.Define, ast.Norm, ast.Invariant, ast.Constraint)):
         yield from item.body
-        if isinstance(item, ast.Invariant) and isinstance(item.head, ast.Comparison):
-            yield item.head
     elif isinstance(item, ast.Action):
         yield from item.domain
         yield from item.requires
@@ -385,6 +385,13 @@ def _all_literals(item: ast.Item) -> Iterator[ast.Literal]:
         for element in item.elements:
             yield element.literal
             yield from element.conditions
+
+
+def _all_literals(item: ast.Item) -> Iterator[ast.Literal]:
+    """The conditions, and an invariant's comparison head (it is checked like a condition)."""
+    yield from item_conditions(item)
+    if isinstance(item, ast.Invariant) and isinstance(item.head, ast.Comparison):
+        yield item.head
 
 
 def _item_atoms(item: ast.Item) -> Iterator[ast.Atom]:
