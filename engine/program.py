@@ -817,13 +817,22 @@ def load(source: str | Path, params: Mapping[str, Any] | None = None,
             check_rule_text_size(source)
             normfile = parse_source(source, include_roots=include_roots)
             origin = "<string>"
+    return program_of(normfile, origin, overrides, limits, only, valid_on)
+
+
+def program_of(normfile: ast.NormFile, origin: str, overrides: Mapping[str, Fraction] | None = None,
+               limits: Limits | None = None, only: Iterable[str] | None = None,
+               valid_on: date | None = None) -> Program:
+    """The checked program of a parsed file: :func:`load` after the parse (for callers that
+    parse themselves, as the studio, whose editor texts resolve includes in its folder)."""
     if only is not None:
         normfile = _only_norms(normfile, only)
     normfile = compile_exceptions(metadata.valid_on(normfile, valid_on))  # then as plain items
-    table = check(normfile, overrides)
+    table = check(normfile, dict(overrides or {}))
     check_numbers(normfile, table)
     program = Program(normfile, table, origin)
-    program.limits = limits
+    if limits is not None:
+        program.limits = limits
     return program
 
 

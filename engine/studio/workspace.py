@@ -131,13 +131,15 @@ class Workspace:
 
     def solve(self, relative: Any, text: str, state: Any, time_limit: float) -> dict[str, Any]:
         """Per agent: feasible or not (why), the least status set with provenance, the CASs."""
+        from engine.program import program_of
         from engine.state_vocabulary import check_state
 
         path = self.resolve(relative, must_exist=False)
         state_path = self.resolve(state)
         if state_path.suffix not in STATE_SUFFIXES:
             raise Refused(f"{state}: a state is a {' or '.join(STATE_SUFFIXES)} file")
-        program = _program(text, self.shown(path), path.parent)
+        name = self.shown(path)
+        program = program_of(_parse(text, name, path.parent), name)
         check_state(program.table.facts, state_path)
         answer = program.solve(state_path, mode="cas", explain=True, limits=Limits(time_limit=time_limit))
         return answer.to_dict()
@@ -149,21 +151,6 @@ def _parse(text: str, name: str, folder: Path):
 
     check_rule_text_size(text)
     return parse_source(text, name, base=folder)
-
-
-def _program(text: str, name: str, folder: Path):
-    """:func:`engine.load` of an editor text, includes kept inside ``folder`` (``load`` of a
-    text resolves them from the working directory, which the studio does not serve)."""
-    from engine import metadata
-    from engine.compiler import check_numbers
-    from engine.exceptions import compile_exceptions
-    from engine.language.checks import check
-    from engine.program import Program
-
-    normfile = compile_exceptions(metadata.valid_on(_parse(text, name, folder), None))
-    table = check(normfile, {})
-    check_numbers(normfile, table)
-    return Program(normfile, table, name)
 
 
 def _error_dict(err: NormError, name: str) -> dict[str, Any]:
