@@ -23,24 +23,24 @@ class _UserError(Exception):
     pass
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"bad seed {text!r}: use a whole number") from None
-    if not 0 <= value <= MAX_SEED:
-        raise argparse.ArgumentTypeError(f"bad seed {value}: use 0 .. {MAX_SEED}")
-    return value
+def _whole_number(what: str, low: int, high: int):
+    """An argparse type: a whole number in ``low .. high``, refused in words otherwise."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"bad {what} {text!r}: use a whole number") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"bad {what} {value}: use {low} .. {high}")
+        return value
+
+    parse.__name__ = what
+    return parse
 
 
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"bad count {text!r}: use a whole number") from None
-    if not 1 <= value <= MAX_FLIGHTS:
-        raise argparse.ArgumentTypeError(f"bad count {value}: use 1 .. {MAX_FLIGHTS}")
-    return value
+_seed = _whole_number("seed", 0, MAX_SEED)
+_count = _whole_number("count", 1, MAX_FLIGHTS)
 
 
 def _common(p) -> None:
