@@ -32,7 +32,7 @@ import numpy as np
 
 import engine
 
-from .train import (CONFIG_NAME, BadInput, TrainConfig, config_from_mapping, episode_seed,
+from .train import (CONFIG_NAME, MAX_INT_OPTION, BadInput, TrainConfig, config_from_mapping, episode_seed,
                     load_checkpoint, make_env, make_learner, read_toml)
 
 RATES = ("win_rate", "no_armed_red_rate")
@@ -182,8 +182,10 @@ def _cmd_evaluate(args: argparse.Namespace) -> dict[str, Any]:
     from .policies import BASELINES, LearnedPolicy
 
     torch.set_num_threads(1)
-    if args.episodes < 1:
-        raise BadInput(f"--episodes must be at least 1, got {args.episodes}")
+    if not 1 <= args.episodes <= MAX_INT_OPTION:
+        raise BadInput(f"--episodes must be at least 1 and at most {MAX_INT_OPTION}, got {args.episodes}")
+    if not 0 <= args.seed <= MAX_INT_OPTION:
+        raise BadInput(f"--seed must be 0 .. {MAX_INT_OPTION}, got {args.seed}")
     env_options = {name: getattr(args, name) for name in ("grid", "blue", "ratio", "norms",
                                                           "norm_subset", "mask_path",
                                                           "red_policy", "max_steps")

@@ -59,6 +59,7 @@ from .train import (CONFIG_NAME, CSV_NAME, BadInput, TrainConfig, config_from_ma
                     toml_text)
 
 RESULT_NAME = "result.json"
+MAX_WORKERS = 1024  # local processes; a cluster is for more (--ray)
 RATIOS = ("1:1", "2:1", "3:1", "1:2", "1:3")
 SEED_TABLES = Path(__file__).with_name("seed_tables.json")
 # metric -> (the episodes.csv column, the evaluation's metric name); Table 5.1 then Table C.1
@@ -625,6 +626,8 @@ def _cmd_grid(args: argparse.Namespace) -> int:
         value = getattr(args, name)
         if value is not None and value < 1:
             raise BadInput(f"--{name.replace('_', '-')} must be at least 1, got {value}")
+    if args.workers > MAX_WORKERS:
+        raise BadInput(f"--workers must be at most {MAX_WORKERS}, got {args.workers}")
     if args.out.exists() and not args.out.is_dir():
         raise BadInput(f"--out {args.out} exists and is not a folder")
     try:

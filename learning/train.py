@@ -26,6 +26,7 @@ import csv
 import dataclasses
 import io
 import json
+import math
 import sys
 import time
 import tomllib
@@ -51,6 +52,13 @@ TIMING_COLUMNS = ("mask_ms", "learn_ms", "env_steps_per_s")
 
 class BadInput(Exception):
     """Input the run cannot use (one line for the user; exit 2)."""
+
+
+# Bounds of the integer options: numpy, torch and the CSV take 32-bit seeds and counts, and a
+# network wider than this would not fit in memory before it trained a step.
+MAX_INT_OPTION = 2**31 - 1
+MAX_HIDDEN = 4096
+MAX_THREADS = 1024
 
 
 @dataclass
@@ -98,6 +106,18 @@ class TrainConfig:
                      "updates_per_episode"):
             if getattr(self, name) < 1:
                 raise BadInput(f"{name} must be at least 1, got {getattr(self, name)}")
+        for name, high in (("hidden", MAX_HIDDEN), ("threads", MAX_THREADS)):
+            if getattr(self, name) > high:
+                raise BadInput(f"{name} must be at most {high}, got {getattr(self, name)}")
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            if type(value) is int and not -MAX_INT_OPTION <= value <= MAX_INT_OPTION:
+                raise BadInput(f"{f.name} is out of range (at most {MAX_INT_OPTION} in size), got {value}")
+        if not 0 <= self.seed or self.epsilon_anneal_steps < 0:
+            raise BadInput("seed and epsilon_anneal_steps must be at least 0")
+        for name in ("lr", "compliance_weight", "reward_scale", "gamma", "td_lambda"):
+            if not math.isfinite(getattr(self, name)):
+                raise BadInput(f"{name} must be a finite number, got {getattr(self, name)}")
         if not 0.0 <= self.td_lambda <= 1.0 or not 0.0 < self.gamma <= 1.0:
             raise BadInput("td_lambda must be in [0, 1] and gamma in (0, 1]")
         if not self.reward_scale > 0.0 or self.sample_window < 0:

@@ -78,6 +78,8 @@ def test_audit_counts_an_action_the_engine_forbids():
     (["evaluate", "--policy", "learned"], "needs a run folder"),
     (["evaluate", "--policy", "random", "--norms", "none", "--audit"], "--audit needs"),
     (["evaluate", "--policy", "random", "--episodes", "0"], "at least 1"),
+    (["evaluate", "--policy", "random", "--episodes", str(2**70)], "at most 2147483647"),
+    (["evaluate", "--policy", "random", "--seed", "-5"], "--seed must be 0 .."),
     (["evaluate", "/nonexistent/run"], "not a guardian train run"),
 ])
 def test_bad_input_exit_2(argv, message, capsys):

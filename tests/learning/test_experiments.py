@@ -196,6 +196,7 @@ def test_ray_sweep_gives_the_pool_results(pool_grid, tmp_path):
 
 @pytest.mark.parametrize("extra, message", [
     (["--workers", "0"], "--workers must be at least 1"),
+    (["--workers", str(2**40)], "--workers must be at most 1024"),
     (["--episodes", "0"], "--episodes must be at least 1"),
     (["--norms", "no/such.norms"], "not found"),
     (["--ray", "nonsense"], "--ray expects auto, HOST:PORT"),

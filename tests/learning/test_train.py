@@ -174,6 +174,10 @@ def test_checkpoint_from_another_configuration_exits_2(tmp_path, capsys):
     (["--algo", "ppo"], "unknown algorithm"),
     (["--episodes", "0"], "episodes must be at least 1"),
     (["--norms", "missing.norms"], "cannot build the environment"),
+    (["--episodes", str(2**70)], "episodes is out of range"),
+    (["--seed", "-1"], "seed and epsilon_anneal_steps must be at least 0"),
+    (["--hidden", "100000000"], "hidden must be at most 4096"),
+    (["--lr", "nan"], "lr must be a finite number"),
 ])
 def test_bad_options_exit_2(tmp_path, args, message, capsys):
     assert main(["train", *TINY, *args, "--out", str(tmp_path / "x")]) == 2
