@@ -355,7 +355,7 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     where.add_argument("--states", type=Path, metavar="DIR", help="a folder of states (.lp/.json)")
     diff.add_argument("--max-states", type=_positive, default=512, metavar="N",
                       help="search at most N states (default %(default)s)")
-    diff.add_argument("--include-root", action="append", metavar="DIR", help="as for `norms check`")
+    diff.add_argument("--include-root", action="append", metavar="DIR", type=_folder, help="as for `norms check`")
     diff.add_argument("--max-file-bytes", type=_positive, metavar="BYTES", help="as for `norms check`")
     diff.add_argument("--time-limit", type=_time_limit, metavar="SECONDS", help="per solve, as for `solve`")
     diff.add_argument("--format", choices=["text", "json"], default="text")
@@ -467,7 +467,7 @@ class _Version(argparse.Action):
 def _file_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("file", metavar="FILE", help="norm file (.norms)")
     parser.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a param (repeatable)")
-    parser.add_argument("--include-root", action="append", metavar="DIR",
+    parser.add_argument("--include-root", action="append", metavar="DIR", type=_folder,
                         help="a folder includes may also resolve in (repeatable; default: the file's folder tree)")
     parser.add_argument("--max-file-bytes", type=_positive, metavar="BYTES",
                         help=f"refuse a rule file or include above this size (default {bounds.DEFAULT_MAX_FILE_BYTES:,})")
@@ -483,6 +483,13 @@ def _positive(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
     return value
+
+
+def _folder(text: str) -> str:
+    # a file here would silently widen nothing: includes resolve inside folders only
+    if not Path(text).is_dir():
+        raise argparse.ArgumentTypeError(f"not a folder: {text!r}")
+    return text
 
 
 def _time_limit(text: str) -> float:

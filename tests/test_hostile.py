@@ -344,6 +344,16 @@ def test_include_roots_widen_the_tree(capsys, tmp_path):
     assert code == 0, err
 
 
+def test_include_root_must_be_a_folder(capsys, tmp_path):
+    rules = tmp_path / "main.norms"
+    rules.write_text("action a(X) for p(X).\n")
+    for not_a_folder in (rules, tmp_path / "missing"):
+        with pytest.raises(SystemExit) as exit_:  # argparse refuses it before any work
+            run(capsys, "norms", "check", rules, "--include-root", not_a_folder)
+        err = capsys.readouterr().err
+        assert exit_.value.code == 2 and "not a folder" in err and "Traceback" not in err
+
+
 def test_includes_in_subfolders_still_work(tmp_path):
     (tmp_path / "lib").mkdir()
     (tmp_path / "lib" / "base.norms").write_text('include "more.norms".\naction b(X) for p(X).\n')
