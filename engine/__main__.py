@@ -1,11 +1,18 @@
-"""``python -m engine`` is the ``guardian`` command."""
+"""``python -m engine`` and the installed ``guardian`` script (``engine.__main__:run``)."""
 
 import sys
 
-try:  # Ctrl-C while the modules load is an interruption too: exit 130, no traceback
-    from engine.cli import main
-except KeyboardInterrupt:
-    print("guardian: interrupted", file=sys.stderr)
-    sys.exit(130)
 
-sys.exit(main())
+def run() -> int:
+    """The ``guardian`` command, with Ctrl-C while its modules load an interruption too: exit 130,
+    one line, no traceback (``engine.cli`` itself catches it once running)."""
+    try:
+        from engine.cli import main
+    except KeyboardInterrupt:
+        print("guardian: interrupted", file=sys.stderr)
+        return 130
+    return main()
+
+
+if __name__ == "__main__":
+    sys.exit(run())

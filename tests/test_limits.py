@@ -192,3 +192,29 @@ def test_a_time_limit_reached_in_a_quiet_grounding_exits_3(tmp_path):
     assert done.returncode == 3
     assert json.loads(done.stdout)["bound"] == "time_limit"
     assert "Traceback" not in done.stderr
+
+
+
+class _InterruptImport:
+    """A meta-path finder that raises KeyboardInterrupt when one module is imported: Ctrl-C
+    arriving exactly while it loads, without racing a signal against a loaded machine."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def find_spec(self, name, path=None, target=None):
+        if name == self.name:
+            raise KeyboardInterrupt
+        return None
+
+
+def test_ctrl_c_while_the_installed_script_loads_the_cli_exits_130(monkeypatch, capsys):
+    """The ``guardian`` script runs ``engine.__main__.run``, which imports the CLI's modules inside
+    its own handler: when the script named ``engine.cli:main``, Ctrl-C in those first tenths of a
+    second printed a traceback."""
+    from engine.__main__ import run
+
+    monkeypatch.delitem(sys.modules, "engine.cli", raising=False)
+    monkeypatch.setattr(sys, "meta_path", [_InterruptImport("engine.cli"), *sys.meta_path])
+    assert run() == 130
+    assert capsys.readouterr().err == "guardian: interrupted\n"
