@@ -6,11 +6,19 @@
 ``GET  /api/file?path=``   one file's text
 ``POST /api/file``         ``{"path", "text"}``: save a ``.norms`` file (backup, atomic write)
 ``POST /api/diagnostics``  ``{"path", "text"}``: the engine's errors and lint findings
-``POST /api/solve``        ``{"path", "text", "state"}``: per agent feasibility, LSS, CASs
+``POST /api/solve``        ``{"path", "text", "state", "choose"?}``: per agent feasibility, LSS,
+                           CASs, each action's verdict; the Pareto front and POSS (objectives)
+``POST /api/explain``      ``{"path", "text", "state", "action"}``: its verdict and explanation
+``GET  /api/views``        the views installed packages register (engine/studio/views.py)
+``POST /api/view``         ``{"path", "text", "state", "view", "item"?}``: a view's picture of
+                           the state, or what it shows for a clicked item
+``POST /api/tests``        ``{"path", "text"}``: the rule set's scenario tests, pass or fail
+``POST /api/diff``         ``{"path", "text"}``: the scenarios whose answers changed since the
+                           saved previous version (``NAME.norms.bak``)
 =========================  ====================================================================
 
 Errors are ``{"error": message}`` with 403 (a path outside the folder), 404 (no such file),
-413 (a body over ``max_body_bytes``), 422 (the engine refused the input or ran past the time
+404 also for a view no package registers, 413 (a body over ``max_body_bytes``), 422 (the engine refused the input or ran past the time
 limit, or the body is not declared ``application/json``); a Host other than the loopback's is 400. The engine runs in worker threads, so a long solve never blocks the other requests.
 """
 
@@ -30,6 +38,7 @@ from starlette.routing import Mount, Route
 from starlette.staticfiles import StaticFiles
 
 from engine.diagnostics import GuardianError
+from engine.studio import scenario_panel, views
 from engine.studio.workspace import Missing, Refused, TooLarge, Workspace
 
 STATIC = Path(__file__).with_name("static")
@@ -59,8 +68,31 @@ def create_app(workspace: Workspace, max_body_bytes: int = DEFAULT_MAX_BODY_BYTE
     async def solve(request: Request) -> Response:
         body = await _json_body(request, max_body_bytes)
         answer = await to_thread.run_sync(workspace.solve, body.get("path"), _text(body), body.get("state"),
-                                          solve_seconds)
+                                          solve_seconds, body.get("choose"))
         return JSONResponse(answer)
+
+    async def explain(request: Request) -> Response:
+        body = await _json_body(request, max_body_bytes)
+        return JSONResponse(await to_thread.run_sync(workspace.explain, body.get("path"), _text(body),
+                                                     body.get("state"), body.get("action"), solve_seconds))
+
+    async def list_views(request: Request) -> Response:
+        return JSONResponse({"views": await to_thread.run_sync(views.available)})
+
+    async def view(request: Request) -> Response:
+        body = await _json_body(request, max_body_bytes)
+        return JSONResponse(await to_thread.run_sync(workspace.view, body.get("path"), _text(body), body.get("state"),
+                                                     body.get("view"), body.get("item"), solve_seconds))
+
+    async def tests(request: Request) -> Response:
+        body = await _json_body(request, max_body_bytes)
+        return JSONResponse(await to_thread.run_sync(scenario_panel.run_tests, workspace, body.get("path"),
+                                                     _text(body)))
+
+    async def diff(request: Request) -> Response:
+        body = await _json_body(request, max_body_bytes)
+        return JSONResponse(await to_thread.run_sync(scenario_panel.diff_against_backup, workspace,
+                                                     body.get("path"), _text(body)))
 
     async def page(request: Request) -> Response:
         return FileResponse(STATIC / "index.html")
@@ -72,6 +104,11 @@ def create_app(workspace: Workspace, max_body_bytes: int = DEFAULT_MAX_BODY_BYTE
         Route("/api/file", _guarded(save_file), methods=["POST"]),
         Route("/api/diagnostics", _guarded(diagnostics), methods=["POST"]),
         Route("/api/solve", _guarded(solve), methods=["POST"]),
+        Route("/api/explain", _guarded(explain), methods=["POST"]),
+        Route("/api/views", _guarded(list_views)),
+        Route("/api/view", _guarded(view), methods=["POST"]),
+        Route("/api/tests", _guarded(tests), methods=["POST"]),
+        Route("/api/diff", _guarded(diff), methods=["POST"]),
         Mount("/static", StaticFiles(directory=STATIC), name="static"),
     ]
     # Another site's page in the user's browser must not reach the studio: a host name other than
@@ -87,7 +124,7 @@ def _guarded(endpoint: Callable[[Request], Awaitable[Response]]) -> Callable[[Re
             return await endpoint(request)
         except Refused as err:
             return _error(403, err)
-        except Missing as err:
+        except (Missing, views.UnknownView) as err:
             return _error(404, err)
         except TooLarge as err:
             return _error(413, err)

@@ -14,7 +14,7 @@ from pathlib import Path, PurePosixPath
 from typing import Any
 
 from engine.atomic import write_atomically
-from engine.diagnostics import GuardianError, NormError, NormSyntaxError
+from engine.diagnostics import GuardianError, NormError, NormSyntaxError, RequestError
 from engine.limits import DEFAULT_MAX_FILE_BYTES, Limits, check_rule_text_size
 
 NORMS_SUFFIX = ".norms"
@@ -129,20 +129,74 @@ class Workspace:
             return [_error_dict(err, name)]
         return [f.to_dict() for f in lint.lint_normfile(normfile).findings]
 
-    def solve(self, relative: Any, text: str, state: Any, time_limit: float) -> dict[str, Any]:
-        """Per agent: feasible or not (why), the least status set with provenance, the CASs."""
+    def program(self, relative: Any, text: str, overrides=None):
+        """The checked program of the editor's text of ``relative``."""
         from engine.program import program_of
-        from engine.state_vocabulary import check_state
 
         path = self.resolve(relative, must_exist=False)
+        name = self.shown(path)
+        return program_of(_parse(text, name, path.parent), name, overrides)
+
+    def state(self, state: Any, program) -> Path:
+        """The state file a request names, checked against the program's declared vocabulary."""
+        from engine.state_vocabulary import check_state
+
         state_path = self.resolve(state)
         if state_path.suffix not in STATE_SUFFIXES:
             raise Refused(f"{state}: a state is a {' or '.join(STATE_SUFFIXES)} file")
-        name = self.shown(path)
-        program = program_of(_parse(text, name, path.parent), name)
         check_state(program.table.facts, state_path)
-        answer = program.solve(state_path, mode="cas", explain=True, limits=Limits(time_limit=time_limit))
-        return answer.to_dict()
+        return state_path
+
+    def solve(self, relative: Any, text: str, state: Any, time_limit: float, choose: Any = None) -> dict[str, Any]:
+        """Per agent: feasible or not (why), the least status set with provenance, the CASs,
+        each action's verdict; with objectives, the Pareto front and the chosen POSS."""
+        from engine.studio.verdicts import verdicts
+
+        program = self.program(relative, text)
+        program.limits = Limits(time_limit=time_limit)
+        state_path = self.state(state, program)
+        answer = program.solve(state_path, mode="cas", explain=True)
+        result = answer.to_dict()
+        result["verdicts"] = verdicts(program, state_path, answer)
+        if program.objective_kinds():
+            result["pareto"] = _pareto(program, state_path, choose)
+        return result
+
+    def explain(self, relative: Any, text: str, state: Any, action: Any, time_limit: float) -> dict[str, Any]:
+        """An action's verdict and the engine's explanation of it (engine.explain)."""
+        from engine.studio.verdicts import explain_action
+
+        program = self.program(relative, text)
+        program.limits = Limits(time_limit=time_limit)
+        return explain_action(program, self.state(state, program), action)
+
+    def view(self, relative: Any, text: str, state: Any, view: Any, item: Any, time_limit: float) -> dict[str, Any]:
+        """A registered view's picture of the state (``item`` None) or what it shows for one
+        clicked ``item``, under the rule set in the editor."""
+        from engine.studio import views
+
+        program = self.program(relative, text)
+        program.limits = Limits(time_limit=time_limit)
+        state_path = self.state(state, program)
+        if item is None:
+            return views.scene(view, program, state_path)
+        return views.detail(view, program, state_path, item)
+
+def _pareto(program, state: Path, choose: Any) -> dict[str, Any]:
+    """agent -> the objectives' names, the front's points and the chosen POSS (mode poss, with
+    ``choose`` when given: section 4.8's choice among the front)."""
+    from engine.pareto import check_choice
+
+    if choose is not None and not isinstance(choose, str):
+        raise RequestError('"choose" is a string such as random:1 or weighted:lsp=1')
+    if choose:
+        check_choice(choose)
+    front = program.solve(state, mode="front")
+    chosen = program.solve(state, mode="poss", choose=choose or None)
+    return {agent: {"objectives": list(program.objective_kinds()), "front": result.front or [],
+                    "complete": result.complete, "poss": chosen.agents[agent].poss,
+                    "feasible": result.feasible, "reason": result.reason}
+            for agent, result in front.agents.items()}
 
 
 def _parse(text: str, name: str, folder: Path):

@@ -7,6 +7,7 @@ let currentPath = null;
 let diagnosticsTimer = null;
 let diagnosticsAsked = 0;  // answers to older requests are dropped
 let shownMarks = {};  // the marks of the last diagnostics, kept while the next ones are asked for
+const afterCleanDiagnostics = [];  // panels that redraw when an edit leaves the rule set free of errors
 
 async function api(method, url, body) {
   const options = { method, headers: { "Content-Type": "application/json" } };
@@ -80,7 +81,9 @@ async function askDiagnostics() {
   const asked = ++diagnosticsAsked;
   try {
     const data = await api("POST", "/api/diagnostics", { path: currentPath, text: $("source").value });
-    if (asked === diagnosticsAsked) showDiagnostics(data.diagnostics);
+    if (asked !== diagnosticsAsked) return;
+    showDiagnostics(data.diagnostics);
+    if (!data.diagnostics.some((d) => d.severity === "error")) afterCleanDiagnostics.forEach((redraw) => redraw());
   } catch (err) {
     setStatus(`diagnostics: ${err.message}`, true);
   }
@@ -170,16 +173,89 @@ function showAnswer(answer) {
       cases.appendChild(item);
     }
     box.appendChild(cases);
+    if (answer.verdicts && answer.verdicts[agent]) box.appendChild(verdictList(agent, answer.verdicts[agent]));
+    if (answer.pareto && answer.pareto[agent]) box.appendChild(paretoBox(answer.pareto[agent]));
     results.appendChild(box);
   }
+}
+
+// one word per action; its explanation (engine.explain) is asked for when the row is opened
+function verdictList(agent, verdicts) {
+  const box = element("details", undefined, "verdicts");
+  box.open = true;
+  box.appendChild(element("summary", `actions (${verdicts.length}): verdicts, click one for its explanation`));
+  const list = element("ul");
+  for (const { action, verdict } of verdicts) {
+    const item = element("li", undefined, "verdict");
+    item.dataset.action = action;
+    item.dataset.verdict = verdict;
+    item.appendChild(element("code", action));
+    item.appendChild(element("span", verdict, `word ${verdict.replaceAll(" ", "-")}`));
+    item.addEventListener("click", () => explainAction(item, action));
+    list.appendChild(item);
+  }
+  box.appendChild(list);
+  return box;
+}
+
+async function explainAction(item, action) {
+  let why = item.querySelector(".why");
+  if (why) { why.remove(); return; }
+  why = element("ul", undefined, "why");
+  why.appendChild(element("li", "asking the engine…"));
+  item.appendChild(why);
+  try {
+    const data = await api("POST", "/api/explain", { path: currentPath, text: $("source").value,
+                                                      state: $("state-file").value, action });
+    why.replaceChildren(...data.explanation.reasons.map((reason) => {
+      const line = element("li", reason.text);
+      if (reason.line && (!reason.file || reason.file === currentPath)) {
+        line.classList.add("goes-to");
+        line.addEventListener("click", (event) => { event.stopPropagation(); goToLine(reason.line, 1); });
+      }
+      return line;
+    }));
+    why.dataset.verdict = data.verdict;
+  } catch (err) {
+    why.replaceChildren(element("li", `no explanation: ${err.message}`, "error"));
+  }
+}
+
+// the Pareto front as a scatter of two objectives (chosen by the user), the POSS highlighted
+function paretoBox(pareto) {
+  const box = element("div", undefined, "pareto");
+  if (!pareto.feasible) { box.appendChild(element("p", `no Pareto front: ${pareto.reason}`, "infeasible")); return box; }
+  const names = pareto.objectives;
+  box.appendChild(element("div", `Pareto front (${pareto.front.length} point${pareto.front.length === 1 ? "" : "s"}` +
+                                 `${pareto.complete ? "" : ", time limit reached"}); the chosen POSS is the large dot: ` +
+                                 (pareto.poss ? JSON.stringify(pareto.poss.objectives) : "none")));
+  const axes = element("div", undefined, "axes");
+  const pick = (label, chosen) => {
+    const select = element("select");
+    select.setAttribute("aria-label", label);
+    for (const name of names) { const o = element("option", name); o.value = name; select.appendChild(o); }
+    select.value = chosen;
+    axes.appendChild(element("span", ` ${label} `));
+    axes.appendChild(select);
+    return select;
+  };
+  const xAxis = pick("x", names[0]);
+  const yAxis = names.length > 1 ? pick("y", names[1]) : null;
+  const plot = element("div", undefined, "plot");
+  const draw = () => plot.replaceChildren(paretoScatter(pareto.front, pareto.poss, xAxis.value, yAxis ? yAxis.value : null));
+  xAxis.addEventListener("change", draw);
+  if (yAxis) yAxis.addEventListener("change", draw);
+  draw();
+  box.append(axes, plot);
+  return box;
 }
 
 async function solve() {
   const results = $("results");
   results.replaceChildren(element("p", "solving…"));
   try {
-    const answer = await api("POST", "/api/solve",
-                             { path: currentPath, text: $("source").value, state: $("state-file").value });
+    const answer = await api("POST", "/api/solve", { path: currentPath, text: $("source").value,
+                                                     state: $("state-file").value, choose: $("choose").value || null });
     showAnswer(answer);
     setStatus(`solved ${$("state-file").value}`);
   } catch (err) {

@@ -1,0 +1,101 @@
+// guardian studio: the views packages register (a map of the state, ...), the scenario tests
+// and the diff against the saved previous version. Loaded after studio.js (its helpers).
+"use strict";
+
+let selectedItem = null;  // the marker clicked last: its detail is redrawn after each clean edit
+
+function viewRequest(extra) {
+  return Object.assign({ path: currentPath, text: $("source").value, state: $("state-file").value,
+                         view: $("view-name").value }, extra);
+}
+
+async function loadViews() {
+  const data = await api("GET", "/api/views");
+  fillSelect($("view-name"), data.views.map((v) => v.name));
+  [...$("view-name").options].forEach((o, i) => { o.textContent = data.views[i].title; });
+  if (!data.views.length) $("view-picture").replaceChildren(element("p", "no view is installed"));
+}
+
+async function drawView() {
+  const picture = $("view-picture");
+  if (!$("view-name").value) return;
+  picture.replaceChildren(element("p", "drawing…"));
+  $("view-detail").replaceChildren();
+  selectedItem = null;
+  try {
+    const data = await api("POST", "/api/view", viewRequest({}));
+    if (!data.applies) { picture.replaceChildren(element("p", "this view does not apply to the state")); return; }
+    picture.replaceChildren(gridScene(data.scene, showDetail), element("p", data.scene.caption, "caption"));
+  } catch (err) {
+    picture.replaceChildren(element("p", `not drawn: ${err.message}`, "error-box"));
+  }
+}
+
+async function showDetail(item) {
+  selectedItem = item;
+  const detail = $("view-detail");
+  detail.dataset.item = item;
+  detail.classList.add("busy");
+  try {
+    const data = await api("POST", "/api/view", viewRequest({ item }));
+    if (selectedItem !== item) return;
+    const list = element("ul");
+    for (const row of data.rows) {
+      const line = element("li", undefined, row.allowed ? "allowed" : "refused");
+      line.dataset.action = row.action;
+      line.appendChild(element("strong", `${row.label}: ${row.allowed ? "allowed" : "not allowed"}`));
+      if (!row.allowed) line.appendChild(element("span", ` — ${row.why}`, "why"));
+      list.appendChild(line);
+    }
+    detail.replaceChildren(element("h3", data.title), list);
+  } catch (err) {
+    detail.replaceChildren(element("p", `no detail: ${err.message}`, "error-box"));
+  } finally {
+    detail.classList.remove("busy");
+  }
+}
+
+// ------------------------------------------------------------------ tests and diff
+async function runTests() {
+  const box = $("tests");
+  box.replaceChildren(element("p", "running the scenario tests…"));
+  try {
+    const data = await api("POST", "/api/tests", { path: currentPath, text: $("source").value });
+    if (!data.tests.length) { box.replaceChildren(element("p", `no .test file names ${currentPath}`)); return; }
+    const list = element("ul");
+    for (const o of data.outcomes) {
+      const line = element("li", `${o.passed ? "PASS" : "FAIL"} ${o.file}:${o.line} ${o.scenario}`, o.passed ? "pass" : "fail");
+      line.dataset.scenario = o.scenario;
+      for (const why of o.failures.concat(o.error ? [o.error] : [])) line.appendChild(element("span", why, "why"));
+      list.appendChild(line);
+    }
+    box.replaceChildren(element("p", `${data.passed} passed, ${data.failed} failed (${data.tests.join(", ")})`, "summary"), list);
+  } catch (err) {
+    box.replaceChildren(element("p", `tests not run: ${err.message}`, "error-box"));
+  }
+}
+
+async function runDiff() {
+  const box = $("diff");
+  box.replaceChildren(element("p", "comparing with the saved previous version…"));
+  try {
+    const data = await api("POST", "/api/diff", { path: currentPath, text: $("source").value });
+    const list = element("ul");
+    for (const c of data.changed) {
+      const line = element("li", `${c.file}:${c.line} ${c.scenario}`, "changed");
+      line.dataset.scenario = c.scenario;
+      for (const d of c.differences) line.appendChild(element("pre", d));
+      list.appendChild(line);
+    }
+    box.replaceChildren(element("p", `${data.changed.length} of ${data.scenarios} scenarios answer differently ` +
+                                     `than ${data.backup}`, "summary"), list);
+  } catch (err) {
+    box.replaceChildren(element("p", `no diff: ${err.message}`, "error-box"));
+  }
+}
+
+$("view-button").addEventListener("click", drawView);
+$("tests-button").addEventListener("click", runTests);
+$("diff-button").addEventListener("click", runDiff);
+afterCleanDiagnostics.push(() => { if (selectedItem) showDetail(selectedItem); });
+loadViews().catch((err) => setStatus(`cannot list the views: ${err.message}`, true));

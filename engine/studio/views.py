@@ -1,0 +1,83 @@
+"""The studio's plugin views: pictures of a state that a consumer registers (``learning``'s
+GUARDIAN map), found through the ``guardian.studio_views`` entry points (engine/plugins.py), so
+the studio itself knows no drones.
+
+A handler (the object a :class:`engine.plugins.StudioView` names) has three functions, each
+given the rule set in the editor (an :class:`engine.Program`), the state's path and its facts
+(``clingo.Symbol`` list):
+
+``applies(facts) -> bool``
+    whether the view can draw this state (the page offers it only then);
+``scene(program, state, facts) -> dict``
+    a grid the page draws as SVG: ``{"rows", "cols", "cells": [{"row", "col", "value",
+    "marks"}], "markers": [{"id", "row", "col", "kind", "label"}], "kinds": {kind: {"color",
+    "shape"}}, "marks": {mark: {"color", "label"}}, "caption"}`` (rows and columns from 1; a
+    cell's ``value`` colours it as a heat map; ``shape`` is circle, square or triangle);
+``detail(program, state, facts, item) -> dict``
+    what the page lists when marker ``item`` is clicked: ``{"title", "rows": [{"label",
+    "allowed", "why"}]}``.
+
+Every text the handler returns is put in the page as text, never as HTML.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from engine.diagnostics import GuardianError
+
+MAX_SCENE_CELLS = 250_000  # a 500x500 grid; a larger picture would not be readable in a page anyway
+
+
+class UnknownView(GuardianError):
+    """A view name that no installed package registers (HTTP 404)."""
+
+
+def available() -> list[dict[str, str]]:
+    from engine.plugins import discover_views
+
+    return [{"name": name, "title": view.title} for name, view in discover_views().items()]
+
+
+def handler(name: Any) -> Any:
+    from engine.plugins import PluginError, discover_views
+
+    views = discover_views()
+    if not isinstance(name, str) or name not in views:
+        raise UnknownView(f"no studio view named {name!r}; installed: {', '.join(views) or 'none'}")
+    try:
+        return views[name].load(name)
+    except PluginError as err:
+        raise UnknownView(str(err)) from None
+
+
+def state_facts(state: Path) -> list:
+    from engine.facts import read_facts, state_to_text
+
+    return read_facts(state_to_text(state), str(state.name))
+
+
+def scene(name: Any, program, state: Path) -> dict[str, Any]:
+    view = handler(name)
+    facts = state_facts(state)
+    if not view.applies(facts):
+        return {"applies": False}
+    drawn = view.scene(program, state, facts)
+    if drawn["rows"] * drawn["cols"] > MAX_SCENE_CELLS:
+        raise ViewError(f"the view's grid of {drawn['rows']}x{drawn['cols']} cells is over {MAX_SCENE_CELLS:,}")
+    return {"applies": True, "scene": drawn}
+
+
+def detail(name: Any, program, state: Path, item: Any) -> dict[str, Any]:
+    if not isinstance(item, str) or not item:
+        raise ViewError('the request needs "item": the id of the marker clicked')
+    view = handler(name)
+    facts = state_facts(state)
+    if not view.applies(facts):
+        raise ViewError(f"the view {name!r} does not apply to this state")
+    return view.detail(program, state, facts, item)
+
+
+class ViewError(GuardianError):
+    """A view request the handler cannot answer (HTTP 422)."""
