@@ -95,11 +95,19 @@ def _make(args: argparse.Namespace, render: bool = False):
 
 
 def masked_random_episode(env, seed: int, frames: list | None = None, progress: bool = False,
-                          hq: bool = False) -> tuple[int, float]:
+                          hq: bool = False, save_state: Path | None = None) -> tuple[int, float]:
     """Play one episode with BLUE uniformly random over its masks (the masked-random
     baseline); with ``hq`` a masked-random HQ suggests an entry of each drone's own mask
-    every step (so norm 3 has orders to bind).  Returns (steps, seconds in ``env.step``)."""
+    every step (so norm 3 has orders to bind).  ``save_state``: the first step's state is
+    written there for ``guardian studio`` (learning/studio_view.py).  Returns (steps,
+    seconds in ``env.step``)."""
     obs, _ = env.reset(seed=seed)
+    if save_state is not None:
+        from engine.atomic import write_atomically
+
+        from .studio_view import map_state_text
+
+        write_atomically(save_state, map_state_text(env.world))
     rng = np.random.default_rng(seed)
     steps, t_step = 0, 0.0
     bar = None
@@ -128,6 +136,15 @@ def masked_random_episode(env, seed: int, frames: list | None = None, progress: 
     return steps, t_step
 
 
+def _save_state_path(text: str) -> Path:
+    path = Path(text)
+    if path.suffix != ".lp":
+        raise argparse.ArgumentTypeError(f"expected a .lp file to write the state to, got {text!r}")
+    if not path.parent.is_dir():
+        raise argparse.ArgumentTypeError(f"the folder {str(path.parent)!r} does not exist")
+    return path
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     try:
         env = _make(args)
@@ -140,7 +157,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(f"guardian env run: {exc}", file=sys.stderr)
         return 2
     steps, t_step = masked_random_episode(env, args.seed, hq=args.hq == "random",
-                                          progress=args.format == "text" and sys.stderr.isatty())
+                                          progress=args.format == "text" and sys.stderr.isatty(),
+                                          save_state=args.save_state)
     metrics = env.episode_metrics()
     timing = {"step_ms": 1000 * t_step / max(steps, 1),
               "mask_ms": 1000 * env.timings["mask_s"] / max(steps + 1, 1)}
@@ -210,6 +228,9 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     run_p = sub.add_parser("run", help="play one episode and print its metrics")
     _common(run_p)
     run_p.add_argument("--format", choices=["text", "json"], default="text")
+    run_p.add_argument("--save-state", type=_save_state_path, default=None, metavar="FILE.lp",
+                       help="write the first step's state (engine facts and the whole map) for "
+                            "`guardian studio`")
     run_p.set_defaults(func=cmd_run)
     ren_p = sub.add_parser("render", help="write a PNG (last frame) or animated GIF")
     _common(ren_p)
