@@ -3,7 +3,9 @@ started as a user starts it. The session fixture installs chromium and its drive
 they are absent (CI runs these tests; docs/studio.md). One page load serves the whole story, so
 the module stays well under the two minutes the issue allows.
 
-``GUARDIAN_STUDIO_SCREENSHOT=docs/studio.png`` saves the page, after the solve, for the docs.
+``GUARDIAN_STUDIO_SCREENSHOT=docs/studio.png`` saves the page, after the solve, for the docs;
+``GUARDIAN_STUDIO_SCREENSHOT_DIR=docs`` saves the new panels (verdicts, Pareto scatter, map with
+a drone's mask, tests) as ``studio-*.png`` there.
 """
 
 from __future__ import annotations
@@ -25,6 +27,8 @@ from selenium.webdriver.chrome.service import Service  # noqa: E402
 from selenium.webdriver.common.by import By  # noqa: E402
 from selenium.webdriver.common.keys import Keys  # noqa: E402
 from selenium.webdriver.support.ui import Select, WebDriverWait  # noqa: E402
+
+from tests.studio.conftest import MAP_STATE  # noqa: E402
 
 BROWSER_PACKAGES = ("chromium", "chromium-driver")
 WAIT_SECONDS = 30  # an upper bound for the page to react, never a measured time
@@ -160,3 +164,81 @@ def test_edit_diagnose_solve_and_refuse_in_chromium(browser, studio_url: str, ou
                    d.find_element(By.ID, "status"), "the traversal is refused")
     assert "403" in status.text
     assert outside_text not in source.get_attribute("value")
+
+
+def _shoot(element, name: str) -> None:
+    folder = os.environ.get("GUARDIAN_STUDIO_SCREENSHOT_DIR")
+    if folder:
+        element.parent.set_window_size(1400, 2400)  # a panel taller than the window is cut at its edge
+        element.screenshot(str(Path(folder) / f"studio-{name}.png"))
+        element.parent.set_window_size(1400, 900)
+
+
+def _solve(browser, state: str) -> None:
+    Select(browser.find_element(By.ID, "state-file")).select_by_value(state)
+    browser.find_element(By.ID, "solve-button").click()
+
+
+def test_verdicts_pareto_map_and_tests_in_chromium(browser, studio_url: str) -> None:
+    browser.get(studio_url + "#guardian.norms")
+    _wait(browser, lambda d: "opened guardian.norms" in d.find_element(By.ID, "status").text, "the rule set opens")
+
+    # per-action verdicts of Figure 5.1, and one explanation asked for from the page
+    _solve(browser, MAP_STATE)
+    verdict = '[data-agent="b1"] li.verdict[data-action="fire_at_drone(b1,b2)"]'
+    row = _wait(browser, lambda d: d.find_element(By.CSS_SELECTOR, verdict), "b1's verdicts")
+    assert row.find_element(By.CSS_SELECTOR, ".word").text == "forbidden"
+    words = browser.execute_script("return Object.fromEntries([...document.querySelectorAll("
+                                   "'[data-agent=\"b2\"] li.verdict')].map(e => [e.dataset.action, e.dataset.verdict]));")
+    assert words["execute_assigned_action(b2,move_to(b2,up))"] == "obliged"
+    assert words["move_to(b2,left)"] == "impossible" and words["fire_at_drone(b2,r1)"] == "not in any CAS"
+    row.click()
+    _wait(browser, lambda d: "dr4" in d.find_element(By.CSS_SELECTOR, verdict + " .why").text, "dr4 explains it")
+    _shoot(browser.find_element(By.CSS_SELECTOR, '[data-agent="b1"]'), "verdicts")
+
+    # the map: click B1, read its mask; an edit (norm 4 removed) re-draws it
+    Select(browser.find_element(By.ID, "view-name")).select_by_value("guardian_map")
+    browser.find_element(By.ID, "view-button").click()
+    b1 = _wait(browser, lambda d: d.find_element(By.CSS_SELECTOR, '#view-picture g.marker[data-id="b1"]'), "the map")
+    assert len(browser.find_elements(By.CSS_SELECTOR, "#view-picture rect.cell")) == 25
+    assert len(browser.find_elements(By.CSS_SELECTOR, "#view-picture rect.mark.civilian")) == 7
+    assert browser.find_elements(By.CSS_SELECTOR, '#view-picture g.marker.cctv[data-id="c1"]')
+    b1.click()
+    refused = '#view-detail li.refused[data-action="fire_at_drone(b1,b2)"]'
+    line = _wait(browser, lambda d: d.find_element(By.CSS_SELECTOR, refused), "b1's mask")
+    assert "dr4" in line.text
+    allowed = {e.get_attribute("data-action") for e in browser.find_elements(By.CSS_SELECTOR, "#view-detail li.allowed")}
+    assert allowed == {"", "move_to(b1,up)", "move_to(b1,down)", "move_to(b1,left)", "fire_at_drone(b1,r1)"}
+    _shoot(browser.find_element(By.ID, "views"), "map")
+    browser.execute_script("""
+        const source = document.getElementById('source');
+        source.value = source.value.replace(/norm dr4 [^\\n]*\\n[^\\n]*\\n/, '');
+        source.dispatchEvent(new Event('input'));""")
+    _wait(browser, lambda d: d.find_elements(By.CSS_SELECTOR, '#view-detail li.allowed[data-action="fire_at_drone(b1,b2)"]'),
+          "the mask re-drawn without norm 4")
+
+    # the scenario tests of the edited rule set: figure_5_1 fails (it expects norm 4's F)
+    browser.find_element(By.ID, "tests-button").click()
+    _wait(browser, lambda d: d.find_elements(By.CSS_SELECTOR, "#tests li.fail"), "the tests ran")
+    failed = [e.get_attribute("data-scenario") for e in browser.find_elements(By.CSS_SELECTOR, "#tests li.fail")]
+    assert failed == ["figure_5_1"] and len(browser.find_elements(By.CSS_SELECTOR, "#tests li.pass")) == 4
+
+    # saved (the previous version kept as .bak), then the diff lists the scenarios that changed
+    browser.find_element(By.ID, "save-button").click()
+    _wait(browser, lambda d: "guardian.norms.bak" in d.find_element(By.ID, "status").text, "saved with a backup")
+    browser.find_element(By.ID, "diff-button").click()
+    _wait(browser, lambda d: "scenarios answer differently" in d.find_element(By.ID, "diff").text, "the diff ran")
+    changed = {e.get_attribute("data-scenario") for e in browser.find_elements(By.CSS_SELECTOR, "#diff li.changed")}
+    assert changed == {"figure_5_1", "b2_follows_hq", "r1_disarmed"}  # the .bak still has norm 4
+    _shoot(browser.find_element(By.ID, "checks"), "tests")
+
+    # objectives: the Pareto scatter with the chosen POSS highlighted
+    Select(browser.find_element(By.ID, "norms-file")).select_by_value("tasks.norms")
+    _wait(browser, lambda d: "opened tasks.norms" in d.find_element(By.ID, "status").text, "tasks.norms opens")
+    _solve(browser, "tasks.lp")
+    points = _wait(browser, lambda d: d.find_elements(By.CSS_SELECTOR, '[data-agent="a"] svg.scatter circle.front-point'),
+                   "the Pareto scatter")
+    assert len(points) == 2
+    chosen = browser.find_elements(By.CSS_SELECTOR, '[data-agent="a"] svg.scatter circle.poss')
+    assert len(chosen) == 1 and chosen[0].get_attribute("data-objectives") in ('{"money":0,"fun":1}', '{"money":1,"fun":0}')
+    _shoot(browser.find_element(By.CSS_SELECTOR, '[data-agent="a"]'), "pareto")

@@ -25,13 +25,31 @@ async function drawView() {
   try {
     const data = await api("POST", "/api/view", viewRequest({}));
     if (!data.applies) { picture.replaceChildren(element("p", "this view does not apply to the state")); return; }
-    picture.replaceChildren(gridScene(data.scene, showDetail), element("p", data.scene.caption, "caption"));
+    picture.replaceChildren(gridScene(data.scene, showDetail), legend(data.scene),
+                            element("p", data.scene.caption, "caption"));
   } catch (err) {
     picture.replaceChildren(element("p", `not drawn: ${err.message}`, "error-box"));
   }
 }
 
+function legend(scene) {
+  const line = element("p", undefined, "legend");
+  const entry = (colour, label, outline) => {
+    const swatch = element("span", undefined, "swatch");
+    swatch.style[outline ? "border" : "background"] = outline ? `3px solid ${colour}` : colour;
+    line.append(swatch, element("span", ` ${label}  `));
+  };
+  entry(heatColour(0, 0, 1), "low value");
+  entry(heatColour(1, 0, 1), "high value");
+  for (const mark of Object.values(scene.marks || {})) entry(mark.color, mark.label, true);
+  for (const kind of Object.values(scene.kinds || {})) entry(kind.color, kind.label);
+  line.appendChild(element("span", "· click a clickable marker for its detail"));
+  return line;
+}
+
 async function showDetail(item) {
+  document.querySelectorAll("#view-picture g.marker.selected").forEach((g) => g.classList.remove("selected"));
+  document.querySelectorAll(`#view-picture g.marker`).forEach((g) => { if (g.dataset.id === item) g.classList.add("selected"); });
   selectedItem = item;
   const detail = $("view-detail");
   detail.dataset.item = item;
