@@ -13,7 +13,7 @@ from starlette.testclient import TestClient
 
 from engine.studio.app import create_app
 from engine.studio.workspace import Workspace
-from tests.studio.conftest import MAP_STATE
+from studio.helpers import MAP_STATE
 
 RULES = "guardian.norms"
 FIGURE_5_1 = "scenarios/figure_5_1.lp"
