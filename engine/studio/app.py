@@ -5,7 +5,8 @@
 ``GET  /api/files``        the rule sets, tests and states of the folder
 ``GET  /api/file?path=``   one file's text
 ``POST /api/file``         ``{"path", "text"}``: save a ``.norms`` file (backup, atomic write)
-``POST /api/diagnostics``  ``{"path", "text"}``: the engine's errors and lint findings
+``POST /api/diagnostics``  ``{"path", "text", "quick"?}``: the engine's errors and lint findings
+                           (quick: a syntax error's first only, ``"complete": false``)
 ``POST /api/solve``        ``{"path", "text", "state", "choose"?}``: per agent feasibility, LSS,
                            CASs, each action's verdict; the Pareto front and POSS (objectives)
 ``POST /api/explain``      ``{"path", "text", "state", "action"}``: its verdict and explanation
@@ -62,8 +63,8 @@ def create_app(workspace: Workspace, max_body_bytes: int = DEFAULT_MAX_BODY_BYTE
 
     async def diagnostics(request: Request) -> Response:
         body = await _json_body(request, max_body_bytes)
-        found = await to_thread.run_sync(workspace.diagnostics, body.get("path"), _text(body))
-        return JSONResponse({"diagnostics": found})
+        return JSONResponse(await to_thread.run_sync(workspace.diagnostics, body.get("path"), _text(body),
+                                                     body.get("quick") is True))
 
     async def solve(request: Request) -> Response:
         body = await _json_body(request, max_body_bytes)

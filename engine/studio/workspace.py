@@ -114,8 +114,11 @@ class Workspace:
         return {"saved": self.shown(path), "backup": self.shown(backup) if backup else None}
 
     # ------------------------------------------------------------ the engine
-    def diagnostics(self, relative: Any, text: str) -> list[dict[str, Any]]:
-        """The engine's errors and lint findings for the editor's text of ``relative``."""
+    def diagnostics(self, relative: Any, text: str, quick: bool = False) -> dict[str, Any]:
+        """The engine's errors and lint findings for the editor's text of ``relative``:
+        ``{"diagnostics": [...], "complete": bool}``. With ``quick``, a text that does not parse
+        gets only the parser's first error (one parse; finding every broken item parses each
+        again, several times longer), and ``complete`` False says the page should ask again."""
         from engine import lint
 
         path = self.resolve(relative, must_exist=False)
@@ -123,11 +126,13 @@ class Workspace:
         try:
             normfile = _parse(text, name, path.parent)
         except NormSyntaxError as err:
+            if quick:
+                return {"diagnostics": [_error_dict(err, name)], "complete": False}
             findings = lint._syntax_findings(text, name) if err.span else []
-            return [f.to_dict() for f in findings] or [_error_dict(err, name)]
+            return {"diagnostics": [f.to_dict() for f in findings] or [_error_dict(err, name)], "complete": True}
         except NormError as err:
-            return [_error_dict(err, name)]
-        return [f.to_dict() for f in lint.lint_normfile(normfile).findings]
+            return {"diagnostics": [_error_dict(err, name)], "complete": True}
+        return {"diagnostics": [f.to_dict() for f in lint.lint_normfile(normfile).findings], "complete": True}
 
     def program(self, relative: Any, text: str, overrides=None):
         """The checked program of the editor's text of ``relative``."""

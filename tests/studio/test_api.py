@@ -110,6 +110,22 @@ def test_a_syntax_error_is_reported_on_its_line(client: TestClient, with_syntax_
     assert errors[0]["column"] >= 1 and errors[0]["message"]
 
 
+# the lines replaced are comment or blank lines, so each broken norm stands alone
+@pytest.mark.parametrize("lines", [(BROKEN_LINE,), (12, BROKEN_LINE), (BROKEN_LINE, 120), (3, 96, 150)])
+def test_the_quick_answer_marks_the_first_of_every_syntax_error(client: TestClient, with_syntax_error,
+                                                                 lines: tuple[int, ...]) -> None:
+    broken = rules_text(client)
+    for line in lines:
+        broken = with_syntax_error(broken, line)
+    quick = client.post("/api/diagnostics", json={"path": RULES, "text": broken, "quick": True}).json()
+    full = client.post("/api/diagnostics", json={"path": RULES, "text": broken}).json()
+    assert quick["complete"] is False and full["complete"] is True
+    assert [d["line"] for d in quick["diagnostics"]] == [lines[0]]
+    assert sorted(d["line"] for d in full["diagnostics"] if d["severity"] == "error") == list(lines)
+    clean = client.post("/api/diagnostics", json={"path": RULES, "text": rules_text(client), "quick": True}).json()
+    assert clean["complete"] is True  # a text that parses gets its whole answer at once
+
+
 def test_the_unchanged_rule_set_has_no_error(client: TestClient) -> None:
     found = client.post("/api/diagnostics", json={"path": RULES, "text": rules_text(client)}).json()["diagnostics"]
     assert not [d for d in found if d["severity"] == "error"]

@@ -76,14 +76,21 @@ function showDiagnostics(found) {
   drawGutter(marks);
 }
 
+// A text that does not parse is first answered with the parser's first error (one parse), so
+// the line is marked at once; the list of every broken item follows.
 async function askDiagnostics() {
   if (!currentPath) return;
   const asked = ++diagnosticsAsked;
   try {
-    const data = await api("POST", "/api/diagnostics", { path: currentPath, text: $("source").value });
-    if (asked !== diagnosticsAsked) return;
-    showDiagnostics(data.diagnostics);
-    if (!data.diagnostics.some((d) => d.severity === "error")) afterCleanDiagnostics.forEach((redraw) => redraw());
+    for (const quick of [true, false]) {
+      const data = await api("POST", "/api/diagnostics", { path: currentPath, text: $("source").value, quick });
+      if (asked !== diagnosticsAsked) return;
+      showDiagnostics(data.diagnostics);
+      if (data.complete) {
+        if (!data.diagnostics.some((d) => d.severity === "error")) afterCleanDiagnostics.forEach((redraw) => redraw());
+        return;
+      }
+    }
   } catch (err) {
     setStatus(`diagnostics: ${err.message}`, true);
   }
