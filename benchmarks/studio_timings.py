@@ -6,7 +6,9 @@ until the mark goes); solving Figure 5.1 until b1's CASs and the action verdicts
 verdict's explanation; drawing the GUARDIAN map; clicking B1 until its mask is listed; the
 scenario-test panel; solving the two-objective rule set until the Pareto scatter is drawn.
 Every figure is the median (and min) over the rounds, after one warm-up round; the targets are
-the issue's. Needs Selenium and Debian's chromium (as the browser tests do).
+the issue's. Needs Selenium and Debian's chromium (as the browser tests do). A second table
+times the diagnostics request alone (no browser), the quick answer (the parser's first error)
+against the full one (every broken item, lint's per-item parse), interleaved in the same run.
 
     python benchmarks/studio_timings.py              # 5 rounds
     python benchmarks/studio_timings.py --quick      # 1 round (CI size)
@@ -84,6 +86,31 @@ def one_round(driver, url: str, h) -> dict[str, float]:
     return times
 
 
+def diagnostics_side_by_side(folder: Path, rounds: int) -> dict[str, list[float]]:
+    from engine.studio.workspace import Workspace
+
+    workspace = Workspace.open(folder)
+    lines = (folder / "guardian.norms").read_text(encoding="utf-8").split("\n")
+    lines[BROKEN_LINE - 1] = ",," + lines[BROKEN_LINE - 1]
+    broken = "\n".join(lines)
+    found: dict[str, list[float]] = {"quick (first error)": [], "full (every broken item)": []}
+    for _ in range(rounds + 1):  # the first round warms up
+        for name, quick in (("quick (first error)", True), ("full (every broken item)", False)):
+            start = time.perf_counter()
+            workspace.diagnostics("guardian.norms", broken, quick)
+            found[name].append(time.perf_counter() - start)
+    return {name: values[1:] for name, values in found.items()}
+
+
+def _table(title: str, measured: dict[str, list[float]]) -> None:
+    print(f"| {title} | min s | median s | target s |")
+    print("| --- | --- | --- | --- |")
+    for name, values in measured.items():
+        target = TARGETS.get(name)
+        print(f"| {name} | {min(values):.3f} | {statistics.median(values):.3f} | "
+              f"{'<= ' + str(target) if target else '-'} |")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5, help="timed rounds after a warm-up (default 5)")
@@ -103,13 +130,11 @@ def main(argv: list[str] | None = None) -> int:
         with h.serving(folder, Path(tmp) / "studio.log") as url, h.chromium(driver_path) as driver:
             one_round(driver, url, h)  # warm-up: the server's first compile, the browser's caches
             measured = [one_round(driver, url, h) for _ in range(rounds)]
-    print(f"| what | min s | median s | target s |  ({rounds} rounds, headless chromium)")
-    print("| --- | --- | --- | --- |")
-    for name in measured[0]:
-        values = [m[name] for m in measured]
-        target = TARGETS.get(name)
-        print(f"| {name} | {min(values):.3f} | {statistics.median(values):.3f} | "
-              f"{'<= ' + str(target) if target else '-'} |")
+        side_by_side = diagnostics_side_by_side(folder, rounds)
+    print(f"{rounds} rounds in headless chromium against guardian studio, then the API alone")
+    _table("in the page: action until shown", {name: [m[name] for m in measured] for name in measured[0]})
+    print()
+    _table("diagnostics of guardian.norms broken on line 60", side_by_side)
     return 0
 
 

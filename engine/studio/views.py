@@ -3,8 +3,9 @@ GUARDIAN map), found through the ``guardian.studio_views`` entry points (engine/
 the studio itself knows no drones.
 
 A handler (the object a :class:`engine.plugins.StudioView` names) has three functions, each
-given the rule set in the editor (an :class:`engine.Program`), the state's path and its facts
-(``clingo.Symbol`` list):
+given the rule set in the editor (an :class:`engine.Program`), the state as the engine takes it
+(a mapping predicate -> argument tuples, read once per request) and its facts (``clingo.Symbol``
+list):
 
 ``applies(facts) -> bool``
     whether the view can draw this state (the page offers it only then);
@@ -22,7 +23,6 @@ Every text the handler returns is put in the page as text, never as HTML.
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 from engine.diagnostics import GuardianError
@@ -52,15 +52,8 @@ def handler(name: Any) -> Any:
         raise UnknownView(str(err)) from None
 
 
-def state_facts(state: Path) -> list:
-    from engine.facts import read_facts, state_to_text
-
-    return read_facts(state_to_text(state), str(state.name))
-
-
-def scene(name: Any, program, state: Path) -> dict[str, Any]:
+def scene(name: Any, program, state: dict[str, list[tuple]], facts: list) -> dict[str, Any]:
     view = handler(name)
-    facts = state_facts(state)
     if not view.applies(facts):
         return {"applies": False}
     drawn = view.scene(program, state, facts)
@@ -69,11 +62,10 @@ def scene(name: Any, program, state: Path) -> dict[str, Any]:
     return {"applies": True, "scene": drawn}
 
 
-def detail(name: Any, program, state: Path, item: Any) -> dict[str, Any]:
+def detail(name: Any, program, state: dict[str, list[tuple]], facts: list, item: Any) -> dict[str, Any]:
     if not isinstance(item, str) or not item:
         raise ViewError('the request needs "item": the id of the marker clicked')
     view = handler(name)
-    facts = state_facts(state)
     if not view.applies(facts):
         raise ViewError(f"the view {name!r} does not apply to this state")
     return view.detail(program, state, facts, item)

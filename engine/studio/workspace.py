@@ -142,15 +142,24 @@ class Workspace:
         name = self.shown(path)
         return program_of(_parse(text, name, path.parent), name, overrides)
 
-    def state(self, state: Any, program) -> Path:
-        """The state file a request names, checked against the program's declared vocabulary."""
+    def state(self, state: Any, program) -> tuple[dict[str, list[tuple]], list]:
+        """The state file a request names, checked against the program's declared vocabulary
+        and read once: (the mapping the engine's calls of the request take, which they read
+        fast, where a path would be parsed again by each; the facts as clingo symbols)."""
+        from engine.facts import read_facts, read_text_file, state_to_text
         from engine.state_vocabulary import check_state
 
         state_path = self.resolve(state)
         if state_path.suffix not in STATE_SUFFIXES:
             raise Refused(f"{state}: a state is a {' or '.join(STATE_SUFFIXES)} file")
         check_state(program.table.facts, state_path)
-        return state_path
+        text = (read_text_file(state_path, "state file", Missing) if state_path.suffix == ".lp"
+                else state_to_text(state_path))
+        symbols = read_facts(text, self.shown(state_path))
+        mapping: dict[str, list[tuple]] = {}
+        for symbol in symbols:
+            mapping.setdefault(symbol.name, []).append(tuple(map(_argument, symbol.arguments)))
+        return mapping, symbols
 
     def solve(self, relative: Any, text: str, state: Any, time_limit: float, choose: Any = None) -> dict[str, Any]:
         """Per agent: feasible or not (why), the least status set with provenance, the CASs,
@@ -159,12 +168,12 @@ class Workspace:
 
         program = self.program(relative, text)
         program.limits = Limits(time_limit=time_limit)
-        state_path = self.state(state, program)
-        answer = program.solve(state_path, mode="cas", explain=True)
+        facts, _ = self.state(state, program)
+        answer = program.solve(facts, mode="cas", explain=True)
         result = answer.to_dict()
-        result["verdicts"] = verdicts(program, state_path, answer)
+        result["verdicts"] = verdicts(program, facts, answer)
         if program.objective_kinds():
-            result["pareto"] = _pareto(program, state_path, choose)
+            result["pareto"] = _pareto(program, facts, choose)
         return result
 
     def explain(self, relative: Any, text: str, state: Any, action: Any, time_limit: float) -> dict[str, Any]:
@@ -173,7 +182,7 @@ class Workspace:
 
         program = self.program(relative, text)
         program.limits = Limits(time_limit=time_limit)
-        return explain_action(program, self.state(state, program), action)
+        return explain_action(program, self.state(state, program)[0], action)
 
     def view(self, relative: Any, text: str, state: Any, view: Any, item: Any, time_limit: float) -> dict[str, Any]:
         """A registered view's picture of the state (``item`` None) or what it shows for one
@@ -182,12 +191,20 @@ class Workspace:
 
         program = self.program(relative, text)
         program.limits = Limits(time_limit=time_limit)
-        state_path = self.state(state, program)
+        facts, symbols = self.state(state, program)
         if item is None:
-            return views.scene(view, program, state_path)
-        return views.detail(view, program, state_path, item)
+            return views.scene(view, program, facts, symbols)
+        return views.detail(view, program, facts, symbols, item)
 
-def _pareto(program, state: Path, choose: Any) -> dict[str, Any]:
+def _argument(symbol):
+    """A fact's argument as the engine's mapping reader takes it fastest: a number as int, a
+    constant or function term as its text (the reader caches each text's term), a string as the
+    symbol (its text would read as a term)."""
+    kind = symbol.type.name
+    return symbol.number if kind == "Number" else symbol if kind == "String" else str(symbol)
+
+
+def _pareto(program, state: dict[str, list[tuple]], choose: Any) -> dict[str, Any]:
     """agent -> the objectives' names, the front's points and the chosen POSS (mode poss, with
     ``choose`` when given: section 4.8's choice among the front)."""
     from engine.pareto import check_choice

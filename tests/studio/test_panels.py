@@ -194,3 +194,23 @@ def test_the_diff_lists_the_scenarios_whose_answers_changed_since_the_save(clien
     # on Figure 5.1's state B1 may now fire at B2; where B1's link works it must fire at R1 either way
     assert names == {"figure_5_1", "b2_follows_hq", "r1_disarmed"}
     assert any("fire_at_drone(b1,b2)" in d for c in changed["changed"] for d in c["differences"])
+
+
+# ---------------------------------------------------------------- the state, read once per request
+
+
+@pytest.mark.parametrize("facts", [
+    "",
+    'label(a, "b1"). label(b, "x y"). label(c, "fire_at_drone(b1,r1)").',  # strings stay strings
+    "p(f(g(1), -2), c). q. r(\"\\\\\", 2147483647).",
+])
+def test_the_state_read_once_is_the_file_as_the_engine_reads_it(studio_folder: Path, facts: str) -> None:
+    from engine.facts import mapping_to_text, state_to_text
+
+    figure = (studio_folder / FIGURE_5_1).read_text(encoding="utf-8")
+    (studio_folder / "mixed.lp").write_text(figure + facts + "\n", encoding="utf-8")
+    workspace = Workspace.open(studio_folder)
+    program = workspace.program(RULES, (studio_folder / RULES).read_text(encoding="utf-8"))
+    mapping, symbols = workspace.state("mixed.lp", program)
+    from_file = set(state_to_text(studio_folder / "mixed.lp").splitlines())
+    assert set(mapping_to_text(mapping).splitlines()) == from_file == {f"{s}." for s in symbols}
