@@ -11,9 +11,14 @@ adds the full subparser. That function's module (which may import torch) is impo
 the command itself is called, so ``guardian --help`` costs one small import per consumer.
 
 Views that consumers add to ``guardian studio`` are found the same way, through the
-``guardian.studio_views`` entry points, each naming a :class:`StudioView` record; its handler
-module is imported only when the studio draws the view (engine/studio/views.py says what a
-handler provides).
+``guardian.studio_views`` entry points::
+
+    [project.entry-points."guardian.studio_views"]
+    guardian_map = "learning.studio_view"
+
+each naming a light handler (a module or object: a ``title`` and the functions ``applies``,
+``scene`` and ``detail`` that engine/studio/views.py describes). Only the studio loads them,
+when it lists its views, so a handler imports its heavy packages inside those functions.
 """
 
 from __future__ import annotations
@@ -60,39 +65,28 @@ class Command:
                            f"(pip install 'guardian[{self.extra}]'): no module named {missing!r}")
 
 
-@dataclass(frozen=True)
-class StudioView:
-    """One view of ``guardian studio`` as its consumer declares it (a map of the state, ...)."""
-
-    title: str  # the name the page shows
-    handler: str  # "module" or "module:object" with applies/scene/detail (engine/studio/views.py)
-    extra: str | None = None  # the pip extra whose packages the handler needs
-
-    def load(self, name: str) -> object:
-        """The handler, importing its module now."""
-        module_name, _, attribute = self.handler.partition(":")
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as err:
-            if self.extra and err.name and not module_name.startswith(err.name):
-                raise PluginError(f"the studio view {name!r} needs the '{self.extra}' extra "
-                                  f"(pip install 'guardian[{self.extra}]'): no module named {err.name!r}") from None
-            raise
-        return getattr(module, attribute) if attribute else module
-
-
 def discover(reserved: frozenset[str] = frozenset()) -> dict[str, Command]:
     """The registered commands by name, skipping (with a warning) names the engine uses itself
     and entry points that do not name a :class:`Command`."""
-    return _discover(GROUP, Command, "command", reserved)
+    return _discover(GROUP, Command, "command", "an engine.plugins.Command", reserved)
 
 
-def discover_views() -> dict[str, StudioView]:
-    """The registered studio views by name (broken or mistyped entry points skipped, with a warning)."""
-    return _discover(VIEW_GROUP, StudioView, "studio view")
+VIEW_FUNCTIONS = ("applies", "scene", "detail")
 
 
-def _discover(group: str, record: type, what: str, reserved: frozenset[str] = frozenset()) -> dict:
+def is_view(handler: object) -> bool:
+    """Does ``handler`` have what a studio view needs (a title and its three functions)?"""
+    return isinstance(getattr(handler, "title", None), str) and all(
+        callable(getattr(handler, name, None)) for name in VIEW_FUNCTIONS)
+
+
+def discover_views() -> dict[str, object]:
+    """The registered studio views' handlers by name (broken or incomplete ones skipped, with a warning)."""
+    return _discover(VIEW_GROUP, is_view, "studio view", "a view (a title and " + "/".join(VIEW_FUNCTIONS) + ")")
+
+
+def _discover(group: str, accepts: type | Callable[[object], bool], what: str, wanted: str = "",
+              reserved: frozenset[str] = frozenset()) -> dict:
     from importlib.metadata import entry_points  # only when a plugin may be used
 
     found: dict = {}
@@ -105,8 +99,8 @@ def _discover(group: str, record: type, what: str, reserved: frozenset[str] = fr
         except Exception as err:  # one broken plugin must not take the whole CLI (or studio) down
             _warn(f"ignoring the plugin {what} {point.name!r}: {point.value} does not load ({err})")
             continue
-        if not isinstance(loaded, record):
-            _warn(f"ignoring the plugin {what} {point.name!r}: {point.value} is not an engine.plugins.{record.__name__}")
+        if not (isinstance(loaded, accepts) if isinstance(accepts, type) else accepts(loaded)):
+            _warn(f"ignoring the plugin {what} {point.name!r}: {point.value} is not {wanted}")
             continue
         found[point.name] = loaded
     return found

@@ -103,11 +103,9 @@ def masked_random_episode(env, seed: int, frames: list | None = None, progress: 
     seconds in ``env.step``)."""
     obs, _ = env.reset(seed=seed)
     if save_state is not None:
-        from engine.atomic import write_atomically
-
         from .studio_view import map_state_text
 
-        write_atomically(save_state, map_state_text(env.world))
+        engine.write_atomically(save_state, map_state_text(env.world))
     rng = np.random.default_rng(seed)
     steps, t_step = 0, 0.0
     bar = None

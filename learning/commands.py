@@ -1,11 +1,9 @@
 """GUARDIAN's ``guardian`` subcommands as ``guardian --help`` lists them (entry points
 ``guardian.commands`` in pyproject.toml). Light on purpose: only the engine's plugin record, so
 listing the commands imports neither PettingZoo nor torch; each command's module is imported
-when it is called. The studio's views (entry points ``guardian.studio_views``) are declared
-here the same way: the view's module is imported when the studio draws it."""
+when it is called."""
 
 from engine import Command
-from engine.plugins import StudioView
 
 demo = Command(help="the main job: GUARDIAN norms on the Figure 5.1 scenario",
                register="learning.demo:register", extra="learning")
@@ -18,5 +16,3 @@ evaluate = Command(help="evaluate a trained run or a baseline BLUE, with 95-perc
 experiments = Command(help="the chapter-5 experiment grid (Tables 5.1/C.1, Figures 5.3/5.4), "
                       "on a process pool or Ray", register="learning.experiments:register",
                       extra="learning")
-
-guardian_map = StudioView(title="GUARDIAN map", handler="learning.studio_view", extra="learning")

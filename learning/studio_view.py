@@ -2,10 +2,11 @@
 civilian areas, BLUE and RED drones, CCTVs) and, for a clicked BLUE drone, its action mask with
 the engine's reason for every entry it leaves out.
 
-Registered as the studio view ``guardian_map`` (entry point ``guardian.studio_views`` in
-pyproject.toml, record in learning/commands.py); the studio imports this module only when it
-draws the view, and it imports neither torch nor PettingZoo. engine/studio/views.py says what
-``applies``/``scene``/``detail`` return.
+Registered as the studio view ``guardian_map``: this module is the handler that the entry point
+``guardian.studio_views`` in pyproject.toml names (engine/plugins.py). Only the studio loads it,
+and it is light: the standard library at import, learning.masks (numpy) when a mask is asked
+for, never torch or PettingZoo. engine/studio/views.py says what ``applies``/``scene``/``detail``
+return.
 
 **The state.** Any GUARDIAN state the engine solves: Figure 5.1's ``.lp``, or one written by
 ``guardian env run --save-state FILE`` (:func:`map_state_text`). The engine's facts give the
@@ -25,6 +26,7 @@ from __future__ import annotations
 from collections import defaultdict
 from typing import Any, Iterable
 
+title = "GUARDIAN map"  # what the studio's view list shows
 VALUE_SCALE = 100  # the engine's facts hold cell values x 100 (learning/facts.py)
 KINDS = {"blue": {"color": "#1f5fbf", "shape": "circle", "label": "BLUE drone"},
          "red": {"color": "#c62828", "shape": "triangle", "label": "RED drone"},
@@ -56,39 +58,28 @@ def scene(program, state, facts: list[Any]) -> dict[str, Any]:
             "caption": caption}
 
 
-def detail(program, state, facts: list[Any], item: str) -> dict[str, Any]:
-    """The mask of BLUE drone ``item`` under ``program``: each catalogue entry, allowed or not, and why."""
-    from engine import explain
-    from engine.diagnostics import GuardianError
+def detail(program, state, facts: list[Any], item: str, why_not) -> dict[str, Any]:
+    """The mask of BLUE drone ``item`` under ``program``: each catalogue entry, allowed or not,
+    and for each left out the engine's reasons (``why_not``)."""
+    from engine import RequestError
     from learning.masks import cas_mask
 
     by = _by_predicate(facts)
     if (item,) not in set(map(tuple, by.get("blue", []))):
-        raise_view_error(f"{item} is not a BLUE drone of this state")
+        raise RequestError(f"{item} is not a BLUE drone of this state")
     entries = _catalogue(item, by)
     terms = {action: index for index, (_, action) in enumerate(entries) if action is not None}
     answer = program.solve(state, mode="cas", agents=[item])[item]
     mask = cas_mask(answer.cas, terms, len(entries)) if answer.feasible else [i == 0 for i in range(len(entries))]
     rows = []
     for (label, action), allowed in zip(entries, mask):
-        why = "in a CAS of the drone" if allowed else None
-        if not allowed:
-            try:
-                found = explain.why_not(program, state, action or f"noop({item})")
-                why = "; ".join(reason["text"] for reason in found.reasons) or "in no CAS of the drone"
-            except GuardianError as err:  # e.g. the rule set declares no such action
-                why = str(err)
+        why = "in a CAS of the drone" if allowed else (
+            "; ".join(why_not(action or f"noop({item})")) or "in no CAS of the drone")
         rows.append({"label": label, "action": action or "", "allowed": bool(allowed), "why": why})
     title = f"{item}'s mask ({sum(r['allowed'] for r in rows)} of {len(rows)} allowed)"
     if not answer.feasible:
         title += f": no feasible status set ({answer.reason}), so the drone does a no-op"
     return {"title": title, "rows": rows}
-
-
-def raise_view_error(message: str) -> None:
-    from engine.studio.views import ViewError
-
-    raise ViewError(message)
 
 
 def _catalogue(drone: str, by: dict[str, list[tuple]]) -> list[tuple[str, str | None]]:

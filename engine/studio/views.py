@@ -2,8 +2,8 @@
 GUARDIAN map), found through the ``guardian.studio_views`` entry points (engine/plugins.py), so
 the studio itself knows no drones.
 
-A handler (the object a :class:`engine.plugins.StudioView` names) has three functions, each
-given the rule set in the editor (an :class:`engine.Program`), the state as the engine takes it
+A handler (the module or object an entry point names) has a ``title`` (the name the page shows)
+and three functions, each given the rule set in the editor (an :class:`engine.Program`), the state as the engine takes it
 (a mapping predicate -> argument tuples, read once per request) and its facts (``clingo.Symbol``
 list):
 
@@ -14,11 +14,13 @@ list):
     "marks"}], "markers": [{"id", "row", "col", "kind", "label"}], "kinds": {kind: {"color",
     "shape"}}, "marks": {mark: {"color", "label"}}, "caption"}`` (rows and columns from 1; a
     cell's ``value`` colours it as a heat map; ``shape`` is circle, square or triangle);
-``detail(program, state, facts, item) -> dict``
+``detail(program, state, facts, item, why_not) -> dict``
     what the page lists when marker ``item`` is clicked: ``{"title", "rows": [{"label",
-    "allowed", "why"}]}``.
+    "action", "allowed", "why"}]}``; ``why_not(action)`` gives the engine's reasons (texts) that
+    an action is in no CAS (``engine.explain.why_not``), so a handler needs no engine internals.
 
-Every text the handler returns is put in the page as text, never as HTML.
+A handler refuses a request it cannot answer with ``engine.RequestError`` (HTTP 422). Every
+text it returns is put in the page as text, never as HTML.
 """
 
 from __future__ import annotations
@@ -41,15 +43,12 @@ def available() -> list[dict[str, str]]:
 
 
 def handler(name: Any) -> Any:
-    from engine.plugins import PluginError, discover_views
+    from engine.plugins import discover_views
 
     views = discover_views()
     if not isinstance(name, str) or name not in views:
         raise UnknownView(f"no studio view named {name!r}; installed: {', '.join(views) or 'none'}")
-    try:
-        return views[name].load(name)
-    except PluginError as err:
-        raise UnknownView(str(err)) from None
+    return views[name]
 
 
 def scene(name: Any, program, state: dict[str, list[tuple]], facts: list) -> dict[str, Any]:
@@ -68,8 +67,17 @@ def detail(name: Any, program, state: dict[str, list[tuple]], facts: list, item:
     view = handler(name)
     if not view.applies(facts):
         raise ViewError(f"the view {name!r} does not apply to this state")
-    return view.detail(program, state, facts, item)
+    return view.detail(program, state, facts, item, lambda action: _why_not(program, state, action))
+
+
+def _why_not(program, state, action: str) -> list[str]:
+    from engine import explain
+
+    try:
+        return [reason["text"] for reason in explain.why_not(program, state, action).reasons]
+    except GuardianError as err:  # e.g. the rule set declares no such action
+        return [str(err).removeprefix("--why-not: ")]
 
 
 class ViewError(GuardianError):
-    """A view request the handler cannot answer (HTTP 422)."""
+    """A view request the studio cannot pass to the handler (HTTP 422)."""

@@ -97,8 +97,22 @@ def test_the_pareto_front_and_the_chosen_poss(client: TestClient) -> None:
 def test_learning_registers_the_map_without_importing_torch() -> None:
     script = ("import sys; from engine.plugins import discover_views; views = discover_views(); "
               "assert views['guardian_map'].title == 'GUARDIAN map'; "
-              "assert 'torch' not in sys.modules and 'learning.studio_view' not in sys.modules")
+              "assert not {'torch', 'pettingzoo', 'numpy', 'learning.masks'} & set(sys.modules)")
     subprocess.run([sys.executable, "-P", "-c", script], check=True, timeout=120)
+
+
+def test_a_broken_or_incomplete_view_is_skipped_with_a_warning(monkeypatch, capsys) -> None:
+    from importlib.metadata import EntryPoint
+
+    from engine.plugins import VIEW_GROUP, discover_views
+
+    points = [EntryPoint("not_a_view", "json", VIEW_GROUP), EntryPoint("map", "learning.studio_view", VIEW_GROUP),
+              EntryPoint("gone", "no_such_module_for_the_studio", VIEW_GROUP)]
+    monkeypatch.setattr("importlib.metadata.entry_points", lambda group: points if group == VIEW_GROUP else [])
+    assert list(discover_views()) == ["map"]
+    warned = capsys.readouterr().err
+    assert "'not_a_view'" in warned and "is not a view (a title and applies/scene/detail)" in warned
+    assert "'gone'" in warned and "does not load" in warned
 
 
 def test_the_map_of_figure_5_1(client: TestClient) -> None:
