@@ -72,9 +72,14 @@ def diff_against_backup(workspace: Workspace, relative: Any, text: str) -> dict[
             searched += 1
             if differences:
                 changed.append({"file": workspace.shown(test.path), "scenario": scenario.name, "line": scenario.line,
-                                "differences": [d.text("the previous version", "the editor's text")
-                                                for d in differences]})
+                                "differences": [_difference(d) for d in differences]})
     return {"backup": shown_backup, "scenarios": searched, "changed": changed}
+
+
+def _difference(difference) -> str:
+    """The semantic diff's words for one difference, without the state (the scenario's own)."""
+    head, *rest = difference.text("the previous version", "the editor's text").splitlines()
+    return "\n".join([head] + [line for line in rest if not line.lstrip().startswith("smallest state:")])
 
 
 def _test_files(workspace: Workspace, rules: Path) -> list:
