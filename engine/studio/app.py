@@ -88,12 +88,12 @@ def create_app(workspace: Workspace, max_body_bytes: int = DEFAULT_MAX_BODY_BYTE
     async def tests(request: Request) -> Response:
         body = await _json_body(request, max_body_bytes)
         return JSONResponse(await to_thread.run_sync(scenario_panel.run_tests, workspace, body.get("path"),
-                                                     _text(body)))
+                                                     _text(body), solve_seconds))
 
     async def diff(request: Request) -> Response:
         body = await _json_body(request, max_body_bytes)
         return JSONResponse(await to_thread.run_sync(scenario_panel.diff_against_backup, workspace,
-                                                     body.get("path"), _text(body)))
+                                                     body.get("path"), _text(body), solve_seconds))
 
     async def page(request: Request) -> Response:
         return FileResponse(STATIC / "index.html")

@@ -20,8 +20,9 @@ from engine.studio.workspace import BACKUP_SUFFIX, Missing, Refused, Workspace
 MAX_TEST_FILES = 50  # the test files of one folder looked at for a rule set
 
 
-def run_tests(workspace: Workspace, relative: Any, text: str) -> dict[str, Any]:
-    """{"tests": [test file names], "outcomes": [Outcome dicts], "passed", "failed"}."""
+def run_tests(workspace: Workspace, relative: Any, text: str, time_limit: float) -> dict[str, Any]:
+    """{"tests": [test file names], "outcomes": [Outcome dicts], "passed", "failed"}; each
+    engine call stops past ``time_limit`` seconds (its scenario then fails with the reason)."""
     from engine.scenarios import run_scenario
 
     path = workspace.resolve(relative, must_exist=False)
@@ -34,7 +35,7 @@ def run_tests(workspace: Workspace, relative: Any, text: str) -> dict[str, Any]:
             key = tuple(sorted(scenario.params.items()))
             try:
                 if key not in programs:
-                    programs[key] = workspace.program(relative, text, _overrides(scenario.params))
+                    programs[key] = workspace.program(relative, text, time_limit, _overrides(scenario.params))
                 program = programs[key]
             except GuardianError as err:  # the editor's text does not load: every scenario says so
                 outcomes.append({"file": shown, "scenario": scenario.name, "line": scenario.line, "passed": False,
@@ -46,7 +47,7 @@ def run_tests(workspace: Workspace, relative: Any, text: str) -> dict[str, Any]:
             "failed": len(outcomes) - passed}
 
 
-def diff_against_backup(workspace: Workspace, relative: Any, text: str) -> dict[str, Any]:
+def diff_against_backup(workspace: Workspace, relative: Any, text: str, time_limit: float) -> dict[str, Any]:
     """The scenarios (of the rule set's tests) on whose states the editor's text and the saved
     previous version let some agent do different things, with each difference's reasons."""
     from engine.semantic_diff import compare
@@ -64,8 +65,8 @@ def diff_against_backup(workspace: Workspace, relative: Any, text: str) -> dict[
             key = tuple(sorted(scenario.params.items()))
             if key not in programs:
                 overrides = _overrides(scenario.params)
-                programs[key] = (workspace.program(shown_backup, old_text, overrides),
-                                 workspace.program(relative, text, overrides))
+                programs[key] = (workspace.program(shown_backup, old_text, time_limit, overrides),
+                                 workspace.program(relative, text, time_limit, overrides))
             old, new = programs[key]
             state = [fact.rstrip(".") for fact in scenario.facts]
             differences, _ = compare(old, new, iter([state]))

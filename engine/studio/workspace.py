@@ -134,13 +134,14 @@ class Workspace:
             return {"diagnostics": [_error_dict(err, name)], "complete": True}
         return {"diagnostics": [f.to_dict() for f in lint.lint_normfile(normfile).findings], "complete": True}
 
-    def program(self, relative: Any, text: str, overrides=None):
-        """The checked program of the editor's text of ``relative``."""
+    def program(self, relative: Any, text: str, time_limit: float, overrides=None):
+        """The checked program of the editor's text of ``relative``; each of its engine calls
+        (a solve, an explanation's solves) stops past ``time_limit`` seconds."""
         from engine.program import program_of
 
         path = self.resolve(relative, must_exist=False)
         name = self.shown(path)
-        return program_of(_parse(text, name, path.parent), name, overrides)
+        return program_of(_parse(text, name, path.parent), name, overrides, limits=Limits(time_limit=time_limit))
 
     def state(self, state: Any, program) -> tuple[dict[str, list[tuple]], list]:
         """The state file a request names, checked against the program's declared vocabulary
@@ -166,8 +167,7 @@ class Workspace:
         each action's verdict; with objectives, the Pareto front and the chosen POSS."""
         from engine.studio.verdicts import verdicts
 
-        program = self.program(relative, text)
-        program.limits = Limits(time_limit=time_limit)
+        program = self.program(relative, text, time_limit)
         facts, _ = self.state(state, program)
         answer = program.solve(facts, mode="cas", explain=True)
         result = answer.to_dict()
@@ -180,8 +180,7 @@ class Workspace:
         """An action's verdict and the engine's explanation of it (engine.explain)."""
         from engine.studio.verdicts import explain_action
 
-        program = self.program(relative, text)
-        program.limits = Limits(time_limit=time_limit)
+        program = self.program(relative, text, time_limit)
         return explain_action(program, self.state(state, program)[0], action)
 
     def view(self, relative: Any, text: str, state: Any, view: Any, item: Any, time_limit: float) -> dict[str, Any]:
@@ -189,8 +188,7 @@ class Workspace:
         clicked ``item``, under the rule set in the editor."""
         from engine.studio import views
 
-        program = self.program(relative, text)
-        program.limits = Limits(time_limit=time_limit)
+        program = self.program(relative, text, time_limit)
         facts, symbols = self.state(state, program)
         if item is None:
             return views.scene(view, program, facts, symbols)

@@ -224,7 +224,19 @@ def test_the_state_read_once_is_the_file_as_the_engine_reads_it(studio_folder: P
     figure = (studio_folder / FIGURE_5_1).read_text(encoding="utf-8")
     (studio_folder / "mixed.lp").write_text(figure + facts + "\n", encoding="utf-8")
     workspace = Workspace.open(studio_folder)
-    program = workspace.program(RULES, (studio_folder / RULES).read_text(encoding="utf-8"))
+    program = workspace.program(RULES, (studio_folder / RULES).read_text(encoding="utf-8"), 10.0)
     mapping, symbols = workspace.state("mixed.lp", program)
     from_file = set(state_to_text(studio_folder / "mixed.lp").splitlines())
     assert set(mapping_to_text(mapping).splitlines()) == from_file == {f"{s}." for s in symbols}
+
+
+def test_the_panels_stop_at_the_time_limit(studio_folder: Path) -> None:
+    client = TestClient(create_app(Workspace.open(studio_folder), solve_seconds=1e-6))
+    text = rules_text(client)
+    tests = client.post("/api/tests", json={"path": RULES, "text": text}).json()
+    assert tests["passed"] == 0 and all("time limit" in o["error"] for o in tests["outcomes"])
+    body = {"path": RULES, "text": text, "state": MAP_STATE}
+    for url, extra in (("/api/explain", {"action": "move_to(b1,up)"}), ("/api/view", {"view": "guardian_map",
+                                                                                      "item": "b1"})):
+        answer = client.post(url, json=body | extra)
+        assert answer.status_code == 422 and "time limit" in answer.json()["error"], url
