@@ -3,6 +3,7 @@
 "use strict";
 
 let selectedItem = null;  // the marker clicked last: its detail is redrawn after each clean edit
+let detailsAsked = 0;  // answers to older detail requests (an earlier click or edit) are dropped
 
 function viewRequest(extra) {
   return Object.assign({ path: currentPath, text: $("source").value, state: $("state-file").value,
@@ -22,6 +23,7 @@ async function drawView() {
   picture.replaceChildren(element("p", "drawing…"));
   $("view-detail").replaceChildren();
   selectedItem = null;
+  detailsAsked++;  // a detail still on its way belongs to the old picture
   try {
     const data = await api("POST", "/api/view", viewRequest({}));
     if (!data.applies) { picture.replaceChildren(element("p", "this view does not apply to the state")); return; }
@@ -51,12 +53,13 @@ async function showDetail(item) {
   document.querySelectorAll("#view-picture g.marker.selected").forEach((g) => g.classList.remove("selected"));
   document.querySelectorAll(`#view-picture g.marker`).forEach((g) => { if (g.dataset.id === item) g.classList.add("selected"); });
   selectedItem = item;
+  const asked = ++detailsAsked;
   const detail = $("view-detail");
   detail.dataset.item = item;
   detail.classList.add("busy");
   try {
     const data = await api("POST", "/api/view", viewRequest({ item }));
-    if (selectedItem !== item) return;
+    if (asked !== detailsAsked) return;
     const list = element("ul");
     for (const row of data.rows) {
       const line = element("li", undefined, row.allowed ? "allowed" : "refused");
@@ -69,7 +72,7 @@ async function showDetail(item) {
   } catch (err) {
     detail.replaceChildren(element("p", `no detail: ${err.message}`, "error-box"));
   } finally {
-    detail.classList.remove("busy");
+    if (asked === detailsAsked) detail.classList.remove("busy");
   }
 }
 
