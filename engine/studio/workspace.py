@@ -8,6 +8,7 @@ is refused like ``../``. :class:`Refused` (HTTP 403) and :class:`Missing` (404) 
 
 from __future__ import annotations
 
+import functools
 import os
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
@@ -147,20 +148,17 @@ class Workspace:
         """The state file a request names, checked against the program's declared vocabulary
         and read once: (the mapping the engine's calls of the request take, which they read
         fast, where a path would be parsed again by each; the facts as clingo symbols)."""
-        from engine.facts import read_facts, read_text_file, state_to_text
         from engine.state_vocabulary import check_state
 
         state_path = self.resolve(state)
         if state_path.suffix not in STATE_SUFFIXES:
             raise Refused(f"{state}: a state is a {' or '.join(STATE_SUFFIXES)} file")
         check_state(program.table.facts, state_path)
-        text = (read_text_file(state_path, "state file", Missing) if state_path.suffix == ".lp"
-                else state_to_text(state_path))
-        symbols = read_facts(text, self.shown(state_path))
-        mapping: dict[str, list[tuple]] = {}
-        for symbol in symbols:
-            mapping.setdefault(symbol.name, []).append(tuple(map(_argument, symbol.arguments)))
-        return mapping, symbols
+        try:
+            stat = state_path.stat()
+        except OSError as err:
+            raise Missing(f"{state}: cannot be read ({err.__class__.__name__})") from None
+        return _read_state(str(state_path), self.shown(state_path), stat.st_mtime_ns, stat.st_size)
 
     def solve(self, relative: Any, text: str, state: Any, time_limit: float, choose: Any = None) -> dict[str, Any]:
         """Per agent: feasible or not (why), the least status set with provenance, the CASs,
@@ -193,6 +191,23 @@ class Workspace:
         if item is None:
             return views.scene(view, program, facts, symbols)
         return views.detail(view, program, facts, symbols, item)
+
+@functools.lru_cache(maxsize=8)
+def _read_state(path: str, shown: str, mtime_ns: int, size: int) -> tuple[dict[str, list[tuple]], list]:
+    """(mapping, symbols) of a state file, parsed once per version of the file (its modification
+    time and size are part of the key): the page asks for a solve, the map and each drone's mask
+    of one state, and the engine's safe reader takes seconds on a 64x64 map. Callers must not
+    change what it returns."""
+    from engine.facts import read_facts, read_text_file, state_to_text
+
+    state_path = Path(path)
+    text = read_text_file(state_path, "state file", Missing) if state_path.suffix == ".lp" else state_to_text(state_path)
+    symbols = read_facts(text, shown)
+    mapping: dict[str, list[tuple]] = {}
+    for symbol in symbols:
+        mapping.setdefault(symbol.name, []).append(tuple(map(_argument, symbol.arguments)))
+    return mapping, symbols
+
 
 def _argument(symbol):
     """A fact's argument as the engine's mapping reader takes it fastest: a number as int, a

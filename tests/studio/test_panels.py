@@ -240,3 +240,13 @@ def test_the_panels_stop_at_the_time_limit(studio_folder: Path) -> None:
                                                                                       "item": "b1"})):
         answer = client.post(url, json=body | extra)
         assert answer.status_code == 422 and "time limit" in answer.json()["error"], url
+
+
+def test_a_state_changed_on_disk_is_read_again(client: TestClient, studio_folder: Path) -> None:
+    state = studio_folder / "tasks_now.lp"
+    state.write_text("agent(a). task(t1).\n", encoding="utf-8")
+    first = solve(client, "tasks_now.lp", "tasks.norms")["verdicts"]["a"]
+    state.write_text("agent(a). task(t1). task(t2).\n", encoding="utf-8")
+    second = solve(client, "tasks_now.lp", "tasks.norms")["verdicts"]["a"]
+    assert [v["action"] for v in first] == ["work(a,t1)"]
+    assert [v["action"] for v in second] == ["work(a,t1)", "work(a,t2)"]
