@@ -42,3 +42,26 @@ def test_help_lists_the_studio() -> None:
     from engine.plugins import discover
 
     assert discover()["studio"].extra == "studio"
+
+
+def test_env_run_saves_a_state_the_map_draws(tmp_path: Path, capsys) -> None:
+    import learning.studio_view as guardian_map
+    from engine.facts import read_facts, state_to_text
+
+    saved = tmp_path / "episode.lp"
+    norms = str(Path(__file__).resolve().parents[2] / "norms" / "guardian.norms")
+    assert cli.main(["env", "run", "--grid", "6", "--blue", "2", "--red", "2", "--steps", "1", "--norms", norms,
+                     "--save-state", str(saved)]) == 0
+    facts = read_facts(state_to_text(saved))
+    assert guardian_map.applies(facts)
+    scene = guardian_map.scene(None, None, facts)
+    assert (scene["rows"], scene["cols"]) == (6, 6) and all(c["value"] is not None for c in scene["cells"])
+    assert sorted(m["kind"] for m in scene["markers"] if m["kind"] != "cctv") == ["blue", "blue", "red", "red"]
+
+
+@pytest.mark.parametrize("target, says", [("episode.txt", "expected a .lp file"),
+                                          ("nowhere/episode.lp", "does not exist")])
+def test_env_run_refuses_a_bad_save_state_path(tmp_path: Path, capsys, target: str, says: str) -> None:
+    with pytest.raises(SystemExit) as exited:
+        cli.main(["env", "run", "--save-state", str(tmp_path / target)])
+    assert exited.value.code == 2 and says in capsys.readouterr().err
