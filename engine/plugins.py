@@ -68,7 +68,8 @@ class Command:
 def discover(reserved: frozenset[str] = frozenset()) -> dict[str, Command]:
     """The registered commands by name, skipping (with a warning) names the engine uses itself
     and entry points that do not name a :class:`Command`."""
-    return _discover(GROUP, Command, "command", "an engine.plugins.Command", reserved)
+    return _discover(GROUP, lambda loaded: isinstance(loaded, Command), "command", "an engine.plugins.Command",
+                     reserved)
 
 
 VIEW_FUNCTIONS = ("applies", "scene", "detail")
@@ -85,8 +86,9 @@ def discover_views() -> dict[str, object]:
     return _discover(VIEW_GROUP, is_view, "studio view", "a view (a title and " + "/".join(VIEW_FUNCTIONS) + ")")
 
 
-def _discover(group: str, accepts: type | Callable[[object], bool], what: str, wanted: str = "",
+def _discover(group: str, accepts: Callable[[object], bool], what: str, wanted: str,
               reserved: frozenset[str] = frozenset()) -> dict:
+    """The entry points of ``group`` that load and that ``accepts``, by name; a warning for each other."""
     from importlib.metadata import entry_points  # only when a plugin may be used
 
     found: dict = {}
@@ -99,7 +101,7 @@ def _discover(group: str, accepts: type | Callable[[object], bool], what: str, w
         except Exception as err:  # one broken plugin must not take the whole CLI (or studio) down
             _warn(f"ignoring the plugin {what} {point.name!r}: {point.value} does not load ({err})")
             continue
-        if not (isinstance(loaded, accepts) if isinstance(accepts, type) else accepts(loaded)):
+        if not accepts(loaded):
             _warn(f"ignoring the plugin {what} {point.name!r}: {point.value} is not {wanted}")
             continue
         found[point.name] = loaded

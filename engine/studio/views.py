@@ -25,6 +25,7 @@ text it returns is put in the page as text, never as HTML.
 
 from __future__ import annotations
 
+import functools
 from typing import Any
 
 from engine.diagnostics import GuardianError
@@ -36,16 +37,20 @@ class UnknownView(GuardianError):
     """A view name that no installed package registers (HTTP 404)."""
 
 
-def available() -> list[dict[str, str]]:
+@functools.lru_cache(maxsize=1)
+def installed() -> dict[str, Any]:
+    """The registered views, found once per process (each request would scan the entry points)."""
     from engine.plugins import discover_views
 
-    return [{"name": name, "title": view.title} for name, view in discover_views().items()]
+    return discover_views()
+
+
+def available() -> list[dict[str, str]]:
+    return [{"name": name, "title": view.title} for name, view in installed().items()]
 
 
 def handler(name: Any) -> Any:
-    from engine.plugins import discover_views
-
-    views = discover_views()
+    views = installed()
     if not isinstance(name, str) or name not in views:
         raise UnknownView(f"no studio view named {name!r}; installed: {', '.join(views) or 'none'}")
     return views[name]
