@@ -89,6 +89,10 @@ def test_the_pareto_front_and_the_chosen_poss(client: TestClient) -> None:
     weighted = solve(client, "tasks.lp", "tasks.norms", choose="weighted:money=1")["pareto"]["a"]
     assert weighted["poss"]["objectives"] == {"money": 1, "fun": 0}
     assert "pareto" not in solve(client)  # guardian.norms declares no objective
+    for choose in ("nonsense", 7):
+        refused = client.post("/api/solve", json={"path": "tasks.norms", "text": rules_text(client, "tasks.norms"),
+                                                  "state": "tasks.lp", "choose": choose})
+        assert refused.status_code == 422 and "choose" in refused.json()["error"].lower(), refused.text
 
 
 # ---------------------------------------------------------------- views
