@@ -35,19 +35,24 @@ def verdicts(program, state, answer) -> dict[str, list[dict[str, str]]]:
         agent = agent_of(action)
         if agent in by_agent:
             by_agent[agent].append(action)
-    return {agent: [{"action": a, "verdict": verdict(a, answer.agents[agent], possible)} for a in listed]
-            for agent, listed in by_agent.items()}
+    found = {}
+    for agent, listed in by_agent.items():
+        result = answer.agents[agent]
+        lss, in_cas = set(result.lss or []), {a for cas in result.cas for a in cas}
+        found[agent] = [{"action": a, "verdict": verdict(a, lss, in_cas, possible)} for a in listed]
+    return found
 
 
-def verdict(action: str, result, possible: set[str] | None) -> str:
-    lss = set(result.lss or [])
+def verdict(action: str, lss: set[str], in_cas: set[str], possible: set[str] | None) -> str:
+    """The word for ``action`` given its agent's least status set, the actions of its CASs and
+    the actions whose precondition holds (None: not known, never "impossible")."""
     if f"O {action}" in lss:
         return OBLIGED
     if f"F {action}" in lss:
         return FORBIDDEN
     if possible is not None and action not in possible:
         return IMPOSSIBLE
-    if any(action in cas for cas in result.cas):
+    if action in in_cas:
         return PERMITTED
     return NOT_IN_ANY_CAS
 
@@ -77,8 +82,8 @@ def explain_action(program, state, action: Any) -> dict[str, Any]:
     action, agent = str(symbol), str(symbol.arguments[0])
     answer = program.solve(state, mode="cas", agents=[agent], explain=True)
     _, possible = _actions(program, state, answer)
-    word = verdict(action, answer[agent], possible)
     lss = set(answer[agent].lss or [])
+    word = verdict(action, lss, {a for cas in answer[agent].cas for a in cas}, possible)
     op = {OBLIGED: "O", FORBIDDEN: "F"}.get(word) or ("P" if word == PERMITTED and f"P {action}" in lss else None)
     found = explain.why(program, state, f"{op} {action}") if op else explain.why_not(program, state, action)
     return {"action": action, "verdict": word, "explanation": found.to_dict()}

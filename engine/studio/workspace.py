@@ -166,12 +166,12 @@ class Workspace:
         from engine.studio.verdicts import verdicts
 
         program = self.program(relative, text, time_limit)
-        facts, _ = self.state(state, program)
-        answer = program.solve(facts, mode="cas", explain=True)
+        read, _ = self.state(state, program)
+        answer = program.solve(read, mode="cas", explain=True)
         result = answer.to_dict()
-        result["verdicts"] = verdicts(program, facts, answer)
+        result["verdicts"] = verdicts(program, read, answer)
         if program.objective_kinds():
-            result["pareto"] = _pareto(program, facts, choose)
+            result["pareto"] = _pareto(program, read, choose)
         return result
 
     def explain(self, relative: Any, text: str, state: Any, action: Any, time_limit: float) -> dict[str, Any]:
@@ -187,10 +187,10 @@ class Workspace:
         from engine.studio import views
 
         program = self.program(relative, text, time_limit)
-        facts, symbols = self.state(state, program)
+        read, facts = self.state(state, program)
         if item is None:
-            return views.scene(view, program, facts, symbols)
-        return views.detail(view, program, facts, symbols, item)
+            return views.scene(view, program, read, facts)
+        return views.detail(view, program, read, facts, item)
 
 @functools.lru_cache(maxsize=8)
 def _read_state(path: str, shown: str, mtime_ns: int, size: int) -> tuple[dict[str, list[tuple]], list]:

@@ -254,3 +254,34 @@ def test_a_state_changed_on_disk_is_read_again(client: TestClient, studio_folder
     second = solve(client, "tasks_now.lp", "tasks.norms")["verdicts"]["a"]
     assert [v["action"] for v in first] == ["work(a,t1)"]
     assert [v["action"] for v in second] == ["work(a,t1)", "work(a,t2)"]
+
+
+@pytest.mark.parametrize("change", [
+    lambda facts: facts,
+    lambda facts: facts.replace("move_blocked(b1,3,4).", ""),  # B1 may move right
+    lambda facts: facts.replace("has_payload(b1).", ""),  # B1 cannot fire (IC2)
+    lambda facts: facts + "\ncomm_consistent(b1).\n",  # norm 3 obliges B1 to follow HQ
+])
+def test_every_verdict_agrees_with_explain_why_not(studio_folder: Path, change) -> None:
+    """Differential: the words come from the ground program and one solve; engine.explain's
+    why_not reasons on its own (preconditions, norms, constraints) for each action of B1."""
+    from engine import explain
+
+    figure = (studio_folder / FIGURE_5_1).read_text(encoding="utf-8")
+    (studio_folder / "variant.lp").write_text(change(figure), encoding="utf-8")
+    client = TestClient(create_app(Workspace.open(studio_folder)))
+    answer = solve(client, "variant.lp")
+    workspace = Workspace.open(studio_folder)
+    program = workspace.program(RULES, rules_text(client), 10.0)
+    state, _ = workspace.state("variant.lp", program)
+    for row in answer["verdicts"]["b1"]:
+        found = explain.why_not(program, state, row["action"])
+        kinds = [reason["kind"] for reason in found.reasons]
+        if row["verdict"] == "permitted":
+            assert found.holds, row
+        elif row["verdict"] == "impossible":
+            assert not found.holds and kinds[0] == "precondition", (row, kinds)
+        elif row["verdict"] == "forbidden":
+            assert not found.holds and "forbidden" in kinds, (row, kinds)
+        elif row["verdict"] == "not in any CAS":
+            assert not found.holds and not {"precondition", "forbidden", "not-an-action"} & set(kinds), (row, kinds)
