@@ -195,8 +195,8 @@ class Workspace:
 @functools.lru_cache(maxsize=8)
 def _read_state(path: str, shown: str, mtime_ns: int, size: int) -> tuple[dict[str, list[tuple]], list]:
     """(mapping, symbols) of a state file, parsed once per version of the file (its modification
-    time and size are part of the key): the page asks for a solve, the map and each drone's mask
-    of one state, and the engine's safe reader takes seconds on a 64x64 map. Callers must not
+    time and size are part of the key): the page asks for a solve, a view and each of its details
+    of one state, and the engine's safe reader takes seconds on thousands of facts. Callers must not
     change what it returns."""
     from engine.facts import read_facts, read_text_file, state_to_text
 
