@@ -9,6 +9,16 @@ where ``learning.commands`` is a light module (standard library and this module 
 :class:`Command`: the one-line help ``guardian --help`` prints, and the ``"module:function"`` that
 adds the full subparser. That function's module (which may import torch) is imported only when
 the command itself is called, so ``guardian --help`` costs one small import per consumer.
+
+Views that consumers add to ``guardian studio`` are found the same way, through the
+``guardian.studio_views`` entry points::
+
+    [project.entry-points."guardian.studio_views"]
+    guardian_map = "learning.studio_view"
+
+each naming a light handler (a module or object: a ``title`` and the functions ``applies``,
+``scene`` and ``detail`` that engine/studio/views.py describes). Only the studio loads them,
+when it lists its views, so a handler imports its heavy packages inside those functions.
 """
 
 from __future__ import annotations
@@ -19,6 +29,7 @@ from dataclasses import dataclass
 from typing import Callable
 
 GROUP = "guardian.commands"
+VIEW_GROUP = "guardian.studio_views"
 
 
 class PluginError(Exception):
@@ -57,22 +68,43 @@ class Command:
 def discover(reserved: frozenset[str] = frozenset()) -> dict[str, Command]:
     """The registered commands by name, skipping (with a warning) names the engine uses itself
     and entry points that do not name a :class:`Command`."""
-    from importlib.metadata import entry_points  # only when a plugin command may be called
+    return _discover(GROUP, lambda loaded: isinstance(loaded, Command), "command", "an engine.plugins.Command",
+                     reserved)
 
-    found: dict[str, Command] = {}
-    for point in sorted(entry_points(group=GROUP), key=lambda p: p.name):
+
+VIEW_FUNCTIONS = ("applies", "scene", "detail")
+
+
+def is_view(handler: object) -> bool:
+    """Does ``handler`` have what a studio view needs (a title and its three functions)?"""
+    return isinstance(getattr(handler, "title", None), str) and all(
+        callable(getattr(handler, name, None)) for name in VIEW_FUNCTIONS)
+
+
+def discover_views() -> dict[str, object]:
+    """The registered studio views' handlers by name (broken or incomplete ones skipped, with a warning)."""
+    return _discover(VIEW_GROUP, is_view, "studio view", "a view (a title and " + "/".join(VIEW_FUNCTIONS) + ")")
+
+
+def _discover(group: str, accepts: Callable[[object], bool], what: str, wanted: str,
+              reserved: frozenset[str] = frozenset()) -> dict:
+    """The entry points of ``group`` that load and that ``accepts``, by name; a warning for each other."""
+    from importlib.metadata import entry_points  # only when a plugin may be used
+
+    found: dict = {}
+    for point in sorted(entry_points(group=group), key=lambda p: p.name):
         if point.name in reserved or point.name in found:
-            _warn(f"ignoring the plugin command {point.name!r} of {point.value}: the name is taken")
+            _warn(f"ignoring the plugin {what} {point.name!r} of {point.value}: the name is taken")
             continue
         try:
-            command = point.load()
-        except Exception as err:  # one broken plugin must not take the whole CLI down
-            _warn(f"ignoring the plugin command {point.name!r}: {point.value} does not load ({err})")
+            loaded = point.load()
+        except Exception as err:  # one broken plugin must not take the whole CLI (or studio) down
+            _warn(f"ignoring the plugin {what} {point.name!r}: {point.value} does not load ({err})")
             continue
-        if not isinstance(command, Command):
-            _warn(f"ignoring the plugin command {point.name!r}: {point.value} is not an engine.plugins.Command")
+        if not accepts(loaded):
+            _warn(f"ignoring the plugin {what} {point.name!r}: {point.value} is not {wanted}")
             continue
-        found[point.name] = command
+        found[point.name] = loaded
     return found
 
 

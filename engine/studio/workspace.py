@@ -8,13 +8,14 @@ is refused like ``../``. :class:`Refused` (HTTP 403) and :class:`Missing` (404) 
 
 from __future__ import annotations
 
+import functools
 import os
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from typing import Any
 
 from engine.atomic import write_atomically
-from engine.diagnostics import GuardianError, NormError, NormSyntaxError
+from engine.diagnostics import GuardianError, NormError, NormSyntaxError, RequestError
 from engine.limits import DEFAULT_MAX_FILE_BYTES, Limits, check_rule_text_size
 
 NORMS_SUFFIX = ".norms"
@@ -114,8 +115,11 @@ class Workspace:
         return {"saved": self.shown(path), "backup": self.shown(backup) if backup else None}
 
     # ------------------------------------------------------------ the engine
-    def diagnostics(self, relative: Any, text: str) -> list[dict[str, Any]]:
-        """The engine's errors and lint findings for the editor's text of ``relative``."""
+    def diagnostics(self, relative: Any, text: str, quick: bool = False) -> dict[str, Any]:
+        """The engine's errors and lint findings for the editor's text of ``relative``:
+        ``{"diagnostics": [...], "complete": bool}``. With ``quick``, a text that does not parse
+        gets only the parser's first error (one parse; finding every broken item parses each
+        again, several times longer), and ``complete`` False says the page should ask again."""
         from engine import lint
 
         path = self.resolve(relative, must_exist=False)
@@ -123,26 +127,111 @@ class Workspace:
         try:
             normfile = _parse(text, name, path.parent)
         except NormSyntaxError as err:
+            if quick:
+                return {"diagnostics": [_error_dict(err, name)], "complete": False}
             findings = lint._syntax_findings(text, name) if err.span else []
-            return [f.to_dict() for f in findings] or [_error_dict(err, name)]
+            return {"diagnostics": [f.to_dict() for f in findings] or [_error_dict(err, name)], "complete": True}
         except NormError as err:
-            return [_error_dict(err, name)]
-        return [f.to_dict() for f in lint.lint_normfile(normfile).findings]
+            return {"diagnostics": [_error_dict(err, name)], "complete": True}
+        return {"diagnostics": [f.to_dict() for f in lint.lint_normfile(normfile).findings], "complete": True}
 
-    def solve(self, relative: Any, text: str, state: Any, time_limit: float) -> dict[str, Any]:
-        """Per agent: feasible or not (why), the least status set with provenance, the CASs."""
+    def program(self, relative: Any, text: str, time_limit: float, overrides=None):
+        """The checked program of the editor's text of ``relative``; each of its engine calls
+        (a solve, an explanation's solves) stops past ``time_limit`` seconds."""
         from engine.program import program_of
-        from engine.state_vocabulary import check_state
 
         path = self.resolve(relative, must_exist=False)
+        name = self.shown(path)
+        return program_of(_parse(text, name, path.parent), name, overrides, limits=Limits(time_limit=time_limit))
+
+    def state(self, state: Any, program) -> tuple[dict[str, list[tuple]], list]:
+        """The state file a request names, checked against the program's declared vocabulary
+        and read once: (the mapping the engine's calls of the request take, which they read
+        fast, where a path would be parsed again by each; the facts as clingo symbols)."""
+        from engine.state_vocabulary import check_state
+
         state_path = self.resolve(state)
         if state_path.suffix not in STATE_SUFFIXES:
             raise Refused(f"{state}: a state is a {' or '.join(STATE_SUFFIXES)} file")
-        name = self.shown(path)
-        program = program_of(_parse(text, name, path.parent), name)
         check_state(program.table.facts, state_path)
-        answer = program.solve(state_path, mode="cas", explain=True, limits=Limits(time_limit=time_limit))
-        return answer.to_dict()
+        try:
+            stat = state_path.stat()
+        except OSError as err:
+            raise Missing(f"{state}: cannot be read ({err.__class__.__name__})") from None
+        return _read_state(str(state_path), self.shown(state_path), stat.st_mtime_ns, stat.st_size)
+
+    def solve(self, relative: Any, text: str, state: Any, time_limit: float, choose: Any = None) -> dict[str, Any]:
+        """Per agent: feasible or not (why), the least status set with provenance, the CASs,
+        each action's verdict; with objectives, the Pareto front and the chosen POSS."""
+        from engine.studio.verdicts import verdicts
+
+        program = self.program(relative, text, time_limit)
+        read, _ = self.state(state, program)
+        answer = program.solve(read, mode="cas", explain=True)
+        result = answer.to_dict()
+        result["verdicts"] = verdicts(program, read, answer)
+        if program.objective_kinds():
+            result["pareto"] = _pareto(program, read, choose)
+        return result
+
+    def explain(self, relative: Any, text: str, state: Any, action: Any, time_limit: float) -> dict[str, Any]:
+        """An action's verdict and the engine's explanation of it (engine.explain)."""
+        from engine.studio.verdicts import explain_action
+
+        program = self.program(relative, text, time_limit)
+        return explain_action(program, self.state(state, program)[0], action)
+
+    def view(self, relative: Any, text: str, state: Any, view: Any, item: Any, time_limit: float) -> dict[str, Any]:
+        """A registered view's picture of the state (``item`` None) or what it shows for one
+        clicked ``item``, under the rule set in the editor."""
+        from engine.studio import views
+
+        program = self.program(relative, text, time_limit)
+        read, facts = self.state(state, program)
+        if item is None:
+            return views.scene(view, program, read, facts)
+        return views.detail(view, program, read, facts, item)
+
+@functools.lru_cache(maxsize=8)
+def _read_state(path: str, shown: str, mtime_ns: int, size: int) -> tuple[dict[str, list[tuple]], list]:
+    """(mapping, symbols) of a state file, parsed once per version of the file (its modification
+    time and size are part of the key): the page asks for a solve, a view and each of its details
+    of one state, and the engine's safe reader takes seconds on thousands of facts. Callers must not
+    change what it returns."""
+    from engine.facts import read_facts, read_text_file, state_to_text
+
+    state_path = Path(path)
+    text = read_text_file(state_path, "state file", Missing) if state_path.suffix == ".lp" else state_to_text(state_path)
+    symbols = read_facts(text, shown)
+    mapping: dict[str, list[tuple]] = {}
+    for symbol in symbols:
+        mapping.setdefault(symbol.name, []).append(tuple(map(_argument, symbol.arguments)))
+    return mapping, symbols
+
+
+def _argument(symbol):
+    """A fact's argument as the engine's mapping reader takes it fastest: a number as int, a
+    constant or function term as its text (the reader caches each text's term), a string as the
+    symbol (its text would read as a term)."""
+    kind = symbol.type.name
+    return symbol.number if kind == "Number" else symbol if kind == "String" else str(symbol)
+
+
+def _pareto(program, state: dict[str, list[tuple]], choose: Any) -> dict[str, Any]:
+    """agent -> the objectives' names, the front's points and the chosen POSS (mode poss, with
+    ``choose`` when given: section 4.8's choice among the front)."""
+    from engine.pareto import check_choice
+
+    if choose is not None and not isinstance(choose, str):
+        raise RequestError('"choose" is a string such as random:1 or weighted:lsp=1')
+    if choose:
+        check_choice(choose)
+    front = program.solve(state, mode="front")
+    chosen = program.solve(state, mode="poss", choose=choose or None)
+    return {agent: {"objectives": list(program.objective_kinds()), "front": result.front or [],
+                    "complete": result.complete, "poss": chosen.agents[agent].poss,
+                    "feasible": result.feasible, "reason": result.reason}
+            for agent, result in front.agents.items()}
 
 
 def _parse(text: str, name: str, folder: Path):

@@ -1,23 +1,18 @@
 """A studio workspace: a copy of the repository's rule sets and states in a temporary folder
-(saving must not touch norms/), with a file outside it that no request may reach."""
+(saving must not touch norms/), with a file outside it that no request may reach
+(tests/studio/helpers.py makes it)."""
 
 from __future__ import annotations
 
-import shutil
 from pathlib import Path
 
 import pytest
-
-NORMS = Path(__file__).resolve().parents[2] / "norms"
-OUTSIDE_TEXT = "norm secret: forbid a(x).\naction a(x).\n"
+from studio.helpers import OUTSIDE_TEXT, prepare_folder
 
 
 @pytest.fixture
 def studio_folder(tmp_path: Path) -> Path:
-    folder = tmp_path / "rules"
-    shutil.copytree(NORMS, folder, ignore=shutil.ignore_patterns("__pycache__", "*.py"))
-    (tmp_path / "outside.norms").write_text(OUTSIDE_TEXT, encoding="utf-8")
-    return folder
+    return prepare_folder(tmp_path)
 
 
 BROKEN_NORM = "norm broken: forbid fire_at_drone(D, E) when blue(D),, red(E)."
