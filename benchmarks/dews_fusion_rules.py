@@ -1,19 +1,33 @@
-"""Nested chronological evaluation of the late fusion's combine rules on the real Hague table.
+"""Nested chronological evaluation of the late fusion's options on the real Hague table.
 
 Only the *training rows* of the hold-out are used (the earliest 75 %, 181 flights): an outer
 ``TimeSeriesSplit(4)`` of them, each fusion fitted on a fold's past (with its own inner folds),
 scored on the fold's future, the future scores pooled. Per level (HTP, MTP, LTP) it prints the
-pooled PR-AUC, ROC-AUC and F1 of every combine rule (``sum``, ``logit``, ``rank``; with the
-searched weights and with equal weights over all members) and the
-PR-AUC of the best single model (chosen on the pooled scores themselves, in hindsight). The
-rules share the fitted members of each fold (``LateFusionClassifier.with_combine``).
+pooled PR-AUC and F1 (with 95 % stratified bootstrap intervals of the pooled rows) and ROC-AUC of
+every candidate, and the best single member (chosen on the pooled scores themselves, in
+hindsight). The candidates share the fitted members of each fold
+(``LateFusionClassifier.with_combine`` / ``with_members``): each fold fits the 11 models and the
+threat-score member once.
 
-The selection rule, written down in docs/dews.md before this was first run: the highest nested
-PR-AUC averaged over the three levels becomes the default; ``sum`` keeps it on a tie (0.005).
-The equal-weight candidates were added in a second round, after the first (searched weights
-only) had kept ``sum``; the same rule, written down before that round was run.
+Rounds 1 and 2 (combine rules ``sum``, ``logit``, ``rank`` with searched and with equal weights
+over the 11 models) kept ``sum``; their rule: the highest nested PR-AUC averaged over the three
+levels becomes the default, ``sum`` keeps it on a tie (0.005).
 
-    python benchmarks/dews_fusion_rules.py            # ~4 min on 2 shared cores
+Round 3 (issue 17: stacking and the threat-score member), candidates: ``stack`` (a logistic
+regression on the 11 members' inner out-of-fold logits, its threshold on its own out-of-fold
+scores) and, with the 12th member trained on the 1-10 threat score (``+score``), ``sum``,
+``logit``, ``rank``, ``equal rank`` and ``stack``. **The selection rule, written down here and in
+docs/dews.md before round 3 was run:** a candidate *qualifies* when at each of HTP, MTP and LTP
+(a) its nested PR-AUC is >= the best single member's nested PR-AUC (the best of all 12
+members, the threat-score member included, chosen in hindsight on the same pooled scores), and
+(b) its nested F1 is >= today's fusion's (``sum``, searched weights, 11 members). Among the
+qualifying candidates the one with the highest mean PR-AUC over the three levels becomes the
+default (ties within 0.005: the simpler one, in the order listed). If none qualifies the
+default stays ``sum`` and each candidate's distance is reported: the worst level's PR-AUC gap
+to the best single member and F1 gap to today's fusion. The intervals are reported, not used
+by the rule.
+
+    python benchmarks/dews_fusion_rules.py            # ~25 min on 2 shared cores
     python benchmarks/dews_fusion_rules.py --quick    # HTP only, 3 models
 """
 
@@ -34,47 +48,81 @@ from sklearn.metrics import average_precision_score, f1_score, roc_auc_score  # 
 
 from dews.config import CONFIG, THREAT_LEVELS  # noqa: E402
 from dews.data import as_feature_matrix, feature_columns, labels, load_hague  # noqa: E402
-from dews.evaluate import fit_fusion  # noqa: E402
-from dews.fusion import COMBINE_RULES  # noqa: E402
-from dews.models import MODEL_NAMES  # noqa: E402
+from dews.evaluate import _bootstrap_rows, _resampled_metrics, fit_fusion  # noqa: E402
+from dews.models import MODEL_NAMES, SCORE_MEMBER  # noqa: E402
 from dews.splits import chrono_splits  # noqa: E402
 
-
-#: The candidates: each combine rule with the searched (bagged) weights, and with equal weights
-#: over all members (no weight search at all: nothing to over-fit to a dozen inner positives).
-RULES = (*COMBINE_RULES, *(f"equal {r}" for r in COMBINE_RULES))
-
-
-def _candidate(base, rule: str):
-    """The fold's fitted fusion with the candidate's combine rule and weighting."""
-    return base.with_combine(rule.removeprefix("equal "), "equal" if rule.startswith("equal ") else "search")
+TODAY = "sum"
+#: Rounds 1-2 (11 members) and round 3 (stacking; "+score": with the threat-score member).
+EARLIER = ("sum", "logit", "rank", "equal sum", "equal logit", "equal rank")
+ROUND_3 = ("stack", "sum +score", "logit +score", "rank +score", "equal rank +score", "stack +score")
+CANDIDATES = (*EARLIER, *ROUND_3)
+TIE = 0.005
 
 
-def nested(X: np.ndarray, y: np.ndarray, names) -> dict:
-    """Pooled outer-fold scores of every single model and every combine rule."""
-    singles, fused, decided, truth = [], {r: [] for r in RULES}, {r: [] for r in RULES}, []
+def _candidate(base, name: str, classifiers):
+    """The fold's fitted fusion (all members) as the candidate: its members, rule, weighting."""
+    rule = name.removesuffix(" +score")
+    fusion = base if name.endswith(" +score") else base.with_members(classifiers)
+    return fusion.with_combine(rule.removeprefix("equal "), "equal" if rule.startswith("equal ") else "search")
+
+
+def _interval(y, score, pred, rows) -> tuple[float, float, float, float]:
+    f1, ap, _ = _resampled_metrics(y, score, pred, rows)
+    return (*np.quantile(ap, [0.025, 0.975]), *np.quantile(f1, [0.025, 0.975]))
+
+
+def nested(X: np.ndarray, y: np.ndarray, score: np.ndarray, threshold: int, names) -> tuple[dict, dict]:
+    """Pooled outer-fold scores of every member and candidate: (row of the table, gaps)."""
+    singles, fused, decided, truth = [], {c: [] for c in CANDIDATES}, {c: [] for c in CANDIDATES}, []
     for train, test in chrono_splits(y, CONFIG.outer_splits):
-        base = fit_fusion(X[train], y[train], names)
+        base = fit_fusion(X[train], y[train], names, threat_score=score[train], score_threshold=threshold)
         M = base.model_scores(X[test], used_only=False)
         singles.append(M)
         truth.append(y[test])
-        for rule in RULES:
-            f = _candidate(base, rule)
-            s = np.clip(f.fuse(M), 0.0, 1.0)
-            fused[rule].append(s)
-            decided[rule].append(f.fuse(M) >= f.threshold_)
+        for name in CANDIDATES:
+            f = _candidate(base, name, names)
+            S = M if name.endswith(" +score") else M[:, : len(names)]
+            fused[name].append(np.clip(f.fuse(S), 0.0, 1.0))
+            decided[name].append(f.fuse(S) >= f.threshold_)
         print(f"  fold of {len(train)} rows done", file=sys.stderr, flush=True)
     yy, M = np.concatenate(truth), np.vstack(singles)
+    rows = _bootstrap_rows(yy, 1000, np.random.default_rng(CONFIG.seed))
     row = {"rows": len(yy), "positives": int(yy.sum())}
-    single_ap = {n: average_precision_score(yy, M[:, j]) for j, n in enumerate(names)}
+    members = [*names, SCORE_MEMBER]
+    single_ap = {n: average_precision_score(yy, M[:, j]) for j, n in enumerate(members)}
     best = max(single_ap, key=single_ap.get)
-    row["best single"], row["best single PR-AUC"] = best, single_ap[best]
-    for rule in RULES:
-        s, d = np.concatenate(fused[rule]), np.concatenate(decided[rule])
-        row[f"{rule} PR-AUC"] = average_precision_score(yy, s)
-        row[f"{rule} ROC-AUC"] = roc_auc_score(yy, s)
-        row[f"{rule} F1"] = f1_score(yy, d)
-    return row
+    lo, hi, _, _ = _interval(yy, M[:, members.index(best)], M[:, members.index(best)] >= 0.5, rows)
+    row["best single"], row["best single PR-AUC"] = best, f"{single_ap[best]:.3f} [{lo:.3f}, {hi:.3f}]"
+    row[f"{SCORE_MEMBER} PR-AUC"] = f"{single_ap[SCORE_MEMBER]:.3f}"
+    best_classifier = max(names, key=single_ap.get)  # the rounds 1-2 comparison, for reference
+    row["best classifier"] = f"{best_classifier} {single_ap[best_classifier]:.3f}"
+    values = {}
+    for name in CANDIDATES:
+        s, d = np.concatenate(fused[name]), np.concatenate(decided[name])
+        ap, f1 = average_precision_score(yy, s), f1_score(yy, d)
+        ap_lo, ap_hi, f1_lo, f1_hi = _interval(yy, s, d, rows)
+        row[f"{name} PR-AUC"] = f"{ap:.3f} [{ap_lo:.3f}, {ap_hi:.3f}]"
+        row[f"{name} F1"] = f"{f1:.3f} [{f1_lo:.3f}, {f1_hi:.3f}]"
+        row[f"{name} ROC-AUC"] = f"{roc_auc_score(yy, s):.3f}"
+        values[name] = (ap, f1)
+    gaps = {n: (values[n][0] - single_ap[best], values[n][1] - values[TODAY][1], values[n][0]) for n in CANDIDATES}
+    return row, gaps
+
+
+def choose(gaps: dict[str, dict]) -> tuple[str, pd.DataFrame]:
+    """Round 3's rule (module docstring) applied to the per-level gaps."""
+    table = pd.DataFrame({
+        name: {"worst PR-AUC - best single": min(g[name][0] for g in gaps.values()),
+               "worst F1 - today's": min(g[name][1] for g in gaps.values()),
+               "mean PR-AUC": float(np.mean([g[name][2] for g in gaps.values()]))}
+        for name in ROUND_3}).T
+    table["qualifies"] = (table["worst PR-AUC - best single"] >= 0) & (table["worst F1 - today's"] >= 0)
+    chosen, best_mean = TODAY, -np.inf
+    for name in ROUND_3:  # in the listed order: a later one must beat by more than TIE
+        if table.loc[name, "qualifies"] and table.loc[name, "mean PR-AUC"] > best_mean + TIE:
+            chosen, best_mean = name, table.loc[name, "mean PR-AUC"]
+    return chosen, table
 
 
 def main() -> None:
@@ -84,21 +132,21 @@ def main() -> None:
     warnings.simplefilter("ignore", ConvergenceWarning)
     df = load_hague()
     X = as_feature_matrix(df, feature_columns(df, exclude=["threat_score"]))
+    score = df["threat_score"].to_numpy(dtype=np.float64)
     cut = int(round(len(df) * CONFIG.train_fraction))
     names = ("logistic_regression", "naive_bayes", "random_forest") if args.quick else MODEL_NAMES
     levels = {"HTP": THREAT_LEVELS["HTP"]} if args.quick else THREAT_LEVELS
-    rows = {}
+    rows, gaps = {}, {}
     for level, thr in levels.items():
         print(f"{level}:", file=sys.stderr, flush=True)
         y = labels(df["threat_score"], thr)[:cut]
-        rows[level] = nested(X[:cut], y, names)
-    table = pd.DataFrame(rows).T
-    print(table.to_string(float_format=lambda v: f"{v:.3f}"))
-    means = {r: float(table[f"{r} PR-AUC"].astype(float).mean()) for r in RULES}
-    print("mean nested PR-AUC over levels:", {r: round(v, 3) for r, v in means.items()})
-    best = max(means, key=means.get)
-    chosen = "sum" if means[best] - means["sum"] <= 0.005 else best
-    print(f"rule chosen: {chosen}")
+        rows[level], gaps[level] = nested(X[:cut], y, score[:cut], thr, names)
+    table = pd.DataFrame(rows)
+    with pd.option_context("display.max_rows", None, "display.width", 200):
+        print(table.to_string())
+    chosen, summary = choose(gaps)
+    print(summary.to_string(float_format=lambda v: f"{v:+.3f}"))
+    print(f"round 3 rule chosen: {chosen}")
 
 
 if __name__ == "__main__":

@@ -13,7 +13,7 @@ from typing import Mapping
 __all__ = ["DewsConfig", "CONFIG", "COMBINE_RULES", "THREAT_LEVELS", "threat_threshold"]
 
 #: How a late fusion may combine its members' probabilities (``LateFusionClassifier(combine=...)``).
-COMBINE_RULES = ("sum", "logit", "rank")
+COMBINE_RULES = ("sum", "logit", "rank", "stack")
 
 
 @dataclass(frozen=True)
@@ -45,9 +45,12 @@ class DewsConfig:
         halves of the models, averaged (0: one walk over all models).
     fusion_combine:
         How the late fusion combines its members' probabilities: ``"sum"``, ``"logit"`` or
-        ``"rank"`` (chosen by nested chronological evaluation, docs/dews.md).
+        ``"rank"``, or ``"stack"`` (a logistic regression on the members' inner out-of-fold
+        logits); chosen by nested chronological evaluation, docs/dews.md.
     fusion_weighting:
         ``"search"`` (the bagged greedy weights) or ``"equal"`` (``1/n`` per member).
+    stack_c:
+        Inverse L2 strength of the stacking meta-learner (``combine="stack"``).
     seed:
         Default random seed.
     """
@@ -66,6 +69,7 @@ class DewsConfig:
     fusion_bags: int = 25
     fusion_combine: str = "sum"
     fusion_weighting: str = "search"
+    stack_c: float = 1.0
     seed: int = 0
 
 

@@ -32,7 +32,7 @@ from sklearn.model_selection import GridSearchCV
 from .config import CONFIG, THREAT_LEVELS, threat_threshold
 from .data import DewsDataError, as_feature_matrix, feature_category, feature_columns, labels
 from .fusion import LateFusionClassifier, _average_precision  # the check-free twin of average_precision_score
-from .models import MODEL_NAMES, make_suite, param_grid, selected_features
+from .models import MODEL_NAMES, make_score_member, make_suite, param_grid, selected_features
 from .splits import chrono_splits
 
 __all__ = [
@@ -134,15 +134,24 @@ def fit_fusion(
     n_bags: int = CONFIG.fusion_bags,
     combine: str = CONFIG.fusion_combine,
     random_state: int = CONFIG.seed,
+    threat_score: np.ndarray | None = None,
+    score_threshold: int | None = None,
 ) -> LateFusionClassifier:
     """Fit the suite and its late fusion on training rows (time-ordered): bagged ensemble
     selection of the weights (``n_bags`` bags; 0 = one greedy walk), the ``combine`` rule and
-    the decision threshold (``"f1"``: tuned for F1 on inner folds of these rows, or a fixed number)."""
+    the decision threshold (``"f1"``: tuned for F1 on inner folds of these rows, or a fixed number).
+    With ``threat_score`` (the 1-10 scores of these rows) and ``score_threshold`` (the score of
+    the positive class) the suite gets one more member trained on the score
+    (:func:`dews.models.make_score_member`)."""
     suite = tune_suite(X, y, names, random_state=random_state) if search else make_suite(names, random_state=random_state)
+    if (threat_score is None) != (score_threshold is None):
+        raise ValueError("the threat-score member needs both threat_score and score_threshold")
+    if threat_score is not None:
+        suite.append(make_score_member(score_threshold, random_state=random_state))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ConvergenceWarning)
         return LateFusionClassifier(suite, threshold=threshold, n_bags=n_bags, combine=combine,
-                                    random_state=random_state).fit(X, y)
+                                    random_state=random_state).fit(X, y, threat_score=threat_score)
 
 
 def holdout_predictions(fusion: LateFusionClassifier, S: np.ndarray) -> np.ndarray:

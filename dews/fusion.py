@@ -18,6 +18,18 @@ probabilities, section 2.4.3), ``"logit"`` (the sigmoid of the weighted mean of 
 member). The weights are searched on the transformed columns, so that the walk maximises the
 average precision of the score that is actually output; the threshold is chosen afterwards on
 that score, separately from the ranking.
+
+``"stack"`` is stacking (Wolpert, 1992) on the same inner out-of-fold scores: a logistic
+regression (L2, ``C = CONFIG.stack_c``) on the members' logits, fitted on rows whose member
+scores all come from models fitted on *earlier* rows only, never on the row itself; the fused
+score is its probability. Its decision threshold is chosen on the meta-learner's own
+out-of-fold scores (chronological folds of the scored rows: fitted on the earlier ones, scored
+on the later), for F1, so that neither the ranking nor the threshold is fitted to a score the
+meta-learner was trained on.
+
+A member may be trained on the 1-10 threat score instead of the 0/1 label
+(:class:`dews.models.ThreatScoreClassifier`): ``fit(X, y, threat_score=s)`` gives it ``s``
+where the others get ``y``, in the inner folds and in the final refit alike.
 """
 
 from __future__ import annotations
@@ -29,6 +41,7 @@ from typing import Any
 import numpy as np
 from sklearn import config_context
 from sklearn.base import BaseEstimator, ClassifierMixin, clone
+from sklearn.linear_model import LogisticRegression
 from sklearn.metrics import average_precision_score, precision_recall_curve
 from sklearn.utils._param_validation import Interval, StrOptions
 from sklearn.utils.multiclass import check_classification_targets, type_of_target
@@ -37,8 +50,8 @@ from sklearn.utils.validation import check_is_fitted, check_random_state, valida
 from .config import COMBINE_RULES, CONFIG
 from .splits import chrono_splits
 
-__all__ = ["COMBINE_RULES", "LateFusionClassifier", "bagged_weights", "best_f1_threshold", "greedy_weights",
-           "logit_columns", "rank_columns"]
+__all__ = ["COMBINE_RULES", "LateFusionClassifier", "bagged_weights", "best_f1_threshold", "fits_threat_score",
+           "greedy_weights", "logit_columns", "rank_columns", "stack_weights"]
 
 #: Probabilities are clipped to [LOGIT_CLIP, 1 - LOGIT_CLIP] before the logit: a tree model's
 #: 0 or 1 would otherwise be an infinite vote (at 1e-3 one member's vote is at most +-6.9).
@@ -63,8 +76,17 @@ def rank_columns(P: np.ndarray, reference: np.ndarray) -> np.ndarray:
     return out
 
 
+def fits_threat_score(estimator) -> bool:
+    """Whether a member (a classifier or a pipeline ending in one) is trained on the threat
+    score rather than on the label (:class:`dews.models.ThreatScoreClassifier`)."""
+    final = estimator.steps[-1][1] if hasattr(estimator, "steps") else estimator
+    return bool(getattr(final, "fits_threat_score", False))
+
+
 def _positive_proba(estimator, X, positive) -> np.ndarray:
     proba = estimator.predict_proba(X)
+    if fits_threat_score(estimator):  # classes 0/1 = below/above the threat threshold
+        return proba[:, 1]
     classes = list(estimator.classes_)
     if positive not in classes:
         return np.zeros(len(X))
@@ -150,6 +172,30 @@ def best_f1_threshold(scores: np.ndarray, y: np.ndarray, default: float = 0.5) -
     return float(thresholds[i])
 
 
+def stack_weights(T: np.ndarray, y: np.ndarray, C: float = CONFIG.stack_c) -> tuple[np.ndarray, float]:
+    """Coefficients and intercept of the stacking meta-learner: an L2 logistic regression of
+    ``y`` on the columns ``T`` (the members' out-of-fold logits). lbfgs is deterministic."""
+    meta = LogisticRegression(C=C, max_iter=1000).fit(T, y)
+    return meta.coef_[0].astype(np.float64), float(meta.intercept_[0])
+
+
+def _sigmoid(z: np.ndarray) -> np.ndarray:
+    return 1.0 / (1.0 + np.exp(-z))
+
+
+def stack_oof_scores(T: np.ndarray, y: np.ndarray, n_splits: int, C: float = CONFIG.stack_c) -> tuple[np.ndarray, np.ndarray]:
+    """The meta-learner's out-of-fold scores: on chronological folds of the rows of ``T``, it
+    is fitted on the earlier rows and scores the later ones. Returns (scores, rows scored)."""
+    scores, rows = [], []
+    for train, test in chrono_splits(y, n_splits):
+        w, b = stack_weights(T[train], y[train], C)
+        scores.append(_sigmoid(T[test] @ w + b))
+        rows.append(test)
+    if not rows:
+        return np.zeros(0), np.zeros(0, dtype=int)
+    return np.concatenate(scores), np.concatenate(rows)
+
+
 class LateFusionClassifier(ClassifierMixin, BaseEstimator):
     """Weighted sum of the positive-class probabilities of a suite of binary classifiers.
 
@@ -175,9 +221,11 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
     weighting : {"search", "equal"}, default=CONFIG.fusion_weighting
         ``"search"``: the (bagged) greedy weights above; ``"equal"``: ``1 / n`` for every member
         (nothing fitted to the few inner positives; the threshold is still chosen on them).
-    combine : {"sum", "logit", "rank"}, default=CONFIG.fusion_combine
+    combine : {"sum", "logit", "rank", "stack"}, default=CONFIG.fusion_combine
         How the members' probabilities are combined (module docstring); the weights are searched
-        on the combined columns and the threshold is chosen on the combined score.
+        on the combined columns and the threshold is chosen on the combined score. ``"stack"``:
+        the weights are a logistic regression's coefficients on the members' out-of-fold logits
+        (``weighting`` and ``n_bags`` do not apply), plus ``stack_intercept_``.
 
     Attributes
     ----------
@@ -186,6 +234,7 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
     threshold_ : float
     oof_scores_ : ndarray, inner out-of-fold probabilities (rows x models), NaN where unscored
     rank_reference_ : ndarray (scored rows x models), each column sorted; only with ``combine="rank"``
+    stack_intercept_ : float, the meta-learner's intercept; only with ``combine="stack"``
 
     Examples
     --------
@@ -236,7 +285,12 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
             return make_suite()
         return list(self.estimators)
 
-    def fit(self, X, y):
+    def fit(self, X, y, threat_score=None):
+        """Fit the members on inner chronological folds, choose the combination, refit them.
+
+        ``threat_score`` (one number per row, e.g. the 1-10 score the label was thresholded
+        from) is the target of the members that :func:`fits_threat_score`; it is needed only
+        when there are such members."""
         self._validate_params()
         X, y = validate_data(self, X, y, ensure_all_finite="allow-nan", dtype=np.float64)
         check_classification_targets(y)
@@ -250,17 +304,30 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         base = self._base()
         self.names_ = [name for name, _ in base]
         yb = (y == positive).astype(int)
+        targets = [self._target(est, y, threat_score) for _, est in base]
         P = np.full((len(y), len(base)), np.nan)
         for train, test in chrono_splits(yb, self.n_splits):
             for j, (_, est) in enumerate(base):
-                model = clone(est).fit(X[train], y[train])
+                model = clone(est).fit(X[train], targets[j][train])
                 P[test, j] = _positive_proba(model, X[test], positive)
         self.oof_scores_, self.oof_labels_ = P, yb
         self._choose_combination()
-        # every model is refitted (their single scores are reported); only w_i > 0 ones predict
-        self.estimators_ = [clone(est).fit(X, y) for _, est in base]
+        # every model is refitted (their single scores are reported); only w_i != 0 ones predict
+        self.estimators_ = [clone(est).fit(X, t) for (_, est), t in zip(base, targets)]
         self._compile()
         return self
+
+    @staticmethod
+    def _target(estimator, y: np.ndarray, threat_score) -> np.ndarray:
+        """What a member is fitted on: the label, or the threat score for a score member."""
+        if not fits_threat_score(estimator):
+            return y
+        if threat_score is None:
+            raise ValueError("a member is trained on the threat score: pass fit(X, y, threat_score=...)")
+        score = np.asarray(threat_score, dtype=np.float64)
+        if score.shape != (len(y),) or not np.isfinite(score).all():
+            raise ValueError(f"threat_score must be {len(y)} finite numbers, one per row")
+        return score
 
     def _choose_combination(self) -> None:
         """Weights and threshold (and the rank reference) from the inner out-of-fold scores."""
@@ -269,7 +336,9 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         if self.combine == "rank":
             # without scored rows every member votes at 0.5 (below: rank 0, above: 1)
             self.rank_reference_ = np.sort(P[scored], axis=0) if scored.any() else np.full((1, P.shape[1]), 0.5)
-        if scored.sum() and np.unique(yb[scored]).size == 2:
+        if scored.sum() and np.unique(yb[scored]).size == 2 and self.combine == "stack":
+            self._choose_stack(self._transform(P[scored]), yb[scored])
+        elif scored.sum() and np.unique(yb[scored]).size == 2:
             T = self._transform(P[scored])
             if getattr(self, "weighting", "search") == "equal":
                 self.weights_ = np.full(P.shape[1], 1.0 / P.shape[1])
@@ -285,6 +354,21 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         else:  # too few rows or positives for inner folds: equal weights
             self.weights_ = np.full(P.shape[1], 1.0 / P.shape[1])
             self.threshold_ = 0.5 if self.threshold == "f1" else float(self.threshold)
+            if self.combine == "stack":  # the sigmoid of the mean logit, as "logit" would be
+                self.stack_intercept_ = 0.0
+
+    def _choose_stack(self, T: np.ndarray, y: np.ndarray) -> None:
+        """Stacking: the meta-learner on all scored rows gives the ranking; the threshold is
+        chosen for F1 on its out-of-fold scores (its in-sample scores when no fold is usable)."""
+        self.weights_, self.stack_intercept_ = stack_weights(T, y, CONFIG.stack_c)
+        if self.threshold != "f1":
+            self.threshold_ = float(self.threshold)
+            return
+        oof, rows = stack_oof_scores(T, y, self.n_splits, CONFIG.stack_c)
+        if rows.size and np.unique(y[rows]).size == 2:
+            self.threshold_ = best_f1_threshold(oof, y[rows])
+        else:
+            self.threshold_ = best_f1_threshold(_sigmoid(T @ self.weights_ + self.stack_intercept_), y)
 
     def with_combine(self, combine: str, weighting: str | None = None) -> "LateFusionClassifier":
         """A copy of this fitted fusion with another ``combine`` rule: the same fitted members
@@ -299,7 +383,31 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
             other.weighting = weighting
         other._validate_params()
         other.__dict__.pop("rank_reference_", None)
+        other.__dict__.pop("stack_intercept_", None)
         other._choose_combination()
+        return other
+
+    def with_members(self, names) -> "LateFusionClassifier":
+        """A copy of this fitted fusion restricted to the named members (in this fusion's
+        order): their fitted models and inner out-of-fold scores, weights and threshold chosen
+        again (the bags' random draws differ from a fit with these members alone)."""
+        self._check_fitted()
+        if "oof_labels_" not in self.__dict__:
+            raise ValueError("this fusion was fitted before with_members existed (no oof_labels_); refit it")
+        unknown = sorted(set(names) - set(self.names_))
+        if unknown:
+            raise ValueError(f"not members of this fusion: {', '.join(unknown)}")
+        keep = [j for j, n in enumerate(self.names_) if n in set(names)]
+        other = copy.copy(self)
+        other.names_ = [self.names_[j] for j in keep]
+        other.estimators_ = [self.estimators_[j] for j in keep]
+        base = self._base()
+        other.estimators = [base[j] for j in keep]
+        other.oof_scores_ = self.oof_scores_[:, keep]
+        for attr in ("rank_reference_", "stack_intercept_", "_fast"):
+            other.__dict__.pop(attr, None)
+        other._choose_combination()
+        other._compile()
         return other
 
     def _compile(self) -> None:
@@ -346,7 +454,7 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         out = np.full((X.shape[0], len(self.estimators_)), np.nan)
         positive = self.classes_[1]
         fast = getattr(self, "_fast", None) or [None] * len(self.estimators_)
-        wanted = [j for j in range(len(self.estimators_)) if self.weights_[j] > 0 or not used_only]
+        wanted = [j for j in range(len(self.estimators_)) if self.weights_[j] != 0 or not used_only]
         if all(fast[j] is not None for j in wanted):
             # the compiled pipelines (dews/_fast.py) give the plain pipelines' probabilities
             # without their per-step validation; entering a config_context would cost more
@@ -371,7 +479,7 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
     def _transform(self, S: np.ndarray) -> np.ndarray:
         """The members' probabilities as the columns that are averaged (``combine``)."""
         combine = getattr(self, "combine", "sum")
-        if combine == "logit":
+        if combine in ("logit", "stack"):
             return logit_columns(S)
         if combine == "rank":
             return rank_columns(S, self.rank_reference_)
@@ -380,12 +488,15 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
     def _link(self, mean: np.ndarray) -> np.ndarray:
         """The weighted mean of the transformed columns as the fused score in [0, 1] (the plain
         sum is left unclipped, as it always was; ``predict_proba`` clips it)."""
-        return 1.0 / (1.0 + np.exp(-mean)) if getattr(self, "combine", "sum") == "logit" else mean
+        combine = getattr(self, "combine", "sum")
+        if combine == "stack":
+            return _sigmoid(mean + self.stack_intercept_)
+        return _sigmoid(mean) if combine == "logit" else mean
 
     def _transformed_members(self, S: np.ndarray) -> np.ndarray:
-        """:meth:`_transform` of the columns with ``w_i > 0`` (the others, which need not have
-        been scored, are 0)."""
-        used = self.weights_ > 0
+        """:meth:`_transform` of the columns with ``w_i != 0`` (the others, which need not have
+        been scored, are 0; only stacking has negative weights)."""
+        used = self.weights_ != 0
         T = np.zeros(S.shape)
         if self.combine == "rank":  # the reference has a column per member, zero weights included
             T[:, used] = rank_columns(S[:, used], self.rank_reference_[:, used])
@@ -397,7 +508,7 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
         """The fused score from a :meth:`model_scores` matrix (for ``combine="sum"``
         ``sum_i w_i M_i``, unclipped; zero-weight columns are ignored, so ``used_only=False``
         scores give the same result)."""
-        used = self.weights_ > 0  # the sum over the used columns only, as before (same bits)
+        used = self.weights_ != 0  # the sum over the used columns only, as before (same bits)
         return self._link(self._transformed_members(S)[:, used] @ self.weights_[used])
 
     def contributions(self, S: np.ndarray) -> np.ndarray:

@@ -32,6 +32,7 @@ from sklearn.ensemble import (
     ExtraTreesClassifier,
     GradientBoostingClassifier,
     RandomForestClassifier,
+    RandomForestRegressor,
 )
 from sklearn.feature_selection import SelectorMixin
 from sklearn.impute import SimpleImputer
@@ -56,9 +57,12 @@ __all__ = [
     "CorrelationFilter",
     "MutualInfoSelector",
     "RebalancedClassifier",
+    "SCORE_MEMBER",
+    "ThreatScoreClassifier",
     "WideAndDeepClassifier",
     "MODEL_NAMES",
     "make_model",
+    "make_score_member",
     "make_suite",
     "param_grid",
     "selected_features",
@@ -309,6 +313,77 @@ class RebalancedClassifier(MetaEstimatorMixin, ClassifierMixin, BaseEstimator):
         tags.input_tags.allow_nan = inner.input_tags.allow_nan
         tags.input_tags.sparse = False
         return tags
+
+
+# --------------------------------------------------------------------------- threat-score member
+
+
+class ThreatScoreClassifier(ClassifierMixin, BaseEstimator):
+    """A fusion member trained on the 1-10 threat score instead of the 0/1 label (issue 17).
+
+    ``fit(X, score)`` fits ``estimator`` (a regressor) on the score itself, so that the member
+    learns the order *within* each class (a 7 is nearer an 8 than a 2 is), which the label
+    throws away. ``predict_proba`` gives ``sigmoid(prediction - (threshold - 0.5))`` for the
+    class "score >= threshold" (column 1; classes are ``[0, 1]``): a probability that is 0.5
+    half-way between the last negative and the first positive score. The late fusion passes it
+    the threat score (``LateFusionClassifier.fit(X, y, threat_score=...)``), the others the label.
+
+    Parameters
+    ----------
+    estimator : regressor
+    threshold : int, default=8
+        The threat score of the positive class (HTP ``>= 8``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from sklearn.linear_model import LinearRegression
+    >>> X = np.arange(10.0)[:, None]; s = np.arange(1.0, 11.0)
+    >>> m = ThreatScoreClassifier(LinearRegression(), threshold=8).fit(X, s)
+    >>> m.predict([[0.0], [9.0]]).tolist()
+    [0, 1]
+    """
+
+    #: the late fusion fits this member on the threat score (``dews.fusion.fits_threat_score``)
+    fits_threat_score = True
+
+    _parameter_constraints: dict = {
+        "estimator": [HasMethods(["fit", "predict"])],
+        "threshold": [Interval(Real, None, None, closed="neither")],
+    }
+
+    def __init__(self, estimator, threshold: float = 8):
+        self.estimator = estimator
+        self.threshold = threshold
+
+    def fit(self, X, y):
+        self._validate_params()
+        X, y = validate_data(self, X, y, ensure_all_finite=False, dtype=np.float64, y_numeric=True)
+        self.classes_ = np.array([0, 1])
+        self.estimator_ = clone(self.estimator).fit(X, y)
+        return self
+
+    def predict_proba(self, X):
+        check_is_fitted(self)
+        X = validate_data(self, X, reset=False, ensure_all_finite=False, dtype=np.float64)
+        p = 1.0 / (1.0 + np.exp(-(self.estimator_.predict(X) - (self.threshold - 0.5))))
+        return np.c_[1.0 - p, p]
+
+    def predict(self, X):
+        return self.classes_[(self.predict_proba(X)[:, 1] >= 0.5).astype(int)]
+
+
+#: The name of the threat-score member in a suite (``make_score_member``).
+SCORE_MEMBER = "threat_score_forest"
+
+
+def make_score_member(threshold: int, *, random_state: int = CONFIG.seed) -> tuple[str, Pipeline]:
+    """The threat-score member: the DEWS pipeline (top-30 mutual information with the score)
+    ending in a random-forest regressor of the score behind :class:`ThreatScoreClassifier`."""
+    pipe = make_model("random_forest", k=30, random_state=random_state)
+    forest = RandomForestRegressor(n_estimators=200, min_samples_leaf=2, random_state=random_state)
+    pipe.steps[-1] = ("model", ThreatScoreClassifier(forest, threshold=threshold))
+    return SCORE_MEMBER, pipe
 
 
 # --------------------------------------------------------------------------- wide and deep

@@ -52,6 +52,7 @@ TRUSTED_TYPES = frozenset({
     "dews.models.MutualInfoSelector",
     "dews.models.RebalancedClassifier",
     "dews.models.WideAndDeepClassifier",
+    "dews.models.ThreatScoreClassifier",
     "dews.models.FastRandomForestClassifier",
     "dews.models.FastExtraTreesClassifier",
     "dews.models.FastAdaBoostClassifier",
