@@ -154,6 +154,9 @@ def _add_fit(sub) -> None:
     p.add_argument("--exclude", default="", help="comma-separated feature columns to leave out")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the config's)")
     _add_fusion_options(p)
+    p.add_argument("--fusion-score-member", action="store_true",
+                   help="add a 12th member trained on the label's whole-number score itself (a random-forest "
+                   "regressor) instead of on the 0/1 label")
     p.add_argument("--format", choices=("text", "json"), default="text", help="summary format")
     p.set_defaults(_dews=_cmd_fit)
 
@@ -384,6 +387,17 @@ def _load_features(path: Path, label: str | None, time_column: str | None, exclu
     return df, columns, as_feature_matrix(df, columns)
 
 
+def _score_member_params(label, threshold: int) -> dict:
+    """``--fusion-score-member``: the label column's values are the member's target, so they
+    must be whole numbers (the member's mutual-information step treats them as classes)."""
+    import numpy as np
+
+    values = np.asarray(label, dtype=np.float64)
+    if not (np.isfinite(values).all() and (values == np.round(values)).all()):
+        raise _UserError("--fusion-score-member needs a label column of whole-number scores (e.g. threat_score 1-10)")
+    return {"threat_score": values, "score_threshold": threshold}
+
+
 def _cmd_fit(args) -> int:
     from .data import labels
     from .evaluate import fit_fusion
@@ -407,15 +421,17 @@ def _cmd_fit(args) -> int:
             f"threshold {threshold} leaves {n_pos} positive and {n_neg} negative rows; "
             "each class needs at least 3"
         )
+    score_member = _score_member_params(df[args.label], threshold) if args.fusion_score_member else {}
     t0 = time.perf_counter()
-    fusion = fit_fusion(X, y, names, search=args.search, random_state=seed, **fusion_params)
+    fusion = fit_fusion(X, y, names, search=args.search, random_state=seed, **fusion_params, **score_member)
     elapsed = time.perf_counter() - t0
+    names = fusion.names_  # with the threat-score member, one more than --models
     saved = SavedModel(fusion, columns, args.label, threshold, args.time_column,
                        meta={"models": list(names), "weights": [float(w) for w in fusion.weights_],
                              "fusion_threshold": float(fusion.threshold_),
                              "fusion_threshold_rule": fusion_params["threshold"],
                              "fusion_bags": fusion_params["n_bags"], "fusion_combine": fusion_params["combine"],
-                             "rows": len(y),
+                             "fusion_score_member": bool(args.fusion_score_member), "rows": len(y),
                              "positives": n_pos, "search": bool(args.search), "seed": seed})
     save_model(saved, args.out)
     summary = {"model": str(args.out), "rows": len(y), "positives": n_pos, "features": len(columns),
@@ -425,7 +441,7 @@ def _cmd_fit(args) -> int:
     if args.format == "json":
         _print_json(summary)
     else:
-        used = ", ".join(f"{n}={w}" for n, w in summary["weights"].items() if w > 0)
+        used = ", ".join(f"{n}={w}" for n, w in summary["weights"].items() if w != 0)
         print(f"wrote {args.out}: {len(y)} rows ({n_pos} with {args.label} >= {threshold}), "
               f"{len(columns)} features, fusion weights {used}, {elapsed:.1f} s")
     return 0
@@ -563,7 +579,7 @@ def _top_models(est, X) -> list[list[str]]:
     if not hasattr(est, "contributions"):
         return [[] for _ in range(len(X))]
     C = est.contributions(est.model_scores(X))
-    n_used = int((est.weights_ > 0).sum())
+    n_used = int((est.weights_ != 0).sum())
     order = np.argsort(-C, axis=1, kind="stable")[:, :min(TOP_MODELS, n_used)]
     return [[est.names_[j] for j in row] for row in order]
 
