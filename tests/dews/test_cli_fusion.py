@@ -104,3 +104,33 @@ def test_an_unknown_combine_rule_exits_2(tmp_path, capsys):
                  "--fusion-combine", "max"]) == 2
     err = capsys.readouterr().err
     assert "--fusion-combine" in err and "Traceback" not in err and not (tmp_path / "m.dews").exists()
+
+
+def test_fit_stacks_with_the_score_member(tmp_path, capsys):
+    out = tmp_path / "m.dews"
+    capsys.readouterr()
+    assert main(["fit", "--table", str(hague_path()), "--threshold", "MTP", "--time-column", "t_start",
+                 "--models", TWO, "--fusion-combine", "stack", "--fusion-score-member", "--out", str(out),
+                 "--format", "json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert list(summary["weights"]) == ["logistic_regression", "naive_bayes", "threat_score_forest"]
+    saved = load_model(out)
+    assert saved.estimator.combine == "stack" and saved.meta["fusion_score_member"] is True
+    assert saved.meta["models"] == list(summary["weights"]) and hasattr(saved.estimator, "stack_intercept_")
+    assert main(["predict", "--model", str(out), "--table", str(hague_path()), "--format", "csv"]) == 0
+    assert len(capsys.readouterr().out.strip().splitlines()) == 242
+
+
+def test_the_score_member_needs_whole_number_scores(tmp_path, capsys):
+    import pandas as pd
+
+    table = pd.read_csv(hague_path())
+    table["threat_score"] = table["threat_score"].astype(float)
+    table.loc[3, "threat_score"] = 7.5
+    path = tmp_path / "t.csv"
+    table.to_csv(path, index=False)
+    assert main(["fit", "--table", str(path), "--time-column", "t_start", "--models", TWO, "--fusion-score-member",
+                 "--out", str(tmp_path / "m.dews")]) == 2
+    err = capsys.readouterr().err
+    assert "--fusion-score-member" in err and "whole-number" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1 and not (tmp_path / "m.dews").exists()
