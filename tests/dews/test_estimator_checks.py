@@ -25,6 +25,8 @@ torch.set_num_threads(1)
         RebalancedClassifier(LogisticRegression()),
         WideAndDeepClassifier(epochs=60, hidden=(8,)),
         LateFusionClassifier([("lr", LogisticRegression()), ("nb", GaussianNB())], n_splits=2),
+        LateFusionClassifier([("lr", LogisticRegression()), ("nb", GaussianNB())], n_splits=2, combine="stack",
+                             threshold=0.5),  # at 0.5 predict is the argmax of predict_proba (a check)
     ]
 )
 def test_sklearn_compatible(estimator, check):
