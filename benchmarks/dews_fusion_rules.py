@@ -25,7 +25,7 @@ qualifying candidates the one with the highest mean PR-AUC over the three levels
 default (ties within 0.005: the simpler one, in the order listed). If none qualifies the
 default stays ``sum`` and each candidate's distance is reported: the worst level's PR-AUC gap
 to the best single member and F1 gap to today's fusion. The intervals are reported, not used
-by the rule.
+by the rule. (Round 3's result, 2026-12-18: no candidate qualifies, ``sum`` stays; docs/dews.md.)
 
     python benchmarks/dews_fusion_rules.py            # ~25 min on 2 shared cores
     python benchmarks/dews_fusion_rules.py --quick    # HTP only, 3 models
