@@ -29,6 +29,7 @@ by the rule. (Round 3's result, 2026-12-18: no candidate qualifies, ``sum`` stay
 
     python benchmarks/dews_fusion_rules.py            # ~25 min on 2 shared cores
     python benchmarks/dews_fusion_rules.py --quick    # HTP only, 3 models
+    python benchmarks/dews_fusion_rules.py --holdout  # after the choice: round 3 on the 60 test rows
 """
 
 from __future__ import annotations
@@ -125,9 +126,27 @@ def choose(gaps: dict[str, dict]) -> tuple[str, pd.DataFrame]:
     return chosen, table
 
 
+def holdout(X, df, cut: int, levels, names) -> None:
+    """Read only after the choice: every round-3 candidate and member on the hold-out's test rows."""
+    score = df["threat_score"].to_numpy(dtype=np.float64)
+    for level, thr in levels.items():
+        y = labels(df["threat_score"], thr)
+        base = fit_fusion(X[:cut], y[:cut], names, threat_score=score[:cut], score_threshold=thr)
+        M, yt = base.model_scores(X[cut:], used_only=False), y[cut:]
+        members = {n: round(average_precision_score(yt, M[:, j]), 3) for j, n in enumerate(base.names_)}
+        fused = {}
+        for name in (TODAY, *ROUND_3):
+            f = _candidate(base, name, names)
+            z = f.fuse(M if name.endswith(" +score") else M[:, : len(names)])
+            fused[name] = (round(average_precision_score(yt, z), 3), round(f1_score(yt, z >= f.threshold_), 3))
+        print(f"{level} hold-out ({int(yt.sum())} of {len(yt)} positive), member PR-AUC {members}, "
+              f"candidate (PR-AUC, F1) {fused}", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="HTP only, 3 models")
+    parser.add_argument("--holdout", action="store_true", help="after the choice: the hold-out's test rows")
     args = parser.parse_args()
     warnings.simplefilter("ignore", ConvergenceWarning)
     df = load_hague()
@@ -136,6 +155,8 @@ def main() -> None:
     cut = int(round(len(df) * CONFIG.train_fraction))
     names = ("logistic_regression", "naive_bayes", "random_forest") if args.quick else MODEL_NAMES
     levels = {"HTP": THREAT_LEVELS["HTP"]} if args.quick else THREAT_LEVELS
+    if args.holdout:
+        return holdout(X, df, cut, levels, names)
     rows, gaps = {}, {}
     for level, thr in levels.items():
         print(f"{level}:", file=sys.stderr, flush=True)
