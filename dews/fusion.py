@@ -51,7 +51,7 @@ from .config import COMBINE_RULES, CONFIG
 from .splits import chrono_splits
 
 __all__ = ["COMBINE_RULES", "LateFusionClassifier", "bagged_weights", "best_f1_threshold", "fits_threat_score",
-           "greedy_weights", "logit_columns", "rank_columns", "stack_weights"]
+           "greedy_weights", "logit_columns", "rank_columns", "stack_oof_scores", "stack_weights"]
 
 #: Probabilities are clipped to [LOGIT_CLIP, 1 - LOGIT_CLIP] before the logit: a tree model's
 #: 0 or 1 would otherwise be an infinite vote (at 1e-3 one member's vote is at most +-6.9).

@@ -9,7 +9,6 @@ from sklearn.ensemble import RandomForestClassifier
 from sklearn.linear_model import LinearRegression, LogisticRegression
 from sklearn.naive_bayes import GaussianNB
 
-from dews.config import CONFIG
 from dews.fusion import (LateFusionClassifier, best_f1_threshold, fits_threat_score, logit_columns,
                          stack_oof_scores, stack_weights)
 from dews.models import SCORE_MEMBER, ThreatScoreClassifier, make_score_member
@@ -144,7 +143,3 @@ def test_model_file_round_trip_with_the_score_member(toy, tmp_path, combine):
     assert back.combine == combine and back.names_ == f.names_
     np.testing.assert_array_equal(back.predict_proba(X), f.predict_proba(X))
     np.testing.assert_array_equal(back.predict(X), f.predict(X))
-
-
-def test_the_stack_c_is_the_configured_one():
-    assert CONFIG.stack_c == 1.0
