@@ -76,7 +76,7 @@ def extraction_rows(city, n: int) -> list[tuple[str, float, float, str]]:
 
 def prediction_rows(fusion, X: np.ndarray, repeats: int) -> list[tuple[str, float, float, str]]:
     rows_x = [X[i % len(X)][None, :].copy() for i in range(repeats)]
-    used = int((fusion.weights_ > 0).sum())
+    used = int((fusion.weights_ != 0).sum())
     fast = fusion._fast
     compiled = _timed(fusion.predict_proba, rows_x)
     fusion._fast = [None] * len(fast)  # the plain scikit-learn pipelines, in the same process
