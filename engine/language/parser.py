@@ -5,16 +5,18 @@ from __future__ import annotations
 import difflib
 import gc
 import re
+import threading
 from contextlib import contextmanager
 from fractions import Fraction
 from functools import lru_cache
 from pathlib import Path
 from typing import Iterable, Iterator
 
-from lark import Lark, Token, Transformer, Tree, v_args
+from lark import Lark, Token, Transformer, Tree
+from lark.lexer import PatternStr
 from lark.exceptions import VisitError, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
-from engine.diagnostics import NormSemanticError, NormSyntaxError, Span
+from engine.diagnostics import NormError, NormSemanticError, NormSyntaxError, Span
 from engine.facts import read_text_file
 from engine.limits import check_rule_file_size
 from engine.language import ast
@@ -63,13 +65,36 @@ KNOWN_MISTAKES: dict[tuple[str, str], list[str]] = {
 
 @lru_cache(maxsize=1)
 def _parser() -> Lark:
-    """The LALR parser, its tables kept between runs in a private cache file (building them is
-    ~0.3 s, most of a ``guardian norms check``; loading them ~15 ms)."""
+    """The LALR parser that builds Lark's parse tree with positions: the reference reading of the
+    grammar, used for every text the fast reading refuses (so errors are its own, word for word)
+    and by the known-mistake matcher. Its tables are kept between runs in a private cache file
+    (building them is ~0.3 s, most of a ``guardian norms check``; loading them ~15 ms)."""
     return Lark.open("norms.lark", rel_to=__file__, parser="lalr", propagate_positions=True,
-                     cache=_private_cache_file() or False)
+                     cache=_private_cache_file("tree") or False)
 
 
-def _private_cache_file() -> str | None:
+@lru_cache(maxsize=1)
+def _inline_parser() -> tuple[Lark, "_InlineBuilder"]:
+    """The same grammar and LALR tables, with the AST built during parsing (no parse tree,
+    no position propagation): keep_all_tokens lets the callbacks read each construct's first
+    and last token, which is all a span needs."""
+    callbacks = _InlineBuilder()
+    lark = Lark.open("norms.lark", rel_to=__file__, parser="lalr", keep_all_tokens=True,
+                     transformer=callbacks, cache=_private_cache_file("inline") or False)
+    callbacks.drop = _anonymous_terminals(lark)
+    return lark, callbacks
+
+
+def _anonymous_terminals(lark: Lark) -> frozenset[str]:
+    """The terminals Lark made for quoted strings in rules ("norm", ".", "("), which its tree
+    leaves out: every literal-string terminal the grammar does not name itself (keep_all_tokens
+    clears Lark's own flag for them; a test checks this set against the tree parser's)."""
+    grammar = (Path(__file__).parent / "norms.lark").read_text(encoding="utf-8")
+    named = set(re.findall(r"(?m)^([A-Z][A-Z0-9_]*)(?:\.\d+)?\s*:", grammar))
+    return frozenset(t.name for t in lark.terminals if isinstance(t.pattern, PatternStr) and t.name not in named)
+
+
+def _private_cache_file(kind: str = "tree") -> str | None:
     """Where Lark may keep its tables: a folder only this user can write to, or None.
 
     Lark reads its cache file with pickle, so the file must be this user's own: never a
@@ -88,7 +113,7 @@ def _private_cache_file() -> str | None:
         return None
     if info.st_uid != os.getuid() or info.st_mode & 0o022:
         return None
-    return str(folder / f"norms-lalr-lark{lark.__version__}.cache")
+    return str(folder / f"norms-lalr-{kind}-lark{lark.__version__}.cache")
 
 
 # How deep a parse tree may nest (terms in terms, sums, negations, ...). The tree is built
@@ -105,16 +130,46 @@ def parse_text(text: str, filename: str = "<string>") -> list[ast.Item]:
                               hint="a norm file is plain UTF-8 text")
     with _no_cyclic_gc():
         try:
-            tree = _parser().parse(text)
-        except UnexpectedInput as err:
-            raise _syntax_error(err, text, filename) from None
-        _check_nesting(tree, text, filename)
-        try:
-            return _Builder(filename, text).transform(tree)
-        except VisitError as err:  # a builder method rejected a construct: surface our own error
-            if isinstance(err.orig_exc, (NormSemanticError, NormSyntaxError)):
-                raise err.orig_exc from None
-            raise
+            return _parse_inline(text, filename)
+        except (UnexpectedInput, NormError, _TooDeep):
+            pass  # the reference reading below says what is wrong, exactly as it always has
+        return _parse_with_tree(text, filename)
+
+
+def _parse_inline(text: str, filename: str) -> list[ast.Item]:
+    """The fast reading: the AST built while Lark parses (about twice as fast as a parse tree
+    with positions plus a transform). Any error is left to :func:`_parse_with_tree`, so that
+    which error is reported first (a syntax error after a semantic one, the nesting bound)
+    does not depend on the order the callbacks meet them."""
+    lark, callbacks = _inline_parser()
+    with _INLINE_LOCK:  # one builder, told the file name and text of the parse under way
+        callbacks.builder.filename, callbacks.builder.text = filename, text
+        items, *_, height = lark.parse(text)
+    if height > MAX_NESTING + 1:  # a node deeper than MAX_NESTING below the root
+        raise _TooDeep
+    return items
+
+
+_INLINE_LOCK = threading.Lock()
+
+
+class _TooDeep(Exception):
+    """The fast reading met nesting past MAX_NESTING; the tree reading words the error."""
+
+
+def _parse_with_tree(text: str, filename: str) -> list[ast.Item]:
+    """The reference reading: Lark's parse tree with positions, then the builder over it."""
+    try:
+        tree = _parser().parse(text)
+    except UnexpectedInput as err:
+        raise _syntax_error(err, text, filename) from None
+    _check_nesting(tree, text, filename)
+    try:
+        return _TreeBuilder(_Builder(filename, text)).transform(tree)
+    except VisitError as err:  # a builder method rejected a construct: surface our own error
+        if isinstance(err.orig_exc, (NormSemanticError, NormSyntaxError)):
+            raise err.orig_exc from None
+        raise
 
 
 @contextmanager
@@ -396,56 +451,128 @@ def _span(filename: str, meta) -> Span | None:
     return Span(filename, meta.line, meta.column, meta.end_line, meta.end_column)
 
 
-@v_args(meta=True)
-class _Builder(Transformer):
-    """One short method per grammar rule (pddl's DomainTransformer style)."""
+def _position(meta) -> tuple[int, int, int, int] | None:
+    if getattr(meta, "empty", True):
+        return None
+    return meta.line, meta.column, meta.end_line, meta.end_column
+
+
+class _TreeBuilder(Transformer):
+    """Drives the builder over a parse tree: each node's children and its position."""
+
+    def __init__(self, builder: "_Builder") -> None:
+        super().__init__()
+        self.builder = builder
+
+    def __default__(self, data, children, meta):
+        return getattr(self.builder, data)(_position(meta), children)
+
+
+class _InlineBuilder:
+    """Lark's callbacks for the inline parse, one per rule, made from the builder's methods.
+
+    Each gets the rule's children with every token kept (keep_all_tokens) and hands the builder
+    the ones the tree reading keeps, with the position Lark's propagate_positions would give:
+    from the start of the first child to the end of the last. A result travels as (value, line,
+    column, end line, end column, height), the height counting the parse-tree nodes below."""
+
+    def __init__(self) -> None:
+        self.builder = _Builder("<string>", "")
+        self.drop: frozenset[str] = frozenset()  # the anonymous tokens ("norm", ".", "(") the tree drops
+        for name in _RULE_METHODS:
+            setattr(self, name, self._callback(getattr(self.builder, name)))
+
+    def _callback(self, method):
+        def build(children):
+            kept, height = [], 0
+            drop = self.drop
+            for child in children:
+                if type(child) is Token:
+                    if child.type not in drop:
+                        kept.append(child)
+                else:
+                    kept.append(child[0])
+                    if child[5] > height:
+                        height = child[5]
+            if not children:
+                return method(None, kept), 0, 0, 0, 0, 1
+            first, last = children[0], children[-1]
+            line, column = (first.line, first.column) if type(first) is Token else (first[1], first[2])
+            end_line, end_column = (last.end_line, last.end_column) if type(last) is Token else (last[3], last[4])
+            return method((line, column, end_line, end_column), kept), line, column, end_line, end_column, height + 1
+
+        return build
+
+    def primary(self, children):
+        """``( term )``: the term itself, spanning its parentheses in its parent's position
+        (Lark's container position); the tree reading makes no node for it."""
+        left, (value, *_, height), right = children
+        return value, left.line, left.column, right.end_line, right.end_column, height
+
+    def __default__(self, data, children, meta):
+        if not data.startswith("_"):
+            raise AssertionError(f"the builder has no method for the rule {data!r}")
+        return _Inlined(children)  # an inlined rule (`_item`, `x*`): its parent takes the children
+
+
+class _Inlined:
+    """What an inlined rule hands its parent: Lark's child filter reads ``.children``."""
+
+    __slots__ = ("children",)
+
+    def __init__(self, children: list) -> None:
+        self.children = children
+
+
+class _Builder:
+    """One short method per grammar rule (pddl's DomainTransformer style): ``pos`` is the
+    construct's (line, column, end line, end column), ``children`` what the parse tree keeps."""
 
     def __init__(self, filename: str, text: str) -> None:
-        super().__init__()
         self.filename = filename
         self.text = text
 
-    def _s(self, meta) -> Span | None:
-        return _span(self.filename, meta)
+    def _s(self, pos: tuple[int, int, int, int] | None) -> Span | None:
+        return None if pos is None else Span(self.filename, *pos)
 
     def _tok_span(self, tok: Token) -> Span:
         return Span(self.filename, tok.line, tok.column, tok.end_line, tok.end_column)
 
     # items -------------------------------------------------------
-    def start(self, meta, items):
+    def start(self, pos, items):
         return list(items)
 
-    def include(self, meta, children):
-        return ast.Include(_unquote(children[0], self.filename, self.text), self._s(meta))
+    def include(self, pos, children):
+        return ast.Include(_unquote(children[0], self.filename, self.text), self._s(pos))
 
-    def param(self, meta, children):
+    def param(self, pos, children):
         name, value = children
-        return ast.Param(str(name), value, self._s(meta))
+        return ast.Param(str(name), value, self._s(pos))
 
-    def pos_number(self, meta, children):
+    def pos_number(self, pos, children):
         return Fraction(str(children[0]))
 
-    def neg_number(self, meta, children):
+    def neg_number(self, pos, children):
         return -Fraction(str(children[0]))
 
-    def fact_decl(self, meta, children):
-        return ast.FactDecl(str(children[0]), tuple(children[1:]), self._s(meta))
+    def fact_decl(self, pos, children):
+        return ast.FactDecl(str(children[0]), tuple(children[1:]), self._s(pos))
 
-    def fact_arg(self, meta, children):
+    def fact_arg(self, pos, children):
         kind = str(children[1]) if len(children) > 1 else None
         if kind is not None and kind not in ast.FACT_TYPES:
             close = difflib.get_close_matches(kind, ast.FACT_TYPES, n=1)
             raise NormSemanticError(f"unknown argument type '{kind}'", self._tok_span(children[1]), source=self.text,
                                     hint=(f"did you mean '{close[0]}'? " if close else "")
                                     + "the types are " + ", ".join(ast.FACT_TYPES))
-        return ast.FactArg(str(children[0]), kind, self._s(meta))
+        return ast.FactArg(str(children[0]), kind, self._s(pos))
 
-    def define(self, meta, children):
+    def define(self, pos, children):
         head = children[0]
         body = children[1] if len(children) > 1 else ()
-        return ast.Define(head, tuple(body), self._s(meta))
+        return ast.Define(head, tuple(body), self._s(pos))
 
-    def action(self, meta, children):
+    def action(self, pos, children):
         closed = isinstance(children[0], Token) and children[0].type == "CLOSED"
         children = children[1:] if closed else children
         head, domain, requires, effects = children[0], (), (), []
@@ -456,15 +583,15 @@ class _Builder(Transformer):
                 requires = child[1]
             else:
                 effects.append(child)
-        return ast.Action(head, tuple(domain), tuple(requires), tuple(effects), self._s(meta), closed)
+        return ast.Action(head, tuple(domain), tuple(requires), tuple(effects), self._s(pos), closed)
 
-    def for_clause(self, meta, children):
+    def for_clause(self, pos, children):
         return ("for", tuple(children[0]))
 
-    def requires_clause(self, meta, children):
+    def requires_clause(self, pos, children):
         return ("requires", tuple(children[0]))
 
-    def effect_group(self, meta, children):
+    def effect_group(self, pos, children):
         adds: list[ast.Atom] = []
         deletes: list[ast.Atom] = []
         when: tuple = ()
@@ -477,33 +604,33 @@ class _Builder(Transformer):
                 when = atoms
         return ast.EffectGroup(tuple(adds), tuple(deletes), tuple(when))
 
-    def adds(self, meta, children):
+    def adds(self, pos, children):
         return ("adds", list(children))
 
-    def deletes(self, meta, children):
+    def deletes(self, pos, children):
         return ("deletes", list(children))
 
-    def when_clause(self, meta, children):
+    def when_clause(self, pos, children):
         return ("when", tuple(children[0]))
 
-    def norm(self, meta, children):
+    def norm(self, pos, children):
         name, rest = str(children[0]), list(children[1:])
         title = rest.pop(0) if rest and isinstance(rest[0], _Title) else None
         metadata = rest.pop(0).pairs if rest and isinstance(rest[0], _Metadata) else ()
         overrides = rest.pop(0).names if rest and isinstance(rest[0], _Overrides) else ()
         op, action = rest[0], rest[1]
         body = tuple(rest[2]) if len(rest) > 2 else ()
-        return ast.Norm(name, title and title.text, op, action, body, self._s(meta), overrides, metadata)
+        return ast.Norm(name, title and title.text, op, action, body, self._s(pos), overrides, metadata)
 
-    def metadata(self, meta, children):
+    def metadata(self, pos, children):
         keys = [key for key, _ in children]
         repeated = next((key for key in keys if keys.count(key) > 1), None)
         if repeated:
-            raise NormSemanticError(f"metadata '{repeated}' is given twice", self._s(meta), source=self.text,
+            raise NormSemanticError(f"metadata '{repeated}' is given twice", self._s(pos), source=self.text,
                                     hint="give each of " + ", ".join(ast.METADATA_KEYS) + " at most once")
         return _Metadata(tuple(children))
 
-    def meta_pair(self, meta, children):
+    def meta_pair(self, pos, children):
         key, value = str(children[0]), _unquote(children[1], self.filename, self.text)
         if key not in ast.METADATA_KEYS:
             close = difflib.get_close_matches(key, ast.METADATA_KEYS, n=1)
@@ -514,110 +641,114 @@ class _Builder(Transformer):
             _iso_date(value, self._tok_span(children[1]), self.text)
         return key, value
 
-    def overrides(self, meta, children):
+    def overrides(self, pos, children):
         return _Overrides(tuple(str(child) for child in children))
 
-    def deontic(self, meta, children):
+    def deontic(self, pos, children):
         return DEONTIC_OPS[str(children[0])]
 
-    def title(self, meta, children):
+    def title(self, pos, children):
         return _Title(_unquote(children[0], self.filename, self.text))
 
-    def invariant(self, meta, children):
+    def invariant(self, pos, children):
         name, title, (head, body) = self._named(children)
-        return ast.Invariant(name, title, head, body, self._s(meta))
+        return ast.Invariant(name, title, head, body, self._s(pos))
 
-    def constraint(self, meta, children):
+    def constraint(self, pos, children):
         name, title, (head, body) = self._named(children)
-        return ast.Constraint(name, title, head, body, self._s(meta))
+        return ast.Constraint(name, title, head, body, self._s(pos))
 
     def _named(self, children):
         name, rest = str(children[0]), list(children[1:])
         title = rest.pop(0).text if rest and isinstance(rest[0], _Title) else None
         return name, title, rest[0]
 
-    def never(self, meta, children):
+    def never(self, pos, children):
         return (None, tuple(children[1]))
 
-    def definite(self, meta, children):
+    def definite(self, pos, children):
         return (children[0], tuple(children[1]))
 
-    def do_definite(self, meta, children):
+    def do_definite(self, pos, children):
         return (children[1], tuple(children[2]))
 
-    def objective(self, meta, children):
+    def objective(self, pos, children):
         name, rest = str(children[0]), list(children[1:])
         title = rest.pop(0).text if rest and isinstance(rest[0], _Title) else None
         sense, aggregate, elements = str(rest[0]), str(rest[1]), tuple(rest[2:])
-        return ast.Objective(name, title, sense, aggregate, elements, self._s(meta))
+        return ast.Objective(name, title, sense, aggregate, elements, self._s(pos))
 
-    def obj_element(self, meta, children):
+    def obj_element(self, pos, children):
         weight = None
         if not isinstance(children[0], ast.StatusLiteral):
             weight, children = children[0], children[1:]
         conditions = tuple(children[1]) if len(children) > 1 else ()
-        return ast.ObjectiveElement(weight, children[0], conditions, self._s(meta))
+        return ast.ObjectiveElement(weight, children[0], conditions, self._s(pos))
 
     # literals ----------------------------------------------------
-    def body(self, meta, children):
+    def body(self, pos, children):
         return list(children)
 
-    def positive(self, meta, children):
-        return ast.StateLiteral(children[0], False, self._s(meta))
+    def positive(self, pos, children):
+        return ast.StateLiteral(children[0], False, self._s(pos))
 
-    def negative(self, meta, children):
-        return ast.StateLiteral(children[1], True, self._s(meta))
+    def negative(self, pos, children):
+        return ast.StateLiteral(children[1], True, self._s(pos))
 
-    def negated_status(self, meta, children):
+    def negated_status(self, pos, children):
         literal = children[1]
         word = {v: k for k, v in STATUS_OPS.items() if k != "do"}[literal.op]
         raise NormSemanticError(
             f"negated status literal `not {word} {literal.atom.name}(...)`",
-            self._s(meta), source=self.text,
+            self._s(pos), source=self.text,
             hint="the semantics has only positive status atoms in rule bodies (Definition 4.1); "
             "state the condition on the state instead, or split the norm",
         )
 
-    def status_literal(self, meta, children):
-        return ast.StatusLiteral(STATUS_OPS[str(children[0])], children[1], self._s(meta))
+    def status_literal(self, pos, children):
+        return ast.StatusLiteral(STATUS_OPS[str(children[0])], children[1], self._s(pos))
 
-    def comparison(self, meta, children):
+    def comparison(self, pos, children):
         left, op, right = children
-        return ast.Comparison(str(op), left, right, self._s(meta))
+        return ast.Comparison(str(op), left, right, self._s(pos))
 
-    def atom(self, meta, children):
-        return ast.Atom(str(children[0]), tuple(children[1:]), self._s(meta))
+    def atom(self, pos, children):
+        return ast.Atom(str(children[0]), tuple(children[1:]), self._s(pos))
 
     # terms -------------------------------------------------------
-    def var(self, meta, children):
-        return ast.Var(str(children[0]), self._s(meta))
+    def var(self, pos, children):
+        return ast.Var(str(children[0]), self._s(pos))
 
-    def anon(self, meta, children):
-        return ast.Anon(self._s(meta))
+    def anon(self, pos, children):
+        return ast.Anon(self._s(pos))
 
-    def number(self, meta, children):
-        return ast.Num(Fraction(str(children[0])), self._s(meta))
+    def number(self, pos, children):
+        return ast.Num(Fraction(str(children[0])), self._s(pos))
 
-    def string(self, meta, children):
+    def string(self, pos, children):
         _unquote(children[0], self.filename, self.text)  # refuses escapes clingo would refuse when solving
-        return ast.Str(str(children[0]), self._s(meta))
+        return ast.Str(str(children[0]), self._s(pos))
 
-    def constant(self, meta, children):
-        return ast.Const(str(children[0]), self._s(meta))
+    def constant(self, pos, children):
+        return ast.Const(str(children[0]), self._s(pos))
 
-    def function(self, meta, children):
-        return ast.Func(str(children[0]), tuple(children[1:]), self._s(meta))
+    def function(self, pos, children):
+        return ast.Func(str(children[0]), tuple(children[1:]), self._s(pos))
 
     def _binop(op):  # noqa: N805 - tiny factory for the arithmetic rules
-        def build(self, meta, children):
-            return ast.BinOp(op, children[0], children[1], self._s(meta))
+        def build(self, pos, children):
+            return ast.BinOp(op, children[0], children[1], self._s(pos))
 
         return build
 
     add, sub, mul, div, mod = _binop("+"), _binop("-"), _binop("*"), _binop("/"), _binop("\\")
 
-    def neg(self, meta, children):
-        return ast.Neg(children[0], self._s(meta))
+    def neg(self, pos, children):
+        return ast.Neg(children[0], self._s(pos))
+
+
+# The builder's methods named by grammar rules and aliases (the rest are its helpers).
+_RULE_METHODS = tuple(name for name in vars(_Builder) if not name.startswith("_"))
 
 
 def _iso_date(value: str, span: Span, text: str) -> None:

@@ -1,0 +1,125 @@
+"""The inline reading (AST built while Lark parses, engine/language/parser.py) against the
+reference reading (Lark's parse tree with positions, then the builder): the same AST with the
+same spans on every text the inline reading accepts, and every error still the reference's.
+
+Texts: every shipped rule file, random programs (tests/strategies.py), the fuzz corpus's
+generator (benchmarks/fuzz.py: token soup and mutated shipped rules) and hand-made edge cases.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from engine.diagnostics import NormError
+from engine.language import parser
+from strategies import cases, render_text
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "benchmarks"))
+try:
+    import fuzz as harness  # benchmarks/fuzz.py: the fuzz corpus's strategies
+finally:
+    sys.path.remove(str(ROOT / "benchmarks"))
+
+SHIPPED = sorted(path for path in ROOT.glob("**/*.norms") if ".venv" not in path.parts)
+QUICK = settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+def with_spans(node):
+    """The AST as nested tuples, spans included (the AST's own equality ignores spans)."""
+    if isinstance(node, (list, tuple)):
+        return type(node).__name__, tuple(with_spans(child) for child in node)
+    if dataclasses.is_dataclass(node) and not isinstance(node, type):
+        return type(node).__name__, tuple((f.name, with_spans(getattr(node, f.name)))
+                                          for f in dataclasses.fields(node))
+    return node
+
+
+def reference(text: str, filename: str = "<string>"):
+    """The reference reading's items, or its error as (message, span, hint)."""
+    try:
+        return with_spans(parser._parse_with_tree(text, filename))
+    except NormError as err:
+        return ("error", err.message, err.span, err.hint)
+
+
+def read(text: str, filename: str = "<string>"):
+    """What ``parse_text`` gives, in the same shape as :func:`reference`."""
+    try:
+        return with_spans(parser.parse_text(text, filename))
+    except NormError as err:
+        return ("error", err.message, err.span, err.hint)
+
+
+def test_the_inline_reading_drops_the_tokens_the_tree_drops() -> None:
+    lark, callbacks = parser._inline_parser()
+    tree = parser._parser()
+    dropped = {sym.name for rule in tree.rules for sym in rule.expansion if sym.is_term and sym.filter_out}
+    assert callbacks.drop == dropped
+
+
+def test_some_rule_files_are_shipped() -> None:
+    assert len(SHIPPED) >= 5
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: str(p.relative_to(ROOT)))
+def test_every_shipped_rule_file_reads_inline_the_same(path: Path) -> None:
+    text = path.read_text(encoding="utf-8")
+    expected = reference(text, path.name)
+    if expected[0] == "error":  # a file made to fail (a test fixture): the error is the reference's
+        assert read(text, path.name) == expected
+    else:
+        assert with_spans(parser._parse_inline(text, path.name)) == expected  # inline, no fallback
+
+
+EDGE_CASES = [
+    "",
+    "# only a comment\n",
+    "param x = -3.\nparam y = 2.5.\n",
+    "action a(X) for p(X).\nnorm n: forbid a(X) when p(X), X != ((1 + 2) * (3)), Y = -(X), q(Y).\n",
+    "action a(X) for p(X).\nnorm n \"t\" with article \"4(2)\", valid_from \"2027-01-01\": permit a(X).\n",
+    "action a(X) for p(X).\nnorm n: oblige a(X) when p(X).\nnorm m overrides n: forbid a(X) when p(X), r(f(X, \"s\\n\")).\n",
+    "closed action a(X) for p(X) requires q(X) adds r(X) deletes q(X) when s(X) adds t(X).\n",
+    "action a(X) for p(X).\ninvariant i: never p(X), not q(X).\ninvariant j \"t\": X > 0 when p(X).\n"
+    "constraint c: never do a(X), p(X).\nconstraint d: do a(X) when p(X).\n",
+    "action a(X) for p(X).\nobjective o: maximize sum { 2 * X: do a(X), p(X); permitted a(X) }.\n",
+    "fact p(X: int, Y).\nfact q.\ndefine r(X) when p(X, _).\ninclude \"other.norms\".\n",
+    "define d(X) when p(X), X = (((((((1))))))).\n",
+    # errors, syntactic and semantic, alone and one after the other
+    "norm n: forbid a(X) when p(X)",
+    "nrom n: forbid a(X).",
+    "action a(X) for p(X).\nnorm n with artcle \"x\": forbid a(X).\n",
+    "action a(X) for p(X).\nnorm n with artcle \"x\": forbid a(X).\nnorm m forbid a(X).\n",
+    "param x = 1.\nnorm n: forbid a(X) when p(\"\\q\").\n",
+    "fact p(X: integer).\n",
+    "action a(X) for p(X).\nnorm n: forbid a(X) when not forbidden a(X).\n",
+    "norm n: forbid a(X when p(X).",
+    "define d(X) when p(X), X = " + "(" * 150 + "1" + ")" * 150 + ".\n",
+    "define d(X) when p(X), X = " + " + ".join(["1"] * 150) + ".\n",
+    "define d(X) when p(X), X = " + "-" * (parser.MAX_NESTING - 10) + "1.\n",
+]
+
+
+@pytest.mark.parametrize("text", EDGE_CASES)
+def test_edge_cases_read_as_the_reference_reads_them(text: str) -> None:
+    assert read(text) == reference(text)
+
+
+@QUICK
+@given(case=cases())
+def test_random_programs_read_inline_the_same(case) -> None:
+    text = render_text(case)
+    assert with_spans(parser._parse_inline(text, "<case>")) == reference(text, "<case>")
+
+
+@QUICK
+@given(text=harness.NORM_TEXT)
+def test_the_fuzz_corpus_reads_as_the_reference_reads_it(text: str) -> None:
+    if "\x00" not in text:
+        assert read(text) == reference(text)
