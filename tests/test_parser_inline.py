@@ -58,10 +58,18 @@ def read(text: str, filename: str = "<string>"):
 
 
 def test_the_inline_reading_drops_the_tokens_the_tree_drops() -> None:
-    lark, callbacks = parser._inline_parser()
+    lark, callbacks, _ = parser._inline_parser()
     tree = parser._parser()
     dropped = {sym.name for rule in tree.rules for sym in rule.expansion if sym.is_term and sym.filter_out}
     assert callbacks.drop == dropped
+
+
+def test_the_tight_loop_drives_the_inline_parser() -> None:
+    """engine/language/lalr_driver.py reads this Lark version's tables (else Lark's loop runs)."""
+    lark, _, machine = parser._inline_parser()
+    assert machine is not None
+    text = "action a(X) for p(X).\nnorm n: forbid a(X) when p(X), X > 1 + 2 * 3.\n"
+    assert parser.lalr_driver.parse(machine, text)[0] == lark.parse(text)[0]
 
 
 def test_some_rule_files_are_shipped() -> None:

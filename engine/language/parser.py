@@ -19,7 +19,7 @@ from lark.exceptions import VisitError, UnexpectedCharacters, UnexpectedEOF, Une
 from engine.diagnostics import NormError, NormSemanticError, NormSyntaxError, Span
 from engine.facts import read_text_file
 from engine.limits import check_rule_file_size
-from engine.language import ast
+from engine.language import ast, lalr_driver
 
 STATUS_OPS = {"forbidden": "F", "permitted": "P", "obligatory": "O", "done": "Do", "do": "Do"}
 DEONTIC_OPS = {"forbid": "F", "permit": "P", "oblige": "O", "do": "Do"}
@@ -74,7 +74,7 @@ def _parser() -> Lark:
 
 
 @lru_cache(maxsize=1)
-def _inline_parser() -> tuple[Lark, "_InlineBuilder"]:
+def _inline_parser() -> tuple[Lark, "_InlineBuilder", lalr_driver.Machine | None]:
     """The same grammar and LALR tables, with the AST built during parsing (no parse tree,
     no position propagation): keep_all_tokens lets the callbacks read each construct's first
     and last token, which is all a span needs."""
@@ -82,7 +82,7 @@ def _inline_parser() -> tuple[Lark, "_InlineBuilder"]:
     lark = Lark.open("norms.lark", rel_to=__file__, parser="lalr", keep_all_tokens=True,
                      transformer=callbacks, cache=_private_cache_file("inline") or False)
     callbacks.drop = _anonymous_terminals(lark)
-    return lark, callbacks
+    return lark, callbacks, lalr_driver.machine(lark)
 
 
 def _anonymous_terminals(lark: Lark) -> frozenset[str]:
@@ -131,7 +131,7 @@ def parse_text(text: str, filename: str = "<string>") -> list[ast.Item]:
     with _no_cyclic_gc():
         try:
             return _parse_inline(text, filename)
-        except (UnexpectedInput, NormError, _TooDeep):
+        except (UnexpectedInput, NormError, _TooDeep, lalr_driver.Refused):
             pass  # the reference reading below says what is wrong, exactly as it always has
         return _parse_with_tree(text, filename)
 
@@ -141,10 +141,10 @@ def _parse_inline(text: str, filename: str) -> list[ast.Item]:
     with positions plus a transform). Any error is left to :func:`_parse_with_tree`, so that
     which error is reported first (a syntax error after a semantic one, the nesting bound)
     does not depend on the order the callbacks meet them."""
-    lark, callbacks = _inline_parser()
+    lark, callbacks, machine = _inline_parser()
     with _INLINE_LOCK:  # one builder, told the file name and text of the parse under way
         callbacks.builder.filename, callbacks.builder.text = filename, text
-        items, *_, height = lark.parse(text)
+        items, *_, height = lark.parse(text) if machine is None else lalr_driver.parse(machine, text)
     if height > MAX_NESTING + 1:  # a node deeper than MAX_NESTING below the root
         raise _TooDeep
     return items
