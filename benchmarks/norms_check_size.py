@@ -1,18 +1,22 @@
-"""`guardian norms check` on big rule files: 0.1, 0.5 and 1 MB.
+"""`guardian norms check` on big rule files: 0.1, 0.4 and 1 MB.
 
 Each file is norms/guardian.norms followed by generated items (a definition over the cell values
 and a norm that reads it, numbered), up to the size, at most the default rule-file bound of
-1,000,000 bytes. Per size: the wall time of the command itself (a fresh process, imports
-included), and in this process the time of each stage of ``engine.load``: parsing (Lark, the
-tree, the AST), the static checks, the number checks. Target: 1 MB in <= 2 s.
+1,000,000 bytes. Per size: the command itself (a fresh process, imports included: its wall time
+and its CPU time), and in this process each stage of ``engine.load`` as CPU seconds (wall
+seconds in brackets): parsing (the inline reading, engine/language/lalr_driver.py), the static
+checks, the number checks; and, side by side in the same run, the reference reading the parser
+falls back to for errors (Lark's parse tree with positions, then the builder), so the two
+readings' ratio is measured under the same load. Target: 1 MB in <= 2 s.
 
-    python benchmarks/norms_check_size.py            # 0.1, 0.5 and 1 MB
+    python benchmarks/norms_check_size.py            # 0.1, 0.4 and 1 MB
     python benchmarks/norms_check_size.py --quick    # CI size (50 kB)
 """
 
 from __future__ import annotations
 
 import argparse
+import resource
 import subprocess
 import sys
 import tempfile
@@ -24,11 +28,12 @@ sys.path.insert(0, str(ROOT))
 
 from engine.compiler import check_numbers  # noqa: E402
 from engine.language.checks import check  # noqa: E402
+from engine.language import parser as norm_parser  # noqa: E402
+from engine.language.gc_pause import no_cyclic_gc  # noqa: E402
 from engine.language.parser import parse_file  # noqa: E402
 from engine.limits import DEFAULT_MAX_FILE_BYTES, file_bound  # noqa: E402
 
 GUARDIAN = ROOT / "norms" / "guardian.norms"
-CLOCKS = {"wall": time.perf_counter, "cpu": time.process_time}
 
 
 def generated_item(k: int) -> str:
@@ -54,54 +59,65 @@ def write_rule_file(path: Path, size: int) -> int:
     return total
 
 
-def stages(path: Path, clock) -> dict[str, float]:
-    """Seconds of each stage of loading the file, in this process."""
-    out = {}
+def timed(work) -> tuple[object, float, float]:
+    """``work()``'s result, its CPU seconds and its wall seconds."""
+    cpu, wall = time.process_time(), time.perf_counter()
+    result = work()
+    return result, time.process_time() - cpu, time.perf_counter() - wall
+
+
+def stages(path: Path) -> dict[str, tuple[float, float]]:
+    """(CPU, wall) seconds of each stage of loading the file, in this process, and of the
+    reference reading of the same text."""
     with file_bound(None):
-        start = clock()
-        normfile = parse_file(path)
-        out["parse"] = clock() - start
-    start = clock()
-    table = check(normfile, {})
-    out["checks"] = clock() - start
-    start = clock()
-    check_numbers(normfile, table)
-    out["numbers"] = clock() - start
-    return out
+        normfile, *parse = timed(lambda: parse_file(path))
+    table, *checks = timed(lambda: check(normfile, {}))
+    _, *numbers = timed(lambda: check_numbers(normfile, table))
+    text = path.read_text(encoding="utf-8")
+    with no_cyclic_gc():  # as parse_text runs it
+        _, *reference = timed(lambda: norm_parser._parse_with_tree(text, path.name))
+    return {"parse": parse, "checks": checks, "numbers": numbers, "reference": reference}
 
 
-def command_seconds(path: Path) -> float:
+def command_seconds(path: Path) -> tuple[float, float]:
+    """The command's wall seconds and its CPU seconds (user + system, from the OS)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run([sys.executable, "-m", "engine", "norms", "check", str(path)], cwd=ROOT,
                           capture_output=True, text=True, check=False)
     seconds = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode != 0:
         raise SystemExit(f"guardian norms check failed on {path.name}: {done.stderr.strip()[-500:]}")
-    return seconds
+    return seconds, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def _both(seconds: tuple[float, float]) -> str:
+    return f"{seconds[0]:.2f} ({seconds[1]:.2f})"
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="CI size: one 50 kB file")
-    parser.add_argument("--sizes", type=float, nargs="+", default=[0.1, 0.5, 1.0], help="megabytes")
-    parser.add_argument("--clock", choices=sorted(CLOCKS), default="wall",
-                        help="the stages' clock: wall time, or this process's CPU time")
+    parser.add_argument("--sizes", type=float, nargs="+", default=[0.1, 0.4, 1.0], help="megabytes")
     args = parser.parse_args(argv)
     sizes = [0.05] if args.quick else args.sizes
     if any(not 0 < mb <= DEFAULT_MAX_FILE_BYTES / 1e6 for mb in sizes):
         parser.error(f"sizes are in (0, {DEFAULT_MAX_FILE_BYTES / 1e6:g}] MB (the default rule-file bound)")
-    print(f"(stages: {args.clock} clock; the command: wall)")
-    print("| file MB | bytes | lines | guardian norms check s | parse s | checks s | numbers s | s per MB (command) |")
-    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    print("(stages: CPU s of this process, wall s in brackets)")
+    print("| file MB | bytes | lines | guardian norms check wall s | its CPU s | parse s | checks s | numbers s "
+          "| reference reading s | CPU s per MB (command) |")
+    print("| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
     with tempfile.TemporaryDirectory() as folder:
         for mb in sizes:
             path = Path(folder) / f"big_{mb:g}.norms"
             size = write_rule_file(path, min(int(mb * 1e6), DEFAULT_MAX_FILE_BYTES))
             lines = path.read_text(encoding="utf-8").count("\n")
-            seconds = command_seconds(path)
-            parts = stages(path, CLOCKS[args.clock])
-            print(f"| {mb:g} | {size:,} | {lines:,} | {seconds:.2f} | {parts['parse']:.2f} | {parts['checks']:.2f} "
-                  f"| {parts['numbers']:.2f} | {seconds / (size / 1e6):.1f} |")
+            wall, cpu = command_seconds(path)
+            parts = stages(path)
+            print(f"| {mb:g} | {size:,} | {lines:,} | {wall:.2f} | {cpu:.2f} | {_both(parts['parse'])} "
+                  f"| {_both(parts['checks'])} | {_both(parts['numbers'])} | {_both(parts['reference'])} "
+                  f"| {cpu / (size / 1e6):.1f} |")
     return 0
 
 

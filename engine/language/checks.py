@@ -16,6 +16,7 @@ import networkx as nx
 
 from engine.diagnostics import NormSemanticError, Span
 from engine.language import ast
+from engine.language.gc_pause import no_cyclic_gc
 
 ORDERING = {"<", "<=", ">", ">="}
 
@@ -316,9 +317,14 @@ class Checker:
                     edge = (define.head.signature, literal.atom.signature)
                     graph.add_edge(*edge, negative=graph.edges[edge]["negative"] | negative
                                    if graph.has_edge(*edge) else negative)
-        for component in nx.strongly_connected_components(graph):
-            sub = graph.subgraph(component)
-            if any(data["negative"] for _, _, data in sub.edges(data=True)):
+        components = list(nx.strongly_connected_components(graph))
+        # A component is unstratified when a negative edge joins two of its members. Looked up
+        # through each node's component: a subgraph per component cost ~1 s for a 1 MB file.
+        component_of = {node: k for k, component in enumerate(components) for node in component}
+        unstratified = {component_of[u] for u, v, negative in graph.edges(data="negative")
+                        if negative and component_of[u] == component_of[v]}
+        for k, component in enumerate(components):
+            if k in unstratified:
                 name = sorted(component)[0]
                 define = next(d for d in self.file.of_type(ast.Define) if d.head.signature in component)
                 raise self.error(f"definitions of {', '.join(f'{n}/{a}' for n, a in sorted(component))} "
@@ -441,4 +447,5 @@ def _has_do(constraint: ast.Constraint) -> bool:
 
 def check(normfile: ast.NormFile, overrides: dict[str, Fraction] | None = None) -> SymbolTable:
     """Run every static check; raise :class:`NormSemanticError` on the first problem."""
-    return Checker(normfile, overrides).run()
+    with no_cyclic_gc():  # the checks allocate as they walk a tree of up to millions of objects
+        return Checker(normfile, overrides).run()

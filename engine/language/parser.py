@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import difflib
-import gc
 import re
 import threading
-from contextlib import contextmanager
 from fractions import Fraction
 from functools import lru_cache
 from pathlib import Path
-from typing import Iterable, Iterator
+from typing import Iterable
 
 from lark import Lark, Token, Transformer, Tree
 from lark.lexer import PatternStr
@@ -20,6 +18,7 @@ from engine.diagnostics import NormError, NormSemanticError, NormSyntaxError, Sp
 from engine.facts import read_text_file
 from engine.limits import check_rule_file_size
 from engine.language import ast, lalr_driver
+from engine.language.gc_pause import no_cyclic_gc
 
 STATUS_OPS = {"forbidden": "F", "permitted": "P", "obligatory": "O", "done": "Do", "do": "Do"}
 DEONTIC_OPS = {"forbid": "F", "permit": "P", "oblige": "O", "do": "Do"}
@@ -128,7 +127,7 @@ def parse_text(text: str, filename: str = "<string>") -> list[ast.Item]:
         line = text[:text.index("\x00")].count("\n") + 1
         raise NormSyntaxError("a NUL character in the text", Span(filename, line, 1),
                               hint="a norm file is plain UTF-8 text")
-    with _no_cyclic_gc():
+    with no_cyclic_gc():
         try:
             return _parse_inline(text, filename)
         except (UnexpectedInput, NormError, _TooDeep, lalr_driver.Refused):
@@ -170,20 +169,6 @@ def _parse_with_tree(text: str, filename: str) -> list[ast.Item]:
         if isinstance(err.orig_exc, (NormSemanticError, NormSyntaxError)):
             raise err.orig_exc from None
         raise
-
-
-@contextmanager
-def _no_cyclic_gc() -> Iterator[None]:
-    """Python's cyclic collector off while a text is parsed: the parser allocates a few objects
-    per token, and the collector's full passes over the growing tree made parsing superlinear
-    (a 1 MB file took 10.4 s with it, 5.7 s without; the tree holds no cycles to collect)."""
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if enabled:
-            gc.enable()
 
 
 def _check_nesting(tree: Tree, text: str, filename: str) -> None:
