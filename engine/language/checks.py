@@ -232,8 +232,10 @@ class Checker:
             head_vars = {v.name for v in _atom_vars(item.action)}
             body_bound = bound_by(item.body, set())
             # Head variables the body leaves free range over the action's declared domain.
-            start = head_vars if not head_vars <= body_bound else set()
-            self._bind(item.body, start)
+            if head_vars <= body_bound:
+                self._bind(item.body, set(), bound=body_bound)
+            else:
+                self._bind(item.body, head_vars)
             self._no_anon(item.action, "a norm's action")
         elif isinstance(item, (ast.Invariant, ast.Constraint)):
             bound = self._bind(item.body, set())
@@ -269,9 +271,11 @@ class Checker:
                               hint="bind it in the head, `for`, `requires` or the effect's own `when`")
                 self._no_anon(atom, "an effect")
 
-    def _bind(self, literals: Iterable[ast.Literal], start: set[str]) -> set[str]:
+    def _bind(self, literals: Iterable[ast.Literal], start: set[str], bound: set[str] | None = None) -> set[str]:
+        """The variables the literals bind from ``start`` (``bound``: already computed);
+        an unsafe variable, or an `_` in a comparison, is an error."""
         literals = tuple(literals)
-        bound = bound_by(literals, start)
+        bound = bound_by(literals, start) if bound is None else bound
         for literal in literals:
             for var in ast.literal_vars(literal):
                 if var.name not in bound:
@@ -281,8 +285,6 @@ class Checker:
                     if _contains_anon(side):
                         raise self.error("'_' cannot be used in a comparison", literal.span,
                                          hint="name the variable and bind it in a positive condition")
-            elif isinstance(literal, ast.StatusLiteral) or not literal.negated:
-                pass
         return bound
 
     def _require(self, variables: Iterable[ast.Var], bound: set[str], where: str, hint: str | None = None) -> None:
@@ -360,20 +362,25 @@ def _contains_anon(term: ast.Term) -> bool:
 def bound_by(literals: tuple[ast.Literal, ...], start: set[str]) -> set[str]:
     """Variables bound by positive literals and by assignments ``X = expr``, to a fixpoint."""
     bound = set(start)
+    assignments = []
     for literal in literals:
         if isinstance(literal, ast.StatusLiteral) or (isinstance(literal, ast.StateLiteral) and not literal.negated):
             for arg in literal.atom.args:
-                bound.update(v.name for v in ast.binding_vars(arg))
-    changed = True
+                if isinstance(arg, ast.Var):  # most arguments: no generator for them
+                    bound.add(arg.name)
+                else:
+                    bound.update(v.name for v in ast.binding_vars(arg))
+        elif isinstance(literal, ast.Comparison) and literal.op == "=":
+            assignments.append(literal)
+    changed = bool(assignments)
     while changed:
         changed = False
-        for literal in literals:
-            if isinstance(literal, ast.Comparison) and literal.op == "=":
-                for target, expr in ((literal.left, literal.right), (literal.right, literal.left)):
-                    if isinstance(target, ast.Var) and target.name not in bound and \
-                            all(v.name in bound for v in ast.term_vars(expr)):
-                        bound.add(target.name)
-                        changed = True
+        for literal in assignments:
+            for target, expr in ((literal.left, literal.right), (literal.right, literal.left)):
+                if isinstance(target, ast.Var) and target.name not in bound and \
+                        all(v.name in bound for v in ast.term_vars(expr)):
+                    bound.add(target.name)
+                    changed = True
     return bound
 
 
