@@ -131,3 +131,30 @@ def test_random_programs_read_inline_the_same(case) -> None:
 def test_the_fuzz_corpus_reads_as_the_reference_reads_it(text: str) -> None:
     if "\x00" not in text:
         assert read(text) == reference(text)
+
+
+def test_the_collector_pause_leaves_the_collector_as_it_found_it() -> None:
+    import gc
+
+    from engine.language.gc_pause import no_cyclic_gc
+
+    was = gc.isenabled()
+    try:
+        gc.enable()
+        with no_cyclic_gc():
+            assert not gc.isenabled()
+            kept = [[n] for n in range(1000)]
+        assert gc.isenabled() and gc.get_freeze_count() == 0 and len(kept) == 1000
+        gc.disable()
+        with no_cyclic_gc():
+            pass
+        assert not gc.isenabled()
+        gc.enable()
+        gc.freeze()  # someone else's frozen objects stay frozen
+        frozen = gc.get_freeze_count()
+        with no_cyclic_gc():
+            pass
+        assert gc.get_freeze_count() == frozen
+    finally:
+        gc.unfreeze()
+        (gc.enable if was else gc.disable)()
