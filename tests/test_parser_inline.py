@@ -99,6 +99,8 @@ EDGE_CASES = [
     "action a(X) for p(X).\nobjective o: maximize sum { 2 * X: do a(X), p(X); permitted a(X) }.\n",
     "fact p(X: int, Y).\nfact q.\ndefine r(X) when p(X, _).\ninclude \"other.norms\".\n",
     "define d(X) when p(X), X = (((((((1))))))).\n",
+    "action a(X) for p(X).\r\nnorm n \"é\":\tforbid a(X)\r\n  when p(X). # é, no newline at the end",
+    "\n\n   # a comment\n\taction a(X)\n for p(X)\n .",
     # errors, syntactic and semantic, alone and one after the other
     "norm n: forbid a(X) when p(X)",
     "nrom n: forbid a(X).",
@@ -116,7 +118,10 @@ EDGE_CASES = [
 
 @pytest.mark.parametrize("text", EDGE_CASES)
 def test_edge_cases_read_as_the_reference_reads_them(text: str) -> None:
-    assert read(text) == reference(text)
+    expected = reference(text)
+    assert read(text) == expected
+    if expected[0] != "error":  # and a text without errors is read inline, not by the fallback
+        assert with_spans(parser._parse_inline(text, "<string>")) == expected
 
 
 @QUICK
@@ -158,3 +163,19 @@ def test_the_collector_pause_leaves_the_collector_as_it_found_it() -> None:
     finally:
         gc.unfreeze()
         (gc.enable if was else gc.disable)()
+
+
+@pytest.mark.parametrize("shape", ["negations", "negated parentheses", "sum"])
+def test_the_nesting_bound_is_where_the_reference_puts_it(shape: str) -> None:
+    def text(n: int) -> str:
+        term = {"negations": "-" * n + "1", "negated parentheses": "-(" * n + "1" + ")" * n,
+                "sum": " + ".join(["1"] * n)}[shape]
+        return f"define d(X) when p(X), X = {term}.\n"
+
+    deepest = max(n for n in range(parser.MAX_NESTING - 20, parser.MAX_NESTING + 20)
+                  if reference(text(n))[0] != "error")
+    assert reference(text(deepest + 1))[0] == "error"
+    parser._parse_inline(text(deepest), "<string>")
+    with pytest.raises(parser._TooDeep):
+        parser._parse_inline(text(deepest + 1), "<string>")
+    assert read(text(deepest + 1)) == reference(text(deepest + 1))
