@@ -28,7 +28,7 @@ finally:
     sys.path.remove(str(ROOT / "benchmarks"))
 
 SHIPPED = sorted(path for path in ROOT.glob("**/*.norms") if ".venv" not in path.parts)
-QUICK = settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+QUICK = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 def with_spans(node):

@@ -55,10 +55,12 @@ def _reduction(rule, callback) -> tuple[Callable | None, int, str]:
 def machine(lark: Lark) -> Machine | None:
     """The loop's tables for ``lark``, or None when the loop cannot drive it faithfully."""
     options = lark.options
-    if (options.parser != "lalr" or options.lexer != "contextual" or options.postlex is not None
-            or options.lexer_callbacks or any(isinstance(key, str) for key in lark.parser.parser.parser.callbacks)):
+    if options.parser != "lalr" or options.lexer != "contextual" or options.postlex is not None \
+            or options.lexer_callbacks:
         return None
     try:
+        if any(isinstance(key, str) for key in lark.parser.parser.parser.callbacks):
+            return None  # a terminal's callback (a transformer method named like a terminal)
         return Machine(lark)
     except AttributeError:  # another Lark version keeps these elsewhere
         return None
