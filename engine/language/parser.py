@@ -430,16 +430,16 @@ def _expected_hint(err: UnexpectedInput) -> str | None:
 # ---------------------------------------------------------------- tree -> AST
 
 
-def _span(filename: str, meta) -> Span | None:
-    if getattr(meta, "empty", True):
-        return None
-    return Span(filename, meta.line, meta.column, meta.end_line, meta.end_column)
-
-
 def _position(meta) -> tuple[int, int, int, int] | None:
+    """A parse-tree node's (line, column, end line, end column), or None for an empty node."""
     if getattr(meta, "empty", True):
         return None
     return meta.line, meta.column, meta.end_line, meta.end_column
+
+
+def _span(filename: str, meta) -> Span | None:
+    position = _position(meta)
+    return None if position is None else Span(filename, *position)
 
 
 class _TreeBuilder(Transformer):
