@@ -709,17 +709,33 @@ def _range_error(normfile: ast.NormFile, what: str, span) -> NormSemanticError:
              "(or a fractional param in a comparison, which is compared exactly)")
 
 
+_TERM_TYPES = (ast.Num, ast.BinOp, ast.Neg, ast.Func, ast.Var, ast.Const)
+_LEAVES = (str, int, Fraction, bool, type(None))  # field values with no terms inside
+_CHILD_FIELDS: dict[type, tuple[str, ...]] = {}  # per AST class: its fields other than the span
+
+
 def _all_terms(node: object) -> Iterator[ast.Term]:
-    """Every term (and subterm) under an AST node."""
-    if isinstance(node, (ast.Num, ast.BinOp, ast.Neg, ast.Func, ast.Var, ast.Const)):
-        yield node
-    if isinstance(node, (tuple, list)):
-        for child in node:
-            yield from _all_terms(child)
-    elif dataclasses.is_dataclass(node):
-        for f in dataclasses.fields(node):
-            if f.name != "span":
-                yield from _all_terms(getattr(node, f.name))
+    """Every term (and subterm) under an AST node, in pre-order (the first offending term is the
+    one a reader meets first). Iterative, with each class's fields looked up once: a 1 MB rule
+    file has ~10^6 nodes, and nested generators over ``dataclasses.fields`` cost ~0.6 s there."""
+    stack = [node]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, _TERM_TYPES):
+            yield node
+        if isinstance(node, (tuple, list)):
+            stack.extend(reversed(node))
+            continue
+        kind = type(node)
+        names = _CHILD_FIELDS.get(kind)
+        if names is None:
+            names = (tuple(f.name for f in dataclasses.fields(node) if f.name != "span")
+                     if dataclasses.is_dataclass(node) else ())
+            _CHILD_FIELDS[kind] = names
+        for name in reversed(names):
+            child = getattr(node, name)
+            if not isinstance(child, _LEAVES):
+                stack.append(child)
 
 
 def _constant_value(term: ast.Term, table: SymbolTable) -> int | None:
