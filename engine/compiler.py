@@ -111,6 +111,9 @@ class Compiled:
     denial_constraints: set[str] = field(default_factory=set)
     # The comparisons ExactArithmetic decides: (op, monomials as (factor indices, coefficient)).
     exact: list[tuple[str, tuple[tuple[tuple[int, ...], Fraction], ...]]] = field(default_factory=list)
+    # Guarded mode (engine.explain's unsatisfiable cores): the rule ids whose rules carry the
+    # literal _on(Rid), each an external atom; empty in a normal compile.
+    guards: list[str] = field(default_factory=list)
 
     def context(self) -> "ExactArithmetic":
         """The clingo grounding context the program's exact comparisons call."""
@@ -146,11 +149,32 @@ def meta_parts(text: str | None = None) -> dict[str, str]:
     return {name: "\n".join(lines) for name, lines in parts.items()}
 
 
+# The items a guarded compile switches on and off one by one (the ones whose rules can clash).
+GUARDED_KINDS = (ast.Norm, ast.Constraint, ast.Invariant)
+GUARD = "_on"
+# Heads of rules an invariant emits for every invariant that reads a predicate (conc's next
+# state, candidate groups): shared, so never guarded by the one that happened to emit them.
+_SHARED_HEADS = tuple(p.nx for p in PARTS.values() if p.nx) + ("_kg(", "_k_add(", "_k_del(", "_sat(")
+
+
+def guarded_line(line: str, guard: str) -> str:
+    """A rule (``head :- body.``, ``:- body.`` or a fact ``head.``) with ``guard`` added to its
+    body; the conc rules shared between items unchanged."""
+    if line.startswith(_SHARED_HEADS) or not line.endswith("."):
+        return line
+    if line.startswith(":-") or " :- " in line:
+        return f"{line[:-1]}, {guard}."
+    return f"{line[:-1]} :- {guard}."
+
+
 class Compiler:
-    def __init__(self, normfile: ast.NormFile, table: SymbolTable, joint: bool = False) -> None:
+    def __init__(self, normfile: ast.NormFile, table: SymbolTable, joint: bool = False,
+                 guarded: bool = False) -> None:
         self.file = normfile
         self.table = table
         self.joint = joint
+        self.guarded = guarded
+        self._guard: str | None = None  # the guard literal of the item being compiled
         self.out = Compiled(parts={"base": [], "lss": [], "fss": [], "cas": [], "check": [], "cand": [],
                                    "ground": []},
                             joint=joint)
@@ -159,7 +183,7 @@ class Compiler:
         self.needs_effects = any(self._affected_in(inv) for inv in normfile.of_type(ast.Invariant))
 
     def emit(self, part: str, line: str) -> None:
-        self.out.parts[part].append(line)
+        self.out.parts[part].append(line if self._guard is None else guarded_line(line, self._guard))
 
     # ------------------------------------------------------------ entry point
     def run(self) -> Compiled:
@@ -171,10 +195,21 @@ class Compiler:
         for item in self.file.items:
             handler = getattr(self, f"_{type(item).__name__.lower()}", None)
             if handler is not None:
+                self._guard = self._guard_of(item)
                 handler(item)
+                self._guard = None
         self._visibility()
         self.out.has_status_rules = self.has_status_rules
         return self.out
+
+    def _guard_of(self, item: ast.Item) -> str | None:
+        """Guarded mode: every rule of a norm, constraint or invariant reads ``_on(its id)``, an
+        external atom (the rule id is the item's name, as in ``_register``)."""
+        if not self.guarded or not isinstance(item, GUARDED_KINDS):
+            return None
+        self.out.guards.append(item.name)
+        self.emit("base", f"#external {GUARD}({item.name}).")
+        return f"{GUARD}({item.name})"
 
     def _visibility(self) -> None:
         """``stv(Op,G,A)``: own status atoms, or the state's for actions outside the group.
@@ -781,5 +816,8 @@ def _show_atom(atom: ast.Atom) -> str:
     return Compiler(ast.NormFile(()), SymbolTable()).atom(atom)
 
 
-def compile_file(normfile: ast.NormFile, table: SymbolTable, joint: bool = False) -> Compiled:
-    return Compiler(normfile, table, joint).run()
+def compile_file(normfile: ast.NormFile, table: SymbolTable, joint: bool = False,
+                 guarded: bool = False) -> Compiled:
+    """The compiled program; ``guarded``: each norm, constraint and invariant switched by its
+    own external atom ``_on(name)`` (``Compiled.guards``), for unsatisfiable cores."""
+    return Compiler(normfile, table, joint, guarded).run()

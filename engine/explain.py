@@ -7,22 +7,23 @@ infeasible. Every answer cites the rule (name, title, file:line) and the binding
   condition fails), its precondition fails (the first failing ``requires`` condition with the
   missing fact, or the fact that must be absent), a norm forbids it, or adding it breaks an
   action constraint or an invariant (the conditions of Definition 4.1 that fail);
-* ``why_infeasible``: a minimal set of norms, constraints and invariants that clash (deletion
-  based: each is left out in turn and stays out while the agent stays infeasible, so no member
-  of the set can be dropped), and the single state facts whose removal makes the agent feasible.
+* ``why_infeasible``: minimal sets of norms, constraints and invariants that clash, from
+  clingo's unsatisfiable cores on one guarded grounding (with its members alone the agent is
+  infeasible; leaving out any one of them makes it feasible), and the smallest changes to the
+  state, facts removed and added, that make it feasible, by one optimisation
+  (:mod:`engine.clash`).
 """
 
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, Callable
 
+from engine import clash
+from engine.compiler import GUARDED_KINDS
 from engine.diagnostics import RequestError
 from engine.language import ast
-
-MAX_STATE_FACTS_TRIED = 200  # why_infeasible tries removing each fact of a state up to this size
-MAX_ITEMS_TRIED = 500  # and leaving out each norm/constraint/invariant of a program up to this size
 
 
 @dataclass
@@ -269,28 +270,22 @@ def progress_line(what: str) -> Callable[[int, int], None]:
 
 
 def why_infeasible(program, state, agent: str, joint: bool = False,
-                   progress: Callable[[int, int], None] = lambda done, total: None) -> Explanation:
-    from engine.program import Program
-
+                   progress: Callable[[int, int], None] = lambda done, total: None,
+                   max_clashes: int = clash.MAX_CLASHES) -> Explanation:
+    """Disjoint minimal clashing sets of norms, constraints and invariants (from clingo's
+    unsatisfiable cores, :func:`engine.clash.minimal_clashes`), then the smallest changes to the
+    state that make the agent feasible (:func:`engine.clash.smallest_repairs`)."""
     agent = "joint" if joint else agent
     question = "why infeasible"
-    if _feasible(program, state, agent, joint):
+    if _feasible(program, state, agent, joint):  # also refuses an agent the program does not know
         return Explanation(question, agent, True, [{"kind": "feasible", "text": "the agent is feasible"}])
-    kinds = (ast.Norm, ast.Constraint, ast.Invariant)
-    items = [item for item in program.normfile.items if isinstance(item, kinds)]
-    if len(items) > MAX_ITEMS_TRIED:
-        raise RequestError(f"--why-infeasible tries each of at most {MAX_ITEMS_TRIED} norms, constraints and "
-                           f"invariants; this program has {len(items)}")
-    kept = list(items)
-    for done, item in enumerate(items, start=1):
-        progress(done, len(items))
-        trial = [i for i in kept if i is not item]
-        if not _feasible(_without(program, Program, set(map(id, trial)), kinds), state, agent, joint):
-            kept = trial
-    reasons = [{"kind": "clash", "rules": [i.name for i in kept],
-                "text": "a minimal clashing set (leaving out any one of them makes the agent feasible): "
-                + "; ".join(_item_text(i) for i in kept)}]
-    reasons.extend(_state_repairs(program, state, agent, joint, progress))
+    items = {item.name: item for item in program.normfile.items if isinstance(item, GUARDED_KINDS)}
+    reasons = []
+    for rules in clash.minimal_clashes(program, state, agent, joint, max_clashes=max_clashes, progress=progress):
+        reasons.append({"kind": "clash", "rules": rules,
+                        "text": "a minimal clashing set (leaving out any one of them makes the agent feasible): "
+                        + "; ".join(_item_text(items[name]) for name in rules)})
+    reasons.extend(_repair_reasons(clash.smallest_repairs(program, state, agent, joint)))
     return Explanation(question, agent, False, reasons)
 
 
@@ -300,13 +295,6 @@ def _feasible(program, state, agent: str, joint: bool) -> bool:
     return answer.agents["joint" if joint else agent].feasible
 
 
-def _without(program, program_class, keep: set[int], kinds) -> Any:
-    items = tuple(i for i in program.normfile.items if not isinstance(i, kinds) or id(i) in keep)
-    trimmed = program_class(replace(program.normfile, items=items), program.table, program.origin)
-    trimmed.limits = program.limits
-    return trimmed
-
-
 def _item_text(item) -> str:
     kind = type(item).__name__.lower()
     title = f' "{item.title}"' if item.title else ""
@@ -314,25 +302,18 @@ def _item_text(item) -> str:
     return f"{kind} {item.name}{title}{where}"
 
 
-def _state_repairs(program, state, agent: str, joint: bool,
-                   progress: Callable[[int, int], None] = lambda done, total: None) -> list[dict[str, Any]]:
-    """Single facts whose removal from the state makes the agent feasible (the smallest changes
-    of the kind "this fact should not hold"), the agent keeping an action."""
-    from engine.facts import read_facts, state_to_text
-
-    facts = [f"{symbol}." for symbol in read_facts(state_to_text(state))]
-    if len(facts) > MAX_STATE_FACTS_TRIED:
-        return [{"kind": "repair", "text": f"state repairs not searched: more than {MAX_STATE_FACTS_TRIED} facts"}]
-    found = []
-    for done, fact in enumerate(facts, start=1):
-        progress(done, len(facts))
-        rest = "\n".join(f for f in facts if f != fact)
-        # every group with an action: a fact without which the agent has none repairs nothing
-        answer = program.solve(rest, mode="cas", joint=joint, limit=1)
-        result = answer.agents.get("joint" if joint else agent)
-        if result is not None and result.feasible:
-            found.append(fact[:-1])
-    if not found:
-        return [{"kind": "repair", "text": "no single fact's removal makes the agent feasible"}]
-    return [{"kind": "repair", "facts": found, "text": "without any one of these facts the agent is feasible: "
-             + ", ".join(found)}]
+def _repair_reasons(repairs: clash.Repairs) -> list[dict[str, Any]]:
+    """One reason per smallest change (``-`` a fact removed, ``+`` a fact added), then how the
+    search was bounded."""
+    if not repairs.changes:
+        found = [{"kind": "repair", "remove": [], "add": [], "size": None,
+                  "text": "no change to the state's facts (over these candidates) makes the agent feasible"}]
+    else:
+        size = repairs.changes[0].size
+        found = [{"kind": "repair", "remove": list(c.remove), "add": list(c.add), "size": size,
+                  "text": f"smallest change to the state ({size} fact{'s' if size != 1 else ''}): {c.text()}"}
+                 for c in repairs.changes]
+    if not repairs.complete:
+        found.append({"kind": "repair-note", "text": f"more smallest changes exist; the first "
+                      f"{len(repairs.changes)} are listed"})
+    return found + [{"kind": "repair-note", "text": note} for note in repairs.notes]

@@ -9,6 +9,7 @@ import pytest
 
 import engine
 from engine import explain
+from engine.clash import reference_clash
 from engine.cli import main
 
 NORMS = Path(__file__).resolve().parents[1] / "norms"
@@ -91,14 +92,18 @@ INFEASIBLE = "operator(o1). drone(d1). threat(d1, high). quiet. jammer(o1)."
 def test_why_infeasible_gives_a_minimal_clash_and_state_repairs(program):
     result = explain.why_infeasible(program, INFEASIBLE, "o1")
     assert not result.holds
-    assert reasons(result, "clash")[0]["rules"] == ["alert_high", "no_alert_quiet"]
-    assert set(reasons(result, "repair")[0]["facts"]) == {"threat(d1,high)", "quiet"}
+    assert [r["rules"] for r in reasons(result, "clash")] == [["alert_high", "no_alert_quiet"]]
+    changes = {(tuple(r["remove"]), tuple(r["add"])) for r in reasons(result, "repair")}
+    assert changes == {(("threat(d1,high)",), ()), (("quiet",), ())}
+    assert "- quiet" in result.text() and "20 candidates" in reasons(result, "repair-note")[0]["text"]
 
 
 def test_the_clash_is_minimal_by_brute_force(program, tmp_path):
     """Every subset of the program's norms and constraints: the agent is infeasible exactly when
-    the subset contains the reported clash (it is the only one here)."""
+    the subset contains the reported clash (it is the only one here), which is also the one the
+    deletion reference finds."""
     clash = set(reasons(explain.why_infeasible(program, INFEASIBLE, "o1"), "clash")[0]["rules"])
+    assert clash == set(reference_clash(program, INFEASIBLE, "o1"))
     names = ["no_jam_crowd", "alert_high", "no_alert_quiet", "one_response"]
     lines = {name: next(line for line in RULES.splitlines() if f" {name} " in line or f" {name}:" in line)
              for name in names}
