@@ -112,8 +112,9 @@ def minimal_clashes(program, state, group: str, joint: bool = False, limits_: Li
                     progress: Callable[[int, int], None] = lambda done, total: None) -> list[list[str]]:
     """Minimal clashing sets of item names (each in file order; [] when the agent is feasible),
     at most ``max_clashes``. The first comes from the core with every item on; each further one
-    from a core with some members of those found switched off (breadth first), so two sets
-    differ in at least one member; the search stops after ``MAX_CLASH_SEARCHES`` such tries."""
+    from a core with members of those found switched off (breadth first: every clash is found
+    when items are monotone, the search is not cut short and ``max_clashes`` is not reached);
+    the search stops after ``MAX_CLASH_SEARCHES`` such tries."""
     guarded = guarded_program(program, state, group, joint, Budget(limits_ or program.limits))
     everything = set(guarded.literals)
     found: list[list[str]] = []
@@ -128,9 +129,11 @@ def minimal_clashes(program, state, group: str, joint: bool = False, limits_: Li
         if core is None:
             continue
         clash = shrink(guarded, core, progress)
-        if clash in found or not clash:
-            continue  # known (its successors are queued), or infeasible with nothing on
-        found.append(clash)
+        if not clash:
+            break  # infeasible with nothing on: no item to blame
+        if clash not in found:
+            found.append(clash)
+        # each clash not yet found misses some member of this one: switch each off in turn
         frontier += [off | {member} for member in clash]
     return found
 
