@@ -229,6 +229,7 @@ def smallest_repairs(program, state, group: str, joint: bool = False, limits_: L
             repairs.complete = False
             break
         repairs.changes.append(_change_of(model, facts, additions))
+    repairs.changes.sort(key=lambda c: (c.remove, c.add))  # clasp's order is no order for people
     return repairs
 
 

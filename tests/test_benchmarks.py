@@ -21,6 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
     ("dews_runtime.py", "| what | min ms | median ms | target ms |"),
     ("fuzz.py", "| reader | inputs tried | documented errors | clean answers | failures |"),
     ("train_throughput.py", "| grid | BLUE | RED |"),
+    ("why_infeasible.py", "| case | items | state facts |"),
 ])
 def test_benchmark_quick_run_prints_its_table(script, header, tmp_path):
     name, *options = script.split()
