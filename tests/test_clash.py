@@ -17,14 +17,15 @@ from __future__ import annotations
 import itertools
 from dataclasses import replace
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import engine
-from engine import clash
+from engine import LimitExceeded, clash
 from engine.compiler import GUARDED_KINDS
 from engine.facts import read_facts, state_to_text
-from engine.limits import Budget
+from engine.limits import Budget, Limits
 from engine.program import Program
 from strategies import Constraint, Rule, cases
 
@@ -152,3 +153,27 @@ def test_the_candidate_cap_skips_whole_predicates_and_says_so():
     assert {a.name for a in additions} == {"q"} and "not over p/3 (27)" in note and "cap of 5" in note
     repairs = clash.smallest_repairs(program, state, "x1", max_additions=5)
     assert {(c.remove, c.add) for c in repairs.changes} == {(("q(x1)",), ())}
+
+
+JOINT_RULES = """action alert(O, D) for operator(O), drone(D).
+norm alert_high: oblige alert(O, D) when operator(O), threat(D, high).
+norm no_alert_quiet: forbid alert(O, D) when operator(O), drone(D), quiet.
+constraint one_alert: never do alert(P1, D), do alert(P2, D), P1 != P2.
+"""
+
+
+def test_joint_mode_finds_every_clash_and_the_repairs():
+    program = engine.load(JOINT_RULES)
+    state = "operator(o1). operator(o2). drone(d1). threat(d1, high). quiet."
+    found = clash.minimal_clashes(program, state, "joint", joint=True)
+    assert sorted(found) == [["alert_high", "no_alert_quiet"], ["alert_high", "one_alert"]]
+    repairs = clash.smallest_repairs(program, state, "joint", joint=True)
+    assert [(c.remove, c.add) for c in repairs.changes] == [(("threat(d1,high)",), ())]
+
+
+def test_the_searches_keep_the_request_limits():
+    program = engine.load(JOINT_RULES)
+    state = "operator(o1). operator(o2). drone(d1). threat(d1, high)."
+    for search in (clash.minimal_clashes, clash.smallest_repairs):
+        with pytest.raises(LimitExceeded, match="ground rules"):
+            search(program, state, "joint", True, Limits(max_ground_rules=3))

@@ -133,7 +133,14 @@ def test_explain_cli(tmp_path, capsys):
     assert code == 0 and json.loads(out)["reasons"][0]["kind"] == "precondition"
     state.write_text(INFEASIBLE + "\n")
     code, out, _ = run(capsys, "explain", norms, "--state", state, "--why-infeasible", "--agent", "o1")
-    assert code == 0 and "alert_high" in out and "no_alert_quiet" in out
+    assert code == 0 and "alert_high" in out and "no_alert_quiet" in out and "(1 fact): - quiet" in out
+    code, out, _ = run(capsys, "explain", norms, "--state", state, "--why-infeasible", "--agent", "o1",
+                       "--format", "json")
+    repairs = [r for r in json.loads(out)["reasons"] if r["kind"] == "repair"]
+    assert code == 0 and {"remove": ["quiet"], "add": [], "size": 1} in [
+        {k: r[k] for k in ("remove", "add", "size")} for r in repairs]
+    code, out, err = run(capsys, "explain", norms, "--state", state, "--why-infeasible", "--agent", "o9")
+    assert code == 2 and "o9" in err
 
 
 @pytest.mark.parametrize("argv, words", [
