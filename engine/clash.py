@@ -16,7 +16,8 @@
   when there is one, with its argument types), over the constants of the state and the rule
   set, at most ``max_additions`` of them, whole predicates cheapest first.
 
-Both keep the request's limits (time, ground rules). The engine knows nothing of the domain:
+Both keep the request's limits (a :class:`engine.limits.Budget`: time, ground rules; default the
+program's limits). The engine knows nothing of the domain:
 items are named by the rule set, facts are the state's.
 """
 
@@ -32,7 +33,7 @@ from engine import limits, solver
 from engine.compiler import GUARD, GUARDED_KINDS, JOINT, compile_file, meta_parts
 from engine.facts import read_facts, state_to_text
 from engine.language import ast
-from engine.limits import Budget, Limits
+from engine.limits import Budget
 
 MAX_CLASHES = 5  # minimal clashes reported at most
 MAX_CLASH_SEARCHES = 50  # cores tried while looking for further clashes (each a few solves)
@@ -107,7 +108,7 @@ def guarded_program(program, state, group: str, joint: bool, budget: Budget) -> 
     return GuardedProgram(control, literals, budget)
 
 
-def minimal_clashes(program, state, group: str, joint: bool = False, limits_: Limits | None = None,
+def minimal_clashes(program, state, group: str, joint: bool = False, budget: Budget | None = None,
                     max_clashes: int = MAX_CLASHES,
                     progress: Callable[[int, int], None] = lambda done, total: None) -> list[list[str]]:
     """Minimal clashing sets of item names (each in file order; [] when the agent is feasible),
@@ -115,7 +116,7 @@ def minimal_clashes(program, state, group: str, joint: bool = False, limits_: Li
     from a core with members of those found switched off (breadth first: every clash is found
     when items are monotone, the search is not cut short and ``max_clashes`` is not reached);
     the search stops after ``MAX_CLASH_SEARCHES`` such tries."""
-    guarded = guarded_program(program, state, group, joint, Budget(limits_ or program.limits))
+    guarded = guarded_program(program, state, group, joint, budget or Budget(program.limits))
     everything = set(guarded.literals)
     found: list[list[str]] = []
     frontier: list[frozenset[str]] = [frozenset()]  # sets of items switched off, to try
@@ -206,7 +207,7 @@ class Repairs:
     notes: list[str] = field(default_factory=list)  # how the additions were bounded
 
 
-def smallest_repairs(program, state, group: str, joint: bool = False, limits_: Limits | None = None,
+def smallest_repairs(program, state, group: str, joint: bool = False, budget: Budget | None = None,
                      max_repairs: int = MAX_REPAIRS, max_additions: int = MAX_ADDITIONS) -> Repairs:
     """The smallest changes to the state (facts removed, candidate facts added) after which the
     group is feasible and still has an action."""
@@ -214,7 +215,7 @@ def smallest_repairs(program, state, group: str, joint: bool = False, limits_: L
     additions, notes = candidate_additions(program, facts, max_additions)
     compiled = program.compiled(joint)
     text = _repair_program(facts, additions, JOINT if joint else group)
-    budget = Budget(limits_ or program.limits)
+    budget = budget or Budget(program.limits)
     grounded = solver.ground(meta_parts(), compiled, None, _parts(compiled.has_status_rules),
                              [] if joint else [group], project=True, extra=text, budget=budget)
     control = grounded.control

@@ -22,7 +22,8 @@ from typing import Any, Callable
 
 from engine import clash
 from engine.compiler import GUARDED_KINDS
-from engine.diagnostics import RequestError
+from engine.diagnostics import LimitExceeded, RequestError
+from engine.limits import Budget
 from engine.language import ast
 
 
@@ -280,12 +281,16 @@ def why_infeasible(program, state, agent: str, joint: bool = False,
     if _feasible(program, state, agent, joint):  # also refuses an agent the program does not know
         return Explanation(question, agent, True, [{"kind": "feasible", "text": "the agent is feasible"}])
     items = {item.name: item for item in program.normfile.items if isinstance(item, GUARDED_KINDS)}
+    budget = Budget(program.limits)  # one clock for the whole answer
     reasons = []
-    for rules in clash.minimal_clashes(program, state, agent, joint, max_clashes=max_clashes, progress=progress):
+    for rules in clash.minimal_clashes(program, state, agent, joint, budget, max_clashes, progress):
         reasons.append({"kind": "clash", "rules": rules,
                         "text": "a minimal clashing set (leaving out any one of them makes the agent feasible): "
                         + "; ".join(_item_text(items[name]) for name in rules)})
-    reasons.extend(_repair_reasons(clash.smallest_repairs(program, state, agent, joint)))
+    try:
+        reasons.extend(_repair_reasons(clash.smallest_repairs(program, state, agent, joint, budget)))
+    except LimitExceeded as err:  # the clashes stand; say why the repairs are missing
+        reasons.append({"kind": "repair-note", "text": f"state repairs not searched to the end: {err}"})
     return Explanation(question, agent, False, reasons)
 
 

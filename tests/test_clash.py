@@ -176,4 +176,4 @@ def test_the_searches_keep_the_request_limits():
     state = "operator(o1). operator(o2). drone(d1). threat(d1, high)."
     for search in (clash.minimal_clashes, clash.smallest_repairs):
         with pytest.raises(LimitExceeded, match="ground rules"):
-            search(program, state, "joint", True, Limits(max_ground_rules=3))
+            search(program, state, "joint", True, Budget(Limits(max_ground_rules=3)))

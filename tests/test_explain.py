@@ -11,6 +11,7 @@ import engine
 from engine import explain
 from engine.clash import reference_clash
 from engine.cli import main
+from engine.limits import Limits
 
 NORMS = Path(__file__).resolve().parents[1] / "norms"
 
@@ -169,3 +170,13 @@ def test_solve_json_carries_provenance_and_exits_4_when_infeasible(tmp_path, cap
     assert cited["line"] == 4 and cited["bindings"] == {"O": "o1", "D": "d1"} and cited["title"]
     state.write_text(INFEASIBLE + "\n")
     assert run(capsys, "solve", norms, "--state", state)[0] == 4
+
+
+def test_the_clash_stands_when_the_repair_search_passes_a_limit(program):
+    """One budget for the whole answer: the repair search (bigger than the clash search here)
+    stops at the ground-rule bound and says so; the clash is still given."""
+    program.limits = Limits(max_ground_rules=120)
+    result = explain.why_infeasible(program, INFEASIBLE, "o1")
+    assert [r["rules"] for r in reasons(result, "clash")] == [["alert_high", "no_alert_quiet"]]
+    assert not reasons(result, "repair")
+    assert "not searched to the end: grounding exceeded 120 ground rules" in reasons(result, "repair-note")[0]["text"]
