@@ -79,14 +79,12 @@ class GuardedProgram:
     control: clingo.Control
     literals: dict[str, int]  # item name -> program literal of its guard, in file order
     budget: Budget
-    solves: int = 0
 
     def clash(self, on: Iterable[str]) -> list[str] | None:
         """None when the agent is feasible with exactly these items, else the items on in an
         unsatisfiable core (in file order)."""
         on = set(on)
         assumptions = [(literal if name in on else -literal) for name, literal in self.literals.items()]
-        self.solves += 1
         core = _unsatisfiable(self.control, assumptions, self.budget, "searching a clashing set")
         if core is None:
             return None
