@@ -117,15 +117,16 @@ def test_repairs_are_the_smallest_changes_by_brute_force(case):
         repairs = clash.smallest_repairs(program, case.state, agent)
         for change in repairs.changes:
             assert repaired(program, facts, agent, change.remove, change.add), change
-        size = repairs.changes[0].size if repairs.changes else 3  # none: nothing of size <= 2 works
+        # none reported: no change at all works, so none of size <= 2 (the brute force's reach)
+        size = repairs.changes[0].size if repairs.changes else None
         moves = [("-", f) for f in facts] + [("+", a) for a in additions]
         best = set()
-        for k in range(size + 1):
+        for k in range(3 if size is None else size + 1):
             for combo in itertools.combinations(moves, k):
                 remove = {f for sign, f in combo if sign == "-"}
                 add = sorted(f for sign, f in combo if sign == "+")
                 if repaired(program, facts, agent, remove, add):
-                    assert k == size, f"a smaller change works: {combo}"
+                    assert k == size, f"a change the search missed or a smaller one: {combo}"
                     best.add((tuple(f for f in facts if f in remove), tuple(add)))
         if repairs.complete and repairs.changes:
             assert best == {(c.remove, c.add) for c in repairs.changes}
