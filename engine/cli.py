@@ -403,7 +403,8 @@ def build_parser(argv: Sequence[str] = ()) -> argparse.ArgumentParser:
     question.add_argument("--why", metavar="STATUS_ATOM", help='e.g. "F fire_at_drone(b1,r1)": the rules behind it')
     question.add_argument("--why-not", metavar="ACTION", help="e.g. fire_at_drone(b1,r1): every reason it is in no CAS")
     question.add_argument("--why-infeasible", action="store_true",
-                          help="a minimal clashing set of norms/constraints and state facts whose removal helps")
+                          help="the minimal clashing sets of norms/constraints/invariants (unsatisfiable "
+                               "cores) and the smallest state changes (+/- facts) that make the agent feasible")
     expl.add_argument("--agent", metavar="NAME", help="the agent (--why-infeasible)")
     expl.add_argument("--joint", action="store_true", help="reason about all agents at once")
     expl.add_argument("--format", choices=["text", "json"], default="text")
