@@ -284,7 +284,7 @@ def why_infeasible(program, state, agent: str, joint: bool = False,
     budget = Budget(program.limits)  # one clock for the whole answer
     reasons = []
     for rules in clash.minimal_clashes(program, state, agent, joint, budget, max_clashes, progress):
-        reasons.append({"kind": "clash", "rules": rules,
+        reasons.append({"kind": "clash", "rules": rules, "members": [_item_entry(items[name]) for name in rules],
                         "text": "a minimal clashing set (leaving out any one of them makes the agent feasible): "
                         + "; ".join(_item_text(items[name]) for name in rules)})
     try:
@@ -305,6 +305,12 @@ def _item_text(item) -> str:
     title = f' "{item.title}"' if item.title else ""
     where = f" at {item.span.filename}:{item.span.line}" if item.span else ""
     return f"{kind} {item.name}{title}{where}"
+
+
+def _item_entry(item) -> dict[str, Any]:
+    """A clash member as data (as ``_item_text`` says it)."""
+    return {"rule": item.name, "kind": type(item).__name__.lower(), "title": item.title,
+            "file": item.span.filename if item.span else None, "line": item.span.line if item.span else None}
 
 
 def _repair_reasons(repairs: clash.Repairs) -> list[dict[str, Any]]:

@@ -138,6 +138,9 @@ def test_explain_cli(tmp_path, capsys):
     code, out, _ = run(capsys, "explain", norms, "--state", state, "--why-infeasible", "--agent", "o1",
                        "--format", "json")
     repairs = [r for r in json.loads(out)["reasons"] if r["kind"] == "repair"]
+    (clash,) = [r for r in json.loads(out)["reasons"] if r["kind"] == "clash"]
+    assert [(m["rule"], m["kind"], m["line"]) for m in clash["members"]] == [("alert_high", "norm", 5),
+                                                                             ("no_alert_quiet", "norm", 6)]
     assert code == 0 and {"remove": ["quiet"], "add": [], "size": 1} in [
         {k: r[k] for k in ("remove", "add", "size")} for r in repairs]
     code, out, err = run(capsys, "explain", norms, "--state", state, "--why-infeasible", "--agent", "o9")
