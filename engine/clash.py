@@ -30,7 +30,7 @@ from typing import Callable, Iterable
 import clingo
 
 from engine import limits, solver
-from engine.compiler import GUARD, GUARDED_KINDS, JOINT, compile_file, meta_parts
+from engine.compiler import GUARD, GUARDED_KINDS, JOINT, compile_file, guard_owners, meta_parts
 from engine.facts import read_facts, state_to_text
 from engine.language import ast
 from engine.limits import Budget
@@ -137,31 +137,6 @@ def minimal_clashes(program, state, group: str, joint: bool = False, budget: Bud
     return found
 
 
-def reference_clash(program, state, group: str, joint: bool = False) -> list[str]:
-    """The reference answer (tests, benchmarks/why_infeasible.py): one minimal clashing set by
-    deletion on the rule set itself, each item left out in turn and kept out while the agent
-    stays infeasible: a fresh program and solve per item (what ``--why-infeasible`` did before
-    cores). Assumes the agent is infeasible with every item."""
-    from dataclasses import replace
-
-    from engine.program import Program
-
-    def feasible(kept: list) -> bool:
-        keep = set(map(id, kept))
-        items = tuple(i for i in program.normfile.items if not isinstance(i, GUARDED_KINDS) or id(i) in keep)
-        trimmed = Program(replace(program.normfile, items=items), program.table, program.origin)
-        trimmed.limits = program.limits
-        answer = trimmed.solve(state, mode="cas", agents=None if joint else [group], joint=joint, limit=1)
-        return answer.agents[JOINT if joint else group].feasible
-
-    kept = [item for item in program.normfile.items if isinstance(item, GUARDED_KINDS)]
-    for item in list(kept):
-        trial = [i for i in kept if i is not item]
-        if not feasible(trial):
-            kept = trial
-    return [item.name for item in kept]
-
-
 def shrink(guarded: GuardedProgram, core: list[str],
            progress: Callable[[int, int], None] = lambda done, total: None) -> list[str]:
     """Deletion over the core's members: each left out in turn stays out while the rest still
@@ -180,6 +155,38 @@ def shrink(guarded: GuardedProgram, core: list[str],
                 kept = [m for m in kept if m in smaller]
         if kept == before:
             return kept
+
+
+def with_only(program, names: Iterable[str]):
+    """The program with only these norms, constraints and invariants (and the definitions they
+    own, :func:`engine.compiler.guard_owners`); everything else kept. What the guards mean."""
+    from dataclasses import replace
+
+    from engine.program import Program
+
+    names, owners = set(names), guard_owners(program.normfile)
+    items = tuple(i for i in program.normfile.items if id(i) not in owners or owners[id(i)] in names)
+    trimmed = Program(replace(program.normfile, items=items), program.table, program.origin)
+    trimmed.limits = program.limits
+    return trimmed
+
+
+def reference_clash(program, state, group: str, joint: bool = False) -> list[str]:
+    """The reference answer (tests, benchmarks/why_infeasible.py): one minimal clashing set by
+    deletion on the rule set itself, each item left out in turn and kept out while the agent
+    stays infeasible: a fresh program and solve per item (what ``--why-infeasible`` did before
+    cores). Assumes the agent is infeasible with every item."""
+    def feasible(names: list[str]) -> bool:
+        answer = with_only(program, names).solve(state, mode="cas", agents=None if joint else [group],
+                                                 joint=joint, limit=1)
+        return answer.agents[JOINT if joint else group].feasible
+
+    kept = [item.name for item in program.normfile.items if isinstance(item, GUARDED_KINDS)]
+    for name in list(kept):
+        trial = [n for n in kept if n != name]
+        if not feasible(trial):
+            kept = trial
+    return kept
 
 
 # ---------------------------------------------------------------- repairs

@@ -157,6 +157,21 @@ GUARD = "_on"
 _SHARED_HEADS = tuple(p.nx for p in PARTS.values() if p.nx) + ("_kg(", "_k_add(", "_k_del(", "_sat(")
 
 
+def guard_owners(normfile: ast.NormFile) -> dict[int, str]:
+    """``id(item)`` -> the name of the guarded item it belongs to: a norm, constraint or
+    invariant to itself; a definition compiled from a norm (an exception's ``_exc_`` or a
+    closed action's ``_perm_`` grant, engine.exceptions, which gives it the norm's span) to
+    that norm, so that leaving the norm out leaves out its override and its grant too."""
+    from engine.exceptions import EXCEPTION_PREFIX, PERMITTED_PREFIX
+
+    owners = {id(item): item.name for item in normfile.items if isinstance(item, GUARDED_KINDS)}
+    norms_at = {norm.span: norm.name for norm in normfile.of_type(ast.Norm) if norm.span}
+    for define in normfile.of_type(ast.Define):
+        if define.head.name.startswith((EXCEPTION_PREFIX, PERMITTED_PREFIX)) and define.span in norms_at:
+            owners[id(define)] = norms_at[define.span]
+    return owners
+
+
 def guarded_line(line: str, guard: str) -> str:
     """A rule (``head :- body.``, ``:- body.`` or a fact ``head.``) with ``guard`` added to its
     body; the conc rules shared between items unchanged."""
@@ -174,6 +189,7 @@ class Compiler:
         self.table = table
         self.joint = joint
         self.guarded = guarded
+        self._owners = guard_owners(normfile) if guarded else {}
         self._guard: str | None = None  # the guard literal of the item being compiled
         self.out = Compiled(parts={"base": [], "lss": [], "fss": [], "cas": [], "check": [], "cand": [],
                                    "ground": []},
@@ -204,12 +220,15 @@ class Compiler:
 
     def _guard_of(self, item: ast.Item) -> str | None:
         """Guarded mode: every rule of a norm, constraint or invariant reads ``_on(its id)``, an
-        external atom (the rule id is the item's name, as in ``_register``)."""
-        if not self.guarded or not isinstance(item, GUARDED_KINDS):
+        external atom (the rule id is the item's name, as in ``_register``), and so do the
+        definitions compiled from a norm (:func:`guard_owners`)."""
+        owner = self._owners.get(id(item))
+        if owner is None:
             return None
-        self.out.guards.append(item.name)
-        self.emit("base", f"#external {GUARD}({item.name}).")
-        return f"{GUARD}({item.name})"
+        if isinstance(item, GUARDED_KINDS):
+            self.out.guards.append(item.name)
+            self.emit("base", f"#external {GUARD}({item.name}).")
+        return f"{GUARD}({owner})"
 
     def _visibility(self) -> None:
         """``stv(Op,G,A)``: own status atoms, or the state's for actions outside the group.

@@ -26,8 +26,10 @@ from engine import LimitExceeded, clash
 from engine.compiler import GUARDED_KINDS
 from engine.facts import read_facts, state_to_text
 from engine.limits import Budget, Limits
-from engine.program import Program
 from strategies import Constraint, Rule, cases
+from test_exceptions import ATOMS as EXCEPTION_ATOMS
+from test_exceptions import programs as exception_programs
+from test_exceptions import render as render_exceptions
 
 SETTINGS = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -53,10 +55,7 @@ def items_of(program) -> list[str]:
 
 def feasible_with(program, state, agent: str, names) -> bool:
     """Solved on the rule set with only these norms, constraints and invariants (no guards)."""
-    names = set(names)
-    items = tuple(i for i in program.normfile.items if not isinstance(i, GUARDED_KINDS) or i.name in names)
-    trimmed = Program(replace(program.normfile, items=items), program.table, program.origin)
-    return trimmed.solve(state, mode="cas", agents=[agent], limit=1)[agent].feasible
+    return clash.with_only(program, names).solve(state, mode="cas", agents=[agent], limit=1)[agent].feasible
 
 
 def infeasible_agents(program, state) -> list[str]:
@@ -178,3 +177,40 @@ def test_the_searches_keep_the_request_limits():
     for search in (clash.minimal_clashes, clash.smallest_repairs):
         with pytest.raises(LimitExceeded, match="ground rules"):
             search(program, state, "joint", True, Budget(Limits(max_ground_rules=3)))
+
+
+def test_leaving_out_an_exception_leaves_out_its_override():
+    """`e overrides n1` compiles to a definition read by n1: switched off, e no longer silences
+    n1, so n1 and n2 clash (and the trimmed rule set, with e and its definition gone, agrees)."""
+    program = engine.load("""action a(X) for agent(X).
+action c(X) for agent(X).
+norm n1: forbid a(X) when agent(X).
+norm e overrides n1: permit a(X) when agent(X), r.
+norm n2: oblige a(X) when agent(X), q.
+norm n5: oblige c(X) when agent(X).
+norm n6: forbid c(X) when agent(X).
+""")
+    state = "agent(x). q. r."
+    guarded = clash.guarded_program(program, state, "x", False, Budget(program.limits))
+    assert guarded.clash(["n1", "n2"]) == ["n1", "n2"] and not feasible_with(program, state, "x", ["n1", "n2"])
+    assert guarded.clash(["n1", "n2", "e"]) is None and feasible_with(program, state, "x", ["n1", "n2", "e"])
+    assert clash.minimal_clashes(program, state, "x") == [["n5", "n6"]]
+
+
+@SETTINGS
+@given(exception_programs(), st.sets(st.sampled_from(EXCEPTION_ATOMS)))
+def test_guards_mean_leaving_out_on_random_exceptions_and_closed_actions(program_parts, facts):
+    """tests/test_exceptions.py's random programs (overrides, closed actions): the guards switch
+    a norm with its override and its grant, as leaving it out of the source does (the norm's
+    line gone, the overrides naming it dropped, the action open without its closed-world norm)."""
+    closed, norms = program_parts
+    program = engine.load(render_exceptions(closed, norms))
+    state = "agent(x0). " + " ".join(f"{atom}(x0)." for atom in sorted(facts))
+    guarded = clash.guarded_program(program, state, "x0", False, Budget(program.limits))
+    names = items_of(program)
+    for subset in (set(s) for k in range(len(names) + 1) for s in itertools.combinations(names, k)):
+        kept = [(name, op, body, tuple(o for o in over if o in subset))
+                for name, op, body, over in norms if name in subset]
+        source = render_exceptions(closed and "a_closed_world" in subset, kept)
+        feasible = engine.load(source).solve(state, mode="cas", agents=["x0"], limit=1)["x0"].feasible
+        assert (guarded.clash(subset) is None) == feasible, (subset, source)
