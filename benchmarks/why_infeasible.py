@@ -1,8 +1,8 @@
 """`guardian explain --why-infeasible`: before (deletion) and after (unsatisfiable cores), CPU time.
 
 Before: the minimal clash by deletion on the rule set, a fresh program and solve per norm,
-constraint and invariant (``engine.clash.reference_clash``, what the command did before), and
-the state repairs it searched then, one solve per state fact removed. After:
+constraint and invariant, one pass (``engine.clash.reference_clash``, what the command did
+before), and the state repairs it searched then, one solve per state fact removed. After:
 ``engine.explain.why_infeasible``: one guarded grounding, cores shrunk under assumptions (up to
 five minimal clashes), and the smallest changes (removals and additions) by one optimisation.
 Both are timed in this process (CPU seconds, and wall seconds of the totals), side by side, on:
@@ -86,7 +86,8 @@ def main() -> None:
     for name, program, state, agent in cases:
         items = sum(1 for i in program.normfile.items if isinstance(i, clash.GUARDED_KINDS))
         facts = len(read_facts(state_to_text(state)))
-        clash_before, clash_wall, reference = cpu_and_wall(lambda: clash.reference_clash(program, state, agent))
+        clash_before, clash_wall, reference = cpu_and_wall(
+            lambda: clash.reference_clash(program, state, agent, fixpoint=False))
         repairs_before, repairs_wall, _ = cpu_and_wall(lambda: removal_repairs_before(program, state, agent))
         clashes_after, found = cpu(lambda: clash.minimal_clashes(program, state, agent))
         repairs_after, _ = cpu(lambda: clash.smallest_repairs(program, state, agent))

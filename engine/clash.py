@@ -171,22 +171,26 @@ def with_only(program, names: Iterable[str]):
     return trimmed
 
 
-def reference_clash(program, state, group: str, joint: bool = False) -> list[str]:
+def reference_clash(program, state, group: str, joint: bool = False, fixpoint: bool = True) -> list[str]:
     """The reference answer (tests, benchmarks/why_infeasible.py): one minimal clashing set by
     deletion on the rule set itself, each item left out in turn and kept out while the agent
-    stays infeasible: a fresh program and solve per item (what ``--why-infeasible`` did before
-    cores). Assumes the agent is infeasible with every item."""
+    stays infeasible, a fresh program and solve per item: what ``--why-infeasible`` did before
+    cores (one pass: ``fixpoint=False``), plus passes until none leaves anything out. Assumes
+    the agent is infeasible with every item."""
     def feasible(names: list[str]) -> bool:
         answer = with_only(program, names).solve(state, mode="cas", agents=None if joint else [group],
                                                  joint=joint, limit=1)
         return answer.agents[JOINT if joint else group].feasible
 
     kept = [item.name for item in program.normfile.items if isinstance(item, GUARDED_KINDS)]
-    for name in list(kept):
-        trial = [n for n in kept if n != name]
-        if not feasible(trial):
-            kept = trial
-    return kept
+    while True:  # passes until none leaves anything out (items are not monotone: see shrink)
+        before = list(kept)
+        for name in before:
+            trial = [n for n in kept if n != name]
+            if name in kept and not feasible(trial):
+                kept = trial
+        if kept == before or not fixpoint:
+            return kept
 
 
 # ---------------------------------------------------------------- repairs
