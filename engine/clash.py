@@ -97,6 +97,7 @@ def guarded_program(program, state, group: str, joint: bool, budget: Budget) -> 
     grounded = solver.ground(meta_parts(), compiled, state, _parts(compiled.has_status_rules),
                              [] if joint else [group], project=False, extra=BOTTOM_FAILS, budget=budget)
     control = grounded.control
+    control.configuration.solve.models = 1  # one model answers "feasible"; the default enumerates all
     _switch_on(control, JOINT if joint else group)
     literals = {}
     for name in compiled.guards:
@@ -110,11 +111,17 @@ def minimal_clashes(program, state, group: str, joint: bool = False, budget: Bud
                     max_clashes: int = MAX_CLASHES,
                     progress: Callable[[int, int], None] = lambda done, total: None) -> list[list[str]]:
     """Minimal clashing sets of item names (each in file order; [] when the agent is feasible),
-    at most ``max_clashes``. The first comes from the core with every item on; each further one
-    from a core with members of those found switched off (breadth first: every clash is found
-    when items are monotone, the search is not cut short and ``max_clashes`` is not reached);
-    the search stops after ``MAX_CLASH_SEARCHES`` such tries."""
+    at most ``max_clashes``: :func:`search_clashes` on the guarded program of this state."""
     guarded = guarded_program(program, state, group, joint, budget or Budget(program.limits))
+    return search_clashes(guarded, max_clashes, progress)
+
+
+def search_clashes(guarded: GuardedProgram, max_clashes: int = MAX_CLASHES,
+                   progress: Callable[[int, int], None] = lambda done, total: None) -> list[list[str]]:
+    """The first clash comes from the core with every item on; each further one from a core
+    with members of those found switched off (breadth first: every clash is found when items
+    are monotone, the search is not cut short and ``max_clashes`` is not reached); the search
+    stops after ``MAX_CLASH_SEARCHES`` such tries."""
     everything = set(guarded.literals)
     found: list[list[str]] = []
     frontier: list[frozenset[str]] = [frozenset()]  # sets of items switched off, to try

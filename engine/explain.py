@@ -278,12 +278,16 @@ def why_infeasible(program, state, agent: str, joint: bool = False,
     state that make the agent feasible (:func:`engine.clash.smallest_repairs`)."""
     agent = "joint" if joint else agent
     question = "why infeasible"
-    if _feasible(program, state, agent, joint):  # also refuses an agent the program does not know
+    budget = Budget(program.limits)  # one clock for the whole answer
+    guarded = clash.guarded_program(program, state, agent, joint, budget)
+    # Feasible: asked through the product's solve as well, which refuses an agent the program
+    # does not know. Not when infeasible: the product then explains its bottom, which costs
+    # seconds on big states, and an agent that is infeasible has norms that name it.
+    if guarded.clash(guarded.literals) is None and _feasible(program, state, agent, joint):
         return Explanation(question, agent, True, [{"kind": "feasible", "text": "the agent is feasible"}])
     items = {item.name: item for item in program.normfile.items if isinstance(item, GUARDED_KINDS)}
-    budget = Budget(program.limits)  # one clock for the whole answer
     reasons = []
-    for rules in clash.minimal_clashes(program, state, agent, joint, budget, max_clashes, progress):
+    for rules in clash.search_clashes(guarded, max_clashes, progress):
         reasons.append({"kind": "clash", "rules": rules, "members": [_item_entry(items[name]) for name in rules],
                         "text": "a minimal clashing set (leaving out any one of them makes the agent feasible): "
                         + "; ".join(_item_text(items[name]) for name in rules)})

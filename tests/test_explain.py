@@ -183,3 +183,12 @@ def test_the_clash_stands_when_the_repair_search_passes_a_limit(program):
     assert [r["rules"] for r in reasons(result, "clash")] == [["alert_high", "no_alert_quiet"]]
     assert not reasons(result, "repair")
     assert "not searched to the end: grounding exceeded 120 ground rules" in reasons(result, "repair-note")[0]["text"]
+
+
+def test_why_infeasible_on_a_state_with_many_cass(program):
+    """Each solve under assumptions stops at its first model: 25 operators and drones give the
+    agent about 2**50 CASs once a member is left out (enumerating them would never end)."""
+    state = " ".join(f"operator(o{i}). jammer(o{i}). drone(d{i}). threat(d{i}, high)." for i in range(25)) + " quiet."
+    result = explain.why_infeasible(program, state, "o1")
+    assert [r["rules"] for r in reasons(result, "clash")] == [["alert_high", "no_alert_quiet"]]
+    assert [(r["remove"], r["add"]) for r in reasons(result, "repair")] == [(["quiet"], [])]
