@@ -153,7 +153,7 @@ def _precondition_reasons(program, state, declared: ast.Action, action) -> list[
             clause = "for" if kind == "not-an-action" else "requires"
             where = f"{literal.span.filename}:{literal.span.line}" if literal.span else "?"
             lead = (f"{action} is not an action in this state" if kind == "not-an-action"
-                    else f"its precondition fails")
+                    else "its precondition fails")
             return [{"kind": kind, "condition": _literal_text(literal, binding), "file": where,
                      "text": f"{lead}: `{clause} {_literal_text(literal, binding)}` ({where}) {reason}"}]
     return []
