@@ -9,7 +9,9 @@ import pytest
 
 import engine
 from engine import explain
+from engine.clash import reference_clash
 from engine.cli import main
+from engine.limits import Limits
 
 NORMS = Path(__file__).resolve().parents[1] / "norms"
 
@@ -91,14 +93,18 @@ INFEASIBLE = "operator(o1). drone(d1). threat(d1, high). quiet. jammer(o1)."
 def test_why_infeasible_gives_a_minimal_clash_and_state_repairs(program):
     result = explain.why_infeasible(program, INFEASIBLE, "o1")
     assert not result.holds
-    assert reasons(result, "clash")[0]["rules"] == ["alert_high", "no_alert_quiet"]
-    assert set(reasons(result, "repair")[0]["facts"]) == {"threat(d1,high)", "quiet"}
+    assert [r["rules"] for r in reasons(result, "clash")] == [["alert_high", "no_alert_quiet"]]
+    changes = {(tuple(r["remove"]), tuple(r["add"])) for r in reasons(result, "repair")}
+    assert changes == {(("threat(d1,high)",), ()), (("quiet",), ())}
+    assert "- quiet" in result.text() and "20 candidates" in reasons(result, "repair-note")[0]["text"]
 
 
 def test_the_clash_is_minimal_by_brute_force(program, tmp_path):
     """Every subset of the program's norms and constraints: the agent is infeasible exactly when
-    the subset contains the reported clash (it is the only one here)."""
+    the subset contains the reported clash (it is the only one here), which is also the one the
+    deletion reference finds."""
     clash = set(reasons(explain.why_infeasible(program, INFEASIBLE, "o1"), "clash")[0]["rules"])
+    assert clash == set(reference_clash(program, INFEASIBLE, "o1"))
     names = ["no_jam_crowd", "alert_high", "no_alert_quiet", "one_response"]
     lines = {name: next(line for line in RULES.splitlines() if f" {name} " in line or f" {name}:" in line)
              for name in names}
@@ -128,7 +134,17 @@ def test_explain_cli(tmp_path, capsys):
     assert code == 0 and json.loads(out)["reasons"][0]["kind"] == "precondition"
     state.write_text(INFEASIBLE + "\n")
     code, out, _ = run(capsys, "explain", norms, "--state", state, "--why-infeasible", "--agent", "o1")
-    assert code == 0 and "alert_high" in out and "no_alert_quiet" in out
+    assert code == 0 and "alert_high" in out and "no_alert_quiet" in out and "(1 fact): - quiet" in out
+    code, out, _ = run(capsys, "explain", norms, "--state", state, "--why-infeasible", "--agent", "o1",
+                       "--format", "json")
+    repairs = [r for r in json.loads(out)["reasons"] if r["kind"] == "repair"]
+    (clash,) = [r for r in json.loads(out)["reasons"] if r["kind"] == "clash"]
+    assert [(m["rule"], m["kind"], m["line"]) for m in clash["members"]] == [("alert_high", "norm", 5),
+                                                                             ("no_alert_quiet", "norm", 6)]
+    assert code == 0 and {"remove": ["quiet"], "add": [], "size": 1} in [
+        {k: r[k] for k in ("remove", "add", "size")} for r in repairs]
+    code, out, err = run(capsys, "explain", norms, "--state", state, "--why-infeasible", "--agent", "o9")
+    assert code == 2 and "o9" in err
 
 
 @pytest.mark.parametrize("argv, words", [
@@ -157,3 +173,22 @@ def test_solve_json_carries_provenance_and_exits_4_when_infeasible(tmp_path, cap
     assert cited["line"] == 4 and cited["bindings"] == {"O": "o1", "D": "d1"} and cited["title"]
     state.write_text(INFEASIBLE + "\n")
     assert run(capsys, "solve", norms, "--state", state)[0] == 4
+
+
+def test_the_clash_stands_when_the_repair_search_passes_a_limit(program):
+    """One budget for the whole answer: the repair search (bigger than the clash search here)
+    stops at the ground-rule bound and says so; the clash is still given."""
+    program.limits = Limits(max_ground_rules=120)
+    result = explain.why_infeasible(program, INFEASIBLE, "o1")
+    assert [r["rules"] for r in reasons(result, "clash")] == [["alert_high", "no_alert_quiet"]]
+    assert not reasons(result, "repair")
+    assert "not searched to the end: grounding exceeded 120 ground rules" in reasons(result, "repair-note")[0]["text"]
+
+
+def test_why_infeasible_on_a_state_with_many_cass(program):
+    """Each solve under assumptions stops at its first model: 25 operators and drones give the
+    agent about 2**50 CASs once a member is left out (enumerating them would never end)."""
+    state = " ".join(f"operator(o{i}). jammer(o{i}). drone(d{i}). threat(d{i}, high)." for i in range(25)) + " quiet."
+    result = explain.why_infeasible(program, state, "o1")
+    assert [r["rules"] for r in reasons(result, "clash")] == [["alert_high", "no_alert_quiet"]]
+    assert [(r["remove"], r["add"]) for r in reasons(result, "repair")] == [(["quiet"], [])]
