@@ -272,10 +272,11 @@ def progress_line(what: str) -> Callable[[int, int], None]:
 
 def why_infeasible(program, state, agent: str, joint: bool = False,
                    progress: Callable[[int, int], None] = lambda done, total: None,
-                   max_clashes: int = clash.MAX_CLASHES) -> Explanation:
+                   max_clashes: int = clash.MAX_CLASHES, repairs: bool = True) -> Explanation:
     """Disjoint minimal clashing sets of norms, constraints and invariants (from clingo's
-    unsatisfiable cores, :func:`engine.clash.minimal_clashes`), then the smallest changes to the
-    state that make the agent feasible (:func:`engine.clash.smallest_repairs`)."""
+    unsatisfiable cores, :func:`engine.clash.minimal_clashes`), then (unless ``repairs`` is
+    false) the smallest changes to the state that make the agent feasible
+    (:func:`engine.clash.smallest_repairs`)."""
     agent = "joint" if joint else agent
     question = "why infeasible"
     budget = Budget(program.limits)  # one clock for the whole answer
@@ -291,6 +292,8 @@ def why_infeasible(program, state, agent: str, joint: bool = False,
         reasons.append({"kind": "clash", "rules": rules, "members": [_item_entry(items[name]) for name in rules],
                         "text": "a minimal clashing set (leaving out any one of them makes the agent feasible): "
                         + "; ".join(_item_text(items[name]) for name in rules)})
+    if not repairs:
+        return Explanation(question, agent, False, reasons)
     try:
         reasons.extend(_repair_reasons(clash.smallest_repairs(program, state, agent, joint, budget)))
     except LimitExceeded as err:  # the clashes stand; say why the repairs are missing

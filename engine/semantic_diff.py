@@ -114,7 +114,7 @@ def _reasons(old, new, text: str, difference: Difference) -> list[str]:
 
     if difference.action is None:
         refusing = new if difference.kind == "feasible-old" else old
-        result = explain.why_infeasible(refusing, text, difference.agent)
+        result = explain.why_infeasible(refusing, text, difference.agent, repairs=False)  # clashes only
         return [r["text"] for r in result.reasons if r["kind"] == "clash"]
     refusing = new if difference.kind == "only-old" else old
     try:
