@@ -525,7 +525,7 @@ class Program:
 
     # ------------------------------------------------------------ explanations
     def _explain_bottom(self, grounded: solver.Grounded, compiled: Compiled, group: str) -> str:
-        fired = grounded.fired.get(group, [])
+        fired = _fired_by_action(grounded.fired.get(group, []))
         parts = []
         for reason in grounded.bottom[group]:
             if reason.name == "clash":
@@ -671,9 +671,18 @@ def _provenance(fired: list[clingo.Symbol], compiled: Compiled) -> dict[str, lis
     return out
 
 
-def _origins(fired: list[clingo.Symbol], compiled: Compiled, action: str, ops: set[str]) -> str:
-    found = [_cite(compiled.info.get(str(s.arguments[0])), s.arguments[4]) for s in fired
-             if str(s.arguments[3]) == action and s.arguments[2].name in ops]
+def _fired_by_action(fired: list[clingo.Symbol]) -> dict[str, list[clingo.Symbol]]:
+    """The fired-rule atoms grouped by the action they concern, in their order: an agent with
+    hundreds of bottom reasons looked each one up by scanning them all (5 s at 600 reasons)."""
+    by: dict[str, list[clingo.Symbol]] = {}
+    for s in fired:
+        by.setdefault(str(s.arguments[3]), []).append(s)
+    return by
+
+
+def _origins(fired: dict[str, list[clingo.Symbol]], compiled: Compiled, action: str, ops: set[str]) -> str:
+    found = [_cite(compiled.info.get(str(s.arguments[0])), s.arguments[4]) for s in fired.get(action, ())
+             if s.arguments[2].name in ops]
     return ", ".join(dict.fromkeys(found)) or "the closure (O => P, Do)"
 
 
