@@ -18,6 +18,13 @@ The seed's Table 5.2 reports 215.6 / 446.8 / 554.9 ms of CAS computation per ste
     python benchmarks/guardian_step.py           # the full table
     python benchmarks/guardian_step.py --quick   # CI size
     python benchmarks/guardian_step.py --scaling-only
+    python benchmarks/guardian_step.py --parts [--baseline DIR]   # ms per part of a step
+
+``--parts`` prints the median CPU ms per step of each part of ``env.step`` without norms
+(RED what-ifs, world transition, rewards, masks, observations, the rest) at 16/64/128 BLUE;
+with ``--baseline DIR`` (another checkout, e.g. ``git archive OLD learning engine norms |
+tar -x -C DIR``) the same table for that code, the two measured in alternation in this run
+(each in its own process, three rounds, the median of the rounds) so contention hits both.
 """
 
 from __future__ import annotations
@@ -73,6 +80,96 @@ def scaling(blues: list[int], norm_blues: list[int], steps: int, seed: int,
         else:
             print(f"| {label} | {blue} | {blue} | {was:.2f} | {new:.2f} | {was / blue:.3f} | "
                   f"{new / blue:.3f} | {was / new:.1f}x |")
+    print()
+
+
+PARTS = ("red what-ifs", "world", "rewards", "masks", "observations", "rest", "step")
+
+
+def part_times(blue: int, steps: int, seed: int) -> dict[str, float]:
+    """Median CPU ms per step of each part of ``env.step`` (64x64, 1:1, no norms, greedy
+    RED, masked-random BLUE), timed by wrapping the functions the step calls."""
+    import importlib
+
+    import numpy as np
+
+    import learning
+
+    env_module = importlib.import_module("learning.env")
+    spent: dict[str, float] = {}
+
+    def timed(name, fn):
+        def wrapper(*args, **kwargs):
+            t0 = time.process_time()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                spent[name] = spent.get(name, 0.0) + time.process_time() - t0
+        return wrapper
+
+    patches = [(env_module, "greedy_actions", "red what-ifs"),
+               (env_module, "step_rewards", "rewards"),
+               (env_module.World, "step", "world"),
+               (env_module.raw_env, "_compute_masks", "masks"),
+               (env_module.raw_env, "_observations", "observations"),
+               (env_module.raw_env, "step", "step")]
+    saved = [(owner, name, getattr(owner, name)) for owner, name, _ in patches]
+    for owner, name, part in patches:
+        setattr(owner, name, timed(part, getattr(owner, name)))
+    try:
+        env = learning.parallel_env(grid=64, blue=blue, norms=None, seed=seed, max_steps=steps)
+        obs, _ = env.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        rows: list[dict[str, float]] = []
+        while env.agents and len(rows) < steps:
+            acts = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}
+            spent.clear()
+            obs, *_ = env.step(acts)
+            rows.append(dict(spent))
+    finally:
+        for owner, name, fn in saved:
+            setattr(owner, name, fn)
+    out = {part: 1000 * float(np.median([r.get(part, 0.0) for r in rows])) for part in PARTS}
+    out["rest"] = 1000 * float(np.median([r["step"] - sum(v for k, v in r.items() if k != "step")
+                                          for r in rows]))
+    return out
+
+
+def parts_in(root: Path, blues: list[int], steps: int, seed: int) -> list[dict[str, float]]:
+    """``part_times`` of the code in ``root`` (its ``learning`` imported first), in a child
+    process so the two versions never share modules."""
+    import json
+    import subprocess
+
+    code = ("import json, runpy, sys; sys.path.insert(0, sys.argv[1]); import learning; "
+            "bench = runpy.run_path(sys.argv[2]); "
+            "print(json.dumps([bench['part_times'](int(b), int(sys.argv[4]), int(sys.argv[5])) "
+            "for b in sys.argv[3].split(',')]))")
+    done = subprocess.run([sys.executable, "-c", code, str(root), __file__,
+                           ",".join(map(str, blues)), str(steps), str(seed)],
+                          capture_output=True, text=True, check=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def parts(blues: list[int], steps: int, seed: int, baseline: Path | None) -> None:
+    """The per-part table, for this checkout and (in alternation) for ``baseline``."""
+    import numpy as np
+
+    roots = [("new", ROOT)] + ([("old", baseline)] if baseline is not None else [])
+    rounds: dict[str, list[list[dict[str, float]]]] = {label: [] for label, _ in roots}
+    for _ in range(3 if baseline is not None else 1):
+        for label, root in roots:
+            rounds[label].append(parts_in(root, blues, steps, seed))
+    print(f"Median CPU ms per step of each part of env.step, 64x64, 1:1, no norms, greedy RED, "
+          f"{steps} masked-random steps" + (", old and new in alternation, median of 3 rounds"
+                                            if baseline is not None else ""))
+    print()
+    print("| code | BLUE | " + " | ".join(PARTS) + " |")
+    print("| --- | ---: | " + " | ".join("---:" for _ in PARTS) + " |")
+    for k, blue in enumerate(blues):
+        for label, _ in reversed(roots):
+            cells = [float(np.median([r[k][part] for r in rounds[label]])) for part in PARTS]
+            print(f"| {label} | {blue} | " + " | ".join(f"{c:.2f}" for c in cells) + " |")
     print()
 
 
@@ -139,9 +236,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scaling-only", action="store_true", help="only the first table")
     parser.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
                         help="the first table's clock (default: this process's CPU time)")
+    parser.add_argument("--parts", action="store_true",
+                        help="only the per-part table (16/64/128 BLUE, no norms)")
+    parser.add_argument("--baseline", type=Path, default=None,
+                        help="with --parts: a checkout of older code to measure alongside")
     args = parser.parse_args(argv)
     if args.steps < 1:
         parser.error("--steps must be at least 1")
+    if args.baseline is not None and not (args.baseline / "learning" / "env.py").is_file():
+        parser.error(f"--baseline {args.baseline}: no learning/env.py there")
+    if args.parts:
+        parts([16] if args.quick else [16, 64, 128], 3 if args.quick else args.steps,
+              args.seed, args.baseline)
+        return 0
     if args.quick:
         scaling([16], [16], 3, args.seed, 16, args.clock)
         suggestions([16], 3, args.seed)

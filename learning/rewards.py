@@ -218,6 +218,9 @@ def segment_sums(flat: np.ndarray, counts: np.ndarray) -> np.ndarray:
 def masked_row_sums(values: np.ndarray, mask: np.ndarray) -> np.ndarray:
     """Per row ``r``, ``np.sum(values[r][mask[r]])`` bit for bit: rows selected whole are
     summed as rows (numpy sums a row as it would the row alone), the others as segments."""
+    # a C-ordered row: an F-ordered table (fancy indexing can return one) would be summed
+    # down its columns, one element after the other, not pairwise
+    values = np.ascontiguousarray(values)
     out = values.sum(axis=1)  # right for the whole rows; the others are replaced
     part = ~mask.all(axis=1)
     if part.any():
@@ -245,25 +248,36 @@ def _pairwise(flat: np.ndarray, starts: np.ndarray, counts: np.ndarray) -> np.nd
     n = counts[small]
     if not len(small) or not n.max():
         return out
-    # the short segments left-aligned as rows of a zero-padded table
     rows = np.repeat(np.arange(len(small)), n)
     cols = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
-    table = np.zeros((len(small), int(n.max()) + 8))
-    table[rows, cols] = flat[np.repeat(starts[small], n) + cols]
-    full = np.where(n >= 8, n - n % 8, 0)
-    part = np.zeros(len(small))
-    if full.max() >= 8:
+    out[small] = _blocked_sums(rows, cols, flat[np.repeat(starts[small], n) + cols], n)
+    return out
+
+
+def _blocked_sums(rows: np.ndarray, cols: np.ndarray, items: np.ndarray, n: np.ndarray
+                  ) -> np.ndarray:
+    """numpy's pairwise sum of rows of at most 128 elements, all rows together:
+    ``items[k]`` is element ``cols[k]`` of row ``rows[k]``, row ``r`` has ``n[r]``.
+
+    Each row's whole blocks of 8 go left-aligned into a zero-padded table, its last
+    ``n % 8`` into 8 extra columns after them, so the eight running sums and the tail are
+    plain column additions: a 0.0 from the padding changes no sum.
+    """
+    full = n - n % 8  # elements in whole blocks of 8 (0 below 8: all sequential)
+    width = int(full.max(initial=0))
+    cut = full[rows]
+    table = np.zeros((len(n), width + 8))
+    table[rows, np.where(cols < cut, cols, width + cols - cut)] = items
+    part = np.zeros(len(n))
+    if width:
         acc = table[:, :8].copy()
-        for start in range(8, int(full.max()), 8):
-            acc += np.where((full > start)[:, None], table[:, start:start + 8], 0.0)
+        for start in range(8, width, 8):
+            acc += table[:, start:start + 8]
         part = np.where(n >= 8, ((acc[:, 0] + acc[:, 1]) + (acc[:, 2] + acc[:, 3]))
                         + ((acc[:, 4] + acc[:, 5]) + (acc[:, 6] + acc[:, 7])), 0.0)
-    rest = n - full
-    lines = np.arange(len(small))
-    for t in range(int(rest.max(initial=0))):  # the last n % 8, one after the other
-        part = part + np.where(t < rest, table[lines, full + t], 0.0)
-    out[small] = part
-    return out
+    for t in range(int((n - full).max(initial=0))):  # the last n % 8, one after the other
+        part = part + table[:, width + t]
+    return part
 
 
 @functools.lru_cache(maxsize=64)

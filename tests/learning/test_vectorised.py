@@ -146,12 +146,15 @@ def test_segment_sums_equal_numpy_sum_of_each_segment(lengths, seed):
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.integers(0, 2**31), st.integers(1, 12), st.integers(1, 200), st.floats(0.0, 1.0))
-def test_masked_row_sums_equal_numpy_sum_of_each_row(seed, rows, width, density):
+@given(st.integers(0, 2**31), st.integers(1, 12), st.integers(1, 200), st.floats(0.0, 1.0),
+       st.sampled_from("CF"))
+def test_masked_row_sums_equal_numpy_sum_of_each_row(seed, rows, width, density, order):
     rng = np.random.default_rng(seed)
     values = rng.uniform(0, 1, (rows, width)) * 10.0 ** rng.integers(-8, 9, (rows, width))
     mask = rng.random((rows, width)) < density
     mask[0] = True  # a whole row, summed as a row
+    if order == "F":  # as fancy indexing can return it: still summed along the rows
+        values = np.asfortranarray(values)
     got = masked_row_sums(values, mask)
     for r in range(rows):
         assert got[r] == values[r][mask[r]].sum()
