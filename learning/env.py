@@ -569,17 +569,37 @@ class raw_env(ParallelEnv):
         st = np.zeros((5, m, n), dtype=np.float32)
         st[0] = np.clip(w.values / (cfg.v_max or 1.0), 0, 1)
         st[1] = w.civilian
-        known = {b["id"]: b for b in w.hq_observation(BLUE)["drones"]}
-        known.update((d.id, d.public()) for d in w.alive(BLUE) if w.comm.get(d.id, False))
-        for d in known.values():
-            if d["battery"] > 0:
-                st[2 if d["team"] == BLUE else 3, d["pos"][0], d["pos"][1]] = \
-                    d["battery"] / cfg.battery
+        known = self._hq_known()
+        if known.any():
+            g = w._geometry()
+            battery = np.array([d.battery for d in w.drones], dtype=np.float64)[known]
+            pos = g["pos"][known]
+            st[np.where(g["team"][known] == BLUE, 2, 3), pos[:, 0], pos[:, 1]] = \
+                battery / cfg.battery
         for c in w.cctvs:
             if c.alive:
                 st[4, c.pos[0], c.pos[1]] = 1.0
         tt = np.array([min(w.t / cfg.max_steps, 1.0)], dtype=np.float32)
         return np.concatenate([st.reshape(-1), tt])
+
+    def _hq_known(self) -> np.ndarray:
+        """Per ``world.drones`` index, whether BLUE HQ knows the drone (``state``'s rule:
+        ``World.hq_observation`` plus the linked BLUE drones themselves), from the
+        per-step distance matrices instead of the observation dicts."""
+        w = self.world
+        g = w._geometry()
+        alive = g["alive"]
+        linked = alive & (g["team"] == BLUE) & np.array([w.comm.get(d.id, False)
+                                                         for d in w.drones], dtype=bool)
+        seen = linked.copy()
+        if linked.any():
+            view = np.array([d.view_range for d in w.drones], dtype=np.float64)[linked]
+            seen |= (g["dd"][linked] <= view[:, None]).any(axis=0)
+        cams = [k for k, c in enumerate(w.cctvs) if c.alive]
+        if cams:
+            reach = np.array([w.cctvs[k].view_range for k in cams], dtype=np.float64)
+            seen |= (g["dc"][:, cams] <= reach[None, :]).any(axis=1)
+        return seen & alive
 
     def hq_observation(self) -> dict[str, Any]:
         """BLUE HQ's observation ``O^HQ`` (C.1.10.3): public states seen by linked drones

@@ -173,7 +173,7 @@ class IQL:
     # ------------------------------------------------------------------ acting
     def q_values(self, obs: np.ndarray) -> np.ndarray:
         """Combined Q ``(n_agents, n_actions)`` for one step's observations."""
-        with torch.no_grad():
+        with torch.inference_mode():
             qp, qc = self.agent(torch.as_tensor(obs, dtype=torch.float32, device=self.device))
             return (qp + self.cfg.compliance_weight * qc).cpu().numpy()
 
@@ -194,7 +194,9 @@ class IQL:
         target net)."""
         qp, qc = self.agent(b["obs"])
         with torch.no_grad():
-            tp, tc = self.target_agent(b["obs"][:, 1:])
+            # on the whole contiguous batch, then sliced: a linear layer on the sliced view
+            # (not contiguous) costs about 2.5x as much CPU time as on all T + 1 steps
+            tp, tc = (q[:, 1:] for q in self.target_agent(b["obs"]))
             chooser = self.combined(qp.detach()[:, 1:], qc.detach()[:, 1:]) \
                 if self.cfg.double_q else self.combined(tp, tc)
             nxt = masked_argmax(chooser, b["avail"][:, 1:]).unsqueeze(-1)

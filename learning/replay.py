@@ -171,7 +171,7 @@ class EpisodeBuffer:
                window: int = 0) -> dict[str, np.ndarray]:
         """``batch_size`` distinct episodes (all of them when fewer are stored), padded to the
         longest with ``alive = False`` steps (masks: no-op only), on a leading batch axis,
-        plus ``filled`` (a real step). ``window > 0`` cuts each to a random run of at most
+        plus ``filled`` (a real step); observations and states come as float32. ``window > 0`` cuts each to a random run of at most
         ``window`` consecutive steps (bootstrapping at its end), for cheaper updates."""
         k = min(batch_size, len(self))
         picks = np.sort(rng.choice(len(self), size=k, replace=False))
@@ -186,12 +186,29 @@ class EpisodeBuffer:
         out = {}
         for key in KEYS:
             idx = steps if key in PER_STATE else steps[:, :-1]
-            out[key] = self.arrays[key][rows, idx]
+            if self.arrays[key].dtype == np.float16:  # observations and states: the bulk
+                out[key] = self._widened(key, picks, starts, idx.shape[1])
+            else:
+                out[key] = self.arrays[key][rows, idx]
         for key in MASKS:
             out[key] = np.unpackbits(out[key], axis=-1, count=self.n_actions).astype(bool)
         out["actions"] = out["actions"].astype(np.int64)
         out["filled"] = steps[:, :-1] < lengths[:, None]
         return out
+
+    def _widened(self, key: str, picks: np.ndarray, starts: np.ndarray, span: int
+                 ) -> np.ndarray:
+        """``arrays[key][pick, start:start + span]`` of every picked episode as float32,
+        copied and widened in one pass per episode (float16 to float32 is exact), instead
+        of a float16 gather the learner widens afterwards: half the memory traffic of the
+        update's biggest input (torch's conversion is about 3x numpy's)."""
+        import torch
+
+        ring = torch.from_numpy(self.arrays[key])
+        out = torch.empty((len(picks), span) + tuple(ring.shape[2:]), dtype=torch.float32)
+        for row, (slot, start) in enumerate(zip(picks.tolist(), starts.tolist())):
+            out[row].copy_(ring[slot, start:start + span])
+        return out.numpy()
 
     def nbytes(self) -> int:
         """Bytes the stored episodes occupy in the ring (their slots up to the horizon)."""

@@ -124,7 +124,9 @@ def _episode(length, n=2, n_actions=4, value=0.0):
         "comply": np.zeros((length, n), np.float32), "alive": np.ones((length, n), bool),
         "done": np.zeros((length, n), bool), "team_comply": np.zeros(length, np.float32),
         "terminated": np.zeros(length, bool)}])
-    return {k: v[0] for k, v in ep.items() if k != "filled"}
+    # as the recorder stores them (a sample widens observations and states to float32)
+    return {k: v[0].astype(np.float16) if k in ("obs", "state") else v[0]
+            for k, v in ep.items() if k != "filled"}
 
 
 def test_buffer_ring_sample_and_compact_round_trip(tmp_path):
@@ -242,3 +244,27 @@ def test_shared_agent_net_is_the_mlp_of_obs_and_one_hot_id():
     expected = net.bodies[0](torch.cat([obs, ids], dim=-1))
     qp, qc = net(obs)
     assert torch.allclose(torch.cat([qp, qc], -1), expected, atol=1e-6)
+
+
+@pytest.mark.parametrize("window", [0, 4])
+def test_sample_widens_observations_and_states_exactly(window):
+    """The float16 ring is sampled straight into float32: the very values of a float16
+    gather widened afterwards, for whole episodes and windows."""
+    rng = np.random.default_rng(5)
+    buf = EpisodeBuffer(capacity=5, horizon=9)
+    for length in (9, 6, 8, 9, 7):
+        ep = _episode(length)
+        ep["obs"] = rng.random(ep["obs"].shape).astype(np.float16)
+        ep["state"] = rng.random(ep["state"].shape).astype(np.float16)
+        buf.add(ep)
+    s = buf.sample(4, np.random.default_rng(11), window=window)
+    draw = np.random.default_rng(11)  # the same picks and starts, gathered as before
+    picks = np.sort(draw.choice(5, size=4, replace=False))
+    lengths = buf.lengths[picks]
+    starts = draw.integers(0, np.maximum(lengths - window, 0) + 1) if window else \
+        np.zeros(4, dtype=np.int64)
+    span = window or int(lengths.max())
+    steps = starts[:, None] + np.arange(span + 1)[None, :]
+    for key in ("obs", "state"):
+        want = buf.arrays[key][picks[:, None], steps].astype(np.float32)
+        assert s[key].dtype == np.float32 and np.array_equal(s[key], want)
