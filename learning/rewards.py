@@ -259,25 +259,24 @@ def _blocked_sums(rows: np.ndarray, cols: np.ndarray, items: np.ndarray, n: np.n
     """numpy's pairwise sum of rows of at most 128 elements, all rows together:
     ``items[k]`` is element ``cols[k]`` of row ``rows[k]``, row ``r`` has ``n[r]``.
 
-    Each row's whole blocks of 8 go left-aligned into a zero-padded table, its last
-    ``n % 8`` into 8 extra columns after them, so the eight running sums and the tail are
-    plain column additions: a 0.0 from the padding changes no sum.
+    Each row's whole blocks of 8 go left-aligned into the first ``width`` columns of a
+    zero-padded table, its last ``n % 8`` (at most 7) into the columns after the one at
+    ``width``; a 0.0 from the padding changes no sum.  numpy itself then does the rest:
+    a row of whole blocks (at most 128) is summed in eight running sums combined as
+    ((0+1)+(2+3))+((4+5)+(6+7)), exactly the first part; with that sum written at column
+    ``width``, a row of at most 7 is summed one element after the other from 0.0, the
+    tail (the 7th tail element, past that, is added by hand).  Three reductions instead
+    of a dozen column operations per call (tests/learning/test_vectorised.py checks it
+    against ``np.sum`` of every segment).
     """
     full = n - n % 8  # elements in whole blocks of 8 (0 below 8: all sequential)
     width = int(full.max(initial=0))
+    side = width + 8  # blocks, the blocks' sum, 7 tail elements
     cut = full[rows]
-    table = np.zeros((len(n), width + 8))
-    table[rows, np.where(cols < cut, cols, width + cols - cut)] = items
-    part = np.zeros(len(n))
-    if width:
-        acc = table[:, :8].copy()
-        for start in range(8, width, 8):
-            acc += table[:, start:start + 8]
-        part = np.where(n >= 8, ((acc[:, 0] + acc[:, 1]) + (acc[:, 2] + acc[:, 3]))
-                        + ((acc[:, 4] + acc[:, 5]) + (acc[:, 6] + acc[:, 7])), 0.0)
-    for t in range(int((n - full).max(initial=0))):  # the last n % 8, one after the other
-        part = part + table[:, width + t]
-    return part
+    table = np.zeros((len(n), side))
+    table.reshape(-1)[rows * side + np.where(cols < cut, cols, width + 1 + cols - cut)] = items
+    table[:, width] = table[:, :width].sum(axis=1)
+    return table[:, width:width + 7].sum(axis=1) + table[:, width + 7]
 
 
 @functools.lru_cache(maxsize=64)
@@ -422,11 +421,11 @@ def danger_sums(world: World, rc: RewardConfig, pos: np.ndarray, battery: np.nda
     vals = _window_values(world, pos, big, centre, diamond)  # 0 outside: never selected
     reach = reach[diamond]
     sel = (reach[None, :] <= h[:, None]) & (vals > 0) & armed[:, None]
-    counts = sel.sum(axis=1)
-    rows = np.repeat(np.arange(len(pos)), counts)
-    v = vals[sel]
-    dist = np.broadcast_to(_offsets(big, "euclidean").reshape(-1)[diamond], sel.shape)[sel]
-    w = (v / (dist + rc.epsilon)) ** rc.xi
-    p0 = w / segment_sums(w, counts)[rows]
-    p_attack = p0 * (1.0 - np.exp(-rc.mu * battery[rows]))
-    return segment_sums(v * p_attack, counts)
+    # every window cell computed, the selected ones summed (the same elementwise floats as
+    # on the selection alone): the whole diamonds, most rows, are summed as rows
+    dist = _offsets(big, "euclidean").reshape(-1)[diamond]
+    with np.errstate(divide="ignore", invalid="ignore"):  # unselected cells are never read
+        w = (vals / (dist + rc.epsilon)) ** rc.xi
+        p0 = w / masked_row_sums(w, sel)[:, None]
+        p_attack = p0 * (1.0 - np.exp(-rc.mu * battery))[:, None]
+        return 0.0 + masked_row_sums(vals * p_attack, sel)
