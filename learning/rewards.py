@@ -421,11 +421,11 @@ def danger_sums(world: World, rc: RewardConfig, pos: np.ndarray, battery: np.nda
     vals = _window_values(world, pos, big, centre, diamond)  # 0 outside: never selected
     reach = reach[diamond]
     sel = (reach[None, :] <= h[:, None]) & (vals > 0) & armed[:, None]
-    # every window cell computed, the selected ones summed (the same elementwise floats as
-    # on the selection alone): the whole diamonds, most rows, are summed as rows
-    dist = _offsets(big, "euclidean").reshape(-1)[diamond]
-    with np.errstate(divide="ignore", invalid="ignore"):  # unselected cells are never read
-        w = (vals / (dist + rc.epsilon)) ** rc.xi
-        p0 = w / masked_row_sums(w, sel)[:, None]
-        p_attack = p0 * (1.0 - np.exp(-rc.mu * battery))[:, None]
-        return 0.0 + masked_row_sums(vals * p_attack, sel)
+    counts = sel.sum(axis=1)
+    rows = np.repeat(np.arange(len(pos)), counts)
+    v = vals[sel]
+    dist = np.broadcast_to(_offsets(big, "euclidean").reshape(-1)[diamond], sel.shape)[sel]
+    w = (v / (dist + rc.epsilon)) ** rc.xi
+    p0 = w / segment_sums(w, counts)[rows]
+    p_attack = p0 * (1.0 - np.exp(-rc.mu * battery[rows]))
+    return segment_sums(v * p_attack, counts)

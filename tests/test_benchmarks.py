@@ -14,6 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
     ("table_5_2.py", "| BLUE drones | steps | seed Table 5.2 ms |"),
     ("norms_check_size.py", "| file MB | bytes |"),
     ("guardian_step.py", "| grid | BLUE |"),
+    ("guardian_step.py --parts", "| code | BLUE | red what-ifs | world | rewards |"),
     ("norm_activity.py", "| rule set | RED | grid | BLUE |"),
     ("poss_highway.py", "|"),
     ("poss_highway.py --climb", "| cars | escorts | W-A-M level |"),
@@ -28,3 +29,10 @@ def test_benchmark_quick_run_prints_its_table(script, header, tmp_path):
                             capture_output=True, text=True, timeout=600, check=False)
     assert result.returncode == 0, result.stderr[-2000:]
     assert header in result.stdout
+
+
+def test_guardian_step_parts_refuses_a_baseline_without_the_code(tmp_path):
+    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "guardian_step.py"),
+                             "--parts", "--baseline", str(tmp_path)], cwd=tmp_path,
+                            capture_output=True, text=True, timeout=120, check=False)
+    assert result.returncode == 2 and "no learning/env.py there" in result.stderr
