@@ -24,7 +24,8 @@ The seed's Table 5.2 reports 215.6 / 446.8 / 554.9 ms of CAS computation per ste
 (RED what-ifs, world transition, rewards, masks, observations, the rest) at 16/64/128 BLUE;
 with ``--baseline DIR`` (another checkout, e.g. ``git archive OLD learning engine norms |
 tar -x -C DIR``) the same table for that code, the two measured in alternation in this run
-(each in its own process, three rounds, the median of the rounds) so contention hits both.
+(each in its own process, ``--rounds`` rounds, 3 by default, the median of the rounds) so
+contention hits both.
 """
 
 from __future__ import annotations
@@ -151,24 +152,25 @@ def parts_in(root: Path, blues: list[int], steps: int, seed: int) -> list[dict[s
     return json.loads(done.stdout.strip().splitlines()[-1])
 
 
-def parts(blues: list[int], steps: int, seed: int, baseline: Path | None) -> None:
+def parts(blues: list[int], steps: int, seed: int, baseline: Path | None, rounds: int = 3
+          ) -> None:
     """The per-part table, for this checkout and (in alternation) for ``baseline``."""
     import numpy as np
 
     roots = [("new", ROOT)] + ([("old", baseline)] if baseline is not None else [])
-    rounds: dict[str, list[list[dict[str, float]]]] = {label: [] for label, _ in roots}
-    for _ in range(3 if baseline is not None else 1):
+    runs: dict[str, list[list[dict[str, float]]]] = {label: [] for label, _ in roots}
+    for _ in range(rounds if baseline is not None else 1):
         for label, root in roots:
-            rounds[label].append(parts_in(root, blues, steps, seed))
+            runs[label].append(parts_in(root, blues, steps, seed))
     print(f"Median CPU ms per step of each part of env.step, 64x64, 1:1, no norms, greedy RED, "
-          f"{steps} masked-random steps" + (", old and new in alternation, median of 3 rounds"
-                                            if baseline is not None else ""))
+          f"{steps} masked-random steps" + (f", old and new in alternation, median of {rounds} "
+                                            "rounds" if baseline is not None else ""))
     print()
     print("| code | BLUE | " + " | ".join(PARTS) + " |")
     print("| --- | ---: | " + " | ".join("---:" for _ in PARTS) + " |")
     for k, blue in enumerate(blues):
         for label, _ in reversed(roots):
-            cells = [float(np.median([r[k][part] for r in rounds[label]])) for part in PARTS]
+            cells = [float(np.median([r[k][part] for r in runs[label]])) for part in PARTS]
             print(f"| {label} | {blue} | " + " | ".join(f"{c:.2f}" for c in cells) + " |")
     print()
 
@@ -240,14 +242,16 @@ def main(argv: list[str] | None = None) -> int:
                         help="only the per-part table (16/64/128 BLUE, no norms)")
     parser.add_argument("--baseline", type=Path, default=None,
                         help="with --parts: a checkout of older code to measure alongside")
+    parser.add_argument("--rounds", type=int, default=3,
+                        help="with --baseline: alternating rounds (the median is printed)")
     args = parser.parse_args(argv)
-    if args.steps < 1:
-        parser.error("--steps must be at least 1")
+    if args.steps < 1 or args.rounds < 1:
+        parser.error("--steps and --rounds must be at least 1")
     if args.baseline is not None and not (args.baseline / "learning" / "env.py").is_file():
         parser.error(f"--baseline {args.baseline}: no learning/env.py there")
     if args.parts:
         parts([16] if args.quick else [16, 64, 128], 3 if args.quick else args.steps,
-              args.seed, args.baseline)
+              args.seed, args.baseline, args.rounds)
         return 0
     if args.quick:
         scaling([16], [16], 3, args.seed, 16, args.clock)
