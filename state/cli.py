@@ -39,6 +39,17 @@ def _whole_number(what: str, low: int, high: int):
     return parse
 
 
+def _dews_models(text: str) -> tuple[str, ...]:
+    """An argparse type: comma-separated names of DEWS's classifier suite, refused in words otherwise."""
+    from dews.models import MODEL_NAMES
+
+    names = tuple(n.strip() for n in text.split(",") if n.strip())
+    bad = [n for n in names if n not in MODEL_NAMES]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"bad DEWS models {text!r}: choose from {', '.join(MODEL_NAMES)}")
+    return names
+
+
 _seed = _whole_number("seed", 0, MAX_SEED)
 _count = _whole_number("count", 1, MAX_FLIGHTS)
 
@@ -60,12 +71,17 @@ def _add_train(sub) -> None:
     p.set_defaults(_state=_cmd_train)
 
 
-def _add_generate(sub) -> None:
-    p = sub.add_parser("generate", help="synthesise flights of a threat class over a region")
+def _model_options(p) -> None:
+    """What ``generate`` and ``score`` draw from: a trained run, a city and a region of it."""
     p.add_argument("--model", type=Path, required=True, help="a run folder of guardian state train")
     p.add_argument("--city", default="builtin",
                    help="builtin (default), helsinki, synthetic[:SEED] or a folder with assets.geojson")
     p.add_argument("--region", default="all", help="all (default), a sub-region r0-0 .. r3-3, or X0,Y0,SIDE metres")
+
+
+def _add_generate(sub) -> None:
+    p = sub.add_parser("generate", help="synthesise flights of a threat class over a region")
+    _model_options(p)
     p.add_argument("--threat", choices=("high", "low"), required=True, help="high: threatening; low: safe")
     p.add_argument("--n", type=_count, default=100, help="number of flights (default 100)")
     p.add_argument("--longest", action="store_true", help="the authors' longest-BFS ordering instead of M^T's pick")
@@ -82,16 +98,29 @@ def _add_evaluate(sub) -> None:
     p.set_defaults(_state=_cmd_evaluate)
 
 
+def _add_score(sub) -> None:
+    p = sub.add_parser("score", help="generated flights of each class scored by the real-data DEWS classifier "
+                                     "and checked against norms/airspace.norms")
+    _model_options(p)
+    p.add_argument("--n", type=_count, default=50, help="flights per class (default 50)")
+    p.add_argument("--dews-models", type=_dews_models, default=None,
+                   help="comma-separated members of DEWS's fusion (default: its whole suite)")
+    p.add_argument("--out", type=Path, required=True, help="folder for score.json and score.md")
+    _common(p)
+    p.set_defaults(_state=_cmd_score)
+
+
 def register(subparsers) -> argparse.ArgumentParser:
-    """Add ``state`` (with ``train``, ``generate``, ``evaluate``) to ``subparsers``."""
+    """Add ``state`` (with ``train``, ``generate``, ``evaluate``, ``score``) to ``subparsers``."""
     from state.commands import state as command
 
     p = subparsers.add_parser("state", help=command.help, description=command.help + ".")
-    sub = p.add_subparsers(dest="state_command", metavar="{train,generate,evaluate}")
+    sub = p.add_subparsers(dest="state_command", metavar="{train,generate,evaluate,score}")
     sub.required = True
     _add_train(sub)
     _add_generate(sub)
     _add_evaluate(sub)
+    _add_score(sub)
     p.set_defaults(func=run, run=run)
     return p
 
@@ -171,10 +200,10 @@ def _cmd_train(args) -> int:
     return 0
 
 
-def _cmd_generate(args) -> int:
+def _model_city_region(args):
+    """The trained run, the city and the region of a ``generate``/``score`` command, checked."""
     from dews.cli import load_city
 
-    from .generate import generate, write_generated
     from .geo import parse_region
     from .train import load_trained
 
@@ -184,7 +213,13 @@ def _cmd_generate(args) -> int:
         city = load_city(args.city)
     except Exception as exc:  # dews's own worded errors (unknown city, missing files)
         raise _UserError(str(exc)) from None
-    region = parse_region(city, args.region, k=trained.cfg.sub_regions)
+    return trained, city, parse_region(city, args.region, k=trained.cfg.sub_regions)
+
+
+def _cmd_generate(args) -> int:
+    from .generate import generate, write_generated
+
+    trained, city, region = _model_city_region(args)
     out = _folder(args.out)
     theta = 1 if args.threat == "high" else 0
     flights = generate(trained, city, region, theta, args.n, args.seed, longest=args.longest,
@@ -201,4 +236,23 @@ def _cmd_evaluate(args) -> int:
     out = _folder(args.out)
     evaluate(_config(args), out, progress=not args.no_progress)
     print((out / "table.md").read_text(), end="")
+    return 0
+
+
+def _cmd_score(args) -> int:
+    from .adapters import fit_real_classifier, markdown, score_generated
+    from .io import write_json, write_text
+
+    trained, city, region = _model_city_region(args)
+    out = _folder(args.out)
+    classifier = fit_real_classifier(models=args.dews_models, seed=args.seed)
+    rows = score_generated(trained, city, region, args.n, args.seed, classifier=classifier,
+                           progress=not args.no_progress)
+    table = (f"# Generated flights scored by DEWS and the airspace norms ({args.n} per class over {region.name}, "
+             f"seed {args.seed})\n\nShares with Wilson 95 % intervals in brackets. DEWS: its late fusion trained "
+             "on the real Hague table's earliest 75 % (threatening iff threat_score >= 7), its own threshold.\n\n"
+             + markdown(rows))
+    write_json(out / "score.json", rows)
+    write_text(out / "score.md", table)
+    print(table, end="")
     return 0

@@ -1,0 +1,162 @@
+"""STATE's adapters to DEWS and to the airspace norms (issue item 8), through dews's public
+functions only (docs/architecture.md):
+
+- :func:`fit_real_classifier`: DEWS's late fusion (``dews.evaluate.fit_fusion``) trained on the
+  real Hague table's chronological training part (the earliest 75 %, threatening iff
+  ``threat_score >= 7``, as STATE's labels).
+- :func:`dews_scores`: a generated flight's DEWS features (``dews.features.extract_table``, no
+  history: a synthetic flight has no past) scored by that classifier; "looks threatening" is
+  the fusion's own decision at its tuned threshold.
+- :func:`airspace_violations`: which rules of ``norms/airspace.norms`` each flight breaks, by
+  the adapter DEWS already has for its norm features (``dews.features.norm.norm_features``: one
+  engine solve per flight, every waypoint an agent).
+- :func:`score_generated`: both of the above on ``n`` generated flights per class, shares with
+  Wilson 95 % intervals (``guardian state score``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .data import THREAT_SCORE
+
+__all__ = ["AIRSPACE_RULES", "DewsClassifier", "RealTable", "airspace_violations", "dews_scores",
+           "fit_real_classifier", "flight_features", "markdown", "real_table", "score_generated", "share_interval"]
+
+#: The rules of ``norms/airspace.norms`` (as DEWS's norm features name them), then "any".
+AIRSPACE_RULES = ("nofly", "altitude", "crowd", "site", "speed", "any")
+Z95 = 1.959963984540054
+
+
+@dataclass(frozen=True)
+class RealTable:
+    """The real Hague feature table split in time: ``X`` rows in ``t_start`` order, labels ``y``."""
+
+    columns: list[str]
+    X_train: np.ndarray
+    y_train: np.ndarray
+    X_test: np.ndarray
+    y_test: np.ndarray
+
+
+def real_table(train_fraction: float | None = None) -> RealTable:
+    """The 241 labelled real flights, earliest ``train_fraction`` (DEWS's 0.75) to train."""
+    from dews.config import CONFIG
+    from dews.data import as_feature_matrix, feature_columns, labels, load_hague
+
+    df = load_hague()  # sorted by t_start
+    columns = feature_columns(df, exclude=["threat_score"])
+    X, y = as_feature_matrix(df, columns), labels(df["threat_score"], THREAT_SCORE)
+    cut = int(round(len(y) * (CONFIG.train_fraction if train_fraction is None else train_fraction)))
+    return RealTable(columns, X[:cut], y[:cut], X[cut:], y[cut:])
+
+
+@dataclass
+class DewsClassifier:
+    """A fitted DEWS late fusion and the feature columns it reads."""
+
+    fusion: object
+    columns: list[str]
+
+    def probability(self, X: np.ndarray) -> np.ndarray:
+        return self.fusion.predict_proba(X)[:, 1]
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        return np.asarray(self.fusion.predict(X)).astype(int)
+
+
+def fit_real_classifier(table: RealTable | None = None, *, models: Sequence[str] | None = None, seed: int = 0,
+                        extra: tuple[np.ndarray, np.ndarray] | None = None) -> DewsClassifier:
+    """DEWS's fusion of ``models`` (default: its whole suite) on the real training rows, plus
+    ``extra`` rows ``(X, y)`` appended after them (the synthetic flights of the augmentation
+    benchmark: later in "time", so DEWS's chronological inner folds see them last)."""
+    from dews.evaluate import fit_fusion
+    from dews.models import MODEL_NAMES
+
+    table = real_table() if table is None else table
+    X, y = table.X_train, table.y_train
+    if extra is not None:
+        X, y = np.vstack([X, extra[0]]), np.concatenate([y, extra[1]])
+    fusion = fit_fusion(X, y, tuple(models or MODEL_NAMES), random_state=seed)
+    return DewsClassifier(fusion, list(table.columns))
+
+
+def flight_features(trajectories: Sequence, city, columns: Sequence[str]) -> np.ndarray:
+    """DEWS's feature matrix of ``trajectories`` in ``columns``' order; features a synthetic
+    flight cannot have (history: it has no past; capabilities of an unknown model) are NaN,
+    as ``guardian dews predict --trajectories`` leaves them."""
+    from dews.data import as_feature_matrix
+    from dews.features import extract_table
+
+    df = extract_table(list(trajectories), city)
+    return as_feature_matrix(df.reindex(columns=list(columns)), list(columns))
+
+
+def dews_scores(classifier: DewsClassifier, trajectories: Sequence, city) -> tuple[np.ndarray, np.ndarray]:
+    """(P(threatening), the fusion's 0/1 decision) of each flight."""
+    X = flight_features(trajectories, city, classifier.columns)
+    return classifier.probability(X), classifier.predict(X)
+
+
+def airspace_violations(trajectories: Sequence, city, *, progress: bool = False) -> dict[str, np.ndarray]:
+    """Per rule of ``norms/airspace.norms`` (and ``any``), whether each flight breaks it at one
+    waypoint at least (DEWS's norm adapter: the engine's least status set per flight)."""
+    from tqdm import tqdm
+
+    from dews.features.norm import norm_features
+
+    found = {rule: [] for rule in AIRSPACE_RULES}
+    for tau in tqdm(trajectories, desc="airspace norms", unit="flight", disable=not progress):
+        feats = norm_features(tau, city)
+        for rule in AIRSPACE_RULES:
+            found[rule].append(bool(feats[f"norm_{rule}_count"] > 0))  # NaN (no point) compares False
+    return {rule: np.array(v, bool) for rule, v in found.items()}
+
+
+def share_interval(k: int, n: int) -> tuple[float, float, float]:
+    """The share ``k / n`` and its Wilson score 95 % interval (sound at 0 and n, unlike the
+    normal one)."""
+    if n <= 0:
+        return float("nan"), float("nan"), float("nan")
+    p = k / n
+    centre = (p + Z95**2 / (2 * n)) / (1 + Z95**2 / n)
+    half = Z95 * np.sqrt(p * (1 - p) / n + Z95**2 / (4 * n * n)) / (1 + Z95**2 / n)
+    # the interval contains p in exact arithmetic; min/max keep it so at k = 0 or n after rounding
+    return float(p), float(max(0.0, min(p, centre - half))), float(min(1.0, max(p, centre + half)))
+
+
+def score_generated(trained, city, region, n: int, seed: int = 0, *, classifier: DewsClassifier | None = None,
+                    progress: bool = False) -> list[dict]:
+    """For each requested class (high, low): ``n`` generated flights, the share DEWS's real-data
+    classifier calls threatening and the share breaking each airspace rule, with intervals."""
+    from .generate import generate
+
+    classifier = fit_real_classifier(seed=seed) if classifier is None else classifier
+    rows = []
+    for theta, name in ((1, "high"), (0, "low")):
+        flights = [g.trajectory for g in generate(trained, city, region, theta, n, seed + theta, progress=progress)]
+        prob, decided = dews_scores(classifier, flights, city)
+        row = {"threat": name, "n": len(flights), "dews mean probability": float(prob.mean())}
+        row.update(_shares("dews threatening", int(decided.sum()), len(flights)))
+        for rule, hit in airspace_violations(flights, city, progress=progress).items():
+            row.update(_shares(f"violates {rule}", int(hit.sum()), len(flights)))
+        rows.append(row)
+    return rows
+
+
+def _shares(label: str, k: int, n: int) -> dict:
+    share, lo, hi = share_interval(k, n)
+    return {label: share, f"{label} lo": lo, f"{label} hi": hi}
+
+
+def markdown(rows: list[dict]) -> str:
+    """The score table: one row per requested class, shares with their 95 % intervals."""
+    labels = ["dews threatening", *(f"violates {r}" for r in AIRSPACE_RULES)]
+    lines = ["| requested | n | DEWS mean P | " + " | ".join(labels) + " |", "|" + "---|" * (len(labels) + 3)]
+    for r in rows:
+        cells = [f"{r[k]:.2f} [{r[k + ' lo']:.2f}, {r[k + ' hi']:.2f}]" for k in labels]
+        lines.append(f"| {r['threat']} | {r['n']} | {r['dews mean probability']:.3f} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
