@@ -1,14 +1,20 @@
-"""benchmarks/state_generate.py's CI-size run prints its table (no timed assertion)."""
+"""STATE's benchmarks' CI-size runs print their tables (no timed assertion)."""
 
 import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_generation_benchmark_quick_run_prints_its_table(tmp_path):
-    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "state_generate.py"), "--quick"], cwd=tmp_path,
+@pytest.mark.parametrize("script, header", [
+    ("state_generate.py", "| what | seconds | flights per second | target |"),
+    ("state_augment.py", "| real + synthetic | 201 (35) |"),
+])
+def test_benchmark_quick_run_prints_its_table(script, header, tmp_path):
+    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), "--quick"], cwd=tmp_path,
                             capture_output=True, text=True, timeout=600, check=False)
     assert result.returncode == 0, result.stderr[-2000:]
-    assert "| what | seconds | flights per second | target |" in result.stdout
+    assert header in result.stdout

@@ -70,6 +70,26 @@ def test_a_corrupt_checkpoint_is_not_resumed(run, tmp_path, capsys):
     _fails(["train", "--preset", "test", "--out", str(broken)], capsys, "checkpoint.pt")
 
 
+def test_score_reports_dews_and_airspace_shares_per_class(run, tmp_path, capsys):
+    out = tmp_path / "score"
+    assert main(["score", "--model", str(run), "--city", "synthetic", "--n", "3", "--dews-models", "logistic_regression",
+                 "--out", str(out), "--no-progress"]) == 0
+    rows = json.loads((out / "score.json").read_text())
+    assert [r["threat"] for r in rows] == ["high", "low"] and all(r["n"] == 3 for r in rows)
+    for r in rows:
+        for key in ("dews threatening", "violates altitude", "violates any"):
+            assert 0 <= r[f"{key} lo"] <= r[key] <= r[f"{key} hi"] <= 1
+            assert r[key] * 3 == pytest.approx(round(r[key] * 3))  # a count out of 3 flights
+        assert r["violates any"] >= max(r[f"violates {rule}"] for rule in ("nofly", "altitude", "crowd", "site", "speed"))
+    assert "| high | 3 |" in capsys.readouterr().out and (out / "score.md").is_file()
+
+
+def test_score_refuses_an_unknown_dews_model(run, tmp_path, capsys):
+    _fails(["score", "--model", str(run), "--dews-models", "oracle", "--out", str(tmp_path / "s")], capsys,
+           "bad DEWS models")
+    assert not (tmp_path / "s").exists()
+
+
 def test_bad_options_are_usage_errors(tmp_path, capsys):
     assert main(["train", "--preset", "huge", "--out", str(tmp_path)]) == 2
     assert main(["generate", "--model", str(tmp_path), "--threat", "high", "--n", "0", "--out", str(tmp_path)]) == 2
