@@ -38,6 +38,8 @@ SEED_TABLE = {
 #: The ablations of seed 3.5.4.1 as configuration changes ("w/o CLIP": our default encoder is the
 #: autoencoder, so the ablation swaps it for the histogram encoder, as the seed's does for CLIP).
 ABLATIONS = {"w/o F": {"use_f": False}, "w/o CLIP": {"encoder": "histogram"}, "w/o M^T": {"lambda_t": 0.0}}
+#: The baselines that train for ``cfg.baseline_epochs``.
+TRAINED_BASELINES = ("LSTM", "VAE", "Traj-GAN", "Diffusion-Synthesis")
 METRICS = ("MDE", "SSIM", "JSD-AV", "JSD-TL")
 CLASSES = ((1, "threatening"), (0, "safe"))
 SSIM_PAIRS = {"test": 100}  # pairs drawn per set for SSIM; other presets: 2000 (all pairs when fewer)
@@ -70,7 +72,7 @@ def evaluate(cfg: StateConfig, out: Path, *, progress: bool = False, ctx: Contex
     f_train, f_test = ctx.tensors[ctx.flight_region[train_rows]], ctx.tensors[ctx.flight_region[test]]
     for name in tqdm(methods, desc="methods", unit="method", disable=not progress):
         if name in baselines:
-            kwargs = {"epochs": cfg.baseline_epochs} if name in ("LSTM", "VAE", "Diffusion-Synthesis") else {}
+            kwargs = {"epochs": cfg.baseline_epochs} if name in TRAINED_BASELINES else {}
             model = make_baseline(name, **kwargs).fit(ctx.shapes.images[train_rows], ctx.shapes.label[train_rows],
                                                       f_train, seed=cfg.seed)
             synthetic[name] = model.sample(labels, f_test, seed=cfg.seed + 1)
@@ -133,7 +135,7 @@ def _write(out: Path, rows: list[dict], cfg: StateConfig) -> None:
     intro = (f"# Table 3.2 on the real shapes (preset {cfg.preset}, seed {cfg.seed})\n\n"
              "Ours, then the seed's value in brackets. MDE in % of the 128x128 pixels (the seed does not "
              "state its scale). `(STATE***)`: STATE's per-flight MDE is lower than this method's with "
-             "Bonferroni-corrected one-sided Mann-Whitney p < 0.001. Traj-GAN is not built yet; "
+             "Bonferroni-corrected one-sided Mann-Whitney p < 0.001. "
              "Diffusion-Synthesis runs in the full preset only (docs/state.md).\n\n")
     write_text(out / "table.md", intro + markdown_table(rows))
     write_json(out / "table.json", rows)

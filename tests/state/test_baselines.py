@@ -2,12 +2,17 @@
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
 from state.baselines import BASELINES, DiffusionBaseline, MonteCarlo, RandomWalk, make_baseline
 from state.baselines.diffusion import linear_betas
+from state.baselines.trajgan import polyline_image, resample_path
 from state.reconstruct import largest_component
 
-QUICK = {"LSTM": {"epochs": 1, "max_len": 60, "hidden": 16}, "VAE": {"epochs": 1, "width": 4}}
+QUICK = {"LSTM": {"epochs": 1, "max_len": 60, "hidden": 16}, "VAE": {"epochs": 1, "width": 4},
+         "Traj-GAN": {"epochs": 1, "hidden": 8}}
 
 
 @pytest.fixture(scope="module")
@@ -57,3 +62,20 @@ def test_diffusion_uses_the_seeds_schedule_and_samples_conditioned_projections(f
     a = model.sample(np.array([0, 1]), tensors[:2], seed=2)
     assert a.shape == (2, 128, 128) and a.dtype == bool
     np.testing.assert_array_equal(a, model.sample(np.array([0, 1]), tensors[:2], seed=2))
+
+
+def test_trajgan_resampling_keeps_the_ends_and_redraws_a_straight_path_exactly():
+    path = np.stack([np.full(50, 7), np.arange(20, 70)], axis=1)
+    seq = resample_path(path, 32)
+    assert seq.shape == (32, 2) and seq[0] * 127 == pytest.approx([7, 20]) and seq[-1] * 127 == pytest.approx([7, 69])
+    want = np.zeros((128, 128), bool)
+    want[7, 20:70] = True
+    np.testing.assert_array_equal(polyline_image(seq), want)
+
+
+@given(arrays(np.float64, st.tuples(st.integers(1, 12), st.just(2)), elements=st.floats(0, 1)))
+def test_trajgan_polyline_is_one_connected_stroke_through_every_waypoint(seq):
+    im = polyline_image(seq)
+    px = np.rint(seq * 127).astype(int)
+    assert im[px[:, 0], px[:, 1]].all()
+    assert largest_component(im).sum() == im.sum()

@@ -116,7 +116,7 @@ def test_evaluate_writes_table_3_2_for_every_method(tmp_path, capsys):
     for name in ("table.csv", "table.md", "table.json", "shapes.png", "histograms.png"):
         assert (out / name).is_file()
     table = pd.read_csv(out / "table.csv")
-    assert list(table.method) == ["Random Walk", "Monte Carlo", "LSTM", "VAE", "STATE", "w/o F", "w/o CLIP", "w/o M^T"]
+    assert list(table.method) == ["Random Walk", "Monte Carlo", "LSTM", "VAE", "Traj-GAN", "STATE", "w/o F", "w/o CLIP", "w/o M^T"]
     assert table.loc[table.method == "STATE", "seed threatening MDE"].item() == SEED_TABLE["STATE"][0]
     assert (table["threatening n"] == 10).all() and (table["safe n"] == 50).all()
     assert "| STATE |" in capsys.readouterr().out
