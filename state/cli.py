@@ -93,6 +93,12 @@ def _add_generate(sub) -> None:
 def _add_evaluate(sub) -> None:
     p = sub.add_parser("evaluate", help="Table 3.2 on the real shapes: every method and ablation, CSV + Markdown")
     p.add_argument("--preset", choices=("test", "default", "full"), default="default")
+    p.add_argument("--protocol", choices=("holdout", "unseen-region"), default="holdout",
+                   help="holdout (default): flights split by time; unseen-region: the flights on held-out "
+                        "sub-regions test, the others train")
+    p.add_argument("--held-out", default=None,
+                   help="for unseen-region: comma-separated sub-regions to hold out (default: the east column "
+                        "r0-3,r1-3,r2-3,r3-3)")
     p.add_argument("--out", type=Path, required=True, help="folder for table.csv, table.md, figures and runs/")
     _common(p)
     p.set_defaults(_state=_cmd_evaluate)
@@ -231,10 +237,18 @@ def _cmd_generate(args) -> int:
 
 def _cmd_evaluate(args) -> int:
     from .evaluate import evaluate
+    from .geo import sub_region_names
+    from .train import check_held_out, east_column
 
     _device(args.device)
+    cfg = _config(args)
+    if args.held_out is not None and args.protocol != "unseen-region":
+        raise _UserError("--held-out needs --protocol unseen-region")
+    held_out = east_column(cfg.sub_regions) if args.held_out is None else [
+        h.strip() for h in args.held_out.split(",") if h.strip()]
+    check_held_out(held_out, sub_region_names(cfg.sub_regions))
     out = _folder(args.out)
-    evaluate(_config(args), out, progress=not args.no_progress)
+    evaluate(cfg, out, progress=not args.no_progress, protocol=args.protocol, held_out=held_out)
     print((out / "table.md").read_text(), end="")
     return 0
 

@@ -18,9 +18,13 @@ from .baselines import BASELINES, SLOW_BASELINES, make_baseline
 from .geo import asset_map
 from .io import write_json, write_text
 from .model import StateConfig
-from .train import Context, load_context, train
+from .train import Context, east_column, load_context, train, unseen_region_context
 
-__all__ = ["ABLATIONS", "SEED_TABLE", "evaluate", "markdown_table", "table"]
+__all__ = ["ABLATIONS", "PROTOCOLS", "SEED_TABLE", "evaluate", "markdown_table", "table"]
+
+#: holdout: the labelled flights split by time (earliest 75 % train); unseen-region: by place
+#: (the flights on held-out sub-regions test, default the city's east column).
+PROTOCOLS = ("holdout", "unseen-region")
 
 #: Seed Table 3.2: (threatening MDE, SSIM, JSD-AV, JSD-TL, safe MDE, SSIM, JSD-AV, JSD-TL).
 SEED_TABLE = {
@@ -57,12 +61,20 @@ def _scores(real, synth, real_av, synth_av, ssim_pairs: int) -> dict:
             "JSD-TL": metrics.jsd_tl(real, synth) if synth.any() else 1.0}
 
 
-def evaluate(cfg: StateConfig, out: Path, *, progress: bool = False, ctx: Context | None = None) -> list[dict]:
-    """Run every method on the hold-out and write ``table.csv``, ``table.md`` and figures into ``out``."""
+def evaluate(cfg: StateConfig, out: Path, *, progress: bool = False, ctx: Context | None = None,
+             protocol: str = "holdout", held_out: list[str] | None = None) -> list[dict]:
+    """Run every method on the test flights of ``protocol`` and write ``table.csv``, ``table.md``
+    and figures into ``out`` (the STATE runs into ``out/runs`` or ``out/runs-unseen-region``)."""
     from tqdm import tqdm
 
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"unknown protocol {protocol!r}; choose from {', '.join(PROTOCOLS)}")
     out = Path(out)
     ctx = load_context(cfg) if ctx is None else ctx
+    runs = out / "runs"
+    if protocol == "unseen-region":
+        held_out = east_column(cfg.sub_regions) if held_out is None else held_out
+        ctx, runs = unseen_region_context(ctx, held_out), out / "runs-unseen-region"
     train_rows, test = ctx.shapes.train, ctx.shapes.test
     labels, real = ctx.shapes.label[test], ctx.shapes.images[test]
     assets = np.stack([asset_map(f) for f in ctx.tensors[ctx.flight_region[test]]])
@@ -79,9 +91,9 @@ def evaluate(cfg: StateConfig, out: Path, *, progress: bool = False, ctx: Contex
         else:
             variant = cfg if name == "STATE" else replace(cfg, **ABLATIONS[name])
             folder = "state" if name == "STATE" else name.replace("/", "").replace("^", "").replace(" ", "-").lower()
-            synthetic[name] = _state_samples(variant, ctx, out / "runs" / folder, test, progress)
+            synthetic[name] = _state_samples(variant, ctx, runs / folder, test, progress)
     rows = table(synthetic, real, labels, assets, ssim_pairs=SSIM_PAIRS.get(cfg.preset, 2000))
-    _write(out, rows, cfg)
+    _write(out, rows, cfg, protocol if protocol == "holdout" else f"{protocol}, held out {', '.join(held_out)}")
     _figures(out, real, labels, synthetic, assets)
     return rows
 
@@ -125,14 +137,14 @@ def markdown_table(rows: list[dict]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _write(out: Path, rows: list[dict], cfg: StateConfig) -> None:
+def _write(out: Path, rows: list[dict], cfg: StateConfig, protocol: str) -> None:
     import pandas as pd
 
     frame = pd.DataFrame(rows)
     for name, values in SEED_TABLE.items():
         frame.loc[frame.method == name, [f"seed {c} {k}" for _, c in CLASSES for k in METRICS]] = values
     write_text(out / "table.csv", frame.to_csv(index=False))
-    intro = (f"# Table 3.2 on the real shapes (preset {cfg.preset}, seed {cfg.seed})\n\n"
+    intro = (f"# Table 3.2 on the real shapes (preset {cfg.preset}, seed {cfg.seed}, protocol {protocol})\n\n"
              "Ours, then the seed's value in brackets. MDE in % of the 128x128 pixels (the seed does not "
              "state its scale). `(STATE***)`: STATE's per-flight MDE is lower than this method's with "
              "Bonferroni-corrected one-sided Mann-Whitney p < 0.001. "

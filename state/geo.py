@@ -24,7 +24,8 @@ import numpy as np
 
 from .data import GRID, StateDataError
 
-__all__ = ["CHANNELS", "Region", "city_region", "parse_region", "pixel_to_xy", "region_tensor", "sub_regions"]
+__all__ = ["CHANNELS", "Region", "city_region", "parse_region", "pixel_to_xy", "region_tensor", "sub_region_names",
+           "sub_regions"]
 
 CHANNELS = ("nfz", "population", "asset", "street", "land_use")
 POPULATION_SIGMA_M = 300.0
@@ -52,11 +53,17 @@ def city_region(city) -> Region:
     return Region("all", (x0 + x1 - side) / 2, (y0 + y1 - side) / 2, side)
 
 
+def sub_region_names(k: int = 4) -> list[str]:
+    """``rROW-COL`` for the ``k x k`` sub-regions, row by row (row 0 = south)."""
+    return [f"r{i}-{j}" for i in range(k) for j in range(k)]
+
+
 def sub_regions(city, k: int = 4) -> list[Region]:
     """The city's square split into ``k x k`` sub-regions named ``rROW-COL`` (row 0 = south)."""
     whole = city_region(city)
     side = whole.side_m / k
-    return [Region(f"r{i}-{j}", whole.x0 + j * side, whole.y0 + i * side, side) for i in range(k) for j in range(k)]
+    return [Region(name, whole.x0 + (n % k) * side, whole.y0 + (n // k) * side, side)
+            for n, name in enumerate(sub_region_names(k))]
 
 
 def parse_region(city, spec: str | None, *, k: int = 4) -> Region:

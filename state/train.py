@@ -9,8 +9,9 @@ epoch ``checkpoint.pt`` is rewritten atomically; a rerun with the same configura
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Sequence
 
 import numpy as np
 import torch
@@ -22,7 +23,8 @@ from .io import FORMAT, VERSION, load_weights, read_config, save_weights, write_
 from .model import (INSTANCE_NOISE, Generator, StateConfig, ThreatAlignment, ValidityDiscriminator, discriminator_loss,
                     generator_loss, threat_loss)
 
-__all__ = ["FALLBACK_PIXELS", "Trained", "Context", "build", "load_context", "load_trained", "train"]
+__all__ = ["FALLBACK_PIXELS", "Trained", "Context", "build", "check_held_out", "east_column", "load_context", "load_trained", "train",
+           "unseen_region_context"]
 
 #: A sampled projection with no pixel over 1/2 keeps its this many most probable pixels: the
 #: median number of pixels on in the real projections (167).
@@ -41,6 +43,35 @@ class Context:
 
     def f_of(self, rows: np.ndarray, device: str = "cpu") -> torch.Tensor:
         return torch.as_tensor(self.tensors[self.flight_region[rows]]).to(device)
+
+    def training_tensors(self) -> np.ndarray:
+        """The tensors of the regions the training flights lie in, for the map autoencoder: under
+        the unseen-region protocol it must not see the held-out regions (in the chronological
+        hold-out every region has training flights, so these are all of them, in order)."""
+        return self.tensors[np.unique(self.flight_region[self.shapes.train])]
+
+
+def unseen_region_context(ctx: Context, held_out: Sequence[str]) -> Context:
+    """``ctx`` split by place instead of time: every labelled flight on a ``held_out`` sub-region
+    tests, every other labelled flight trains (seed Table 3.2's unseen-region protocol)."""
+    names = [r.name for r in ctx.regions]
+    check_held_out(held_out, names)
+    labelled = np.sort(np.concatenate([ctx.shapes.train, ctx.shapes.test]))
+    unseen = np.isin(ctx.flight_region[labelled], [names.index(h) for h in held_out])
+    return replace(ctx, shapes=replace(ctx.shapes, train=labelled[~unseen], test=labelled[unseen]))
+
+
+def check_held_out(held_out: Sequence[str], names: Sequence[str]) -> None:
+    """Refuse in words a held-out set that is empty, covers every region or names an unknown one."""
+    if not held_out or set(held_out) - set(names) or set(held_out) >= set(names):
+        raise StateDataError(f"bad held-out regions {', '.join(held_out) or '(none)'}: name some, not all, "
+                             f"of {', '.join(names)}")
+
+
+def east_column(k: int) -> list[str]:
+    """The default held-out sub-regions: the city's east column ``r0-(k-1)`` .. ``r(k-1)-(k-1)``
+    (a contiguous strip, so no held-out region borders only training ones)."""
+    return [f"r{i}-{k - 1}" for i in range(k)]
 
 
 def load_context(cfg: StateConfig, city=None) -> Context:
@@ -210,7 +241,7 @@ def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: 
 
     if state["phase"] == "start":
         if isinstance(t.encoder, ConvAutoencoder):
-            state["history"]["autoencoder"] = train_autoencoder(t.encoder, _dihedral(ctx.tensors),
+            state["history"]["autoencoder"] = train_autoencoder(t.encoder, _dihedral(ctx.training_tensors()),
                                                                 epochs=cfg.autoencoder_epochs, seed=cfg.seed,
                                                                 device=device)
         state["history"]["threat"] = _train_threat(t, ctx, gen)
