@@ -64,8 +64,11 @@ def _add_train(sub) -> None:
     p = sub.add_parser("train", help="train STATE (M^T first, then G and M^V) into a run folder; resumable")
     p.add_argument("--preset", choices=("test", "default", "full"), default="default",
                    help="test: CI-sized; default: the demo (docs/state.md); full: the seed's 1000 epochs")
-    p.add_argument("--encoder", choices=("autoencoder", "histogram"), default=None,
-                   help="map encoder (default: the preset's, autoencoder)")
+    p.add_argument("--encoder", choices=("autoencoder", "histogram", "clip"), default=None,
+                   help="map encoder (default: the preset's, autoencoder; clip needs --clip-checkpoint)")
+    p.add_argument("--clip-checkpoint", type=Path, default=None,
+                   help="a local CLIP vision-tower state dict (torch.save of model.visual.state_dict()); "
+                        "implies --encoder clip; nothing is downloaded")
     p.add_argument("--out", type=Path, required=True, help="run folder (rerun with the same options to resume)")
     _common(p)
     p.set_defaults(_state=_cmd_train)
@@ -192,6 +195,13 @@ def _config(args):
     overrides = {"seed": args.seed}
     if getattr(args, "encoder", None):
         overrides["encoder"] = args.encoder
+    checkpoint = getattr(args, "clip_checkpoint", None)
+    if checkpoint is not None:
+        if overrides.get("encoder", "clip") != "clip":
+            raise _UserError(f"--clip-checkpoint goes with --encoder clip, not --encoder {args.encoder}")
+        overrides.update(encoder="clip", clip_checkpoint=str(checkpoint.resolve()))
+    elif overrides.get("encoder") == "clip":
+        raise _UserError("--encoder clip needs --clip-checkpoint FILE (a local checkpoint; nothing is downloaded)")
     return preset(args.preset, **overrides)
 
 
@@ -199,8 +209,12 @@ def _cmd_train(args) -> int:
     from .train import train
 
     device = _device(args.device)
-    out = _folder(args.out)
     cfg = _config(args)
+    if cfg.encoder == "clip":
+        from .clip import load_clip_encoder
+
+        load_clip_encoder(cfg.clip_checkpoint)  # refused in words before the run folder is made
+    out = _folder(args.out)
     train(cfg, out, progress=not args.no_progress, device=device)
     print(f"trained STATE (preset {cfg.preset}) into {out}")
     return 0

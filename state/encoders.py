@@ -5,7 +5,8 @@
 - ``autoencoder`` (default): a small convolutional autoencoder trained on the region tensors;
   its encoder half is the map embedding.
 
-The seed's CLIP encoder is not built here (no hub downloads; docs/state.md).
+- ``clip``: the seed's CLIP vision tower, from a local checkpoint only (:mod:`state.clip`; no
+  hub downloads), frozen.
 """
 
 from __future__ import annotations
@@ -66,14 +67,20 @@ class ConvAutoencoder(nn.Module):
         return torch.sigmoid(self.decoder(self.encoder(f)))
 
 
-ENCODERS = ("autoencoder", "histogram")
+ENCODERS = ("autoencoder", "histogram", "clip")
 
 
-def make_encoder(name: str, *, width: int = 8, dim: int = 64) -> nn.Module:
+def make_encoder(name: str, *, width: int = 8, dim: int = 64, checkpoint: str = "") -> nn.Module:
     if name == "histogram":
         return HistogramEncoder()
     if name == "autoencoder":
         return ConvAutoencoder(width=width, dim=dim)
+    if name == "clip":
+        from .clip import load_clip_encoder
+
+        if not checkpoint:
+            raise ValueError("the clip encoder needs a local checkpoint (--clip-checkpoint FILE)")
+        return load_clip_encoder(checkpoint)
     raise ValueError(f"unknown map encoder {name!r}; choose from {', '.join(ENCODERS)}")
 
 

@@ -28,6 +28,7 @@ class StateConfig:
     preset: str = "default"
     width: int = 16             # channels of the first convolution (doubling as maps shrink)
     encoder: str = "autoencoder"
+    clip_checkpoint: str = ""   # the local CLIP checkpoint of encoder "clip" (its weights stay there)
     encoder_dim: int = 64       # h, the map embedding
     theta_dim: int = 16         # k, the threat embedding
     noise_dim: int = 32         # d, the latent noise

@@ -131,7 +131,8 @@ class Trained:
 def build(cfg: StateConfig) -> Trained:
     """Untrained networks of ``cfg`` (seeded)."""
     torch.manual_seed(cfg.seed)
-    encoder = make_encoder(cfg.encoder, width=max(cfg.width // 2, 4), dim=cfg.encoder_dim)
+    encoder = make_encoder(cfg.encoder, width=max(cfg.width // 2, 4), dim=cfg.encoder_dim,
+                           checkpoint=cfg.clip_checkpoint)
     dim = encoder.dim
     return Trained(cfg, encoder, Generator(cfg, dim), ValidityDiscriminator(cfg), ThreatAlignment(cfg))
 
@@ -140,8 +141,13 @@ def _modules(t: Trained) -> dict:
     return {"encoder": t.encoder, "generator": t.generator, "validity": t.validity, "threat": t.threat}
 
 
+def _saved_modules(t: Trained) -> dict:
+    """What a run's files hold: all but a CLIP tower, whose frozen weights stay in its checkpoint."""
+    return {k: m for k, m in _modules(t).items() if not (k == "encoder" and t.cfg.encoder == "clip")}
+
+
 def _cpu_weights(t: Trained) -> dict:
-    return {k: {n: v.detach().cpu() for n, v in m.state_dict().items()} for k, m in _modules(t).items()}
+    return {k: {n: v.detach().cpu() for n, v in m.state_dict().items()} for k, m in _saved_modules(t).items()}
 
 
 def _dihedral(tensors: np.ndarray) -> np.ndarray:
@@ -207,7 +213,11 @@ def _gan_epoch(t: Trained, ctx: Context, opts, gen: torch.Generator) -> tuple[fl
 def _check_resumable(out: Path, cfg: StateConfig) -> None:
     if (out / "config.json").exists():
         saved = read_config(out)["config"]
-        if saved != cfg.to_dict():
+        try:  # compared as configurations, so a field added since (at its default) still resumes
+            same = StateConfig.from_dict(saved) == cfg
+        except (TypeError, ValueError):
+            same = False
+        if not same:
             raise StateDataError(f"{out} holds a run of another configuration (preset {saved.get('preset')!r}); "
                                  "use a new --out folder")
 
@@ -274,7 +284,7 @@ def _plain(value):
 
 def _restore(saved: dict, t: Trained, opts, gen: torch.Generator) -> dict:
     try:
-        for k, m in _modules(t).items():
+        for k, m in _saved_modules(t).items():
             m.load_state_dict(saved[k])
         opts[0].load_state_dict(saved["opt_g"])
         opts[1].load_state_dict(saved["opt_v"])
@@ -295,7 +305,7 @@ def load_trained(run: Path) -> Trained:
     t = build(cfg)
     weights = load_weights(run / "model.pt")
     try:
-        for k, m in _modules(t).items():
+        for k, m in _saved_modules(t).items():
             m.load_state_dict(weights[k])
     except (KeyError, RuntimeError, TypeError) as exc:
         raise StateDataError(f"{run / 'model.pt'} does not match its configuration ({exc})") from None
