@@ -73,30 +73,16 @@ def main(argv=None) -> int:
     real, times["fit DEWS on real"] = _timed(lambda: fit_real_classifier(table, models=models, seed=args.seed))
     augmented, times["fit DEWS on real + synthetic"] = _timed(
         lambda: fit_real_classifier(table, models=models, seed=args.seed, extra=(X_syn, y_syn)))
+    names = ["real", "real + synthetic"]
     S = np.c_[real.probability(table.X_test), augmented.probability(table.X_test)]
     P = np.c_[real.predict(table.X_test), augmented.predict(table.X_test)]
-    names = ["real", "real + synthetic"]
     intervals, compare = bootstrap_intervals(table.y_test, S, P, names, n_boot=n_boot, random_state=args.seed)
-    _print(args, trained, city, table, n, models, n_boot, S, P, names, intervals, compare, times)
-    return 0
-
-
-def _print(args, trained, city, table, n, models, n_boot, S, P, names, intervals, compare, times) -> None:
-    from sklearn.metrics import average_precision_score, f1_score
-
     y = table.y_test
     print(f"STATE preset {trained.cfg.preset} over {city.name}; DEWS suite {', '.join(models)}; "
           f"real hold-out {len(y)} flights ({int(y.sum())} threatening); {n_boot} bootstrap resamples; "
           f"seed {args.seed}")
-    print("| training data | rows (threatening) | F1 [95 %] | PR-AUC [95 %] |")
-    print("|---|---|---|---|")
-    rows = {"real": (len(table.y_train), int(table.y_train.sum())),
-            "real + synthetic": (len(table.y_train) + 2 * n, int(table.y_train.sum()) + n)}
-    for j, name in enumerate(names):
-        iv = intervals.loc[name]
-        f1, ap = f1_score(y, P[:, j], zero_division=0), average_precision_score(y, S[:, j])
-        print(f"| {name} | {rows[name][0]} ({rows[name][1]}) | {f1:.3f} [{iv.f1_lo:.3f}, {iv.f1_hi:.3f}] | "
-              f"{ap:.3f} [{iv.pr_auc_lo:.3f}, {iv.pr_auc_hi:.3f}] |")
+    sizes = [(len(table.y_train), int(table.y_train.sum())), (len(table.y_train) + 2 * n, int(table.y_train.sum()) + n)]
+    _print_rows(names, sizes, y, S, P, intervals)
     if len(compare):
         c = compare.iloc[0]
         print(f"\npaired (real + synthetic) - real: F1 {c.f1_diff:+.3f} [{c.f1_diff_lo:+.3f}, {c.f1_diff_hi:+.3f}], "
@@ -104,6 +90,19 @@ def _print(args, trained, city, table, n, models, n_boot, S, P, names, intervals
     print("\n| step | CPU s |\n|---|---|")
     for what, sec in times.items():
         print(f"| {what} | {sec:.1f} |")
+    return 0
+
+
+def _print_rows(names, sizes, y, S, P, intervals) -> None:
+    from sklearn.metrics import average_precision_score, f1_score
+
+    print("| training data | rows (threatening) | F1 [95 %] | PR-AUC [95 %] |")
+    print("|---|---|---|---|")
+    for j, (name, (rows, pos)) in enumerate(zip(names, sizes)):
+        iv = intervals.loc[name]
+        f1, ap = f1_score(y, P[:, j], zero_division=0), average_precision_score(y, S[:, j])
+        print(f"| {name} | {rows} ({pos}) | {f1:.3f} [{iv.f1_lo:.3f}, {iv.f1_hi:.3f}] | "
+              f"{ap:.3f} [{iv.pr_auc_lo:.3f}, {iv.pr_auc_hi:.3f}] |")
 
 
 if __name__ == "__main__":

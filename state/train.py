@@ -23,8 +23,8 @@ from .io import FORMAT, VERSION, load_weights, read_config, save_weights, write_
 from .model import (INSTANCE_NOISE, Generator, StateConfig, ThreatAlignment, ValidityDiscriminator, discriminator_loss,
                     generator_loss, threat_loss)
 
-__all__ = ["FALLBACK_PIXELS", "Trained", "Context", "build", "check_held_out", "east_column", "load_context", "load_trained", "train",
-           "unseen_region_context"]
+__all__ = ["FALLBACK_PIXELS", "Trained", "Context", "build", "check_held_out", "east_column", "load_context",
+           "load_trained", "train", "unseen_region_context"]
 
 #: A sampled projection with no pixel over 1/2 keeps its this many most probable pixels: the
 #: median number of pixels on in the real projections (167).

@@ -72,15 +72,16 @@ def test_a_corrupt_checkpoint_is_not_resumed(run, tmp_path, capsys):
 
 def test_score_reports_dews_and_airspace_shares_per_class(run, tmp_path, capsys):
     out = tmp_path / "score"
-    assert main(["score", "--model", str(run), "--city", "synthetic", "--n", "3", "--dews-models", "logistic_regression",
-                 "--out", str(out), "--no-progress"]) == 0
+    assert main(["score", "--model", str(run), "--city", "synthetic", "--n", "3",
+                 "--dews-models", "logistic_regression", "--out", str(out), "--no-progress"]) == 0
     rows = json.loads((out / "score.json").read_text())
     assert [r["threat"] for r in rows] == ["high", "low"] and all(r["n"] == 3 for r in rows)
     for r in rows:
         for key in ("dews threatening", "violates altitude", "violates any"):
             assert 0 <= r[f"{key} lo"] <= r[key] <= r[f"{key} hi"] <= 1
             assert r[key] * 3 == pytest.approx(round(r[key] * 3))  # a count out of 3 flights
-        assert r["violates any"] >= max(r[f"violates {rule}"] for rule in ("nofly", "altitude", "crowd", "site", "speed"))
+        rules = ("nofly", "altitude", "crowd", "site", "speed")
+        assert r["violates any"] >= max(r[f"violates {rule}"] for rule in rules)
     assert "| high | 3 |" in capsys.readouterr().out and (out / "score.md").is_file()
 
 
@@ -116,7 +117,8 @@ def test_evaluate_writes_table_3_2_for_every_method(tmp_path, capsys):
     for name in ("table.csv", "table.md", "table.json", "shapes.png", "histograms.png"):
         assert (out / name).is_file()
     table = pd.read_csv(out / "table.csv")
-    assert list(table.method) == ["Random Walk", "Monte Carlo", "LSTM", "VAE", "Traj-GAN", "STATE", "w/o F", "w/o CLIP", "w/o M^T"]
+    assert list(table.method) == ["Random Walk", "Monte Carlo", "LSTM", "VAE", "Traj-GAN", "STATE", "w/o F", "w/o CLIP",
+                                  "w/o M^T"]
     assert table.loc[table.method == "STATE", "seed threatening MDE"].item() == SEED_TABLE["STATE"][0]
     assert (table["threatening n"] == 10).all() and (table["safe n"] == 50).all()
     assert "| STATE |" in capsys.readouterr().out

@@ -19,8 +19,8 @@ def tiny(tmp_path_factory):
     model = ClipImageEncoder(**TINY).eval()
     path = tmp_path_factory.mktemp("clip") / "visual.pt"
     # a whole CLIP state dict: the tower under visual., a text-tower key beside it
-    torch.save({**{f"visual.{k}": v for k, v in model.state_dict().items()}, "token_embedding.weight": torch.ones(3, 4)},
-               path)
+    whole = {f"visual.{k}": v for k, v in model.state_dict().items()}
+    torch.save({**whole, "token_embedding.weight": torch.ones(3, 4)}, path)
     return model, path
 
 

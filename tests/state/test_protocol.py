@@ -56,7 +56,8 @@ def test_evaluate_under_the_unseen_region_protocol_writes_its_table(tmp_path, ca
     import pandas as pd
 
     out = tmp_path / "report"
-    assert main(["evaluate", "--preset", "test", "--protocol", "unseen-region", "--out", str(out), "--no-progress"]) == 0
+    assert main(["evaluate", "--preset", "test", "--protocol", "unseen-region", "--out", str(out),
+                 "--no-progress"]) == 0
     table = pd.read_csv(out / "table.csv")
     assert (table["threatening n"] == 10).all() and (table["safe n"] == 49).all()
     assert (out / "runs-unseen-region" / "state" / "model.pt").is_file()
