@@ -6,7 +6,7 @@ F1 (at the fusion's tuned threshold) and PR-AUC with stratified bootstrap 95 % i
 (``dews.evaluate.bootstrap_intervals``), both rows printed, and the paired difference.
 
     python benchmarks/state_augment.py --model runs/state-default        # 100 flights per class, DEWS's suite
-    python benchmarks/state_augment.py --quick                           # CI size: test preset, 10 per class
+    python benchmarks/state_augment.py --quick      # CI size: untrained test-preset nets, 10 per class
 
 Synthetic flights have no past (history features NaN) and an unknown drone model (capability
 features NaN), as ``guardian dews predict --trajectories`` reads any new flight.
@@ -33,7 +33,7 @@ from state.adapters import fit_real_classifier, flight_features, real_table  # n
 from state.generate import generate  # noqa: E402
 from state.geo import city_region  # noqa: E402
 from state.model import preset  # noqa: E402
-from state.train import load_trained, train  # noqa: E402
+from state.train import build, load_trained, train  # noqa: E402
 
 QUICK_MODELS = ("logistic_regression", "random_forest")
 
@@ -56,12 +56,15 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=100, help="synthetic flights per class (default 100)")
     ap.add_argument("--city", choices=("builtin", "synthetic"), default="builtin")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--quick", action="store_true", help="CI size: test preset, 10 flights per class, two DEWS models")
+    ap.add_argument("--quick", action="store_true",
+                    help="CI size: untrained test-preset networks, 10 flights per class, two DEWS models")
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     n, models, n_boot = (10, QUICK_MODELS, 200) if args.quick else (args.n, MODEL_NAMES, 1000)
     times = {}
-    if args.model is None:
+    if args.model is None and args.quick:
+        trained = build(preset("test", seed=args.seed))  # untrained: CI checks the pipeline, not the gain
+    elif args.model is None:
         trained, times["train STATE (test preset)"] = _timed(
             lambda: train(preset("test", seed=args.seed), Path(tempfile.mkdtemp(prefix="state-augment-"))))
     else:
