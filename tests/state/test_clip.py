@@ -74,3 +74,16 @@ def test_clip_options_are_checked_before_anything_is_written(tiny, tmp_path, cap
                  "--out", str(out)]) == 2
     assert main(["train", "--preset", "test", "--clip-checkpoint", str(tmp_path / "none.pt"), "--out", str(out)]) == 2
     assert "does not exist" in capsys.readouterr().err and not out.exists()
+
+
+def test_a_run_written_before_the_clip_field_still_resumes(tmp_path):
+    from state import train
+    from state.io import FORMAT, VERSION, write_json
+    from state.model import preset
+
+    cfg = preset("test")
+    old = {k: v for k, v in cfg.to_dict().items() if k != "clip_checkpoint"}
+    write_json(tmp_path / "config.json", {"format": FORMAT, "version": VERSION, "config": old})
+    train._check_resumable(tmp_path, cfg)  # no error: the same configuration
+    with pytest.raises(StateDataError, match="another configuration"):
+        train._check_resumable(tmp_path, preset("test", clip_checkpoint="/elsewhere.pt", encoder="clip"))
