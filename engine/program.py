@@ -250,7 +250,9 @@ class Program:
             return self.solve(state, mode, agents, 1 if mode == "lss" else limits.max_answers, joint,
                               max_status_sets, explain, limits=limits)
         targets = [JOINT] if joint else (wanted or grounded.groups)
-        answers = {g: self._answer(grounded, compiled, g, mode, limit, max_status_sets, state, one_at_a_time)
+        checks = {} if one_at_a_time else self._check_infeasible(grounded, compiled, targets)
+        answers = {g: self._answer(grounded, compiled, g, mode, limit, max_status_sets, state, one_at_a_time,
+                                   checks.get(g))
                    for g in targets}
         if explain:
             for group, answer in answers.items():
@@ -318,8 +320,17 @@ class Program:
                 out[group] = [c for c in explicit[group] if tuple(c) in have]
         return out
 
+    def _check_infeasible(self, grounded: solver.Grounded, compiled: Compiled,
+                          targets: list[str]) -> dict[str, list[clingo.Symbol]]:
+        """The check of every group without a model (and without a ⊥ LSS) against its LSS, in one
+        more grounding step of the request's control (empty: checked one by one afresh)."""
+        infeasible = {g: grounded.lss.get(g, set()) for g in targets
+                      if not grounded.bottom.get(g) and not grounded.models.get(g)}
+        return solver.check_in_place(grounded, self._meta, compiled, infeasible) or {}
+
     def _answer(self, grounded: solver.Grounded, compiled: Compiled, group: str, mode: str,
-                limit: int | None, max_sets: int, state: State | None, one_at_a_time: bool) -> AgentAnswer:
+                limit: int | None, max_sets: int, state: State | None, one_at_a_time: bool,
+                checked: list[clingo.Symbol] | None = None) -> AgentAnswer:
         if grounded.bottom.get(group):
             return AgentAnswer(False, None, reason=self._explain_bottom(grounded, compiled, group))
         lss = grounded.lss.get(group, set())
@@ -337,7 +348,7 @@ class Program:
         else:
             models, complete = solver.enumerate_group(grounded, group, limit=limit)
         if not models:
-            return self._infeasible(compiled, group, lss, state, grounded.budget)
+            return self._infeasible(compiled, group, lss, state, grounded.budget, checked)
         answer = AgentAnswer(True, lss_out, complete=complete)
         if mode == "cas":
             answer.cas = sorted(sorted(action for op, action in m if op == "Do") for m in models)
@@ -541,10 +552,12 @@ class Program:
         return "least status set is ⊥: " + "; ".join(parts)
 
     def _infeasible(self, compiled: Compiled, group: str, lss: set, state: State | None,
-                    budget: Budget | None = None) -> AgentAnswer:
+                    budget: Budget | None = None, checked: list[clingo.Symbol] | None = None) -> AgentAnswer:
         """The answer of a group with no feasible status set. If the LSS's Do-set violates a denial
-        action constraint, the LSS itself is ⊥ (Algorithm 1); otherwise say what fails."""
-        shown = solver.check_model(self._meta, compiled, state_to_text(state), group, lss, budget)
+        action constraint, the LSS itself is ⊥ (Algorithm 1); otherwise say what fails.
+        ``checked``: the check of the LSS when already done (:func:`solver.check_in_place`)."""
+        shown = checked if checked is not None else \
+            solver.check_model(self._meta, compiled, state_to_text(state), group, lss, budget)
         denials = [s.arguments for s in sorted(shown)
                    if s.name == "_viol7" and str(s.arguments[0]) in compiled.denial_constraints]
         if denials:
@@ -698,6 +711,8 @@ def _refuse_unknown_agents(control: clingo.Control, wanted: list[str], declared:
     """An agent asked for by name must be known: with an action in the state, named by a fact, or
     named as a constant agent in an action declaration (whose domain may be empty here).
     Otherwise a typo would read as "feasible, with the empty CAS only"."""
+    if not wanted:  # reading every _act atom costs a third of a many-agent request's search
+        return
     acting = {str(a.symbol.arguments[0]) for a in control.symbolic_atoms.by_signature("_act", 2)}
     missing = [g for g in wanted if g not in acting and g not in declared]
     if not missing:

@@ -199,14 +199,41 @@ def solve_focus(grounded: Grounded, cap: int | None = None) -> bool:
     group has more than ``cap`` models: the enumeration stopped there, its models are partial."""
     grounded.control.configuration.solve.models = 0
     found = grounded.models
-    with closing(limits.models(grounded.control, grounded.budget, "enumerating action sets")) as each:
-        for model in each:
-            focus, atoms = _focus_of(shown(model))
-            if focus != NIL:
-                found.setdefault(focus, []).append(atoms)
-                if cap is not None and len(found[focus]) > cap:
-                    return False
-    return True
+    read = ShownReader()
+    within_cap = [True]
+
+    def take(model: clingo.Model) -> bool:
+        focus, atoms = _focus_of(read(model))
+        if focus != NIL:
+            found.setdefault(focus, []).append(atoms)
+            if cap is not None and len(found[focus]) > cap:
+                within_cap[0] = False
+        return within_cap[0]
+
+    each_model(grounded.control, grounded.budget, "enumerating action sets", take)
+    return within_cap[0]
+
+
+def each_model(control: clingo.Control, budget: Budget, doing: str, take) -> None:  # noqa: ANN001
+    """Hand every model to ``take`` (False from it stops the search) in clingo's solving thread,
+    while this thread waits in slices for the time limit and Ctrl-C (leaving the block cancels
+    the search). Resuming an asynchronous search model by model (:func:`limits.models`) costs two
+    thread switches per model, more than the search itself when models are many and cheap."""
+    failure: list[BaseException] = []
+
+    def guarded(model: clingo.Model) -> bool:
+        try:
+            return bool(take(model))
+        except BaseException as err:  # noqa: BLE001 - raised again in the calling thread
+            failure.append(err)
+            return False
+
+    with control.solve(on_model=guarded, async_=True) as handle:
+        while not handle.wait(limits.POLL_SECONDS):
+            budget.check(doing)
+        handle.get()
+    if failure:
+        raise failure[0]
 
 
 def enumerate_group(grounded: Grounded, group: str, *, limit: int | None) -> tuple[list[set[StatusAtom]], bool]:
@@ -263,6 +290,34 @@ def shown(model: clingo.Model) -> list:
     handles = _ffi.new("clingo_symbol_t[]", size[0])
     _check(_lib.clingo_model_symbols(model._rep, _lib.clingo_show_type_shown, handles, size[0]))
     return _ffi.unpack(handles, size[0])
+
+
+class ShownReader:
+    """:func:`shown` for the models of one enumeration, into one reused array. clingo evaluates
+    the whole output table (every shown atom of the ground program) to count a model's shown atoms
+    and again to copy them, so with many agents asking for the count first doubled the cost per
+    model. The array is filled with a symbol no program shows; the atoms copied in end where the
+    filler starts. An array too small for a model is grown through the count."""
+
+    def __init__(self) -> None:
+        self._end = clingo.Function("_shown_end")._rep if _ffi is not None else None
+        self._capacity = 0
+        self._handles = None
+
+    def __call__(self, model: clingo.Model) -> list:
+        if _ffi is None:
+            return shown(model)
+        # clingo may fill all but the last slot: a filler always follows the atoms
+        if self._capacity and _lib.clingo_model_symbols(model._rep, _lib.clingo_show_type_shown,
+                                                        self._handles, self._capacity - 1):
+            out = _ffi.unpack(self._handles, self._capacity)
+            count = out.index(self._end)
+            self._handles[0:count] = [self._end] * count
+            return out[:count]
+        keys = shown(model)
+        self._capacity = 2 * len(keys) + 8  # room to spare for the next models
+        self._handles = _ffi.new("clingo_symbol_t[]", [self._end] * self._capacity)
+        return keys
 
 
 LSS_SIGNATURES = (("_grp", 1), ("_lss", 3), ("_lss_bot", 2), ("_why", 1))
@@ -418,6 +473,35 @@ def check_model(meta: dict[str, str], compiled: Compiled, state_text: str, group
     control = make_control(program, project=False, models=1)
     limits.ground(control, [("base", []), ("check", [])], budget, _context(compiled))
     return first_model(control, budget, "checking the status set")
+
+
+CHECK_SIGNATURES = (("_viol", 3), ("_viol6", 5), ("_viol7", 3), ("_viol8", 3), ("_chk_need", 5))
+
+
+def check_in_place(grounded: Grounded, meta: dict[str, str], compiled: Compiled,
+                   status_sets: Mapping[str, Iterable[StatusAtom]]) -> dict[str, list[clingo.Symbol]] | None:
+    """:func:`check_model` of every group at once, on the control that answered the request: the
+    check part and the status sets are grounded as one more step of that control, so the state is
+    not grounded again (one fresh check per infeasible group made a request quadratic in the
+    number of agents). Groups are independent in the check part (every atom carries its group).
+    The check part is stratified, so its atoms are facts after grounding and are read off the
+    grounder; None (check each group afresh) if one is not. Call it only when no more models of
+    the control are wanted: the step adds the check part's show statements."""
+    if not status_sets:
+        return {}
+    facts = "".join(f"_chk({group}).{''.join(f'_in({OP_CONST[op]},{group},{action}).' for op, action in atoms)}"
+                    for group, atoms in status_sets.items())
+    step = "_check_step"  # a name no compiled part or rule file uses (reserved prefix)
+    grounded.control.add(step, [], "\n".join([meta.get("check", ""), *compiled.parts.get("check", []), facts]))
+    limits.ground(grounded.control, [(step, [])], grounded.budget, _context(compiled))
+    found: dict[str, list[clingo.Symbol]] = {group: [] for group in status_sets}
+    for name, arity in CHECK_SIGNATURES:
+        for key, fact in _atoms_of(grounded.control, name, arity):
+            if not fact:
+                return None
+            symbol = _symbol(key)
+            found.setdefault(str(symbol.arguments[1]), []).append(symbol)
+    return found
 
 
 def first_model(control: clingo.Control, budget: Budget, doing: str) -> list[clingo.Symbol]:
