@@ -184,6 +184,26 @@ def test_engine_answers_equal_the_reference(case: Case) -> None:
                     assert got.status_sets == exp.status_sets, where
 
 
+@engine_profile(max_examples=80)
+@regressions
+@given(cases())
+def test_infeasible_agents_checked_together_answer_as_checked_one_by_one(case: Case) -> None:
+    """solve checks every agent without a feasible status set in one more grounding step of its
+    control (engine.solver.check_in_place); each agent checked afresh on its own must give the
+    same answers, reasons included (a reason names what the LSS violates)."""
+    from unittest import mock
+
+    from engine import solver
+
+    prog = load(case.text)
+    for joint in (False, True):
+        for mode in ("lss", "cas"):
+            together = prog.solve(case.state, mode=mode, joint=joint)
+            with mock.patch.object(solver, "check_in_place", lambda *args: None):
+                one_by_one = prog.solve(case.state, mode=mode, joint=joint)
+            assert together.agents == one_by_one.agents, f"mode={mode} joint={joint}\n{case.text}{case.state}"
+
+
 def _summary(violations) -> set[tuple]:
     """What both checkers report alike: the condition, its atoms (1-6) and its source (6-8)."""
     return {(v.condition, tuple(v.atoms) if v.condition <= 6 else (), v.source if v.condition >= 6 else None)
