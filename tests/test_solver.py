@@ -290,3 +290,22 @@ def test_state_values_are_checked_even_after_the_same_rows_were_seen(program):
         program.solve({**STATE, "level": ["b1"]})
     assert program.solve({**STATE, "level": [[np.int64(1)]]}).to_dict() == base
     assert program.solve({**STATE, "level": ((1,),)}).to_dict() == base
+
+
+def test_the_shown_reader_reads_models_bigger_than_its_array():
+    """solver.ShownReader sizes its array on the first model; later, bigger models must grow it
+    and every model must read as solver.shown reads it."""
+    import clingo
+
+    from engine import solver
+
+    control = clingo.Control(["0"])
+    control.add("base", [], "n(1..12). {a(X) : n(X)} 1. b(X) :- n(X), a(Y), X <= Y. #show a/1. #show b/1.")
+    control.ground([("base", [])])
+    read, sizes = solver.ShownReader(), []
+    with control.solve(yield_=True) as handle:
+        for model in handle:
+            got = read(model)
+            assert sorted(got) == sorted(solver.shown(model))
+            sizes.append(len(got))
+    assert sizes[0] < max(sizes) and len(sizes) == 13
