@@ -493,7 +493,12 @@ def check_in_place(grounded: Grounded, meta: dict[str, str], compiled: Compiled,
                     for group, atoms in status_sets.items())
     step = "_check_step"  # a name no compiled part or rule file uses (reserved prefix)
     grounded.control.add(step, [], "\n".join([meta.get("check", ""), *compiled.parts.get("check", []), facts]))
-    limits.ground(grounded.control, [(step, [])], grounded.budget, _context(compiled))
+    budget, before = grounded.budget, grounded.budget.ground_rules
+    limits.ground(grounded.control, [(step, [])], budget, _context(compiled))
+    if budget.limits.max_ground_rules is not None:
+        # The request's own counter is still registered on the control and counted this step's
+        # rules too, besides the step's counter: count them once.
+        budget.ground_rules -= (budget.ground_rules - before) // 2
     found: dict[str, list[clingo.Symbol]] = {group: [] for group in status_sets}
     for name, arity in CHECK_SIGNATURES:
         for key, fact in _atoms_of(grounded.control, name, arity):
