@@ -23,6 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
     ("fuzz.py", "| reader | inputs tried | documented errors | clean answers | failures |"),
     ("train_throughput.py", "| grid | BLUE | RED |"),
     ("why_infeasible.py", "| case | items | state facts |"),
+    ("studio_timings.py", "| in the page: action until shown | min s |"),  # chromium: as the browser tests
 ])
 def test_benchmark_quick_run_prints_its_table(script, header, tmp_path):
     name, *options = script.split()
