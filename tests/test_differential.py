@@ -317,3 +317,71 @@ def test_the_backends_agree_on_agents_named_by_numbers_and_bad_states() -> None:
     for backend in BACKENDS:
         with pytest.raises(StateError):
             prog.which_cas({"k": [[1.5]]}, backend=backend)
+
+
+@engine_profile(max_examples=100)
+@given(cases(), st.randoms(use_true_random=False))
+def test_one_evaluation_answers_what_the_separate_calls_and_brute_force_do(
+        case: Case, rng: random.Random) -> None:
+    """``Vectorised.evaluate(state)`` evaluates a state once and answers ``single_cas``,
+    ``norm_heads`` and ``which_cas`` from it: each answer equals the backend's separate call on
+    the state, ``single_cas`` equals brute force's single-action CASs, and asking again, in
+    another order or with other candidates, changes nothing (the prefixes that read one
+    request's candidates are not reused by the next)."""
+    variant = _in_the_vectorised_fragment(case)
+    prog = load(variant.text)
+    try:
+        vec = prog.vectorised()
+    except OutsideFragment:
+        return
+    agents = variant.gp.agents()
+    own = {a: sorted(x for x in variant.gp.actions if x.endswith(f"({a})")) for a in agents}
+    singles = {a: rng.sample(own[a], rng.randint(0, len(own[a]))) for a in agents}
+    pool = sorted(variant.gp.actions)
+    candidates = {a: [rng.sample(pool, rng.randint(0, min(3, len(pool)))) for _ in range(3)]
+                  for a in agents}
+    where = f"{variant.text}{variant.state}"
+    ev = vec.evaluate(variant.state)
+    asks = {"which": lambda: ev.which_cas(agents), "heads": ev.norm_heads,
+            "singles": lambda: ev.single_cas(singles)}
+    order = rng.sample(sorted(asks), len(asks))
+    first = {name: asks[name]() for name in order}
+    got = ev.which_cas(candidates=candidates)
+    assert got == vec.which_cas(variant.state, candidates=candidates), where
+    assert first == {name: asks[name]() for name in reversed(order)}, where
+    assert first["which"] == vec.which_cas(variant.state, agents), where
+    assert first["heads"] == vec.norm_heads(variant.state), where
+    assert first["singles"] == vec.single_cas(variant.state, singles), where
+    for a in agents:
+        projections = {_do(s) for s in R.brute_force_fss(variant.gp, a)}
+        want = {x for x in singles[a] if frozenset([x]) in projections}
+        want |= {""} if frozenset() in projections else set()
+        answer = first["singles"][a]
+        assert (set() if answer is None else answer) == want, f"{a} {where}"
+        assert answer is not None or not projections, f"{a} {where}"
+
+
+def test_an_evaluation_asked_with_other_candidates_reads_them_not_the_first_ones() -> None:
+    """A constraint body that begins with a ``do`` literal: its table depends on the request's
+    candidates, so a second request on the same evaluation must not reuse the first's."""
+    prog = load("action a(X) for k(X).\naction b(X) for k(X).\n"
+                "constraint c: do b(X) when do a(X), k(X).")
+    state = {"k": [["x"]]}
+    ev = prog.vectorised().evaluate(state)
+    both, alone = {"x": [["a(x)", "b(x)"]]}, {"x": [["a(x)"]]}
+    assert ev.which_cas(candidates=both) == both
+    assert ev.which_cas(candidates=alone) == {"x": []} == prog.which_cas(state, candidates=alone)
+    assert ev.which_cas(candidates=both) == both == prog.which_cas(state, candidates=both)
+
+
+def test_done_facts_about_actions_outside_the_domain_reach_the_vectorised_constraints() -> None:
+    """Found by the test above: the vectorised backend left ``done(A)`` facts out of the
+    Do-set its action constraints read, so ``never do act_a1(a)`` with ``act_a1(a)`` done
+    (and outside the domain: ``d_a1`` does not hold) let ``a`` act where clingo and brute
+    force find no feasible status set at all."""
+    prog = load("action act_a1(a) for d_a1.\naction act_a3(a).\n"
+                "constraint c2: never do act_a1(a).")
+    state = {"done": [("act_a1(a)",)]}
+    assert prog.which_cas(state, backend="vectorised") == prog.which_cas(state) == {"a": []}
+    assert prog.vectorised().single_cas(state, {"a": ["act_a3(a)"]}) == {"a": set()}
+    assert prog.which_cas({}, backend="vectorised") == {"a": [[], ["act_a3(a)"]]}

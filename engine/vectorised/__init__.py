@@ -29,10 +29,11 @@ from typing import Any
 from engine.diagnostics import OutsideFragment
 from engine.facts import mapping_to_text
 
-from .evaluator import VecProgram, cas_entries, norm_heads, which_cas
+from .evaluator import (StateEvaluation, VecProgram, evaluation_cas_entries,
+                        evaluation_which_cas)
 from .fragment import fmt
 
-__all__ = ["Vectorised"]
+__all__ = ["Evaluation", "Vectorised"]
 
 
 class Vectorised:
@@ -40,13 +41,23 @@ class Vectorised:
     keeps it: compiled plans and interned symbols are reused across states).
 
     States are mappings ``predicate -> rows``, each argument an int or a term's text (as
-    ``Program.solve`` takes them; ``single_cas`` and ``norm_heads``, the per-step calls of a
-    consumer's own adapter, check only the types of the arguments).  Raises :class:`engine.OutsideFragment` for a program or a
-    request outside the fragment (module docstring)."""
+    ``Program.solve`` takes them; ``evaluate``, ``single_cas`` and ``norm_heads``, the per-step
+    calls of a consumer's own adapter, check only the types of the arguments).  Raises
+    :class:`engine.OutsideFragment` for a program or a request outside the fragment (module
+    docstring).  A consumer that needs several answers about one state (the CASs of its agents
+    and the heads of the norms) asks :meth:`evaluate` once and reads them all from the
+    :class:`Evaluation`: the state's rules are then evaluated once."""
 
     def __init__(self, program: Any) -> None:
         self._vp = VecProgram(program)
         self.norms = [n.name for n in self._vp.ref.norms]
+
+    def evaluate(self, state: Mapping[str, Iterable[Sequence[Any]]]) -> "Evaluation":
+        """The state's facts, define rules, action domains, preconditions and norm bodies
+        evaluated once; the :class:`Evaluation` answers ``single_cas``, ``norm_heads`` and
+        ``which_cas`` of this state from it (the state's rows are read at this call: change
+        them afterwards and the evaluation does not see it)."""
+        return Evaluation(self, StateEvaluation(self._vp, _mapping(state)))
 
     def which_cas(self, state: Mapping[str, Iterable[Sequence[Any]]] | None = None,
                   agents: Iterable[str] | None = None,
@@ -56,32 +67,64 @@ class Vectorised:
         actions must be given in clingo's text form (``Program.which_cas`` normalises them). The
         state is validated as the clingo backend validates it (:class:`engine.StateError`)."""
         mapping_to_text(_mapping(state))  # the strict reader: refuses what clingo would refuse
-        return which_cas(self._vp, _mapping(state), agents, candidates)
+        return self.evaluate(state).which_cas(agents, candidates)
 
     def single_cas(self, state: Mapping[str, Iterable[Sequence[Any]]],
                    singles: Mapping[str, Sequence[str]], ignore: Iterable[str] = ()
+                   ) -> dict[str, set[str] | None]:
+        """:meth:`Evaluation.single_cas` of ``state``."""
+        return self.evaluate(state).single_cas(singles, ignore)
+
+    def norm_heads(self, state: Mapping[str, Iterable[Sequence[Any]]]
+                   ) -> dict[str, dict[str, set[str]]]:
+        """:meth:`Evaluation.norm_heads` of ``state``."""
+        return self.evaluate(state).norm_heads()
+
+
+class Evaluation:
+    """One state evaluated by :meth:`Vectorised.evaluate`: every question below is answered
+    from the same evaluation of the state's rules (each part is worked out on first use and
+    kept, so asking twice costs nothing more)."""
+
+    def __init__(self, backend: Vectorised, evaluated: StateEvaluation) -> None:
+        self.norms = backend.norms
+        self._se = evaluated
+        self._heads: dict[str, dict[str, set[str]]] | None = None
+
+    def single_cas(self, singles: Mapping[str, Sequence[str]], ignore: Iterable[str] = ()
                    ) -> dict[str, set[str] | None]:
         """Per agent of ``singles``: which of its single actions (action texts) are CASs up to the
         actions named in ``ignore``, and ``""`` when the CAS without any other action is.  An
         action named in ``ignore`` may be added to a CAS (when it has its precondition and is not
         forbidden) and is left out when the CAS is compared with a candidate, so ``{a, i(..)}``
         counts for ``a``.  ``None`` for an agent with no feasible status set."""
-        return cas_entries(self._vp, _mapping(state), list(singles), singles, tuple(ignore))
+        return evaluation_cas_entries(self._se, list(singles), singles, tuple(ignore))
 
-    def norm_heads(self, state: Mapping[str, Iterable[Sequence[Any]]]
-                   ) -> dict[str, dict[str, set[str]]]:
+    def norm_heads(self) -> dict[str, dict[str, set[str]]]:
         """Norm name -> agent -> the ground head actions (texts) of the norm's instances whose
-        body holds in ``state`` (a head variable the body leaves free ranges over the action's
-        domain, as in the least status set)."""
-        syms = self._vp.syms
+        body holds in the state (a head variable the body leaves free ranges over the action's
+        domain, as in the least status set).  The caller gets its own sets."""
+        if self._heads is None:
+            self._heads = self._read_heads()
+        return {name: {agent: set(acts) for agent, acts in by_agent.items()}
+                for name, by_agent in self._heads.items()}
+
+    def _read_heads(self) -> dict[str, dict[str, set[str]]]:
+        syms = self._se.vp.syms
         out: dict[str, dict[str, set[str]]] = {name: {} for name in self.norms}
-        for name, ids in zip(self.norms, norm_heads(self._vp, _mapping(state))):
-            for k in ids:
+        for name, ids in zip(self.norms, self._se.heads):
+            for k in ids.tolist():
                 part = syms.parts.get(k)
                 if part and part[1]:
                     agent = fmt(syms.value(part[1][0]))
                     out[name].setdefault(agent, set()).add(fmt(syms.value(k)))
         return out
+
+    def which_cas(self, agents: Iterable[str] | None = None,
+                  candidates: Mapping[str, Iterable[Iterable[str]]] | None = None
+                  ) -> dict[str, list[list[str]]]:
+        """``Vectorised.which_cas`` of this state, without its validation of the state."""
+        return evaluation_which_cas(self._se, agents, candidates)
 
 
 def _mapping(state: Any) -> Mapping[str, Iterable[Sequence[Any]]]:

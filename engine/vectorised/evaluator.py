@@ -492,9 +492,10 @@ class VecEval:
         if not literals:
             return Table()
         plan = self.vp.plan(literals, ())
+        caches = self._prefix_caches(plan, look)
         T, start = Table(), 0
         for k in range(len(plan.steps) - 1, -1, -1):
-            got = self._shared.get(plan.prefixes[k])
+            got = caches[k].get(plan.prefixes[k])
             if got is not None:
                 T, start = got, k + 1
                 break
@@ -502,8 +503,19 @@ class VecEval:
             if not T.n:
                 break
             T = self._step(plan.steps[k], T, look)
-            self._shared[plan.prefixes[k]] = T
+            caches[k][plan.prefixes[k]] = T
         return Table(dict(T.cols), T.n)  # the caller may add columns
+
+    def _prefix_caches(self, plan: _Plan, look: _Candidates | None) -> list[dict[int, Table]]:
+        """Per step of ``plan``: where its prefix's table is kept.  A prefix that reads the
+        candidates (a ``do`` step) is kept with them, not with the state: one evaluated state
+        answers several requests (``StateEvaluation``), each with its own candidates."""
+        caches, cache = [], self._shared
+        for step in plan.steps:
+            if step[0] == "do":
+                cache = look.shared
+            caches.append(cache)
+        return caches
 
     def _step(self, step: tuple, T: Table, look: _Candidates | None) -> Table:
         kind = step[0]
@@ -743,13 +755,13 @@ class _Actions:
 class _Status:
     """The least status set of every agent: F, Do per agent, and the agents at bottom."""
 
-    def __init__(self, vp: VecProgram, ev: VecEval, acts: _Actions,
+    def __init__(self, vp: VecProgram, acts: _Actions, heads: Sequence[np.ndarray],
                  ignore: frozenset[str]) -> None:
         self.syms = vp.syms
         S: dict[str, set[int]] = {"F": set(), "P": set(), "O": set(), "Do": set()}
         self.bottom: set[int] = set()
-        for n, dom_args in zip(vp.ref.norms, vp.dom_args):
-            self._norm(vp, ev, acts, n, dom_args, S)
+        for n, ids in zip(vp.ref.norms, heads):
+            self._norm(acts, n.op, ids, S)
         S["Do"] |= S["O"]
         S["P"] |= S["O"] | S["Do"]
         for k in (S["P"] & S["F"]) | (S["P"] - acts.pre):
@@ -769,24 +781,12 @@ class _Status:
         part = self.syms.parts.get(k)
         return part[1][0] if part and part[1] else k
 
-    def _norm(self, vp: VecProgram, ev: VecEval, acts: _Actions, n: Any, dom_args: tuple,
-              S: dict[str, set[int]]) -> None:
-        """Status atoms of one norm; an O/P/Do head outside the domain puts its agent at
-        bottom."""
-        T = ev.solve_shared(n.body)
-        if not T.n:
-            return
-        if term_bound(vp.ast, n.action, set(T.cols)):
-            ids = ev.value(n.action, T)
-        else:  # free head variables range over the action's domain
-            R = acts.rel(_sig(n.action))
-            if R is None:
-                return
-            J = ev.literal(T, R, vp.patterns(dom_args, T.cols), False)
-            ids = J.cols["__id"] if J.n else np.zeros(0, dtype=np.int64)
+    def _norm(self, acts: _Actions, op: str, ids: np.ndarray, S: dict[str, set[int]]) -> None:
+        """Status atoms of one norm from its ground heads (``_norm_head_ids``); an O/P/Do head
+        outside the domain puts its agent at bottom."""
         got = set(ids.tolist())
-        S[n.op] |= got & acts.domain
-        if n.op != "F":
+        S[op] |= got & acts.domain
+        if op != "F":
             self.bottom.update(self._agent(k) for k in got - acts.domain)
 
 
@@ -799,6 +799,7 @@ class _Candidates:
         self.X = np.array(xids, dtype=np.int64)
         self.A = np.array(acts, dtype=np.int64)
         self._do: dict[Sig, np.ndarray] = {}
+        self.shared: dict[int, Table] = {}  # VecEval.solve_shared's prefixes that read these
 
     def do_rel(self, sig: Sig) -> np.ndarray:
         """(candidate, args..) rows of the candidates' actions of signature ``sig``."""
@@ -811,16 +812,68 @@ class _Candidates:
         return got
 
 
+class StateEvaluation:
+    """One state evaluated once: its relations and define rules (``VecEval``), the action
+    domains and preconditions (``_Actions``), the ground heads of every norm and, per set of
+    ignorable actions, the least status sets (``_Status``).  ``cas_entries``, ``norm_heads`` and
+    ``which_cas`` of the same state all read this one evaluation; each part is worked out when
+    first asked for and kept."""
+
+    def __init__(self, vp: VecProgram, facts: Mapping[str, Iterable[Sequence[Any]]]) -> None:
+        self.vp = vp
+        self.ev = VecEval(vp, facts)
+        self.acts = _Actions(vp, self.ev)
+        self._heads: list[np.ndarray] | None = None
+        self._status: dict[frozenset[str], _Status] = {}
+        self._done: dict[int, list[int]] | None = None
+
+    @property
+    def heads(self) -> list[np.ndarray]:
+        """Per norm (in program order): the ids of its ground head actions."""
+        if self._heads is None:
+            vp = self.vp
+            self._heads = [_norm_head_ids(vp, self.ev, self.acts, n, dom_args)
+                           for n, dom_args in zip(vp.ref.norms, vp.dom_args)]
+        return self._heads
+
+    def done_outside(self, agent: int) -> list[int]:
+        """The agent's actions outside its domain that the state says are done (``done(A)``
+        facts): its action constraints read them as part of every candidate's Do-set, as
+        clingo and the reference do (docs/semantics.md); ``done`` facts about actions of the
+        domain are read from the status set instead, and those about another agent's actions
+        concern only that agent's constraints (each constraint speaks about one agent)."""
+        if self._done is None:
+            self._done = defaultdict(list)
+            ids = self.ev.rel(("done", 1))[:, 0].tolist()
+            status = self.status()
+            for k in dict.fromkeys(ids):
+                if k not in self.acts.domain:
+                    self._done[status._agent(k)].append(k)
+        return self._done.get(agent, [])
+
+    def status(self, ignore: frozenset[str] = frozenset()) -> _Status:
+        got = self._status.get(ignore)
+        if got is None:
+            got = self._status[ignore] = _Status(self.vp, self.acts, self.heads, ignore)
+        return got
+
+
 def cas_entries(vp: VecProgram, facts: Mapping[str, Iterable[Sequence[Any]]],
                 agents: Sequence[str], singles: Mapping[str, Sequence[str]],
                 ignore: Sequence[str] = ()) -> dict[str, set[str] | None]:
     """For each agent, which of ``""`` (no action) and its ``singles`` (action texts) are CASs
     up to the actions named in ``ignore`` (:meth:`engine.vectorised.Vectorised.single_cas`);
     ``None`` when the agent has no feasible status set."""
+    return evaluation_cas_entries(StateEvaluation(vp, facts), agents, singles, ignore)
+
+
+def evaluation_cas_entries(se: StateEvaluation, agents: Sequence[str],
+                           singles: Mapping[str, Sequence[str]], ignore: Sequence[str] = ()
+                           ) -> dict[str, set[str] | None]:
+    """``cas_entries`` read from an evaluated state."""
+    vp, ev, acts = se.vp, se.ev, se.acts
     ignored = frozenset(ignore)
-    ev = VecEval(vp, facts)
-    acts = _Actions(vp, ev)
-    status = _Status(vp, ev, acts, ignored)
+    status = se.status(ignored)
     result: dict[str, set[str] | None] = {}
     xids: list[int] = []
     pairs: list[int] = []
@@ -831,10 +884,12 @@ def cas_entries(vp: VecProgram, facts: Mapping[str, Iterable[Sequence[Any]]],
             result[agent] = None
             continue
         result[agent] = set()
+        done = se.done_outside(av)
         for term, x in _agent_candidates(vp.syms, acts, status, av, singles.get(agent, ()),
                                          ignored):
-            xids += [len(owner)] * len(x)
+            xids += [len(owner)] * (len(x) + len(done))
             pairs += x
+            pairs += done
             owner.append((agent, term))
     bad = _violated(vp, ev, _Candidates(vp.syms, xids, pairs), len(owner)) \
         if pairs else np.zeros(len(owner), dtype=bool)
@@ -886,15 +941,6 @@ def _violated(vp: VecProgram, ev: VecEval, cands: _Candidates, n: int) -> np.nda
     return bad
 
 
-def norm_heads(vp: VecProgram, facts: Mapping[str, Iterable[Sequence[Any]]]) -> list[list[int]]:
-    """Per norm (in program order): the ids of its ground head actions in this state, found as
-    :class:`_Status` finds them (free head variables range over the action's domain)."""
-    ev = VecEval(vp, facts)
-    acts = _Actions(vp, ev)
-    return [_norm_head_ids(vp, ev, acts, n, dom_args).tolist()
-            for n, dom_args in zip(vp.ref.norms, vp.dom_args)]
-
-
 def _norm_head_ids(vp: VecProgram, ev: VecEval, acts: _Actions, n: Any, dom_args: tuple
                    ) -> np.ndarray:
     T = ev.solve_shared(n.body)
@@ -915,10 +961,16 @@ def which_cas(vp: VecProgram, facts: Mapping[str, Iterable[Sequence[Any]]],
               ) -> dict[str, list[list[str]]]:
     """``Program.which_cas`` on this backend: per agent, the candidate action sets that are CASs
     (default: the empty set and every single action of the agent's domain, in sorted order)."""
+    return evaluation_which_cas(StateEvaluation(vp, facts), agents, candidates)
+
+
+def evaluation_which_cas(se: StateEvaluation, agents: Iterable[str] | None,
+                         candidates: Mapping[str, Iterable[Iterable[str]]] | None
+                         ) -> dict[str, list[list[str]]]:
+    """``which_cas`` read from an evaluated state."""
+    vp, ev, acts = se.vp, se.ev, se.acts
     syms = vp.syms
-    ev = VecEval(vp, facts)
-    acts = _Actions(vp, ev)
-    status = _Status(vp, ev, acts, frozenset())
+    status = se.status()
     own: dict[int, list[int]] = defaultdict(list)
     for k in acts.domain:
         own[status._agent(k)].append(k)
@@ -938,12 +990,14 @@ def which_cas(vp: VecProgram, facts: Mapping[str, Iterable[Sequence[Any]]],
         if gid in status.bottom:
             continue
         do0 = status.do_by_agent.get(gid, set())
+        done = se.done_outside(gid)
         for k, x in enumerate(sets):
             ids = [syms.intern_raw(t) for t in x]
             if do0 <= set(ids) and all(a in acts.pre and a not in status.F and status._agent(a) == gid
                                        for a in ids):
-                xids += [len(owner)] * len(ids)
+                xids += [len(owner)] * (len(ids) + len(done))
                 pairs += ids
+                pairs += done
                 owner.append((g, k))
     bad = _violated(vp, ev, _Candidates(syms, xids, pairs), len(owner)) \
         if pairs else np.zeros(len(owner), dtype=bool)
