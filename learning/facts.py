@@ -84,7 +84,7 @@ def state_facts(world: World, suggestions: Mapping[str, str | Action] | None = N
     return facts
 
 
-def _state_token(world: World) -> tuple:
+def state_token(world: World) -> tuple:
     """What the cached facts read besides the map, cheaply: equal tokens, equal facts."""
     return (world.t, tuple(world.comm.items()),
             tuple((d.pos, d.battery, d.payload, d.fire_range) for d in world.drones),
@@ -95,7 +95,7 @@ def _base_facts(world: World) -> Facts:
     """The facts without ``assigned_action``.  Those of the drones and cameras are cached
     on the world for its current state (the per-step geometry and a token of what they
     read must both be unchanged); cell values and civilian areas are read afresh."""
-    geometry, token = world._geometry(), _state_token(world)
+    geometry, token = world._geometry(), state_token(world)
     cached = getattr(world, "_facts_cache", None)
     if cached is not None and cached[0] is geometry and cached[1] == token:
         facts, occupied, util = cached[2]

@@ -38,14 +38,14 @@ from __future__ import annotations
 
 import re
 from collections import Counter
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .facts import action_term, state_facts
+from .facts import Facts, action_term, state_facts, state_token
 from .world import BLUE, CCTV, DIRECTIONS, NOOP, Action, Drone, World, distance
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -206,6 +206,18 @@ def resolve_norms_path(norms: str | Path) -> Path:
 
 # -------------------------------------------------------------------------- adapter
 @dataclass
+class _OwnAnswer:
+    """The fast path's answer for the drones' own masks in one state: its facts, the single
+    actions asked per drone, the answer, and the engine's evaluation of the state (from which
+    the HQ's suggestions and the norm activity are read too)."""
+
+    facts: Facts
+    singles: dict[str, list[str]]
+    got: dict[str, set[str] | None]
+    evaluation: Any  # engine.vectorised.Evaluation
+
+
+@dataclass
 class MaskResult:
     masks: dict[str, np.ndarray]  # drone id -> bool mask over the catalogue
     empty: set[str] = field(default_factory=set)  # drones with no feasible catalogue CAS
@@ -236,8 +248,8 @@ class NormMasks:
         self.activity: NormActivity | None = None
         self._which_cas_session: Any = None  # the engine's session, made on the first clingo call
         self.hq_norms: tuple[str, ...] | None = None  # separable_hq_norms of the rule set
-        self._own_answers: tuple[Any, dict[str, list[str]], dict[str, set[str] | None]] | None \
-            = None
+        self._own_answers: _OwnAnswer | None = None  # the fast path's last answer without orders
+        self._described: tuple[tuple, tuple, dict] | None = None  # _describe's last answer
         if norms is not None:
             import engine  # the engine is only needed for norm-derived masks
 
@@ -256,6 +268,8 @@ class NormMasks:
             self.obliges_hq = obliges_hq(self.program)
             self.hq_norms = separable_hq_norms(self.program)
             self.activity = NormActivity.build(self.program, self.fast)
+            if self.activity is not None:
+                self.activity.reuse = self._derived_norm_heads
 
     @property
     def unconstrained(self) -> bool:
@@ -314,9 +328,10 @@ class NormMasks:
         """``keep``: remember the answer with its facts (the drones' own masks), from which
         ``_derived_suggestion_masks`` reads the HQ's suggestions."""
         singles = {d.id: list(terms_of[d.id]) for d in drones}
-        got = self.fast.single_cas(facts, singles, ignore=(HQ_ACTION,))
+        evaluation = self.fast.evaluate(facts)  # the one evaluation of this state's rules
+        got = evaluation.single_cas(singles, ignore=(HQ_ACTION,))
         if keep:
-            self._own_answers = (facts, singles, got)
+            self._own_answers = _OwnAnswer(facts, singles, got, evaluation)
         out: dict[str, np.ndarray | None] = {}
         for d in drones:
             allowed = got.get(d.id)
@@ -335,11 +350,12 @@ class NormMasks:
         whose HQ norms are not separable (``separable_hq_norms``), or no own answer from the
         fast path for these very facts.  Per drone: None if it has no feasible status set,
         else the one-hot of its entry if the own answer allows the action, else no entry."""
-        if self.hq_norms is None or self._own_answers is None:
+        own = self._own_answers
+        if self.hq_norms is None or own is None:
             return None
-        facts, singles, got = self._own_answers
+        singles, got = own.singles, own.got
         if any(did not in got or term not in singles[did] for did, term in terms.items()) \
-                or state_facts(world) != facts:
+                or state_facts(world) != own.facts:
             return None
         out: dict[str, np.ndarray | None] = {}
         for did, term in terms.items():
@@ -351,6 +367,50 @@ class NormMasks:
             mask[sugg[did]] = term in allowed
             out[did] = mask if mask.any() else None
         return out
+
+    def _derived_norm_heads(self, facts: Facts) -> dict[str, dict[str, set[str]]] | None:
+        """``Vectorised.norm_heads(facts)`` read from the drones' own evaluation of this state
+        (``_fast_masks``) when ``facts`` are its facts plus the HQ's orders
+        (``assigned_action``), without a second evaluation; None where that is not exact: a
+        rule set whose HQ norms are not separable (``separable_hq_norms``) or other facts.
+
+        With separable HQ norms nothing but those norms reads ``assigned_action``, so every
+        other norm has the heads it has without orders, and an HQ norm's instances are the
+        orders ``(D, A)`` of linked BLUE drones (its body is ``blue(D), comm_consistent(D),
+        assigned_action(D, A)``), with the head ``execute_assigned_action(D, A)`` as the facts
+        spell ``A`` (``NormActivity`` reads only whether an obligation has a head)."""
+        own = self._own_answers
+        if self.hq_norms is None or own is None or own.facts["assigned_action"] \
+                or len(facts) != len(own.facts) \
+                or any(rows != facts.get(pred) for pred, rows in own.facts.items()
+                       if pred != "assigned_action"):
+            return None
+        heads = own.evaluation.norm_heads()
+        blue = {row[0] for row in facts["blue"]}
+        linked = {row[0] for row in facts["comm_consistent"]}
+        orders: dict[str, set[str]] = {}
+        for did, term in facts.get("assigned_action", ()):
+            if did in blue and did in linked:
+                orders.setdefault(did, set()).add(f"{HQ_ACTION}({did},{term})")
+        for name in self.hq_norms:
+            heads[name] = {did: set(acts) for did, acts in orders.items()}
+        return heads
+
+    def _describe(self, world: World, cat: Catalogue, drones: list[Drone]) -> dict:
+        """``cat.describe_all`` of ``drones`` now, kept for the next call in the same state
+        (the HQ's suggestions are masked in the state of the drones' own masks): the state is
+        the same while the world's per-step geometry (``World._geometry``, which
+        ``World.invalidate`` drops after edits by hand) and the drones' batteries, payloads,
+        ranges and links (``facts.state_token``) are."""
+        # the objects themselves, compared with `is`: an id may be reused once they are gone
+        objects = (world, world._geometry(), cat)
+        key = (tuple(d.id for d in drones), state_token(world))
+        kept = self._described
+        if kept is not None and all(a is b for a, b in zip(kept[0], objects)) and kept[1] == key:
+            return kept[2]
+        described = cat.describe_all(world, drones, world.occupancy())
+        self._described = (objects, key, described)
+        return described
 
     def masks(self, world: World, cat: Catalogue, drones: list[Drone] | None = None,
               suggestions: Mapping[str, int] | None = None,
@@ -364,8 +424,7 @@ class NormMasks:
 
         t0 = time.perf_counter()
         drones = drones if drones is not None else world.alive(BLUE)
-        occ = world.occupancy()
-        described = cat.describe_all(world, drones, occ)
+        described = self._describe(world, cat, drones)
         phys = {k: v[1] for k, v in described.items()}
         terms_of = {k: v[2] for k, v in described.items()}
         res = MaskResult(masks={})
@@ -544,6 +603,9 @@ class NormActivity:
         self.fast = fast
         self.ops = {n.name: n.op for n in program.norms()}
         self.names = list(self.ops)
+        # facts -> their norm heads from an evaluation already made, or None (then the
+        # backend evaluates them): NormMasks offers its own masks' evaluation of the step
+        self.reuse: Callable[[Facts], dict[str, dict[str, set[str]]] | None] | None = None
 
     @classmethod
     def build(cls, program: Any, fast: Any) -> "NormActivity | None":
@@ -559,7 +621,9 @@ class NormActivity:
     def active(self, facts: Any, possible: Mapping[str, Iterable[str]]) -> dict[str, set[str]]:
         """Norm name -> the drones of ``possible`` (drone -> its physically possible action
         terms) for which the norm is active in the state ``facts``."""
-        heads = self.fast.norm_heads(facts)
+        heads = self.reuse(facts) if self.reuse is not None else None
+        if heads is None:
+            heads = self.fast.norm_heads(facts)
         out: dict[str, set[str]] = {name: set() for name in self.names}
         for name, by_agent in heads.items():
             for drone, terms in possible.items():

@@ -308,6 +308,10 @@ class _Plan:
                 self.steps.append(("lit", _sig(lit.atom), lit.negated, pats))
         self.prefixes = [vp.prefix_id((start, *self.steps[:k + 1]))
                          for k in range(len(self.steps))]
+        # the first step that reads the request's candidates: the prefixes from it on depend
+        # on them (VecEval.solve_shared keeps those with the candidates)
+        self.first_do = next((k for k, st in enumerate(self.steps) if st[0] == "do"),
+                             len(self.steps))
 
     def _patterns(self, vp: VecProgram, args: Sequence[Any]) -> tuple[Pattern, ...]:
         pats, fresh = _compile(vp, args, self.names)
@@ -488,14 +492,17 @@ class VecEval:
         """``solve`` from the empty table, sharing evaluated prefixes with the other bodies
         solved so this step (rule sets often begin every action domain and norm with the same
         type literal, such as ``agent(D)``).  Only for bodies over final
-        relations: not for the rules of a stratum being evaluated."""
+        relations: not for the rules of a stratum being evaluated.  A prefix that has read
+        the candidates ``look`` (from the plan's first ``do`` step on) is kept with them, not
+        with the state: one evaluated state answers several requests (``StateEvaluation``),
+        each with its own candidates."""
         if not literals:
             return Table()
         plan = self.vp.plan(literals, ())
-        caches = self._prefix_caches(plan, look)
+        state, asked = self._shared, look.shared if look is not None else None
         T, start = Table(), 0
         for k in range(len(plan.steps) - 1, -1, -1):
-            got = caches[k].get(plan.prefixes[k])
+            got = (state if k < plan.first_do else asked).get(plan.prefixes[k])
             if got is not None:
                 T, start = got, k + 1
                 break
@@ -503,19 +510,8 @@ class VecEval:
             if not T.n:
                 break
             T = self._step(plan.steps[k], T, look)
-            caches[k][plan.prefixes[k]] = T
+            (state if k < plan.first_do else asked)[plan.prefixes[k]] = T
         return Table(dict(T.cols), T.n)  # the caller may add columns
-
-    def _prefix_caches(self, plan: _Plan, look: _Candidates | None) -> list[dict[int, Table]]:
-        """Per step of ``plan``: where its prefix's table is kept.  A prefix that reads the
-        candidates (a ``do`` step) is kept with them, not with the state: one evaluated state
-        answers several requests (``StateEvaluation``), each with its own candidates."""
-        caches, cache = [], self._shared
-        for step in plan.steps:
-            if step[0] == "do":
-                cache = look.shared
-            caches.append(cache)
-        return caches
 
     def _step(self, step: tuple, T: Table, look: _Candidates | None) -> Table:
         kind = step[0]

@@ -470,3 +470,40 @@ def test_edited_rule_file_changes_fast_masks(tmp_path):
     assert any(obs_p[a]["action_mask"][1:5].sum() > 0 for a in near)
     for a in far:
         assert obs_f[a]["action_mask"].tolist() == obs_p[a]["action_mask"].tolist()
+
+
+@pytest.mark.parametrize("seed,blue", [(3, 6), (11, 12)])
+def test_norm_activity_read_from_the_masks_evaluation_equals_a_fresh_evaluation(seed, blue):
+    """A step's norm activity is read from the evaluation the drones' own masks made
+    (``NormMasks._derived_norm_heads``: one evaluation per step); with the HQ's orders in the
+    facts it must give the heads a fresh ``norm_heads`` evaluation gives, up to the text of
+    the HQ norms' heads (which only say whether an order binds), and the same activity."""
+    _engine()
+    e = learning.parallel_env(grid=14, blue=blue, red=blue, seed=seed, norms=NORMS,
+                              max_steps=25, red_policy="random")
+    e.reset()
+    nm, rng, checked = e.unwrapped.norm_masks, np.random.default_rng(seed), 0
+    activity = nm.activity
+    while e.agents:
+        sugg = {a: int(rng.integers(len(e.catalogue))) for a in e.agents if rng.random() < 0.8}
+        e.action_masks(sugg)
+        facts = state_facts(e.unwrapped.world, e.unwrapped._suggested)
+        derived, fresh = nm._derived_norm_heads(facts), nm.fast.norm_heads(facts)
+        assert derived is not None
+        for name in fresh:
+            if name in nm.hq_norms:
+                assert {d: len(h) for d, h in derived[name].items()} == \
+                       {d: len(h) for d, h in fresh[name].items()}, name
+            else:
+                assert derived[name] == fresh[name], name
+        possible = {a: [action_term(a, x, e.unwrapped.world)
+                        for x in e.catalogue.actions(e.unwrapped.world, e.unwrapped.world.by_id[a])
+                        if x is not None] for a in e.agents if a.startswith("b")}
+        reuse, activity.reuse = activity.reuse, None
+        want = activity.active(facts, possible)
+        activity.reuse = reuse
+        assert activity.active(facts, possible) == want
+        checked += sum(bool(h) for h in fresh[nm.hq_norms[0]].values())
+        e.step({a: int(rng.choice(np.flatnonzero(m))) for a, m in e.action_masks(sugg).items()})
+    assert checked > 0  # orders bound some drones
+    assert nm._derived_norm_heads(state_facts(e.unwrapped.world)) is None  # another state
