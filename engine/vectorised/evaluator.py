@@ -748,6 +748,12 @@ class _Actions:
         return np.concatenate(rows) if rows else None
 
 
+def _agent_of(syms: Symbols, k: int) -> int:
+    """The agent of an action id: its first argument (a constant action is its own agent)."""
+    part = syms.parts.get(k)
+    return part[1][0] if part and part[1] else k
+
+
 class _Status:
     """The least status set of every agent: F, Do per agent, and the agents at bottom."""
 
@@ -774,8 +780,7 @@ class _Status:
                         self.ignored[self._agent(k)].append(k)
 
     def _agent(self, k: int) -> int:
-        part = self.syms.parts.get(k)
-        return part[1][0] if part and part[1] else k
+        return _agent_of(self.syms, k)
 
     def _norm(self, acts: _Actions, op: str, ids: np.ndarray, S: dict[str, set[int]]) -> None:
         """Status atoms of one norm from its ground heads (``_norm_head_ids``); an O/P/Do head
@@ -840,11 +845,9 @@ class StateEvaluation:
         concern only that agent's constraints (each constraint speaks about one agent)."""
         if self._done is None:
             self._done = defaultdict(list)
-            ids = self.ev.rel(("done", 1))[:, 0].tolist()
-            status = self.status()
-            for k in dict.fromkeys(ids):
+            for k in dict.fromkeys(self.ev.rel(("done", 1))[:, 0].tolist()):
                 if k not in self.acts.domain:
-                    self._done[status._agent(k)].append(k)
+                    self._done[_agent_of(self.vp.syms, k)].append(k)
         return self._done.get(agent, [])
 
     def status(self, ignore: frozenset[str] = frozenset()) -> _Status:
