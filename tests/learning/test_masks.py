@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -227,7 +226,7 @@ def _audit(target: int, seeds: int):
             blue = [a for a in e.agents if w.by_id[a].team == BLUE]
             sugg = {a: int(rng.integers(len(e.catalogue))) for a in blue if rng.random() < 0.5}
             masks = e.action_masks(sugg)
-            followed, rejected = set(e._followed), set(e._rejected)
+            followed = set(e._followed)
             facts_own = state_facts(w)
             facts_sugg = state_facts(w, {a: action_term(a, e.catalogue.resolve(w, w.by_id[a], i), w)
                                          for a, i in sugg.items() if a in followed})
