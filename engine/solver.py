@@ -228,10 +228,12 @@ def each_model(control: clingo.Control, budget: Budget, doing: str, take) -> Non
             failure.append(err)
             return False
 
+    budget.check(doing)
     with control.solve(on_model=guarded, async_=True) as handle:
         while not handle.wait(limits.POLL_SECONDS):
             budget.check(doing)
         handle.get()
+    budget.check(doing)  # a search shorter than one poll slice is bound by the limit too
     if failure:
         raise failure[0]
 

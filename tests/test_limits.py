@@ -218,3 +218,11 @@ def test_ctrl_c_while_the_installed_script_loads_the_cli_exits_130(monkeypatch, 
     monkeypatch.setattr(sys, "meta_path", [_InterruptImport("engine.cli"), *sys.meta_path])
     assert run() == 130
     assert capsys.readouterr().err == "guardian: interrupted\n"
+
+
+def test_a_time_limit_binds_a_search_shorter_than_one_poll_slice():
+    """The enumeration waits for clingo in 50 ms slices; a limit already spent when a quick
+    search ends must still be reported (a merge had the check only inside the wait loop)."""
+    program = engine.load("action a(X) for p(X).\n", limits=Limits(time_limit=1e-6))
+    with pytest.raises(LimitExceeded, match="time limit"):
+        program.solve(state={"p": [(1,), (2,)]}, mode="cas")
