@@ -7,6 +7,9 @@
 ``POST /api/file``         ``{"path", "text"}``: save a ``.norms`` file (backup, atomic write)
 ``POST /api/diagnostics``  ``{"path", "text", "quick"?}``: the engine's errors and lint findings
                            (quick: a syntax error's first only, ``"complete": false``)
+``POST /api/format``       ``{"path", "text"}``: ``guardian norms fmt``'s layout of the text,
+                           ``{"text", "changed"}`` (nothing saved); a text that does not parse
+                           is 422 with its ``"diagnostics"``
 ``POST /api/solve``        ``{"path", "text", "state", "choose"?}``: per agent feasibility, LSS,
                            CASs, each action's verdict; the Pareto front and POSS (objectives)
 ``POST /api/explain``      ``{"path", "text", "state", "action"}``: its verdict and explanation
@@ -40,7 +43,7 @@ from starlette.staticfiles import StaticFiles
 
 from engine.diagnostics import GuardianError
 from engine.studio import scenario_panel, views
-from engine.studio.workspace import Missing, Refused, TooLarge, Workspace
+from engine.studio.workspace import Missing, NotFormatted, Refused, TooLarge, Workspace
 
 STATIC = Path(__file__).with_name("static")
 DEFAULT_MAX_BODY_BYTES = 1_000_000  # the engine's rule-file bound: no larger text is worth sending
@@ -65,6 +68,10 @@ def create_app(workspace: Workspace, max_body_bytes: int = DEFAULT_MAX_BODY_BYTE
         body = await _json_body(request, max_body_bytes)
         return JSONResponse(await to_thread.run_sync(workspace.diagnostics, body.get("path"), _text(body),
                                                      body.get("quick") is True))
+
+    async def format_text(request: Request) -> Response:
+        body = await _json_body(request, max_body_bytes)
+        return JSONResponse(await to_thread.run_sync(workspace.format, body.get("path"), _text(body)))
 
     async def solve(request: Request) -> Response:
         body = await _json_body(request, max_body_bytes)
@@ -104,6 +111,7 @@ def create_app(workspace: Workspace, max_body_bytes: int = DEFAULT_MAX_BODY_BYTE
         Route("/api/file", _guarded(read_file), methods=["GET"]),
         Route("/api/file", _guarded(save_file), methods=["POST"]),
         Route("/api/diagnostics", _guarded(diagnostics), methods=["POST"]),
+        Route("/api/format", _guarded(format_text), methods=["POST"]),
         Route("/api/solve", _guarded(solve), methods=["POST"]),
         Route("/api/explain", _guarded(explain), methods=["POST"]),
         Route("/api/views", _guarded(list_views)),
@@ -129,6 +137,9 @@ def _guarded(endpoint: Callable[[Request], Awaitable[Response]]) -> Callable[[Re
             return _error(404, err)
         except TooLarge as err:
             return _error(413, err)
+        except NotFormatted as err:
+            return JSONResponse({"error": str(err), "kind": type(err).__name__, "diagnostics": err.diagnostics},
+                                status_code=422)
         except GuardianError as err:  # a rule set or state the engine refused, a time limit reached
             return _error(422, err)
     return guarded

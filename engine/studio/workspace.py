@@ -38,6 +38,14 @@ class Missing(GuardianError):
     """A path inside the folder that names no readable file."""
 
 
+class NotFormatted(GuardianError):
+    """A text the formatter refused (HTTP 422): its diagnostics, as /api/diagnostics gives them."""
+
+    def __init__(self, message: str, diagnostics: list[dict[str, Any]]):
+        super().__init__(message)
+        self.diagnostics = diagnostics
+
+
 @dataclass(frozen=True)
 class Workspace:
     root: Path  # resolved
@@ -134,6 +142,20 @@ class Workspace:
         except NormError as err:
             return {"diagnostics": [_error_dict(err, name)], "complete": True}
         return {"diagnostics": [f.to_dict() for f in lint.lint_normfile(normfile).findings], "complete": True}
+
+    def format(self, relative: Any, text: str) -> dict[str, Any]:
+        """``guardian norms fmt``'s layout of the editor's text: ``{"text", "changed"}``. A text
+        that does not parse raises :class:`NotFormatted` with the engine's diagnostic. No time
+        limit of its own: fmt is a parse and a print, linear in the text, which is size-bounded."""
+        from engine.fmt import format_text
+
+        name = self.shown(self.resolve(relative, must_exist=False))
+        check_rule_text_size(text)
+        try:
+            formatted = format_text(text, name)
+        except NormError as err:
+            raise NotFormatted(err.message, [_error_dict(err, name)]) from None
+        return {"text": formatted, "changed": formatted != text}
 
     def program(self, relative: Any, text: str, time_limit: float, overrides=None):
         """The checked program of the editor's text of ``relative``; each of its engine calls

@@ -221,3 +221,38 @@ def test_an_include_out_of_the_folder_is_an_error_not_a_read(client: TestClient,
     assert "outside" in found[0]["message"] and outside_text not in json.dumps(found)
     solved = client.post("/api/solve", json={"path": "new.norms", "text": text, "state": FIGURE_5_1})
     assert solved.status_code == 422 and "outside" in solved.json()["error"]
+
+
+BADLY_LAID_OUT = 'norm  no_fire "No fire" :forbid   fire( D ) when blue(D) ,not  armed( D ).\naction fire(D) for blue(D).\n'
+
+
+def test_format_gives_fmts_layout_and_is_idempotent(client: TestClient) -> None:
+    from engine.fmt import format_text
+
+    saved = rules_text(client)
+    for text in (BADLY_LAID_OUT, rules_text(client)):
+        first = client.post("/api/format", json={"path": RULES, "text": text})
+        assert first.status_code == 200
+        formatted = first.json()["text"]
+        assert formatted == format_text(text, RULES) and first.json()["changed"] == (formatted != text)
+        again = client.post("/api/format", json={"path": RULES, "text": formatted}).json()
+        assert again == {"text": formatted, "changed": False}
+    assert client.post("/api/format", json={"path": RULES, "text": BADLY_LAID_OUT}).json()["text"].startswith(
+        'norm no_fire "No fire":\n    forbid fire(D) when blue(D), not armed(D).\n')
+    assert rules_text(client) == saved  # formatting saves nothing
+
+
+def test_format_refuses_a_text_that_does_not_parse_with_its_diagnostic(client: TestClient, with_syntax_error) -> None:
+    broken = with_syntax_error(rules_text(client), BROKEN_LINE)
+    answer = client.post("/api/format", json={"path": RULES, "text": broken})
+    assert answer.status_code == 422 and answer.json()["error"]
+    [diagnostic] = answer.json()["diagnostics"]
+    assert (diagnostic["code"], diagnostic["severity"], diagnostic["file"], diagnostic["line"]) == \
+        ("syntax", "error", RULES, BROKEN_LINE)
+    assert diagnostic["column"] >= 1 and diagnostic["hint"]
+
+
+def test_format_is_bounded_like_the_other_requests(client: TestClient) -> None:
+    assert client.post("/api/format", json={"path": RULES, "text": "# " + "x" * 300_000}).status_code == 413
+    assert client.post("/api/format", json={"path": "../outside.norms", "text": "fact a."}).status_code == 403
+    assert client.post("/api/format", json={"path": RULES}).status_code == 422

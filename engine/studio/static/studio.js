@@ -1,4 +1,4 @@
-// guardian studio: a textarea editor with line numbers, diagnostics on edit, solve of a state.
+// guardian studio: a textarea editor with line numbers and highlighting, diagnostics on edit, solve of a state.
 "use strict";
 
 const DEBOUNCE_MS = 100;  // a pause in typing this long asks for diagnostics
@@ -14,7 +14,7 @@ async function api(method, url, body) {
   if (body !== undefined) options.body = JSON.stringify(body);
   const response = await fetch(url, options);
   const data = await response.json().catch(() => ({ error: response.statusText }));
-  if (!response.ok) throw Object.assign(new Error(data.error || response.statusText), { status: response.status });
+  if (!response.ok) throw Object.assign(new Error(data.error || response.statusText), { status: response.status, data });
   return data;
 }
 
@@ -31,6 +31,19 @@ function element(tag, text, className) {
 }
 
 // ------------------------------------------------------------------ editor and gutter
+// The coloured copy under the text area (highlight.js), redrawn on each edit: one regular
+// expression pass, a few milliseconds for 100 KB.
+function drawHighlight() {
+  $("highlight-text").innerHTML = highlightNorms($("source").value);
+  followScroll();
+}
+
+function followScroll() {
+  const source = $("source");
+  $("gutter").scrollTop = source.scrollTop;
+  $("highlight-text").style.transform = `translate(${-source.scrollLeft}px, ${-source.scrollTop}px)`;
+}
+
 function drawGutter(marks) {
   const lines = $("source").value.split("\n").length;
   const gutter = $("gutter");
@@ -97,6 +110,7 @@ async function askDiagnostics() {
 }
 
 function onEdit() {
+  drawHighlight();
   drawGutter(shownMarks);  // the line count may have changed; the marks stay until the engine answers
   clearTimeout(diagnosticsTimer);
   diagnosticsTimer = setTimeout(askDiagnostics, DEBOUNCE_MS);
@@ -108,6 +122,8 @@ async function openFile(path) {
     const data = await api("GET", `/api/file?path=${encodeURIComponent(path)}`);
     currentPath = data.path;
     $("source").value = data.text;
+    $("source").scrollTop = 0;
+    drawHighlight();
     $("norms-file").value = path;
     setStatus(`opened ${path}`);
     await askDiagnostics();
@@ -122,6 +138,32 @@ async function saveFile() {
     setStatus(`saved ${data.saved}` + (data.backup ? ` (previous version in ${data.backup})` : ""));
   } catch (err) {
     setStatus(`not saved: ${err.message}`, true);
+  }
+}
+
+// guardian norms fmt's layout of the editor's text, put in place of it as an edit (undo takes it
+// back); saved only by save. A text that does not parse is left alone, its error listed.
+async function formatText() {
+  try {
+    const data = await api("POST", "/api/format", { path: currentPath, text: $("source").value });
+    if (!data.changed) { setStatus("already in fmt's layout"); return; }
+    replaceEditorText(data.text);
+    setStatus("formatted (not saved)");
+  } catch (err) {
+    setStatus(`not formatted: ${err.message}`, true);
+    if (err.data && err.data.diagnostics) showDiagnostics(err.data.diagnostics);
+  }
+}
+
+function replaceEditorText(text) {
+  const source = $("source");
+  source.focus();
+  source.select();
+  // insertText keeps the browser's undo history and fires "input" (onEdit); where a browser
+  // lacks it, the value is set and the edit announced by hand.
+  if (!document.execCommand("insertText", false, text) || source.value !== text) {
+    source.value = text;
+    source.dispatchEvent(new Event("input"));
   }
 }
 
@@ -272,9 +314,10 @@ async function solve() {
 
 // ------------------------------------------------------------------ wiring
 $("source").addEventListener("input", onEdit);
-$("source").addEventListener("scroll", () => { $("gutter").scrollTop = $("source").scrollTop; });
+$("source").addEventListener("scroll", followScroll);
 $("norms-file").addEventListener("change", (e) => openFile(e.target.value));
 $("open-button").addEventListener("click", () => openFile($("open-path").value));
 $("save-button").addEventListener("click", saveFile);
+$("format-button").addEventListener("click", formatText);
 $("solve-button").addEventListener("click", solve);
 loadFiles().catch((err) => setStatus(`cannot list the folder: ${err.message}`, true));
