@@ -26,6 +26,8 @@ constraint one_task "One task at a time": never do work(A, T1), do work(A, T2), 
 objective money "Paid tasks done": maximize count { done work(A, T), paid(T) }.
 objective fun "Fun tasks done": maximize count { done work(A, T), fun(T) }.
 """
+# One rule and one action as no one would lay them out: the format tests give them fmt's layout.
+BADLY_LAID_OUT = 'norm  no_fire "No fire" :forbid   fire( D ) when blue(D) ,not  armed( D ).\naction fire(D) for blue(D).\n'
 TASKS_STATE = "agent(a). task(t1). task(t2). paid(t1). fun(t2).\n"
 MAP_STATE = "scenarios/figure_5_1_map.lp"  # Figure 5.1 with its CCTV placed, as --save-state writes it
 BROWSER_PACKAGES = ("chromium", "chromium-driver")

@@ -13,6 +13,7 @@ from starlette.testclient import TestClient
 
 from engine.studio.app import create_app
 from engine.studio.workspace import Workspace
+from studio.helpers import BADLY_LAID_OUT
 
 RULES = "guardian.norms"
 FIGURE_5_1 = "scenarios/figure_5_1.lp"
@@ -221,9 +222,6 @@ def test_an_include_out_of_the_folder_is_an_error_not_a_read(client: TestClient,
     assert "outside" in found[0]["message"] and outside_text not in json.dumps(found)
     solved = client.post("/api/solve", json={"path": "new.norms", "text": text, "state": FIGURE_5_1})
     assert solved.status_code == 422 and "outside" in solved.json()["error"]
-
-
-BADLY_LAID_OUT = 'norm  no_fire "No fire" :forbid   fire( D ) when blue(D) ,not  armed( D ).\naction fire(D) for blue(D).\n'
 
 
 def test_format_gives_fmts_layout_and_is_idempotent(client: TestClient) -> None:

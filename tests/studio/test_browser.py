@@ -4,8 +4,8 @@ they are absent (CI runs these tests; docs/studio.md). One page load serves the 
 the module stays well under the two minutes the issue allows.
 
 ``GUARDIAN_STUDIO_SCREENSHOT=docs/studio.png`` saves the page, after the solve, for the docs;
-``GUARDIAN_STUDIO_SCREENSHOT_DIR=docs`` saves the new panels (verdicts, Pareto scatter, map with
-a drone's mask, tests) as ``studio-*.png`` there.
+``GUARDIAN_STUDIO_SCREENSHOT_DIR=docs`` saves the new panels (the highlighted editor, verdicts,
+Pareto scatter, map with a drone's mask, tests) as ``studio-*.png`` there.
 """
 
 from __future__ import annotations
@@ -15,11 +15,13 @@ from pathlib import Path
 
 import pytest
 
+from engine.fmt import format_text
+
 webdriver = pytest.importorskip("selenium.webdriver")
 from selenium.webdriver.common.by import By  # noqa: E402
 from selenium.webdriver.common.keys import Keys  # noqa: E402
 from selenium.webdriver.support.ui import Select  # noqa: E402
-from studio.helpers import MAP_STATE, BrowserMissing, chromium, serving  # noqa: E402
+from studio.helpers import BADLY_LAID_OUT, MAP_STATE, BrowserMissing, chromium, serving  # noqa: E402
 from studio.helpers import chromedriver_path as find_chromedriver  # noqa: E402
 from studio.helpers import error_lines as _error_lines  # noqa: E402
 from studio.helpers import put_cursor_at_line as _put_cursor_at_line  # noqa: E402
@@ -53,6 +55,7 @@ def test_edit_diagnose_solve_and_refuse_in_chromium(browser, studio_url: str, ou
     source = browser.find_element(By.ID, "source")
     _wait(browser, lambda d: "opened guardian.norms" in d.find_element(By.ID, "status").text, "the rule set opens")
     assert _error_lines(browser) == []
+    _assert_highlighted(browser)
 
     # a keystroke that breaks line BROKEN_LINE: the gutter marks that line, the list says why
     _put_cursor_at_line(browser, BROKEN_LINE)
@@ -60,6 +63,7 @@ def test_edit_diagnose_solve_and_refuse_in_chromium(browser, studio_url: str, ou
     _wait(browser, lambda d: _error_lines(d) == [BROKEN_LINE], f"line {BROKEN_LINE} marked as an error")
     listed = browser.find_element(By.CSS_SELECTOR, "#diagnostics li.error").text
     assert f"guardian.norms:{BROKEN_LINE}:" in listed
+    _shoot(browser.find_element(By.ID, "edit"), "editor", height=900)
 
     # fixed again: the mark stays until the engine's answer, then goes
     source.send_keys(Keys.BACKSPACE, Keys.BACKSPACE)
@@ -87,11 +91,45 @@ def test_edit_diagnose_solve_and_refuse_in_chromium(browser, studio_url: str, ou
     assert "403" in status.text
     assert outside_text not in source.get_attribute("value")
 
+    # format: a badly laid-out rule takes fmt's layout in the editor, and is coloured again
+    browser.execute_script("""
+        const source = document.getElementById('source');
+        source.value = arguments[0];
+        source.dispatchEvent(new Event('input'));""", BADLY_LAID_OUT)
+    browser.find_element(By.ID, "format-button").click()
+    _wait(browser, lambda d: source.get_attribute("value") == format_text(BADLY_LAID_OUT), "the rule formatted")
+    assert "not saved" in browser.find_element(By.ID, "status").text
+    assert "forbid" in _highlighted(browser, "tok-keyword") and "D" in _highlighted(browser, "tok-variable")
 
-def _shoot(element, name: str) -> None:
+
+def _highlighted(browser, token_class: str) -> list[str]:
+    return browser.execute_script(f"return [...document.querySelectorAll('#highlight .{token_class}')]"
+                                  ".map(e => e.textContent);")
+
+
+def _assert_highlighted(browser) -> None:
+    """The coloured copy under the editor holds the editor's text, its keywords and comments in spans."""
+    copied, typed = browser.execute_script("return [document.getElementById('highlight-text').textContent,"
+                                           " document.getElementById('source').value];")
+    assert copied == typed + "\n"
+    # line for line the same height as the text, so the last line still lies under its copy
+    copy_height, text_height = browser.execute_script(
+        "return [document.getElementById('highlight-text').getBoundingClientRect().height,"
+        " document.getElementById('source').scrollHeight];")
+    assert copy_height + 8 == text_height  # 8: the text area's padding, 4 px above and below
+    assert {"norm", "forbid", "action", "when"} <= set(_highlighted(browser, "tok-keyword"))
+    assert any(text.startswith("# ") for text in _highlighted(browser, "tok-comment"))
+    # scrolled, the coloured copy moves with the text (the scroll event arrives asynchronously)
+    browser.execute_script("const s = document.getElementById('source'); s.scrollTop = 120; s.scrollLeft = 40;")
+    _wait(browser, lambda d: d.execute_script("return document.getElementById('highlight-text').style.transform;")
+          == "translate(-40px, -120px)", "the highlighted copy follows the scroll")
+    browser.execute_script("const s = document.getElementById('source'); s.scrollTop = 0; s.scrollLeft = 0;")
+
+
+def _shoot(element, name: str, height: int = 2400) -> None:
     folder = os.environ.get("GUARDIAN_STUDIO_SCREENSHOT_DIR")
     if folder:
-        element.parent.set_window_size(1400, 2400)  # a panel taller than the window is cut at its edge
+        element.parent.set_window_size(1400, height)  # a panel taller than the window is cut at its edge
         element.screenshot(str(Path(folder) / f"studio-{name}.png"))
         element.parent.set_window_size(1400, 900)
 

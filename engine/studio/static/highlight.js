@@ -1,5 +1,7 @@
 // The norm language's tokens as coloured spans, for the <pre> under the editor's text area.
-// The token rules follow engine/language/norms.lark; anything else is left uncoloured.
+// The token rules follow engine/language/norms.lark; anything else is left uncoloured. No token
+// of the grammar spans a line (a string stops at a newline, a comment ends there), so a line is
+// coloured alone and an edit redraws only the lines it changed.
 "use strict";
 
 const NORM_KEYWORDS = new Set([
@@ -38,5 +40,22 @@ function highlightNorms(text) {
     done = NORM_TOKEN.lastIndex;
   }
   out.push(escapeHtml(text.slice(done)));
-  return out.join("") + "\n";  // a last empty line still has its height in the <pre>
+  return out.join("");
+}
+
+// The <code> under the editor holds one <span> per line (its text and its newline); `shown` is
+// the lines it holds now. Only the lines between the unchanged first and last ones are redrawn:
+// a keystroke in 100 KB costs one line's markup, not the whole text's.
+function redrawChangedLines(code, shown, text) {
+  const lines = text.split("\n");
+  let first = 0;
+  while (first < shown.length && first < lines.length && shown[first] === lines[first]) first++;
+  let endShown = shown.length, endNew = lines.length;
+  while (endShown > first && endNew > first && shown[endShown - 1] === lines[endNew - 1]) { endShown--; endNew--; }
+  const fresh = document.createElement("template");
+  // each line keeps its newline, so the last (even empty) line has its height in the <pre>
+  fresh.innerHTML = lines.slice(first, endNew).map((line) => `<span>${highlightNorms(line)}\n</span>`).join("");
+  for (let index = endShown - 1; index >= first; index--) code.children[index].remove();
+  code.insertBefore(fresh.content, code.children[first] || null);
+  return lines;
 }

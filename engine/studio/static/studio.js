@@ -31,10 +31,11 @@ function element(tag, text, className) {
 }
 
 // ------------------------------------------------------------------ editor and gutter
-// The coloured copy under the text area (highlight.js), redrawn on each edit: one regular
-// expression pass, a few milliseconds for 100 KB.
+// The coloured copy under the text area (highlight.js): each edit redraws the lines it changed.
+let highlightedLines = [];
+
 function drawHighlight() {
-  $("highlight-text").innerHTML = highlightNorms($("source").value);
+  highlightedLines = redrawChangedLines($("highlight-text"), highlightedLines, $("source").value);
   followScroll();
 }
 
