@@ -11,7 +11,9 @@
                            ``{"text", "changed"}`` (nothing saved); a text that does not parse
                            is 422 with its ``"diagnostics"``
 ``POST /api/solve``        ``{"path", "text", "state", "choose"?}``: per agent feasibility, LSS,
-                           CASs, each action's verdict; the Pareto front and POSS (objectives)
+                           CASs, each action's verdict; the Pareto front and POSS (objectives).
+                           ``state`` is a file of the folder or ``{"text": facts}`` written in
+                           the page (also for explain and view)
 ``POST /api/explain``      ``{"path", "text", "state", "action"}``: its verdict and explanation
 ``GET  /api/views``        the views installed packages register (engine/studio/views.py)
 ``POST /api/view``         ``{"path", "text", "state", "view", "item"?}``: a view's picture of

@@ -23,6 +23,7 @@ STATE_SUFFIXES = (".lp", ".json")
 LISTED_SUFFIXES = (NORMS_SUFFIX, ".test", *STATE_SUFFIXES)
 MAX_LISTED_FILES = 2000  # a folder with more is not a rule-set folder; the list says it is cut
 BACKUP_SUFFIX = ".bak"
+WRITTEN_STATE = "written state"  # where errors of a state typed in the page point
 MAX_READ_BYTES = DEFAULT_MAX_FILE_BYTES  # a larger file would not load as a rule set anyway
 
 
@@ -172,6 +173,12 @@ class Workspace:
         fast, where a path would be parsed again by each; the facts as clingo symbols)."""
         from engine.state_vocabulary import check_state
 
+        if isinstance(state, dict):  # a state written in the page: {"text": facts of an .lp file}
+            text = state.get("text")
+            if not isinstance(text, str) or set(state) != {"text"}:
+                raise RequestError('a written state is {"text": "p(1). q(a)."} (the facts of an .lp file)')
+            check_state(program.table.facts, text, WRITTEN_STATE)
+            return _read_written_state(text)
         state_path = self.resolve(state)
         if state_path.suffix not in STATE_SUFFIXES:
             raise Refused(f"{state}: a state is a {' or '.join(STATE_SUFFIXES)} file")
@@ -224,7 +231,19 @@ def _read_state(path: str, shown: str, mtime_ns: int, size: int) -> tuple[dict[s
 
     state_path = Path(path)
     text = read_text_file(state_path, "state file", Missing) if state_path.suffix == ".lp" else state_to_text(state_path)
-    symbols = read_facts(text, shown)
+    return _mapping_of(read_facts(text, shown))
+
+
+@functools.lru_cache(maxsize=8)
+def _read_written_state(text: str) -> tuple[dict[str, list[tuple]], list]:
+    """(mapping, symbols) of a state written in the page, read by the engine's safe facts reader
+    (facts only: a ``#script`` or any other directive is a syntax error at its line)."""
+    from engine.facts import read_facts
+
+    return _mapping_of(read_facts(text, WRITTEN_STATE))
+
+
+def _mapping_of(symbols: list) -> tuple[dict[str, list[tuple]], list]:
     mapping: dict[str, list[tuple]] = {}
     for symbol in symbols:
         mapping.setdefault(symbol.name, []).append(tuple(map(_argument, symbol.arguments)))

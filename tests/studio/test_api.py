@@ -170,6 +170,27 @@ def test_a_state_with_a_script_is_refused(client: TestClient, studio_folder: Pat
     assert not (studio_folder / "pwned").exists() and not Path("pwned").exists()
 
 
+def test_a_state_written_in_the_page_solves_as_its_file_does(client: TestClient, studio_folder: Path) -> None:
+    from_file = client.post("/api/solve", json={"path": RULES, "text": rules_text(client), "state": FIGURE_5_1})
+    written = {"text": (studio_folder / FIGURE_5_1).read_text()}
+    typed = client.post("/api/solve", json={"path": RULES, "text": rules_text(client), "state": written})
+    assert typed.status_code == 200 and typed.json() == from_file.json()
+    map_view = {"path": RULES, "text": rules_text(client), "state": written, "view": "guardian_map"}
+    assert client.post("/api/view", json=map_view).status_code == 200
+
+
+@pytest.mark.parametrize("state, words", [
+    ({"text": '#script (python)\nimport os\nos.system("touch pwned")\n#end.\n'}, "written state:1"),
+    ({"text": "position(b1, 3"}, "written state:1"),
+    ({"text": 7}, "a written state is"),
+    ({"text": "p(1).", "path": "../x.lp"}, "a written state is"),
+])
+def test_a_bad_written_state_is_refused_with_its_place(client: TestClient, studio_folder: Path, state, words) -> None:
+    answer = client.post("/api/solve", json={"path": RULES, "text": rules_text(client), "state": state})
+    assert answer.status_code == 422 and words in answer.json()["error"], answer.json()
+    assert not (studio_folder / "pwned").exists() and not Path("pwned").exists()
+
+
 def test_a_state_must_be_a_state_file(client: TestClient) -> None:
     answer = client.post("/api/solve", json={"path": RULES, "text": rules_text(client), "state": "guardian.test"})
     assert answer.status_code == 403

@@ -21,7 +21,7 @@ webdriver = pytest.importorskip("selenium.webdriver")
 from selenium.webdriver.common.by import By  # noqa: E402
 from selenium.webdriver.common.keys import Keys  # noqa: E402
 from selenium.webdriver.support.ui import Select  # noqa: E402
-from studio.helpers import BADLY_LAID_OUT, MAP_STATE, BrowserMissing, chromium, serving  # noqa: E402
+from studio.helpers import BADLY_LAID_OUT, MAP_STATE, NORMS, BrowserMissing, chromium, serving  # noqa: E402
 from studio.helpers import chromedriver_path as find_chromedriver  # noqa: E402
 from studio.helpers import error_lines as _error_lines  # noqa: E402
 from studio.helpers import put_cursor_at_line as _put_cursor_at_line  # noqa: E402
@@ -82,6 +82,20 @@ def test_edit_diagnose_solve_and_refuse_in_chromium(browser, studio_url: str, ou
     screenshot = os.environ.get("GUARDIAN_STUDIO_SCREENSHOT")
     if screenshot:
         browser.save_screenshot(screenshot)
+
+    # the state written in the page instead of picked: Figure 5.1 with r1 out of b1's fire
+    # range, so b1 keeps its moves and loses the shot
+    figure = (NORMS / "scenarios" / "figure_5_1.lp").read_text()
+    assert "in_fire_range(b1,r1). " in figure
+    without_r1 = figure.replace("in_fire_range(b1,r1). ", "")
+    Select(browser.find_element(By.ID, "state-file")).select_by_value("//written")
+    written = browser.find_element(By.ID, "state-text")
+    assert written.is_displayed()
+    browser.execute_script("arguments[0].value = arguments[1];", written, without_r1)
+    browser.find_element(By.ID, "solve-button").click()
+    _wait(browser, lambda d: "the state written here" in d.find_element(By.ID, "status").text, "the written state solved")
+    shown = sorted(item.text for item in browser.find_elements(By.CSS_SELECTOR, '[data-agent="b1"] li.cas'))
+    assert "{move_to(b1,up)}" in shown and "{fire_at_drone(b1,r1)}" not in shown
 
     # a path out of the folder: refused, the editor keeps the rule set
     browser.find_element(By.ID, "open-path").send_keys("../outside.norms")

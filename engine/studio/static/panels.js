@@ -6,7 +6,7 @@ let selectedItem = null;  // the marker clicked last: its detail is redrawn afte
 let detailsAsked = 0;  // answers to older detail requests (an earlier click or edit) are dropped
 
 function viewRequest(extra) {
-  return Object.assign({ path: currentPath, text: $("source").value, state: $("state-file").value,
+  return Object.assign({ path: currentPath, text: $("source").value, state: stateField(),
                          view: $("view-name").value }, extra);
 }
 

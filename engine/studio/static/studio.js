@@ -172,10 +172,25 @@ function fillSelect(select, names) {
   select.replaceChildren(...names.map((name) => { const o = element("option", name); o.value = name; return o; }));
 }
 
+const WRITTEN_STATE = "//written";  // the state menu's entry for facts typed in the page (no listed file has "//")
+
+// the request's state: a file of the folder, or {text} for the facts written in the page
+function stateField() {
+  return $("state-file").value === WRITTEN_STATE ? { text: $("state-text").value } : $("state-file").value;
+}
+
+function showStateWriter() {
+  $("state-text").hidden = $("state-file").value !== WRITTEN_STATE;
+}
+
 async function loadFiles() {
   const data = await api("GET", "/api/files");
   fillSelect($("norms-file"), data.files.filter((f) => f.endsWith(".norms")));
   fillSelect($("state-file"), data.files.filter((f) => f.endsWith(".lp") || f.endsWith(".json")));
+  const written = element("option", "a state written here…");
+  written.value = WRITTEN_STATE;
+  $("state-file").appendChild(written);
+  showStateWriter();
   const wanted = decodeURIComponent(location.hash.slice(1)) || data.start || $("norms-file").value;
   if (wanted) await openFile(wanted);
 }
@@ -256,7 +271,7 @@ async function explainAction(item, action) {
   item.appendChild(why);
   try {
     const data = await api("POST", "/api/explain", { path: currentPath, text: $("source").value,
-                                                      state: $("state-file").value, action });
+                                                      state: stateField(), action });
     why.replaceChildren(...data.explanation.reasons.map((reason) => {
       const line = element("li", reason.text);
       if (reason.line && (!reason.file || reason.file === currentPath)) {
@@ -305,9 +320,10 @@ async function solve() {
   results.replaceChildren(element("p", "solving…"));
   try {
     const answer = await api("POST", "/api/solve", { path: currentPath, text: $("source").value,
-                                                     state: $("state-file").value, choose: $("choose").value || null });
+                                                     state: stateField(), choose: $("choose").value || null });
     showAnswer(answer);
-    setStatus(`solved ${$("state-file").value}`);
+    const state = stateField();
+    setStatus(`solved ${typeof state === "string" ? state : "the state written here"}`);
   } catch (err) {
     results.replaceChildren(element("p", `not solved: ${err.message}`, "error-box"));
   }
@@ -317,6 +333,7 @@ async function solve() {
 $("source").addEventListener("input", onEdit);
 $("source").addEventListener("scroll", followScroll);
 $("norms-file").addEventListener("change", (e) => openFile(e.target.value));
+$("state-file").addEventListener("change", showStateWriter);
 $("open-button").addEventListener("click", () => openFile($("open-path").value));
 $("save-button").addEventListener("click", saveFile);
 $("format-button").addEventListener("click", formatText);
