@@ -90,7 +90,7 @@ def lint_file(path: str | Path, params: dict[str, Fraction] | None = None,
     except NormSyntaxError as err:
         if err.span is None or err.source is None:
             raise
-        return LintResult(_syntax_findings(err.source, err.span.filename), {err.span.filename: err.source}, True)
+        return LintResult(syntax_findings(err.source, err.span.filename), {err.span.filename: err.source}, True)
     return lint_normfile(normfile, params, valid_on)
 
 
@@ -115,7 +115,7 @@ def _order(finding: Finding) -> tuple:
 # ---------------------------------------------------------------- every error, not only the first
 
 
-def _syntax_findings(text: str, filename: str) -> list[Finding]:
+def syntax_findings(text: str, filename: str) -> list[Finding]:
     """Each item parsed alone (the rest blanked, positions kept): one finding per broken item."""
     from engine.language.parser import parse_text
 

@@ -138,7 +138,7 @@ class Workspace:
         except NormSyntaxError as err:
             if quick:
                 return {"diagnostics": [_error_dict(err, name)], "complete": False}
-            findings = lint._syntax_findings(text, name) if err.span else []
+            findings = lint.syntax_findings(text, name) if err.span else []
             return {"diagnostics": [f.to_dict() for f in findings] or [_error_dict(err, name)], "complete": True}
         except NormError as err:
             return {"diagnostics": [_error_dict(err, name)], "complete": True}
