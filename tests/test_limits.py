@@ -150,12 +150,22 @@ def _cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / 100  # utime + stime in clock ticks (USER_HZ)
 
 
+def _as_from_a_shell() -> None:
+    """In the child before exec: SIGINT at its default and not blocked, as a terminal starts a
+    command. A child inherits an ignored or blocked SIGINT from the test process, and in one full
+    run (not reproduced alone) all three interrupt tests timed out as if something earlier in the
+    session had left SIGINT ignored or blocked; the product's own handling is what is tested."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
 def _interrupt_while_busy(tmp_path: Path, rules: str, state: dict, *options: str) -> subprocess.CompletedProcess:
     """Start ``python -m engine solve``, wait until it has done a few CPU seconds of work (past
     start-up, into grounding or solving), send SIGINT, collect what it left."""
     args = [PYTHON, "-m", "engine", "solve", _write(tmp_path, "r.norms", rules),
             "--state", _write(tmp_path, "s.json", json.dumps(state)), *options]
-    process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=_as_from_a_shell)
     try:
         while process.poll() is None and _cpu_seconds(process.pid) < 4.0:
             time.sleep(0.05)

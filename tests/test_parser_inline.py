@@ -158,7 +158,8 @@ def test_the_collector_pause_leaves_the_collector_as_it_found_it() -> None:
         frozen = gc.get_freeze_count()
         with no_cyclic_gc():
             pass
-        assert gc.get_freeze_count() == frozen
+        # still frozen (a freeze + unfreeze would leave 0); a few may have been freed meanwhile
+        assert 0 < gc.get_freeze_count() <= frozen
     finally:
         gc.unfreeze()
         (gc.enable if was else gc.disable)()
