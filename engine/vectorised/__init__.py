@@ -31,7 +31,6 @@ from engine.facts import mapping_to_text
 
 from .evaluator import (StateEvaluation, VecProgram, evaluation_cas_entries,
                         evaluation_which_cas)
-from .fragment import fmt
 
 __all__ = ["Evaluation", "Vectorised"]
 
@@ -111,13 +110,14 @@ class Evaluation:
 
     def _read_heads(self) -> dict[str, dict[str, set[str]]]:
         syms = self._se.vp.syms
+        text, parts = syms.text, syms.parts
         out: dict[str, dict[str, set[str]]] = {name: {} for name in self.norms}
         for name, ids in zip(self.norms, self._se.heads):
+            by_agent = out[name]
             for k in ids.tolist():
-                part = syms.parts.get(k)
+                part = parts.get(k)
                 if part and part[1]:
-                    agent = fmt(syms.value(part[1][0]))
-                    out[name].setdefault(agent, set()).add(fmt(syms.value(k)))
+                    by_agent.setdefault(text(part[1][0]), set()).add(text(k))
         return out
 
     def which_cas(self, agents: Iterable[str] | None = None,

@@ -52,6 +52,7 @@ class Symbols:
         self._sig = np.zeros(0, dtype=np.int64)
         self._args: list[np.ndarray] = []
         self._synced = 0
+        self._text: dict[int, str] = {}
 
     def intern_raw(self, x: Any) -> int:
         """Id of a fact argument as the adapter gives it (int or clingo-term text)."""
@@ -89,6 +90,14 @@ class Symbols:
 
     def value(self, k: int) -> Any:
         return int(k) if k < BASE else self.values[int(k) - BASE]
+
+    def text(self, k: int) -> str:
+        """Clingo's text of an id, kept: ids are stable, and the answers of every state name
+        mostly the same terms (formatting them afresh was most of ``norm_heads``)."""
+        got = self._text.get(k)
+        if got is None:
+            got = self._text[k] = fmt(self.value(k))
+        return got
 
     def intern_rows(self, name: str, cols: list[np.ndarray]) -> np.ndarray:
         """Ids of the function terms ``name(c1, ..., ck)`` for each row of the columns."""
@@ -399,11 +408,16 @@ class VecEval:
         rules, recursive = self.vp.strata[k]
         for d in rules:
             self._pending.pop(_sig(d.head), None)
+        # A stratum that does not read its own heads reads only final relations (facts and
+        # lower strata), so its bodies share evaluated prefixes with each other and with the
+        # norms and domains: rule sets define several helpers over the same join (GUARDIAN's
+        # four utility predicates all begin utility, adjacent, utility).
+        solve = self.solve if recursive else self.solve_shared
         changed = True
         while changed:
             changed = False
             for d in rules:
-                T = self.solve(d.body)
+                T = solve(d.body)
                 if T.n:
                     changed |= self.add(_sig(d.head), [self.value(x, T) for x in d.head.args],
                                         T.n)
@@ -974,8 +988,8 @@ def evaluation_which_cas(se: StateEvaluation, agents: Iterable[str] | None,
     for k in acts.domain:
         own[status._agent(k)].append(k)
     if candidates is None:
-        wanted = list(agents) if agents is not None else sorted(fmt(syms.value(g)) for g in own)
-        groups = {g: [[]] + [[t] for t in sorted(fmt(syms.value(k)) for k in own.get(syms.intern_raw(g), ()))]
+        wanted = list(agents) if agents is not None else sorted(syms.text(g) for g in own)
+        groups = {g: [[]] + [[t] for t in sorted(syms.text(k) for k in own.get(syms.intern_raw(g), ()))]
                   for g in wanted}
     else:
         groups = {g: [sorted(set(c)) for c in sets] for g, sets in candidates.items()}
