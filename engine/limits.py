@@ -26,7 +26,7 @@ from contextlib import contextmanager
 from contextvars import ContextVar
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
 import clingo
 
@@ -246,6 +246,30 @@ def models(control: clingo.Control, budget: Budget, doing: str = "solving") -> I
             if model is None:
                 return
             yield model
+
+
+def each_model(control: clingo.Control, budget: Budget, doing: str, take: Callable[[clingo.Model], bool]) -> None:
+    """Hand every model to ``take`` (False from it stops the search) in clingo's solving thread,
+    while this thread waits in slices for the time limit and Ctrl-C (leaving the block cancels
+    the search). Resuming an asynchronous search model by model (:func:`models`) costs two
+    thread switches per model, more than the search itself when models are many and cheap."""
+    failure: list[BaseException] = []
+
+    def guarded(model: clingo.Model) -> bool:
+        try:
+            return bool(take(model))
+        except BaseException as err:  # noqa: BLE001 - raised again in the calling thread
+            failure.append(err)
+            return False
+
+    budget.check(doing)
+    with control.solve(on_model=guarded, async_=True) as handle:
+        while not handle.wait(POLL_SECONDS):
+            budget.check(doing)
+        handle.get()
+    budget.check(doing)  # a search shorter than one poll slice is bound by the limit too
+    if failure:
+        raise failure[0]
 
 
 def wait_solved(handle: clingo.SolveHandle, deadline: float | None) -> bool:

@@ -210,32 +210,8 @@ def solve_focus(grounded: Grounded, cap: int | None = None) -> bool:
                 within_cap[0] = False
         return within_cap[0]
 
-    each_model(grounded.control, grounded.budget, "enumerating action sets", take)
+    limits.each_model(grounded.control, grounded.budget, "enumerating action sets", take)
     return within_cap[0]
-
-
-def each_model(control: clingo.Control, budget: Budget, doing: str, take) -> None:  # noqa: ANN001
-    """Hand every model to ``take`` (False from it stops the search) in clingo's solving thread,
-    while this thread waits in slices for the time limit and Ctrl-C (leaving the block cancels
-    the search). Resuming an asynchronous search model by model (:func:`limits.models`) costs two
-    thread switches per model, more than the search itself when models are many and cheap."""
-    failure: list[BaseException] = []
-
-    def guarded(model: clingo.Model) -> bool:
-        try:
-            return bool(take(model))
-        except BaseException as err:  # noqa: BLE001 - raised again in the calling thread
-            failure.append(err)
-            return False
-
-    budget.check(doing)
-    with control.solve(on_model=guarded, async_=True) as handle:
-        while not handle.wait(limits.POLL_SECONDS):
-            budget.check(doing)
-        handle.get()
-    budget.check(doing)  # a search shorter than one poll slice is bound by the limit too
-    if failure:
-        raise failure[0]
 
 
 def enumerate_group(grounded: Grounded, group: str, *, limit: int | None) -> tuple[list[set[StatusAtom]], bool]:
