@@ -322,14 +322,18 @@ def run_climb(args) -> int:
     for cars, escorts in (CLIMB_QUICK if args.quick else CLIMB_SIZES):
         rows.append(climb_row(cars, escorts, prog, args))
         print(f"[{time.perf_counter() - t0:6.1f} s] {3 * cars} cars, {escorts} escorts done", file=sys.stderr)
-    text = climb_report(rows, args)
+    write_outputs(climb_report(rows, args), rows, args)
+    return 0
+
+
+def write_outputs(text: str, runs: list, args) -> None:
+    """The markdown report to ``--out`` (else stdout) and every run to ``--json`` when given."""
     if args.out:
         Path(args.out).write_text(text, encoding="utf-8")
     else:
         print(text)
     if args.json:
-        Path(args.json).write_text(json.dumps(rows, indent=1), encoding="utf-8")
-    return 0
+        Path(args.json).write_text(json.dumps(runs, indent=1), encoding="utf-8")
 
 
 def main(argv=None) -> int:
@@ -376,13 +380,7 @@ def main(argv=None) -> int:
         for v in vs:
             settings.append(run_setting(p, v, args, programs))
             print(f"[{time.perf_counter() - t0:6.1f} s] {p} = {v} done", file=sys.stderr)
-    text = report(settings, args)
-    if args.out:
-        Path(args.out).write_text(text, encoding="utf-8")
-    else:
-        print(text)
-    if args.json:
-        Path(args.json).write_text(json.dumps([vars(r) for s in settings for r in s.runs], indent=1), encoding="utf-8")
+    write_outputs(report(settings, args), [vars(r) for s in settings for r in s.runs], args)
     if args.plot:
         plot(settings, args.plot, args)
     return 0
