@@ -16,7 +16,6 @@ resolution and normalised with CLIP's mean and standard deviation. The tower sta
 
 from __future__ import annotations
 
-import pickle
 import re
 from collections import OrderedDict
 from pathlib import Path
@@ -25,6 +24,7 @@ import torch
 from torch import nn
 
 from .data import StateDataError
+from .io import unreadable_reason
 from .geo import CHANNELS
 
 __all__ = ["ClipImageEncoder", "load_clip_encoder"]
@@ -123,15 +123,7 @@ def load_clip_encoder(path: str | Path) -> ClipImageEncoder:
         model.load_state_dict(sd)
     except Exception as exc:  # torch raises several kinds for foreign or truncated files
         raise StateDataError(f"{path} is not a CLIP vision-tower state dict readable with weights_only=True "
-                             f"({_reason(exc)}); save model.visual.state_dict() with torch.save") from None
+                             f"({unreadable_reason(exc)}); save model.visual.state_dict() with torch.save") from None
     for p in model.parameters():
         p.requires_grad_(False)
     return model.eval()
-
-
-def _reason(exc: Exception) -> str:
-    """Why torch refused the file, without torch's advice to retry with weights_only=False (the
-    unsafe load this reader exists to avoid)."""
-    if isinstance(exc, pickle.UnpicklingError):
-        return "not a torch file of tensors only"
-    return f"{type(exc).__name__}: {str(exc)[:200]}"

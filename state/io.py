@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io
 import json
+import pickle
 from pathlib import Path
 
 import torch
@@ -39,7 +40,15 @@ def load_weights(path: Path) -> dict:
     except FileNotFoundError:
         raise StateDataError(f"{path} does not exist (train first: guardian state train --out ...)") from None
     except Exception as exc:  # a truncated or foreign file: torch raises several kinds
-        raise StateDataError(f"{path} is not a readable STATE weights file ({type(exc).__name__}: {exc})") from None
+        raise StateDataError(f"{path} is not a readable STATE weights file ({unreadable_reason(exc)})") from None
+
+
+def unreadable_reason(exc: Exception) -> str:
+    """Why ``torch.load(weights_only=True)`` refused a file, without torch's advice to retry with
+    weights_only=False (the unsafe load these readers exist to avoid)."""
+    if isinstance(exc, pickle.UnpicklingError):
+        return "not a torch file of tensors only"
+    return f"{type(exc).__name__}: {str(exc)[:200]}"
 
 
 def read_config(run: Path) -> dict:
