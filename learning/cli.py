@@ -154,9 +154,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     except Exception as exc:  # norm errors from the engine carry their own diagnostic
         print(f"guardian env run: {exc}", file=sys.stderr)
         return 2
-    steps, t_step = masked_random_episode(env, args.seed, hq=args.hq == "random",
-                                          progress=args.format == "text" and sys.stderr.isatty(),
-                                          save_state=args.save_state)
+    try:
+        steps, t_step = masked_random_episode(env, args.seed, hq=args.hq == "random",
+                                              progress=args.format == "text" and sys.stderr.isatty(),
+                                              save_state=args.save_state)
+    except OSError as exc:  # --save-state's file (a name too long, a full disk): as render's --out
+        print(f"guardian env run: cannot write {str(args.save_state)!r}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
     metrics = env.episode_metrics()
     timing = {"step_ms": 1000 * t_step / max(steps, 1),
               "mask_ms": 1000 * env.timings["mask_s"] / max(steps + 1, 1)}

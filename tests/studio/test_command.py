@@ -65,3 +65,11 @@ def test_env_run_refuses_a_bad_save_state_path(tmp_path: Path, capsys, target: s
     with pytest.raises(SystemExit) as exited:
         cli.main(["env", "run", "--save-state", str(tmp_path / target)])
     assert exited.value.code == 2 and says in capsys.readouterr().err
+
+
+def test_env_run_says_when_the_save_state_file_cannot_be_written(tmp_path: Path, capsys) -> None:
+    too_long = tmp_path / ("s" * 300 + ".lp")  # past the file system's name length
+    code = cli.main(["env", "run", "--grid", "6", "--blue", "1", "--steps", "2", "--save-state", str(too_long)])
+    err = capsys.readouterr().err
+    assert code == 2 and "cannot write" in err and "Traceback" not in err
+    assert list(tmp_path.iterdir()) == []  # nothing half-written
