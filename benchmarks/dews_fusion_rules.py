@@ -27,6 +27,25 @@ default stays ``sum`` and each candidate's distance is reported: the worst level
 to the best single member and F1 gap to today's fusion. The intervals are reported, not used
 by the rule. (Round 3's result, 2026-12-18: no candidate qualifies, ``sum`` stays; docs/dews.md.)
 
+Round 4 (issue 17, third session: the third family of fusions judged on these same rows, its
+idea suggested by rounds 1-3; docs/dews.md says what that costs), candidates: ``select`` (the 11
+classifiers) and ``select +score`` (12 members). ``combine="select"`` is greedy ensemble
+selection with replacement (Caruana et al. 2004), unbagged, on the members' inner out-of-fold
+probabilities, maximising their PR-AUC, with early stopping: start from the member with the
+highest inner PR-AUC (first listed on ties); at each step add the member (members may repeat)
+whose addition gives the highest inner PR-AUC (first listed on ties), but only if that raises it
+by at least ``CONFIG.select_min_gain = 0.01`` (fixed a priori, not tuned), else stop; at most
+``n_rounds`` copies; weights = counts / total; fused score = the weighted sum of probabilities;
+threshold = the F1-best one on the selection's inner out-of-fold scores. One member selected is
+"pick the single best member". **Round 4's rule, written down here and in docs/dews.md and
+committed before round 4 was run:** round 3's rule with round 4's candidates: a candidate
+qualifies when at each of HTP, MTP and LTP its nested PR-AUC is >= the best single member's (of
+all 12, in hindsight on the same pooled scores) and its nested F1 is >= today's fusion's (``sum``,
+11 members); among qualifying ones the higher mean PR-AUC over the three levels wins (within
+0.005: ``select``, listed first) and becomes the default; if neither qualifies ``sum`` stays and
+the distances are reported. Intervals are reported, not used by the rule; the hold-out's test
+rows are read only after the choice.
+
     python benchmarks/dews_fusion_rules.py            # ~25 min on 2 shared cores
     python benchmarks/dews_fusion_rules.py --quick    # HTP only, 3 models
     python benchmarks/dews_fusion_rules.py --holdout  # after the choice: round 3 on the 60 test rows
