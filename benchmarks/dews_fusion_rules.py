@@ -47,6 +47,8 @@ the distances are reported. Intervals are reported, not used by the rule; the ho
 rows are read only after the choice.
 
     python benchmarks/dews_fusion_rules.py            # ~25 min on 2 shared cores
+    python benchmarks/dews_fusion_rules.py --level HTP --save out/   # one level (~8 min), saved
+    python benchmarks/dews_fusion_rules.py --choose out/             # the rules on the saved levels
     python benchmarks/dews_fusion_rules.py --quick    # HTP only, 3 models
     python benchmarks/dews_fusion_rules.py --holdout  # after the choice: round 3 on the 60 test rows
 """
@@ -54,6 +56,7 @@ rows are read only after the choice.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import warnings
 from pathlib import Path
@@ -67,6 +70,7 @@ from sklearn.exceptions import ConvergenceWarning  # noqa: E402
 from sklearn.metrics import average_precision_score, f1_score, roc_auc_score  # noqa: E402
 
 from dews.config import CONFIG, THREAT_LEVELS  # noqa: E402
+from engine import write_atomically  # noqa: E402
 from dews.data import as_feature_matrix, feature_columns, labels, load_hague  # noqa: E402
 from dews.evaluate import _bootstrap_rows, _resampled_metrics, fit_fusion  # noqa: E402
 from dews.models import MODEL_NAMES, SCORE_MEMBER  # noqa: E402
@@ -76,7 +80,10 @@ TODAY = "sum"
 #: Rounds 1-2 (11 members) and round 3 (stacking; "+score": with the threat-score member).
 EARLIER = ("sum", "logit", "rank", "equal sum", "equal logit", "equal rank")
 ROUND_3 = ("stack", "sum +score", "logit +score", "rank +score", "equal rank +score", "stack +score")
-CANDIDATES = (*EARLIER, *ROUND_3)
+#: Round 4 (issue 17, third session): greedy ensemble selection with early stopping.
+ROUND_4 = ("select", "select +score")
+ROUNDS = {"round 3": ROUND_3, "round 4": ROUND_4}
+CANDIDATES = (*EARLIER, *ROUND_3, *ROUND_4)
 TIE = 0.005
 
 
@@ -130,23 +137,24 @@ def nested(X: np.ndarray, y: np.ndarray, score: np.ndarray, threshold: int, name
     return row, gaps
 
 
-def choose(gaps: dict[str, dict]) -> tuple[str, pd.DataFrame]:
-    """Round 3's rule (module docstring) applied to the per-level gaps."""
+def choose(gaps: dict[str, dict], candidates=ROUND_3) -> tuple[str, pd.DataFrame]:
+    """Round 3's rule (module docstring; round 4's is the same) applied to the per-level gaps
+    of one round's candidates."""
     table = pd.DataFrame({
         name: {"worst PR-AUC - best single": min(g[name][0] for g in gaps.values()),
                "worst F1 - today's": min(g[name][1] for g in gaps.values()),
                "mean PR-AUC": float(np.mean([g[name][2] for g in gaps.values()]))}
-        for name in ROUND_3}).T
+        for name in candidates}).T
     table["qualifies"] = (table["worst PR-AUC - best single"] >= 0) & (table["worst F1 - today's"] >= 0)
     chosen, best_mean = TODAY, -np.inf
-    for name in ROUND_3:  # in the listed order: a later one must beat by more than TIE
+    for name in candidates:  # in the listed order: a later one must beat by more than TIE
         if table.loc[name, "qualifies"] and table.loc[name, "mean PR-AUC"] > best_mean + TIE:
             chosen, best_mean = name, table.loc[name, "mean PR-AUC"]
     return chosen, table
 
 
 def holdout(X, df, cut: int, levels, names) -> None:
-    """Read only after the choice: every round-3 candidate and member on the hold-out's test rows."""
+    """Read only after the choice: every round-3/4 candidate and member on the hold-out's test rows."""
     score = df["threat_score"].to_numpy(dtype=np.float64)
     for level, thr in levels.items():
         y = labels(df["threat_score"], thr)
@@ -154,7 +162,7 @@ def holdout(X, df, cut: int, levels, names) -> None:
         M, yt = base.model_scores(X[cut:], used_only=False), y[cut:]
         members = {n: round(average_precision_score(yt, M[:, j]), 3) for j, n in enumerate(base.names_)}
         fused = {}
-        for name in (TODAY, *ROUND_3):
+        for name in (TODAY, *ROUND_3, *ROUND_4):
             f = _candidate(base, name, names)
             z = f.fuse(M if name.endswith(" +score") else M[:, : len(names)])
             fused[name] = (round(average_precision_score(yt, z), 3), round(f1_score(yt, z >= f.threshold_), 3))
@@ -166,7 +174,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="HTP only, 3 models")
     parser.add_argument("--holdout", action="store_true", help="after the choice: the hold-out's test rows")
+    parser.add_argument("--level", choices=sorted(THREAT_LEVELS), help="run this level only (with --save)")
+    parser.add_argument("--save", type=Path, metavar="DIR", help="write the level's results to DIR/<level>.json")
+    parser.add_argument("--choose", type=Path, metavar="DIR", help="apply the rules to the levels saved in DIR")
     args = parser.parse_args()
+    if args.choose:
+        return report(*_load_levels(args.choose))
     warnings.simplefilter("ignore", ConvergenceWarning)
     df = load_hague()
     X = as_feature_matrix(df, feature_columns(df, exclude=["threat_score"]))
@@ -174,6 +187,8 @@ def main() -> None:
     cut = int(round(len(df) * CONFIG.train_fraction))
     names = ("logistic_regression", "naive_bayes", "random_forest") if args.quick else MODEL_NAMES
     levels = {"HTP": THREAT_LEVELS["HTP"]} if args.quick else THREAT_LEVELS
+    if args.level:
+        levels = {args.level: THREAT_LEVELS[args.level]}
     if args.holdout:
         return holdout(X, df, cut, levels, names)
     rows, gaps = {}, {}
@@ -181,12 +196,43 @@ def main() -> None:
         print(f"{level}:", file=sys.stderr, flush=True)
         y = labels(df["threat_score"], thr)[:cut]
         rows[level], gaps[level] = nested(X[:cut], y, score[:cut], thr, names)
+        if args.save:
+            args.save.mkdir(parents=True, exist_ok=True)
+            write_atomically(args.save / f"{level}.json", json.dumps({"row": rows[level], "gaps": gaps[level]}))
+    report(rows, gaps)
+
+
+def _load_levels(folder: Path) -> tuple[dict, dict]:
+    """The rows and gaps of the levels saved by ``--level L --save folder`` (all three needed)."""
+    rows, gaps = {}, {}
+    for level in THREAT_LEVELS:
+        path = folder / f"{level}.json"
+        if not path.is_file():
+            _refuse(f"{path} is missing: run --level {level} --save {folder} first")
+        try:
+            saved = json.loads(path.read_text())
+            rows[level], gaps[level] = saved["row"], {n: tuple(map(float, saved["gaps"][n])) for n in CANDIDATES}
+        except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError) as error:
+            _refuse(f"{path} is not a level saved by this script ({type(error).__name__}: {error})")
+    return rows, gaps
+
+
+def _refuse(message: str) -> None:
+    print(f"dews_fusion_rules: {message}", file=sys.stderr)
+    sys.exit(2)
+
+
+def report(rows: dict, gaps: dict) -> None:
+    """The table of every level, then each round's rule applied (when all three levels ran)."""
     table = pd.DataFrame(rows)
     with pd.option_context("display.max_rows", None, "display.width", 200):
         print(table.to_string())
-    chosen, summary = choose(gaps)
-    print(summary.to_string(float_format=lambda v: f"{v:+.3f}"))
-    print(f"round 3 rule chosen: {chosen}")
+    if len(gaps) < len(THREAT_LEVELS):
+        return
+    for round_name, candidates in ROUNDS.items():
+        chosen, summary = choose(gaps, candidates)
+        print(summary.to_string(float_format=lambda v: f"{v:+.3f}"))
+        print(f"{round_name} rule chosen: {chosen}")
 
 
 if __name__ == "__main__":

@@ -121,7 +121,9 @@ def _add_fusion_options(p) -> None:
                    f"models, averaged; 0 = one greedy walk over all models (default: {CONFIG.fusion_bags})")
     p.add_argument("--fusion-combine", default=CONFIG.fusion_combine, choices=COMBINE_RULES,
                    help="how the fusion combines its members: sum (weighted sum of probabilities), logit (sigmoid "
-                   "of the weighted mean logit) or rank (weighted mean rank among the inner out-of-fold scores) "
+                   "of the weighted mean logit), rank (weighted mean rank among the inner out-of-fold scores), stack (a "
+                   "logistic regression on the members' inner out-of-fold logits) or select (greedy ensemble "
+                   "selection from the best single member, stopping when a member no longer pays) "
                    f"(default: {CONFIG.fusion_combine})")
 
 

@@ -13,7 +13,7 @@ from typing import Mapping
 __all__ = ["DewsConfig", "CONFIG", "COMBINE_RULES", "THREAT_LEVELS", "threat_threshold"]
 
 #: How a late fusion may combine its members' probabilities (``LateFusionClassifier(combine=...)``).
-COMBINE_RULES = ("sum", "logit", "rank", "stack")
+COMBINE_RULES = ("sum", "logit", "rank", "stack", "select")
 
 
 @dataclass(frozen=True)
@@ -45,12 +45,17 @@ class DewsConfig:
         halves of the models, averaged (0: one walk over all models).
     fusion_combine:
         How the late fusion combines its members' probabilities: ``"sum"``, ``"logit"`` or
-        ``"rank"``, or ``"stack"`` (a logistic regression on the members' inner out-of-fold
-        logits); chosen by nested chronological evaluation, docs/dews.md.
+        ``"rank"``, ``"stack"`` (a logistic regression on the members' inner out-of-fold
+        logits) or ``"select"`` (greedy ensemble selection with early stopping); chosen by
+        nested chronological evaluation, docs/dews.md.
     fusion_weighting:
         ``"search"`` (the bagged greedy weights) or ``"equal"`` (``1/n`` per member).
     stack_c:
         Inverse L2 strength of the stacking meta-learner (``combine="stack"``).
+    select_min_gain:
+        ``combine="select"`` adds a member copy only if it raises the inner out-of-fold PR-AUC by
+        at least this much (fixed a priori at 0.01, about what moving one of a dozen positives a
+        few places changes; pre-registered in docs/dews.md, not tuned).
     seed:
         Default random seed.
     """
@@ -70,6 +75,7 @@ class DewsConfig:
     fusion_combine: str = "sum"
     fusion_weighting: str = "search"
     stack_c: float = 1.0
+    select_min_gain: float = 0.01
     seed: int = 0
 
 

@@ -27,6 +27,14 @@ out-of-fold scores (chronological folds of the scored rows: fitted on the earlie
 on the later), for F1, so that neither the ranking nor the threshold is fitted to a score the
 meta-learner was trained on.
 
+``"select"`` is greedy ensemble selection with replacement (Caruana et al., 2004), unbagged,
+with early stopping (:func:`select_weights`): it starts from the member with the highest inner
+out-of-fold PR-AUC and adds a member copy only while that raises the PR-AUC by at least
+``CONFIG.select_min_gain``; the fused score is the weighted sum of the probabilities. Selecting
+one member is "the single best member", so on the inner rows the selection ranks at least as
+well as its best member. The threshold is chosen for F1 on the selection's inner out-of-fold
+scores, as for ``"sum"``.
+
 A member may be trained on the 1-10 threat score instead of the 0/1 label
 (:class:`dews.models.ThreatScoreClassifier`): ``fit(X, y, threat_score=s)`` gives it ``s``
 where the others get ``y``, in the inner folds and in the final refit alike.
@@ -51,7 +59,8 @@ from .config import COMBINE_RULES, CONFIG
 from .splits import chrono_splits
 
 __all__ = ["COMBINE_RULES", "LateFusionClassifier", "bagged_weights", "best_f1_threshold", "fits_threat_score",
-           "greedy_weights", "logit_columns", "rank_columns", "stack_oof_scores", "stack_weights"]
+           "greedy_weights", "logit_columns", "rank_columns", "select_weights", "stack_oof_scores",
+           "stack_weights"]
 
 #: Probabilities are clipped to [LOGIT_CLIP, 1 - LOGIT_CLIP] before the logit: a tree model's
 #: 0 or 1 would otherwise be an infinite vote (at 1e-3 one member's vote is at most +-6.9).
@@ -139,6 +148,39 @@ def greedy_weights(P: np.ndarray, y: np.ndarray, n_rounds: int = 20) -> np.ndarr
     return counts / counts.sum()
 
 
+def select_weights(
+    P: np.ndarray, y: np.ndarray, n_rounds: int = 20, min_gain: float = CONFIG.select_min_gain,
+) -> np.ndarray:
+    """Greedy ensemble selection with replacement and early stopping, maximising average
+    precision: start from the best single column (the first of ties), then add the column whose
+    extra copy gives the best average precision of the mean (the first of ties) while that
+    raises it by at least ``min_gain``, up to ``n_rounds`` copies. Returns counts / total.
+
+    Unlike :func:`greedy_weights`, which always takes ``n_rounds`` steps, a step that does not
+    pay is never taken, so the selection's average precision on ``P`` is never below the best
+    single column's, and with nothing worth adding it *is* that column (weight 1).
+    """
+    n_models = P.shape[1]
+    if n_models == 0:
+        return np.zeros(0)
+    if np.unique(y).size < 2:
+        return np.full(n_models, 1.0 / n_models)
+    y = (np.asarray(y) == np.max(y)).astype(int)
+    counts = np.zeros(n_models, dtype=int)
+    singles = [_average_precision(y, P[:, j]) for j in range(n_models)]
+    first = int(np.argmax(singles))  # argmax: the first of ties
+    counts[first], total, current = 1, P[:, first].copy(), singles[first]
+    for copies in range(2, n_rounds + 1):
+        scores = [_average_precision(y, (total + P[:, j]) / copies) for j in range(n_models)]
+        best = int(np.argmax(scores))
+        if scores[best] - current < min_gain:
+            break
+        counts[best] += 1
+        total += P[:, best]
+        current = scores[best]
+    return counts / counts.sum()
+
+
 def bagged_weights(
     P: np.ndarray, y: np.ndarray, n_rounds: int = 20, n_bags: int = CONFIG.fusion_bags, model_fraction: float = 0.5,
     random_state: Any = 0,
@@ -221,11 +263,13 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
     weighting : {"search", "equal"}, default=CONFIG.fusion_weighting
         ``"search"``: the (bagged) greedy weights above; ``"equal"``: ``1 / n`` for every member
         (nothing fitted to the few inner positives; the threshold is still chosen on them).
-    combine : {"sum", "logit", "rank", "stack"}, default=CONFIG.fusion_combine
+    combine : {"sum", "logit", "rank", "stack", "select"}, default=CONFIG.fusion_combine
         How the members' probabilities are combined (module docstring); the weights are searched
         on the combined columns and the threshold is chosen on the combined score. ``"stack"``:
         the weights are a logistic regression's coefficients on the members' out-of-fold logits
-        (``weighting`` and ``n_bags`` do not apply), plus ``stack_intercept_``.
+        (``weighting`` and ``n_bags`` do not apply), plus ``stack_intercept_``. ``"select"``:
+        greedy ensemble selection with early stopping (:func:`select_weights`) on the
+        probabilities, summed as ``"sum"`` (``weighting`` and ``n_bags`` do not apply).
 
     Attributes
     ----------
@@ -340,7 +384,9 @@ class LateFusionClassifier(ClassifierMixin, BaseEstimator):
             self._choose_stack(self._transform(P[scored]), yb[scored])
         elif scored.sum() and np.unique(yb[scored]).size == 2:
             T = self._transform(P[scored])
-            if getattr(self, "weighting", "search") == "equal":
+            if self.combine == "select":  # neither weighting nor bagging applies
+                self.weights_ = select_weights(T, yb[scored], self.n_rounds, CONFIG.select_min_gain)
+            elif getattr(self, "weighting", "search") == "equal":
                 self.weights_ = np.full(P.shape[1], 1.0 / P.shape[1])
             elif self.n_bags:
                 self.weights_ = bagged_weights(T, yb[scored], self.n_rounds, self.n_bags,

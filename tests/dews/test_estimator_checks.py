@@ -27,6 +27,8 @@ torch.set_num_threads(1)
         LateFusionClassifier([("lr", LogisticRegression()), ("nb", GaussianNB())], n_splits=2),
         LateFusionClassifier([("lr", LogisticRegression()), ("nb", GaussianNB())], n_splits=2, combine="stack",
                              threshold=0.5),  # at 0.5 predict is the argmax of predict_proba (a check)
+        LateFusionClassifier([("lr", LogisticRegression()), ("nb", GaussianNB())], n_splits=2, combine="select",
+                             threshold=0.5),
     ]
 )
 def test_sklearn_compatible(estimator, check):

@@ -102,7 +102,7 @@ def test_contributions_are_the_weighted_transformed_members(fitted, toy):
         C = f.contributions(f.model_scores(X, used_only=False))
         assert C.shape == (len(X), 3) and (C >= 0).all()
         assert (C[:, f.weights_ == 0] == 0).all()
-        if rule in ("sum", "rank"):  # the sum and rank scores are the row sums of the contributions
+        if rule in ("sum", "rank", "select"):  # these scores are the row sums of the contributions
             np.testing.assert_allclose(C.sum(axis=1), f.fuse(f.model_scores(X, used_only=False)), atol=1e-12)
 
 
@@ -112,7 +112,7 @@ def test_an_unknown_rule_is_refused(toy):
         LateFusionClassifier(_members(), combine="max").fit(X, y)
 
 
-@pytest.mark.parametrize("rule", ["logit", "rank", "stack"])
+@pytest.mark.parametrize("rule", ["logit", "rank", "stack", "select"])
 def test_model_file_round_trip_keeps_the_rule_and_its_reference(fitted, rule, toy, tmp_path):
     X, _ = toy
     f = fitted[rule]
@@ -123,7 +123,7 @@ def test_model_file_round_trip_keeps_the_rule_and_its_reference(fitted, rule, to
     np.testing.assert_array_equal(back.predict(X), f.predict(X))
 
 
-@pytest.mark.parametrize("rule", [r for r in COMBINE_RULES if r != "stack"])  # stacking fits its weights
+@pytest.mark.parametrize("rule", [r for r in COMBINE_RULES if r not in ("stack", "select")])  # these fit weights
 def test_equal_weighting_gives_every_member_the_same_weight(fitted, rule, toy):
     X, y = toy
     direct = LateFusionClassifier(_members(), combine=rule, n_bags=5, weighting="equal").fit(X, y)
