@@ -50,7 +50,8 @@ rows are read only after the choice.
     python benchmarks/dews_fusion_rules.py --level HTP --save out/   # one level (~8 min), saved
     python benchmarks/dews_fusion_rules.py --choose out/             # the rules on the saved levels
     python benchmarks/dews_fusion_rules.py --quick    # HTP only, 3 models
-    python benchmarks/dews_fusion_rules.py --holdout  # after the choice: round 3 on the 60 test rows
+    python benchmarks/dews_fusion_rules.py --holdout  # after the choice: rounds 3-4 on the 60 test rows
+    python benchmarks/dews_fusion_rules.py --diagnose HTP  # after the choice: what select kept, per fold
 """
 
 from __future__ import annotations
@@ -170,6 +171,25 @@ def holdout(X, df, cut: int, levels, names) -> None:
               f"candidate (PR-AUC, F1) {fused}", flush=True)
 
 
+def diagnose(X, y, score, threshold: int, names) -> None:
+    """After the choice, to say why: per outer fold, each member's inner out-of-fold PR-AUC, what
+    ``select +score`` kept, and each member's PR-AUC on the fold's future (nothing is chosen)."""
+    for train, test in chrono_splits(y, CONFIG.outer_splits):
+        base = fit_fusion(X[train], y[train], names, threat_score=score[train], score_threshold=threshold)
+        selection = base.with_combine("select")
+        P, yb = base.oof_scores_, base.oof_labels_
+        scored = ~np.isnan(P).any(axis=1)
+        usable = np.unique(yb[scored]).size == 2
+        M = base.model_scores(X[test], used_only=False)
+        kept = {n: round(float(w), 3) for n, w in zip(base.names_, selection.weights_) if w}
+        print(f"outer fold: {len(train)} training rows ({int(y[train].sum())} positive), {int(scored.sum())} inner "
+              f"scored ({int(yb[scored].sum())} positive), future {len(test)} ({int(y[test].sum())} positive); "
+              f"select +score kept {kept}, future PR-AUC {average_precision_score(y[test], selection.fuse(M)):.3f}")
+        for j, n in enumerate(base.names_):
+            inner = f"{average_precision_score(yb[scored], P[scored, j]):.3f}" if usable else "  -  "
+            print(f"  {n:22s} inner {inner}  future {average_precision_score(y[test], M[:, j]):.3f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="HTP only, 3 models")
@@ -177,6 +197,7 @@ def main() -> None:
     parser.add_argument("--level", choices=sorted(THREAT_LEVELS), help="run this level only (with --save)")
     parser.add_argument("--save", type=Path, metavar="DIR", help="write the level's results to DIR/<level>.json")
     parser.add_argument("--choose", type=Path, metavar="DIR", help="apply the rules to the levels saved in DIR")
+    parser.add_argument("--diagnose", choices=sorted(THREAT_LEVELS), help="after the choice: select's folds")
     args = parser.parse_args()
     if args.choose:
         return report(*_load_levels(args.choose))
@@ -191,6 +212,9 @@ def main() -> None:
         levels = {args.level: THREAT_LEVELS[args.level]}
     if args.holdout:
         return holdout(X, df, cut, levels, names)
+    if args.diagnose:
+        thr = THREAT_LEVELS[args.diagnose]
+        return diagnose(X[:cut], labels(df["threat_score"], thr)[:cut], score[:cut], thr, names)
     rows, gaps = {}, {}
     for level, thr in levels.items():
         print(f"{level}:", file=sys.stderr, flush=True)
