@@ -44,7 +44,9 @@ all 12, in hindsight on the same pooled scores) and its nested F1 is >= today's 
 11 members); among qualifying ones the higher mean PR-AUC over the three levels wins (within
 0.005: ``select``, listed first) and becomes the default; if neither qualifies ``sum`` stays and
 the distances are reported. Intervals are reported, not used by the rule; the hold-out's test
-rows are read only after the choice.
+rows are read only after the choice. (Round 4's result, 2026-12-18: neither qualifies, ``sum``
+stays; both fall furthest short at HTP, ``select`` by 0.258, ``select +score`` by 0.235;
+docs/dews.md, with ``--diagnose``'s account of why.)
 
     python benchmarks/dews_fusion_rules.py            # ~25 min on 2 shared cores
     python benchmarks/dews_fusion_rules.py --level HTP --save out/   # one level (~8 min), saved
