@@ -13,8 +13,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .altitude import sample_altitudes
-from .data import AltitudeProfiles, load_altitude_profiles
+from .altitude import AltitudeModel, fit_altitude_model, sample_altitudes
 from .geo import Region, pixel_to_xy, region_tensor
 from .io import write_text
 from .reconstruct import candidates, path_image, reconstruct
@@ -33,7 +32,7 @@ class Generated:
     trajectory: object           # dews.trajectory.Trajectory
 
 
-def to_trajectory(path: np.ndarray, region: Region, city, theta: int, profiles: AltitudeProfiles,
+def to_trajectory(path: np.ndarray, region: Region, city, theta: int, altitude: AltitudeModel,
                   rng: np.random.Generator, flight_id: str):
     from dews.trajectory import Trajectory
 
@@ -41,18 +40,19 @@ def to_trajectory(path: np.ndarray, region: Region, city, theta: int, profiles: 
     lat, lon = city.projection.to_latlon(x, y)
     step = np.hypot(np.diff(x), np.diff(y))
     t = np.concatenate([[0.0], np.cumsum(step / (CLASS_SPEED_KMH[int(theta)] / 3.6))])
-    alt = sample_altitudes(profiles, theta, len(path), rng)
+    alt = sample_altitudes(altitude, theta, len(path), rng)
     return Trajectory(t=t, lat=lat, lon=lon, alt=alt, drone_id="state-synthetic", model="Unknown model",
                       flight_id=flight_id, meta={"threat": int(theta), "region": region.name})
 
 
 def generate(trained, city, region: Region, theta: int, n: int, seed: int = 0, *, longest: bool = False,
-             profiles: AltitudeProfiles | None = None, progress: bool = False) -> list[Generated]:
+             altitude: AltitudeModel | None = None, progress: bool = False) -> list[Generated]:
     """``n`` flights of class ``theta`` over ``region`` (seeded). Projections with no waypoint
-    are drawn again (up to 10 rounds), so every flight has at least one waypoint."""
+    are drawn again (up to 10 rounds), so every flight has at least one waypoint. ``altitude``
+    defaults to the released profiles with correlations fitted on the training flights."""
     from tqdm import tqdm
 
-    profiles = load_altitude_profiles() if profiles is None else profiles
+    altitude = fit_altitude_model() if altitude is None else altitude
     gen = torch.Generator().manual_seed(seed)
     rng = np.random.default_rng(seed)
     f1 = torch.as_tensor(region_tensor(city, region))[None]
@@ -64,7 +64,7 @@ def generate(trained, city, region: Region, theta: int, n: int, seed: int = 0, *
         batch = trained.sample(f1.expand(need, -1, -1, -1), torch.full((need,), float(theta)), gen)
         planars += [p for p in batch if p.any()]
     paths = _order(trained, planars[:n], f1, theta, rng, longest)
-    return [Generated(planar, path, to_trajectory(path, region, city, theta, profiles, rng,
+    return [Generated(planar, path, to_trajectory(path, region, city, theta, altitude, rng,
                                                   f"state-{region.name}-{'high' if theta else 'low'}-{k:05d}"))
             for k, (planar, path) in enumerate(zip(tqdm(planars[:n], desc="reconstructing", unit="flight",
                                                         disable=not progress), paths))]
