@@ -20,13 +20,14 @@ at each training flight's own number of records, averages to the observed mean `
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 from .data import THREAT_SCORE, AltitudeProfiles
 
-__all__ = ["AltitudeModel", "expected_within_variance", "fit_altitude_model", "lag1_correlation",
-           "sample_altitudes", "training_altitude_stats"]
+__all__ = ["AltitudeModel", "default_altitude_model", "expected_within_variance", "fit_altitude_model",
+           "lag1_correlation", "sample_altitudes", "training_altitude_stats"]
 
 #: The range searched for the correlation length L (fraction of a trajectory): 0.001 is all but
 #: independent draws at any real number of records, 1000 is one offset for the whole flight.
@@ -103,7 +104,8 @@ def _fit_length_scale(profiles: AltitudeProfiles, theta: int, records: np.ndarra
     terms = [_variance_terms(profiles, theta, int(m)) for m in counts]
 
     def gap(log_l: float) -> float:
-        expected = [_expected_variance(t, int(m), lag1_correlation(np.exp(log_l), int(m))) for t, m in zip(terms, counts)]
+        expected = [_expected_variance(t, int(m), lag1_correlation(np.exp(log_l), int(m)))
+                    for t, m in zip(terms, counts)]
         return float(np.average(expected, weights=flights)) - observed
 
     lo, hi = np.log(L_RANGE[0]), np.log(L_RANGE[1])
@@ -144,3 +146,10 @@ def fit_altitude_model(profiles: AltitudeProfiles | None = None, *, table=None, 
     stats = training_altitude_stats(table, train_ids)
     return AltitudeModel(profiles, {c: _fit_length_scale(profiles, c, *stats[c]) if len(stats[c][0]) else 0.0
                                     for c in (0, 1)})
+
+
+@lru_cache(maxsize=1)
+def default_altitude_model() -> AltitudeModel:
+    """:func:`fit_altitude_model` of the shipped data, fitted once per process (generation calls it
+    per batch; the fit reads two tables)."""
+    return fit_altitude_model()

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .altitude import AltitudeModel, fit_altitude_model, sample_altitudes
+from .altitude import AltitudeModel, default_altitude_model, sample_altitudes
 from .geo import Region, pixel_to_xy, region_tensor
 from .io import write_text
 from .reconstruct import candidates, path_image, reconstruct
@@ -52,7 +52,7 @@ def generate(trained, city, region: Region, theta: int, n: int, seed: int = 0, *
     defaults to the released profiles with correlations fitted on the training flights."""
     from tqdm import tqdm
 
-    altitude = fit_altitude_model() if altitude is None else altitude
+    altitude = default_altitude_model() if altitude is None else altitude
     gen = torch.Generator().manual_seed(seed)
     rng = np.random.default_rng(seed)
     f1 = torch.as_tensor(region_tensor(city, region))[None]

@@ -42,6 +42,8 @@ class StateConfig:
     use_f: bool = True          # False: the "w/o F" ablation (G and M^V see no map)
     sub_regions: int = 4        # k x k sub-regions of the city (unseen-region protocol)
     baseline_epochs: int = 30   # LSTM and VAE baselines (guardian state evaluate)
+    val_fraction: float = 0.2   # the latest training flights, held out of training to pick the GAN epoch
+    patience: int = 15          # stop after this many GAN epochs without a better validation MDE (0: never)
     seed: int = 0
 
     def to_dict(self) -> dict:

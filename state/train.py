@@ -5,6 +5,12 @@ The real shapes carry no coordinates (the release has none), so each real flight
 its id, on one of the city's ``k x k`` sub-regions and conditioned on that sub-region's ``F``
 (docs/state.md says what this means for the "w/o F" ablation). After each phase and each GAN
 epoch ``checkpoint.pt`` is rewritten atomically; a rerun with the same configuration resumes.
+
+Early stopping: the latest ``val_fraction`` of the training flights (by time) train nothing; after
+each GAN epoch the generator draws one projection per validation flight (its class, its region,
+the same noise every epoch) and the epoch with the lowest validation MDE (the mean of the two
+classes' means) is kept in ``best.pt``; training stops ``patience`` epochs after it, and
+``model.pt`` is that best epoch's networks.
 """
 
 from __future__ import annotations
@@ -24,7 +30,7 @@ from .model import (INSTANCE_NOISE, Generator, StateConfig, ThreatAlignment, Val
                     generator_loss, threat_loss)
 
 __all__ = ["FALLBACK_PIXELS", "Trained", "Context", "build", "check_held_out", "east_column", "load_context",
-           "load_trained", "train", "unseen_region_context"]
+           "load_trained", "train", "unseen_region_context", "validation_mde", "validation_split"]
 
 #: A sampled projection with no pixel over 1/2 keeps its this many most probable pixels: the
 #: median number of pixels on in the real projections (167).
@@ -222,11 +228,34 @@ def _check_resumable(out: Path, cfg: StateConfig) -> None:
                                  "use a new --out folder")
 
 
+def validation_split(shapes: Shapes, fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """(fit rows, validation rows): the latest ``fraction`` of ``shapes.train`` by start time
+    (flights without a time sort last), as DEWS holds out by time; both sorted."""
+    rows = shapes.train
+    n_val = int(round(len(rows) * min(max(fraction, 0.0), 0.5)))
+    if n_val == 0:
+        return rows, rows[:0]
+    order = rows[np.argsort(shapes.t_start[rows], kind="stable")]
+    return np.sort(order[:-n_val]), np.sort(order[-n_val:])
+
+
+def validation_mde(t: "Trained", ctx: Context, rows: np.ndarray) -> float:
+    """Mean MDE of one generated projection per validation flight against the real one, the two
+    classes weighted equally; the noise is the same every epoch, so epochs compare fairly."""
+    from .metrics import mde
+
+    labels = ctx.shapes.label[rows]
+    synth = t.sample(ctx.f_of(rows), torch.as_tensor(labels, dtype=torch.float32),
+                     torch.Generator().manual_seed(t.cfg.seed + 2))
+    per_flight = mde(ctx.shapes.images[rows], synth)
+    return float(np.mean([per_flight[labels == c].mean() for c in np.unique(labels)]))
+
+
 def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: bool = False,
           device: str = "cpu") -> Trained:
-    """Train (or resume) a run into ``out`` on ``device`` (cpu or cuda); returns the trained networks.
-    Random draws come from one CPU generator, so a run's data order and noise do not depend on
-    the device (the arithmetic may differ in the last bits on a GPU)."""
+    """Train (or resume) a run into ``out`` on ``device`` (cpu or cuda); returns the networks of
+    the best validation epoch. Random draws come from one CPU generator, so a run's data order
+    and noise do not depend on the device (the arithmetic may differ in the last bits on a GPU)."""
     from tqdm import tqdm
 
     out = Path(out)
@@ -234,15 +263,19 @@ def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: 
     _check_resumable(out, cfg)
     write_json(out / "config.json", {"format": FORMAT, "version": VERSION, "config": cfg.to_dict()})
     ctx = load_context(cfg) if ctx is None else ctx
+    fit_rows, val_rows = validation_split(ctx.shapes, cfg.val_fraction)
+    ctx = replace(ctx, shapes=replace(ctx.shapes, train=fit_rows))
     t = build(cfg)
     gen = torch.Generator().manual_seed(cfg.seed)
     t.to(device)
     opts = (torch.optim.Adam(t.generator.parameters(), lr=cfg.lr, betas=(0.5, 0.999)),
             torch.optim.Adam(t.validity.parameters(), lr=cfg.lr, betas=(0.5, 0.999)))
-    state = {"phase": "start", "epoch": 0, "history": {"autoencoder": [], "threat": [], "g": [], "v": []}}
-    ckpt = out / "checkpoint.pt"
+    state = {"phase": "start", "epoch": 0, "best_epoch": 0, "best_mde": float("inf"), "stopped": 0,
+             "history": {"autoencoder": [], "threat": [], "g": [], "v": [], "val_mde": []}}
+    ckpt, best = out / "checkpoint.pt", out / "best.pt"
     if ckpt.exists():
-        state = _restore(load_weights(ckpt), t, opts, gen)
+        state = {**state, **_restore(load_weights(ckpt), t, opts, gen)}
+        state["history"] = {"val_mde": [], **state["history"]}
 
     def save():
         save_weights(ckpt, {**_cpu_weights(t),
@@ -262,15 +295,34 @@ def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: 
     bar = tqdm(range(state["epoch"], cfg.gan_epochs), desc="STATE GAN", unit="epoch", disable=not progress,
                initial=state["epoch"], total=cfg.gan_epochs)
     for epoch in bar:
+        if state["stopped"]:
+            break
         g, v = _gan_epoch(t, ctx, opts, gen)
         state["history"]["g"].append(g)
         state["history"]["v"].append(v)
         state["epoch"] = epoch + 1
-        bar.set_postfix(loss_g=f"{g:.3f}", loss_v=f"{v:.3f}")
+        if len(val_rows):
+            _track_best(t, ctx, val_rows, state, best)
+        bar.set_postfix(loss_g=f"{g:.3f}", loss_v=f"{v:.3f}", val_mde=f"{state['best_mde']:.4f}")
         save()
+    if len(val_rows) and best.exists():
+        _load_modules(t, load_weights(best), best)
     save_weights(out / "model.pt", _cpu_weights(t))
-    write_json(out / "history.json", _plain(state["history"]))
+    write_json(out / "history.json", _plain({**state["history"], "best_epoch": state["best_epoch"],
+                                             "stopped_after": state["epoch"]}))
     return t
+
+
+def _track_best(t: Trained, ctx: Context, val_rows: np.ndarray, state: dict, best: Path) -> None:
+    """Record this epoch's validation MDE; a new best is written to ``best`` (before the checkpoint
+    that names it, so a crash in between retrains the same epoch to the same file)."""
+    score = validation_mde(t, ctx, val_rows)
+    state["history"]["val_mde"].append(score)
+    if score < state["best_mde"]:
+        state["best_mde"], state["best_epoch"] = score, state["epoch"]
+        save_weights(best, _cpu_weights(t))
+    elif t.cfg.patience and state["epoch"] - state["best_epoch"] >= t.cfg.patience:
+        state["stopped"] = state["epoch"]
 
 
 def _plain(value):
@@ -284,8 +336,7 @@ def _plain(value):
 
 def _restore(saved: dict, t: Trained, opts, gen: torch.Generator) -> dict:
     try:
-        for k, m in _saved_modules(t).items():
-            m.load_state_dict(saved[k])
+        _load_modules(t, saved)
         opts[0].load_state_dict(saved["opt_g"])
         opts[1].load_state_dict(saved["opt_v"])
         gen.set_state(saved["rng"])
@@ -303,10 +354,16 @@ def load_trained(run: Path) -> Trained:
     except (TypeError, ValueError) as exc:
         raise StateDataError(f"{run / 'config.json'}: bad configuration ({exc})") from None
     t = build(cfg)
-    weights = load_weights(run / "model.pt")
+    _load_modules(t, load_weights(run / "model.pt"), run / "model.pt")
+    return t
+
+
+def _load_modules(t: Trained, weights: dict, source: Path | None = None) -> None:
+    """Load a run file's networks into ``t``; with ``source``, a mismatch is a worded error."""
     try:
         for k, m in _saved_modules(t).items():
             m.load_state_dict(weights[k])
     except (KeyError, RuntimeError, TypeError) as exc:
-        raise StateDataError(f"{run / 'model.pt'} does not match its configuration ({exc})") from None
-    return t
+        if source is None:
+            raise
+        raise StateDataError(f"{source} does not match its configuration ({exc})") from None

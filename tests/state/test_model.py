@@ -109,3 +109,64 @@ def test_m_t_ranks_held_out_threats_better_than_chance_after_pretraining(ctx):
     from sklearn.metrics import roc_auc_score
 
     assert np.isfinite(p).all() and roc_auc_score(y, p) > 0.5
+
+
+def test_the_validation_flights_are_the_latest_training_ones_and_train_nothing(ctx):
+    fit, val = train.validation_split(ctx.shapes, 0.2)
+    assert len(val) == round(0.2 * len(ctx.shapes.train)) and not set(fit) & set(val)
+    assert set(fit) | set(val) == set(ctx.shapes.train)
+    assert ctx.shapes.t_start[fit].max() <= ctx.shapes.t_start[val].min()
+    assert len(train.validation_split(ctx.shapes, 0.0)[1]) == 0
+
+
+@pytest.fixture(scope="module")
+def early_stopped(ctx, tmp_path_factory):
+    """A test-size run whose validation MDE is scripted: best at epoch 2, patience 2, so it stops
+    after epoch 4; the generator's weights and the rows it trained on recorded at each epoch."""
+    scripted = iter([0.5, 0.2, 0.3, 0.4, 0.1, 0.1])
+    weights, trained_rows = [], []
+    real_epoch = train._gan_epoch
+
+    def scored(t, *a):
+        weights.append({k: v.detach().clone() for k, v in t.generator.state_dict().items()})
+        return next(scripted)
+
+    def recorded(t, c, *a, **k):
+        trained_rows.append(c.shapes.train.copy())
+        return real_epoch(t, c, *a, **k)
+
+    folder = tmp_path_factory.mktemp("early")
+    cfg = model.preset("test", gan_epochs=6, patience=2)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(train, "validation_mde", scored)
+        mp.setattr(train, "_gan_epoch", recorded)
+        trained = train.train(cfg, folder, ctx=ctx)
+    return trained, folder, weights, trained_rows
+
+
+def test_the_best_validation_epoch_is_the_model_kept(early_stopped):
+    import json
+
+    trained, folder, weights, _ = early_stopped
+    history = json.loads((folder / "history.json").read_text())
+    assert history["best_epoch"] == 2 and history["stopped_after"] == 4 and len(history["g"]) == 4
+    assert history["val_mde"] == [0.5, 0.2, 0.3, 0.4]
+    kept = train.load_trained(folder).generator.state_dict()
+    for k, v in weights[1].items():
+        torch.testing.assert_close(kept[k], v)
+        torch.testing.assert_close(trained.generator.state_dict()[k], v)
+    assert any(not torch.equal(kept[k], weights[3][k]) for k in kept)  # the last epoch's differ
+
+
+def test_a_stopped_run_rerun_trains_no_further(ctx, early_stopped):
+    import json
+
+    _, folder, _, _ = early_stopped
+    train.train(model.preset("test", gan_epochs=6, patience=2), folder, ctx=ctx)
+    assert json.loads((folder / "history.json").read_text())["stopped_after"] == 4
+
+
+def test_the_gan_never_trains_on_the_validation_flights(ctx, early_stopped):
+    fit, _ = train.validation_split(ctx.shapes, model.preset("test").val_fraction)
+    for rows in early_stopped[3]:
+        np.testing.assert_array_equal(rows, fit)
