@@ -12,6 +12,8 @@ functions only (docs/architecture.md):
   engine solve per flight, every waypoint an agent).
 - :func:`score_generated`: both of the above on ``n`` generated flights per class, shares with
   Wilson 95 % intervals (``guardian state score``).
+- :func:`load_saved_classifier`: a fitted DEWS model file (``guardian dews fit``, read by
+  ``dews.persist.load_model``) instead of refitting the fusion on every ``score`` (~20 s).
 """
 
 from __future__ import annotations
@@ -21,10 +23,11 @@ from typing import Sequence
 
 import numpy as np
 
-from .data import THREAT_SCORE
+from .data import THREAT_SCORE, StateDataError
 
 __all__ = ["AIRSPACE_RULES", "DewsClassifier", "RealTable", "airspace_violations", "dews_scores",
-           "fit_real_classifier", "flight_features", "markdown", "real_table", "score_generated", "share_interval"]
+           "fit_real_classifier", "flight_features", "load_saved_classifier", "markdown", "real_table",
+           "score_generated", "share_interval"]
 
 #: The rules of ``norms/airspace.norms`` (as DEWS's norm features name them), then "any".
 AIRSPACE_RULES = ("nofly", "altitude", "crowd", "site", "speed", "any")
@@ -56,10 +59,12 @@ def real_table(train_fraction: float | None = None) -> RealTable:
 
 @dataclass
 class DewsClassifier:
-    """A fitted DEWS late fusion and the feature columns it reads."""
+    """A fitted DEWS late fusion, the feature columns it reads and what it calls threatening."""
 
     fusion: object
     columns: list[str]
+    label: str = "threat_score"
+    threshold: int = THREAT_SCORE
 
     def probability(self, X: np.ndarray) -> np.ndarray:
         return self.fusion.predict_proba(X)[:, 1]
@@ -82,6 +87,28 @@ def fit_real_classifier(table: RealTable | None = None, *, models: Sequence[str]
         X, y = np.vstack([X, extra[0]]), np.concatenate([y, extra[1]])
     fusion = fit_fusion(X, y, tuple(models or MODEL_NAMES), random_state=seed)
     return DewsClassifier(fusion, list(table.columns))
+
+
+def load_saved_classifier(path) -> DewsClassifier:
+    """The fusion of a DEWS model file. Refused in words (StateDataError): what
+    ``dews.persist.load_model`` refuses (missing, corrupt, another format version, unsafe types)
+    and a model reading columns that the real Hague table, and so a generated flight's features,
+    does not have."""
+    from dews.persist import ModelFileError, load_model
+
+    try:
+        saved = load_model(path)
+    except ModelFileError as exc:
+        raise StateDataError(f"--dews-model: {exc}") from None
+    known = set(real_table().columns)
+    foreign = [c for c in saved.features if c not in known]
+    if foreign:
+        shown = ", ".join(foreign[:5]) + (", ..." if len(foreign) > 5 else "")
+        raise StateDataError(f"--dews-model {path}: the model reads {len(foreign)} columns that a flight's DEWS "
+                             f"features do not have ({shown}); fit it on the Hague table's features")
+    if not hasattr(saved.estimator, "predict_proba"):
+        raise StateDataError(f"--dews-model {path}: the model gives no probabilities")
+    return DewsClassifier(saved.estimator, list(saved.features), saved.label, int(saved.threshold))
 
 
 def flight_features(trajectories: Sequence, city, columns: Sequence[str]) -> np.ndarray:

@@ -112,8 +112,13 @@ def _add_score(sub) -> None:
                                      "and checked against norms/airspace.norms")
     _model_options(p)
     p.add_argument("--n", type=_count, default=50, help="flights per class (default 50)")
-    p.add_argument("--dews-models", type=_dews_models, default=None,
-                   help="comma-separated members of DEWS's fusion (default: its whole suite)")
+    dews = p.add_mutually_exclusive_group()
+    dews.add_argument("--dews-models", type=_dews_models, default=None,
+                      help="comma-separated members of DEWS's fusion, refitted on the real table "
+                           "(default: its whole suite)")
+    dews.add_argument("--dews-model", type=Path, default=None,
+                      help="a fitted DEWS model file (guardian dews fit --out FILE) used as it is, instead of "
+                           "refitting the fusion (~20 s)")
     p.add_argument("--out", type=Path, required=True, help="folder for score.json and score.md")
     _common(p)
     p.set_defaults(_state=_cmd_score)
@@ -268,18 +273,23 @@ def _cmd_evaluate(args) -> int:
 
 
 def _cmd_score(args) -> int:
-    from .adapters import fit_real_classifier, markdown, score_generated
+    from .adapters import fit_real_classifier, load_saved_classifier, markdown, score_generated
     from .io import write_json, write_text
 
     trained, city, region = _model_city_region(args)
+    if args.dews_model is not None:  # read (and refused in words) before the output folder is made
+        classifier = load_saved_classifier(args.dews_model)
+        source = (f"the model file {args.dews_model} (threatening iff {classifier.label} >= "
+                  f"{classifier.threshold})")
+    else:
+        classifier = fit_real_classifier(models=args.dews_models, seed=args.seed)
+        source = "its late fusion trained on the real Hague table's earliest 75 % (threatening iff threat_score >= 7)"
     out = _folder(args.out)
-    classifier = fit_real_classifier(models=args.dews_models, seed=args.seed)
     rows = score_generated(trained, city, region, args.n, args.seed, classifier=classifier,
                            progress=not args.no_progress)
     table = (f"# Generated flights scored by DEWS and the airspace norms ({args.n} per class over {region.name}, "
-             f"seed {args.seed})\n\nShares with Wilson 95 % intervals in brackets. DEWS: its late fusion trained "
-             "on the real Hague table's earliest 75 % (threatening iff threat_score >= 7), its own threshold.\n\n"
-             + markdown(rows))
+             f"seed {args.seed})\n\nShares with Wilson 95 % intervals in brackets. DEWS: {source}, "
+             "its own threshold.\n\n" + markdown(rows))
     write_json(out / "score.json", rows)
     write_text(out / "score.md", table)
     print(table, end="")

@@ -122,3 +122,79 @@ def test_evaluate_writes_table_3_2_for_every_method(tmp_path, capsys):
     assert table.loc[table.method == "STATE", "seed threatening MDE"].item() == SEED_TABLE["STATE"][0]
     assert (table["threatening n"] == 10).all() and (table["safe n"] == 50).all()
     assert "| STATE |" in capsys.readouterr().out
+
+
+@pytest.fixture(scope="module")
+def dews_model_file(tmp_path_factory):
+    """A DEWS model file of the one-member fusion the retraining path fits (same seed)."""
+    from dews.persist import SavedModel, save_model
+
+    from state.adapters import fit_real_classifier
+
+    classifier = fit_real_classifier(models=("logistic_regression",), seed=0)
+    path = tmp_path_factory.mktemp("dews") / "lr.skops"
+    save_model(SavedModel(classifier.fusion, classifier.columns, "threat_score", 7), path)
+    return path
+
+
+def test_score_with_a_saved_dews_model_equals_refitting_it(run, dews_model_file, tmp_path):
+    common = ["score", "--model", str(run), "--city", "synthetic", "--n", "3", "--no-progress"]
+    assert main([*common, "--dews-models", "logistic_regression", "--out", str(tmp_path / "fit")]) == 0
+    assert main([*common, "--dews-model", str(dews_model_file), "--out", str(tmp_path / "file")]) == 0
+    fitted, loaded = (json.loads((tmp_path / d / "score.json").read_text()) for d in ("fit", "file"))
+    assert loaded == fitted
+    assert str(dews_model_file) in (tmp_path / "file" / "score.md").read_text()
+
+
+def _rewrite_header(src, dst, **changes):
+    """A copy of a DEWS model file with header fields changed (length prefix kept right)."""
+    import struct
+
+    from dews.persist import MAGIC
+
+    data = src.read_bytes()
+    n = struct.unpack(">I", data[len(MAGIC):len(MAGIC) + 4])[0]
+    start = len(MAGIC) + 4
+    header = {**json.loads(data[start:start + n]), **changes}
+    raw = json.dumps(header).encode()
+    dst.write_bytes(MAGIC + struct.pack(">I", len(raw)) + raw + data[start + n:])
+    return dst
+
+
+@pytest.mark.parametrize("damage, match", [
+    ("garbage", "--dews-model"),
+    ("version", "version 99"),
+    ("flipped", "corrupt"),
+    ("missing", "bad.skops"),  # dews words it "bad model file name" (its NUL-name branch catches it)
+])
+def test_a_bad_dews_model_file_is_one_line_and_exit_2(run, dews_model_file, tmp_path, capsys, damage, match):
+    bad = tmp_path / "bad.skops"
+    if damage == "garbage":
+        bad.write_bytes(b"\x00not a model")
+    elif damage == "version":
+        _rewrite_header(dews_model_file, bad, format_version=99)
+    elif damage == "flipped":
+        data = bytearray(dews_model_file.read_bytes())
+        data[-40] ^= 0xFF
+        bad.write_bytes(bytes(data))
+    out = tmp_path / "never"
+    err = _fails(["score", "--model", str(run), "--city", "synthetic", "--dews-model", str(bad), "--out", str(out)],
+                 capsys, match)
+    assert len(err.strip().splitlines()) == 1 and not out.exists()
+
+
+def test_a_dews_model_of_other_columns_is_refused(run, dews_model_file, tmp_path, capsys):
+    from dews.persist import load_model
+
+    from dews.persist import SavedModel, save_model
+
+    saved = load_model(dews_model_file)
+    foreign = tmp_path / "foreign.skops"
+    save_model(SavedModel(saved.estimator, ["wingspan", *saved.features[1:]], "threat_score", 7), foreign)
+    _fails(["score", "--model", str(run), "--dews-model", str(foreign), "--out", str(tmp_path / "o")], capsys,
+           "wingspan")
+
+
+def test_dews_model_and_dews_models_do_not_go_together(run, dews_model_file, tmp_path):
+    assert main(["score", "--model", str(run), "--dews-model", str(dews_model_file), "--dews-models",
+                 "logistic_regression", "--out", str(tmp_path / "o")]) == 2
