@@ -1,12 +1,14 @@
 """Altitude profiling (seed section 3.4.3.2): the altitude of waypoint j of a generated
-trajectory follows the real per-class normal distribution at its relative position
+trajectory has the real per-class mean and std at its relative position
 (``data/state-hague/altitude_profiles.json``: mean and std at 100 positions, interpolated), and
 successive waypoints are correlated, as a real flight's altitude is.
 
-The profile at position p is ``mean(p) + std(p) * e(p)`` with ``e`` a stationary Gaussian AR(1)
-of unit variance whose correlation decays with the distance along the trajectory,
-``corr(e(p), e(q)) = exp(-|p - q| / L)`` (p, q in 0..1): each waypoint's marginal stays the
-released N(mean, std), and a path of m waypoints has lag-1 autocorrelation ``exp(-1 / (L (m-1)))``.
+The altitude at relative position p is log-normal with exactly the released mean(p) and std(p)
+(a normal would need clipping at 0 m, and with correlated draws a clipped flight sits on the
+ground for whole stretches): ``exp(m(p) + s(p) e(p))`` with ``s^2 = log(1 + std^2 / mean^2)``,
+``m = log(mean) - s^2 / 2``, and ``e`` a stationary Gaussian AR(1) of unit variance whose
+correlation decays with the distance along the trajectory, ``corr(e(p), e(q)) = exp(-|p - q| / L)``
+(p, q in 0..1): a path of m waypoints has lag-1 autocorrelation ``exp(-1 / (L (m-1)))`` in ``e``.
 
 ``L`` per class is fitted on the training flights. The real release has no altitude series per
 flight; the DEWS table has, per flight, the number of records and the sample standard deviation
@@ -14,7 +16,7 @@ of its altitudes (``n_records``, ``h_std``). Independent draws give a flight the
 the class (the profile's std, ~71 m for safe flights) where the real safe flights spread 38 m
 (r.m.s. of ``h_std``): ``L`` is chosen so that the expected within-flight variance of the model,
 at each training flight's own number of records, averages to the observed mean ``h_std**2``
-(method of moments, exact for a Gaussian; docs/state.md).
+(method of moments, exact for this model; docs/state.md).
 """
 
 from __future__ import annotations
@@ -58,54 +60,62 @@ def _mean_std(profiles: AltitudeProfiles, theta: int, m: int) -> tuple[np.ndarra
     return np.interp(p, profiles.x, profiles.mean[int(theta)]), np.interp(p, profiles.x, profiles.std[int(theta)])
 
 
+def _log_normal(mean: np.ndarray, std: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(m, s) of the log-normal with this mean and std (a mean <= 0 is taken as 1 mm)."""
+    mean = np.maximum(mean, 1e-3)
+    s2 = np.log1p((std / mean) ** 2)
+    return np.log(mean) - s2 / 2, np.sqrt(s2)
+
+
 def sample_altitudes(model: AltitudeModel | AltitudeProfiles, theta: int, m: int,
                      rng: np.random.Generator) -> np.ndarray:
-    """``m`` altitudes (metres, >= 0) for a trajectory of class ``theta`` (1 threatening, 0 safe).
+    """``m`` altitudes (metres, > 0) for a trajectory of class ``theta`` (1 threatening, 0 safe).
     Bare profiles (no fitted model) draw each waypoint independently."""
     from scipy.signal import lfilter
 
     if m == 0:
         return np.zeros(0)
     model = model if isinstance(model, AltitudeModel) else AltitudeModel(model, {0: 0.0, 1: 0.0})
-    mean, std = _mean_std(model.profiles, theta, m)
+    log_mean, log_std = _log_normal(*_mean_std(model.profiles, theta, m))
     phi = lag1_correlation(model.length_scale[int(theta)], m)
     shocks = rng.standard_normal(m)
     shocks[1:] *= np.sqrt(1.0 - phi * phi)  # e_0 ~ N(0, 1), e_j = phi e_{j-1} + sqrt(1 - phi^2) eps_j
-    return np.maximum(0.0, mean + std * lfilter([1.0], [1.0, -phi], shocks))
+    return np.exp(log_mean + log_std * lfilter([1.0], [1.0, -phi], shocks))
 
 
-def _variance_terms(profiles: AltitudeProfiles, theta: int, m: int) -> tuple[float, np.ndarray]:
-    """(sum_j (mu_j - mu_bar)^2, c) with c_k = sum_j std_j std_(j+k): what the expected
-    within-flight variance of an m-waypoint path needs, whatever its correlation."""
-    mean, std = _mean_std(profiles, theta, m)
-    lag_sums = np.array([std[:m - k] @ std[k:] for k in range(m)])
-    return float(((mean - mean.mean()) ** 2).sum()), lag_sums
+class _VarianceTerms:
+    """What the expected within-flight variance of an m-waypoint path needs, whatever its
+    correlation: Cov(X_j, X_k) = mean_j mean_k (exp(s_j s_k phi^|j-k|) - 1) for the log-normal."""
 
+    def __init__(self, profiles: AltitudeProfiles, theta: int, m: int):
+        mean, std = _mean_std(profiles, theta, m)
+        _, s = _log_normal(mean, std)
+        mean = np.maximum(mean, 1e-3)
+        self.m, self.spread = m, float(((mean - mean.mean()) ** 2).sum())
+        self.mean_mean, self.ss = np.outer(mean, mean), np.outer(s, s)
+        self.lag = np.abs(np.subtract.outer(np.arange(m), np.arange(m)))
 
-def _expected_variance(terms: tuple[float, np.ndarray], m: int, phi: float) -> float:
-    spread, c = terms
-    weights = 2.0 * phi ** np.arange(m)
-    weights[0] = 1.0
-    return (spread + c[0] - (c @ weights) / m) / (m - 1)
+    def expected(self, phi: float) -> float:
+        """(sum (mu_j - mu_bar)^2 + trace(C) - 1'C1 / m) / (m - 1), C the covariance."""
+        cov = self.mean_mean * np.expm1(self.ss * phi ** self.lag)
+        return (self.spread + np.trace(cov) - cov.sum() / self.m) / (self.m - 1)
 
 
 def expected_within_variance(profiles: AltitudeProfiles, theta: int, m: int, length_scale: float) -> float:
-    """E[sample variance (ddof 1) of one flight's m altitudes] under the model (before the clip
-    at 0): (sum (mu_j - mu_bar)^2 + trace(S) - 1' S 1 / m) / (m - 1), S the covariance."""
+    """E[sample variance (ddof 1) of one flight's m altitudes] under the model."""
     if m < 2:
         return float("nan")
-    return float(_expected_variance(_variance_terms(profiles, theta, m), m, lag1_correlation(length_scale, m)))
+    return float(_VarianceTerms(profiles, theta, m).expected(lag1_correlation(length_scale, m)))
 
 
 def _fit_length_scale(profiles: AltitudeProfiles, theta: int, records: np.ndarray, h_std: np.ndarray) -> float:
     """Bisection on log L: the model's mean within-flight variance falls as L grows."""
     observed = float(np.mean(h_std ** 2))
     counts, flights = np.unique(records, return_counts=True)  # one term per distinct record count
-    terms = [_variance_terms(profiles, theta, int(m)) for m in counts]
+    terms = [_VarianceTerms(profiles, theta, int(m)) for m in counts]
 
     def gap(log_l: float) -> float:
-        expected = [_expected_variance(t, int(m), lag1_correlation(np.exp(log_l), int(m)))
-                    for t, m in zip(terms, counts)]
+        expected = [t.expected(lag1_correlation(np.exp(log_l), t.m)) for t in terms]
         return float(np.average(expected, weights=flights)) - observed
 
     lo, hi = np.log(L_RANGE[0]), np.log(L_RANGE[1])
