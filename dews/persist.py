@@ -239,14 +239,12 @@ def _split_file(data: bytes, p: Path) -> tuple[bytes, bytes]:
 
 def _read_bytes(path: str | Path) -> tuple[bytes, Path]:
     p = Path(path)
+    if not p.is_file():  # pathlib answers False for a name with a NUL byte too
+        raise ModelFileError(f"model file {p} does not exist (or is not a file)")
     try:
-        if not p.is_file():
-            raise ModelFileError(f"model file {p} does not exist (or is not a file)")
         return p.read_bytes(), p
     except OSError as exc:
         raise ModelFileError(f"cannot read model file {p}: {exc.strerror or exc}") from None
-    except ValueError:  # an embedded NUL in the name
-        raise ModelFileError(f"bad model file name {str(p)!r}") from None
 
 
 def read_header(path: str | Path) -> tuple[dict[str, Any], bytes]:

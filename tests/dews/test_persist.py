@@ -99,3 +99,10 @@ def test_a_payload_that_would_unpack_past_the_bound_is_refused_before_reading(tm
     monkeypatch.setattr(persist, "MAX_UNPACKED_BYTES", 1000)  # a small model then counts as a zip bomb
     with pytest.raises(ModelFileError, match="unpacks to .* more than the 1000"):
         load_model(path)
+
+
+def test_a_missing_model_file_is_said_to_be_missing(tmp_path):
+    # ModelFileError is a ValueError: raised inside the reader's NUL-name clause it was reported
+    # as "bad model file name"
+    with pytest.raises(ModelFileError, match="does not exist"):
+        load_model(tmp_path / "absent.skops")

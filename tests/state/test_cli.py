@@ -165,7 +165,7 @@ def _rewrite_header(src, dst, **changes):
     ("garbage", "--dews-model"),
     ("version", "version 99"),
     ("flipped", "corrupt"),
-    ("missing", "bad.skops"),  # dews words it "bad model file name" (its NUL-name branch catches it)
+    ("missing", "does not exist"),
 ])
 def test_a_bad_dews_model_file_is_one_line_and_exit_2(run, dews_model_file, tmp_path, capsys, damage, match):
     bad = tmp_path / "bad.skops"
