@@ -13,17 +13,18 @@ def histogram_counts(values: np.ndarray, n_bins: int = CONFIG.n_bins) -> np.ndar
     """``np.histogram(values, bins=n_bins)[0]`` for finite, non-empty ``values``, 3x cheaper.
 
     The same bins: ``np.linspace`` over the values' range (widened by 0.5 each side when all
-    are equal), ``edges[i] <= x < edges[i+1]``, the last bin closed. ``np.histogram`` derives
+    are equal, or equal but for a few ulps, where numpy raises instead),
+    ``edges[i] <= x < edges[i+1]``, the last bin closed. ``np.histogram`` derives
     the bin from a division and then corrects it against these edges; placing each value by
     ``searchsorted`` on the edges gives that corrected bin directly. The streaming assessor
     recomputes three of these per point.
     """
     lo, hi = values.min(), values.max()
-    if lo == hi:
-        lo, hi = lo - 0.5, hi + 0.5
     edges = np.linspace(lo, hi, n_bins + 1)
-    if not (edges[:-1] < edges[1:]).all():  # a range of a few ulps: numpy refuses it, say it its way
-        return np.histogram(values, bins=n_bins)[0]
+    if lo == hi or not (edges[:-1] < edges[1:]).all():
+        # equal values, or a range of a few ulps that numpy refuses ("Too many bins for data
+        # range") and that would stop a whole table's extraction: both counted as equal values
+        edges = np.linspace(lo - 0.5, lo + 0.5, n_bins + 1)
     index = np.minimum(np.searchsorted(edges, values, side="right") - 1, n_bins - 1)
     return np.bincount(index, minlength=n_bins)
 

@@ -28,10 +28,8 @@ def test_values_on_and_next_to_the_bin_edges(lo, width, picks, nudges):
         v[i] = v[i] if k == 0 else np.nextafter(v[i], np.inf if k > 0 else -np.inf)
     try:
         expected = np.histogram(v, bins=10)[0]
-    except ValueError:  # a range of a few ulps ("Too many bins for data range"): the same refusal
-        with pytest.raises(ValueError, match="Too many bins"):
-            histogram_counts(v, 10)
-        return
+    except ValueError:  # a range of a few ulps ("Too many bins for data range"): equal values
+        expected = np.histogram(np.full(v.size, v.min()), bins=10)[0]
     np.testing.assert_array_equal(histogram_counts(v, 10), expected)
 
 
@@ -44,3 +42,12 @@ def test_shares_are_nan_without_finite_values_and_ignore_nan():
     assert all(np.isnan(x) for x in histogram_shares(np.array([np.nan]), "h_b").values())
     shares = histogram_shares(np.array([0.0, np.nan, 1.0, 1.0]), "h_b")
     assert shares["h_b0"] == 1 / 3 and shares["h_b9"] == 2 / 3 and sum(shares.values()) == 1
+
+
+def test_a_range_of_a_few_ulps_counts_as_equal_values_where_numpy_refuses():
+    # speeds a few ulps apart (STATE's generated flights met them): numpy raises, the table's
+    # extraction must not
+    v = np.array([1.0, np.nextafter(1.0, 2.0), np.nextafter(np.nextafter(1.0, 2.0), 2.0)])
+    with pytest.raises(ValueError, match="Too many bins"):
+        np.histogram(v, bins=10)
+    assert histogram_counts(v, 10).tolist() == [0] * 5 + [3] + [0] * 4
