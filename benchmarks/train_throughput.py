@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from learning.allocator import keep_freed_memory
 from learning.policies import LearnedPolicy, play_episode
 from learning.replay import EpisodeBuffer
 from learning.train import TrainConfig, learn_step, make_env, make_learner
@@ -125,6 +126,7 @@ def main(argv: list[str] | None = None) -> int:
                              "engine a second time (before issue 13's derivation), alternating")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
+    keep_freed_memory()  # as learning.train.train does
     if args.quick:
         rows = [measure(16, 4, 2, 20, 4, window=8, updates=2,
                         old_suggestions=args.old_suggestions)]

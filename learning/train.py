@@ -320,10 +320,12 @@ def train(cfg: TrainConfig, run: Path, resume: bool = False, progress: bool = Tr
     import torch
     from tqdm import tqdm
 
+    from .allocator import keep_freed_memory
     from .policies import LearnedPolicy, play_episode
     from .replay import EpisodeBuffer, write_shard
 
     torch.set_num_threads(cfg.threads)
+    keep_freed_memory()  # each update's batch reuses the last one's pages (performance only)
     torch.manual_seed(cfg.seed)
     env = make_env(cfg)
     learner = make_learner(cfg, env)
