@@ -91,6 +91,22 @@ def state_token(world: World) -> tuple:
             tuple((c.pos, c.alive) for c in world.cctvs))
 
 
+def state_key(world: World) -> tuple:
+    """Everything ``state_facts(world)`` reads, cheaply: the world's per-step geometry (the
+    object itself), ``state_token`` and the map's values and civilian cells.  Two keys that
+    ``same_state`` holds equal give equal facts (the facts' own cache trusts the first two;
+    the map is read afresh on every call, so it is compared whole).  Comparing keys instead
+    of building and comparing the facts saves a second build per step."""
+    return (world._geometry(), state_token(world), np.asarray(world.values).tobytes(),
+            np.asarray(world.civilian).tobytes())
+
+
+def same_state(a: tuple, b: tuple) -> bool:
+    """Whether two ``state_key`` values say the same facts (geometry compared with ``is``:
+    the key holds it, so its id cannot be reused meanwhile)."""
+    return a[0] is b[0] and a[1:] == b[1:]
+
+
 def _base_facts(world: World) -> Facts:
     """The facts without ``assigned_action``.  Those of the drones and cameras are cached
     on the world for its current state (the per-step geometry and a token of what they

@@ -38,14 +38,14 @@ from __future__ import annotations
 
 import re
 from collections import Counter
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Collection, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .facts import Facts, action_term, state_facts, state_token
+from .facts import Facts, action_term, same_state, state_facts, state_key, state_token
 from .world import BLUE, CCTV, DIRECTIONS, NOOP, Action, Drone, World, distance
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -215,6 +215,7 @@ class _OwnAnswer:
     singles: dict[str, list[str]]
     got: dict[str, set[str] | None]
     evaluation: Any  # engine.vectorised.Evaluation
+    key: tuple | None = None  # facts.state_key of the world the facts were built from
 
 
 @dataclass
@@ -281,13 +282,13 @@ class NormMasks:
                       phys: dict[str, np.ndarray],
                       terms_of: dict[str, dict[str, int]]) -> dict[str, np.ndarray | None]:
         """Catalogue entries that are CASs of feasible status sets; None if infeasible."""
+        key = None if suggestions else state_key(world)  # the world the facts are built from
         facts = state_facts(world, suggestions)
         if self.fast is not None:
             import engine
 
             try:
-                return self._fast_masks(facts, cat, drones, phys, terms_of,
-                                        keep=not suggestions)
+                return self._fast_masks(facts, cat, drones, phys, terms_of, keep=key)
             except engine.OutsideFragment as exc:  # met at run time: stay on clingo from now on
                 if self.mask_path == "fast":
                     raise ValueError(f"no fast mask path for this rule set: {exc}") from None
@@ -324,14 +325,15 @@ class NormMasks:
 
     def _fast_masks(self, facts: Any, cat: Catalogue, drones: list[Drone],
                     phys: dict[str, np.ndarray], terms_of: dict[str, dict[str, int]],
-                    keep: bool = False) -> dict[str, np.ndarray | None]:
-        """``keep``: remember the answer with its facts (the drones' own masks), from which
-        ``_derived_suggestion_masks`` reads the HQ's suggestions."""
+                    keep: tuple | None = None) -> dict[str, np.ndarray | None]:
+        """``keep`` (the world's ``facts.state_key``): remember the answer with its facts (the
+        drones' own masks), from which ``_derived_suggestion_masks`` reads the HQ's
+        suggestions."""
         singles = {d.id: list(terms_of[d.id]) for d in drones}
         evaluation = self.fast.evaluate(facts)  # the one evaluation of this state's rules
         got = evaluation.single_cas(singles, ignore=(HQ_ACTION,))
-        if keep:
-            self._own_answers = _OwnAnswer(facts, singles, got, evaluation)
+        if keep is not None:
+            self._own_answers = _OwnAnswer(facts, singles, got, evaluation, keep)
         out: dict[str, np.ndarray | None] = {}
         for d in drones:
             allowed = got.get(d.id)
@@ -355,7 +357,7 @@ class NormMasks:
             return None
         singles, got = own.singles, own.got
         if any(did not in got or term not in singles[did] for did, term in terms.items()) \
-                or state_facts(world) != own.facts:
+                or own.key is None or not same_state(state_key(world), own.key):
             return None
         out: dict[str, np.ndarray | None] = {}
         for did, term in terms.items():
@@ -424,10 +426,17 @@ class NormMasks:
 
         t0 = time.perf_counter()
         drones = drones if drones is not None else world.alive(BLUE)
+        res = MaskResult(masks={})
+        if own is not None and not self.obliges_hq:
+            # suggestions are advice only: nothing here reads the catalogue's description
+            res.masks = {k: v.copy() for k, v in own.items()}
+            asked = {d.id for d in drones}
+            res.advised = {did for did in suggestions or {} if _hears_hq(world, did, asked)}
+            res.seconds = time.perf_counter() - t0
+            return res
         described = self._describe(world, cat, drones)
         phys = {k: v[1] for k, v in described.items()}
         terms_of = {k: v[2] for k, v in described.items()}
-        res = MaskResult(masks={})
         if own is None:
             if self.program is None:
                 own_m: dict[str, np.ndarray | None] = {k: v.copy() for k, v in phys.items()}
@@ -444,8 +453,7 @@ class NormMasks:
         res.masks = {k: v.copy() for k, v in own.items()}
         sugg: dict[str, int] = {}
         for did, idx in (suggestions or {}).items():
-            d = world.by_id.get(did)
-            if d is None or not d.alive or did not in phys or not world.comm.get(did, False):
+            if not _hears_hq(world, did, phys):
                 continue  # link down: the drone ignores the HQ
             if not self.obliges_hq:  # no norm obliges following the HQ: advice only
                 res.advised.add(did)
@@ -476,6 +484,13 @@ class NormMasks:
                         res.rejected.add(did)
         res.seconds = time.perf_counter() - t0
         return res
+
+
+def _hears_hq(world: World, did: str, asked: Collection[str]) -> bool:
+    """Whether drone ``did`` is one of ``asked``, operational, and its link to the HQ is up
+    (else it ignores the HQ's suggestion)."""
+    d = world.by_id.get(did)
+    return d is not None and d.alive and did in asked and bool(world.comm.get(did, False))
 
 
 # ------------------------------------------------------------------- norm activity

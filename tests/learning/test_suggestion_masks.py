@@ -80,11 +80,26 @@ def test_the_pair_sees_both_outcomes():
 def test_an_own_answer_of_another_state_is_not_used():
     env = learning.parallel_env(seed=4, grid=10, blue=4, p_comm=1.0)
     obs = env.reset(seed=4)[0]
-    env.world.values[:] = 0.5  # the map changed after the masks: facts differ
     nm = env.norm_masks
     terms = {"b1": "noop(b1)"}
+    assert nm._derived_suggestion_masks(env.world, env.catalogue, terms, {"b1": 0}) is not None
+    env.world.values[:] = 0.5  # the map changed after the masks: facts differ
     assert nm._derived_suggestion_masks(env.world, env.catalogue, terms, {"b1": 0}) is None
     assert obs["b1"]["action_mask"][0] in (0, 1)
+
+
+def test_an_own_answer_is_not_used_once_the_civilian_cells_or_a_drone_changed():
+    """``facts.state_key`` sees what the facts read: the civilian map and the drones."""
+    env = learning.parallel_env(seed=4, grid=10, blue=4, p_comm=1.0)
+    env.reset(seed=4)
+    nm, world = env.norm_masks, env.world
+    terms = {"b1": "noop(b1)"}
+    world.civilian[:] = ~world.civilian
+    assert nm._derived_suggestion_masks(world, env.catalogue, terms, {"b1": 0}) is None
+    env.reset(seed=4)
+    world = env.world
+    world.by_id["b1"].payload = 0  # what state_token reads
+    assert nm._derived_suggestion_masks(world, env.catalogue, terms, {"b1": 0}) is None
 
 
 # ------------------------------------------------------------- which rule sets qualify

@@ -97,6 +97,12 @@ def test_suggestions_without_norm_3_are_advice_as_before():
                      max_steps=20) > 0
 
 
+def test_suggestions_without_norms_are_advice_as_before():
+    """No rule set: ``action_masks`` answers from the masks it is given, without describing
+    the catalogue, and counts the same advice."""
+    assert play_both(8, 3, suggest=True, grid=12, blue=5, norms=None, max_steps=20) > 0
+
+
 @pytest.mark.slow
 def test_clingo_path_matches_the_oracle_too():
     assert play_both(6, 2, suggest=True, grid=10, blue=4, mask_path="clingo", max_steps=10) > 0
