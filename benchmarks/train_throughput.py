@@ -15,7 +15,8 @@ load falls on both alike. The norm overhead is the ratio of their wall times per
     python benchmarks/train_throughput.py --old-suggestions   # and the norms as before issue 13
 
 It prints env-steps/s with norms and without side by side, their ratio (the norm overhead on
-training wall time), and where the time goes (norm masks per step, the updates per episode).
+training wall time), the same per second of process CPU time (what a loaded machine's other
+work does not inflate), and where the time goes (norm masks per step, the updates per episode).
 """
 
 from __future__ import annotations
@@ -44,10 +45,10 @@ def _setup(cfg: TrainConfig):
 
 
 def _train_episode(cfg: TrainConfig, variant, episode: int,
-                   rng: np.random.Generator) -> tuple[int, float, float, float]:
-    """One played episode plus its updates: (steps, wall s, mask s, learn s)."""
+                   rng: np.random.Generator) -> tuple[int, float, float, float, float]:
+    """One played episode plus its updates: (steps, wall s, mask s, learn s, process CPU s)."""
     env, learner, buffer, policy = variant
-    t0 = time.perf_counter()
+    c0, t0 = time.process_time(), time.perf_counter()
     res = play_episode(env, policy, cfg.seed * 1_000_003 + episode, 0.5, rng, record=True)
     buffer.add(res.episode)
     while len(buffer) < cfg.batch_size:  # the first episode fills a whole batch, so that
@@ -55,7 +56,7 @@ def _train_episode(cfg: TrainConfig, variant, episode: int,
     t1 = time.perf_counter()
     learn_step(cfg, learner, buffer, episode, rng)
     t2 = time.perf_counter()
-    return res.steps, t2 - t0, res.mask_s, t2 - t1
+    return res.steps, t2 - t0, res.mask_s, t2 - t1, time.process_time() - c0
 
 
 def measure(grid: int, blue: int, episodes: int, steps: int, batch: int, window: int = 0,
@@ -69,7 +70,7 @@ def measure(grid: int, blue: int, episodes: int, steps: int, batch: int, window:
     variants = {name: _setup(cfg) for name, cfg in configs.items()}
     if old_suggestions:
         variants["norms_old"][0].unwrapped.norm_masks.hq_norms = None
-    totals = {k: np.zeros(4) for k in variants}
+    totals = {k: np.zeros(5) for k in variants}
     # one generator per variant, all from the same seed: the two norm variants play the very
     # same episodes (their masks are equal), so their times compare like for like
     rngs = {k: np.random.default_rng(seed) for k in variants}
@@ -78,13 +79,15 @@ def measure(grid: int, blue: int, episodes: int, steps: int, batch: int, window:
             totals[name] += _train_episode(configs[name], variant, episode, rngs[name])
     out = {"grid": grid, "blue": blue, "batch": batch, "episodes": episodes, "window": window,
            "updates": updates}
-    for name, (n_steps, wall, mask, learn) in totals.items():
+    for name, (n_steps, wall, mask, learn, cpu) in totals.items():
         out[f"{name}_steps_per_s"] = n_steps / wall
+        out[f"{name}_cpu_steps_per_s"] = n_steps / cpu
         out[f"{name}_s_per_step"] = wall / n_steps
         out[f"{name}_mask_ms"] = 1000 * mask / n_steps
         out[f"{name}_learn_ms"] = 1000 * learn / episodes
         out[f"{name}_learn_share"] = learn / wall
     out["overhead"] = out["norms_s_per_step"] / out["none_s_per_step"]
+    out["cpu_overhead"] = out["none_cpu_steps_per_s"] / out["norms_cpu_steps_per_s"]
     if old_suggestions:
         out["overhead_old"] = out["norms_old_s_per_step"] / out["none_s_per_step"]
     return out
@@ -92,7 +95,8 @@ def measure(grid: int, blue: int, episodes: int, steps: int, batch: int, window:
 
 def table(rows: list[dict]) -> str:
     head = ["grid", "BLUE", "RED", "batch (episodes) x window x updates", "env-steps/s norms",
-            "env-steps/s none", "norm overhead", "mask ms/step", "updates ms/episode (norms)",
+            "env-steps/s none", "norm overhead", "CPU env-steps/s norms / none (overhead)",
+            "mask ms/step", "updates ms/episode (norms)",
             "update share of wall (norms)"]
     old = "overhead_old" in rows[0]
     if old:
@@ -103,7 +107,9 @@ def table(rows: list[dict]) -> str:
         shape = f"{r['batch']} x {r['window'] or 'whole'} x {r['updates']}"
         cells = [f"{r['grid']}x{r['grid']}", r["blue"], r["blue"], shape,
                  f"{r['norms_steps_per_s']:.1f}", f"{r['none_steps_per_s']:.1f}",
-                 f"{r['overhead']:.2f}x", f"{r['norms_mask_ms']:.2f}",
+                 f"{r['overhead']:.2f}x",
+                 f"{r['norms_cpu_steps_per_s']:.1f} / {r['none_cpu_steps_per_s']:.1f} "
+                 f"({r['cpu_overhead']:.2f}x)", f"{r['norms_mask_ms']:.2f}",
                  f"{r['norms_learn_ms']:.0f}", f"{100 * r['norms_learn_share']:.0f} %"]
         if old:
             cells += [f"{r['norms_old_steps_per_s']:.1f}", f"{r['overhead_old']:.2f}x",
