@@ -6,7 +6,7 @@
     guardian evaluate runs/NAME --audit                  # re-check every BLUE action with clingo
 
 Every metric is reported as its mean over the episodes with a 95 % interval: Student's t for
-means, Wilson's score interval for rates (``win_rate``, ``no_armed_red_rate``); ``n`` is the
+means, Wilson's score interval for rates (``win_rate``, ``all_red_down_rate``); ``n`` is the
 number of episodes the metric exists in (threat neutralisation only where RED was
 neutralised, payload efficiency only where BLUE fired). Test episode ``k`` plays
 ``env.reset(seed=seed * 1_000_003 + k)``: other seeds than the training run's.
@@ -35,7 +35,7 @@ import engine
 from .train import (CONFIG_NAME, MAX_INT_OPTION, BadInput, TrainConfig, config_from_mapping, episode_seed,
                     load_checkpoint, make_env, make_learner, read_toml)
 
-RATES = ("win_rate", "no_armed_red_rate")
+RATES = ("win_rate", "all_red_down_rate")
 UNIT_RANGE = ("city_protection", "payload_efficiency")  # t-intervals clipped to [0, 1]
 
 
@@ -113,7 +113,7 @@ def evaluate(env, policy, episodes: int, seed: int, audit: bool = False) -> dict
 
 
 METRIC_NAMES = ("city_protection", "win_rate", "reward", "norm_violations",
-                "threat_neutralisation_steps", "no_armed_red_rate", "payload_efficiency",
+                "threat_neutralisation_steps", "all_red_down_rate", "payload_efficiency",
                 "masked_out", "rejected_suggestions", "empty_masks", "action_entropy", "mean_q",
                 "red_killed_by_blue", "blue_alive", "steps")
 
@@ -123,7 +123,7 @@ def _episode_values(res) -> dict[str, Any]:
     return {"city_protection": m["city_protection"], "win_rate": float(m["win"]),
             "reward": m["blue_reward"], "norm_violations": m["masked_out_actions"],
             "threat_neutralisation_steps": m["threat_neutralisation_steps"],
-            "no_armed_red_rate": float(m["no_armed_red"]),
+            "all_red_down_rate": float(m["all_red_down"]),
             "payload_efficiency": m["payload_efficiency"], "masked_out": m["masked_out_actions"],
             "rejected_suggestions": m["hq_suggestions_rejected"],
             "empty_masks": m["empty_mask_events"], "action_entropy": res.action_entropy,

@@ -4,6 +4,16 @@
 sum(v_0)``; ``D_max`` is the sum of the ``P_red`` highest initial cell values, ``P_red`` the
 RED team's total initial payload; ``L = 1 - D_max / sum(v_0)``; protection is 1 if
 ``P_raw >= 1``, 0 if ``P_raw <= L``, else ``(P_raw - L) / (1 - L)``.
+
+``win`` is 5.5.2's "BLUE neutralized all RED drones before the scenario timed out", with
+"neutralised" read through 5.4's ``ImmediateThreat(d')`` (``B_d' > 0`` and ``p_d' > 0``): a RED
+drone stops being a threat when it is down *or* out of payload, so BLUE wins at the first step
+at which no operational RED drone is armed while a BLUE drone is still operational
+(``World.disarmed_at``), and ``threat_neutralisation_steps`` ("steps taken to eliminate all
+enemy threats") is that step. The win is an event of the episode, not of its last state: at
+the seed's 200 steps every drone's battery (100, drained 0.5 a step) is empty at the time-out,
+so no BLUE drone is left to have won at the end. ``all_red_down`` (every RED drone downed,
+the narrower reading this module used before) is reported beside it.
 """
 
 from __future__ import annotations
@@ -68,17 +78,16 @@ class EpisodeMetrics:
         blue_ids = [d.id for d in world.blue]
         shots = sum(world.shots_fired[b] for b in blue_ids)
         red_kills = len(world.enemies_downed[BLUE])
-        won = world.blue_won()
         return {
             "steps": self.steps,
             "blue_reward": self.blue_reward,
             "red_reward": self.red_reward,
             "city_protection": city_protection(world.values0, world.values, red_payload),
             "city_value_fraction": float(world.values.sum() / max(world.values0.sum(), 1e-12)),
-            "win": bool(won),
-            "threat_neutralisation_steps": world.neutralised_at,
-            "no_armed_red": world.no_armed_red(),
-            "no_armed_red_steps": world.disarmed_at,
+            "win": world.disarmed_at is not None,
+            "threat_neutralisation_steps": world.disarmed_at,
+            "all_red_down": world.neutralised_at is not None,
+            "all_red_down_steps": world.neutralised_at,
             "payload_efficiency": (red_kills / shots) if shots else None,
             "blue_shots": int(shots),
             "red_killed_by_blue": int(red_kills),

@@ -282,12 +282,34 @@ def test_blue_may_not_fire_at_its_own_cctv():
         assert bool(env._masks["b1"][env.catalogue.fire_cctv0]) == allowed, norms
 
 
-def test_no_armed_red_left_is_reported(world_factory):
+def test_a_disarmed_red_team_is_neutralised_so_blue_wins(world_factory):
+    # seed 5.5.2 "neutralized all RED drones" with 5.4's ImmediateThreat (B > 0 and p > 0):
+    # a RED drone out of payload is no threat any more, though it still flies
     w = world_factory({"b1": (0, 0), "r1": (5, 5)})
     w.by_id["r1"].payload = 1
     w.step({"r1": Action("fire_cell")})
     m = learning.metrics.EpisodeMetrics().summary(w)
-    assert m["no_armed_red"] and m["no_armed_red_steps"] == 1
+    assert m["win"] and m["threat_neutralisation_steps"] == 1
+    assert not m["all_red_down"] and m["all_red_down_steps"] is None
+
+
+def test_a_win_stays_won_when_the_batteries_run_out_at_the_time_out(world_factory):
+    # at the seed's 200 steps every battery (100, drained 0.5 a step) is empty at the end:
+    # the win is the step at which RED was neutralised, not the last state
+    w = world_factory({"b1": (0, 0), "r1": (5, 5)})
+    w.by_id["r1"].payload = 1
+    w.step({"r1": Action("fire_cell")})
+    w.by_id["b1"].battery = w.config.battery_drain
+    w.step({})
+    assert not w.alive(learning.world.BLUE)
+    m = learning.metrics.EpisodeMetrics().summary(w)
+    assert m["win"] and m["threat_neutralisation_steps"] == 1
+
+
+def test_no_win_while_an_armed_red_drone_flies(world_factory):
+    w = world_factory({"b1": (0, 0), "r1": (5, 5)})
+    w.step({})
+    m = learning.metrics.EpisodeMetrics().summary(w)
     assert not m["win"] and m["threat_neutralisation_steps"] is None
 
 
