@@ -45,10 +45,19 @@ Signature = tuple[str, int]
 PARTS = ("lss", "cand")
 
 
+UNKNOWN: Signature = ("?", -1)  # an atom whose predicate cannot be told (a pool, a negated term)
+
+
 @dataclass(frozen=True)
 class _Statement:
     node: Any  # a clingo.ast statement
     head: Signature | None  # the signature this plain rule derives (None: any other statement)
+    derives: frozenset[Signature] = frozenset()  # what it may derive (a rule's head atoms; a
+    # non-rule's atoms, e.g. an #external's): UNKNOWN among them turns the pruning off
+    needs: frozenset[Signature] = frozenset()  # its plain positive body atoms: dead while one has none
+    blocked_by: frozenset[Signature] = frozenset()  # its `not a` 0-ary atoms: dead while one is a fact
+    fact_if: frozenset[Signature] | None = None  # a 0-ary head made a fact once each of these
+    # has an atom (a body of `p(_, ..., _)` literals only: `_some_want :- _want(_).`)
 
 
 class _BodyAtoms(clingo.ast.Transformer):
@@ -60,10 +69,12 @@ class _BodyAtoms(clingo.ast.Transformer):
 
     def visit_SymbolicAtom(self, node: Any) -> Any:  # noqa: N802 - clingo's visitor naming
         symbol = node.symbol
-        if symbol.ast_type == clingo.ast.ASTType.Function and not symbol.external:
-            self.found.add((symbol.name, len(symbol.arguments)))
-        else:
-            self.found.add(("?", -1))
+        # p(a;b) reads as a pool of p(a) and p(b)
+        for term in symbol.arguments if symbol.ast_type == clingo.ast.ASTType.Pool else [symbol]:
+            if term.ast_type == clingo.ast.ASTType.Function and not term.external:
+                self.found.add((term.name, len(term.arguments)))
+            else:
+                self.found.add(UNKNOWN)
         return node
 
 
@@ -88,6 +99,92 @@ def _plain_head(node: Any) -> Signature | None:
     return symbol.name, len(symbol.arguments)
 
 
+def _plain_atom(literal: Any) -> tuple[Any, Signature] | None:
+    """(sign, signature) of a body literal that is one plain atom ``p(...)`` or ``not p(...)``."""
+    if literal.ast_type != clingo.ast.ASTType.Literal or literal.atom.ast_type != clingo.ast.ASTType.SymbolicAtom:
+        return None
+    symbol = literal.atom.symbol
+    if symbol.ast_type != clingo.ast.ASTType.Function or symbol.external:
+        return None
+    return literal.sign, (symbol.name, len(symbol.arguments))
+
+
+def _statement(node: Any, head: Signature | None) -> _Statement:
+    """A statement with what the pruning needs to know of it (see ``_Pruning``)."""
+    if node.ast_type != clingo.ast.ASTType.Rule:
+        return _Statement(node, head, frozenset(_atoms_read([node])))
+    needs, blocked, all_anonymous = set(), set(), True
+    for literal in node.body:
+        plain = _plain_atom(literal)
+        if plain is None:
+            all_anonymous = False
+            continue
+        sign, signature = plain
+        if sign == clingo.ast.Sign.NoSign:
+            needs.add(signature)
+            arguments = literal.atom.symbol.arguments
+            all_anonymous &= all(a.ast_type == clingo.ast.ASTType.Variable and a.name == "_" for a in arguments)
+        else:
+            all_anonymous = False
+            if sign == clingo.ast.Sign.Negation and signature[1] == 0:
+                blocked.add(signature)
+    fact_if = frozenset(needs) if all_anonymous and head is not None and head[1] == 0 else None
+    return _Statement(node, head, frozenset({head} if head else _atoms_read([node.head])), frozenset(needs),
+                      frozenset(blocked), fact_if)
+
+
+class _Pruning:
+    """The statements worth grounding for a state: a rule with a plain positive body atom of a
+    predicate that can have no atom (the state gives none and every rule deriving it is itself
+    dead), or with ``not a`` for a 0-ary ``a`` that is a fact (given, or derived from atoms that
+    are), can never fire, and each rule costs clingo tens of microseconds to set up even then.
+    On a GUARDIAN step that is about a third of the rules: no ``done``/``permitted``/... facts,
+    no explicit candidates, often no HQ order, and ``not _some_want`` once agents are named.
+    Decided per set of non-empty signatures and kept (an episode meets few)."""
+
+    def __init__(self, statements: list[_Statement]) -> None:
+        self._statements = statements
+        self._pruned: dict[tuple[frozenset[Signature], ...], list[Any]] = {}
+        self._off = any(UNKNOWN in s.derives for s in statements)
+
+    def live(self, facts: frozenset[Signature], possible: frozenset[Signature],
+             taken: frozenset[Signature]) -> list[Any]:
+        """The statements to ground, in order: ``facts`` have an atom for sure, ``possible`` may
+        have one (derived by the request's own text), ``taken`` are given as facts instead of
+        their rules."""
+        key = (facts, possible, taken)
+        got = self._pruned.get(key)
+        if got is None:
+            got = self._pruned[key] = self._compute(facts, possible, taken)
+            if len(self._pruned) > 256:  # a state with a changing vocabulary: do not grow
+                self._pruned.clear()
+        return got
+
+    def _compute(self, facts: frozenset[Signature], possible: frozenset[Signature],
+                 taken: frozenset[Signature]) -> list[Any]:
+        candidates = [s for s in self._statements if s.head is None or s.head not in taken]
+        if self._off:
+            return [s.node for s in candidates]
+        true = set(facts)
+        grew = True
+        while grew:  # 0-ary atoms derived from atoms that exist for sure are facts too
+            grew = False
+            for s in candidates:
+                if s.fact_if is not None and s.head not in true and s.fact_if <= true:
+                    true.add(s.head)
+                    grew = True
+        reachable = set(facts) | possible | taken
+        live = [False] * len(candidates)
+        grew = True
+        while grew:  # the least set closed under "every needed predicate can have an atom"
+            grew = False
+            for i, s in enumerate(candidates):
+                if not live[i] and s.needs <= reachable and not (s.blocked_by & true):
+                    live[i] = grew = True
+                    reachable |= s.derives
+        return [s.node for s, keep in zip(candidates, live) if keep]
+
+
 class Session:
     """``which_cas`` over a sequence of states; see the module docstring."""
 
@@ -101,8 +198,10 @@ class Session:
         self._defines: dict[Signature, set[Signature]] = {}  # derived predicate -> what its rules read
         self._heads: set[Signature] = set()  # every atom some statement derives
         self._previous: tuple[dict[str, Any], clingo.Control, frozenset[Signature]] | None = None
+        self._atoms = _StateAtoms()
         if not self._fresh_only:
             self._read_program(solver.program_text(program._meta, self._compiled, list(PARTS), ""))
+        self._pruning = _Pruning(self._statements)
         # The state predicates that derived predicates read: only they are compared across states.
         self._inputs = {name for body in self._defines.values() for name, _ in body}
 
@@ -124,7 +223,7 @@ class Session:
                     not_derived |= derives
                 else:
                     self._defines.setdefault(head, set()).update(_atoms_read(node.body))
-            self._statements.append(_Statement(node, head))
+            self._statements.append(_statement(node, head))
         for signature in not_derived:  # also derived elsewhere: never taken from a previous state
             self._defines.pop(signature, None)
 
@@ -141,9 +240,11 @@ class Session:
             return self._program.which_cas(state, agents=agents, candidates=candidates, limits=self._limits)
         explicit = _explicit_candidates(candidates)
         wanted = list(explicit) if explicit is not None else [_agent_text(a) for a in (agents or [])]
+        atoms, given = self._atoms.read(state)  # validated first: a bad state changes nothing
         taken, kept = self._reusable(state)
-        control = self._control(taken)
-        solver.add_facts(control, state)
+        facts, possible = _request_signatures(explicit, wanted)
+        control = self._control(self._pruning.live(given | facts, possible, taken))
+        add_symbol_facts(control, atoms)
         add_symbol_facts(control, kept)
         control.add("base", [], "".join(f"_want({g})." for g in wanted) + _candidate_facts(explicit, wanted))
         limits_module.ground(control, [("base", []), *((p, []) for p in PARTS)],
@@ -180,13 +281,91 @@ class Session:
                 kept.append(key)
         return frozenset(taken), kept
 
-    def _control(self, taken: frozenset[Signature]) -> clingo.Control:
+    @staticmethod
+    def _control(statements: list[Any]) -> clingo.Control:
         control = solver.make_control("", project=False)
         with clingo.ast.ProgramBuilder(control) as builder:
-            for statement in self._statements:
-                if statement.head is None or statement.head not in taken:
-                    builder.add(statement.node)
+            for node in statements:
+                builder.add(node)
         return control
+
+
+def _request_signatures(explicit: dict[str, list[list[str]]] | None, wanted: list[str]
+                        ) -> tuple[frozenset[Signature], frozenset[Signature]]:
+    """What the request's own text (``_want`` and ``_candidate_facts``) gives: the signatures
+    it surely gives atoms of, and those it may derive."""
+    if explicit is None:
+        if wanted:
+            return frozenset({("_want", 1), ("_single", 1)}), frozenset()
+        return frozenset(), frozenset({("_single", 1)})  # `_single(G) :- _solving(G).`
+    facts = {("_want", 1)} if wanted else set()
+    if any(explicit.values()):
+        facts.add(("_xcand", 2))
+    if any(c for sets in explicit.values() for c in sets):
+        facts.add(("_xcand_do", 3))
+    return frozenset(facts), frozenset()
+
+
+class _StateAtoms:
+    """The clingo symbols of a mapping state's atoms, kept across states: an RL step hands most
+    of the previous step's rows again (team lists, payloads, the utility map's cells), and
+    making the symbol of a row costs more than the rest of adding it. A row is reused only
+    with the same predicate, equal arguments and the same argument types (1, True and 1.0 are
+    equal in Python but not the same term, or no term at all); anything else is validated and
+    converted by the solver's reader, which raises the StateError a fresh request raises."""
+
+    LIMIT = 1_000_000  # rows kept; past it the cache starts afresh
+
+    def __init__(self) -> None:
+        self._rows: dict[tuple[str, tuple], tuple[tuple[type, ...], int, Signature]] = {}
+        self._names: set[str] = set()  # predicates validated before (an empty list needs no check)
+
+    def read(self, state: Mapping) -> tuple[list[int], frozenset[Signature]]:
+        """The symbol handles of the state's atoms and the signatures that have one."""
+        handles: list[int] = []
+        present: set[Signature] = set()
+        for predicate, rows in state.items():
+            if not self._reuse(predicate, rows, handles, present):
+                self._convert(predicate, rows, handles, present)
+        return handles, frozenset(present)
+
+    def _reuse(self, predicate: Any, rows: Any, handles: list[int], present: set[Signature]) -> bool:
+        if type(rows) is not list or predicate not in self._names:
+            return False
+        known, start = self._rows, len(handles)
+        try:
+            for row in rows:
+                types, handle, signature = known[predicate, row]
+                if types != tuple(map(type, row)):
+                    raise KeyError(row)
+                handles.append(handle)
+                present.add(signature)
+        except (KeyError, TypeError):  # TypeError: a row that cannot be a key (a list)
+            del handles[start:]
+            return False
+        return True
+
+    def _convert(self, predicate: Any, rows: Any, handles: list[int], present: set[Signature]) -> None:
+        arguments = solver._known_rows(predicate, rows)
+        if arguments is None:
+            arguments = solver._validated_rows(predicate, rows)
+        self._names.add(predicate)
+        if len(self._rows) > self.LIMIT:
+            self._rows.clear()
+        ffi, lib = solver._ffi, solver._lib
+        name, symbol = predicate.encode(), ffi.new("clingo_symbol_t*")
+        cached = rows if type(rows) is list else [None] * len(arguments)
+        for row, args in zip(cached, arguments):
+            solver._check(lib.clingo_symbol_create_function(name, ffi.new("clingo_symbol_t[]", args or 1),
+                                                            len(args), True, symbol))
+            signature = (predicate, len(args))
+            handles.append(symbol[0])
+            present.add(signature)
+            if type(row) is tuple:
+                try:
+                    self._rows[predicate, row] = (tuple(map(type, row)), symbol[0], signature)
+                except TypeError:  # an argument that cannot be a key
+                    pass
 
 
 def _frozen(rows: Any) -> Any:
