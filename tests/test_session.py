@@ -201,3 +201,89 @@ def test_a_session_answers_what_fresh_requests_answer_on_guardian_episodes() -> 
             acts = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}
             obs, *_ = env.step(acts)
     assert compared >= 10
+
+
+# Predicates that states give sometimes (absent, empty or not), 0-ary facts read under `not`,
+# chains through them, and done/1 (read by the meta-encoding): the session grounds only the
+# rules that can fire (engine.session._Pruning), and must answer the same whatever is absent.
+SPARSE = """
+define some_t when t(_).
+define no_s when ag(_), not s(_).
+define near_w(A) when ag(A), w(A).
+define w_chain(X) when near_w(A), e(A, X).
+define t_chain(X) when r5(X), t(X).
+"""
+SPARSE_NORMS = (
+    "norm m1: oblige stay(A) when ag(A), not some_t.",
+    "norm m2: forbid go(A, X) when ag(A), w_chain(X).",
+    "norm m3: forbid mark(A, X) when ag(A), t_chain(X).",
+    "norm m4: permit stay(A) when ag(A), no_s.",
+    "norm m5: forbid stay(A) when near_w(A), some_t.",
+)
+
+
+@st.composite
+def sparse_sequences(draw) -> tuple[str, list[dict]]:
+    norms = [n for n in NORMS + SPARSE_NORMS if draw(st.booleans())]
+    out = [draw(states(None))]
+    for _ in range(draw(st.integers(2, 5))):
+        out.append(draw(states(out[-1])))
+    for state in out:
+        for name in ("s", "t", "u"):
+            if draw(st.integers(0, 3)) == 0:
+                del state[name]  # absent, not only empty
+        choice = draw(st.integers(0, 2))
+        if choice:
+            state["w"] = [(a,) for a in AGENTS if choice == 2 and draw(st.booleans())]
+        if draw(st.integers(0, 3)) == 0:
+            state["done"] = [(draw(st.sampled_from(["stay(b)", "go(b,1)", "mark(a,2)"])),)]
+    return DEFINES + SPARSE + "\n".join(norms) + "\n", out
+
+
+@settings(max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(sparse_sequences(), st.randoms(use_true_random=False))
+def test_a_session_answers_fresh_requests_when_predicates_come_and_go(case, rng: random.Random) -> None:
+    text, sequence = case
+    program = load(text)
+    session = program.session()
+    for step, state in enumerate(sequence):
+        agents = [a for (a,) in state["ag"]]
+        where = f"step {step}\n{text}{sequence[:step + 1]}"
+        assert session.which_cas(state, agents=agents) == program.which_cas(state, agents=agents), where
+        assert session.which_cas(state) == program.which_cas(state), where
+        assert session.which_cas(state, agents=[]) == program.which_cas(state, agents=[]), where
+        pool = sorted(program.ground(state).actions) + ["stay(b)"]
+        candidates = {a: [rng.sample(pool, rng.randint(0, min(2, len(pool)))) for _ in range(rng.randint(0, 2))]
+                      for a in agents}
+        assert session.which_cas(state, candidates=candidates) == \
+            program.which_cas(state, candidates=candidates), where
+
+
+def test_a_session_grounds_fewer_rules_when_predicates_are_empty() -> None:
+    program = load(DEFINES + SPARSE + "\n".join(NORMS + SPARSE_NORMS) + "\n")
+    session = program.session()
+    state = {"ag": [("a",)], "e": [("a", 1)], "s": [], "t": [(1,)], "u": []}
+    assert session.which_cas(state, agents=["a"]) == program.which_cas(state, agents=["a"])
+    (live,) = session._pruning._pruned.values()
+    every = [s.node for s in session._statements]
+    dropped = [str(node) for node in every if node not in live]
+    assert any("w(A)" in rule for rule in dropped)  # no w/1 in the state
+    assert any("not _some_want" in rule for rule in dropped)  # agents named: _some_want is a fact
+    assert any("not some_t" in rule for rule in dropped)  # t/1 has an atom: some_t is a fact
+    assert not any(rule.startswith("some_t :-") for rule in dropped)
+
+
+def test_a_session_takes_a_row_it_met_before_only_with_the_same_argument_types() -> None:
+    program = load(DEFINES + NORMS[0] + "\n")
+    session = program.session()
+    state = {"ag": [("a",)], "e": [("a", 1), (1, 2)], "s": [(2,)], "t": [], "u": [(1, 1)]}
+    assert session.which_cas(state, agents=["a"]) == program.which_cas(state, agents=["a"])
+    for odd in [("a", True), ("a", 1.5)]:  # equal to (a, 1) in Python, or not a term: refused
+        bad = {**state, "e": [odd, (1, 2)]}
+        with pytest.raises(StateError) as fresh:
+            program.which_cas(bad, agents=["a"])
+        with pytest.raises(StateError) as mine:
+            session.which_cas(bad, agents=["a"])
+        assert str(mine.value) == str(fresh.value)
+    same = {**state, "e": [("a", 1.0), [1, 2]]}  # a float that is an integer, a list row: accepted
+    assert session.which_cas(same, agents=["a"]) == program.which_cas(same, agents=["a"])
