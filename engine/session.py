@@ -226,6 +226,10 @@ class Session:
             self._statements.append(_statement(node, head))
         for signature in not_derived:  # also derived elsewhere: never taken from a previous state
             self._defines.pop(signature, None)
+        # Nothing shown: the answer is read off the grounder's atoms, never off a model, and a
+        # shown atom costs the grounder its text in clasp's output table (~12% of a GUARDIAN
+        # step's instructions).
+        clingo.ast.parse_string("#show.", lambda node: self._statements.append(_statement(node, None)))
 
     # ----------------------------------------------------------------- one state
 
@@ -324,26 +328,26 @@ class _StateAtoms:
         """The symbol handles of the state's atoms and the signatures that have one."""
         handles: list[int] = []
         present: set[Signature] = set()
+        known = self._rows
         for predicate, rows in state.items():
-            if not self._reuse(predicate, rows, handles, present):
+            if type(rows) is not list or predicate not in self._names:
                 self._convert(predicate, rows, handles, present)
-        return handles, frozenset(present)
-
-    def _reuse(self, predicate: Any, rows: Any, handles: list[int], present: set[Signature]) -> bool:
-        if type(rows) is not list or predicate not in self._names:
-            return False
-        known, start = self._rows, len(handles)
-        try:
+                continue
+            missed = []
             for row in rows:
-                types, handle, signature = known[predicate, row]
+                try:
+                    types, handle, signature = known[predicate, row]
+                except (KeyError, TypeError):  # TypeError: a row that cannot be a key (a list)
+                    missed.append(row)
+                    continue
                 if types != tuple(map(type, row)):
-                    raise KeyError(row)
+                    missed.append(row)
+                    continue
                 handles.append(handle)
                 present.add(signature)
-        except (KeyError, TypeError):  # TypeError: a row that cannot be a key (a list)
-            del handles[start:]
-            return False
-        return True
+            if missed:  # validated as a fresh request would (the rows met before are valid)
+                self._convert(predicate, missed, handles, present)
+        return handles, frozenset(present)
 
     def _convert(self, predicate: Any, rows: Any, handles: list[int], present: set[Signature]) -> None:
         arguments = solver._known_rows(predicate, rows)
@@ -354,10 +358,11 @@ class _StateAtoms:
             self._rows.clear()
         ffi, lib = solver._ffi, solver._lib
         name, symbol = predicate.encode(), ffi.new("clingo_symbol_t*")
-        cached = rows if type(rows) is list else [None] * len(arguments)
-        for row, args in zip(cached, arguments):
-            solver._check(lib.clingo_symbol_create_function(name, ffi.new("clingo_symbol_t[]", args or 1),
-                                                            len(args), True, symbol))
+        flat = ffi.new("clingo_symbol_t[]", [h for args in arguments for h in args] or 1)
+        offset = 0
+        for row, args in zip(rows if type(rows) is list else [None] * len(arguments), arguments):
+            solver._check(lib.clingo_symbol_create_function(name, flat + offset, len(args), True, symbol))
+            offset += len(args)
             signature = (predicate, len(args))
             handles.append(symbol[0])
             present.add(signature)
