@@ -58,6 +58,7 @@ class _Statement:
     blocked_by: frozenset[Signature] = frozenset()  # its `not a` 0-ary atoms: dead while one is a fact
     fact_if: frozenset[Signature] | None = None  # a 0-ary head made a fact once each of these
     # has an atom (a body of `p(_, ..., _)` literals only: `_some_want :- _want(_).`)
+    reads: frozenset[Signature] = frozenset()  # every atom its body (and head conditions) reads
 
 
 class _BodyAtoms(clingo.ast.Transformer):
@@ -129,21 +130,51 @@ def _statement(node: Any, head: Signature | None) -> _Statement:
             if sign == clingo.ast.Sign.Negation and signature[1] == 0:
                 blocked.add(signature)
     fact_if = frozenset(needs) if all_anonymous and head is not None and head[1] == 0 else None
-    return _Statement(node, head, frozenset({head} if head else _atoms_read([node.head])), frozenset(needs),
-                      frozenset(blocked), fact_if)
+    derives = frozenset({head} if head else _atoms_read([node.head]))
+    return _Statement(node, head, derives, frozenset(needs), frozenset(blocked), fact_if,
+                      frozenset(_atoms_read(node.body) | (_atoms_read([node.head]) - derives)))
+
+
+# What a which_cas answer reads off the grounder (engine.program._cas_answer: solver.cas_candidates
+# and solver.groups_of), and what the request's own text reads (`_single(G) :- _solving(G).`,
+# engine.program._candidate_facts); a rule that none of them depends on (the explanations'
+# _why, the effects' helpers, integrity constraints) is never grounded by a session.
+ANSWER: frozenset[Signature] = frozenset({("_cand", 2), ("_cbad", 2), ("_grp", 1), ("_solving", 1)})
+
+
+def _relevant(statements: list[_Statement]) -> list[bool]:
+    """Per statement: not a rule, or a rule that the answer depends on (through any body atom:
+    positive, negative, in an aggregate or a condition)."""
+    keep = [s.node.ast_type != clingo.ast.ASTType.Rule for s in statements]
+    needed = set(ANSWER)
+    grew = True
+    while grew:
+        grew = False
+        for i, s in enumerate(statements):
+            if not keep[i] and s.derives & needed:
+                keep[i] = grew = True
+                needed |= s.reads
+    if UNKNOWN in needed:  # an atom whose predicate cannot be told: keep every rule
+        return [True] * len(statements)
+    return keep
 
 
 class _Pruning:
-    """The statements worth grounding for a state: a rule with a plain positive body atom of a
-    predicate that can have no atom (the state gives none and every rule deriving it is itself
-    dead), or with ``not a`` for a 0-ary ``a`` that is a fact (given, or derived from atoms that
-    are), can never fire, and each rule costs clingo tens of microseconds to set up even then.
-    On a GUARDIAN step that is about a third of the rules: no ``done``/``permitted``/... facts,
-    no explicit candidates, often no HQ order, and ``not _some_want`` once agents are named.
+    """The statements worth grounding for a state. Without a bound on ground rules, only those
+    the answer depends on (``_relevant``). And of them none that cannot fire: a rule with a
+    plain positive body atom of a predicate that can have no atom (the state gives none and
+    every rule deriving it is itself dead), or with ``not a`` for a 0-ary ``a`` that is a fact
+    (given, or derived from atoms that are); each rule costs clingo tens of microseconds to set
+    up even then. On a GUARDIAN step that is about a quarter of the rules: no
+    ``done``/``permitted``/... facts, no explicit candidates, often no HQ order, and
+    ``not _some_want`` once agents are named.
     Decided per set of non-empty signatures and kept (an episode meets few)."""
 
-    def __init__(self, statements: list[_Statement]) -> None:
-        self._statements = statements
+    def __init__(self, statements: list[_Statement], answer_only: bool) -> None:
+        # answer_only: with a bound on ground rules, the rules the answer does not read are
+        # grounded (and counted) as a fresh request grounds them
+        relevant = _relevant(statements) if answer_only else [True] * len(statements)
+        self._statements = [s for s, keep in zip(statements, relevant) if keep]
         self._pruned: dict[tuple[frozenset[Signature], ...], list[Any]] = {}
         self._off = any(UNKNOWN in s.derives for s in statements)
 
@@ -201,7 +232,7 @@ class Session:
         self._atoms = _StateAtoms()
         if not self._fresh_only:
             self._read_program(solver.program_text(program._meta, self._compiled, list(PARTS), ""))
-        self._pruning = _Pruning(self._statements)
+        self._pruning = _Pruning(self._statements, answer_only=self._limits.max_ground_rules is None)
         # The state predicates that derived predicates read: only they are compared across states.
         self._inputs = {name for body in self._defines.values() for name, _ in body}
 

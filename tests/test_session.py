@@ -187,7 +187,7 @@ def test_a_session_answers_what_fresh_requests_answer_on_guardian_episodes() -> 
     from learning.facts import state_facts
 
     program = load("norms/guardian.norms")
-    session = program.session()
+    session = program.session(Limits(max_ground_rules=None))  # as learning.masks makes it
     compared = 0
     for seed in range(2):
         env = learning.parallel_env(grid=32, blue=12, norms=None, seed=seed, max_steps=8)
@@ -245,18 +245,18 @@ def sparse_sequences(draw) -> tuple[str, list[dict]]:
 def test_a_session_answers_fresh_requests_when_predicates_come_and_go(case, rng: random.Random) -> None:
     text, sequence = case
     program = load(text)
-    session = program.session()
+    # bounded (every rule that can fire) and unbounded (only those the answer reads), as masks use it
+    sessions = [program.session(), program.session(Limits(max_ground_rules=None))]
     for step, state in enumerate(sequence):
         agents = [a for (a,) in state["ag"]]
         where = f"step {step}\n{text}{sequence[:step + 1]}"
-        assert session.which_cas(state, agents=agents) == program.which_cas(state, agents=agents), where
-        assert session.which_cas(state) == program.which_cas(state), where
-        assert session.which_cas(state, agents=[]) == program.which_cas(state, agents=[]), where
         pool = sorted(program.ground(state).actions) + ["stay(b)"]
         candidates = {a: [rng.sample(pool, rng.randint(0, min(2, len(pool)))) for _ in range(rng.randint(0, 2))]
                       for a in agents}
-        assert session.which_cas(state, candidates=candidates) == \
-            program.which_cas(state, candidates=candidates), where
+        for asked in ({"agents": agents}, {}, {"agents": []}, {"candidates": candidates}):
+            fresh = program.which_cas(state, **asked)
+            for session in sessions:
+                assert session.which_cas(state, **asked) == fresh, f"{asked} {where}"
 
 
 def test_a_session_grounds_fewer_rules_when_predicates_are_empty() -> None:
