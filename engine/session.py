@@ -5,25 +5,40 @@ less grounding per state than a fresh request.
 exactly what ``Program.which_cas(state, agents, candidates)`` answers (tests/test_session.py checks it on random programs
 and state sequences, and on GUARDIAN episodes). What the session keeps from one state to the next:
 
-- the program (meta-encoding and compiled rules) parsed once into clingo's syntax tree, handed to
-  each state's control by a ``ProgramBuilder``: no text is parsed per state;
+- the program (meta-encoding and compiled rules) parsed once into clingo's syntax tree, with what
+  each statement reads and derives, handed to each state's control by a ``ProgramBuilder``: no
+  text is parsed per state;
+- which statements to ground, per set of predicates that have atoms (``_Pruning``: an episode
+  meets few such sets). Only the rules that the answer reads (without a ground-rule bound), and
+  of them none that cannot fire: a body atom of a predicate that neither the state nor a live
+  rule gives, or ``not a`` for a 0-ary ``a`` that is a fact. clingo sets up every non-ground rule
+  of every control (tens of microseconds per rule, even with nothing to match), so a rule it
+  never sees is time saved: a GUARDIAN step grounds ~107 of 142 statements;
+- the clingo symbol of every state row met before (``_StateAtoms``): an RL step hands most of
+  the previous rows again, and making a symbol costs more than adding it. A row is reused only
+  with equal arguments of the same types; new rows are validated as a fresh request validates;
 - the atoms of derived predicates (the rule file's ``define``s, the compiler's plain rules) whose
   inputs are the same as in the previous state: those atoms become facts and their rules are not
   grounded again. Inputs are followed through chains of derived predicates; a predicate whose
-  rules read any engine atom, or one the state itself gives, is always grounded afresh. On a
-  GUARDIAN step the cell-value neighbourhood rules (three exact comparisons per pair of cells,
-  about a third of the grounding) depend only on the utility map, which a step rarely changes.
+  rules read any engine atom, or one the state itself gives, is always grounded afresh. (It
+  does not fire on GUARDIAN episodes: the utility facts follow the drones.)
+Nothing is shown (``#show.``): the answer is read off the grounder's atoms, and a shown atom
+costs the grounder its text in clasp's output table.
 
-Why not one ground program for the whole sequence, with the state's facts as clingo externals:
-clingo grounds a rule once over the atoms known at that time, so every fact a later state may
-hold must be known (as an external) up front. A GUARDIAN step moves every drone: most of its
-facts (positions, ranges, move targets) are new, so the universe of possible facts is every
-drone at every cell, hundreds of thousands of externals and a ground program to match, which is
-far slower to solve than one step is to ground from scratch.
+Why each state still gets a control of its own, not one ground program for the sequence with
+``#program step(k)`` parts: clingo sets up the rules of a part again at every ``ground`` call (a
+part of 92 three-literal rules grounded again with nothing to match: 2.1-2.6 ms per call, as
+much as a fresh control's 2.0 ms), so a step part would pay the same setup and the same joins,
+and the ground program would grow. A part grounded once for the episode helps only rules whose
+inputs never change, and on a GUARDIAN step almost every rule reads positions or move targets.
+Plain externals over every possible fact were rejected too: clingo grounds a rule once over the
+atoms known at that time, so every fact a later state may hold (every drone at every cell, its
+ranges and move targets) would have to be an external up front, hundreds of thousands of them.
 
 States must be mappings (the hot path); any other state form, a program with status literals in
 rule bodies (answered by search) or a clingo without its cffi layer gets ``Program.which_cas``.
 """
+
 
 from __future__ import annotations
 

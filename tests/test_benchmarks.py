@@ -11,6 +11,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.mark.parametrize("script, header", [
     ("fss_scaling.py", "| BLUE drones |"),
+    ("session_step.py", "| BLUE | code | steps | mean ms | sd ms | p95 ms |"),
     ("table_5_2.py", "| BLUE drones | steps | seed Table 5.2 ms |"),
     ("norms_check_size.py", "| file MB | bytes |"),
     ("guardian_step.py", "| grid | BLUE |"),
