@@ -5,25 +5,40 @@ less grounding per state than a fresh request.
 exactly what ``Program.which_cas(state, agents, candidates)`` answers (tests/test_session.py checks it on random programs
 and state sequences, and on GUARDIAN episodes). What the session keeps from one state to the next:
 
-- the program (meta-encoding and compiled rules) parsed once into clingo's syntax tree, handed to
-  each state's control by a ``ProgramBuilder``: no text is parsed per state;
+- the program (meta-encoding and compiled rules) parsed once into clingo's syntax tree, with what
+  each statement reads and derives, handed to each state's control by a ``ProgramBuilder``: no
+  text is parsed per state;
+- which statements to ground, per set of predicates that have atoms (``_Pruning``: an episode
+  meets few such sets). Only the rules that the answer reads (without a ground-rule bound), and
+  of them none that cannot fire: a body atom of a predicate that neither the state nor a live
+  rule gives, or ``not a`` for a 0-ary ``a`` that is a fact. clingo sets up every non-ground rule
+  of every control (tens of microseconds per rule, even with nothing to match), so a rule it
+  never sees is time saved: a GUARDIAN step grounds ~107 of 142 statements;
+- the clingo symbol of every state row met before (``_StateAtoms``): an RL step hands most of
+  the previous rows again, and making a symbol costs more than adding it. A row is reused only
+  with equal arguments of the same types; new rows are validated as a fresh request validates;
 - the atoms of derived predicates (the rule file's ``define``s, the compiler's plain rules) whose
   inputs are the same as in the previous state: those atoms become facts and their rules are not
   grounded again. Inputs are followed through chains of derived predicates; a predicate whose
-  rules read any engine atom, or one the state itself gives, is always grounded afresh. On a
-  GUARDIAN step the cell-value neighbourhood rules (three exact comparisons per pair of cells,
-  about a third of the grounding) depend only on the utility map, which a step rarely changes.
+  rules read any engine atom, or one the state itself gives, is always grounded afresh. (It
+  does not fire on GUARDIAN episodes: the utility facts follow the drones.)
+Nothing is shown (``#show.``): the answer is read off the grounder's atoms, and a shown atom
+costs the grounder its text in clasp's output table.
 
-Why not one ground program for the whole sequence, with the state's facts as clingo externals:
-clingo grounds a rule once over the atoms known at that time, so every fact a later state may
-hold must be known (as an external) up front. A GUARDIAN step moves every drone: most of its
-facts (positions, ranges, move targets) are new, so the universe of possible facts is every
-drone at every cell, hundreds of thousands of externals and a ground program to match, which is
-far slower to solve than one step is to ground from scratch.
+Why each state still gets a control of its own, not one ground program for the sequence with
+``#program step(k)`` parts: clingo sets up the rules of a part again at every ``ground`` call (a
+part of 92 three-literal rules grounded again with nothing to match: 2.1-2.6 ms per call, as
+much as a fresh control's 2.0 ms), so a step part would pay the same setup and the same joins,
+and the ground program would grow. A part grounded once for the episode helps only rules whose
+inputs never change, and on a GUARDIAN step almost every rule reads positions or move targets.
+Plain externals over every possible fact were rejected too: clingo grounds a rule once over the
+atoms known at that time, so every fact a later state may hold (every drone at every cell, its
+ranges and move targets) would have to be an external up front, hundreds of thousands of them.
 
 States must be mappings (the hot path); any other state form, a program with status literals in
 rule bodies (answered by search) or a clingo without its cffi layer gets ``Program.which_cas``.
 """
+
 
 from __future__ import annotations
 
@@ -45,10 +60,20 @@ Signature = tuple[str, int]
 PARTS = ("lss", "cand")
 
 
+UNKNOWN: Signature = ("?", -1)  # an atom whose predicate cannot be told (a pool, a negated term)
+
+
 @dataclass(frozen=True)
 class _Statement:
     node: Any  # a clingo.ast statement
     head: Signature | None  # the signature this plain rule derives (None: any other statement)
+    derives: frozenset[Signature] = frozenset()  # what it may derive (a rule's head atoms; a
+    # non-rule's atoms, e.g. an #external's): UNKNOWN among them turns the pruning off
+    needs: frozenset[Signature] = frozenset()  # its plain positive body atoms: dead while one has none
+    blocked_by: frozenset[Signature] = frozenset()  # its `not a` 0-ary atoms: dead while one is a fact
+    fact_if: frozenset[Signature] | None = None  # a 0-ary head made a fact once each of these
+    # has an atom (a body of `p(_, ..., _)` literals only: `_some_want :- _want(_).`)
+    reads: frozenset[Signature] = frozenset()  # every atom its body (and head conditions) reads
 
 
 class _BodyAtoms(clingo.ast.Transformer):
@@ -60,10 +85,12 @@ class _BodyAtoms(clingo.ast.Transformer):
 
     def visit_SymbolicAtom(self, node: Any) -> Any:  # noqa: N802 - clingo's visitor naming
         symbol = node.symbol
-        if symbol.ast_type == clingo.ast.ASTType.Function and not symbol.external:
-            self.found.add((symbol.name, len(symbol.arguments)))
-        else:
-            self.found.add(("?", -1))
+        # p(a;b) reads as a pool of p(a) and p(b)
+        for term in symbol.arguments if symbol.ast_type == clingo.ast.ASTType.Pool else [symbol]:
+            if term.ast_type == clingo.ast.ASTType.Function and not term.external:
+                self.found.add((term.name, len(term.arguments)))
+            else:
+                self.found.add(UNKNOWN)
         return node
 
 
@@ -88,6 +115,122 @@ def _plain_head(node: Any) -> Signature | None:
     return symbol.name, len(symbol.arguments)
 
 
+def _plain_atom(literal: Any) -> tuple[Any, Signature] | None:
+    """(sign, signature) of a body literal that is one plain atom ``p(...)`` or ``not p(...)``."""
+    if literal.ast_type != clingo.ast.ASTType.Literal or literal.atom.ast_type != clingo.ast.ASTType.SymbolicAtom:
+        return None
+    symbol = literal.atom.symbol
+    if symbol.ast_type != clingo.ast.ASTType.Function or symbol.external:
+        return None
+    return literal.sign, (symbol.name, len(symbol.arguments))
+
+
+def _statement(node: Any, head: Signature | None) -> _Statement:
+    """A statement with what the pruning needs to know of it (see ``_Pruning``)."""
+    if node.ast_type != clingo.ast.ASTType.Rule:
+        return _Statement(node, head, frozenset(_atoms_read([node])))
+    needs, blocked, all_anonymous = set(), set(), True
+    for literal in node.body:
+        plain = _plain_atom(literal)
+        if plain is None:
+            all_anonymous = False
+            continue
+        sign, signature = plain
+        if sign == clingo.ast.Sign.NoSign:
+            needs.add(signature)
+            arguments = literal.atom.symbol.arguments
+            all_anonymous &= all(a.ast_type == clingo.ast.ASTType.Variable and a.name == "_" for a in arguments)
+        else:
+            all_anonymous = False
+            if sign == clingo.ast.Sign.Negation and signature[1] == 0:
+                blocked.add(signature)
+    fact_if = frozenset(needs) if all_anonymous and head is not None and head[1] == 0 else None
+    derives = frozenset({head} if head else _atoms_read([node.head]))
+    return _Statement(node, head, derives, frozenset(needs), frozenset(blocked), fact_if,
+                      frozenset(_atoms_read(node.body) | (_atoms_read([node.head]) - derives)))
+
+
+# What a which_cas answer reads off the grounder (engine.program._cas_answer: solver.cas_candidates
+# and solver.groups_of), and what the request's own text reads (`_single(G) :- _solving(G).`,
+# engine.program._candidate_facts); a rule that none of them depends on (the explanations'
+# _why, the effects' helpers, integrity constraints) is never grounded by a session.
+ANSWER: frozenset[Signature] = frozenset({("_cand", 2), ("_cbad", 2), ("_grp", 1), ("_solving", 1)})
+
+
+def _relevant(statements: list[_Statement]) -> list[bool]:
+    """Per statement: not a rule, or a rule that the answer depends on (through any body atom:
+    positive, negative, in an aggregate or a condition)."""
+    keep = [s.node.ast_type != clingo.ast.ASTType.Rule for s in statements]
+    needed = set(ANSWER)
+    grew = True
+    while grew:
+        grew = False
+        for i, s in enumerate(statements):
+            if not keep[i] and s.derives & needed:
+                keep[i] = grew = True
+                needed |= s.reads
+    if UNKNOWN in needed:  # an atom whose predicate cannot be told: keep every rule
+        return [True] * len(statements)
+    return keep
+
+
+class _Pruning:
+    """The statements worth grounding for a state. Without a bound on ground rules, only those
+    the answer depends on (``_relevant``). And of them none that cannot fire: a rule with a
+    plain positive body atom of a predicate that can have no atom (the state gives none and
+    every rule deriving it is itself dead), or with ``not a`` for a 0-ary ``a`` that is a fact
+    (given, or derived from atoms that are); each rule costs clingo tens of microseconds to set
+    up even then. On a GUARDIAN step that is about a quarter of the rules: no
+    ``done``/``permitted``/... facts, no explicit candidates, often no HQ order, and
+    ``not _some_want`` once agents are named.
+    Decided per set of non-empty signatures and kept (an episode meets few)."""
+
+    def __init__(self, statements: list[_Statement], answer_only: bool) -> None:
+        # answer_only: with a bound on ground rules, the rules the answer does not read are
+        # grounded (and counted) as a fresh request grounds them
+        relevant = _relevant(statements) if answer_only else [True] * len(statements)
+        self._statements = [s for s, keep in zip(statements, relevant) if keep]
+        self._pruned: dict[tuple[frozenset[Signature], ...], list[Any]] = {}
+        self._off = any(UNKNOWN in s.derives for s in statements)
+
+    def live(self, facts: frozenset[Signature], possible: frozenset[Signature],
+             taken: frozenset[Signature]) -> list[Any]:
+        """The statements to ground, in order: ``facts`` have an atom for sure, ``possible`` may
+        have one (derived by the request's own text), ``taken`` are given as facts instead of
+        their rules."""
+        key = (facts, possible, taken)
+        got = self._pruned.get(key)
+        if got is None:
+            got = self._pruned[key] = self._compute(facts, possible, taken)
+            if len(self._pruned) > 256:  # a state with a changing vocabulary: do not grow
+                self._pruned.clear()
+        return got
+
+    def _compute(self, facts: frozenset[Signature], possible: frozenset[Signature],
+                 taken: frozenset[Signature]) -> list[Any]:
+        candidates = [s for s in self._statements if s.head is None or s.head not in taken]
+        if self._off:
+            return [s.node for s in candidates]
+        true = set(facts)
+        grew = True
+        while grew:  # 0-ary atoms derived from atoms that exist for sure are facts too
+            grew = False
+            for s in candidates:
+                if s.fact_if is not None and s.head not in true and s.fact_if <= true:
+                    true.add(s.head)
+                    grew = True
+        reachable = set(facts) | possible | taken
+        live = [False] * len(candidates)
+        grew = True
+        while grew:  # the least set closed under "every needed predicate can have an atom"
+            grew = False
+            for i, s in enumerate(candidates):
+                if not live[i] and s.needs <= reachable and not (s.blocked_by & true):
+                    live[i] = grew = True
+                    reachable |= s.derives
+        return [s.node for s, keep in zip(candidates, live) if keep]
+
+
 class Session:
     """``which_cas`` over a sequence of states; see the module docstring."""
 
@@ -101,8 +244,10 @@ class Session:
         self._defines: dict[Signature, set[Signature]] = {}  # derived predicate -> what its rules read
         self._heads: set[Signature] = set()  # every atom some statement derives
         self._previous: tuple[dict[str, Any], clingo.Control, frozenset[Signature]] | None = None
+        self._atoms = _StateAtoms()
         if not self._fresh_only:
             self._read_program(solver.program_text(program._meta, self._compiled, list(PARTS), ""))
+        self._pruning = _Pruning(self._statements, answer_only=self._limits.max_ground_rules is None)
         # The state predicates that derived predicates read: only they are compared across states.
         self._inputs = {name for body in self._defines.values() for name, _ in body}
 
@@ -124,9 +269,13 @@ class Session:
                     not_derived |= derives
                 else:
                     self._defines.setdefault(head, set()).update(_atoms_read(node.body))
-            self._statements.append(_Statement(node, head))
+            self._statements.append(_statement(node, head))
         for signature in not_derived:  # also derived elsewhere: never taken from a previous state
             self._defines.pop(signature, None)
+        # Nothing shown: the answer is read off the grounder's atoms, never off a model, and a
+        # shown atom costs the grounder its text in clasp's output table (~12% of a GUARDIAN
+        # step's instructions).
+        clingo.ast.parse_string("#show.", lambda node: self._statements.append(_statement(node, None)))
 
     # ----------------------------------------------------------------- one state
 
@@ -141,9 +290,11 @@ class Session:
             return self._program.which_cas(state, agents=agents, candidates=candidates, limits=self._limits)
         explicit = _explicit_candidates(candidates)
         wanted = list(explicit) if explicit is not None else [_agent_text(a) for a in (agents or [])]
+        atoms, given = self._atoms.read(state)  # validated first: a bad state changes nothing
         taken, kept = self._reusable(state)
-        control = self._control(taken)
-        solver.add_facts(control, state)
+        facts, possible = _request_signatures(explicit, wanted)
+        control = self._control(self._pruning.live(given | facts, possible, taken))
+        add_symbol_facts(control, atoms)
         add_symbol_facts(control, kept)
         control.add("base", [], "".join(f"_want({g})." for g in wanted) + _candidate_facts(explicit, wanted))
         limits_module.ground(control, [("base", []), *((p, []) for p in PARTS)],
@@ -180,13 +331,92 @@ class Session:
                 kept.append(key)
         return frozenset(taken), kept
 
-    def _control(self, taken: frozenset[Signature]) -> clingo.Control:
+    @staticmethod
+    def _control(statements: list[Any]) -> clingo.Control:
         control = solver.make_control("", project=False)
         with clingo.ast.ProgramBuilder(control) as builder:
-            for statement in self._statements:
-                if statement.head is None or statement.head not in taken:
-                    builder.add(statement.node)
+            for node in statements:
+                builder.add(node)
         return control
+
+
+def _request_signatures(explicit: dict[str, list[list[str]]] | None, wanted: list[str]
+                        ) -> tuple[frozenset[Signature], frozenset[Signature]]:
+    """What the request's own text (``_want`` and ``_candidate_facts``) gives: the signatures
+    it surely gives atoms of, and those it may derive."""
+    if explicit is None:
+        if wanted:
+            return frozenset({("_want", 1), ("_single", 1)}), frozenset()
+        return frozenset(), frozenset({("_single", 1)})  # `_single(G) :- _solving(G).`
+    facts = {("_want", 1)} if wanted else set()
+    if any(explicit.values()):
+        facts.add(("_xcand", 2))
+    if any(c for sets in explicit.values() for c in sets):
+        facts.add(("_xcand_do", 3))
+    return frozenset(facts), frozenset()
+
+
+class _StateAtoms:
+    """The clingo symbols of a mapping state's atoms, kept across states: an RL step hands most
+    of the previous step's rows again (team lists, payloads, the utility map's cells), and
+    making the symbol of a row costs more than the rest of adding it. A row is reused only
+    with the same predicate, equal arguments and the same argument types (1, True and 1.0 are
+    equal in Python but not the same term, or no term at all); anything else is validated and
+    converted by the solver's reader, which raises the StateError a fresh request raises."""
+
+    LIMIT = 1_000_000  # rows kept; past it the cache starts afresh
+
+    def __init__(self) -> None:
+        self._rows: dict[tuple[str, tuple], tuple[tuple[type, ...], int, Signature]] = {}
+        self._names: set[str] = set()  # predicates validated before (an empty list needs no check)
+
+    def read(self, state: Mapping) -> tuple[list[int], frozenset[Signature]]:
+        """The symbol handles of the state's atoms and the signatures that have one."""
+        handles: list[int] = []
+        present: set[Signature] = set()
+        known = self._rows
+        for predicate, rows in state.items():
+            if type(rows) is not list or predicate not in self._names:
+                self._convert(predicate, rows, handles, present)
+                continue
+            missed = []
+            for row in rows:
+                try:
+                    types, handle, signature = known[predicate, row]
+                except (KeyError, TypeError):  # TypeError: a row that cannot be a key (a list)
+                    missed.append(row)
+                    continue
+                if types != tuple(map(type, row)):
+                    missed.append(row)
+                    continue
+                handles.append(handle)
+                present.add(signature)
+            if missed:  # validated as a fresh request would (the rows met before are valid)
+                self._convert(predicate, missed, handles, present)
+        return handles, frozenset(present)
+
+    def _convert(self, predicate: Any, rows: Any, handles: list[int], present: set[Signature]) -> None:
+        arguments = solver._known_rows(predicate, rows)
+        if arguments is None:
+            arguments = solver._validated_rows(predicate, rows)
+        self._names.add(predicate)
+        if len(self._rows) > self.LIMIT:
+            self._rows.clear()
+        ffi, lib = solver._ffi, solver._lib
+        name, symbol = predicate.encode(), ffi.new("clingo_symbol_t*")
+        flat = ffi.new("clingo_symbol_t[]", [h for args in arguments for h in args] or 1)
+        offset = 0
+        for row, args in zip(rows if type(rows) is list else [None] * len(arguments), arguments):
+            solver._check(lib.clingo_symbol_create_function(name, flat + offset, len(args), True, symbol))
+            offset += len(args)
+            signature = (predicate, len(args))
+            handles.append(symbol[0])
+            present.add(signature)
+            if type(row) is tuple:
+                try:
+                    self._rows[predicate, row] = (tuple(map(type, row)), symbol[0], signature)
+                except TypeError:  # an argument that cannot be a key
+                    pass
 
 
 def _frozen(rows: Any) -> Any:
@@ -205,9 +435,11 @@ def add_symbol_facts(control: clingo.Control, handles: list[int]) -> None:
         return
     ffi, lib = solver._ffi, solver._lib
     symbol, atom = ffi.new("clingo_symbol_t*"), ffi.new("clingo_atom_t*")
+    # bound once and no check call per fact: ~1,500 facts a GUARDIAN step, 15% of this loop
+    add_atom, add_rule, no_body = lib.clingo_backend_add_atom, lib.clingo_backend_rule, ffi.NULL
     with control.backend() as backend:
         rep = backend._rep
         for handle in handles:
             symbol[0] = handle
-            solver._check(lib.clingo_backend_add_atom(rep, symbol, atom)
-                          and lib.clingo_backend_rule(rep, False, atom, 1, ffi.NULL, 0))
+            if not (add_atom(rep, symbol, atom) and add_rule(rep, False, atom, 1, no_body, 0)):
+                solver._check(False)  # raises with clingo's message
