@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from . import kernels
 from .world import BLUE, RED, Drone, StepEvents, World, distance
 
 
@@ -340,6 +341,9 @@ def team_owners(world: World, team: int) -> tuple[np.ndarray, np.ndarray, np.nda
     second_key = np.full(size, NO_DRONE, dtype=np.int64)
     first_who = np.full(size, -1, dtype=np.int64)
     members = np.flatnonzero(g["alive"] & (g["team"] == team))
+    if len(members) and kernels.ENABLED:
+        g[key] = _owners_kernel(world, members)
+        return g[key]
     if len(members):
         level, n_levels = _levels(r, cfg.distance)
         inside = _padded(np.ones(cfg.grid, dtype=bool), r, False)
@@ -358,6 +362,29 @@ def team_owners(world: World, team: int) -> tuple[np.ndarray, np.ndarray, np.nda
         first_who[cell[first]] = rank[first] % n_drones
     g[key] = (first_key, second_key, first_who)
     return g[key]
+
+
+def _owners_kernel(world: World, members: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``team_owners``' grids from ``kernels.team_owners`` (the same integers)."""
+    cfg = world.config
+    r = cfg.view_range
+    level, n_levels = _levels(r, cfg.distance)
+    di, dj, in_view = _view_offsets(r, cfg.distance)
+    return kernels.team_owners(cfg.grid[0], cfg.grid[1], r, world._geometry()["pos"], members,
+                               level[in_view], n_levels, di[in_view], dj[in_view],
+                               len(world.drones), NO_DRONE)
+
+
+@functools.lru_cache(maxsize=64)
+def _view_offsets(radius: int, metric: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Row and column offsets of the (2r+1)^2 window, row-major, and which lie within
+    ``radius`` under ``metric`` (the kernels' form of ``_offsets``; read-only)."""
+    r = np.arange(-radius, radius + 1)
+    di, dj = (a.reshape(-1) for a in np.meshgrid(r, r, indexing="ij"))
+    in_view = _offsets(radius, metric).reshape(-1) <= radius
+    for a in (di, dj, in_view):
+        a.flags.writeable = False
+    return di, dj, in_view
 
 
 @functools.lru_cache(maxsize=64)
@@ -386,6 +413,12 @@ def responsible_values(world: World, owners: tuple[np.ndarray, ...], drone: np.n
     cfg = world.config
     r = cfg.view_range
     n_drones = len(world.drones)
+    if kernels.ENABLED:
+        level, _ = _levels(r, cfg.distance)
+        in_view = _view_offsets(r, cfg.distance)[2]
+        return kernels.responsible_values(
+            world.values, r, drone, pos, _centre_or_keep(centre, len(drone)),
+            np.where(in_view, level, -1), n_drones, *owners)
     cells = _window_index(world, pos, r)
     level, _ = _levels(r, cfg.distance)
     mine_key = level[None, :] * n_drones + drone[:, None]
@@ -416,6 +449,13 @@ def danger_sums(world: World, rc: RewardConfig, pos: np.ndarray, battery: np.nda
         steps = np.full(len(pos), float(rc.danger_horizon))
     h = np.maximum(0, np.minimum(rc.danger_horizon, steps)).astype(np.int64)
     big = rc.danger_horizon
+    if kernels.ENABLED and rc.xi == 1.0:  # x ** 1.0 is x: the kernel has no pow to match
+        di, dj, diamond = _view_offsets(big, "manhattan")
+        return kernels.danger_sums(
+            world.values, pos, h, 1.0 - np.exp(-rc.mu * battery), armed,
+            _centre_or_keep(centre, len(pos)), di[diamond], dj[diamond],
+            _offsets(big, "manhattan").reshape(-1)[diamond],
+            _offsets(big, "euclidean").reshape(-1)[diamond], rc.epsilon)
     reach = _offsets(big, "manhattan").reshape(-1)
     diamond = np.flatnonzero(reach <= big)  # row-major, so the cells keep danger()'s order
     vals = _window_values(world, pos, big, centre, diamond)  # 0 outside: never selected
@@ -429,3 +469,8 @@ def danger_sums(world: World, rc: RewardConfig, pos: np.ndarray, battery: np.nda
     p0 = w / segment_sums(w, counts)[rows]
     p_attack = p0 * (1.0 - np.exp(-rc.mu * battery[rows]))
     return segment_sums(v * p_attack, counts)
+
+
+def _centre_or_keep(centre: np.ndarray | None, rows: int) -> np.ndarray:
+    """``centre`` for the kernels: NaN (keep the cell's value) on every row where None."""
+    return np.full(rows, np.nan) if centre is None else np.asarray(centre, dtype=np.float64)

@@ -1,0 +1,228 @@
+"""Compiled kernels (numba, nopython) for the hot parts of a GUARDIAN step, bit for bit.
+
+``learning.rewards`` computes the RED what-ifs' and the rewards' sums with a few dozen numpy
+calls per step; at 64 BLUE vs 64 RED those calls, not the arithmetic, are the step's time.
+The kernels here do the same arithmetic in one compiled loop per concern:
+
+``danger_sums``
+    C.2.7.5's threat term of many (position, battery, payload) rows (``rewards.danger_sums``).
+``team_owners``
+    the nearest and second-nearest teammate of every cell (``rewards.team_owners``).
+``responsible_values``
+    the ``resp`` what-if of many (drone, position) rows (``rewards.responsible_values``).
+
+Exactness: the per-drone definitions (tests/learning/oracle_v1) sum with ``np.sum``, which is
+numpy's pairwise summation; ``pairwise_sum`` below replays it (numpy's
+``@TYPE@_pairwise_sum`` in ``loops_utils.h.src``: one running sum below 8 elements, eight
+running sums over blocks of 8 up to 128, combined as ((0+1)+(2+3))+((4+5)+(6+7)) and the
+rest added one by one, the sum of two halves above).  Only +, -, *, / and comparisons run
+compiled (IEEE-exact in any order-preserving code; numba compiles without fastmath, so LLVM
+neither reassociates nor contracts into FMAs); the one transcendental of the threat term,
+``exp``, is evaluated by numpy before the kernel, and ``** xi`` is the identity at the
+default ``xi = 1`` (numpy's ``x ** 1.0`` is a copy) -- any other ``xi`` keeps the numpy path.
+
+numba is optional: without it (or with ``GUARDIAN_NUMBA=0`` in the environment) ``ENABLED``
+is False and ``learning.rewards`` keeps its numpy code, which stays the reference
+(tests/learning/test_kernels.py checks that the two agree bit for bit).  The kernels are
+compiled on first use and cached on disk (``cache=True``: ``__pycache__`` beside this file,
+or numba's user-wide cache directory where that is read-only, or ``NUMBA_CACHE_DIR``); where
+no cache can be written they are compiled in memory each process.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+
+import numpy as np
+
+try:  # optional: the numpy code in learning.rewards is the reference without it
+    import numba
+except ImportError:  # pragma: no cover - exercised where numba is not installed
+    numba = None
+
+ENABLED = numba is not None and os.environ.get("GUARDIAN_NUMBA", "1") != "0"
+
+
+def _compiled(fn):
+    """``numba.njit(cache=True)`` where a cache can be located, else without the cache;
+    the plain function where numba is absent (never called then)."""
+    if numba is None:
+        return fn
+    try:
+        return numba.njit(cache=True, nogil=True)(fn)
+    except RuntimeError:  # no writable cache location ("cannot cache function ...")
+        warnings.warn(f"numba cannot cache {fn.__name__}; compiling it in each process",
+                      RuntimeWarning, stacklevel=2)
+        return numba.njit(nogil=True)(fn)
+
+
+@_compiled
+def _block_sum(a, start, n):
+    """numpy's pairwise float64 sum of ``a[start:start + n]`` for ``n <= 128``."""
+    if n < 8:
+        res = 0.0
+        for i in range(start, start + n):
+            res += a[i]
+        return res
+    r0, r1, r2, r3 = a[start], a[start + 1], a[start + 2], a[start + 3]
+    r4, r5, r6, r7 = a[start + 4], a[start + 5], a[start + 6], a[start + 7]
+    i = 8
+    while i < n - n % 8:
+        b = start + i
+        r0 += a[b]
+        r1 += a[b + 1]
+        r2 += a[b + 2]
+        r3 += a[b + 3]
+        r4 += a[b + 4]
+        r5 += a[b + 5]
+        r6 += a[b + 6]
+        r7 += a[b + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[start + i]
+        i += 1
+    return res
+
+
+@_compiled
+def _pairwise_sum(a, start, n):
+    """numpy's pairwise float64 sum of ``a[start:start + n]`` (see the module docstring):
+    above 128 elements the sum of two halves, the first a multiple of 8, evaluated with
+    an explicit stack (a recursive function loaded from numba's cache crashes)."""
+    if n <= 128:
+        return _block_sum(a, start, n)
+    # tasks (start, length, combine?) in post-order; partial sums on their own stack
+    task_start = np.empty(128, dtype=np.int64)
+    task_len = np.empty(128, dtype=np.int64)
+    task_combine = np.empty(128, dtype=np.bool_)
+    partial = np.empty(128)
+    tasks, sums = 1, 0
+    task_start[0], task_len[0], task_combine[0] = start, n, False
+    while tasks:
+        tasks -= 1
+        s, k = task_start[tasks], task_len[tasks]
+        if task_combine[tasks]:
+            sums -= 1
+            partial[sums - 1] = partial[sums - 1] + partial[sums]
+        elif k <= 128:
+            partial[sums] = _block_sum(a, s, k)
+            sums += 1
+        else:
+            half = k // 2
+            half -= half % 8
+            task_combine[tasks] = True  # after both halves: left + right
+            task_start[tasks + 1], task_len[tasks + 1], task_combine[tasks + 1] = \
+                s + half, k - half, False
+            task_start[tasks + 2], task_len[tasks + 2], task_combine[tasks + 2] = \
+                s, half, False
+            tasks += 3
+    return partial[0]
+
+
+@_compiled
+def pairwise_sum(a):
+    """``np.sum(a)`` of a 1-D float64 array, bit for bit (the tests' handle on the sum)."""
+    return 0.0 + _pairwise_sum(a, 0, a.shape[0])
+
+
+@_compiled
+def danger_sums(values, pos, h, decay, armed, centre, di, dj, reach, euclid, epsilon):
+    """Per row, ``sum(v * P_attack)`` over the alive cells within Manhattan ``h[row]`` of
+    ``pos[row]`` (``rewards.danger_sums`` at ``xi = 1``): ``di, dj`` the diamond's offsets
+    in row-major window order (``danger``'s cell order), ``reach`` and ``euclid`` their
+    Manhattan and Euclidean lengths; ``decay[row] = 1 - exp(-mu * battery)``; ``centre``
+    (NaN: keep) the value of the row's own cell instead of the grid's."""
+    m, n = values.shape
+    rows = pos.shape[0]
+    out = np.zeros(rows)
+    v = np.empty(di.shape[0])
+    w = np.empty(di.shape[0])
+    for row in range(rows):
+        if not armed[row]:
+            continue
+        count = 0
+        for k in range(di.shape[0]):
+            if reach[k] > h[row]:
+                continue
+            i, j = pos[row, 0] + di[k], pos[row, 1] + dj[k]
+            if i < 0 or i >= m or j < 0 or j >= n:
+                continue
+            value = values[i, j]
+            if di[k] == 0 and dj[k] == 0 and not np.isnan(centre[row]):
+                value = centre[row]
+            if value > 0:
+                v[count] = value
+                w[count] = value / (euclid[k] + epsilon)
+                count += 1
+        total = 0.0 + _pairwise_sum(w, 0, count)
+        for k in range(count):
+            w[k] = v[k] * (w[k] / total * decay[row])
+        out[row] = 0.0 + _pairwise_sum(w, 0, count)
+    return out
+
+
+@_compiled
+def team_owners(m, n, r, pos, members, level, n_levels, di, dj, n_drones, no_drone):
+    """``rewards.team_owners``' three flat grids (padded by ``r``): per cell the smallest
+    and second-smallest key ``level * n_drones + index`` of the ``members`` whose view
+    (window offsets ``di, dj`` within range, ``level`` their distance ranks) holds it, and
+    the nearest one's index (-1: none)."""
+    side = n + 2 * r
+    size = (m + 2 * r) * side
+    first = np.full(size, no_drone, dtype=np.int64)
+    second = np.full(size, no_drone, dtype=np.int64)
+    who = np.full(size, -1, dtype=np.int64)
+    for member in members:
+        for k in range(di.shape[0]):
+            i, j = pos[member, 0] + di[k], pos[member, 1] + dj[k]
+            if i < 0 or i >= m or j < 0 or j >= n:
+                continue
+            cell = (i + r) * side + j + r
+            key = level[k] * n_drones + member
+            if key < first[cell]:
+                second[cell] = first[cell]
+                first[cell] = key
+                who[cell] = member
+            elif key < second[cell]:
+                second[cell] = key
+    return first, second, who
+
+
+@_compiled
+def responsible_values(values, r, drone, pos, centre, level, n_drones, first, second, who):
+    """Per row, the alive value of the cells ``drone[row]`` would be responsible for from
+    ``pos[row]`` (``rewards.responsible_values``): ``level`` the distance ranks of the
+    (2r+1)^2 window's offsets, row-major (-1 past the view range), ``first, second, who`` the
+    team's ``team_owners``; summed over the window's cells inside the grid, in order."""
+    m, n = values.shape
+    side = n + 2 * r
+    rows = drone.shape[0]
+    out = np.zeros(rows)
+    size = (2 * r + 1) * (2 * r + 1)
+    contrib = np.empty(size)
+    for row in range(rows):
+        count = 0
+        k_off = 0
+        for oi in range(-r, r + 1):
+            for oj in range(-r, r + 1):
+                i, j = pos[row, 0] + oi, pos[row, 1] + oj
+                slot = k_off
+                k_off += 1
+                if i < 0 or i >= m or j < 0 or j >= n:
+                    continue
+                value = values[i, j]
+                if oi == 0 and oj == 0 and not np.isnan(centre[row]):
+                    value = centre[row]
+                if value < 0:  # numpy sums the cells valued >= 0 (-1: outside the grid)
+                    continue
+                mine = False
+                if level[slot] >= 0 and value > 0:
+                    cell = (i + r) * side + j + r
+                    rival = second[cell] if who[cell] == drone[row] else first[cell]
+                    mine = level[slot] * n_drones + drone[row] < rival
+                contrib[count] = value if mine else 0.0
+                count += 1
+        out[row] = 0.0 + _pairwise_sum(contrib, 0, count)
+    return out

@@ -1,0 +1,112 @@
+"""The numba kernels (learning.kernels) against the numpy code they replace, bit for bit.
+
+``learning.rewards`` keeps its numpy code as the reference where numba is absent; here both
+paths run on the same random states and must give the same floats (``==``), and the kernels'
+pairwise sum must be ``np.sum``.  The per-drone oracle (test_vectorised.py) checks the whole
+step with the kernels on.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from learning import kernels, rewards
+from learning.rewards import RewardConfig
+from learning.world import BLUE, RED, World, WorldConfig
+
+pytestmark = pytest.mark.skipif(not kernels.ENABLED, reason="numba absent or GUARDIAN_NUMBA=0")
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 700), st.integers(0, 2**31))
+def test_pairwise_sum_is_numpy_sum(n, seed):
+    """Below 8, blocks of 8 up to 128 and the halving above, on values of mixed magnitude
+    (where a different order shows in the last bits)."""
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(-1, 1, n) * 10.0 ** rng.integers(-8, 9, n)
+    assert kernels.pairwise_sum(a) == a.sum()
+
+
+def random_world(seed: int, grid: int, n_blue: int, n_red: int, distance: str,
+                 drain: float, view: int) -> World:
+    cfg = WorldConfig(grid=(grid, grid), n_blue=n_blue, n_red=n_red, distance=distance,
+                      battery_drain=drain, view_range=view, n_cctv=1)
+    w = World(cfg, seed=seed)
+    rng = np.random.default_rng(seed)
+    for d in w.drones:  # varied batteries (some down) and payloads, some cells destroyed
+        d.battery = float(rng.choice([100.0, 40.0, 3.0, 0.5, 0.0]))
+        d.payload = int(rng.integers(0, 4))
+    w.values[rng.random(w.values.shape) < 0.3] = 0.0
+    w.invalidate()
+    return w
+
+
+def both_paths(compute):
+    """``compute()`` with the kernels and with the numpy reference (``compute`` starts from
+    a fresh geometry cache, so no cached grid crosses over)."""
+    got = []
+    try:
+        for enabled in (True, False):
+            kernels.ENABLED = enabled
+            got.append(compute())
+    finally:
+        kernels.ENABLED = True
+    return got
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000), grid=st.integers(1, 20), n_blue=st.integers(1, 10),
+       n_red=st.integers(0, 10), distance=st.sampled_from(["chebyshev", "manhattan", "euclidean"]),
+       drain=st.sampled_from([0.5, 0.0, 30.0]), view=st.sampled_from([1, 5, 7]),
+       mu=st.sampled_from([0.05, 1.0]), horizon=st.sampled_from([0, 2, 5, 9]))
+def test_kernels_equal_the_numpy_path(seed, grid, n_blue, n_red, distance, drain,
+                                      view, mu, horizon):
+    """team_owners, responsible_values (with and without the fire-at-own-cell what-if) and
+    danger_sums: the same integers and floats from both paths (view 7: windows of 225 cells,
+    past one pairwise block)."""
+    if n_blue + n_red > grid * grid:
+        return
+    rc = RewardConfig(mu=mu, danger_horizon=horizon)
+    rng = np.random.default_rng(seed)
+    w = random_world(seed, grid, n_blue, n_red, distance, drain, view)
+    pos = rng.integers(0, grid, (12, 2))
+    drone = rng.integers(0, len(w.drones), 12)
+    centre = np.where(rng.random(12) < 0.5, np.nan, rng.uniform(0, 100, 12))
+    battery = rng.choice([100.0, 3.0, 0.4, 0.0], 12)
+    payload = rng.integers(0, 3, 12)
+
+    def compute():
+        w.invalidate()
+        out = []
+        for team in (BLUE, RED):
+            owners = rewards.team_owners(w, team)
+            out += list(owners) + [rewards.owner_grid(w, team)]
+            out += [rewards.responsible_values(w, owners, drone, pos, c) for c in (None, centre)]
+        out += [rewards.danger_sums(w, rc, pos, battery, payload, c) for c in (None, centre)]
+        return out
+
+    with_kernels, with_numpy = both_paths(compute)
+    for k, (a, b) in enumerate(zip(with_kernels, with_numpy)):
+        assert a.dtype == b.dtype and np.array_equal(a, b), k
+
+
+def test_a_seeded_episode_is_the_same_with_and_without_kernels():
+    """64x64, 24 v 24, greedy RED: rewards and observations of 40 steps, both paths."""
+    import learning
+
+    def play():
+        env = learning.parallel_env(grid=64, blue=24, norms=None, seed=4, max_steps=40)
+        obs, _ = env.reset(seed=4)
+        rng = np.random.default_rng(4)
+        trace = []
+        while env.agents:
+            acts = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}
+            obs, rew, *_ = env.step(acts)
+            trace.append((rew, {a: o["observation"].tobytes() for a, o in obs.items()}))
+        return trace
+
+    with_kernels, with_numpy = both_paths(play)
+    assert with_kernels == with_numpy
