@@ -128,38 +128,44 @@ def pairwise_sum(a):
 
 
 @_compiled
+def _danger_one(values, i0, j0, h, decay, centre, di, dj, reach, euclid, epsilon, v, w):
+    """``sum(v * P_attack)`` of one armed RED drone at ``(i0, j0)`` (``danger_sums``'
+    row); ``v, w`` scratch arrays as long as the diamond."""
+    m, n = values.shape
+    count = 0
+    for k in range(di.shape[0]):
+        if reach[k] > h:
+            continue
+        i, j = i0 + di[k], j0 + dj[k]
+        if i < 0 or i >= m or j < 0 or j >= n:
+            continue
+        value = values[i, j]
+        if di[k] == 0 and dj[k] == 0 and not np.isnan(centre):
+            value = centre
+        if value > 0:
+            v[count] = value
+            w[count] = value / (euclid[k] + epsilon)
+            count += 1
+    total = 0.0 + _pairwise_sum(w, 0, count)
+    for k in range(count):
+        w[k] = v[k] * (w[k] / total * decay)
+    return 0.0 + _pairwise_sum(w, 0, count)
+
+
+@_compiled
 def danger_sums(values, pos, h, decay, armed, centre, di, dj, reach, euclid, epsilon):
     """Per row, ``sum(v * P_attack)`` over the alive cells within Manhattan ``h[row]`` of
     ``pos[row]`` (``rewards.danger_sums`` at ``xi = 1``): ``di, dj`` the diamond's offsets
     in row-major window order (``danger``'s cell order), ``reach`` and ``euclid`` their
     Manhattan and Euclidean lengths; ``decay[row] = 1 - exp(-mu * battery)``; ``centre``
     (NaN: keep) the value of the row's own cell instead of the grid's."""
-    m, n = values.shape
-    rows = pos.shape[0]
-    out = np.zeros(rows)
+    out = np.zeros(pos.shape[0])
     v = np.empty(di.shape[0])
     w = np.empty(di.shape[0])
-    for row in range(rows):
-        if not armed[row]:
-            continue
-        count = 0
-        for k in range(di.shape[0]):
-            if reach[k] > h[row]:
-                continue
-            i, j = pos[row, 0] + di[k], pos[row, 1] + dj[k]
-            if i < 0 or i >= m or j < 0 or j >= n:
-                continue
-            value = values[i, j]
-            if di[k] == 0 and dj[k] == 0 and not np.isnan(centre[row]):
-                value = centre[row]
-            if value > 0:
-                v[count] = value
-                w[count] = value / (euclid[k] + epsilon)
-                count += 1
-        total = 0.0 + _pairwise_sum(w, 0, count)
-        for k in range(count):
-            w[k] = v[k] * (w[k] / total * decay[row])
-        out[row] = 0.0 + _pairwise_sum(w, 0, count)
+    for row in range(pos.shape[0]):
+        if armed[row]:
+            out[row] = _danger_one(values, pos[row, 0], pos[row, 1], h[row], decay[row],
+                                   centre[row], di, dj, reach, euclid, epsilon, v, w)
     return out
 
 
@@ -191,38 +197,151 @@ def team_owners(m, n, r, pos, members, level, n_levels, di, dj, n_drones, no_dro
 
 
 @_compiled
+def _resp_one(values, r, drone, i0, j0, centre, level, n_drones, first, second, who, contrib):
+    """The alive value of the cells ``drone`` would be responsible for from ``(i0, j0)``
+    (``responsible_values``' row); ``contrib`` a scratch array of (2r+1)^2."""
+    m, n = values.shape
+    side = n + 2 * r
+    count = 0
+    slot = -1
+    for oi in range(-r, r + 1):
+        for oj in range(-r, r + 1):
+            slot += 1
+            i, j = i0 + oi, j0 + oj
+            if i < 0 or i >= m or j < 0 or j >= n:
+                continue
+            value = values[i, j]
+            if oi == 0 and oj == 0 and not np.isnan(centre):
+                value = centre
+            if value < 0:  # numpy sums the cells valued >= 0 (-1: outside the grid)
+                continue
+            mine = False
+            if level[slot] >= 0 and value > 0:
+                cell = (i + r) * side + j + r
+                rival = second[cell] if who[cell] == drone else first[cell]
+                mine = level[slot] * n_drones + drone < rival
+            contrib[count] = value if mine else 0.0
+            count += 1
+    return 0.0 + _pairwise_sum(contrib, 0, count)
+
+
+@_compiled
 def responsible_values(values, r, drone, pos, centre, level, n_drones, first, second, who):
     """Per row, the alive value of the cells ``drone[row]`` would be responsible for from
     ``pos[row]`` (``rewards.responsible_values``): ``level`` the distance ranks of the
     (2r+1)^2 window's offsets, row-major (-1 past the view range), ``first, second, who`` the
     team's ``team_owners``; summed over the window's cells inside the grid, in order."""
-    m, n = values.shape
-    side = n + 2 * r
-    rows = drone.shape[0]
-    out = np.zeros(rows)
-    size = (2 * r + 1) * (2 * r + 1)
-    contrib = np.empty(size)
-    for row in range(rows):
-        count = 0
-        k_off = 0
-        for oi in range(-r, r + 1):
-            for oj in range(-r, r + 1):
-                i, j = pos[row, 0] + oi, pos[row, 1] + oj
-                slot = k_off
-                k_off += 1
-                if i < 0 or i >= m or j < 0 or j >= n:
-                    continue
-                value = values[i, j]
-                if oi == 0 and oj == 0 and not np.isnan(centre[row]):
-                    value = centre[row]
-                if value < 0:  # numpy sums the cells valued >= 0 (-1: outside the grid)
-                    continue
-                mine = False
-                if level[slot] >= 0 and value > 0:
-                    cell = (i + r) * side + j + r
-                    rival = second[cell] if who[cell] == drone[row] else first[cell]
-                    mine = level[slot] * n_drones + drone[row] < rival
-                contrib[count] = value if mine else 0.0
-                count += 1
-        out[row] = 0.0 + _pairwise_sum(contrib, 0, count)
+    out = np.zeros(drone.shape[0])
+    contrib = np.empty((2 * r + 1) * (2 * r + 1))
+    for row in range(drone.shape[0]):
+        out[row] = _resp_one(values, r, drone[row], pos[row, 0], pos[row, 1], centre[row],
+                             level, n_drones, first, second, who, contrib)
     return out
+
+
+@_compiled
+def _nearest_cctv(k, fire_range, dc, calive):
+    """Index of the nearest alive CCTV within ``fire_range`` of drone ``k`` (the first of
+    equals), -1 if none (``red._GreedyTable._nearest_cctv``)."""
+    near, best = -1, np.inf
+    for c in range(dc.shape[1]):
+        if calive[c] and dc[k, c] < best:
+            near, best = c, dc[k, c]
+    return near if near >= 0 and best <= fire_range else -1
+
+
+@_compiled
+def _what_if(what_if, scratch, i, j, load, centre):
+    """``rho * resp`` and ``phi * threat`` of the row's drone at ``(i, j)`` with payload
+    ``load`` and the battery after the drain (``red._GreedyTable._parts``' row)."""
+    values, r, k, level, n_drones, owners, after, h, decay, di, dj, reach, euclid, epsilon, \
+        rho, phi = what_if
+    v, w, contrib = scratch
+    first, second, who = owners
+    resp = _resp_one(values, r, k, i, j, centre, level, n_drones, first, second, who, contrib)
+    threat = 0.0
+    if after > 0 and load > 0:
+        threat = _danger_one(values, i, j, h, decay, centre, di, dj, reach, euclid, epsilon, v, w)
+    return rho * resp, phi * threat
+
+
+@_compiled
+def greedy_picks(world_arrays, rows, coefficients, owners_blue, owners_red, geometry):
+    """``red._GreedyTable.best`` of every row: the first best of the columns noop, the four
+    moves, the shots at hostile drones in range (nearest first, ties by index), the shot at
+    the nearest CCTV, the shot at the own cell, every score summed as the table sums it.
+    Returns per row the column kind (0 noop, 1-4 ``DIRECTIONS``, 5 fire at a drone, 6 at a
+    CCTV, 7 at the own cell), the target (a drone or CCTV index, -1 otherwise) and the
+    score (the row's maximum).
+
+    ``world_arrays``: values, occupancy, per-team occupancy, opponents-only stacking, the
+    distance matrices drone-drone and drone-CCTV, alive flags, teams, batteries and costs of
+    every drone, CCTV alive flags.  ``rows``: drone index, position, team, payload, battery
+    after the drain, danger horizon, ``1 - exp(-mu * battery after)``, fire range.
+    ``coefficients``: p_hit, alpha, zeta * kappa, omega, rho, phi, epsilon, hit damage,
+    drain.  ``owners_*``: ``team_owners`` of each team.  ``geometry``: view range, window
+    distance levels (-1 past the view), drone count, the danger diamond's offsets and their
+    Manhattan and Euclidean lengths."""
+    values, occ, occ_team, opponents, dd, dc, alive, team_of, battery_of, cost_of, calive = \
+        world_arrays
+    drone, pos, team, payload, after, h, decay, fire_range = rows
+    p_hit, alpha, zeta_kappa, omega, rho, phi, epsilon, hit_damage, drain = coefficients
+    r, level, n_drones, di, dj, reach, euclid = geometry
+    m, n = values.shape
+    kind = np.zeros(drone.shape[0], dtype=np.int64)
+    target = np.full(drone.shape[0], -1, dtype=np.int64)
+    scores = np.empty(drone.shape[0])
+    v, w = np.empty(di.shape[0]), np.empty(di.shape[0])
+    contrib = np.empty((2 * r + 1) * (2 * r + 1))
+    moves = ((-1, 0), (1, 0), (0, -1), (0, 1))  # DIRECTIONS order
+    shot = 0.0 - zeta_kappa
+    for row in range(drone.shape[0]):
+        k, i0, j0 = drone[row], pos[row, 0], pos[row, 1]
+        owners = owners_blue if team[row] == 1 else owners_red
+        armed = payload[row] > 0
+        scratch = (v, w, contrib)
+        what_if = (values, r, k, level, n_drones, owners, after[row], h[row], decay[row], di, dj,
+                   reach, euclid, epsilon, rho, phi)
+
+        stay_resp, stay_threat = _what_if(what_if, scratch, i0, j0, payload[row], np.nan)
+        best = (0.0 + stay_resp) + stay_threat
+        for c in range(4):
+            i, j = i0 + moves[c][0], j0 + moves[c][1]
+            if i < 0 or i >= m or j < 0 or j >= n:
+                continue
+            if (occ_team[team[row], i, j] if opponents else occ[i, j]) != 0:
+                continue
+            resp, threat = _what_if(what_if, scratch, i, j, payload[row], np.nan)
+            score = (0.0 + resp) + threat
+            if score > best:
+                best, kind[row] = score, 1 + c
+        scores[row] = best
+        if not armed:
+            continue
+        spent_threat = stay_threat if payload[row] - 1 > 0 else 0.0
+        best_drone, best_dist, victim = -np.inf, np.inf, -1
+        for e in range(dd.shape[1]):
+            if not alive[e] or team_of[e] == team[row] or dd[k, e] > fire_range[row]:
+                continue
+            gain = shot
+            if battery_of[e] - hit_damage - drain <= 0:
+                gain = shot + p_hit * alpha * cost_of[e]
+            score = (gain + stay_resp) + spent_threat
+            if score > best_drone or (score == best_drone and dd[k, e] < best_dist):
+                best_drone, best_dist, victim = score, dd[k, e], e
+        if best_drone > best:
+            best, kind[row], target[row] = best_drone, 5, victim
+        cam = _nearest_cctv(k, fire_range[row], dc, calive) if team[row] != 1 else -1
+        if cam >= 0:
+            score = (shot + stay_resp) + spent_threat
+            if score > best:
+                best, kind[row], target[row] = score, 6, cam
+        here = values[i0, j0]
+        if here > 0:
+            centre = here * (1.0 - p_hit)
+            resp, threat = _what_if(what_if, scratch, i0, j0, payload[row] - 1, centre)
+            score = ((shot + p_hit * omega * here) + resp) + threat
+            if score > best:
+                best, kind[row], target[row] = score, 7, -1
+        scores[row] = best
+    return kind, target, scores

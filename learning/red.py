@@ -33,9 +33,10 @@ from typing import Callable
 
 import numpy as np
 
-from .rewards import (RewardConfig, _offsets, _window, danger, danger_sums, responsible_values,
-                      team_owners)
-from .world import BLUE, DIRECTIONS, NOOP, Action, Drone, World, distance
+from . import kernels
+from .rewards import (RewardConfig, _offsets, _window, danger, danger_horizons, danger_sums,
+                      kernel_geometry, responsible_values, team_owners)
+from .world import BLUE, DIRECTIONS, NOOP, RED, Action, Drone, World, distance
 
 Policy = Callable[[World, Drone, np.random.Generator], Action]
 
@@ -131,11 +132,61 @@ def greedy_actions(world: World, drones: list[Drone], rewards: RewardConfig | No
                    ) -> list[Action]:
     """:func:`greedy_policy` of several drones of one state at once, vectorised: every
     candidate action of every drone is scored in one table (``_GreedyTable``) with the
-    floats :func:`action_value` gives, and the first best of each row is taken."""
+    floats :func:`action_value` gives, and the first best of each row is taken; with
+    numba, ``kernels.greedy_picks`` does the same in one compiled loop."""
     live = [d for d in drones if d.alive]
-    chosen = dict(zip((d.id for d in live), _GreedyTable(world, live, rewards or RewardConfig())
-                      .best())) if live else {}
+    if not live:
+        return [NOOP for _ in drones]
+    rc = rewards or RewardConfig()
+    if kernels.ENABLED and rc.xi == 1.0:  # the kernel has no pow to match numpy's
+        picks = _kernel_best(world, live, rc)
+    else:
+        picks = _GreedyTable(world, live, rc).best()
+    chosen = dict(zip((d.id for d in live), picks))
     return [chosen.get(d.id, NOOP) for d in drones]
+
+
+def _kernel_best(world: World, drones: list[Drone], rc: RewardConfig) -> list[Action]:
+    """``_GreedyTable.best`` by ``kernels.greedy_picks`` (the same floats, one loop)."""
+    kinds, targets, _ = kernel_scores(world, drones, rc)
+    out = []
+    for kind, target in zip(kinds.tolist(), targets.tolist()):
+        if kind == 0:
+            out.append(NOOP)
+        elif kind <= len(DIRECTIONS):
+            out.append(Action("move", DIRECTIONS[kind - 1]))
+        elif kind == 5:
+            out.append(Action("fire_drone", world.drones[target].id))
+        elif kind == 6:
+            out.append(Action("fire_cctv", world.cctvs[target].id))
+        else:
+            out.append(Action("fire_cell"))
+    return out
+
+
+def kernel_scores(world: World, drones: list[Drone], rc: RewardConfig
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``kernels.greedy_picks`` of the operational ``drones``: per drone the kind of the
+    best action, its target and its score (the maximum of ``_GreedyTable``'s row)."""
+    cfg, g = world.config, world._geometry()
+    k = np.array([world.index[d.id] for d in drones], dtype=np.int64)
+    payload = np.array([d.payload for d in drones], dtype=np.int64)
+    after = np.maximum(np.array([d.battery for d in drones], dtype=np.float64)
+                       - cfg.battery_drain, 0.0)
+    teams = g["team"][k]
+    owners = {team: team_owners(world, team) for team in set(teams.tolist())}
+    blue_owners = owners.get(BLUE) or next(iter(owners.values()))
+    world_arrays = (world.values, g["occ"], g["occ_team"], cfg.stacking == "opponents", g["dd"],
+                    g["dc"].reshape(len(world.drones), -1), g["alive"], g["team"],
+                    np.array([d.battery for d in world.drones], dtype=np.float64),
+                    np.array([d.cost for d in world.drones], dtype=np.float64), g["calive"])
+    rows = (k, g["pos"][k], teams, payload, after, danger_horizons(cfg, rc, after),
+            1.0 - np.exp(-rc.mu * after),
+            np.array([d.fire_range for d in drones], dtype=np.float64))
+    coefficients = (_hit_probability(world), rc.alpha, rc.zeta * rc.kappa, rc.omega, rc.rho,
+                    rc.phi, rc.epsilon, float(cfg.hit_damage), float(cfg.battery_drain))
+    return kernels.greedy_picks(world_arrays, rows, coefficients, blue_owners,
+                                owners.get(RED, blue_owners), kernel_geometry(world, rc))
 
 
 class _GreedyTable:
@@ -171,6 +222,27 @@ class _GreedyTable:
         return rc.rho * resp, rc.phi * threat
 
     def best(self) -> list[Action]:
+        table, victims, cams = self.scores()
+        world = self.world
+        pick = np.argmax(table, axis=1).tolist()
+        out = []
+        for row, col in enumerate(pick):
+            if col == 0:
+                out.append(NOOP)
+            elif col <= len(DIRECTIONS):
+                out.append(Action("move", DIRECTIONS[col - 1]))
+            elif col == table.shape[1] - 1:
+                out.append(Action("fire_cell"))
+            elif col == table.shape[1] - 2:
+                out.append(Action("fire_cctv", world.cctvs[cams[row]].id))
+            else:
+                victim = victims[row, col - 1 - len(DIRECTIONS)]
+                out.append(Action("fire_drone", world.drones[victim].id))
+        return out
+
+    def scores(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The table, the drone targeted by each fire-at-drone column and the CCTV of
+        each row (-1: none)."""
         world, rc = self.world, self.rc
         n = len(self.drones)
         everyone = np.arange(n)
@@ -206,21 +278,7 @@ class _GreedyTable:
             + threat_parts[5]
         cctv = np.where(self.armed & (cams >= 0) & (self.teams != BLUE), spent, -np.inf)
         table = np.column_stack(columns + [fire_d, cctv, cell])  # BLUE spares its own CCTVs
-        pick = np.argmax(table, axis=1).tolist()
-        out = []
-        for row, col in enumerate(pick):
-            if col == 0:
-                out.append(NOOP)
-            elif col <= len(DIRECTIONS):
-                out.append(Action("move", DIRECTIONS[col - 1]))
-            elif col == table.shape[1] - 1:
-                out.append(Action("fire_cell"))
-            elif col == table.shape[1] - 2:
-                out.append(Action("fire_cctv", world.cctvs[cams[row]].id))
-            else:
-                victim = victims[row, col - 1 - len(DIRECTIONS)]
-                out.append(Action("fire_drone", world.drones[victim].id))
-        return out
+        return table, victims, cams
 
     def _fire_drone_columns(self, resp: np.ndarray, threat: np.ndarray
                             ) -> tuple[np.ndarray, np.ndarray]:

@@ -435,6 +435,30 @@ def responsible_values(world: World, owners: tuple[np.ndarray, ...], drone: np.n
     return masked_row_sums(contrib, vals >= 0)
 
 
+def danger_horizons(cfg: Any, rc: RewardConfig, battery: np.ndarray) -> np.ndarray:
+    """``danger``'s move distance ``h`` for each battery (int64)."""
+    if cfg.battery_drain > 0:
+        steps = np.floor(battery / cfg.battery_drain)
+    else:
+        steps = np.full(len(battery), float(rc.danger_horizon))
+    return np.maximum(0, np.minimum(rc.danger_horizon, steps)).astype(np.int64)
+
+
+def kernel_geometry(world: World, rc: RewardConfig) -> tuple[Any, ...]:
+    """The window tables ``kernels.greedy_picks`` reads: view range, distance levels of
+    the view window (-1 past the view range), drone count, the danger diamond's offsets
+    and their Manhattan and Euclidean lengths."""
+    cfg = world.config
+    r = cfg.view_range
+    level, _ = _levels(r, cfg.distance)
+    in_view = _view_offsets(r, cfg.distance)[2]
+    big = rc.danger_horizon
+    di, dj, diamond = _view_offsets(big, "manhattan")
+    return (r, np.where(in_view, level, -1), len(world.drones), di[diamond], dj[diamond],
+            _offsets(big, "manhattan").reshape(-1)[diamond],
+            _offsets(big, "euclidean").reshape(-1)[diamond])
+
+
 def danger_sums(world: World, rc: RewardConfig, pos: np.ndarray, battery: np.ndarray,
                 payload: np.ndarray, centre: np.ndarray | None = None) -> np.ndarray:
     """``danger(...)[1].sum()`` of a RED drone at ``pos[row]`` with that battery and
@@ -443,19 +467,12 @@ def danger_sums(world: World, rc: RewardConfig, pos: np.ndarray, battery: np.nda
     if not len(pos):
         return np.zeros(0)
     armed = (battery > 0) & (payload > 0)
-    if cfg.battery_drain > 0:
-        steps = np.floor(battery / cfg.battery_drain)
-    else:
-        steps = np.full(len(pos), float(rc.danger_horizon))
-    h = np.maximum(0, np.minimum(rc.danger_horizon, steps)).astype(np.int64)
+    h = danger_horizons(cfg, rc, battery)
     big = rc.danger_horizon
     if kernels.ENABLED and rc.xi == 1.0:  # x ** 1.0 is x: the kernel has no pow to match
-        di, dj, diamond = _view_offsets(big, "manhattan")
-        return kernels.danger_sums(
-            world.values, pos, h, 1.0 - np.exp(-rc.mu * battery), armed,
-            _centre_or_keep(centre, len(pos)), di[diamond], dj[diamond],
-            _offsets(big, "manhattan").reshape(-1)[diamond],
-            _offsets(big, "euclidean").reshape(-1)[diamond], rc.epsilon)
+        return kernels.danger_sums(world.values, pos, h, 1.0 - np.exp(-rc.mu * battery), armed,
+                                   _centre_or_keep(centre, len(pos)),
+                                   *kernel_geometry(world, rc)[3:], rc.epsilon)
     reach = _offsets(big, "manhattan").reshape(-1)
     diamond = np.flatnonzero(reach <= big)  # row-major, so the cells keep danger()'s order
     vals = _window_values(world, pos, big, centre, diamond)  # 0 outside: never selected

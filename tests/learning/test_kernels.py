@@ -13,7 +13,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from learning import kernels, rewards
+from learning import kernels, red, rewards
 from learning.rewards import RewardConfig
 from learning.world import BLUE, RED, World, WorldConfig
 
@@ -31,9 +31,11 @@ def test_pairwise_sum_is_numpy_sum(n, seed):
 
 
 def random_world(seed: int, grid: int, n_blue: int, n_red: int, distance: str,
-                 drain: float, view: int) -> World:
+                 drain: float, view: int, stacking: str = "none",
+                 outcome: str = "deterministic") -> World:
     cfg = WorldConfig(grid=(grid, grid), n_blue=n_blue, n_red=n_red, distance=distance,
-                      battery_drain=drain, view_range=view, n_cctv=1)
+                      battery_drain=drain, view_range=view, n_cctv=2, stacking=stacking,
+                      outcome=outcome)
     w = World(cfg, seed=seed)
     rng = np.random.default_rng(seed)
     for d in w.drones:  # varied batteries (some down) and payloads, some cells destroyed
@@ -61,17 +63,19 @@ def both_paths(compute):
 @given(seed=st.integers(0, 10_000), grid=st.integers(1, 20), n_blue=st.integers(1, 10),
        n_red=st.integers(0, 10), distance=st.sampled_from(["chebyshev", "manhattan", "euclidean"]),
        drain=st.sampled_from([0.5, 0.0, 30.0]), view=st.sampled_from([1, 5, 7]),
-       mu=st.sampled_from([0.05, 1.0]), horizon=st.sampled_from([0, 2, 5, 9]))
-def test_kernels_equal_the_numpy_path(seed, grid, n_blue, n_red, distance, drain,
-                                      view, mu, horizon):
-    """team_owners, responsible_values (with and without the fire-at-own-cell what-if) and
-    danger_sums: the same integers and floats from both paths (view 7: windows of 225 cells,
-    past one pairwise block)."""
+       mu=st.sampled_from([0.05, 1.0]), horizon=st.sampled_from([0, 2, 5, 9]),
+       stacking=st.sampled_from(["none", "opponents"]),
+       outcome=st.sampled_from(["deterministic", "uniform"]))
+def test_kernels_equal_the_numpy_path(seed, grid, n_blue, n_red, distance, drain, view, mu,
+                                      horizon, stacking, outcome):
+    """team_owners, responsible_values (with and without the fire-at-own-cell what-if),
+    danger_sums and greedy RED's picks: the same integers, floats and actions from both
+    paths (view 7: windows of 225 cells, past one pairwise block)."""
     if n_blue + n_red > grid * grid:
         return
     rc = RewardConfig(mu=mu, danger_horizon=horizon)
     rng = np.random.default_rng(seed)
-    w = random_world(seed, grid, n_blue, n_red, distance, drain, view)
+    w = random_world(seed, grid, n_blue, n_red, distance, drain, view, stacking, outcome)
     pos = rng.integers(0, grid, (12, 2))
     drone = rng.integers(0, len(w.drones), 12)
     centre = np.where(rng.random(12) < 0.5, np.nan, rng.uniform(0, 100, 12))
@@ -86,11 +90,18 @@ def test_kernels_equal_the_numpy_path(seed, grid, n_blue, n_red, distance, drain
             out += list(owners) + [rewards.owner_grid(w, team)]
             out += [rewards.responsible_values(w, owners, drone, pos, c) for c in (None, centre)]
         out += [rewards.danger_sums(w, rc, pos, battery, payload, c) for c in (None, centre)]
+        for team in (BLUE, RED):  # greedy RED's picks, and the same policy for BLUE
+            out.append(np.array([str(a) for a in red.greedy_actions(w, w.alive(team), rc)]))
         return out
 
     with_kernels, with_numpy = both_paths(compute)
     for k, (a, b) in enumerate(zip(with_kernels, with_numpy)):
         assert a.dtype == b.dtype and np.array_equal(a, b), k
+    for team in (BLUE, RED):  # every best score, not only the argmax it decides
+        drones = w.alive(team)
+        if drones:
+            table = red._GreedyTable(w, drones, rc).scores()[0]
+            assert np.array_equal(red.kernel_scores(w, drones, rc)[2], table.max(axis=1))
 
 
 def test_a_seeded_episode_is_the_same_with_and_without_kernels():
