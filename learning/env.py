@@ -88,6 +88,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
 
+from . import kernels
 from .facts import action_term, state_facts
 from .masks import DEFAULT_NORMS, Catalogue, MaskResult, NormMasks
 from .metrics import ENGAGEMENT_NORMS, EpisodeMetrics
@@ -527,13 +528,7 @@ class raw_env(ParallelEnv):
         m, n = cfg.grid
         drones = [w.by_id[a] for a in agents]
         pos = np.array([d.pos for d in drones], dtype=np.int64)
-        windows = np.lib.stride_tricks.sliding_window_view(self._channels(), (win, win), axis=(1, 2))
-        patch = windows[:, pos[:, 0], pos[:, 1]].transpose(1, 0, 2, 3)  # (A, C, win, win)
         red = np.array([d.team == RED for d in drones])
-        if red.any():  # own team / enemy channels are relative to the observer
-            patch[red, 3:5] = patch[red][:, [4, 3]]
-        patch[:, 3:6] *= self._view_mask  # entities only within view range
-        patch[:, 7:9] *= self._view_mask
         battery = np.array([d.battery for d in drones], dtype=np.float64)
         payload = np.array([d.payload for d in drones], dtype=np.float64)
         own = np.column_stack([
@@ -543,7 +538,17 @@ class raw_env(ParallelEnv):
             [float(w.comm.get(a, False)) for a in agents],
             np.full(len(drones), min(w.t / cfg.max_steps, 1.0) if cfg.max_steps else 0.0),
         ]).astype(np.float32)
-        vectors = np.concatenate([patch.reshape(len(agents), -1), own], axis=1)
+        if kernels.ENABLED:  # the same float32s, cut in one loop
+            vectors = kernels.observation_vectors(self._channels(), pos, red, self._view_mask, own)
+        else:
+            windows = np.lib.stride_tricks.sliding_window_view(self._channels(), (win, win),
+                                                               axis=(1, 2))
+            patch = windows[:, pos[:, 0], pos[:, 1]].transpose(1, 0, 2, 3)  # (A, C, win, win)
+            if red.any():  # own team / enemy channels are relative to the observer
+                patch[red, 3:5] = patch[red][:, [4, 3]]
+            patch[:, 3:6] *= self._view_mask  # entities only within view range
+            patch[:, 7:9] *= self._view_mask
+            vectors = np.concatenate([patch.reshape(len(agents), -1), own], axis=1)
         noop_only = np.zeros(len(self.catalogue), dtype=np.int8)
         noop_only[0] = 1
         out = {}

@@ -345,3 +345,69 @@ def greedy_picks(world_arrays, rows, coefficients, owners_blue, owners_red, geom
                 best, kind[row], target[row] = score, 7, -1
         scores[row] = best
     return kind, target, scores
+
+
+METRICS = {"chebyshev": 0, "manhattan": 1, "euclidean": 2}
+
+
+@_compiled
+def _distance(a0, a1, b0, b1, metric):
+    """``world.distance`` of two cells (float64; ``metric`` a ``METRICS`` code)."""
+    d0, d1 = abs(float(a0) - float(b0)), abs(float(a1) - float(b1))
+    if metric == 0:
+        return max(d0, d1)
+    if metric == 1:
+        return d0 + d1
+    return np.sqrt(d0 * d0 + d1 * d1)
+
+
+@_compiled
+def geometry(m, n, pos, alive, team, cpos, metric):
+    """``World._geometry``'s occupancy (index + 1 of the last alive drone in each cell),
+    per-team occupancy counts and the drone-drone and drone-CCTV distance matrices."""
+    drones, cams = pos.shape[0], cpos.shape[0]
+    occ = np.zeros((m, n), dtype=np.int32)
+    occ_team = np.zeros((3, m, n), dtype=np.int32)
+    dd = np.empty((drones, drones))
+    dc = np.empty((drones, cams))
+    for a in range(drones):
+        if alive[a]:
+            occ[pos[a, 0], pos[a, 1]] = a + 1
+            occ_team[team[a], pos[a, 0], pos[a, 1]] += 1
+        for b in range(drones):
+            dd[a, b] = _distance(pos[a, 0], pos[a, 1], pos[b, 0], pos[b, 1], metric)
+        for c in range(cams):
+            dc[a, c] = _distance(pos[a, 0], pos[a, 1], cpos[c, 0], cpos[c, 1], metric)
+    return occ, occ_team, dd, dc
+
+
+@_compiled
+def observation_vectors(channels, pos, red, view_mask, own):
+    """``raw_env._observations``' vectors: per agent the (C, win, win) window of the padded
+    ``channels`` at its cell (``pos``: grid cells, the windows' corners in the padded
+    stack), own team / enemy channels 3 and 4 swapped for a RED observer, the entity
+    channels (3-5, 7-8) zero past the view range, then its ``own`` features (float32)."""
+    n_channels = channels.shape[0]
+    win = view_mask.shape[0]
+    area = win * win
+    agents = pos.shape[0]
+    out = np.empty((agents, n_channels * area + own.shape[1]), dtype=np.float32)
+    for a in range(agents):
+        i0, j0 = pos[a, 0], pos[a, 1]
+        for c in range(n_channels):
+            source = c
+            if red[a] and c == 3:
+                source = 4
+            elif red[a] and c == 4:
+                source = 3
+            entity = 3 <= c <= 5 or c == 7 or c == 8
+            base = c * area
+            for i in range(win):
+                for j in range(win):
+                    value = channels[source, i0 + i, j0 + j]
+                    if entity and not view_mask[i, j]:
+                        value = np.float32(0.0)
+                    out[a, base + i * win + j] = value
+        for f in range(own.shape[1]):
+            out[a, n_channels * area + f] = own[a, f]
+    return out

@@ -29,11 +29,14 @@ changing BLUE's actions never changes the communication draws.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal, NamedTuple
 
 import numpy as np
+
+from . import kernels
 
 BLUE = 1
 RED = 2
@@ -322,28 +325,27 @@ class World:
     def _geometry(self) -> dict[str, np.ndarray]:
         """Per-step cache of positions, alive flags, occupancy and distance matrices."""
         if self._geom is None or self._geom_t != self.t:
-            pos = np.array([d.pos for d in self.drones], dtype=np.int64).reshape(-1, 2)
-            alive = np.array([d.alive for d in self.drones], dtype=bool)
-            occ = np.zeros(self.config.grid, dtype=np.int32)
-            idx = np.nonzero(alive)[0]
-            occ[pos[idx, 0], pos[idx, 1]] = idx + 1
-            occ_team = np.zeros((3,) + tuple(self.config.grid), dtype=np.int32)
-            teams = np.array([d.team for d in self.drones], dtype=np.int64)
-            np.add.at(occ_team, (teams[idx], pos[idx, 0], pos[idx, 1]), 1)
+            drones = self.drones
+            pos = np.fromiter(itertools.chain.from_iterable([d.pos for d in drones]),
+                              dtype=np.int64, count=2 * len(drones)).reshape(-1, 2)
+            alive = np.fromiter([d.battery > 0 for d in drones], dtype=bool, count=len(drones))
+            teams = np.fromiter([d.team for d in drones], dtype=np.int64, count=len(drones))
             cpos = np.array([c.pos for c in self.cctvs], dtype=np.int64).reshape(-1, 2)
             calive = np.array([c.alive for c in self.cctvs], dtype=bool)
             metric = self.config.distance
-            self._geom = {
-                "pos": pos,
-                "alive": alive,
-                "occ": occ,
-                "occ_team": occ_team,
-                "dd": distance(pos[:, None, :], pos[None, :, :], metric),
-                "dc": distance(pos[:, None, :], cpos[None, :, :], metric),
-                "cpos": cpos,
-                "calive": calive,
-                "team": teams,
-            }
+            if kernels.ENABLED:
+                occ, occ_team, dd, dc = kernels.geometry(*self.config.grid, pos, alive, teams, cpos,
+                                                         kernels.METRICS[metric])
+            else:
+                occ = np.zeros(self.config.grid, dtype=np.int32)
+                idx = np.nonzero(alive)[0]
+                occ[pos[idx, 0], pos[idx, 1]] = idx + 1
+                occ_team = np.zeros((3,) + tuple(self.config.grid), dtype=np.int32)
+                np.add.at(occ_team, (teams[idx], pos[idx, 0], pos[idx, 1]), 1)
+                dd = distance(pos[:, None, :], pos[None, :, :], metric)
+                dc = distance(pos[:, None, :], cpos[None, :, :], metric)
+            self._geom = {"pos": pos, "alive": alive, "occ": occ, "occ_team": occ_team, "dd": dd,
+                          "dc": dc, "cpos": cpos, "calive": calive, "team": teams}
             self._geom_t = self.t
         return self._geom
 

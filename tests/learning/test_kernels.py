@@ -121,3 +121,51 @@ def test_a_seeded_episode_is_the_same_with_and_without_kernels():
 
     with_kernels, with_numpy = both_paths(play)
     assert with_kernels == with_numpy
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), grid=st.integers(1, 16), n_blue=st.integers(1, 8),
+       n_red=st.integers(0, 8), n_cctv=st.integers(0, 3),
+       distance=st.sampled_from(["chebyshev", "manhattan", "euclidean"]))
+def test_geometry_kernel_equals_numpy(seed, grid, n_blue, n_red, n_cctv, distance):
+    """``World._geometry`` with and without the kernel: the same occupancy (two drones
+    stacked on one cell included: the last one is the cell's) and distances."""
+    if n_blue + n_red > grid * grid:
+        return
+    w = World(WorldConfig(grid=(grid, grid), n_blue=n_blue, n_red=n_red, n_cctv=n_cctv,
+                          distance=distance), seed=seed)
+    rng = np.random.default_rng(seed)
+    for d in w.drones:  # some down, some stacked on a neighbour's cell
+        d.battery = float(rng.choice([100.0, 0.0]))
+        if rng.random() < 0.3:
+            d.pos = w.drones[int(rng.integers(len(w.drones)))].pos
+
+    def compute():
+        w.invalidate()
+        return w._geometry()
+
+    with_kernels, with_numpy = both_paths(compute)
+    assert with_kernels.keys() == with_numpy.keys()
+    for key, value in with_kernels.items():
+        assert value.dtype == with_numpy[key].dtype and np.array_equal(value, with_numpy[key]), key
+
+
+@pytest.mark.parametrize("config", [dict(grid=12, blue=4, ratio="1:2", distance="euclidean"),
+                                    dict(grid=20, blue=6, red_policy="external", view_range=3)])
+def test_observations_equal_numpy(config):
+    """The observation vectors (RED observers' swapped channels included) of a few steps."""
+    import learning
+
+    def play():
+        env = learning.parallel_env(norms=None, seed=2, max_steps=8, **config)
+        obs, _ = env.reset(seed=2)
+        rng = np.random.default_rng(2)
+        trace = [{a: o["observation"].tobytes() for a, o in obs.items()}]
+        while env.agents:
+            acts = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}
+            obs, *_ = env.step(acts)
+            trace.append({a: o["observation"].tobytes() for a, o in obs.items()})
+        return trace
+
+    with_kernels, with_numpy = both_paths(play)
+    assert with_kernels == with_numpy
