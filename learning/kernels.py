@@ -411,3 +411,20 @@ def observation_vectors(channels, pos, red, view_mask, own):
         for f in range(own.shape[1]):
             out[a, n_channels * area + f] = own[a, f]
     return out
+
+
+@_compiled
+def protected_values(values, r, owners_blue, owners_red, n_drones):
+    """Per drone, the alive value of the cells it is responsible for: ``np.bincount`` of
+    each team's ``team_owners`` owner grid (padded by ``r``) weighted by the alive cell
+    values, the cells added one after the other in row-major order, as bincount adds."""
+    m, n = values.shape
+    side = n + 2 * r
+    out = np.zeros(n_drones)
+    for who in (owners_blue, owners_red):
+        for i in range(m):
+            for j in range(n):
+                k = who[(i + r) * side + j + r]
+                if k >= 0 and values[i, j] > 0:
+                    out[k] += values[i, j]
+    return out

@@ -163,41 +163,63 @@ def step_rewards(world: World, ev: StepEvents, rc: RewardConfig,
                  acting: set[str] | None = None) -> dict[str, float]:
     """Immediate reward of every drone that was operational at the start of the step."""
     acting = set(ev.battery_used) if acting is None else acting
-    rewards: dict[str, float] = {}
+    drones, g = world.drones, world._geometry()
+    protected = _protected(world)
+    red_rows = np.flatnonzero(g["team"] == RED)
+    reds = [drones[k] for k in red_rows.tolist()]
+    threat = np.zeros(len(drones))
+    threat[red_rows] = danger_sums(world, rc, g["pos"][red_rows],
+                                   np.array([e.battery for e in reds], dtype=np.float64),
+                                   np.array([e.payload for e in reds], dtype=np.int64))
+    # the same for every BLUE: Python's sum, one after the other, as the definition
+    blue_threat = sum(threat[red_rows[g["alive"][red_rows]]].tolist())
+    # every term as a column over the acting drones, added in the order of the formula
+    rows = np.flatnonzero(np.fromiter([d.id in acting for d in drones], dtype=bool,
+                                      count=len(drones)))
+    if not len(rows):
+        return {}
+    ids = [drones[k].id for k in rows.tolist()]
+    kills = _by_drone(world, {i: kill_credit(world, ev, i) for i in ev.killed})[rows]
+    drained = np.array([ev.battery_drained.get(i, 0.0) for i in ids], dtype=np.float64)
+    fired = _by_drone(world, dict.fromkeys(ev.fired, 1.0))[rows]
+    alive = g["alive"][rows].astype(np.float64)
+    blue = g["team"][rows] == BLUE
+    r = rc.alpha * kills
+    r = r - rc.beta * drained
+    r = r - rc.zeta * fired * rc.kappa
+    r = r + rc.delta * alive * rc.sigma
+    r = r + rc.rho * protected[rows]
+    own_threat = np.where(blue, 0.0, threat[rows])
+    destroyed = _by_drone(world, ev.destroyed_value)[rows]
+    r = np.where(blue, np.where(alive > 0, r - rc.phi * blue_threat, r),
+                 (r + rc.phi * own_threat) + rc.omega * destroyed)
+    rewards = dict(zip(ids, r.tolist()))
+    for k, value in zip(rows.tolist(), rewards.values()):
+        drones[k].reward += value
+    return rewards
+
+
+def _by_drone(world: World, values: dict[str, float]) -> np.ndarray:
+    """``values`` (by drone id, mostly empty) as an array over ``world.drones``, 0 elsewhere."""
+    out = np.zeros(len(world.drones))
+    for i, value in values.items():
+        out[world.index[i]] = value
+    return out
+
+
+def _protected(world: World) -> np.ndarray:
+    """Per drone, the alive value of the cells it is responsible for (``resp``), summed as
+    ``np.bincount`` sums them."""
+    if kernels.ENABLED:
+        return kernels.protected_values(world.values, world.config.view_range,
+                                        team_owners(world, BLUE)[2], team_owners(world, RED)[2],
+                                        len(world.drones))
     alive_vals = np.where(world.values > 0, world.values, 0.0).reshape(-1)
     protected = np.zeros(len(world.drones) + 1)
     for team in (BLUE, RED):
         own = owner_grid(world, team).reshape(-1)
         protected += np.bincount(own + 1, weights=alive_vals, minlength=len(world.drones) + 1)
-    reds = world.red
-    sums = danger_sums(world, rc, np.array([e.pos for e in reds], dtype=np.int64).reshape(-1, 2),
-                       np.array([e.battery for e in reds], dtype=np.float64),
-                       np.array([e.payload for e in reds], dtype=np.int64))
-    threat_of = dict(zip((e.id for e in reds), sums.tolist()))
-    blue_threat = sum(threat_of[e.id] for e in world.alive(RED))  # the same for every BLUE
-    # every term as a column over the acting drones, added in the order of the formula
-    who = [(k, d) for k, d in enumerate(world.drones) if d.id in acting]
-    if not who:
-        return rewards
-    ids = [d.id for _, d in who]
-    kills = np.array([kill_credit(world, ev, i) if i in ev.killed else 0.0 for i in ids])
-    drained = np.array([ev.battery_drained.get(i, 0.0) for i in ids])
-    fired = np.array([1.0 if i in ev.fired else 0.0 for i in ids])
-    alive = np.array([1.0 if d.alive else 0.0 for _, d in who])
-    blue = np.array([d.team == BLUE for _, d in who])
-    r = rc.alpha * kills
-    r = r - rc.beta * drained
-    r = r - rc.zeta * fired * rc.kappa
-    r = r + rc.delta * alive * rc.sigma
-    r = r + rc.rho * protected[[k + 1 for k, _ in who]]
-    own_threat = np.array([0.0 if b else threat_of[i] for i, b in zip(ids, blue.tolist())])
-    destroyed = np.array([destroyed_value(ev, i) for i in ids])
-    r = np.where(blue, np.where(alive > 0, r - rc.phi * blue_threat, r),
-                 (r + rc.phi * own_threat) + rc.omega * destroyed)
-    for (_, d), value in zip(who, r.tolist()):
-        rewards[d.id] = value
-        d.reward += value
-    return rewards
+    return protected[1:]
 
 
 # ----------------------------------------------------------------- vectorised forms
