@@ -481,10 +481,20 @@ class raw_env(ParallelEnv):
         w, cfg = self.world, self.config
         r = cfg.view_range
         m, n = cfg.grid
+        vmax = cfg.v_max if cfg.v_max > 0 else 1.0
+        if kernels.ENABLED:
+            alive = w.alive()
+            cams = np.array([c.pos for c in w.cctvs if c.alive], dtype=np.int64).reshape(-1, 2)
+            return kernels.channels(
+                w.values, w.civilian, r,
+                np.array([d.pos for d in alive], dtype=np.int64).reshape(-1, 2),
+                np.array([d.team for d in alive], dtype=np.int64),
+                np.array([d.battery for d in alive], dtype=np.float64),
+                np.array([d.payload for d in alive], dtype=np.float64), cams, float(vmax),
+                float(cfg.battery), float(cfg.payload))
         ch = np.zeros((N_CHANNELS, m + 2 * r, n + 2 * r), dtype=np.float32)
         ch[6] = 1.0
         inner = (slice(r, r + m), slice(r, r + n))
-        vmax = cfg.v_max if cfg.v_max > 0 else 1.0
         ch[0][inner] = np.clip(w.values / vmax, 0.0, 1.0)
         ch[1][inner] = w.civilian
         ch[2][inner] = w.values > 0

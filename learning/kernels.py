@@ -428,3 +428,57 @@ def protected_values(values, r, owners_blue, owners_red, n_drones):
                 if k >= 0 and values[i, j] > 0:
                     out[k] += values[i, j]
     return out
+
+
+@_compiled
+def channels(values, civilian, r, pos, team, battery, payload, cams, v_max, full_battery,
+             full_payload):
+    """``raw_env._channels``: the padded (9, M + 2r, N + 2r) float32 stack from the alive
+    drones (``pos``, ``team``, ``battery``, ``payload`` in drone order: where two share a
+    cell the last one's battery and payload are seen) and alive cameras ``cams``; a full
+    battery or payload of 0 gives channel 7 or 8 zero."""
+    m, n = values.shape
+    ch = np.zeros((9, m + 2 * r, n + 2 * r), dtype=np.float32)
+    ch[6] = 1.0
+    for i in range(m):
+        for j in range(n):
+            ch[0, r + i, r + j] = min(max(values[i, j] / v_max, 0.0), 1.0)
+            ch[1, r + i, r + j] = 1.0 if civilian[i, j] else 0.0
+            ch[2, r + i, r + j] = 1.0 if values[i, j] > 0 else 0.0
+            ch[6, r + i, r + j] = 0.0
+    for a in range(pos.shape[0]):
+        i, j = pos[a, 0] + r, pos[a, 1] + r
+        ch[3 if team[a] == 1 else 4, i, j] = 1.0
+        ch[7, i, j] = min(max(battery[a] / full_battery, 0.0), 1.0) if full_battery > 0 else 0.0
+        ch[8, i, j] = payload[a] / full_payload if full_payload > 0 else 0.0
+    for c in range(cams.shape[0]):
+        ch[5, cams[c, 0] + r, cams[c, 1] + r] = 1.0
+    return ch
+
+
+@_compiled
+def first_in_order(dist, within, width):
+    """Per row, the first ``width`` columns where ``within`` holds by increasing ``dist``,
+    ties by column, -1 past the last (``world._first_in_order``: an insertion into a
+    short sorted list instead of a stable argsort of the row)."""
+    out = np.full((dist.shape[0], width), -1, dtype=np.int64)
+    if width == 0:
+        return out
+    best = np.empty(width)
+    for row in range(dist.shape[0]):
+        found = 0
+        for col in range(dist.shape[1]):
+            if not within[row, col]:
+                continue
+            d = dist[row, col]
+            if found == width and d >= best[width - 1]:
+                continue  # not nearer than the last kept: a later column loses the tie
+            slot = min(found, width - 1)
+            while slot > 0 and best[slot - 1] > d:
+                best[slot] = best[slot - 1]
+                out[row, slot] = out[row, slot - 1]
+                slot -= 1
+            best[slot] = d
+            out[row, slot] = col
+            found = min(found + 1, width)
+    return out

@@ -227,6 +227,8 @@ def _nearest_first(dist: np.ndarray, within: np.ndarray) -> list[list[int]]:
 
 def _first_in_order(dist: np.ndarray, within: np.ndarray, width: int) -> np.ndarray:
     """``_nearest_first`` as an index array cut to ``width`` columns, -1 past the end."""
+    if kernels.ENABLED:
+        return kernels.first_in_order(dist, within, width)
     order = np.argsort(np.where(within, dist, np.inf), axis=1, kind="stable")[:, :width]
     found = np.take_along_axis(within, order, axis=1)
     out = np.full((len(dist), width), -1, dtype=np.int64)

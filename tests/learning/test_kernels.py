@@ -169,3 +169,17 @@ def test_observations_equal_numpy(config):
 
     with_kernels, with_numpy = both_paths(play)
     assert with_kernels == with_numpy
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**31), st.integers(0, 6), st.integers(0, 12), st.integers(0, 5))
+def test_first_in_order_equals_the_stable_argsort(seed, rows, cols, width):
+    """The fire-target slots: nearest first, ties by column (few distinct distances, so
+    ties are common), -1 past the last."""
+    from learning.world import _first_in_order
+
+    rng = np.random.default_rng(seed)
+    dist = rng.integers(0, 4, (rows, cols)).astype(np.float64)
+    within = rng.random((rows, cols)) < 0.6
+    with_kernels, with_numpy = both_paths(lambda: _first_in_order(dist, within, width))
+    assert with_kernels.dtype == with_numpy.dtype and np.array_equal(with_kernels, with_numpy)
