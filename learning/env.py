@@ -416,10 +416,9 @@ class raw_env(ParallelEnv):
         self.metrics.masked_out += masked_now
         self.metrics.per_step_masked.append(masked_now)
         self.metrics.invalid_actions += sum(1 for k in ev.invalid if w.by_id[k].team == BLUE)
-        self.metrics.blue_reward += sum(r for k, r in rewards_all.items()
-                                        if w.by_id[k].team == BLUE)
-        self.metrics.red_reward += sum(r for k, r in rewards_all.items()
-                                       if w.by_id[k].team == RED)
+        teams = [w.by_id[k].team for k in rewards_all]  # one pass, each sum in the same order
+        self.metrics.blue_reward += sum(r for r, t in zip(rewards_all.values(), teams) if t == BLUE)
+        self.metrics.red_reward += sum(r for r, t in zip(rewards_all.values(), teams) if t == RED)
         done = w.done()
         trunc = w.truncated() and not done
         rewards = {a: float(rewards_all.get(a, 0.0)) for a in acting}
@@ -446,7 +445,8 @@ class raw_env(ParallelEnv):
     def _count_norm_activity(self) -> None:
         """Add this step's active norms (``NormActivity``) to the episode's counts."""
         w = self.world
-        blue = [d for d in w.alive(BLUE) if d.id in self.agents]
+        agents = set(self.agents)
+        blue = [d for d in w.alive(BLUE) if d.id in agents]
         self.metrics.blue_drone_steps += len(blue)
         activity = self.norm_masks.activity
         if activity is None or not blue or not self.track_norm_activity:

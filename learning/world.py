@@ -591,7 +591,7 @@ class World:
             a = actions.get(d.id, NOOP)
             if not isinstance(a, Action):
                 a = Action(*a)
-            if not self.precondition(d, a, occ):
+            if a.kind != "noop" and not self.precondition(d, a, occ):  # an alive drone may idle
                 ev.invalid[d.id] = a
                 a = NOOP
             chosen[d.id] = a
