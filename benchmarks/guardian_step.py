@@ -19,9 +19,12 @@ The seed's Table 5.2 reports 215.6 / 446.8 / 554.9 ms of CAS computation per ste
     python benchmarks/guardian_step.py --quick   # CI size
     python benchmarks/guardian_step.py --scaling-only
     python benchmarks/guardian_step.py --parts [--baseline DIR]   # ms per part of a step
+    python benchmarks/guardian_step.py --compile   # numba's compile and cache-load seconds
 
 ``--parts`` prints the median CPU ms per step of each part of ``env.step`` without norms
-(RED what-ifs, world transition, rewards, masks, observations, the rest) at 16/64/128 BLUE;
+(RED what-ifs, world transition, rewards, masks, observations, the rest) at 16/64/128 BLUE
+(``--parts-blue``: others; the first step, where numba compiles or loads its kernels, is
+left out of the median and reported as "first step ms");
 with ``--baseline DIR`` (another checkout, e.g. ``git archive OLD learning engine norms |
 tar -x -C DIR``) the same table for that code, the two measured in alternation in this run
 (each in its own process, ``--rounds`` rounds, 3 by default, the median of the rounds) so
@@ -118,14 +121,20 @@ def part_times(blue: int, steps: int, seed: int) -> dict[str, float]:
     for owner, name, part in patches:
         setattr(owner, name, timed(part, getattr(owner, name)))
     try:
-        env = learning.parallel_env(grid=64, blue=blue, norms=None, seed=seed, max_steps=steps)
+        start = time.process_time()
+        env = learning.parallel_env(grid=64, blue=blue, norms=None, seed=seed,
+                                    max_steps=steps + 1)
         obs, _ = env.reset(seed=seed)
         rng = np.random.default_rng(seed)
         rows: list[dict[str, float]] = []
+        warm_up = None
         while env.agents and len(rows) < steps:
             acts = {a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"]))) for a in env.agents}
             spent.clear()
             obs, *_ = env.step(acts)
+            if warm_up is None:  # reset and the first step: where numba compiles or loads
+                warm_up = time.process_time() - start
+                continue
             rows.append(dict(spent))
     finally:
         for owner, name, fn in saved:
@@ -133,6 +142,7 @@ def part_times(blue: int, steps: int, seed: int) -> dict[str, float]:
     out = {part: 1000 * float(np.median([r.get(part, 0.0) for r in rows])) for part in PARTS}
     out["rest"] = 1000 * float(np.median([r["step"] - sum(v for k, v in r.items() if k != "step")
                                           for r in rows]))
+    out["warm-up"] = 1000 * float(warm_up or 0.0)
     return out
 
 
@@ -166,12 +176,43 @@ def parts(blues: list[int], steps: int, seed: int, baseline: Path | None, rounds
           f"{steps} masked-random steps" + (f", old and new in alternation, median of {rounds} "
                                             "rounds" if baseline is not None else ""))
     print()
-    print("| code | BLUE | " + " | ".join(PARTS) + " |")
-    print("| --- | ---: | " + " | ".join("---:" for _ in PARTS) + " |")
+    print("| code | BLUE | " + " | ".join(PARTS) + " | warm-up (reset + first step) |")
+    print("| --- | ---: | " + " | ".join("---:" for _ in PARTS) + " | ---: |")
     for k, blue in enumerate(blues):
         for label, _ in reversed(roots):
-            cells = [float(np.median([r[k][part] for r in runs[label]])) for part in PARTS]
+            cells = [float(np.median([r[k][part] for r in runs[label]]))
+                     for part in PARTS + ("warm-up",)]
             print(f"| {label} | {blue} | " + " | ".join(f"{c:.2f}" for c in cells) + " |")
+    print()
+
+
+def compile_seconds() -> None:
+    """CPU seconds of import + reset + first step (64 vs 64, no norms) in a fresh process,
+    twice with an empty numba cache directory (``NUMBA_CACHE_DIR``): the first compiles the
+    kernels and writes the cache, the second loads it; then once with ``GUARDIAN_NUMBA=0``
+    (the numpy path, nothing to compile)."""
+    import json
+    import os
+    import subprocess
+    import tempfile
+
+    code = ("import json, resource, sys; sys.path.insert(0, sys.argv[1]); import learning; "
+            "env = learning.parallel_env(grid=64, blue=64, norms=None, seed=0); "
+            "env.reset(seed=0); env.step({}); "
+            "u = resource.getrusage(resource.RUSAGE_SELF); print(json.dumps(u.ru_utime + u.ru_stime))")
+    print("CPU s of import + reset + first step, 64 vs 64, no norms, a fresh process each")
+    print()
+    print("| run | CPU s |")
+    print("| --- | ---: |")
+    with tempfile.TemporaryDirectory() as cache:
+        runs = [("numba, empty cache (compiles)", {"NUMBA_CACHE_DIR": cache}),
+                ("numba, cache written by the run above", {"NUMBA_CACHE_DIR": cache}),
+                ("GUARDIAN_NUMBA=0 (numpy path)", {"GUARDIAN_NUMBA": "0"})]
+        for label, env in runs:
+            done = subprocess.run([sys.executable, "-c", code, str(ROOT)], capture_output=True,
+                                  text=True, check=True, cwd=ROOT.parent,
+                                  env={**os.environ, **env})
+            print(f"| {label} | {json.loads(done.stdout.strip().splitlines()[-1]):.2f} |")
     print()
 
 
@@ -244,13 +285,26 @@ def main(argv: list[str] | None = None) -> int:
                         help="with --parts: a checkout of older code to measure alongside")
     parser.add_argument("--rounds", type=int, default=3,
                         help="with --baseline: alternating rounds (the median is printed)")
+    parser.add_argument("--compile", action="store_true",
+                        help="only the kernels' compile and cache-load time")
+    parser.add_argument("--parts-blue", default="16,64,128", metavar="N,N,...",
+                        help="with --parts: the BLUE counts (1:1; default 16,64,128)")
     args = parser.parse_args(argv)
     if args.steps < 1 or args.rounds < 1:
         parser.error("--steps and --rounds must be at least 1")
+    try:
+        parts_blue = [int(b) for b in args.parts_blue.split(",")]
+    except ValueError:
+        parts_blue = []
+    if not parts_blue or min(parts_blue) < 1 or max(parts_blue) > 2048:
+        parser.error(f"--parts-blue {args.parts_blue!r}: give BLUE counts 1..2048, e.g. 16,64")
     if args.baseline is not None and not (args.baseline / "learning" / "env.py").is_file():
         parser.error(f"--baseline {args.baseline}: no learning/env.py there")
+    if args.compile:
+        compile_seconds()
+        return 0
     if args.parts:
-        parts([16] if args.quick else [16, 64, 128], 3 if args.quick else args.steps,
+        parts([16] if args.quick else parts_blue, 3 if args.quick else args.steps,
               args.seed, args.baseline, args.rounds)
         return 0
     if args.quick:
