@@ -462,6 +462,20 @@ class World:
             return (i, j)
         return None
 
+    def free_move_target(self, d: Drone, direction: str | None, occ: np.ndarray | None = None
+                         ) -> tuple[int, int] | None:
+        """The cell a move of ``d`` toward ``direction`` reaches where the move's
+        precondition holds (inside the grid, not blocked), else None."""
+        if direction not in DIR_DELTA:
+            return None
+        tgt = self.move_target(d, direction)
+        if tgt is None:
+            return None
+        if self.config.stacking == "opponents":
+            return tgt if self._geometry()["occ_team"][d.team][tgt] == 0 else None
+        occ = self.occupancy() if occ is None else occ
+        return tgt if occ[tgt] == 0 else None
+
     def precondition(self, d: Drone, a: Action, occ: np.ndarray | None = None) -> bool:
         """C.1.5 (plus: the drone is operational; a dead cell cannot be fired at)."""
         if not d.alive:
@@ -469,15 +483,7 @@ class World:
         if a.kind == "noop":
             return True
         if a.kind == "move":
-            if a.arg not in DIR_DELTA:
-                return False
-            tgt = self.move_target(d, a.arg)
-            if tgt is None:
-                return False
-            if self.config.stacking == "opponents":
-                return self._geometry()["occ_team"][d.team][tgt] == 0
-            occ = self.occupancy() if occ is None else occ
-            return occ[tgt] == 0
+            return self.free_move_target(d, a.arg, occ) is not None
         if d.payload <= 0:
             return False
         if a.kind == "fire_drone":
@@ -585,24 +591,26 @@ class World:
         alive0 = {d.id for d in self.drones if d.battery > 0}
         # 1. preconditions at time t
         chosen: dict[str, Action] = {}
+        targets: dict[str, tuple[int, int]] = {}  # the moves' cells, vacant at t
         for d in self.drones:
             if d.id not in alive0:
                 continue
             a = actions.get(d.id, NOOP)
             if not isinstance(a, Action):
                 a = Action(*a)
-            if a.kind != "noop" and not self.precondition(d, a, occ):  # an alive drone may idle
+            if a.kind == "move":  # the precondition and the target in one look
+                tgt = self.free_move_target(d, a.arg, occ)
+                if tgt is None:
+                    ev.invalid[d.id] = a
+                    a = NOOP
+                else:
+                    targets[d.id] = tgt
+            elif a.kind != "noop" and not self.precondition(d, a, occ):  # idling is always valid
                 ev.invalid[d.id] = a
                 a = NOOP
             chosen[d.id] = a
         ev.executed = dict(chosen)
-        # 2. moves (targets vacant at t; contested targets block every contender)
-        targets: dict[str, tuple[int, int]] = {}
-        for did, a in chosen.items():
-            if a.kind == "move":
-                tgt = self.move_target(self.by_id[did], a.arg or "")
-                assert tgt is not None
-                targets[did] = tgt
+        # 2. moves (contested targets block every contender)
         counts: dict[tuple[int, int], int] = {}
         for tgt in targets.values():
             counts[tgt] = counts.get(tgt, 0) + 1
