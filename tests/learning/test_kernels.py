@@ -17,9 +17,10 @@ from learning import kernels, red, rewards
 from learning.rewards import RewardConfig
 from learning.world import BLUE, RED, World, WorldConfig
 
-pytestmark = pytest.mark.skipif(not kernels.ENABLED, reason="numba absent or GUARDIAN_NUMBA=0")
+needs_numba = pytest.mark.skipif(not kernels.ENABLED, reason="numba absent or GUARDIAN_NUMBA=0")
 
 
+@needs_numba
 @settings(max_examples=80, deadline=None)
 @given(st.integers(0, 700), st.integers(0, 2**31))
 def test_pairwise_sum_is_numpy_sum(n, seed):
@@ -59,6 +60,7 @@ def both_paths(compute):
     return got
 
 
+@needs_numba
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 10_000), grid=st.integers(1, 20), n_blue=st.integers(1, 10),
        n_red=st.integers(0, 10), distance=st.sampled_from(["chebyshev", "manhattan", "euclidean"]),
@@ -104,6 +106,7 @@ def test_kernels_equal_the_numpy_path(seed, grid, n_blue, n_red, distance, drain
             assert np.array_equal(red.kernel_scores(w, drones, rc)[2], table.max(axis=1))
 
 
+@needs_numba
 def test_a_seeded_episode_is_the_same_with_and_without_kernels():
     """64x64, 24 v 24, greedy RED: rewards and observations of 40 steps, both paths."""
     import learning
@@ -123,6 +126,7 @@ def test_a_seeded_episode_is_the_same_with_and_without_kernels():
     assert with_kernels == with_numpy
 
 
+@needs_numba
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 10_000), grid=st.integers(1, 16), n_blue=st.integers(1, 8),
        n_red=st.integers(0, 8), n_cctv=st.integers(0, 3),
@@ -150,6 +154,7 @@ def test_geometry_kernel_equals_numpy(seed, grid, n_blue, n_red, n_cctv, distanc
         assert value.dtype == with_numpy[key].dtype and np.array_equal(value, with_numpy[key]), key
 
 
+@needs_numba
 @pytest.mark.parametrize("config", [dict(grid=12, blue=4, ratio="1:2", distance="euclidean"),
                                     dict(grid=20, blue=6, red_policy="external", view_range=3)])
 def test_observations_equal_numpy(config):
@@ -171,6 +176,7 @@ def test_observations_equal_numpy(config):
     assert with_kernels == with_numpy
 
 
+@needs_numba
 @settings(max_examples=60, deadline=None)
 @given(st.integers(0, 2**31), st.integers(0, 6), st.integers(0, 12), st.integers(0, 5))
 def test_first_in_order_equals_the_stable_argsort(seed, rows, cols, width):
@@ -183,3 +189,17 @@ def test_first_in_order_equals_the_stable_argsort(seed, rows, cols, width):
     within = rng.random((rows, cols)) < 0.6
     with_kernels, with_numpy = both_paths(lambda: _first_in_order(dist, within, width))
     assert with_kernels.dtype == with_numpy.dtype and np.array_equal(with_kernels, with_numpy)
+
+
+def test_without_numba_the_numpy_path_runs():
+    """numba absent (its import fails): ``kernels.ENABLED`` is False and a step runs."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import sys; sys.modules['numba'] = None; import learning; from learning import kernels; "
+            "env = learning.parallel_env(grid=8, blue=2, norms=None, seed=0); env.reset(seed=0); "
+            "env.step({}); print(kernels.ENABLED)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=Path(__file__).parent, check=True)
+    assert done.stdout.strip().splitlines()[-1] == "False"
