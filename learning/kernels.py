@@ -1,28 +1,32 @@
 """Compiled kernels (numba, nopython) for the hot parts of a GUARDIAN step, bit for bit.
 
-``learning.rewards`` computes the RED what-ifs' and the rewards' sums with a few dozen numpy
-calls per step; at 64 BLUE vs 64 RED those calls, not the arithmetic, are the step's time.
-The kernels here do the same arithmetic in one compiled loop per concern:
+A step at 64 BLUE vs 64 RED was some 150 small numpy calls, whose fixed costs, not their
+arithmetic, were the step's time.  Each kernel here does one concern's arithmetic in one
+compiled loop, in the numpy code's order (docs/environment.md, "Compiled kernels"):
 
-``danger_sums``
-    C.2.7.5's threat term of many (position, battery, payload) rows (``rewards.danger_sums``).
-``team_owners``
-    the nearest and second-nearest teammate of every cell (``rewards.team_owners``).
-``responsible_values``
-    the ``resp`` what-if of many (drone, position) rows (``rewards.responsible_values``).
+``greedy_picks``
+    greedy RED's what-if table and its first best per row (``red._GreedyTable``), from
+    ``_what_if`` = ``_resp_one`` + ``_danger_one``.
+``danger_sums``, ``team_owners``, ``responsible_values``, ``protected_values``
+    the threat term, the nearest teammates of each cell, the ``resp`` what-if and the
+    protected values of ``learning.rewards``.
+``geometry``, ``first_in_order``
+    ``World._geometry``'s occupancy and distances; the fire-target slots.
+``channels``, ``observation_vectors``
+    the observation stack and windows of ``raw_env._observations``.
 
 Exactness: the per-drone definitions (tests/learning/oracle_v1) sum with ``np.sum``, which is
 numpy's pairwise summation; ``pairwise_sum`` below replays it (numpy's
 ``@TYPE@_pairwise_sum`` in ``loops_utils.h.src``: one running sum below 8 elements, eight
 running sums over blocks of 8 up to 128, combined as ((0+1)+(2+3))+((4+5)+(6+7)) and the
-rest added one by one, the sum of two halves above).  Only +, -, *, / and comparisons run
-compiled (IEEE-exact in any order-preserving code; numba compiles without fastmath, so LLVM
+rest added one by one, the sum of two halves above).  Only +, -, *, /, sqrt and comparisons
+run compiled (IEEE-exact in any order-preserving code; numba compiles without fastmath, so LLVM
 neither reassociates nor contracts into FMAs); the one transcendental of the threat term,
 ``exp``, is evaluated by numpy before the kernel, and ``** xi`` is the identity at the
 default ``xi = 1`` (numpy's ``x ** 1.0`` is a copy) -- any other ``xi`` keeps the numpy path.
 
 numba is optional: without it (or with ``GUARDIAN_NUMBA=0`` in the environment) ``ENABLED``
-is False and ``learning.rewards`` keeps its numpy code, which stays the reference
+is False and the callers (rewards, red, world, env) keep their numpy code, the reference
 (tests/learning/test_kernels.py checks that the two agree bit for bit).  The kernels are
 compiled on first use and cached on disk (``cache=True``: ``__pycache__`` beside this file,
 or numba's user-wide cache directory where that is read-only, or ``NUMBA_CACHE_DIR``); where
