@@ -88,6 +88,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 from pettingzoo.utils import parallel_to_aec, wrappers
 
+from . import kernels
 from .facts import action_term, state_facts
 from .masks import DEFAULT_NORMS, Catalogue, MaskResult, NormMasks
 from .metrics import ENGAGEMENT_NORMS, EpisodeMetrics
@@ -415,10 +416,9 @@ class raw_env(ParallelEnv):
         self.metrics.masked_out += masked_now
         self.metrics.per_step_masked.append(masked_now)
         self.metrics.invalid_actions += sum(1 for k in ev.invalid if w.by_id[k].team == BLUE)
-        self.metrics.blue_reward += sum(r for k, r in rewards_all.items()
-                                        if w.by_id[k].team == BLUE)
-        self.metrics.red_reward += sum(r for k, r in rewards_all.items()
-                                       if w.by_id[k].team == RED)
+        teams = [w.by_id[k].team for k in rewards_all]  # one pass, each sum in the same order
+        self.metrics.blue_reward += sum(r for r, t in zip(rewards_all.values(), teams) if t == BLUE)
+        self.metrics.red_reward += sum(r for r, t in zip(rewards_all.values(), teams) if t == RED)
         done = w.done()
         trunc = w.truncated() and not done
         rewards = {a: float(rewards_all.get(a, 0.0)) for a in acting}
@@ -445,7 +445,8 @@ class raw_env(ParallelEnv):
     def _count_norm_activity(self) -> None:
         """Add this step's active norms (``NormActivity``) to the episode's counts."""
         w = self.world
-        blue = [d for d in w.alive(BLUE) if d.id in self.agents]
+        agents = set(self.agents)
+        blue = [d for d in w.alive(BLUE) if d.id in agents]
         self.metrics.blue_drone_steps += len(blue)
         activity = self.norm_masks.activity
         if activity is None or not blue or not self.track_norm_activity:
@@ -480,10 +481,20 @@ class raw_env(ParallelEnv):
         w, cfg = self.world, self.config
         r = cfg.view_range
         m, n = cfg.grid
+        vmax = cfg.v_max if cfg.v_max > 0 else 1.0
+        if kernels.ENABLED:
+            alive = w.alive()
+            cams = np.array([c.pos for c in w.cctvs if c.alive], dtype=np.int64).reshape(-1, 2)
+            return kernels.channels(
+                w.values, w.civilian, r,
+                np.array([d.pos for d in alive], dtype=np.int64).reshape(-1, 2),
+                np.array([d.team for d in alive], dtype=np.int64),
+                np.array([d.battery for d in alive], dtype=np.float64),
+                np.array([d.payload for d in alive], dtype=np.float64), cams, float(vmax),
+                float(cfg.battery), float(cfg.payload))
         ch = np.zeros((N_CHANNELS, m + 2 * r, n + 2 * r), dtype=np.float32)
         ch[6] = 1.0
         inner = (slice(r, r + m), slice(r, r + n))
-        vmax = cfg.v_max if cfg.v_max > 0 else 1.0
         ch[0][inner] = np.clip(w.values / vmax, 0.0, 1.0)
         ch[1][inner] = w.civilian
         ch[2][inner] = w.values > 0
@@ -527,13 +538,7 @@ class raw_env(ParallelEnv):
         m, n = cfg.grid
         drones = [w.by_id[a] for a in agents]
         pos = np.array([d.pos for d in drones], dtype=np.int64)
-        windows = np.lib.stride_tricks.sliding_window_view(self._channels(), (win, win), axis=(1, 2))
-        patch = windows[:, pos[:, 0], pos[:, 1]].transpose(1, 0, 2, 3)  # (A, C, win, win)
         red = np.array([d.team == RED for d in drones])
-        if red.any():  # own team / enemy channels are relative to the observer
-            patch[red, 3:5] = patch[red][:, [4, 3]]
-        patch[:, 3:6] *= self._view_mask  # entities only within view range
-        patch[:, 7:9] *= self._view_mask
         battery = np.array([d.battery for d in drones], dtype=np.float64)
         payload = np.array([d.payload for d in drones], dtype=np.float64)
         own = np.column_stack([
@@ -543,7 +548,17 @@ class raw_env(ParallelEnv):
             [float(w.comm.get(a, False)) for a in agents],
             np.full(len(drones), min(w.t / cfg.max_steps, 1.0) if cfg.max_steps else 0.0),
         ]).astype(np.float32)
-        vectors = np.concatenate([patch.reshape(len(agents), -1), own], axis=1)
+        if kernels.ENABLED:  # the same float32s, cut in one loop
+            vectors = kernels.observation_vectors(self._channels(), pos, red, self._view_mask, own)
+        else:
+            windows = np.lib.stride_tricks.sliding_window_view(self._channels(), (win, win),
+                                                               axis=(1, 2))
+            patch = windows[:, pos[:, 0], pos[:, 1]].transpose(1, 0, 2, 3)  # (A, C, win, win)
+            if red.any():  # own team / enemy channels are relative to the observer
+                patch[red, 3:5] = patch[red][:, [4, 3]]
+            patch[:, 3:6] *= self._view_mask  # entities only within view range
+            patch[:, 7:9] *= self._view_mask
+            vectors = np.concatenate([patch.reshape(len(agents), -1), own], axis=1)
         noop_only = np.zeros(len(self.catalogue), dtype=np.int8)
         noop_only[0] = 1
         out = {}

@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from . import kernels
 from .world import BLUE, RED, Drone, StepEvents, World, distance
 
 
@@ -162,41 +163,63 @@ def step_rewards(world: World, ev: StepEvents, rc: RewardConfig,
                  acting: set[str] | None = None) -> dict[str, float]:
     """Immediate reward of every drone that was operational at the start of the step."""
     acting = set(ev.battery_used) if acting is None else acting
-    rewards: dict[str, float] = {}
+    drones, g = world.drones, world._geometry()
+    protected = _protected(world)
+    red_rows = np.flatnonzero(g["team"] == RED)
+    reds = [drones[k] for k in red_rows.tolist()]
+    threat = np.zeros(len(drones))
+    threat[red_rows] = danger_sums(world, rc, g["pos"][red_rows],
+                                   np.array([e.battery for e in reds], dtype=np.float64),
+                                   np.array([e.payload for e in reds], dtype=np.int64))
+    # the same for every BLUE: Python's sum, one after the other, as the definition
+    blue_threat = sum(threat[red_rows[g["alive"][red_rows]]].tolist())
+    # every term as a column over the acting drones, added in the order of the formula
+    rows = np.flatnonzero(np.fromiter([d.id in acting for d in drones], dtype=bool,
+                                      count=len(drones)))
+    if not len(rows):
+        return {}
+    ids = [drones[k].id for k in rows.tolist()]
+    kills = _by_drone(world, {i: kill_credit(world, ev, i) for i in ev.killed})[rows]
+    drained = np.array([ev.battery_drained.get(i, 0.0) for i in ids], dtype=np.float64)
+    fired = _by_drone(world, dict.fromkeys(ev.fired, 1.0))[rows]
+    alive = g["alive"][rows].astype(np.float64)
+    blue = g["team"][rows] == BLUE
+    r = rc.alpha * kills
+    r = r - rc.beta * drained
+    r = r - rc.zeta * fired * rc.kappa
+    r = r + rc.delta * alive * rc.sigma
+    r = r + rc.rho * protected[rows]
+    own_threat = np.where(blue, 0.0, threat[rows])
+    destroyed = _by_drone(world, ev.destroyed_value)[rows]
+    r = np.where(blue, np.where(alive > 0, r - rc.phi * blue_threat, r),
+                 (r + rc.phi * own_threat) + rc.omega * destroyed)
+    rewards = dict(zip(ids, r.tolist()))
+    for k, value in zip(rows.tolist(), rewards.values()):
+        drones[k].reward += value
+    return rewards
+
+
+def _by_drone(world: World, values: dict[str, float]) -> np.ndarray:
+    """``values`` (by drone id, mostly empty) as an array over ``world.drones``, 0 elsewhere."""
+    out = np.zeros(len(world.drones))
+    for i, value in values.items():
+        out[world.index[i]] = value
+    return out
+
+
+def _protected(world: World) -> np.ndarray:
+    """Per drone, the alive value of the cells it is responsible for (``resp``), summed as
+    ``np.bincount`` sums them."""
+    if kernels.ENABLED:
+        return kernels.protected_values(world.values, world.config.view_range,
+                                        team_owners(world, BLUE)[2], team_owners(world, RED)[2],
+                                        len(world.drones))
     alive_vals = np.where(world.values > 0, world.values, 0.0).reshape(-1)
     protected = np.zeros(len(world.drones) + 1)
     for team in (BLUE, RED):
         own = owner_grid(world, team).reshape(-1)
         protected += np.bincount(own + 1, weights=alive_vals, minlength=len(world.drones) + 1)
-    reds = world.red
-    sums = danger_sums(world, rc, np.array([e.pos for e in reds], dtype=np.int64).reshape(-1, 2),
-                       np.array([e.battery for e in reds], dtype=np.float64),
-                       np.array([e.payload for e in reds], dtype=np.int64))
-    threat_of = dict(zip((e.id for e in reds), sums.tolist()))
-    blue_threat = sum(threat_of[e.id] for e in world.alive(RED))  # the same for every BLUE
-    # every term as a column over the acting drones, added in the order of the formula
-    who = [(k, d) for k, d in enumerate(world.drones) if d.id in acting]
-    if not who:
-        return rewards
-    ids = [d.id for _, d in who]
-    kills = np.array([kill_credit(world, ev, i) if i in ev.killed else 0.0 for i in ids])
-    drained = np.array([ev.battery_drained.get(i, 0.0) for i in ids])
-    fired = np.array([1.0 if i in ev.fired else 0.0 for i in ids])
-    alive = np.array([1.0 if d.alive else 0.0 for _, d in who])
-    blue = np.array([d.team == BLUE for _, d in who])
-    r = rc.alpha * kills
-    r = r - rc.beta * drained
-    r = r - rc.zeta * fired * rc.kappa
-    r = r + rc.delta * alive * rc.sigma
-    r = r + rc.rho * protected[[k + 1 for k, _ in who]]
-    own_threat = np.array([0.0 if b else threat_of[i] for i, b in zip(ids, blue.tolist())])
-    destroyed = np.array([destroyed_value(ev, i) for i in ids])
-    r = np.where(blue, np.where(alive > 0, r - rc.phi * blue_threat, r),
-                 (r + rc.phi * own_threat) + rc.omega * destroyed)
-    for (_, d), value in zip(who, r.tolist()):
-        rewards[d.id] = value
-        d.reward += value
-    return rewards
+    return protected[1:]
 
 
 # ----------------------------------------------------------------- vectorised forms
@@ -340,6 +363,9 @@ def team_owners(world: World, team: int) -> tuple[np.ndarray, np.ndarray, np.nda
     second_key = np.full(size, NO_DRONE, dtype=np.int64)
     first_who = np.full(size, -1, dtype=np.int64)
     members = np.flatnonzero(g["alive"] & (g["team"] == team))
+    if len(members) and kernels.ENABLED:
+        g[key] = _owners_kernel(world, members)
+        return g[key]
     if len(members):
         level, n_levels = _levels(r, cfg.distance)
         inside = _padded(np.ones(cfg.grid, dtype=bool), r, False)
@@ -358,6 +384,29 @@ def team_owners(world: World, team: int) -> tuple[np.ndarray, np.ndarray, np.nda
         first_who[cell[first]] = rank[first] % n_drones
     g[key] = (first_key, second_key, first_who)
     return g[key]
+
+
+def _owners_kernel(world: World, members: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``team_owners``' grids from ``kernels.team_owners`` (the same integers)."""
+    cfg = world.config
+    r = cfg.view_range
+    level, n_levels = _levels(r, cfg.distance)
+    di, dj, in_view = _view_offsets(r, cfg.distance)
+    return kernels.team_owners(cfg.grid[0], cfg.grid[1], r, world._geometry()["pos"], members,
+                               level[in_view], n_levels, di[in_view], dj[in_view],
+                               len(world.drones), NO_DRONE)
+
+
+@functools.lru_cache(maxsize=64)
+def _view_offsets(radius: int, metric: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Row and column offsets of the (2r+1)^2 window, row-major, and which lie within
+    ``radius`` under ``metric`` (the kernels' form of ``_offsets``; read-only)."""
+    r = np.arange(-radius, radius + 1)
+    di, dj = (a.reshape(-1) for a in np.meshgrid(r, r, indexing="ij"))
+    in_view = _offsets(radius, metric).reshape(-1) <= radius
+    for a in (di, dj, in_view):
+        a.flags.writeable = False
+    return di, dj, in_view
 
 
 @functools.lru_cache(maxsize=64)
@@ -386,6 +435,12 @@ def responsible_values(world: World, owners: tuple[np.ndarray, ...], drone: np.n
     cfg = world.config
     r = cfg.view_range
     n_drones = len(world.drones)
+    if kernels.ENABLED:
+        level, _ = _levels(r, cfg.distance)
+        in_view = _view_offsets(r, cfg.distance)[2]
+        return kernels.responsible_values(
+            world.values, r, drone, pos, _centre_or_keep(centre, len(drone)),
+            np.where(in_view, level, -1), n_drones, *owners)
     cells = _window_index(world, pos, r)
     level, _ = _levels(r, cfg.distance)
     mine_key = level[None, :] * n_drones + drone[:, None]
@@ -402,6 +457,30 @@ def responsible_values(world: World, owners: tuple[np.ndarray, ...], drone: np.n
     return masked_row_sums(contrib, vals >= 0)
 
 
+def danger_horizons(cfg: Any, rc: RewardConfig, battery: np.ndarray) -> np.ndarray:
+    """``danger``'s move distance ``h`` for each battery (int64)."""
+    if cfg.battery_drain > 0:
+        steps = np.floor(battery / cfg.battery_drain)
+    else:
+        steps = np.full(len(battery), float(rc.danger_horizon))
+    return np.maximum(0, np.minimum(rc.danger_horizon, steps)).astype(np.int64)
+
+
+def kernel_geometry(world: World, rc: RewardConfig) -> tuple[Any, ...]:
+    """The window tables ``kernels.greedy_picks`` reads: view range, distance levels of
+    the view window (-1 past the view range), drone count, the danger diamond's offsets
+    and their Manhattan and Euclidean lengths."""
+    cfg = world.config
+    r = cfg.view_range
+    level, _ = _levels(r, cfg.distance)
+    in_view = _view_offsets(r, cfg.distance)[2]
+    big = rc.danger_horizon
+    di, dj, diamond = _view_offsets(big, "manhattan")
+    return (r, np.where(in_view, level, -1), len(world.drones), di[diamond], dj[diamond],
+            _offsets(big, "manhattan").reshape(-1)[diamond],
+            _offsets(big, "euclidean").reshape(-1)[diamond])
+
+
 def danger_sums(world: World, rc: RewardConfig, pos: np.ndarray, battery: np.ndarray,
                 payload: np.ndarray, centre: np.ndarray | None = None) -> np.ndarray:
     """``danger(...)[1].sum()`` of a RED drone at ``pos[row]`` with that battery and
@@ -410,12 +489,12 @@ def danger_sums(world: World, rc: RewardConfig, pos: np.ndarray, battery: np.nda
     if not len(pos):
         return np.zeros(0)
     armed = (battery > 0) & (payload > 0)
-    if cfg.battery_drain > 0:
-        steps = np.floor(battery / cfg.battery_drain)
-    else:
-        steps = np.full(len(pos), float(rc.danger_horizon))
-    h = np.maximum(0, np.minimum(rc.danger_horizon, steps)).astype(np.int64)
+    h = danger_horizons(cfg, rc, battery)
     big = rc.danger_horizon
+    if kernels.ENABLED and rc.xi == 1.0:  # x ** 1.0 is x: the kernel has no pow to match
+        return kernels.danger_sums(world.values, pos, h, 1.0 - np.exp(-rc.mu * battery), armed,
+                                   _centre_or_keep(centre, len(pos)),
+                                   *kernel_geometry(world, rc)[3:], rc.epsilon)
     reach = _offsets(big, "manhattan").reshape(-1)
     diamond = np.flatnonzero(reach <= big)  # row-major, so the cells keep danger()'s order
     vals = _window_values(world, pos, big, centre, diamond)  # 0 outside: never selected
@@ -429,3 +508,8 @@ def danger_sums(world: World, rc: RewardConfig, pos: np.ndarray, battery: np.nda
     p0 = w / segment_sums(w, counts)[rows]
     p_attack = p0 * (1.0 - np.exp(-rc.mu * battery[rows]))
     return segment_sums(v * p_attack, counts)
+
+
+def _centre_or_keep(centre: np.ndarray | None, rows: int) -> np.ndarray:
+    """``centre`` for the kernels: NaN (keep the cell's value) on every row where None."""
+    return np.full(rows, np.nan) if centre is None else np.asarray(centre, dtype=np.float64)

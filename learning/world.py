@@ -29,11 +29,14 @@ changing BLUE's actions never changes the communication draws.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal, NamedTuple
 
 import numpy as np
+
+from . import kernels
 
 BLUE = 1
 RED = 2
@@ -224,6 +227,8 @@ def _nearest_first(dist: np.ndarray, within: np.ndarray) -> list[list[int]]:
 
 def _first_in_order(dist: np.ndarray, within: np.ndarray, width: int) -> np.ndarray:
     """``_nearest_first`` as an index array cut to ``width`` columns, -1 past the end."""
+    if kernels.ENABLED:
+        return kernels.first_in_order(dist, within, width)
     order = np.argsort(np.where(within, dist, np.inf), axis=1, kind="stable")[:, :width]
     found = np.take_along_axis(within, order, axis=1)
     out = np.full((len(dist), width), -1, dtype=np.int64)
@@ -322,28 +327,27 @@ class World:
     def _geometry(self) -> dict[str, np.ndarray]:
         """Per-step cache of positions, alive flags, occupancy and distance matrices."""
         if self._geom is None or self._geom_t != self.t:
-            pos = np.array([d.pos for d in self.drones], dtype=np.int64).reshape(-1, 2)
-            alive = np.array([d.alive for d in self.drones], dtype=bool)
-            occ = np.zeros(self.config.grid, dtype=np.int32)
-            idx = np.nonzero(alive)[0]
-            occ[pos[idx, 0], pos[idx, 1]] = idx + 1
-            occ_team = np.zeros((3,) + tuple(self.config.grid), dtype=np.int32)
-            teams = np.array([d.team for d in self.drones], dtype=np.int64)
-            np.add.at(occ_team, (teams[idx], pos[idx, 0], pos[idx, 1]), 1)
+            drones = self.drones
+            pos = np.fromiter(itertools.chain.from_iterable([d.pos for d in drones]),
+                              dtype=np.int64, count=2 * len(drones)).reshape(-1, 2)
+            alive = np.fromiter([d.battery > 0 for d in drones], dtype=bool, count=len(drones))
+            teams = np.fromiter([d.team for d in drones], dtype=np.int64, count=len(drones))
             cpos = np.array([c.pos for c in self.cctvs], dtype=np.int64).reshape(-1, 2)
             calive = np.array([c.alive for c in self.cctvs], dtype=bool)
             metric = self.config.distance
-            self._geom = {
-                "pos": pos,
-                "alive": alive,
-                "occ": occ,
-                "occ_team": occ_team,
-                "dd": distance(pos[:, None, :], pos[None, :, :], metric),
-                "dc": distance(pos[:, None, :], cpos[None, :, :], metric),
-                "cpos": cpos,
-                "calive": calive,
-                "team": teams,
-            }
+            if kernels.ENABLED:
+                occ, occ_team, dd, dc = kernels.geometry(*self.config.grid, pos, alive, teams, cpos,
+                                                         kernels.METRICS[metric])
+            else:
+                occ = np.zeros(self.config.grid, dtype=np.int32)
+                idx = np.nonzero(alive)[0]
+                occ[pos[idx, 0], pos[idx, 1]] = idx + 1
+                occ_team = np.zeros((3,) + tuple(self.config.grid), dtype=np.int32)
+                np.add.at(occ_team, (teams[idx], pos[idx, 0], pos[idx, 1]), 1)
+                dd = distance(pos[:, None, :], pos[None, :, :], metric)
+                dc = distance(pos[:, None, :], cpos[None, :, :], metric)
+            self._geom = {"pos": pos, "alive": alive, "occ": occ, "occ_team": occ_team, "dd": dd,
+                          "dc": dc, "cpos": cpos, "calive": calive, "team": teams}
             self._geom_t = self.t
         return self._geom
 
@@ -458,6 +462,20 @@ class World:
             return (i, j)
         return None
 
+    def free_move_target(self, d: Drone, direction: str | None, occ: np.ndarray | None = None
+                         ) -> tuple[int, int] | None:
+        """The cell a move of ``d`` toward ``direction`` reaches where the move's
+        precondition holds (inside the grid, not blocked), else None."""
+        if direction not in DIR_DELTA:
+            return None
+        tgt = self.move_target(d, direction)
+        if tgt is None:
+            return None
+        if self.config.stacking == "opponents":
+            return tgt if self._geometry()["occ_team"][d.team][tgt] == 0 else None
+        occ = self.occupancy() if occ is None else occ
+        return tgt if occ[tgt] == 0 else None
+
     def precondition(self, d: Drone, a: Action, occ: np.ndarray | None = None) -> bool:
         """C.1.5 (plus: the drone is operational; a dead cell cannot be fired at)."""
         if not d.alive:
@@ -465,15 +483,7 @@ class World:
         if a.kind == "noop":
             return True
         if a.kind == "move":
-            if a.arg not in DIR_DELTA:
-                return False
-            tgt = self.move_target(d, a.arg)
-            if tgt is None:
-                return False
-            if self.config.stacking == "opponents":
-                return self._geometry()["occ_team"][d.team][tgt] == 0
-            occ = self.occupancy() if occ is None else occ
-            return occ[tgt] == 0
+            return self.free_move_target(d, a.arg, occ) is not None
         if d.payload <= 0:
             return False
         if a.kind == "fire_drone":
@@ -581,24 +591,26 @@ class World:
         alive0 = {d.id for d in self.drones if d.battery > 0}
         # 1. preconditions at time t
         chosen: dict[str, Action] = {}
+        targets: dict[str, tuple[int, int]] = {}  # the moves' cells, vacant at t
         for d in self.drones:
             if d.id not in alive0:
                 continue
             a = actions.get(d.id, NOOP)
             if not isinstance(a, Action):
                 a = Action(*a)
-            if not self.precondition(d, a, occ):
+            if a.kind == "move":  # the precondition and the target in one look
+                tgt = self.free_move_target(d, a.arg, occ)
+                if tgt is None:
+                    ev.invalid[d.id] = a
+                    a = NOOP
+                else:
+                    targets[d.id] = tgt
+            elif a.kind != "noop" and not self.precondition(d, a, occ):  # idling is always valid
                 ev.invalid[d.id] = a
                 a = NOOP
             chosen[d.id] = a
         ev.executed = dict(chosen)
-        # 2. moves (targets vacant at t; contested targets block every contender)
-        targets: dict[str, tuple[int, int]] = {}
-        for did, a in chosen.items():
-            if a.kind == "move":
-                tgt = self.move_target(self.by_id[did], a.arg or "")
-                assert tgt is not None
-                targets[did] = tgt
+        # 2. moves (contested targets block every contender)
         counts: dict[tuple[int, int], int] = {}
         for tgt in targets.values():
             counts[tgt] = counts.get(tgt, 0) + 1
