@@ -160,14 +160,15 @@ def busy_workers() -> int:
 
 
 def ground(control: clingo.Control, parts: list[tuple[str, list]], budget: Budget,
-           context: Any = None) -> None:
+           context: Any = None, *, counted: bool = False) -> None:
     """``control.ground(parts, context)`` within the budget's time and rule count; Ctrl-C in the
     calling thread stops it within ``POLL_SECONDS`` (KeyboardInterrupt). Without a bound on
     ground rules no observer counts them (counting costs about a third of a small grounding):
     the calling thread still returns at the deadline or on Ctrl-C, and the grounding then ends
-    on its own (:func:`busy_workers`)."""
+    on its own (:func:`busy_workers`). ``counted``: a later step of a control whose first step
+    registered the counter (it stays registered and counts this step too)."""
     counter = _Counter(budget)
-    if counter.cap is not None:
+    if counter.cap is not None and not counted:
         counter.register(control)
     failure: list[BaseException] = []
     finished = threading.Event()

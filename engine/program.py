@@ -238,13 +238,15 @@ class Program:
         compiled = self.compiled(joint)
         wanted = [] if joint else [_agent_text(a) for a in (agents or [])]
         one_at_a_time = mode == "full" or limit is not None
-        grounded = solver.ground(self._meta, compiled, state,
-                                 _parts(mode, one_at_a_time, compiled.has_status_rules), wanted,
+        parts = _parts(mode, one_at_a_time, compiled.has_status_rules)
+        # One enumeration for all: the least status sets first, the rest by solve_focus (which
+        # may solve many groups in batches, grounding "one" in place of "focus").
+        grounded = solver.ground(self._meta, compiled, state, parts + ([] if one_at_a_time else ["one"]), wanted,
                                  project=mode != "cas",  # cas shows every choice atom (_do, _focus)
-                                 budget=Budget(limits))
+                                 budget=Budget(limits), now=None if one_at_a_time else ["lss"])
         _refuse_unknown_agents(grounded.control, wanted, self._declared_agents)
         solver.read_lss(grounded, sources=explain)
-        if not one_at_a_time and not solver.solve_focus(grounded, limits.max_answers):
+        if not one_at_a_time and not solver.solve_focus(grounded, limits.max_answers, rest=parts[1:]):
             # A group has more answers than the cap: answer one group at a time, each capped (lss
             # needs one model per group to know it is feasible).
             return self.solve(state, mode, agents, 1 if mode == "lss" else limits.max_answers, joint,

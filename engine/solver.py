@@ -48,6 +48,8 @@ class Grounded:
     bottom: dict[str, list[clingo.Symbol]] = field(default_factory=dict)
     fired: dict[str, list[clingo.Symbol]] = field(default_factory=dict)
     models: dict[str, list[set[StatusAtom]]] = field(default_factory=dict)
+    context: object = None  # the grounding context of later steps (see :func:`ground`)
+    project: bool = True  # whether clasp enumerates projectively (see :func:`ground`)
 
 
 def _silent(code, message):  # noqa: ANN001 - clingo logger signature
@@ -77,10 +79,11 @@ def program_text(meta: dict[str, str], compiled: Compiled, parts: list[str], ext
 
 def ground(meta: dict[str, str], compiled: Compiled, state: State | None, parts: Iterable[str],
            wanted: Iterable[str] = (), *, project: bool = True, extra: str = "",
-           budget: Budget | None = None) -> Grounded:
+           budget: Budget | None = None, now: Iterable[str] | None = None) -> Grounded:
     """Ground these parts with the state. ``project=False`` skips clasp's projective enumeration
     where every model is already fixed by its shown choice atoms (the cas part chooses only
-    ``_do`` and ``_focus``; the rest is derived), which halves the search time.
+    ``_do`` and ``_focus``; the rest is derived), which halves the search time. ``now``: ground
+    only these of the parts (and base) for now; :func:`solve_focus` grounds the rest.
 
     A mapping state goes to clingo's backend as facts: parsing fact text costs clingo about
     3 us per fact, more than the rest of a small request. Grounding keeps the budget's time
@@ -94,8 +97,9 @@ def ground(meta: dict[str, str], compiled: Compiled, state: State | None, parts:
     control = make_control(program, project=project)
     if by_backend:
         add_facts(control, state)
-    limits.ground(control, [(name, []) for name in ["base", *parts]], budget, _context(compiled))
-    return Grounded(control, [JOINT] if compiled.joint else [], budget)
+    context = _context(compiled)
+    limits.ground(control, [(name, []) for name in ["base", *(parts if now is None else now)]], budget, context)
+    return Grounded(control, [JOINT] if compiled.joint else [], budget, context=context, project=project)
 
 
 def _context(compiled: Compiled):
@@ -194,24 +198,44 @@ def read_lss(grounded: Grounded, *, sources: bool = False) -> None:
     _take_lss(grounded, [_decode(k) for k in lss_facts(grounded.control, sources=sources)])
 
 
-def solve_focus(grounded: Grounded, cap: int | None = None) -> bool:
+def solve_focus(grounded: Grounded, cap: int | None = None, rest: list[str] | None = None) -> bool:
     """Every group's models in one enumeration (call :func:`read_lss` first). False when a
-    group has more than ``cap`` models: the enumeration stopped there, its models are partial."""
+    group has more than ``cap`` models: the enumeration stopped there, its models are partial.
+
+    ``rest``: the parts :func:`ground` left for later (its ``now``), ending with ``focus``. With
+    many groups they are grounded with ``one`` instead and solved in batches of independent
+    groups, each batch in a solver of its own (:mod:`engine.batches`): clasp's cost per model
+    grows with the whole ground program, so one solver for every group made each agent's answer
+    cost more the more agents there were."""
+    from engine import batches  # it builds on this module
+
+    if rest is not None:
+        if batches.worth_splitting(grounded.control, len(grounded.groups)):
+            return batches.solve(grounded, [p for p in rest if p != "focus"], cap)
+        limits.ground(grounded.control, [(name, []) for name in rest], grounded.budget, grounded.context,
+                      counted=True)
     grounded.control.configuration.solve.models = 0
-    found = grounded.models
+    take, within_cap = focus_taker(grounded.models, cap)
+    limits.each_model(grounded.control, grounded.budget, "enumerating action sets", take)
+    grounded.models.pop(NIL, None)
+    return within_cap[0]
+
+
+def focus_taker(found: dict[str, list[set[StatusAtom]]], cap: int | None):
+    """(take, within_cap): ``take`` files a focus model's status atoms under its group (a model
+    focused on no group: under NIL) and returns False (stop) once a group has more than ``cap``;
+    ``within_cap[0]`` says whether none had."""
     read = ShownReader()
     within_cap = [True]
 
     def take(model: clingo.Model) -> bool:
         focus, atoms = _focus_of(read(model))
-        if focus != NIL:
-            found.setdefault(focus, []).append(atoms)
-            if cap is not None and len(found[focus]) > cap:
-                within_cap[0] = False
+        found.setdefault(focus, []).append(atoms)
+        if focus != NIL and cap is not None and len(found[focus]) > cap:
+            within_cap[0] = False
         return within_cap[0]
 
-    limits.each_model(grounded.control, grounded.budget, "enumerating action sets", take)
-    return within_cap[0]
+    return take, within_cap
 
 
 def enumerate_group(grounded: Grounded, group: str, *, limit: int | None) -> tuple[list[set[StatusAtom]], bool]:

@@ -1,0 +1,185 @@
+"""engine.batches: many groups solved in batches, one solver each, answer as one solver does.
+
+A request with many groups grounds the state once, splits the ground program of its search part
+into connected components and solves batches of them in solvers of their own. The answers must
+be those of the single enumeration: random multi-agent programs (lss and cas, per agent and
+joint) and GUARDIAN states, with the split forced down to one component per batch; and hand-made
+ground programs where two groups' rules meet, which a split that cut them apart gets wrong.
+"""
+
+from __future__ import annotations
+
+from unittest import mock
+
+import clingo
+import pytest
+from hypothesis import HealthCheck, Phase, given, settings
+from strategies import Case, cases
+
+import engine
+from engine import batches, solver
+from engine.limits import Budget, Limits
+from engine.program import load
+
+
+def _answers(prog, state, **kwargs) -> dict:
+    answer = prog.solve(state, **kwargs)
+    return {g: (a.feasible, a.lss, a.cas, a.complete, a.reason) for g, a in answer.agents.items()}
+
+
+def _split_at(groups: int, statements: int):
+    return mock.patch.multiple(batches, SPLIT_GROUPS=groups, BATCH_STATEMENTS=statements)
+
+
+class _Splits:
+    """Counts the splits made and refused (a refused split falls back to one group at a time)."""
+
+    def __init__(self) -> None:
+        self.made = self.refused = 0
+        self._split_step = batches.split_step
+
+    def __call__(self, *args, **kwargs):
+        split = self._split_step(*args, **kwargs)
+        if split is None:
+            self.refused += 1
+        else:
+            self.made += 1
+        return split
+
+
+@settings(max_examples=120, deadline=None, derandomize=True, phases=(Phase.explicit, Phase.generate),
+          suppress_health_check=[HealthCheck.too_slow])
+@given(cases())
+def test_batches_answer_as_one_enumeration_on_random_programs(case: Case) -> None:
+    prog = load(case.text)
+    splits = _Splits()
+    for joint in (False, True):
+        for mode in ("lss", "cas"):
+            with _split_at(10**9, 1):
+                whole = _answers(prog, case.state, mode=mode, joint=joint)
+            for statements in (1, 4):  # one component per batch; a few per batch
+                with _split_at(1, statements), mock.patch.object(batches, "split_step", splits):
+                    got = _answers(prog, case.state, mode=mode, joint=joint)
+                assert got == whole, f"mode={mode} joint={joint} batch={statements}\n{case.text}{case.state}"
+    assert splits.refused == 0  # the answers came from the batches, not from the fallback
+
+
+@pytest.fixture(scope="module")
+def guardian():
+    from learning.facts import state_facts
+    from learning.world import World, WorldConfig
+
+    prog = engine.load("norms/guardian.norms")
+    worlds = [World(WorldConfig(grid=(8, 8), n_blue=12, n_red=12), seed=seed) for seed in range(4)]
+    return prog, [state_facts(w) for w in worlds]
+
+
+@pytest.mark.parametrize("mode", ["cas", "lss"])
+def test_batches_answer_as_one_enumeration_on_guardian_states(guardian, mode) -> None:
+    prog, states = guardian
+    splits = _Splits()
+    for state in states:
+        with _split_at(10**9, 1):
+            whole = _answers(prog, state, mode=mode)
+        for statements in (1, 60, 10**6):
+            with _split_at(1, statements), mock.patch.object(batches, "split_step", splits):
+                assert _answers(prog, state, mode=mode) == whole, statements
+    assert splits.made == 3 * len(states) and splits.refused == 0
+
+
+def test_agents_asked_by_name_and_a_cap_answer_alike(guardian) -> None:
+    prog, states = guardian
+    state = states[0]
+    agents = [row[0] for row in state["blue"]][:5]
+    with _split_at(10**9, 1):
+        whole = _answers(prog, state, mode="cas", agents=agents)
+        capped = _answers(prog, state, mode="cas", limits=Limits(max_answers=2))
+    with _split_at(1, 1):
+        assert _answers(prog, state, mode="cas", agents=agents) == whole
+        assert _answers(prog, state, mode="cas", limits=Limits(max_answers=2)) == capped
+
+
+# ---------------------------------------------------------------- groups whose ground rules meet
+
+# Three groups. b's y is impossible while a is inactive (t holds then), which is always the case
+# when b is focused: a split that put t's constraint apart from b would let y through. c stands
+# alone. The groups' externals are those of the encoding's "one" part.
+MEETING = """
+#external _active(a). #external _active(b). #external _active(c).
+{ _do(a,x) } :- _active(a).
+{ _do(b,y) } :- _active(b).
+{ _do(c,z) } :- _active(c).
+t :- not _active(a).
+:- t, _do(b,y).
+#show _do/2.
+"""
+# Group a's component cannot be left inactive (u must hold, and only a gives it): no model
+# focuses b or c, and a's models are those where x holds.
+NEEDS_A = """
+#external _active(a). #external _active(b). #external _active(c).
+{ _do(a,x) } :- _active(a).
+{ _do(b,y) } :- _active(b).
+{ _do(c,z) } :- _active(c).
+u :- _do(a,x).
+:- not u.
+#show _do/2.
+"""
+# Two components that cannot be left inactive: no model at all.
+NEEDS_A_AND_B = NEEDS_A + "v :- _do(b,y).\n:- not v.\n"
+# A constraint of no group that fails: no model at all.
+UNSATISFIABLE = MEETING + "w.\n:- w.\n"
+
+
+def _control(program: str) -> clingo.Control:
+    control = clingo.Control(["0"], logger=lambda *_: None)
+    control.add("base", [], "")
+    control.add("step", [], program)
+    control.ground([("base", [])])
+    return control
+
+
+def _focus_models(program: str) -> dict[str, list[set]]:
+    """The focus part's models, group by group: only that group's external true."""
+    control = _control(program)
+    control.ground([("step", [])])
+    out: dict[str, list[set]] = {}
+    for group in "abc":
+        for other in "abc":
+            control.assign_external(clingo.Function("_active", [clingo.Function(other)]), other == group)
+        with control.solve(yield_=True) as handle:
+            models = [{(str(s.arguments[0]), str(s.arguments[1])) for s in m.symbols(shown=True)} for m in handle]
+        if models:
+            out[group] = sorted(models, key=sorted)
+    return out
+
+
+def _batch_models(program: str, statements: int) -> dict[str, list[set]]:
+    """batches.solve's models of the program, as (group, action) pairs like _focus_models'."""
+    grounded = solver.Grounded(_control(program), ["a", "b", "c"], Budget(Limits()), project=False)
+    with _split_at(1, statements):
+        assert batches.solve(grounded, ["step"], None)
+    return {g: sorted(({(g, action) for _, action in m} for m in models), key=sorted)
+            for g, models in grounded.models.items()}
+
+
+@pytest.mark.parametrize("program", [MEETING, NEEDS_A, NEEDS_A_AND_B, UNSATISFIABLE])
+@pytest.mark.parametrize("statements", [1, 3, 100])
+def test_groups_whose_rules_meet_are_solved_together(program, statements) -> None:
+    assert _batch_models(program, statements) == _focus_models(program)
+
+
+def test_a_split_that_ignores_constraints_would_be_caught() -> None:
+    """The mutant: a constraint links only its first atom, so t's constraint stays with t (group
+    a) and b, in a batch of its own, gets y. The test above must tell it from the real split."""
+    real = batches.statement_atoms
+
+    def constraints_link_nothing(line: str):
+        read = real(line)
+        if read is not None and read[0] == "1" and not read[1]:
+            return read[0], [], read[2][:1]
+        return read
+
+    with mock.patch.object(batches, "statement_atoms", constraints_link_nothing):
+        broken = _batch_models(MEETING, 1)
+    assert broken != _focus_models(MEETING)
+    assert broken["b"] == [set(), {("b", "y")}]
