@@ -31,6 +31,7 @@ from contextlib import closing
 from dataclasses import dataclass, field
 
 import clingo
+import numpy as np
 
 from engine import limits
 from engine.solver import NIL, Grounded, StatusAtom, _silent, focus_taker
@@ -138,43 +139,81 @@ def split_step(text: str, actives: dict[int, str], *, project: bool = False) -> 
     """The aspif statements of one step, cut into batches of connected components (None: a
     statement the split does not understand, a body atom the step does not define, or with
     ``project`` a projection the step declares). ``actives``: the choosable groups' externals.
-    Atoms stay the strings aspif writes (a request's step has tens of thousands of statements:
-    this loop is most of the split's cost)."""
-    parent: dict[str, str] = {}
-    linked: list[tuple[str, str]] = []  # (an atom of the statement, statement)
-    shared: list[str] = []  # statements with no atom
-    defined: set[str] = set()
-    used: set[str] = set()
-    active = {str(atom) for atom in actives}
-    for line in text.split("\n"):
-        read = statement_atoms(line)
-        if read is None or (project and line.startswith("3 ")):
-            return None
-        kind, heads, atoms = read
-        if kind == "5":  # external: an _active atom (defined per batch by its focus choice) or kept
-            defined.update(heads)
-            parent.setdefault(heads[0], heads[0])
-            if heads[0] not in active:
-                linked.append((heads[0], line))
-            continue
-        if kind not in ("1", "4"):
-            continue  # end of step; a projection (of many groups' atoms: it links none of them)
-        defined.update(heads)
-        used.update(atoms)
-        atoms = heads + atoms
-        if not atoms:
-            shared.append(line)
-            continue
-        linked.append((atoms[0], line))
-        root = _find(parent, atoms[0])
-        for a in atoms[1:]:
-            other = _find(parent, a)
-            if other != root:
-                parent[other] = root
-    if not used <= defined:
+    A request's step has tens of thousands of statements: they are read as one array of numbers
+    (output statements, which carry names, one by one)."""
+    lines = text.split("\n")
+    numeric = [line for line in lines if line[:2] in ("1 ", "5 ", "3 ")]
+    outputs = [line for line in lines if line[:2] == "4 "]
+    if len(numeric) + len(outputs) + lines.count("0") + lines.count("") != len(lines):
+        return None  # a statement kind the split does not read (minimize, heuristic, theory...)
+    if project and any(line[:2] == "3 " for line in numeric):
+        return None
+    numeric = [line for line in numeric if line[:2] != "3 "]  # projections link nothing: dropped
+    read = statement_atoms_of(numeric, outputs)
+    if read is None:
+        return None
+    atoms, owner, defines = read
+    size = int(atoms.max(initial=0)) + 1
+    defined = np.zeros(size, dtype=bool)
+    defined[atoms[defines]] = True
+    if not defined[atoms[~defines]].all():
         return None  # an atom of an earlier step that is not a fact: the step is not self-contained
-    next_atom = max(map(int, parent), default=0) + 1
-    return _pack(linked, shared, {str(a): g for a, g in actives.items()}, parent, next_atom)
+    first = np.full(len(numeric) + len(outputs), -1, dtype=np.int64)
+    first[owner[::-1]] = atoms[::-1]  # each statement's first atom (the last write wins)
+    labels = components(first[owner], atoms, size)
+    return _pack(numeric + outputs, np.where(first >= 0, labels[np.maximum(first, 0)], -1), actives, labels, size)
+
+
+def statement_atoms_of(numeric: list[str], outputs: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(atom, statement index, whether the statement defines it) of every atom the statements
+    mention: rules (head atoms define; a weight body's weights are no atoms), externals (their
+    atom defines), then outputs (their condition), indexed after the numeric statements."""
+    counts = np.fromiter((line.count(" ") + 1 for line in numeric), dtype=np.int64, count=len(numeric))
+    flat = np.fromstring(" ".join(numeric), dtype=np.int64, sep=" ") if numeric else np.zeros(0, np.int64)
+    if len(flat) != counts.sum():
+        return None
+    start = np.zeros(len(numeric), dtype=np.int64)
+    np.cumsum(counts[:-1], out=start[1:])
+    owner = np.repeat(np.arange(len(numeric)), counts)
+    pos = np.arange(len(flat)) - start[owner]
+    rule = flat[start] == 1
+    last = len(flat) - 1
+    heads = np.where(rule, flat[np.minimum(start + 2, last)], 0)  # number of head atoms
+    weighted = np.where(rule, flat[np.minimum(start + 3 + heads, last)], 0) == 1
+    h, w, r = heads[owner], weighted[owner], rule[owner]
+    is_head = r & (pos >= 3) & (pos < 3 + h)
+    in_body = r & np.where(w, (pos >= 6 + h) & ((pos - 6 - h) % 2 == 0), pos >= 5 + h)
+    external = ~r & (pos == 1)
+    mention = is_head | in_body | external
+    out_atoms, out_owner = [], []
+    for k, line in enumerate(outputs, start=len(numeric)):
+        read = statement_atoms(line)
+        if read is None:
+            return None
+        out_atoms.extend(int(a) for a in read[2])
+        out_owner.extend([k] * len(read[2]))
+    atoms = np.concatenate([np.abs(flat[mention]), np.array(out_atoms, dtype=np.int64)])
+    owners = np.concatenate([owner[mention], np.array(out_owner, dtype=np.int64)])
+    defines = np.concatenate([(is_head | external)[mention], np.zeros(len(out_atoms), dtype=bool)])
+    return atoms, owners, defines
+
+
+def components(u: np.ndarray, v: np.ndarray, size: int) -> np.ndarray:
+    """A label per atom, equal for atoms connected by the edges (u, v): the least atom number
+    of its component (minimum labels pushed along edges and to roots, then pointer jumping)."""
+    labels = np.arange(size)
+    while True:
+        lu, lv = labels[u], labels[v]
+        if (lu == lv).all():
+            return labels
+        low = np.minimum(lu, lv)
+        for ends in (u, v, lu, lv):
+            np.minimum.at(labels, ends, low)
+        while True:
+            jumped = labels[labels]
+            if (jumped == labels).all():
+                break
+            labels = jumped
 
 
 def statement_atoms(line: str) -> tuple[str, list[str], list[str]] | None:
@@ -200,39 +239,32 @@ def statement_atoms(line: str) -> tuple[str, list[str], list[str]] | None:
     return None
 
 
-def _find(parent: dict[str, str], a: str) -> str:
-    root = parent.setdefault(a, a)
-    while root != parent[root]:
-        parent[root] = parent[parent[root]]  # path halving
-        root = parent[root]
-    return root
-
-
-def _pack(linked: list[tuple[str, str]], shared: list[str], actives: dict[str, str],
-          parent: dict[str, str], next_atom: int) -> Split:
+def _pack(statements: list[str], label_of: np.ndarray, actives: dict[int, str], labels: np.ndarray,
+          size: int) -> Split:
     """Components in order of first appearance, packed into batches; statements linked to no
-    group (and those with no atom) go to the first batch, where the _nil logic accounts for them."""
-    components: dict[str, list[str]] = {}
-    for atom, line in linked:
-        components.setdefault(_find(parent, atom), []).append(line)
-    groups_of: dict[str, list[tuple[str, int]]] = {}
+    group (and those with no atom) go to the first batch, where the _nil logic accounts for them.
+    The choosable groups' externals are left out (each batch defines them by its focus choice)."""
+    groups_of: dict[int, list[tuple[str, int]]] = {}
     for atom, group in sorted(actives.items(), key=lambda item: item[1]):
-        groups_of.setdefault(_find(parent, atom), []).append((group, int(atom)))
-    split = Split(next_atom=next_atom)
-    batch, groups = list(shared), []
-    # a group whose external no statement mentions still has one model (nothing chosen)
-    roots = list(components) + [root for root in groups_of if root not in components]
-    for root in roots:
-        lines = components.get(root, [])
-        if root not in groups_of:
-            batch.extend(lines)
-            continue
+        groups_of.setdefault(int(labels[atom]), []).append((group, atom))
+    components: dict[int, list[str]] = {}
+    shared: list[str] = []
+    for line, label in zip(statements, label_of.tolist()):
+        if label < 0 or label not in groups_of:
+            shared.append(line)
+        else:
+            components.setdefault(label, []).append(line)
+    active = {f"5 {atom} " for atom in actives}
+    split = Split(next_atom=size)
+    batch, groups = [line for line in shared if line[:2] != "5 " or line[:line.rindex(" ") + 1] not in active], []
+    for label in list(components) + [label for label in groups_of if label not in components]:
+        lines = [line for line in components.get(label, []) if line[:2] != "5 " or line[:line.rindex(" ") + 1] not in active]
         if groups and len(batch) + len(lines) > BATCH_STATEMENTS:
             split.batches.append(batch)
             split.groups.append(groups)
             batch, groups = [], []
         batch.extend(lines)
-        groups.extend(groups_of[root])
+        groups.extend(groups_of[label])
     split.batches.append(batch)
     split.groups.append(groups)
     return split

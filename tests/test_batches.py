@@ -128,6 +128,16 @@ u :- _do(a,x).
 NEEDS_A_AND_B = NEEDS_A + "v :- _do(b,y).\n:- not v.\n"
 # A constraint of no group that fails: no model at all.
 UNSATISFIABLE = MEETING + "w.\n:- w.\n"
+# An aggregate (a weight rule in the ground program) over two groups' atoms: it links them.
+WEIGHTED = """
+#external _active(a). #external _active(b). #external _active(c).
+{ _do(a,x); _do(a,w) } :- _active(a).
+{ _do(b,y) } :- _active(b).
+{ _do(c,z) } :- _active(c).
+s :- 2 #sum { 1,x: _do(a,x); 1,w: _do(a,w); 1,y: _do(b,y) }.
+:- s.
+#show _do/2.
+"""
 
 
 def _control(program: str) -> clingo.Control:
@@ -162,7 +172,7 @@ def _batch_models(program: str, statements: int) -> dict[str, list[set]]:
             for g, models in grounded.models.items()}
 
 
-@pytest.mark.parametrize("program", [MEETING, NEEDS_A, NEEDS_A_AND_B, UNSATISFIABLE])
+@pytest.mark.parametrize("program", [MEETING, NEEDS_A, NEEDS_A_AND_B, UNSATISFIABLE, WEIGHTED])
 @pytest.mark.parametrize("statements", [1, 3, 100])
 def test_groups_whose_rules_meet_are_solved_together(program, statements) -> None:
     assert _batch_models(program, statements) == _focus_models(program)
@@ -171,15 +181,28 @@ def test_groups_whose_rules_meet_are_solved_together(program, statements) -> Non
 def test_a_split_that_ignores_constraints_would_be_caught() -> None:
     """The mutant: a constraint links only its first atom, so t's constraint stays with t (group
     a) and b, in a batch of its own, gets y. The test above must tell it from the real split."""
-    real = batches.statement_atoms
+    real = batches.statement_atoms_of
 
-    def constraints_link_nothing(line: str):
-        read = real(line)
-        if read is not None and read[0] == "1" and not read[1]:
-            return read[0], [], read[2][:1]
-        return read
+    def constraints_link_nothing(numeric, outputs):
+        atoms, owners, defines = real(numeric, outputs)
+        defining = set(owners[defines].tolist())
+        keep, seen = [], set()
+        for k, owner in enumerate(owners.tolist()):
+            if owner in defining or owner not in seen:
+                keep.append(k)
+            seen.add(owner)
+        return atoms[keep], owners[keep], defines[keep]
 
-    with mock.patch.object(batches, "statement_atoms", constraints_link_nothing):
+    with mock.patch.object(batches, "statement_atoms_of", constraints_link_nothing):
         broken = _batch_models(MEETING, 1)
     assert broken != _focus_models(MEETING)
     assert broken["b"] == [set(), {("b", "y")}]
+
+
+def test_a_step_the_split_does_not_read_is_left_to_the_fallback() -> None:
+    """A shown fact (which batch would show it?) or a minimize statement: no split (False: the
+    caller answers one group at a time)."""
+    for extra in ["#show _do(c,q).", "#minimize { 1,z: _do(c,z) }."]:
+        grounded = solver.Grounded(_control(MEETING + extra), ["a", "b", "c"], Budget(Limits()), project=False)
+        with _split_at(1, 1):
+            assert batches.solve(grounded, ["step"], None) is False
