@@ -9,8 +9,11 @@ every BLUE drone's least status set and concurrent action sets
 
 side by side in one run, with their ratio and each one's cost per BLUE drone (per state the
 fastest of ``--repeats`` runs, then the median over states). The cost per drone must stay flat
-as the swarm grows: one grounding answers every drone, and a drone's part of the ground program
-depends on its neighbourhood, not on the number of drones. Grounding the state for the reference (clingo) is
+as the swarm grows: one grounding answers every drone, a drone's part of the ground program
+depends on its neighbourhood, not on the number of drones, and from ``engine.batches.SPLIT_GROUPS``
+drones on the search runs in batches of drones, one solver each (in one solver for all, clasp's
+cost per model grows with the whole ground program). The last line is the cost per drone at the
+largest size over that at 64 drones. Grounding the state for the reference (clingo) is
 *not* counted in its time, which favours the reference. Both must give the same CASs: the
 script checks it on every state. The seed's Table 5.2 reports 215.6 / 446.8 / 554.9 ms of CAS
 computation per step.
@@ -112,6 +115,13 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def flatness(rows: list[dict]) -> str:
+    """The engine's cost per drone at the largest size over that at 64 drones (1.0: flat)."""
+    per_drone = {row["blue"]: row["engine_us_per_drone"] for row in rows}
+    base, top = 64 if 64 in per_drone else min(per_drone), max(per_drone)
+    return f"engine us per drone, {top} vs {base} drones: {per_drone[top] / per_drone[base]:.2f}x"
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="CI size: 16 and 128 drones, 2 states")
@@ -126,7 +136,9 @@ def main(argv: list[str] | None = None) -> int:
         parser.error("sizes need 1 <= 2 x BLUE <= grid cells (1:1 RED); --states and --repeats at least 1")
     sizes, states, repeats = ([16, 128], 2, 1) if args.quick else (args.sizes, args.states, args.repeats)
     print(f"({args.clock} clock)")
-    print(table(run(sizes, states, args.grid, repeats, CLOCKS[args.clock])))
+    rows = run(sizes, states, args.grid, repeats, CLOCKS[args.clock])
+    print(table(rows))
+    print(flatness(rows))
     return 0
 
 

@@ -36,16 +36,18 @@ import numpy as np
 from engine import limits
 from engine.solver import NIL, Grounded, StatusAtom, _silent, focus_taker
 
-# From this many groups on a request is split (below it one solver costs less than the split).
-SPLIT_GROUPS = 96
+# From this many groups on a request is split: below it one solver costs less than the split
+# (benchmarks/fss_scaling.py, CPU, contended: at 128 drones 689-733 us per drone in one solver
+# against 816-859 split; at 256 about even; at 512 1057-1120 against 897-914).
+SPLIT_GROUPS = 256
 # Ground statements per batch: small enough that clasp's cost per model stays that of a small
 # program, large enough that a solver's fixed cost is spread over many models (fss_scaling.py).
-BATCH_STATEMENTS = 1500
+BATCH_STATEMENTS = 3000
 
 _SHOW_FOCUS = "_batches_show"  # a part that declares _focus/1 shown: the step then shows no other atoms
 
 
-def worth_splitting(control: clingo.Control, groups: int) -> bool:
+def worth_splitting(groups: int) -> bool:
     return groups >= SPLIT_GROUPS
 
 
@@ -159,7 +161,8 @@ def split_step(text: str, actives: dict[int, str], *, project: bool = False) -> 
     if not defined[atoms[~defines]].all():
         return None  # an atom of an earlier step that is not a fact: the step is not self-contained
     first = np.full(len(numeric) + len(outputs), -1, dtype=np.int64)
-    first[owner[::-1]] = atoms[::-1]  # each statement's first atom (the last write wins)
+    starts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]]) if len(owner) else owner
+    first[owner[starts]] = atoms[starts]  # each statement's first atom (owners are in order)
     labels = components(first[owner], atoms, size)
     return _pack(numeric + outputs, np.where(first >= 0, labels[np.maximum(first, 0)], -1), actives, labels, size)
 

@@ -4,8 +4,9 @@ One grounding serves every agent. A mapping state reaches clingo through its bac
 parser. The least status sets are facts after grounding (the lss part is stratified) and are
 read off the grounder. In ``focus`` mode a single enumeration answers all groups: each model
 focuses on one group (groups are independent); every model is fixed by its shown ``_do`` and
-``_focus`` atoms, so no projective enumeration is needed. In ``one`` mode (limits, full status
-sets) each group is solved in turn by switching on its ``_active`` external.
+``_focus`` atoms, so no projective enumeration is needed; with many groups the enumeration runs
+in batches of independent groups, one solver each (:mod:`engine.batches`). In ``one`` mode
+(limits, full status sets) each group is solved in turn by switching on its ``_active`` external.
 
 clingo's Python symbols are slow to inspect (microseconds per call), so shown atoms are decoded
 once and cached: the universe of symbols is bounded (clingo interns them forever anyway). The
@@ -210,7 +211,7 @@ def solve_focus(grounded: Grounded, cap: int | None = None, rest: list[str] | No
     from engine import batches  # it builds on this module
 
     if rest is not None:
-        if batches.worth_splitting(grounded.control, len(grounded.groups)):
+        if batches.worth_splitting(len(grounded.groups)):
             return batches.solve(grounded, [p for p in rest if p != "focus"], cap)
         limits.ground(grounded.control, [(name, []) for name in rest], grounded.budget, grounded.context,
                       counted=True)
