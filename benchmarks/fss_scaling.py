@@ -124,7 +124,8 @@ def flatness(rows: list[dict]) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="CI size: 16 and 128 drones, 2 states")
+    parser.add_argument("--quick", action="store_true",
+                        help="CI size: 16 and 256 drones (256: solved in batches), 2 states")
     parser.add_argument("--sizes", type=int, nargs="+", default=SIZES)
     parser.add_argument("--states", type=int, default=9, help="random states per size (median over them)")
     parser.add_argument("--grid", type=int, default=64)
@@ -134,7 +135,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if any(n < 1 or 2 * n > args.grid * args.grid for n in args.sizes) or args.states < 1 or args.repeats < 1:
         parser.error("sizes need 1 <= 2 x BLUE <= grid cells (1:1 RED); --states and --repeats at least 1")
-    sizes, states, repeats = ([16, 128], 2, 1) if args.quick else (args.sizes, args.states, args.repeats)
+    sizes, states, repeats = ([16, 256], 2, 1) if args.quick else (args.sizes, args.states, args.repeats)
     print(f"({args.clock} clock)")
     rows = run(sizes, states, args.grid, repeats, CLOCKS[args.clock])
     print(table(rows))
