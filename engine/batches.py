@@ -66,10 +66,10 @@ def solve(grounded: Grounded, parts: list[str], cap: int | None) -> bool:
     control.add(_SHOW_FOCUS, [], "#show _focus/1.")
     with tempfile.TemporaryDirectory(prefix="guardian-batches-", ignore_cleanup_errors=True) as folder:
         step = os.path.join(folder, "step.aspif")
-        # replace: the step goes to the file only; the request's own solver never builds it
+        # replace: the step goes to the file only; the request's own solver never builds it (nor
+        # does the rule counter registered before: limits.ground registers one for this step)
         control.register_backend(clingo.BackendType.Aspif, step, True)
-        limits.ground(control, [(name, []) for name in [*parts, "one", _SHOW_FOCUS]], budget, grounded.context,
-                      counted=True)
+        limits.ground(control, [(name, []) for name in [*parts, "one", _SHOW_FOCUS]], budget, grounded.context)
         # clingo writes a step's last statements out when the step ends, which solving does
         # (every external is false: one model or none, after the preprocessing a solve needs anyway)
         control.configuration.solve.models = 1

@@ -206,3 +206,24 @@ def test_a_step_the_split_does_not_read_is_left_to_the_fallback() -> None:
         grounded = solver.Grounded(_control(MEETING + extra), ["a", "b", "c"], Budget(Limits()), project=False)
         with _split_at(1, 1):
             assert batches.solve(grounded, ["step"], None) is False
+
+
+def test_the_ground_rule_bound_counts_the_batched_search_step(guardian) -> None:
+    """The search step goes to the aspif file only (the request's solver never builds it, nor
+    sees an observer registered before): its rules must still count against max_ground_rules,
+    as in one solver (which grounds focus rather than one: a rule or two per group apart)."""
+    prog, states = guardian
+    counted = {}
+    read_lss = solver.read_lss
+
+    def spy(grounded, **kwargs):
+        counted["budget"] = grounded.budget
+        return read_lss(grounded, **kwargs)
+
+    with mock.patch.object(solver, "read_lss", spy):
+        for split in (False, True):
+            with _split_at(1 if split else 10**9, 60):
+                prog.solve(states[0], mode="cas")
+                counted[split] = counted["budget"].ground_rules
+    groups = len(states[0]["blue"])
+    assert abs(counted[True] - counted[False]) <= 2 * groups + 2, counted
