@@ -229,7 +229,9 @@ def statement_atoms(line: str) -> tuple[str, list[str], list[str]] | None:
         m = int(t[2])
         body = t[5 + m:] if t[3 + m] == "0" else t[6 + m::2]
         return kind, t[3:3 + m], [a[1:] if a[0] == "-" else a for a in body]
-    if kind == "4":  # output: length, name, condition literals
+    if kind == "4":  # output: length (in bytes), name, condition literals
+        if not line.isascii():
+            return None  # a name's length counts bytes: leave such steps to the fallback
         size = t[1]
         condition = line[4 + len(size) + int(size):].split(" ")
         if condition[0] == "0":

@@ -200,9 +200,10 @@ def test_a_split_that_ignores_constraints_would_be_caught() -> None:
 
 
 def test_a_step_the_split_does_not_read_is_left_to_the_fallback() -> None:
-    """A shown fact (which batch would show it?) or a minimize statement: no split (False: the
-    caller answers one group at a time)."""
-    for extra in ["#show _do(c,q).", "#minimize { 1,z: _do(c,z) }."]:
+    """A shown fact (which batch would show it?), a minimize statement or a name that is not
+    ASCII (aspif counts its length in bytes): no split (False: the caller answers one group at
+    a time)."""
+    for extra in ["#show _do(c,q).", "#minimize { 1,z: _do(c,z) }.", '#show _do(c,"\u00e9") : _do(c,z).']:
         grounded = solver.Grounded(_control(MEETING + extra), ["a", "b", "c"], Budget(Limits()), project=False)
         with _split_at(1, 1):
             assert batches.solve(grounded, ["step"], None) is False
