@@ -160,16 +160,18 @@ def busy_workers() -> int:
 
 
 def ground(control: clingo.Control, parts: list[tuple[str, list]], budget: Budget,
-           context: Any = None, *, counted: bool = False) -> None:
+           context: Any = None, *, counter: "_Counter | None" = None) -> "_Counter":
     """``control.ground(parts, context)`` within the budget's time and rule count; Ctrl-C in the
     calling thread stops it within ``POLL_SECONDS`` (KeyboardInterrupt). Without a bound on
     ground rules no observer counts them (counting costs about a third of a small grounding):
     the calling thread still returns at the deadline or on Ctrl-C, and the grounding then ends
-    on its own (:func:`busy_workers`). ``counted``: a later step of a control whose first step
-    registered the counter (it stays registered and counts this step too)."""
-    counter = _Counter(budget)
-    if counter.cap is not None and not counted:
-        counter.register(control)
+    on its own (:func:`busy_workers`). Returns the rule counter; ``counter``: the one an earlier
+    step of this control returned (still registered, it counts this step too, and stopping it
+    stops this step)."""
+    if counter is None:
+        counter = _Counter(budget)
+        if counter.cap is not None:
+            counter.register(control)
     failure: list[BaseException] = []
     finished = threading.Event()
 
@@ -192,6 +194,7 @@ def ground(control: clingo.Control, parts: list[tuple[str, list]], budget: Budge
         raise
     if failure:
         _raise_ground_failure(failure[0], budget, counter)
+    return counter
 
 
 def _give_up(finished: threading.Event, counter: _Counter, exit_code: int) -> None:

@@ -51,6 +51,7 @@ class Grounded:
     models: dict[str, list[set[StatusAtom]]] = field(default_factory=dict)
     context: object = None  # the grounding context of later steps (see :func:`ground`)
     project: bool = True  # whether clasp enumerates projectively (see :func:`ground`)
+    counter: object = None  # the rule counter of the first step (limits.ground), for later steps
 
 
 def _silent(code, message):  # noqa: ANN001 - clingo logger signature
@@ -99,8 +100,10 @@ def ground(meta: dict[str, str], compiled: Compiled, state: State | None, parts:
     if by_backend:
         add_facts(control, state)
     context = _context(compiled)
-    limits.ground(control, [(name, []) for name in ["base", *(parts if now is None else now)]], budget, context)
-    return Grounded(control, [JOINT] if compiled.joint else [], budget, context=context, project=project)
+    counter = limits.ground(control, [(name, []) for name in ["base", *(parts if now is None else now)]], budget,
+                            context)
+    return Grounded(control, [JOINT] if compiled.joint else [], budget, context=context, project=project,
+                    counter=counter)
 
 
 def _context(compiled: Compiled):
@@ -214,7 +217,7 @@ def solve_focus(grounded: Grounded, cap: int | None = None, rest: list[str] | No
         if batches.worth_splitting(len(grounded.groups)):
             return batches.solve(grounded, [p for p in rest if p != "focus"], cap)
         limits.ground(grounded.control, [(name, []) for name in rest], grounded.budget, grounded.context,
-                      counted=True)
+                      counter=grounded.counter)
     grounded.control.configuration.solve.models = 0
     take, within_cap = focus_taker(grounded.models, cap)
     limits.each_model(grounded.control, grounded.budget, "enumerating action sets", take)
