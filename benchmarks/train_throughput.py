@@ -74,6 +74,10 @@ def measure(grid: int, blue: int, episodes: int, steps: int, batch: int, window:
     # one generator per variant, all from the same seed: the two norm variants play the very
     # same episodes (their masks are equal), so their times compare like for like
     rngs = {k: np.random.default_rng(seed) for k in variants}
+    # untimed: the first episode of a process compiles numba's kernels (or loads them from
+    # their cache, ~10 s / ~1 s) and warms torch up, which fell on whichever variant ran first
+    for name, variant in variants.items():
+        _train_episode(configs[name], variant, 0, np.random.default_rng(seed + 1))
     for episode in range(1, episodes + 1):
         for name, variant in variants.items():
             totals[name] += _train_episode(configs[name], variant, episode, rngs[name])
