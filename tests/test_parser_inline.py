@@ -1,4 +1,4 @@
-"""The inline reading (AST built while Lark parses, engine/language/parser.py) against the
+"""The fast reading (AST built while the LALR tables run, engine/language/parser.py) against the
 reference reading (Lark's parse tree with positions, then the builder): the same AST with the
 same spans on every text the inline reading accepts, and every error still the reference's.
 
@@ -23,6 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 try:
     import fuzz as harness  # benchmarks/fuzz.py: the fuzz corpus's strategies
+    import norms_check_size  # noqa: F401 - its generated rule files
 finally:
     sys.path.remove(str(ROOT / "benchmarks"))
 
@@ -56,19 +57,37 @@ def read(text: str, filename: str = "<string>"):
         return ("error", err.message, err.span, err.hint)
 
 
-def test_the_inline_reading_drops_the_tokens_the_tree_drops() -> None:
-    lark, callbacks, _ = parser._inline_parser()
-    tree = parser._parser()
-    dropped = {sym.name for rule in tree.rules for sym in rule.expansion if sym.is_term and sym.filter_out}
-    assert callbacks.drop == dropped
+def test_the_fast_reading_drops_the_anonymous_tokens_only() -> None:
+    _, drop = parser._machine()
+    assert {"DOT", "COLON", "LPAR", "RPAR", "COMMA", "NORM", "WHEN"} <= drop
+    assert not drop & {"NAME", "VARIABLE", "NUMBER", "STRING", "CMP", "STATUS", "DO", "NOT", "CLOSED", "SENSE"}
 
 
-def test_the_tight_loop_drives_the_inline_parser() -> None:
-    """engine/language/lalr_driver.py reads this Lark version's tables (else Lark's loop runs)."""
-    lark, _, machine = parser._inline_parser()
+def test_the_tight_loop_drives_the_reference_parsers_tables() -> None:
+    """engine/language/lalr_driver.py reads this Lark version's tables (else every text is read
+    by the reference reading), and a token's position is Lark's own."""
+    machine, _ = parser._machine()
     assert machine is not None
-    text = "action a(X) for p(X).\nnorm n: forbid a(X) when p(X), X > 1 + 2 * 3.\n"
-    assert parser.lalr_driver.parse(machine, text)[0] == lark.parse(text)[0]
+    text = "action a(X) for p(X).\r\n\tnorm n: forbid a(X) when p(X), X > 1 + 2 * 3.\n"
+    assert with_spans(parser._parse_inline(text, "t")) == reference(text, "t")
+    tokens = list(parser._parser().lex(text))
+    entries = []
+    reductions = [lambda children: entries.extend(e for e in children if len(e) == 5) or (None, 0, 0, 0)
+                  for _ in machine.rules]
+    parser.lalr_driver.parse(machine, text, reductions)
+    line, column = parser.lalr_driver.LINE, parser.lalr_driver.COLUMN
+    seen = {(t[0], t[1] >> line, t[1] & column, t[2] >> line, t[2] & column) for t in entries}
+    assert seen <= {(str(t), t.line, t.column, t.end_line, t.end_column) for t in tokens}
+    assert len(seen) > 10
+
+
+def test_a_generated_megabyte_scale_file_reads_the_same_both_ways() -> None:
+    """benchmarks/norms_check_size.py's generated rule file (shipped rules + numbered items)."""
+    import norms_check_size
+
+    text = "".join([(ROOT / "norms" / "guardian.norms").read_text(encoding="utf-8")]
+                   + [norms_check_size.generated_item(k) for k in range(1, 120)])
+    assert with_spans(parser._parse_inline(text, "big.norms")) == reference(text, "big.norms")
 
 
 def test_some_rule_files_are_shipped() -> None:

@@ -4,14 +4,12 @@ from __future__ import annotations
 
 import difflib
 import re
-import threading
 from fractions import Fraction
 from functools import lru_cache
 from pathlib import Path
 from typing import Iterable
 
 from lark import Lark, Token, Transformer, Tree
-from lark.lexer import PatternStr
 from lark.exceptions import VisitError, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
 from engine.diagnostics import NormError, NormSemanticError, NormSyntaxError, Span
@@ -19,6 +17,7 @@ from engine.facts import read_text_file
 from engine.limits import check_rule_file_size
 from engine.language import ast, lalr_driver
 from engine.language.gc_pause import no_cyclic_gc
+from engine.language.reductions import Reductions
 
 STATUS_OPS = {"forbidden": "F", "permitted": "P", "obligatory": "O", "done": "Do", "do": "Do"}
 DEONTIC_OPS = {"forbid": "F", "permit": "P", "oblige": "O", "do": "Do"}
@@ -73,24 +72,12 @@ def _parser() -> Lark:
 
 
 @lru_cache(maxsize=1)
-def _inline_parser() -> tuple[Lark, "_InlineBuilder", lalr_driver.Machine | None]:
-    """The same grammar and LALR tables, with the AST built during parsing (no parse tree,
-    no position propagation): keep_all_tokens lets the callbacks read each construct's first
-    and last token, which is all a span needs."""
-    callbacks = _InlineBuilder()
-    lark = Lark.open("norms.lark", rel_to=__file__, parser="lalr", keep_all_tokens=True,
-                     transformer=callbacks, cache=_private_cache_file("inline") or False)
-    callbacks.drop = _anonymous_terminals(lark)
-    return lark, callbacks, lalr_driver.machine(lark)
-
-
-def _anonymous_terminals(lark: Lark) -> frozenset[str]:
-    """The terminals Lark made for quoted strings in rules ("norm", ".", "("), which its tree
-    leaves out: every literal-string terminal the grammar does not name itself (keep_all_tokens
-    clears Lark's own flag for them; a test checks this set against the tree parser's)."""
-    grammar = (Path(__file__).parent / "norms.lark").read_text(encoding="utf-8")
-    named = set(re.findall(r"(?m)^([A-Z][A-Z0-9_]*)(?:\.\d+)?\s*:", grammar))
-    return frozenset(t.name for t in lark.terminals if isinstance(t.pattern, PatternStr) and t.name not in named)
+def _machine() -> tuple[lalr_driver.Machine | None, frozenset[str]]:
+    """The fast reading's tables (the reference parser's own: same grammar, same LALR tables,
+    same contextual lexers), and the tokens the tree leaves out ("norm", ".", "(")."""
+    lark = _parser()
+    drop = frozenset(sym.name for rule in lark.rules for sym in rule.expansion if sym.is_term and sym.filter_out)
+    return lalr_driver.machine(lark), drop
 
 
 def _private_cache_file(kind: str = "tree") -> str | None:
@@ -136,20 +123,19 @@ def parse_text(text: str, filename: str = "<string>") -> list[ast.Item]:
 
 
 def _parse_inline(text: str, filename: str) -> list[ast.Item]:
-    """The fast reading: the AST built while Lark parses (about twice as fast as a parse tree
-    with positions plus a transform). Any error is left to :func:`_parse_with_tree`, so that
-    which error is reported first (a syntax error after a semantic one, the nesting bound)
-    does not depend on the order the callbacks meet them."""
-    lark, callbacks, machine = _inline_parser()
-    with _INLINE_LOCK:  # one builder, told the file name and text of the parse under way
-        callbacks.builder.filename, callbacks.builder.text = filename, text
-        items, *_, height = lark.parse(text) if machine is None else lalr_driver.parse(machine, text)
+    """The fast reading: the AST built while the LALR tables are run (engine/language/
+    lalr_driver.py, reductions.py), about three times as fast as a parse tree with positions
+    plus a transform. Any error is left to :func:`_parse_with_tree`, so that which error is
+    reported first (a syntax error after a semantic one, the nesting bound) does not depend on
+    the order the reductions meet them."""
+    machine, drop = _machine()
+    if machine is None:  # a Lark whose tables the loop cannot read: the reference reading
+        raise lalr_driver.Refused
+    building = Reductions(_Builder(filename, text), drop, STATUS_OPS, filename)
+    items, *_, height = lalr_driver.parse(machine, text, building.for_rules(machine.rules))
     if height > MAX_NESTING + 1:  # a node deeper than MAX_NESTING below the root
         raise _TooDeep
     return items
-
-
-_INLINE_LOCK = threading.Lock()
 
 
 class _TooDeep(Exception):
@@ -451,62 +437,6 @@ class _TreeBuilder(Transformer):
 
     def __default__(self, data, children, meta):
         return getattr(self.builder, data)(_position(meta), children)
-
-
-class _InlineBuilder:
-    """Lark's callbacks for the inline parse, one per rule, made from the builder's methods.
-
-    Each gets the rule's children with every token kept (keep_all_tokens) and hands the builder
-    the ones the tree reading keeps, with the position Lark's propagate_positions would give:
-    from the start of the first child to the end of the last. A result travels as (value, line,
-    column, end line, end column, height), the height counting the parse-tree nodes below."""
-
-    def __init__(self) -> None:
-        self.builder = _Builder("<string>", "")
-        self.drop: frozenset[str] = frozenset()  # the anonymous tokens ("norm", ".", "(") the tree drops
-        for name in _RULE_METHODS:
-            setattr(self, name, self._callback(getattr(self.builder, name)))
-
-    def _callback(self, method):
-        def build(children):
-            kept, height = [], 0
-            drop = self.drop
-            for child in children:
-                if type(child) is Token:
-                    if child.type not in drop:
-                        kept.append(child)
-                else:
-                    kept.append(child[0])
-                    if child[5] > height:
-                        height = child[5]
-            if not children:
-                return method(None, kept), 0, 0, 0, 0, 1
-            first, last = children[0], children[-1]
-            line, column = (first.line, first.column) if type(first) is Token else (first[1], first[2])
-            end_line, end_column = (last.end_line, last.end_column) if type(last) is Token else (last[3], last[4])
-            return method((line, column, end_line, end_column), kept), line, column, end_line, end_column, height + 1
-
-        return build
-
-    def primary(self, children):
-        """``( term )``: the term itself, spanning its parentheses in its parent's position
-        (Lark's container position); the tree reading makes no node for it."""
-        left, (value, *_, height), right = children
-        return value, left.line, left.column, right.end_line, right.end_column, height
-
-    def __default__(self, data, children, meta):
-        if not data.startswith("_"):
-            raise AssertionError(f"the builder has no method for the rule {data!r}")
-        return _Inlined(children)  # an inlined rule (`_item`, `x*`): its parent takes the children
-
-
-class _Inlined:
-    """What an inlined rule hands its parent: Lark's child filter reads ``.children``."""
-
-    __slots__ = ("children",)
-
-    def __init__(self, children: list) -> None:
-        self.children = children
 
 
 class _Builder:
