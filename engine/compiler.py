@@ -749,6 +749,8 @@ def check_numbers(normfile: ast.NormFile, table: SymbolTable) -> None:
             given = "" if value == param.value else " (as overridden)"
             raise _range_error(normfile, f"param '{param.name}' = {value}{given}", param.span)
     for term in _all_terms(normfile):
+        if type(term) is ast.Var:  # a third of all nodes; never a constant
+            continue
         value = _constant_value(term, table)
         if value is not None and abs(value) > INT_MAX:
             what = f"the integer {value}" if isinstance(term, ast.Num) else f"this arithmetic gives {value}, which"
@@ -775,12 +777,15 @@ def _all_terms(node: object) -> Iterator[ast.Term]:
     stack = [node]
     while stack:
         node = stack.pop()
+        kind = type(node)
+        if kind is ast.Var:  # the commonest node, with nothing inside
+            yield node
+            continue
         if isinstance(node, _TERM_TYPES):
             yield node
         if isinstance(node, (tuple, list)):
             stack.extend(reversed(node))
             continue
-        kind = type(node)
         names = _CHILD_FIELDS.get(kind)
         if names is None:
             names = (tuple(f.name for f in dataclasses.fields(node) if f.name != "span")

@@ -198,3 +198,19 @@ def test_the_nesting_bound_is_where_the_reference_puts_it(shape: str) -> None:
     with pytest.raises(parser._TooDeep):
         parser._parse_inline(text(deepest + 1), "<string>")
     assert read(text(deepest + 1)) == reference(text(deepest + 1))
+
+
+def test_the_fast_constructors_make_what_the_dataclasses_make() -> None:
+    """reductions._maker fills __dict__ directly: the same fields, in the same order, as the
+    dataclass's own __init__ (equal, same hash, same repr)."""
+    from engine.diagnostics import Span
+    from engine.language import reductions
+
+    for cls, make in [(Span, reductions._SPAN), *reductions._NODE.items()]:
+        assert make is not cls  # each one is made the fast way
+        args = [f"{field.name}-value" for field in dataclasses.fields(cls)]
+        made, expected = make(*args), cls(*args)
+        assert type(made) is cls and list(vars(made).items()) == list(vars(expected).items())
+        assert made == expected and hash(made) == hash(expected) and repr(made) == repr(expected)
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            made.span = None

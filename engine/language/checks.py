@@ -12,8 +12,6 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any, Iterable, Iterator
 
-import networkx as nx
-
 from engine.diagnostics import NormSemanticError, Span
 from engine.language import ast
 from engine.language.gc_pause import no_cyclic_gc
@@ -167,17 +165,21 @@ class Checker:
                                  hint="effects may only add or delete state facts; change the facts it is derived from")
 
     def _changed(self) -> None:
-        """Defined predicates whose definitions read (transitively) what effects change."""
+        """Defined predicates whose definitions read (transitively) what effects change: what
+        reaches them from an affected predicate, read against the definitions (each edge
+        followed once; a fixpoint over all definitions took a pass per link of a chain)."""
+        readers: dict[tuple[str, int], set[tuple[str, int]]] = {}  # predicate -> heads that read it
+        for define in self.file.of_type(ast.Define):
+            for literal in define.body:
+                if isinstance(literal, ast.StateLiteral):
+                    readers.setdefault(literal.atom.signature, set()).add(define.head.signature)
         changed = set(self.table.affected)
-        defines = self.file.of_type(ast.Define)
-        grew = True
-        while grew:
-            grew = False
-            for define in defines:
-                reads = {lit.atom.signature for lit in define.body if isinstance(lit, ast.StateLiteral)}
-                if define.head.signature not in changed and reads & changed:
-                    changed.add(define.head.signature)
-                    grew = True
+        frontier = list(changed)
+        while frontier:
+            for head in readers.get(frontier.pop(), ()):
+                if head not in changed:
+                    changed.add(head)
+                    frontier.append(head)
         self.table.changed = changed
 
     def _arity(self, atom: ast.Atom) -> None:
@@ -193,6 +195,7 @@ class Checker:
 
     # ------------------------------------------------------------ numbers and params
     def _numbers_and_params(self, item: ast.Item) -> None:
+        Var = ast.Var  # a variable passes _check_term as it is: most arguments are one, skipped here
         for literal in _all_literals(item):
             if isinstance(literal, ast.Comparison):
                 ordering = literal.op in ORDERING
@@ -200,10 +203,12 @@ class Checker:
                     self._check_term(side, arithmetic=ordering and isinstance(side, ast.Const))
             else:
                 for arg in literal.atom.args:
-                    self._check_term(arg, arithmetic=False)
+                    if type(arg) is not Var:
+                        self._check_term(arg, arithmetic=False)
         for atom in _item_atoms(item):
             for arg in atom.args:
-                self._check_term(arg, arithmetic=False)
+                if type(arg) is not Var:
+                    self._check_term(arg, arithmetic=False)
 
     def _check_term(self, term: ast.Term, arithmetic: bool) -> None:
         if isinstance(term, ast.Num) and term.value.denominator != 1:
@@ -276,8 +281,21 @@ class Checker:
         an unsafe variable, or an `_` in a comparison, is an error."""
         literals = tuple(literals)
         bound = bound_by(literals, start) if bound is None else bound
+        Var = ast.Var
         for literal in literals:
-            for var in ast.literal_vars(literal):
+            if isinstance(literal, ast.Comparison):
+                variables = ast.literal_vars(literal)
+            else:  # an atom's arguments, most of them variables: no generator for those
+                variables = ()
+                for arg in literal.atom.args:
+                    if type(arg) is Var:
+                        if arg.name not in bound:
+                            raise self._unsafe(arg, literal)
+                    else:
+                        for var in ast.term_vars(arg):
+                            if var.name not in bound:
+                                raise self._unsafe(var, literal)
+            for var in variables:
                 if var.name not in bound:
                     raise self._unsafe(var, literal)
             if isinstance(literal, ast.Comparison):
@@ -311,17 +329,25 @@ class Checker:
 
     # ------------------------------------------------------------ stratification
     def _stratification(self) -> None:
-        graph = nx.DiGraph()
+        edges: dict[tuple[Any, Any], bool] = {}  # (head, body predicate) -> through `not`, in file order
         for define in self.file.of_type(ast.Define):
             for literal in define.body:
                 if isinstance(literal, ast.StateLiteral):
-                    negative = literal.negated
                     edge = (define.head.signature, literal.atom.signature)
-                    graph.add_edge(*edge, negative=graph.edges[edge]["negative"] | negative
-                                   if graph.has_edge(*edge) else negative)
+                    edges[edge] = edges.get(edge, False) | literal.negated
+        component_of = _components(edges)
+        if any(negative and component_of[u] == component_of[v] for (u, v), negative in edges.items()):
+            self._unstratified(edges)
+
+    def _unstratified(self, edges: dict[tuple[Any, Any], bool]) -> None:
+        """The error, for the component networkx lists first (as this check always has); networkx
+        is imported only here, so a file that passes does not pay for its import (~0.15 s)."""
+        import networkx as nx
+
+        graph = nx.DiGraph()
+        for (u, v), negative in edges.items():
+            graph.add_edge(u, v, negative=negative)
         components = list(nx.strongly_connected_components(graph))
-        # A component is unstratified when a negative edge joins two of its members. Looked up
-        # through each node's component: a subgraph per component cost ~1 s for a 1 MB file.
         component_of = {node: k for k, component in enumerate(components) for node in component}
         unstratified = {component_of[u] for u, v, negative in graph.edges(data="negative")
                         if negative and component_of[u] == component_of[v]}
@@ -333,6 +359,47 @@ class Checker:
                                  "depend on each other through `not`", define.span,
                                  hint=f"{name[0]} must not depend negatively on itself; "
                                  "split it into layers (stratify the definitions)")
+
+
+def _components(edges: Iterable[tuple[Any, Any]]) -> dict[Any, int]:
+    """Each node's strongly connected component (a number), by Tarjan's algorithm without
+    recursion (a chain of 10^4 definitions would pass Python's recursion limit)."""
+    successors: dict[Any, list] = {}
+    for u, v in edges:
+        successors.setdefault(u, []).append(v)
+        successors.setdefault(v, [])
+    index: dict[Any, int] = {}
+    low: dict[Any, int] = {}
+    component: dict[Any, int] = {}
+    stack: list = []
+    for root in successors:
+        if root in index:
+            continue
+        index[root] = low[root] = len(index)
+        stack.append(root)
+        work = [(root, iter(successors[root]))]
+        while work:
+            node, children = work[-1]
+            for child in children:
+                if child not in index:
+                    index[child] = low[child] = len(index)
+                    stack.append(child)
+                    work.append((child, iter(successors[child])))
+                    break
+                if child not in component:  # still on the stack: in this node's component
+                    low[node] = min(low[node], index[child])
+            else:
+                work.pop()
+                if work:
+                    parent = work[-1][0]
+                    low[parent] = min(low[parent], low[node])
+                if low[node] == index[node]:  # the component's root: number it by its index
+                    while True:
+                        member = stack.pop()
+                        component[member] = index[node]
+                        if member == node:
+                            break
+    return component
 
 
 # ---------------------------------------------------------------- helpers

@@ -17,6 +17,7 @@ with the same spans.
 
 from __future__ import annotations
 
+import dataclasses
 from fractions import Fraction
 from typing import Callable
 
@@ -30,20 +31,83 @@ Entry = tuple
 Reduction = Callable[[list], Entry]
 
 
+def _maker(cls: type) -> Callable:
+    """A constructor of ``cls`` (a frozen dataclass) that writes the fields into the new
+    instance's ``__dict__`` in order, as the generated ``__init__`` leaves them: that one writes
+    each field through ``object.__setattr__``, and costs about twice as much; the fast reading
+    makes ~350,000 nodes and spans per MB. Any class this cannot mirror (a ``__post_init__``,
+    slots, defaults to fill, not frozen) keeps its own constructor; tests/test_parser_inline.py
+    checks the made objects equal the constructor's, field for field."""
+    params = getattr(cls, "__dataclass_params__", None)
+    names = tuple(f.name for f in dataclasses.fields(cls))
+    if params is None or not params.frozen or hasattr(cls, "__post_init__") or "__slots__" in vars(cls) \
+            or not 2 <= len(names) <= 5:
+        return cls
+    new = object.__new__
+    first, second, *rest = names
+    if not rest:
+        def make(a, b):
+            made = new(cls)
+            fields = made.__dict__
+            fields[first] = a
+            fields[second] = b
+            return made
+    elif len(rest) == 1:
+        third, = rest
+
+        def make(a, b, c):
+            made = new(cls)
+            fields = made.__dict__
+            fields[first] = a
+            fields[second] = b
+            fields[third] = c
+            return made
+    elif len(rest) == 2:
+        third, fourth = rest
+
+        def make(a, b, c, d):
+            made = new(cls)
+            fields = made.__dict__
+            fields[first] = a
+            fields[second] = b
+            fields[third] = c
+            fields[fourth] = d
+            return made
+    else:
+        third, fourth, fifth = rest
+
+        def make(a, b, c, d, e):
+            made = new(cls)
+            fields = made.__dict__
+            fields[first] = a
+            fields[second] = b
+            fields[third] = c
+            fields[fourth] = d
+            fields[fifth] = e
+            return made
+    return make
+
+
+_SPAN = _maker(Span)
+_NODE = {cls: _maker(cls) for cls in (ast.Var, ast.Const, ast.Num, ast.Atom, ast.Func, ast.StateLiteral,
+                                      ast.StatusLiteral, ast.Comparison, ast.BinOp, ast.Neg)}
+
+
 class Reductions:
     """The reductions of one parse: spans name this file."""
 
     def __init__(self, builder, drop: frozenset[str], status_ops: dict[str, str], filename: str) -> None:
         self.builder, self.drop, self.status_ops = builder, drop, status_ops
-        self.filename = filename
+
+        def span(start: int, end: int) -> Span:
+            return _SPAN(filename, start >> LINE, start & COLUMN, end >> LINE, end & COLUMN)
+
+        self.span = span
 
     def for_rules(self, rules: list) -> list[Reduction]:
         return [self._reduction(rule) for rule in rules]
 
     # ---------------------------------------------------------------- positions
-
-    def span(self, start: int, end: int) -> Span:
-        return Span(self.filename, start >> LINE, start & COLUMN, end >> LINE, end & COLUMN)
 
     def position(self, start: int, end: int) -> tuple[int, int, int, int]:
         return start >> LINE, start & COLUMN, end >> LINE, end & COLUMN
@@ -68,7 +132,12 @@ class Reductions:
         return self._generic(getattr(self.builder, name), inlined)
 
     def _flat(self, children: list, inlined: tuple[bool, ...]) -> list:
-        flat: list = []
+        """The children with each inlined child's own children in its place. A first inlined
+        child's list is extended in place (no one else holds it), so growing lists stay linear."""
+        if inlined[0]:
+            flat, children, inlined = children[0][0], children[1:], inlined[1:]
+        else:
+            flat = []
         for child, spliced in zip(children, inlined):
             if spliced:
                 flat.extend(child[0])
@@ -79,20 +148,26 @@ class Reductions:
     def _inline(self, inlined: tuple[bool, ...]) -> Reduction:
         """An inlined rule (``_item``, ``x*``): its parent takes its children. A list growing
         by one item (``x* x``) is extended in place, so a list of n items costs n steps."""
-        def reduce(children):
-            if inlined[0]:
+        if not any(inlined):
+            def reduce(children):  # a fresh list from the loop: the children themselves
+                height = 0
+                for child in children:
+                    if child[3] > height:
+                        height = child[3]
+                return children, children[0][1], children[-1][2], height
+        elif inlined[0] and not any(inlined[1:]):
+            def reduce(children):
                 first = children[0]
-                flat, height, rest = first[0], first[3], zip(children[1:], inlined[1:])
-            else:
-                flat, height, rest = [], 0, zip(children, inlined)
-            for child, spliced in rest:
-                if spliced:
-                    flat.extend(child[0])
-                else:
+                flat, height = first[0], first[3]
+                for child in children[1:]:
                     flat.append(child)
-                if child[3] > height:
-                    height = child[3]
-            return flat, flat[0][1], flat[-1][2], height
+                    if child[3] > height:
+                        height = child[3]
+                return flat, first[1], children[-1][2], height
+        else:
+            def reduce(children):
+                flat = self._flat(children, inlined)  # a spliced child's height is its list's
+                return flat, flat[0][1], flat[-1][2], max(child[3] for child in children)
 
         return reduce
 
@@ -138,7 +213,7 @@ class Reductions:
 
 
 def _var(r: Reductions) -> Reduction:
-    span, Var = r.span, ast.Var
+    span, Var = r.span, _NODE[ast.Var]
 
     def reduce(children):
         text, start, end, _, _ = children[0]
@@ -148,7 +223,7 @@ def _var(r: Reductions) -> Reduction:
 
 
 def _constant(r: Reductions) -> Reduction:
-    span, Const = r.span, ast.Const
+    span, Const = r.span, _NODE[ast.Const]
 
     def reduce(children):
         text, start, end, _, _ = children[0]
@@ -158,7 +233,7 @@ def _constant(r: Reductions) -> Reduction:
 
 
 def _number(r: Reductions) -> Reduction:
-    span, Num = r.span, ast.Num
+    span, Num = r.span, _NODE[ast.Num]
 
     def reduce(children):
         text, start, end, _, _ = children[0]
@@ -168,7 +243,7 @@ def _number(r: Reductions) -> Reduction:
 
 
 def _atom_name(r: Reductions) -> Reduction:
-    span, Atom = r.span, ast.Atom
+    span, Atom = r.span, _NODE[ast.Atom]
 
     def reduce(children):
         text, start, end, _, _ = children[0]
@@ -209,22 +284,28 @@ def _call_list(make) -> Callable[[Reductions], Reduction]:
     return factory
 
 
-def _literal(negated: bool) -> Callable[[Reductions], Reduction]:
-    def factory(r: Reductions) -> Reduction:
-        span, StateLiteral = r.span, ast.StateLiteral
+def _positive(r: Reductions) -> Reduction:
+    StateLiteral = _NODE[ast.StateLiteral]
 
-        def reduce(children):
-            first, (atom, _, end, height) = children[0], children[-1]
-            start = first[1]
-            return StateLiteral(atom, negated, span(start, end)), start, end, height + 1
+    def reduce(children):
+        atom, start, end, height = children[0]
+        return StateLiteral(atom, False, atom.span), start, end, height + 1  # the atom's span: equal, shared
 
-        return reduce
+    return reduce
 
-    return factory
+
+def _negative(r: Reductions) -> Reduction:
+    span, StateLiteral = r.span, _NODE[ast.StateLiteral]
+
+    def reduce(children):
+        (_, start, _, _, _), (atom, _, end, height) = children
+        return StateLiteral(atom, True, span(start, end)), start, end, height + 1
+
+    return reduce
 
 
 def _status_literal(r: Reductions) -> Reduction:
-    span, StatusLiteral, ops = r.span, ast.StatusLiteral, r.status_ops
+    span, StatusLiteral, ops = r.span, _NODE[ast.StatusLiteral], r.status_ops
 
     def reduce(children):
         (word, start, _, _, _), (atom, _, end, height) = children
@@ -252,7 +333,7 @@ def _body_list(r: Reductions) -> Reduction:
 
 
 def _comparison(r: Reductions) -> Reduction:
-    span, Comparison = r.span, ast.Comparison
+    span, Comparison = r.span, _NODE[ast.Comparison]
 
     def reduce(children):
         (left, start, _, left_height), op, (right, _, end, right_height) = children
@@ -263,7 +344,7 @@ def _comparison(r: Reductions) -> Reduction:
 
 def _binop(op: str) -> Callable[[Reductions], Reduction]:
     def factory(r: Reductions) -> Reduction:
-        span, BinOp = r.span, ast.BinOp
+        span, BinOp = r.span, _NODE[ast.BinOp]
 
         def reduce(children):
             (left, start, _, left_height), _, (right, _, end, right_height) = children
@@ -275,7 +356,7 @@ def _binop(op: str) -> Callable[[Reductions], Reduction]:
 
 
 def _neg(r: Reductions) -> Reduction:
-    span, Neg = r.span, ast.Neg
+    span, Neg = r.span, _NODE[ast.Neg]
 
     def reduce(children):
         minus, (operand, _, end, height) = children
@@ -291,12 +372,12 @@ _FAST: dict[tuple[str, tuple[str, ...]], Callable[[Reductions], Reduction]] = {
     ("constant", ("NAME",)): _constant,
     ("number", ("NUMBER",)): _number,
     ("atom", ("NAME",)): _atom_name,
-    ("atom", ("NAME", "LPAR", "term", "RPAR")): _call(ast.Atom),
-    ("atom", ("NAME", "LPAR", "term", "__atom_star_9", "RPAR")): _call_list(ast.Atom),
-    ("function", ("NAME", "LPAR", "term", "RPAR")): _call(ast.Func),
-    ("function", ("NAME", "LPAR", "term", "__atom_star_9", "RPAR")): _call_list(ast.Func),
-    ("positive", ("atom",)): _literal(False),
-    ("negative", ("NOT", "atom")): _literal(True),
+    ("atom", ("NAME", "LPAR", "term", "RPAR")): _call(_NODE[ast.Atom]),
+    ("atom", ("NAME", "LPAR", "term", "__atom_star_9", "RPAR")): _call_list(_NODE[ast.Atom]),
+    ("function", ("NAME", "LPAR", "term", "RPAR")): _call(_NODE[ast.Func]),
+    ("function", ("NAME", "LPAR", "term", "__atom_star_9", "RPAR")): _call_list(_NODE[ast.Func]),
+    ("positive", ("atom",)): _positive,
+    ("negative", ("NOT", "atom")): _negative,
     ("status_literal", ("STATUS", "atom")): _status_literal,
     ("status_literal", ("DO", "atom")): _status_literal,
     ("body", ("literal",)): _body_one,
