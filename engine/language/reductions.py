@@ -212,34 +212,18 @@ class Reductions:
 # Each makes exactly what the builder's method of the same name makes (parser._Builder).
 
 
-def _var(r: Reductions) -> Reduction:
-    span, Var = r.span, _NODE[ast.Var]
+def _leaf(cls: type, read: Callable[[str], object] = str) -> Callable[[Reductions], Reduction]:
+    """A term of one token: a variable, a constant, a number (its text read as a Fraction)."""
+    def factory(r: Reductions) -> Reduction:
+        span, make = r.span, _NODE[cls]
 
-    def reduce(children):
-        text, start, end, _, _ = children[0]
-        return Var(text, span(start, end)), start, end, 1
+        def reduce(children):
+            text, start, end, _, _ = children[0]
+            return make(read(text), span(start, end)), start, end, 1
 
-    return reduce
+        return reduce
 
-
-def _constant(r: Reductions) -> Reduction:
-    span, Const = r.span, _NODE[ast.Const]
-
-    def reduce(children):
-        text, start, end, _, _ = children[0]
-        return Const(text, span(start, end)), start, end, 1
-
-    return reduce
-
-
-def _number(r: Reductions) -> Reduction:
-    span, Num = r.span, _NODE[ast.Num]
-
-    def reduce(children):
-        text, start, end, _, _ = children[0]
-        return Num(Fraction(text), span(start, end)), start, end, 1
-
-    return reduce
+    return factory
 
 
 def _atom_name(r: Reductions) -> Reduction:
@@ -368,9 +352,9 @@ def _neg(r: Reductions) -> Reduction:
 
 _STARRED = {"atom", "function", "body"}  # their last-but-one symbol is an inlined ``("," x)*`` list
 _FAST: dict[tuple[str, tuple[str, ...]], Callable[[Reductions], Reduction]] = {
-    ("var", ("VARIABLE",)): _var,
-    ("constant", ("NAME",)): _constant,
-    ("number", ("NUMBER",)): _number,
+    ("var", ("VARIABLE",)): _leaf(ast.Var),
+    ("constant", ("NAME",)): _leaf(ast.Const),
+    ("number", ("NUMBER",)): _leaf(ast.Num, Fraction),
     ("atom", ("NAME",)): _atom_name,
     ("atom", ("NAME", "LPAR", "term", "RPAR")): _call(_NODE[ast.Atom]),
     ("atom", ("NAME", "LPAR", "term", "__atom_star_9", "RPAR")): _call_list(_NODE[ast.Atom]),
