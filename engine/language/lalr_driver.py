@@ -122,6 +122,8 @@ def parse(machine: Machine, text: str, reductions: Sequence[Reduction]) -> Any:
     values: list[Any] = []
     units = machine.units
     pos, length = 0, len(text)
+    if length > COLUMN:  # a column might not fit its bits (no rule file is 4 GB): leave it to Lark
+        raise Refused
     # the current line: where it starts, its "\n" (or the text's end), and position - offset
     line_start, line_end, base = 0, text.find("\n"), (1 << LINE) + 1
     if line_end < 0:
