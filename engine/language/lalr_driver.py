@@ -5,9 +5,10 @@ rule), the caller decides what a reduction builds.
 Lark's driver spends most of a parse outside the grammar: a generator per token, a ``Token``
 object per token (eight attribute writes and a deprecation shim), position bookkeeping, and a
 chain of generic callback wrappers per reduction. This loop keeps a token as a plain tuple
-``(text, start, end, 0, terminal)`` (character offsets; the caller turns offsets into lines
-and columns only where it makes a span) and hands each reduction the stack entries of its
-rule's symbols. It gives up at the first thing it does not expect (no token matches, no action
+``(text, start, end, 0, terminal)``, its start and end as ``line << LINE | column`` ints
+(counted as the loop passes each line; the caller makes spans of them only for what it
+builds), runs a chain of one-child ``?rule``\ s as one memoised state move, and hands each
+other reduction the stack entries of its rule's symbols. It gives up at the first thing it does not expect (no token matches, no action
 for a token) by raising :class:`Refused`; the caller then parses with Lark itself, whose
 errors are the ones users see.
 
@@ -30,7 +31,7 @@ class Refused(Exception):
 
 
 class _Unsupported(Exception):
-    """A Lark feature the loop does not reproduce: use Lark's own driver."""
+    """A Lark feature the loop does not reproduce: every text goes to the reference reading."""
 
 
 class Machine:
@@ -45,8 +46,8 @@ class Machine:
         self.rules: list = []
         index: dict = {}
         # per state: terminal or rule name -> new state (an int: shift or goto) or a reduction
-        # (rule index or None, symbols, rule name); None where the rule hands its only child up
-        # unchanged (a `?rule` of one symbol: ``?sum: product``), so the loop only moves state
+        # (rule index or None, number of symbols, rule name); None where the rule hands its only
+        # child up unchanged (a `?rule` of one symbol: ``?sum: product``): only the state moves
         self.actions: dict[int, dict[str, Any]] = {}
         for state, row in table.states.items():
             self.actions[state] = {name: arg if action is Shift else self._reduction(arg, index)
