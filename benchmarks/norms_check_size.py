@@ -135,7 +135,8 @@ def main(argv: list[str] | None = None) -> int:
     print("(stages: CPU s of this process, wall s in brackets)")
     print(f"| file MB | bytes | lines | guardian norms check wall s | its CPU s{old} | parse s | checks s | numbers s "
           "| reference reading s | CPU s per MB (command) |")
-    print("| ---: | ---: | ---: | ---: | ---: |" + " ---: | ---: |" * (len(roots) - 1) + " ---: | ---: | ---: | ---: | ---: |")
+    columns = 10 + 2 * (len(roots) - 1)
+    print("|" + " ---: |" * columns)
     with tempfile.TemporaryDirectory() as folder:
         for mb in sizes:
             path = Path(folder) / f"big_{mb:g}.norms"

@@ -74,7 +74,8 @@ def _networkx_stratification_error(normfile: ast.NormFile) -> str | None:
     for k, component in enumerate(components):
         if any(negative and component_of[u] == k == component_of[v]
                for u, v, negative in graph.edges(data="negative")):
-            return f"definitions of {', '.join(f'{n}/{a}' for n, a in sorted(component))} depend on each other through `not`"
+            names = ", ".join(f"{n}/{a}" for n, a in sorted(component))
+            return f"definitions of {names} depend on each other through `not`"
     return None
 
 

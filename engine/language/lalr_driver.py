@@ -7,10 +7,10 @@ object per token (eight attribute writes and a deprecation shim), position bookk
 chain of generic callback wrappers per reduction. This loop keeps a token as a plain tuple
 ``(text, start, end, 0, terminal)``, its start and end as ``line << LINE | column`` ints
 (counted as the loop passes each line; the caller makes spans of them only for what it
-builds), runs a chain of one-child ``?rule``\ s as one memoised state move, and hands each
-other reduction the stack entries of its rule's symbols. It gives up at the first thing it does not expect (no token matches, no action
-for a token) by raising :class:`Refused`; the caller then parses with Lark itself, whose
-errors are the ones users see.
+builds), runs a chain of one-child ``?rule`` reductions as one memoised state move, and hands
+each other reduction the stack entries of its rule's symbols. It gives up at the first thing
+it does not expect (no token matches, no action for a token) by raising :class:`Refused`; the
+caller then parses with Lark itself, whose errors are the ones users see.
 
 Only Lark's LALR parser with the contextual lexer, no lexer callbacks but Lark's own keyword
 rule and no postlexer is driven; :func:`machine` returns None for anything else (or a Lark

@@ -3,15 +3,15 @@ the AST node the reference reading's builder would make from Lark's parse tree, 
 Lark's ``propagate_positions`` would give it.
 
 A stack entry is a tuple: a token ``(text, start, end, 0, terminal)``, a node ``(value, start,
-end, height)``, where start and end are positions (``line << LINE | column``) (an inlined rule's node, ``_item``
-or a ``x*`` list, holds the list of its children's entries). A node's offsets run from its
+end, height)``, start and end as positions ``line << LINE | column`` (an inlined rule's node,
+``_item`` or a ``x*`` list, holds the list of its children's entries). A node's run from its
 first child's start to its last child's end, the tokens the tree leaves out (``"norm"``,
 ``"("``) included, as Lark's positions do; the height counts the parse-tree nodes below, to
 hold the nesting bound where the tree reading holds it.
 
 The rules met in every rule body (terms, atoms, literals, bodies) build their nodes here, in a
-few lines each; every other rule goes through the builder's own method, with Lark ``Token``\\ s
-for its kept tokens. tests/test_parser_inline.py checks the two readings give the same AST
+few lines each; every other rule goes through the builder's own method, with Lark tokens for
+its kept tokens. tests/test_parser_inline.py checks the two readings give the same AST
 with the same spans.
 """
 
