@@ -65,7 +65,7 @@ KNOWN_MISTAKES: dict[tuple[str, str], list[str]] = {
 def _parser() -> Lark:
     """The LALR parser that builds Lark's parse tree with positions: the reference reading of the
     grammar, used for every text the fast reading refuses (so errors are its own, word for word)
-    and by the known-mistake matcher. Its tables are kept between runs in a private cache file
+    and by the known-mistake matcher; the fast reading runs its tables. Its tables are kept between runs in a private cache file
     (building them is ~0.3 s, most of a ``guardian norms check``; loading them ~15 ms)."""
     return Lark.open("norms.lark", rel_to=__file__, parser="lalr", propagate_positions=True,
                      cache=_private_cache_file("tree") or False)
