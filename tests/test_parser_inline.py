@@ -119,6 +119,18 @@ EDGE_CASES = [
     "define d(X) when p(X), X = (((((((1))))))).\n",
     "action a(X) for p(X).\r\nnorm n \"é\":\tforbid a(X)\r\n  when p(X). # é, no newline at the end",
     "\n\n   # a comment\n\taction a(X)\n for p(X)\n .",
+    # the contextual lexer: keywords where only a name fits are names, a keyword's prefix of a word
+    "define when when for.\n",
+    "define p whenever.\n",
+    "define do'x when p.\n",
+    "define p(X) when q(X), X = maximize, count(X).\n",
+    "define p#c\n(X)#d\nwhen\fq(X)\t.#e",
+    "define norm(action, define) when include(param), fact(objective).\n",
+    "action a(X) for p(X) adds q(X) deletes r(X) when s(X).\nnorm n: permit a(X) when not never(X), closed(X).\n",
+    "objective o: minimize count { done a(X); permitted a(Y), p(Y) }.\n",
+    "define p(X) when q(X), X = 1-2-3*4/5\\6, X != -(-1).\n",
+    "define forbidden(X) when permitted(X).\n",
+    "action act(A) for agent(A).\nnorm n: forbid act(A) when done act(A), not done(A), do(A).\n",
     # errors, syntactic and semantic, alone and one after the other
     "norm n: forbid a(X) when p(X)",
     "nrom n: forbid a(X).",
