@@ -1,6 +1,6 @@
 """The fast reading (AST built while the LALR tables run, engine/language/parser.py) against the
 reference reading (Lark's parse tree with positions, then the builder): the same AST with the
-same spans on every text the inline reading accepts, and every error still the reference's.
+same spans on every text the fast reading accepts, and every error still the reference's.
 
 Texts: every shipped rule file, random programs (tests/strategies.py), the fuzz corpus's
 generator (benchmarks/fuzz.py: token soup and mutated shipped rules) and hand-made edge cases.
