@@ -17,6 +17,7 @@ from .altitude import AltitudeModel, default_altitude_model, sample_altitudes
 from .geo import Region, pixel_to_xy, region_tensor
 from .io import write_text
 from .reconstruct import candidates, path_image, reconstruct
+from .threat_paths import ThreatOverMap
 
 __all__ = ["CLASS_SPEED_KMH", "Generated", "generate", "to_trajectory", "write_generated"]
 
@@ -61,7 +62,7 @@ def generate(trained, city, region: Region, theta: int, n: int, seed: int = 0, *
         need = n - len(planars)
         if need <= 0:
             break
-        batch = trained.sample(f1.expand(need, -1, -1, -1), torch.full((need,), float(theta)), gen)
+        batch = trained.sample(f1, torch.full((need,), float(theta)), gen)  # one map for all: embedded once
         planars += [p for p in batch if p.any()]
     paths = _order(trained, planars[:n], f1, theta, rng, longest)
     return [Generated(planar, path, to_trajectory(path, region, city, theta, altitude, rng,
@@ -73,20 +74,29 @@ def generate(trained, city, region: Region, theta: int, n: int, seed: int = 0, *
 def _order(trained, planars: list[np.ndarray], f1: torch.Tensor, theta: int, rng: np.random.Generator,
            longest: bool) -> list[np.ndarray]:
     """Each projection's waypoint order: the candidates of every projection are scored by M^T
-    in one batch (one network call instead of one per flight), the best per projection kept."""
+    together, the best per projection kept."""
     if longest:
         return [reconstruct(p, rng, longest=True) for p in planars]
     cands = [candidates(p, rng) for p in planars]
-    images = [path_image(c) for cs in cands for c in cs]
-    if not images:
+    flat = [c for cs in cands for c in cs]
+    if not flat:
         return [np.zeros((0, 2), int) for _ in planars]
-    prob = trained.threat_probability(np.stack(images), f1.expand(len(images), -1, -1, -1))
+    prob = threat_of_paths(trained, flat, f1)
     prob = prob if theta == 1 else 1 - prob
     out, at = [], 0
     for cs in cands:
         out.append(cs[int(np.argmax(prob[at:at + len(cs)]))] if cs else np.zeros((0, 2), int))
         at += len(cs)
     return out
+
+
+def threat_of_paths(trained, paths: list[np.ndarray], f1: torch.Tensor) -> np.ndarray:
+    """M^T's P(threatening) of each path's image over the one map ``f1``: on the CPU by
+    ``ThreatOverMap`` (the map's activations once, each path's sparse change to them; ~15x the
+    dense forward on reconstruction's short walks), on another device densely."""
+    if trained.device == "cpu":
+        return ThreatOverMap(trained.threat, f1).probability(paths)
+    return trained.threat_probability(np.stack([path_image(p) for p in paths]), f1.expand(len(paths), -1, -1, -1))
 
 
 def png_bytes(planar: np.ndarray) -> bytes:

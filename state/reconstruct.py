@@ -16,11 +16,15 @@ from typing import Callable
 
 import numpy as np
 from scipy import ndimage
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import shortest_path
 
 __all__ = ["candidates", "contour", "largest_component", "longest_path", "path_image", "random_walk", "reconstruct"]
 
 _EIGHT = np.ones((3, 3), bool)
 _STEPS = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc]
+#: Probability that a walk step goes nearer its end (otherwise to any neighbour).
+GREED = 0.6
 
 
 def largest_component(tau: np.ndarray) -> np.ndarray:
@@ -62,27 +66,58 @@ def _bfs(mask: np.ndarray, start: tuple[int, int]) -> tuple[np.ndarray, dict]:
     return dist, parent
 
 
-def random_walk(mask: np.ndarray, start, end, rng: np.random.Generator, *, greed: float = 0.6,
+class _Graph:
+    """A mask's pixels as an 8-connected graph: ``pixels`` (k, 2) row-major, ``neighbours[i]`` the
+    indices of pixel i's neighbours in the mask in ``_STEPS`` order (the order the walk draws from)."""
+
+    def __init__(self, mask: np.ndarray):
+        self.pixels = np.argwhere(mask)
+        h, w = mask.shape
+        index = np.full((h + 2, w + 2), -1)   # padded, so border pixels look up -1 outside
+        index[self.pixels[:, 0] + 1, self.pixels[:, 1] + 1] = np.arange(len(self.pixels))
+        table = np.stack([index[self.pixels[:, 0] + 1 + dr, self.pixels[:, 1] + 1 + dc] for dr, dc in _STEPS], axis=1)
+        self.neighbours = [[n for n in row if n >= 0] for row in table.tolist()]
+        on = table >= 0   # row-major, so table[on] lists each pixel's neighbours in turn: CSR as it is
+        indptr = np.concatenate([[0], np.cumsum(on.sum(axis=1))])
+        self.matrix = csr_matrix((np.ones(int(indptr[-1])), table[on], indptr), shape=(len(self.pixels),) * 2)
+        self.index = index[1:-1, 1:-1]
+
+    def steps_to(self, ends: np.ndarray) -> np.ndarray:
+        """(len(ends), k) steps from each end pixel (row/col) to every pixel (inf: not connected)."""
+        return shortest_path(self.matrix, unweighted=True, directed=True, indices=self.index[ends[:, 0], ends[:, 1]])
+
+
+def random_walk(mask: np.ndarray, start, end, rng: np.random.Generator, *, greed: float = GREED,
                 max_steps: int | None = None) -> np.ndarray:
     """A stochastic walk inside ``mask`` from ``start`` to ``end`` ((m, 2) row/col). Each step goes
     to a random neighbour, or (with probability ``greed``) to one nearer ``end`` along the
     component; past ``max_steps`` it descends straight to ``end``, so it always arrives (both
     ends lie in one component, footnote 5)."""
-    start, end = tuple(int(v) for v in start), tuple(int(v) for v in end)
-    to_end, _ = _bfs(mask, end)
-    if to_end[start] < 0:
+    graph = _Graph(np.asarray(mask, bool))
+    start, end = np.asarray(start, int), np.asarray(end, int)
+    if graph.index[tuple(start)] < 0 or graph.index[tuple(end)] < 0:
+        raise ValueError("start and end must lie in the mask")
+    return _walk(graph, graph.steps_to(end[None])[0], start, end, rng, greed, max_steps)
+
+
+def _walk(graph: _Graph, to_end: np.ndarray, start, end, rng: np.random.Generator, greed: float,
+          max_steps: int | None) -> np.ndarray:
+    """``random_walk`` on a built graph with the steps to ``end`` known; Python lists, as a walk
+    is a few dozen steps and each draws from ``rng`` in the reference order (random, then integers)."""
+    here, goal = int(graph.index[tuple(start)]), int(graph.index[tuple(end)])
+    if not np.isfinite(to_end[here]):
         raise ValueError("start and end lie in different components")
-    limit = max_steps if max_steps is not None else 4 * int(mask.sum())
-    path, here = [start], start
-    while here != end:
-        nbs = list(_neighbours(mask, *here))
-        nearer = [n for n in nbs if to_end[n] < to_end[here]]
+    limit = max_steps if max_steps is not None else 4 * len(graph.pixels)
+    steps, nbrs, path = to_end.tolist(), graph.neighbours, [here]
+    while here != goal:
+        nbs = nbrs[here]
         if len(path) > limit or rng.random() < greed:
+            nearer = [n for n in nbs if steps[n] < steps[here]]
             here = nearer[int(rng.integers(len(nearer)))]
         else:
             here = nbs[int(rng.integers(len(nbs)))]
         path.append(here)
-    return np.asarray(path, int)
+    return graph.pixels[path]
 
 
 def longest_path(mask: np.ndarray) -> np.ndarray:
@@ -117,7 +152,9 @@ def candidates(tau: np.ndarray, rng: np.random.Generator, *, xi: int = 64, max_c
     if len(i) == 0:
         return [longest_path(mask)]
     pick = rng.choice(len(i), min(max_candidates, len(i)), replace=False)
-    return [random_walk(mask, omega[i[p]], omega[j[p]], rng) for p in pick]
+    graph = _Graph(mask)   # one graph and one BFS call for all the walks of this projection
+    to_ends = graph.steps_to(omega[j[pick]])
+    return [_walk(graph, to_end, omega[i[p]], omega[j[p]], rng, GREED, None) for p, to_end in zip(pick, to_ends)]
 
 
 def path_image(path: np.ndarray, shape=(128, 128)) -> np.ndarray:

@@ -22,7 +22,7 @@ from typing import Sequence
 import numpy as np
 import torch
 
-from .data import Shapes, StateDataError, load_shapes
+from .data import GRID, Shapes, StateDataError, load_shapes
 from .encoders import ConvAutoencoder, make_encoder, train_autoencoder
 from .geo import Region, region_tensor, sub_regions
 from .io import FORMAT, VERSION, load_weights, read_config, save_weights, write_json
@@ -35,6 +35,8 @@ __all__ = ["FALLBACK_PIXELS", "Trained", "Context", "build", "check_held_out", "
 #: A sampled projection with no pixel over 1/2 keeps its this many most probable pixels: the
 #: median number of pixels on in the real projections (167).
 FALLBACK_PIXELS = 167
+#: Batch of the inference calls (sample, threat_probability): small enough to stay in cache.
+INFERENCE_CHUNK = 32
 
 
 @dataclass
@@ -113,25 +115,35 @@ class Trained:
     def map_input(self, f: torch.Tensor) -> torch.Tensor:
         return f if self.cfg.use_f else torch.zeros_like(f)
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def sample(self, f: torch.Tensor, theta: torch.Tensor, gen: torch.Generator) -> np.ndarray:
-        """Planar projections (n, 128, 128) bool for maps ``f`` and labels ``theta``."""
+        """Planar projections (n, 128, 128) bool for maps ``f`` and labels ``theta``; ``f`` of
+        batch 1 is one map for all ``n`` (embedded once)."""
         self.generator.eval()
         z = torch.randn(len(theta), self.cfg.noise_dim, generator=gen).to(self.device)
         f = f.to(self.device)
-        logits = self.generator(self.embed(f), theta.float().to(self.device), z)[:, 0].cpu()
+        x_f = self.embed(f).expand(len(theta), -1)
+        theta = theta.float().to(self.device)
+        # in chunks: the 128x128 activations of a whole batch fall out of cache (~2x slower)
+        logits = torch.cat([self.generator(x_f[i:i + INFERENCE_CHUNK], theta[i:i + INFERENCE_CHUNK],
+                                           z[i:i + INFERENCE_CHUNK])[:, 0].cpu()
+                            for i in range(0, len(theta), INFERENCE_CHUNK)] or [torch.zeros(0, GRID, GRID)])
         out = (logits > 0).numpy()
         for k in np.flatnonzero(~out.any(axis=(1, 2))):
             # nothing over 1/2: the FALLBACK_PIXELS most probable pixels (docs/state.md)
             out[k].flat[np.argsort(-logits[k].numpy().ravel(), kind="stable")[:FALLBACK_PIXELS]] = True
         return out
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def threat_probability(self, tau: np.ndarray, f: torch.Tensor) -> np.ndarray:
-        """``M^T``'s P(threatening) of planar projections over maps ``f``."""
+        """``M^T``'s P(threatening) of planar projections over maps ``f`` (dense; for many sparse
+        paths over one map ``state.threat_paths.ThreatOverMap`` is faster)."""
         self.threat.eval()
-        tau = torch.as_tensor(tau, dtype=torch.float32)[:, None].to(self.device)
-        return torch.sigmoid(self.threat(tau, f.to(self.device))).cpu().numpy()
+        out = []
+        for i in range(0, len(tau), INFERENCE_CHUNK):
+            t = torch.as_tensor(tau[i:i + INFERENCE_CHUNK], dtype=torch.float32)[:, None].to(self.device)
+            out.append(torch.sigmoid(self.threat(t, f[i:i + INFERENCE_CHUNK].to(self.device))).cpu())
+        return torch.cat(out).numpy() if out else np.zeros(0, np.float32)
 
 
 def build(cfg: StateConfig) -> Trained:

@@ -79,3 +79,57 @@ def test_altitudes_from_the_real_profiles_match_their_spread():
     prof = load_altitude_profiles()
     draws = np.stack([sample_altitudes(prof, 1, 100, np.random.default_rng(s)) for s in range(400)])
     np.testing.assert_allclose(draws.mean(axis=0)[50], prof.mean[1][50], rtol=0.1)
+
+
+def _reference_walk(mask, start, end, rng, greed=rc.GREED, max_steps=None):
+    """The walk as first written (a BFS per call over ``_neighbours``): the oracle of the graph walk."""
+    start, end = tuple(int(v) for v in start), tuple(int(v) for v in end)
+    to_end, _ = rc._bfs(mask, end)
+    limit = max_steps if max_steps is not None else 4 * int(mask.sum())
+    path, here = [start], start
+    while here != end:
+        nbs = list(rc._neighbours(mask, *here))
+        nearer = [n for n in nbs if to_end[n] < to_end[here]]
+        if len(path) > limit or rng.random() < greed:
+            here = nearer[int(rng.integers(len(nearer)))]
+        else:
+            here = nbs[int(rng.integers(len(nbs)))]
+        path.append(here)
+    return np.asarray(path, int)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 10_000), st.sampled_from([None, 0, 3]), st.sampled_from([0.0, 0.6, 1.0]))
+def test_the_graph_walk_takes_the_reference_walks_steps_and_draws(seed, max_steps, greed):
+    rng = np.random.default_rng(seed)
+    mask = rc.largest_component(rng.random((24, 24)) < 0.55)
+    pix = np.argwhere(mask)
+    start, end = pix[rng.integers(len(pix))], pix[rng.integers(len(pix))]
+    ours, theirs = np.random.default_rng(seed), np.random.default_rng(seed)
+    path = rc.random_walk(mask, start, end, ours, greed=greed, max_steps=max_steps)
+    np.testing.assert_array_equal(path, _reference_walk(mask, start, end, theirs, greed, max_steps))
+    assert ours.random() == theirs.random()  # the same number of draws taken
+
+
+def test_a_walk_between_components_or_off_the_mask_is_refused():
+    import pytest
+
+    im = np.zeros((8, 8), bool)
+    im[0, 0:2] = im[5, 5:7] = True
+    with pytest.raises(ValueError, match="different components"):
+        rc.random_walk(im, (0, 0), (5, 5), np.random.default_rng(0))
+    with pytest.raises(ValueError, match="in the mask"):
+        rc.random_walk(im, (0, 0), (3, 3), np.random.default_rng(0))
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 10_000))
+def test_candidates_stay_in_the_component_step_to_neighbours_and_join_contour_pixels(seed):
+    rng = np.random.default_rng(seed)
+    tau = rc.largest_component(rng.random((32, 32)) < 0.5)
+    mask = rc.largest_component(tau)
+    on_contour = {tuple(p) for p in rc.contour(mask)}
+    for path in rc.candidates(tau, rng, xi=16):
+        assert mask[path[:, 0], path[:, 1]].all()
+        assert np.abs(np.diff(path, axis=0)).max(initial=0) <= 1
+        assert tuple(path[0]) in on_contour and tuple(path[-1]) in on_contour
