@@ -36,6 +36,18 @@ def largest_component(tau: np.ndarray) -> np.ndarray:
     return labels == (int(np.argmax(sizes)) + 1)
 
 
+def _largest_component_box(tau: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``largest_component`` cut to its bounding box, and the box's (row, col) corner: the steps
+    after it work on a few hundred pixels instead of 16,384 (nothing outside the box is on, so the
+    contour, the walks and the longest path come out the same, shifted)."""
+    labels, n = ndimage.label(np.asarray(tau, bool), structure=_EIGHT)
+    if n == 0:
+        return np.zeros((0, 0), bool), np.zeros(2, int)
+    keep = int(np.argmax(np.bincount(labels.ravel())[1:])) + 1
+    box = ndimage.find_objects(labels, max_label=keep)[keep - 1]
+    return labels[box] == keep, np.array([box[0].start, box[1].start])
+
+
 def contour(mask: np.ndarray) -> np.ndarray:
     """(l, 2) row/col of the component's boundary pixels, row-major."""
     edge = mask & ~ndimage.binary_erosion(mask, structure=_EIGHT, border_value=0)
@@ -140,21 +152,22 @@ def longest_path(mask: np.ndarray) -> np.ndarray:
 def candidates(tau: np.ndarray, rng: np.random.Generator, *, xi: int = 64, max_candidates: int = 4) -> list[np.ndarray]:
     """Random-walk candidates over pairs of contour waypoints within Manhattan distance ``xi``
     (at most ``max_candidates`` pairs, drawn without replacement)."""
-    mask = largest_component(tau)
+    mask, corner = _largest_component_box(tau)
     omega = contour(mask)
     if len(omega) == 0:
         return []
     if len(omega) == 1:
-        return [omega.copy()]
+        return [omega + corner]
     i, j = np.triu_indices(len(omega), k=1)
     close = np.abs(omega[i] - omega[j]).sum(axis=1) < xi
     i, j = i[close], j[close]
     if len(i) == 0:
-        return [longest_path(mask)]
+        return [longest_path(mask) + corner]
     pick = rng.choice(len(i), min(max_candidates, len(i)), replace=False)
     graph = _Graph(mask)   # one graph and one BFS call for all the walks of this projection
     to_ends = graph.steps_to(omega[j[pick]])
-    return [_walk(graph, to_end, omega[i[p]], omega[j[p]], rng, GREED, None) for p, to_end in zip(pick, to_ends)]
+    return [_walk(graph, to_end, omega[i[p]], omega[j[p]], rng, GREED, None) + corner
+            for p, to_end in zip(pick, to_ends)]
 
 
 def path_image(path: np.ndarray, shape=(128, 128)) -> np.ndarray:

@@ -39,16 +39,30 @@ def _check_body(body: nn.Sequential) -> list[tuple[nn.Conv2d, float]]:
     return [(conv, act.negative_slope) for conv, act in layers]
 
 
-def _reach(rows: np.ndarray, cols: np.ndarray, size_out: int):
-    """The 2 x 2 outputs a (row, col) input reaches under a 4/2/1 convolution: out rows, out cols
-    (each (n, 4)), kernel offset index ki * 4 + kj (n, 4) and validity (n, 4)."""
+def _reach(rows: np.ndarray, cols: np.ndarray, size_out: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The 2 x 2 outputs a (row, col) input reaches under a 4/2/1 convolution, in the order
+    ``_REACHED``: out rows, out cols and whether inside (each (n, 4))."""
     r0, c0 = (rows - 1) // 2, (cols - 1) // 2
-    out_r = np.stack([r0, r0, r0 + 1, r0 + 1], axis=1)
-    out_c = np.stack([c0, c0 + 1, c0, c0 + 1], axis=1)
-    ki = rows[:, None] + 1 - 2 * out_r      # in 0..3 by construction
-    kj = cols[:, None] + 1 - 2 * out_c
+    out_r = r0[:, None] + _REACHED[:, 0]
+    out_c = c0[:, None] + _REACHED[:, 1]
     ok = (out_r >= 0) & (out_r < size_out) & (out_c >= 0) & (out_c < size_out)
-    return out_r, out_c, ki * 4 + kj, ok
+    return out_r, out_c, ok
+
+
+#: (a, b) of the outputs (r0 + a, c0 + b) an input reaches, r0 = (row - 1) // 2 (c0 likewise).
+_REACHED = np.array([(0, 0), (0, 1), (1, 0), (1, 1)])
+
+
+def _weights_by_parity(weight: torch.Tensor) -> list[torch.Tensor]:
+    """Per input parity (row % 2) * 2 + col % 2: (C_in, 4 * C_out), the kernel taps through which
+    an input of that parity reaches its four outputs (in ``_REACHED`` order), side by side: an
+    input at row r reaches output r0 + a through tap r + 1 - 2 (r0 + a), i.e. 3 - 2a (r even) or 2 - 2a."""
+    out = []
+    for row_odd in (0, 1):
+        for col_odd in (0, 1):
+            taps = [weight[:, :, 3 - row_odd - 2 * a, 3 - col_odd - 2 * b].T for a, b in _REACHED]
+            out.append(torch.cat(taps, dim=1).contiguous())
+    return out
 
 
 class ThreatOverMap:
@@ -68,10 +82,9 @@ class ThreatOverMap:
                 # channels last, so one (row, col) lookup gives a channel vector
                 self.base_pre.append(pre[0].permute(1, 2, 0).contiguous())
                 self.base_act.append(x[0].permute(1, 2, 0).contiguous())
-            # per layer: weights as (16 kernel offsets, C_in, C_out); the first keeps only tau's channel
-            self.weights = [conv.weight.permute(2, 3, 1, 0).reshape(16, conv.in_channels, conv.out_channels)
-                            for conv, _ in self.layers]
-            self.weights[0] = self.weights[0][:, :1]
+            # the first layer's change comes from tau's channel alone
+            self.weights = [_weights_by_parity(conv.weight[:, :1] if k == 0 else conv.weight)
+                            for k, (conv, _) in enumerate(self.layers)]
 
     def probability(self, paths: Sequence[np.ndarray]) -> np.ndarray:
         """M^T's P(threatening) of the image of each path (its pixels on; repeats count once)."""
@@ -103,19 +116,20 @@ class ThreatOverMap:
         return keys // (g * g), keys % (g * g) // g, keys % g
 
     @staticmethod
-    def _propagate(img, rows, cols, change: torch.Tensor, weights: torch.Tensor, size_out: int):
+    def _propagate(img, rows, cols, change: torch.Tensor, weights: list[torch.Tensor], size_out: int):
         """The next layer's distinct reached positions and the convolution of ``change`` there
         (no bias: the map's pre-activation holds it)."""
-        out_r, out_c, offset, ok = _reach(rows, cols, size_out)
-        out_img = np.broadcast_to(img[:, None], ok.shape)
-        keys = (out_img * size_out + out_r) * size_out + out_c
-        uniq, target = np.unique(keys[ok], return_inverse=True)
-        source = np.broadcast_to(np.arange(len(img))[:, None], ok.shape)[ok]
-        offset = offset[ok]
-        out = torch.zeros(len(uniq), weights.shape[2])
-        # one matrix product per kernel offset: every input that reaches an output through it
-        for o in range(16):
-            sel = np.flatnonzero(offset == o)
+        out_r, out_c, ok = _reach(rows, cols, size_out)
+        keys = np.where(ok, (img[:, None] * size_out + out_r) * size_out + out_c, -1)
+        uniq, target = np.unique(keys, return_inverse=True)   # -1 (outside) sorts first
+        target = target.reshape(keys.shape)
+        c_out = weights[0].shape[1] // 4
+        out = torch.zeros(len(uniq), c_out)
+        parity = rows % 2 * 2 + cols % 2
+        for p, w in enumerate(weights):   # one product per parity: each input times its four taps
+            sel = np.flatnonzero(parity == p)
             if len(sel):
-                out.index_add_(0, torch.from_numpy(target[sel]), change[torch.from_numpy(source[sel])] @ weights[o])
+                out.index_add_(0, torch.from_numpy(target[sel].ravel()), (change[torch.from_numpy(sel)] @ w).reshape(-1, c_out))
+        if len(uniq) and uniq[0] < 0:
+            uniq, out = uniq[1:], out[1:]
         return uniq // (size_out * size_out), uniq // size_out % size_out, uniq % size_out, out
