@@ -6,7 +6,9 @@ target: >= 100 flights per second, reconstruction included.
     python benchmarks/state_generate.py --model runs/state-default   # a trained run, 500 flights
     python benchmarks/state_generate.py --quick                      # CI size: untrained test-preset nets, 10 flights
 
-Times are the best of ``--repeat`` runs (other jobs on a shared machine only ever add time).
+Times are the best of ``--repeat`` runs (other jobs on a shared machine only ever add time), as
+wall seconds and as this process's CPU seconds (``time.process_time``, one torch thread: what
+the work costs when the machine is shared).
 """
 
 from __future__ import annotations
@@ -29,13 +31,15 @@ from state.model import preset  # noqa: E402
 from state.train import build, load_trained, train  # noqa: E402
 
 
-def _best(fn, repeat: int) -> float:
-    times = []
+def _best(fn, repeat: int) -> tuple[float, float]:
+    """The least wall and the least CPU seconds of ``repeat`` calls."""
+    wall, cpu = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+        wall.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
+    return min(wall), min(cpu)
 
 
 def main(argv=None) -> int:
@@ -56,17 +60,19 @@ def main(argv=None) -> int:
         trained = load_trained(args.model)
     city = builtin_city()
     region = city_region(city)
-    f = torch.as_tensor(region_tensor(city, region))[None].expand(n, -1, -1, -1)
+    f1 = torch.as_tensor(region_tensor(city, region))[None]   # one map for all: embedded once, as generate does
     theta = torch.ones(n)
-    rows = [("sampling G only", _best(lambda: trained.sample(f, theta, torch.Generator().manual_seed(0)), repeat)),
+    generate(trained, city, region, 1, 2)   # the altitude fit and torch's first calls, once, untimed
+    rows = [("sampling G only", _best(lambda: trained.sample(f1, theta, torch.Generator().manual_seed(0)), repeat)),
             ("+ reconstruction (M^T picks) + altitudes", _best(lambda: generate(trained, city, region, 1, n), repeat)),
             ("+ reconstruction (longest BFS) + altitudes",
              _best(lambda: generate(trained, city, region, 1, n, longest=True), repeat))]
     print(f"preset {trained.cfg.preset}, {n} threatening flights over {city.name}, best of {repeat}")
-    print("| what | seconds | flights per second | target |")
-    print("|---|---|---|---|")
-    for what, sec in rows:
-        print(f"| {what} | {sec:.3f} | {n / sec:.0f} | {'>= 100' if 'reconstruction' in what else ''} |")
+    print("| what | seconds | flights per second | CPU seconds | flights per CPU second | target |")
+    print("|---|---|---|---|---|---|")
+    for what, (wall, cpu) in rows:
+        print(f"| {what} | {wall:.3f} | {n / wall:.0f} | {cpu:.3f} | {n / cpu:.0f} | "
+              f"{'>= 100' if 'reconstruction' in what else ''} |")
     return 0
 
 

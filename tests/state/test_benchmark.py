@@ -10,7 +10,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.mark.parametrize("script, header", [
-    ("state_generate.py", "| what | seconds | flights per second | target |"),
+    ("state_generate.py", "| what | seconds | flights per second | CPU seconds | flights per CPU second | target |"),
     ("state_augment.py", "| real + synthetic | 201 (35) |"),
 ])
 def test_benchmark_quick_run_prints_its_table(script, header, tmp_path):
