@@ -124,10 +124,9 @@ def _walk(graph: _Graph, to_end: np.ndarray, start, end, rng: np.random.Generato
     while here != goal:
         nbs = nbrs[here]
         if len(path) > limit or rng.random() < greed:
-            nearer = [n for n in nbs if steps[n] < steps[here]]
-            here = nearer[int(rng.integers(len(nearer)))]
-        else:
-            here = nbs[int(rng.integers(len(nbs)))]
+            nbs = [n for n in nbs if steps[n] < steps[here]]
+        # integers(1) draws nothing from numpy's generator: a lone choice skips the call (~3 us)
+        here = nbs[int(rng.integers(len(nbs)))] if len(nbs) > 1 else nbs[0]
         path.append(here)
     return graph.pixels[path]
 

@@ -124,10 +124,12 @@ class Trained:
         f = f.to(self.device)
         x_f = self.embed(f).expand(len(theta), -1)
         theta = theta.float().to(self.device)
-        # in chunks: the 128x128 activations of a whole batch fall out of cache (~2x slower)
-        logits = torch.cat([self.generator(x_f[i:i + INFERENCE_CHUNK], theta[i:i + INFERENCE_CHUNK],
-                                           z[i:i + INFERENCE_CHUNK])[:, 0].cpu()
-                            for i in range(0, len(theta), INFERENCE_CHUNK)] or [torch.zeros(0, GRID, GRID)])
+        # generation (one map) in chunks: a whole batch's 128x128 activations fall out of cache
+        # (~2x slower); per-row maps (validation, evaluate) as one batch, as before, since a
+        # small last chunk can change the last bits of the logits
+        step = INFERENCE_CHUNK if len(f) == 1 else max(len(theta), 1)
+        logits = torch.cat([self.generator(x_f[i:i + step], theta[i:i + step], z[i:i + step])[:, 0].cpu()
+                            for i in range(0, len(theta), step)] or [torch.zeros(0, GRID, GRID)])
         out = (logits > 0).numpy()
         for k in np.flatnonzero(~out.any(axis=(1, 2))):
             # nothing over 1/2: the FALLBACK_PIXELS most probable pixels (docs/state.md)
