@@ -113,7 +113,10 @@ class ThreatOverMap:
         keys = [np.unique(np.asarray(p, np.int64).reshape(-1, 2) @ np.array([g, 1])) + k * g * g
                 for k, p in enumerate(paths)]
         keys = np.concatenate(keys) if keys else np.zeros(0, np.int64)
-        return keys // (g * g), keys % (g * g) // g, keys % g
+        img, rows, cols = keys // (g * g), keys % (g * g) // g, keys % g
+        if len(paths) and not all(0 <= np.min(p, initial=0) and np.max(p, initial=0) < g for p in paths):
+            raise ValueError(f"path pixels must lie in the {g} x {g} grid")
+        return img, rows, cols
 
     @staticmethod
     def _propagate(img, rows, cols, change: torch.Tensor, weights: list[torch.Tensor], size_out: int):

@@ -50,6 +50,14 @@ def test_corners_repeats_walks_and_a_full_image_match_the_dense_forward(net_and_
     assert over_map.probability([]).shape == (0,)
 
 
+def test_empty_images_alone_and_pixels_off_the_grid(net_and_map):
+    net, f1, over_map = net_and_map
+    empty = [np.zeros((0, 2), int)] * 2
+    np.testing.assert_allclose(over_map.probability(empty), _dense(net, f1, empty), atol=2e-6)
+    with pytest.raises(ValueError, match="grid"):
+        over_map.probability([np.array([[0, 128]])])
+
+
 def test_a_network_of_another_shape_is_refused():
     net = ThreatAlignment(preset("test"))
     net.body[0] = torch.nn.Conv2d(6, 4, 3, 1, 1)
