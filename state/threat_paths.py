@@ -1,7 +1,8 @@
 """``M^T`` over one map for many sparse path images, without running its convolutions densely.
 
 Reconstruction scores a few random-walk candidates per projection, all over the same region
-tensor ``F``, and each candidate image has only its path's pixels on (a few hundred of 16,384).
+tensor ``F``, and each candidate image has only its path's pixels on (a dozen to a few hundred
+of 16,384).
 M^T's body is five ``Conv2d(k=4, stride=2, pad=1)`` + ``LeakyReLU`` layers over ``[tau, F]``.
 So its activations for ``F`` alone (``tau = 0``) are computed once per map, and each image only
 changes them where its pixels reach: by linearity a layer's pre-activation is the map's plus the
@@ -132,7 +133,8 @@ class ThreatOverMap:
         for p, w in enumerate(weights):   # one product per parity: each input times its four taps
             sel = np.flatnonzero(parity == p)
             if len(sel):
-                out.index_add_(0, torch.from_numpy(target[sel].ravel()), (change[torch.from_numpy(sel)] @ w).reshape(-1, c_out))
+                products = (change[torch.from_numpy(sel)] @ w).reshape(-1, c_out)
+                out.index_add_(0, torch.from_numpy(target[sel].ravel()), products)
         if len(uniq) and uniq[0] < 0:
             uniq, out = uniq[1:], out[1:]
         return uniq // (size_out * size_out), uniq // size_out % size_out, uniq % size_out, out
