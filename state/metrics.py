@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["ASSET_BINS", "LENGTH_BINS", "asset_visits", "bonferroni_mann_whitney", "jsd", "jsd_av", "jsd_tl",
-           "mde", "pairwise_ssim", "trajectory_lengths"]
+__all__ = ["ASSET_BINS", "LENGTH_BINS", "asset_visits", "bonferroni_mann_whitney", "jsd", "jsd_av", "jsd_lengths",
+           "jsd_tl", "mde", "pairwise_ssim", "separation_auc", "trajectory_lengths"]
 
 #: Trajectory-length bins (pixels on): 0, 100, ..., 2000, then everything above in the last bin.
 #: (Bins of 25 put the 10 threatening hold-out flights and any synthetic set of 10 in disjoint
@@ -75,9 +75,25 @@ def trajectory_lengths(images) -> np.ndarray:
 
 
 def jsd_tl(real, synthetic) -> float:
-    """JSD between the trajectory-length histograms (:data:`LENGTH_BINS`)."""
-    hist = [np.histogram(trajectory_lengths(x), LENGTH_BINS)[0] for x in (real, synthetic)]
-    return jsd(*hist)
+    """JSD between the trajectory-length histograms (:data:`LENGTH_BINS`) of two sets of projections."""
+    return jsd_lengths(trajectory_lengths(real), trajectory_lengths(synthetic))
+
+
+def jsd_lengths(real_lengths, synthetic_lengths) -> float:
+    """JSD between the histograms (:data:`LENGTH_BINS`) of two sets of trajectory lengths."""
+    return jsd(*(np.histogram(np.asarray(x, float), LENGTH_BINS)[0] for x in (real_lengths, synthetic_lengths)))
+
+
+def separation_auc(positive, negative) -> float:
+    """P(a ``positive`` score > a ``negative`` one), ties counting half: the Mann-Whitney form of
+    ROC AUC (0.5 = no separation); NaN when either set is empty."""
+    from scipy.stats import rankdata
+
+    pos, neg = np.ravel(np.asarray(positive, float)), np.ravel(np.asarray(negative, float))
+    if not pos.size or not neg.size:
+        return float("nan")
+    ranks = rankdata(np.concatenate([pos, neg]))
+    return float((ranks[:pos.size].sum() - pos.size * (pos.size + 1) / 2) / (pos.size * neg.size))
 
 
 def asset_visits(images, asset_maps) -> np.ndarray:

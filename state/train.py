@@ -7,10 +7,11 @@ its id, on one of the city's ``k x k`` sub-regions and conditioned on that sub-r
 epoch ``checkpoint.pt`` is rewritten atomically; a rerun with the same configuration resumes.
 
 Early stopping: the latest ``val_fraction`` of the training flights (by time) train nothing; after
-each GAN epoch the generator draws one projection per validation flight (its class, its region,
-the same noise every epoch) and the epoch with the lowest validation MDE (the mean of the two
-classes' means) is kept in ``best.pt``; training stops ``patience`` epochs after it, and
-``model.pt`` is that best epoch's networks.
+each GAN epoch the generator is scored on their maps by :func:`validation_scores` (the selection
+score of docs/state.md: per-class JSD-TL against the real training lengths plus ``1 - AUC`` of
+``M^T`` between the requested classes; MDE is recorded, not selected on, as it rewards sparse
+drawings) and the epoch with the lowest score is kept in ``best.pt``; training stops
+``patience`` epochs after it, and ``model.pt`` is that best epoch's networks.
 """
 
 from __future__ import annotations
@@ -30,11 +31,15 @@ from .model import (INSTANCE_NOISE, Generator, StateConfig, ThreatAlignment, Val
                     generator_loss, threat_loss)
 
 __all__ = ["FALLBACK_PIXELS", "Trained", "Context", "build", "check_held_out", "east_column", "load_context",
-           "load_trained", "train", "unseen_region_context", "validation_mde", "validation_split"]
+           "load_trained", "train", "unseen_region_context", "validation_scores", "validation_split"]
 
 #: A sampled projection with no pixel over 1/2 keeps its this many most probable pixels: the
 #: median number of pixels on in the real projections (167).
 FALLBACK_PIXELS = 167
+#: Draws per validation map and requested class for the selection score (docs/state.md).
+SELECTION_DRAWS = 4
+#: What :func:`validation_scores` returns, each recorded per epoch as ``val_<key>`` in the history.
+VALIDATION_KEYS = ("score", "mde", "jsd_tl_high", "jsd_tl_low", "auc_mt")
 
 
 @dataclass
@@ -239,16 +244,40 @@ def validation_split(shapes: Shapes, fraction: float) -> tuple[np.ndarray, np.nd
     return np.sort(order[:-n_val]), np.sort(order[-n_val:])
 
 
-def validation_mde(t: "Trained", ctx: Context, rows: np.ndarray) -> float:
-    """Mean MDE of one generated projection per validation flight against the real one, the two
-    classes weighted equally; the noise is the same every epoch, so epochs compare fairly."""
-    from .metrics import mde
+def validation_scores(t: "Trained", ctx: Context, rows: np.ndarray, reference: dict[int, np.ndarray]) -> dict:
+    """The selection score (lower is better) and its parts, on the maps of validation ``rows``:
+    ``SELECTION_DRAWS`` draws per map with theta = 1 and, from the same noise, as many with
+    theta = 0 (the same noise every epoch, so epochs compare fairly and the classes differ only
+    by theta). ``score = mean_c JSD-TL(reference[c], lengths of the theta = c draws) + 1 - AUC``,
+    AUC being the frozen ``M^T``'s separation of the theta = 1 from the theta = 0 draws;
+    ``reference`` holds the real training flights' lengths per class (a class without any is
+    left out of the mean). ``mde``: the first draw of each flight's own class against its real
+    projection, the classes weighted equally (recorded, not selected on)."""
+    from .metrics import jsd_lengths, mde, separation_auc, trajectory_lengths
 
+    maps = ctx.f_of(np.tile(rows, SELECTION_DRAWS))
+    draws = {c: t.sample(maps, torch.full((len(maps),), float(c)), torch.Generator().manual_seed(t.cfg.seed + 2))
+             for c in (1, 0)}
+    p_threat = {c: t.threat_probability(d, maps) for c, d in draws.items()}
+    scores = {"auc_mt": separation_auc(p_threat[1], p_threat[0])}
+    for c, name in ((1, "high"), (0, "low")):
+        ref = np.asarray(reference.get(c, ()))
+        scores[f"jsd_tl_{name}"] = jsd_lengths(ref, trajectory_lengths(draws[c])) if ref.size else float("nan")
+    jsds = [v for k, v in scores.items() if k.startswith("jsd_tl") and np.isfinite(v)]
+    scores["score"] = float(np.mean(jsds) if jsds else 0.0) + 1.0 - scores["auc_mt"]
     labels = ctx.shapes.label[rows]
-    synth = t.sample(ctx.f_of(rows), torch.as_tensor(labels, dtype=torch.float32),
-                     torch.Generator().manual_seed(t.cfg.seed + 2))
-    per_flight = mde(ctx.shapes.images[rows], synth)
-    return float(np.mean([per_flight[labels == c].mean() for c in np.unique(labels)]))
+    own = np.where(labels[:, None, None] == 1, draws[1][:len(rows)], draws[0][:len(rows)])
+    per_flight = mde(ctx.shapes.images[rows], own)
+    scores["mde"] = float(np.mean([per_flight[labels == c].mean() for c in np.unique(labels)]))
+    return scores
+
+
+def _reference_lengths(shapes: Shapes) -> dict[int, np.ndarray]:
+    """The real training flights' lengths (pixels on) per class: the selection score's reference."""
+    from .metrics import trajectory_lengths
+
+    lengths, labels = trajectory_lengths(shapes.images[shapes.train]), shapes.label[shapes.train]
+    return {int(c): lengths[labels == c] for c in np.unique(labels)}
 
 
 def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: bool = False,
@@ -264,18 +293,18 @@ def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: 
     write_json(out / "config.json", {"format": FORMAT, "version": VERSION, "config": cfg.to_dict()})
     ctx = load_context(cfg) if ctx is None else ctx
     fit_rows, val_rows = validation_split(ctx.shapes, cfg.val_fraction)
+    reference = _reference_lengths(ctx.shapes)  # fit and validation flights: no test flight
     ctx = replace(ctx, shapes=replace(ctx.shapes, train=fit_rows))
     t = build(cfg)
     gen = torch.Generator().manual_seed(cfg.seed)
     t.to(device)
     opts = (torch.optim.Adam(t.generator.parameters(), lr=cfg.lr, betas=(0.5, 0.999)),
             torch.optim.Adam(t.validity.parameters(), lr=cfg.lr, betas=(0.5, 0.999)))
-    state = {"phase": "start", "epoch": 0, "best_epoch": 0, "best_mde": float("inf"), "stopped": 0,
-             "history": {"autoencoder": [], "threat": [], "g": [], "v": [], "val_mde": []}}
+    state = {"phase": "start", "epoch": 0, "best_epoch": 0, "best_score": float("inf"), "stopped": 0,
+             "history": {"autoencoder": [], "threat": [], "g": [], "v": [], **{f"val_{k}": [] for k in VALIDATION_KEYS}}}
     ckpt, best = out / "checkpoint.pt", out / "best.pt"
     if ckpt.exists():
         state = {**state, **_restore(load_weights(ckpt), t, opts, gen)}
-        state["history"] = {"val_mde": [], **state["history"]}
 
     def save():
         save_weights(ckpt, {**_cpu_weights(t),
@@ -302,27 +331,35 @@ def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: 
         state["history"]["v"].append(v)
         state["epoch"] = epoch + 1
         if len(val_rows):
-            _track_best(t, ctx, val_rows, state, best)
-        bar.set_postfix(loss_g=f"{g:.3f}", loss_v=f"{v:.3f}", val_mde=f"{state['best_mde']:.4f}")
+            _track_best(t, ctx, val_rows, reference, state, best)
+        bar.set_postfix(loss_g=f"{g:.3f}", loss_v=f"{v:.3f}", best_score=f"{state['best_score']:.4f}")
         save()
     if len(val_rows) and best.exists():
         _load_modules(t, load_weights(best), best)
     save_weights(out / "model.pt", _cpu_weights(t))
     write_json(out / "history.json", _plain({**state["history"], "best_epoch": state["best_epoch"],
+                                             "best_score": _finite_or_none(state["best_score"]),
                                              "stopped_after": state["epoch"]}))
     return t
 
 
-def _track_best(t: Trained, ctx: Context, val_rows: np.ndarray, state: dict, best: Path) -> None:
-    """Record this epoch's validation MDE; a new best is written to ``best`` (before the checkpoint
-    that names it, so a crash in between retrains the same epoch to the same file)."""
-    score = validation_mde(t, ctx, val_rows)
-    state["history"]["val_mde"].append(score)
-    if score < state["best_mde"]:
-        state["best_mde"], state["best_epoch"] = score, state["epoch"]
+def _track_best(t: Trained, ctx: Context, val_rows: np.ndarray, reference: dict, state: dict, best: Path) -> None:
+    """Record this epoch's selection score and its parts; a new best is written to ``best``
+    (atomically, before the checkpoint that names it, so a crash in between retrains the same
+    epoch to the same file)."""
+    scores = validation_scores(t, ctx, val_rows, reference)
+    for k in VALIDATION_KEYS:
+        state["history"][f"val_{k}"].append(scores[k])
+    if scores["score"] < state["best_score"]:
+        state["best_score"], state["best_epoch"] = scores["score"], state["epoch"]
         save_weights(best, _cpu_weights(t))
     elif t.cfg.patience and state["epoch"] - state["best_epoch"] >= t.cfg.patience:
         state["stopped"] = state["epoch"]
+
+
+def _finite_or_none(x: float) -> float | None:
+    """``x``, or None where it is infinite or NaN (no validation flights): JSON has neither."""
+    return float(x) if np.isfinite(x) else None
 
 
 def _plain(value):
@@ -335,6 +372,9 @@ def _plain(value):
 
 
 def _restore(saved: dict, t: Trained, opts, gen: torch.Generator) -> dict:
+    if "best_score" not in saved.get("state", {"best_score": None}):
+        raise StateDataError("the checkpoint chose its best epoch by validation MDE, before the selection score "
+                             "(docs/state.md); use a new --out folder")
     try:
         _load_modules(t, saved)
         opts[0].load_state_dict(saved["opt_g"])

@@ -91,3 +91,22 @@ def test_mann_whitney_bonferroni_multiplies_and_caps():
     # all four of ours below all four of worse: exact one-sided p = 1 / C(8, 4) = 1/70
     assert p["worse"] == pytest.approx(2 / 70)
     assert p["same"] <= 1.0
+
+
+@settings(max_examples=50, deadline=None)
+@given(st.lists(st.integers(0, 5), min_size=1, max_size=12), st.lists(st.integers(0, 5), min_size=1, max_size=12))
+def test_separation_auc_is_roc_auc(pos, neg):
+    from sklearn.metrics import roc_auc_score
+
+    y = np.r_[np.ones(len(pos)), np.zeros(len(neg))]
+    assert metrics.separation_auc(pos, neg) == pytest.approx(roc_auc_score(y, np.r_[pos, neg]))
+
+
+def test_separation_auc_of_an_empty_set_is_nan():
+    assert np.isnan(metrics.separation_auc([], [0.5]))
+
+
+def test_jsd_lengths_is_jsd_tl_of_the_projections():
+    rng = np.random.default_rng(0)
+    a, b = rng.random((6, 128, 128)) < 0.02, rng.random((9, 128, 128)) < 0.05
+    assert metrics.jsd_lengths(a.sum(axis=(1, 2)), b.sum(axis=(1, 2))) == metrics.jsd_tl(a, b)

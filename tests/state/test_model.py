@@ -2,6 +2,9 @@
 
 import math
 
+from dataclasses import replace
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -121,7 +124,7 @@ def test_the_validation_flights_are_the_latest_training_ones_and_train_nothing(c
 
 @pytest.fixture(scope="module")
 def early_stopped(ctx, tmp_path_factory):
-    """A test-size run whose validation MDE is scripted: best at epoch 2, patience 2, so it stops
+    """A test-size run whose selection score is scripted: best at epoch 2, patience 2, so it stops
     after epoch 4; the generator's weights and the rows it trained on recorded at each epoch."""
     scripted = iter([0.5, 0.2, 0.3, 0.4, 0.1, 0.1])
     weights, trained_rows = [], []
@@ -129,7 +132,7 @@ def early_stopped(ctx, tmp_path_factory):
 
     def scored(t, *a):
         weights.append({k: v.detach().clone() for k, v in t.generator.state_dict().items()})
-        return next(scripted)
+        return dict.fromkeys(train.VALIDATION_KEYS, 0.0) | {"score": next(scripted)}
 
     def recorded(t, c, *a, **k):
         trained_rows.append(c.shapes.train.copy())
@@ -138,7 +141,7 @@ def early_stopped(ctx, tmp_path_factory):
     folder = tmp_path_factory.mktemp("early")
     cfg = model.preset("test", gan_epochs=6, patience=2)
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(train, "validation_mde", scored)
+        mp.setattr(train, "validation_scores", scored)
         mp.setattr(train, "_gan_epoch", recorded)
         trained = train.train(cfg, folder, ctx=ctx)
     return trained, folder, weights, trained_rows
@@ -150,7 +153,7 @@ def test_the_best_validation_epoch_is_the_model_kept(early_stopped):
     trained, folder, weights, _ = early_stopped
     history = json.loads((folder / "history.json").read_text())
     assert history["best_epoch"] == 2 and history["stopped_after"] == 4 and len(history["g"]) == 4
-    assert history["val_mde"] == [0.5, 0.2, 0.3, 0.4]
+    assert history["val_score"] == [0.5, 0.2, 0.3, 0.4] and history["best_score"] == 0.2
     kept = train.load_trained(folder).generator.state_dict()
     for k, v in weights[1].items():
         torch.testing.assert_close(kept[k], v)
@@ -164,6 +167,64 @@ def test_a_stopped_run_rerun_trains_no_further(ctx, early_stopped):
     _, folder, _, _ = early_stopped
     train.train(model.preset("test", gan_epochs=6, patience=2), folder, ctx=ctx)
     assert json.loads((folder / "history.json").read_text())["stopped_after"] == 4
+
+
+@pytest.fixture(scope="module")
+def selected(ctx, tmp_path_factory):
+    """A real (unscripted) test-size run of 3 GAN epochs, never stopping early, with every file
+    write recorded."""
+    import state.io
+
+    folder, written = tmp_path_factory.mktemp("selected"), []
+    real_write = state.io.write_atomically
+
+    def recorded(path, data):
+        written.append(Path(path).name)
+        real_write(path, data)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(state.io, "write_atomically", recorded)
+        train.train(model.preset("test", gan_epochs=3, patience=0), folder, ctx=ctx)
+    return folder, written
+
+
+def test_the_kept_model_is_the_best_epoch_by_the_selection_score(ctx, selected):
+    import json
+
+    folder, written = selected
+    history = json.loads((folder / "history.json").read_text())
+    scores = history["val_score"]
+    assert len(scores) == 3 and history["best_epoch"] == int(np.argmin(scores)) + 1
+    assert history["best_score"] == min(scores)
+    for k in ("jsd_tl_high", "jsd_tl_low", "auc_mt"):
+        assert all(0.0 <= v <= 1.0 for v in history[f"val_{k}"])
+    # the parts add up to the score (docs/state.md)
+    for j, score in enumerate(scores):
+        parts = (history["val_jsd_tl_high"][j] + history["val_jsd_tl_low"][j]) / 2 + 1 - history["val_auc_mt"][j]
+        assert score == pytest.approx(parts)
+    # model.pt scored again from its file gives the best score: it is the best epoch's networks
+    fit, val = train.validation_split(ctx.shapes, model.preset("test").val_fraction)
+    kept = train.load_trained(folder)
+    fit_ctx = replace(ctx, shapes=replace(ctx.shapes, train=fit))
+    again = train.validation_scores(kept, fit_ctx, val, train._reference_lengths(ctx.shapes))
+    assert again["score"] == pytest.approx(min(scores), abs=1e-12)
+    # best.pt was written through the atomic writer once per new best, and no temporary is left
+    improvements = sum(s < min(scores[:j], default=np.inf) for j, s in enumerate(scores))
+    assert written.count("best.pt") == improvements
+    assert not [p for p in folder.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_a_checkpoint_of_the_mde_selection_is_refused_on_resume(ctx, tmp_path):
+    from state.data import StateDataError
+    from state.io import load_weights, save_weights
+
+    cfg = model.preset("test", gan_epochs=1, patience=0)
+    train.train(cfg, tmp_path, ctx=ctx)
+    saved = load_weights(tmp_path / "checkpoint.pt")
+    saved["state"] = {k: v for k, v in saved["state"].items() if k != "best_score"} | {"best_mde": 0.01}
+    save_weights(tmp_path / "checkpoint.pt", saved)
+    with pytest.raises(StateDataError, match="validation MDE"):
+        train.train(cfg, tmp_path, ctx=ctx)
 
 
 def test_the_gan_never_trains_on_the_validation_flights(ctx, early_stopped):
