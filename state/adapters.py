@@ -14,24 +14,49 @@ functions only (docs/architecture.md):
   Wilson 95 % intervals (``guardian state score``).
 - :func:`load_saved_classifier`: a fitted DEWS model file (``guardian dews fit``, read by
   ``dews.persist.load_model``) instead of refitting the fusion on every ``score`` (~20 s).
+- :func:`with_real_context`: a synthetic flight's context features (capability: its drone model
+  is unknown; history: it has no past) taken from a real training flight of its class, so that
+  they neither mark the row as synthetic nor sit at one constant (``benchmarks/state_augment.py``).
+- :class:`WithExtraRows`: a DEWS member that adds the synthetic rows to whatever it is fitted on,
+  so that in DEWS's inner chronological folds they are training rows only and the fusion's
+  weights and threshold are chosen on real rows alone.
 """
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.exceptions import ConvergenceWarning
 
 from .data import THREAT_SCORE, StateDataError
 
-__all__ = ["AIRSPACE_RULES", "DewsClassifier", "RealTable", "airspace_violations", "dews_scores",
-           "fit_real_classifier", "flight_features", "load_saved_classifier", "markdown", "real_table",
-           "score_generated", "share_interval"]
+__all__ = ["AIRSPACE_RULES", "CONTEXT_COLUMNS", "MIXES", "DewsClassifier", "RealTable", "WithExtraRows",
+           "airspace_violations", "dews_scores", "fit_real_classifier", "flight_features", "load_saved_classifier",
+           "markdown", "real_table", "score_generated", "share_interval", "with_real_context"]
 
 #: The rules of ``norms/airspace.norms`` (as DEWS's norm features name them), then "any".
 AIRSPACE_RULES = ("nofly", "altitude", "crowd", "site", "speed", "any")
 Z95 = 1.959963984540054
+#: How synthetic rows join DEWS's training rows: ``appended`` after the real ones (DEWS's inner
+#: chronological folds then score them too, and its threshold is tuned mostly on them), or
+#: ``train-folds``: added to every member's training part only (:class:`WithExtraRows`).
+MIXES = ("appended", "train-folds")
+
+
+def _context_columns() -> tuple[str, ...]:
+    from dews.data import CAPABILITY_COLUMNS
+    from dews.features import history
+
+    return tuple(CAPABILITY_COLUMNS) + tuple(history.COLUMNS)
+
+
+#: DEWS's columns that describe a flight's context, not its trajectory: the drone model's
+#: capabilities and the flight's history (similarity to, and threat of, earlier flights).
+CONTEXT_COLUMNS = _context_columns()
 
 
 @dataclass(frozen=True)
@@ -74,19 +99,77 @@ class DewsClassifier:
 
 
 def fit_real_classifier(table: RealTable | None = None, *, models: Sequence[str] | None = None, seed: int = 0,
-                        extra: tuple[np.ndarray, np.ndarray] | None = None) -> DewsClassifier:
+                        extra: tuple[np.ndarray, np.ndarray] | None = None, mix: str = "appended") -> DewsClassifier:
     """DEWS's fusion of ``models`` (default: its whole suite) on the real training rows, plus
-    ``extra`` rows ``(X, y)`` appended after them (the synthetic flights of the augmentation
-    benchmark: later in "time", so DEWS's chronological inner folds see them last)."""
+    ``extra`` rows ``(X, y)`` (the synthetic flights of the augmentation benchmark) joined as
+    ``mix`` says (:data:`MIXES`): ``appended`` after the real rows (later in "time", so DEWS's
+    inner folds see them last and score them), or ``train-folds``: in every member's training
+    part only, the fusion's weights and threshold chosen on real rows' out-of-fold scores."""
+    from dews.config import CONFIG
     from dews.evaluate import fit_fusion
-    from dews.models import MODEL_NAMES
+    from dews.fusion import LateFusionClassifier
+    from dews.models import MODEL_NAMES, make_suite
 
+    if mix not in MIXES:
+        raise ValueError(f"unknown mix {mix!r}; choose from {', '.join(MIXES)}")
     table = real_table() if table is None else table
-    X, y = table.X_train, table.y_train
+    X, y, names = table.X_train, table.y_train, tuple(models or MODEL_NAMES)
+    if extra is not None and mix == "train-folds":
+        # fit_fusion's fusion (same threshold, bags and combine rule), its members wrapped
+        suite = [(n, WithExtraRows(est, *extra)) for n, est in make_suite(names, random_state=seed)]
+        fusion = LateFusionClassifier(suite, threshold="f1", n_bags=CONFIG.fusion_bags,
+                                      combine=CONFIG.fusion_combine, random_state=seed)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            return DewsClassifier(fusion.fit(X, y), list(table.columns))
     if extra is not None:
         X, y = np.vstack([X, extra[0]]), np.concatenate([y, extra[1]])
-    fusion = fit_fusion(X, y, tuple(models or MODEL_NAMES), random_state=seed)
+    fusion = fit_fusion(X, y, names, random_state=seed)
     return DewsClassifier(fusion, list(table.columns))
+
+
+class WithExtraRows(ClassifierMixin, BaseEstimator):
+    """``estimator`` fitted on the rows it is given plus ``X_extra`` / ``y_extra``: inside DEWS's
+    inner chronological folds the extra (synthetic) rows are training rows of every fold and
+    never scored, so the fusion's weights and threshold come from real rows alone."""
+
+    def __init__(self, estimator, X_extra, y_extra):
+        self.estimator = estimator
+        self.X_extra = X_extra
+        self.y_extra = y_extra
+
+    def fit(self, X, y):
+        from sklearn.base import clone
+
+        X = np.vstack([np.asarray(X, float), np.asarray(self.X_extra, float)])
+        y = np.concatenate([np.asarray(y), np.asarray(self.y_extra)])
+        self.estimator_ = clone(self.estimator).fit(X, y)
+        self.classes_ = self.estimator_.classes_
+        return self
+
+    def predict_proba(self, X):
+        return self.estimator_.predict_proba(X)
+
+    def predict(self, X):
+        return self.estimator_.predict(X)
+
+
+def with_real_context(X_synthetic: np.ndarray, y_synthetic: np.ndarray, table: RealTable,
+                      rng: np.random.Generator) -> np.ndarray:
+    """``X_synthetic`` with its :data:`CONTEXT_COLUMNS` taken, row by row, from a real training
+    flight of the same class drawn with replacement (a hot deck): a synthetic flight's drone
+    model is unknown (every capability column at one fill value) and it has no past (every
+    history column NaN), which marks it as synthetic to DEWS and says nothing of its class;
+    the trajectory columns stay STATE's."""
+    cols = [j for j, c in enumerate(table.columns) if c in set(CONTEXT_COLUMNS)]
+    out = np.array(X_synthetic, float, copy=True)
+    for c in np.unique(y_synthetic):
+        donors = np.flatnonzero(table.y_train == c)
+        if not donors.size:
+            raise StateDataError(f"no real training flight of class {int(c)} to take context features from")
+        rows = np.flatnonzero(y_synthetic == c)
+        out[np.ix_(rows, cols)] = table.X_train[np.ix_(rng.choice(donors, rows.size), cols)]
+    return out
 
 
 def load_saved_classifier(path) -> DewsClassifier:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["ASSET_BINS", "LENGTH_BINS", "asset_visits", "bonferroni_mann_whitney", "jsd", "jsd_av", "jsd_lengths",
-           "jsd_tl", "mde", "pairwise_ssim", "separation_auc", "trajectory_lengths"]
+           "jsd_tl", "mde", "pairwise_ssim", "same_distribution_jsd", "separation_auc", "trajectory_lengths"]
 
 #: Trajectory-length bins (pixels on): 0, 100, ..., 2000, then everything above in the last bin.
 #: (Bins of 25 put the 10 threatening hold-out flights and any synthetic set of 10 in disjoint
@@ -117,3 +117,25 @@ def bonferroni_mann_whitney(ours, others: dict[str, np.ndarray], *, alternative:
     m = len(others)
     return {name: min(1.0, float(mannwhitneyu(ours, b, alternative=alternative).pvalue) * m)
             for name, b in others.items()}
+
+
+def same_distribution_jsd(pool, n_a: int, n_b: int, divergence, *, draws: int = 2000, seed: int = 0,
+                          replace: bool = False) -> np.ndarray:
+    """The JSD two samples from the *same* distribution get: ``draws`` times, two samples of
+    ``n_a`` and ``n_b`` items of ``pool`` (disjoint, without replacement, unless ``replace``),
+    ``divergence(pool[a], pool[b])`` of each pair (e.g. :func:`jsd_tl`). Its distribution is
+    the floor a generator drawing from the real distribution itself would reach on sets of these
+    sizes (docs/state.md reads Table 3.2's JSD targets against it)."""
+    pool = np.asarray(pool)
+    if not replace and n_a + n_b > len(pool):
+        raise ValueError(f"two disjoint samples of {n_a} and {n_b} need {n_a + n_b} items; the pool has {len(pool)}")
+    rng = np.random.default_rng(seed)
+    out = np.empty(draws)
+    for k in range(draws):
+        if replace:
+            a, b = rng.integers(0, len(pool), n_a), rng.integers(0, len(pool), n_b)
+        else:
+            pick = rng.permutation(len(pool))[:n_a + n_b]
+            a, b = pick[:n_a], pick[n_a:]
+        out[k] = divergence(pool[a], pool[b])
+    return out

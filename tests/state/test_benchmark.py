@@ -11,7 +11,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 @pytest.mark.parametrize("script, header", [
     ("state_generate.py", "| what | seconds | flights per second | target |"),
-    ("state_augment.py", "| real + synthetic | 201 (35) |"),
+    ("state_augment.py", "| + synthetic (train-folds, real-class, real) | 201 (28) |"),
+    ("state_jsd_floor.py", "| threatening | JSD-TL | disjoint, 10 vs 10 of 35 |"),
 ])
 def test_benchmark_quick_run_prints_its_table(script, header, tmp_path):
     result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), "--quick"], cwd=tmp_path,

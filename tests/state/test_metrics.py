@@ -110,3 +110,26 @@ def test_jsd_lengths_is_jsd_tl_of_the_projections():
     rng = np.random.default_rng(0)
     a, b = rng.random((6, 128, 128)) < 0.02, rng.random((9, 128, 128)) < 0.05
     assert metrics.jsd_lengths(a.sum(axis=(1, 2)), b.sum(axis=(1, 2))) == metrics.jsd_tl(a, b)
+
+
+def test_same_distribution_jsd_of_a_constant_pool_is_zero_and_samples_are_disjoint():
+    pool = np.full(30, 150)
+    assert (metrics.same_distribution_jsd(pool, 10, 10, metrics.jsd_lengths, draws=20) == 0).all()
+    seen = []
+
+    def record(a, b):
+        seen.append((set(a), set(b)))
+        return 0.0
+
+    metrics.same_distribution_jsd(np.arange(25), 10, 10, record, draws=30, seed=1)
+    assert all(len(a) == 10 == len(b) and not a & b for a, b in seen)
+    with pytest.raises(ValueError, match="disjoint"):
+        metrics.same_distribution_jsd(np.arange(15), 10, 10, record)
+
+
+def test_two_real_samples_of_ten_lengths_are_far_above_the_seed_target():
+    # the floor Table 3.2's JSD-TL is read against (docs/state.md): bimodal lengths, 10 per set
+    rng = np.random.default_rng(0)
+    pool = np.r_[rng.integers(20, 300, 20), rng.integers(600, 1500, 15)]
+    floor = metrics.same_distribution_jsd(pool, 10, 10, metrics.jsd_lengths, draws=200)
+    assert np.median(floor) > 0.1 and np.mean(floor <= 0.01) < 0.05
