@@ -122,7 +122,8 @@ def main(argv=None) -> int:
     features, times[f"generate + DEWS features, {sum(need.values())} flights"] = _timed(
         lambda: _synthetic(trained, city, need, args.seed, table.columns))
     fitted = {}
-    fitted["real"], times["fit DEWS on real"] = _timed(lambda: fit_real_classifier(table, models=models, seed=args.seed))
+    fitted["real"], times["fit DEWS on real"] = _timed(
+        lambda: fit_real_classifier(table, models=models, seed=args.seed))
     sizes = [(len(table.y_train), int(table.y_train.sum()))]
     for mix, context, balance in variants:
         name = f"+ synthetic ({mix}, {context}, {balance})"

@@ -1,7 +1,8 @@
 """From a trained STATE to flights: sample planar projections over a region, reconstruct each
 into ordered waypoints (``M^T`` picks the candidate), give them altitudes from the real class
-profiles and times from the class's mean speed, and write them as DEWS reads them (one CSV of
-``dews.trajectory.Trajectory`` rows) with one 128x128 planar PNG per flight, like the real ones.
+profiles and times from a real training flight's speeds (``state/speed.py``), and write them as
+DEWS reads them (one CSV of ``dews.trajectory.Trajectory`` rows) with one 128x128 planar PNG per
+flight, like the real ones.
 """
 
 from __future__ import annotations
@@ -17,11 +18,12 @@ from .altitude import AltitudeModel, default_altitude_model, sample_altitudes
 from .geo import Region, pixel_to_xy, region_tensor
 from .io import write_text
 from .reconstruct import candidates, path_image, reconstruct
+from .speed import default_speed_model
 
 __all__ = ["CLASS_SPEED_KMH", "Generated", "generate", "to_trajectory", "write_generated"]
 
-#: Mean speed per class in the real data (seed Table 3.1: safe 8.36, threatening 14.1 km/h),
-#: used to time-stamp the reconstructed waypoints.
+#: Mean speed per class in the real data (seed Table 3.1: safe 8.36, threatening 14.1 km/h); time
+#: stamps now follow a real training flight's speeds instead (``state/speed.py``).
 CLASS_SPEED_KMH = {0: 8.36, 1: 14.1}
 
 
@@ -39,7 +41,7 @@ def to_trajectory(path: np.ndarray, region: Region, city, theta: int, altitude: 
     x, y = pixel_to_xy(region, path[:, 0], path[:, 1])
     lat, lon = city.projection.to_latlon(x, y)
     step = np.hypot(np.diff(x), np.diff(y))
-    t = np.concatenate([[0.0], np.cumsum(step / (CLASS_SPEED_KMH[int(theta)] / 3.6))])
+    t = default_speed_model().timestamps(step, theta, rng)  # a real training flight's speeds (state/speed.py)
     alt = sample_altitudes(altitude, theta, len(path), rng)
     return Trajectory(t=t, lat=lat, lon=lon, alt=alt, drone_id="state-synthetic", model="Unknown model",
                       flight_id=flight_id, meta={"threat": int(theta), "region": region.name})

@@ -301,7 +301,8 @@ def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: 
     opts = (torch.optim.Adam(t.generator.parameters(), lr=cfg.lr, betas=(0.5, 0.999)),
             torch.optim.Adam(t.validity.parameters(), lr=cfg.lr, betas=(0.5, 0.999)))
     state = {"phase": "start", "epoch": 0, "best_epoch": 0, "best_score": float("inf"), "stopped": 0,
-             "history": {"autoencoder": [], "threat": [], "g": [], "v": [], **{f"val_{k}": [] for k in VALIDATION_KEYS}}}
+             "history": {"autoencoder": [], "threat": [], "g": [], "v": [],
+                         **{f"val_{k}": [] for k in VALIDATION_KEYS}}}
     ckpt, best = out / "checkpoint.pt", out / "best.pt"
     if ckpt.exists():
         state = {**state, **_restore(load_weights(ckpt), t, opts, gen)}
