@@ -42,6 +42,7 @@ from dews.city import builtin_city, synthetic_city  # noqa: E402
 from dews.evaluate import bootstrap_intervals  # noqa: E402
 from dews.models import MODEL_NAMES  # noqa: E402
 from state.adapters import MIXES, fit_real_classifier, flight_features, real_table, with_real_context  # noqa: E402
+from state.data import StateDataError  # noqa: E402
 from state.generate import generate  # noqa: E402
 from state.geo import city_region  # noqa: E402
 from state.model import preset  # noqa: E402
@@ -80,11 +81,11 @@ def _rows(features: dict[int, np.ndarray], counts: dict[int, int], context: str,
     return X, y
 
 
-def _choices(text: str, allowed: tuple[str, ...], flag: str) -> list[str]:
+def _choices(ap: argparse.ArgumentParser, text: str, allowed: tuple[str, ...], flag: str) -> list[str]:
+    """The comma list ``text`` of ``flag``; anything outside ``allowed`` is argparse's exit 2."""
     picked = [c for c in text.split(",") if c]
-    bad = [c for c in picked if c not in allowed]
-    if bad or not picked:
-        raise SystemExit(f"error: {flag} takes a comma list of {', '.join(allowed)}; got {text!r}")
+    if not picked or set(picked) - set(allowed):
+        ap.error(f"{flag} takes a comma list of {', '.join(allowed)}; got {text!r}")
     return picked
 
 
@@ -100,11 +101,11 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true",
                     help="CI size: untrained test-preset networks, 20 flights, two DEWS models")
     args = ap.parse_args(argv)
-    variants = list(itertools.product(_choices(args.mix, MIXES, "--mix"),
-                                      _choices(args.context, CONTEXTS, "--context"),
-                                      _choices(args.balance, BALANCES, "--balance")))
+    variants = list(itertools.product(_choices(ap, args.mix, MIXES, "--mix"),
+                                      _choices(ap, args.context, CONTEXTS, "--context"),
+                                      _choices(ap, args.balance, BALANCES, "--balance")))
     if not 1 <= args.n <= 100000:
-        raise SystemExit("error: --n must be in 1..100000")
+        ap.error("--n must be in 1..100000")
     torch.set_num_threads(1)
     n, models, n_boot = (10, QUICK_MODELS, 200) if args.quick else (args.n, MODEL_NAMES, 1000)
     times = {}
@@ -114,7 +115,10 @@ def main(argv=None) -> int:
         trained, times["train STATE (test preset)"] = _timed(
             lambda: train(preset("test", seed=args.seed), Path(tempfile.mkdtemp(prefix="state-augment-"))))
     else:
-        trained = load_trained(args.model)
+        try:
+            trained = load_trained(args.model)
+        except StateDataError as exc:
+            ap.error(str(exc))
     city = builtin_city() if args.city == "builtin" else synthetic_city(args.seed)
     table = real_table()
     counts = {b: _class_counts(b, n, float(table.y_train.mean())) for b in {v[2] for v in variants}}

@@ -19,3 +19,10 @@ def test_benchmark_quick_run_prints_its_table(script, header, tmp_path):
                             capture_output=True, text=True, timeout=600, check=False)
     assert result.returncode == 0, result.stderr[-2000:]
     assert header in result.stdout
+
+
+@pytest.mark.parametrize("args", [["--mix", "shuffled"], ["--context", ""], ["--n", "0"], ["--model", "no-such-run"]])
+def test_state_augment_refuses_bad_arguments_with_exit_2(args, tmp_path):
+    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "state_augment.py"), *args], cwd=tmp_path,
+                            capture_output=True, text=True, timeout=600, check=False)
+    assert result.returncode == 2 and "error:" in result.stderr and "Traceback" not in result.stderr
