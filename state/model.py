@@ -33,7 +33,13 @@ class StateConfig:
     theta_dim: int = 16         # k, the threat embedding
     noise_dim: int = 32         # d, the latent noise
     autoencoder_epochs: int = 20
-    threat_epochs: int = 30     # M^T pre-training
+    threat_epochs: int = 30     # M^T pre-training (at most: it stops early on the validation flights' AUC)
+    threat_lr: float = 1e-3
+    threat_weight_decay: float = 0.0  # AdamW's decoupled weight decay of M^T
+    threat_dropout: float = 0.0       # dropout on M^T's convolutional features while it trains (none after)
+    threat_augment: bool = False      # random rotation/flip and small shift of each (tau, F) pair while M^T trains
+    threat_shift: int = 8             # the largest shift in pixels (never moving a pixel off the grid)
+    threat_patience: int = 0          # stop M^T this many epochs after its best validation AUC (0: never)
     gan_epochs: int = 100
     batch: int = 32
     lr: float = 2e-4
@@ -143,8 +149,12 @@ class ThreatAlignment(nn.Module):
         self.body = _conv_stack(1 + len(CHANNELS), cfg.width, norm=False)
         self.head = nn.Sequential(nn.Linear(cfg.width * 8 * 16, 32), nn.ReLU(), nn.Linear(32, 1))
 
-    def forward(self, tau, f) -> torch.Tensor:
-        return self.head(self.body(torch.cat([tau, f], dim=1))).squeeze(1)
+    def forward(self, tau, f, keep: torch.Tensor | None = None) -> torch.Tensor:
+        """Threat logits; ``keep`` (training only) scales the convolutional features, e.g. a
+        dropout mask drawn from the run's generator, without adding a layer (stategen's sparse
+        pass in ``state/threat_paths.py`` reads ``body`` and ``head`` as they are)."""
+        h = self.body(torch.cat([tau, f], dim=1))
+        return self.head(h if keep is None else h * keep).squeeze(1)
 
 
 _bce = nn.functional.binary_cross_entropy_with_logits

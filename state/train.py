@@ -30,8 +30,8 @@ from .io import FORMAT, VERSION, load_weights, read_config, save_weights, write_
 from .model import (INSTANCE_NOISE, Generator, StateConfig, ThreatAlignment, ValidityDiscriminator, discriminator_loss,
                     generator_loss, threat_loss)
 
-__all__ = ["FALLBACK_PIXELS", "Trained", "Context", "build", "check_held_out", "east_column", "load_context",
-           "load_trained", "train", "unseen_region_context", "validation_scores", "validation_split"]
+__all__ = ["FALLBACK_PIXELS", "Trained", "Context", "augment_pairs", "build", "check_held_out", "east_column", "load_context",
+           "load_trained", "threat_auc", "train", "unseen_region_context", "validation_scores", "validation_split"]
 
 #: A sampled projection with no pixel over 1/2 keeps its this many most probable pixels: the
 #: median number of pixels on in the real projections (167).
@@ -168,25 +168,102 @@ def _dihedral(tensors: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.concatenate(out))
 
 
-def _train_threat(t: Trained, ctx: Context, gen: torch.Generator) -> list[float]:
-    rows, dev = ctx.shapes.train, t.device
+def augment_pairs(tau: torch.Tensor, f: torch.Tensor, gen: torch.Generator,
+                  max_shift: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Each (projection, map) pair of ``tau`` (n, 1, H, W) and ``f`` (n, C, H, W) under one random
+    symmetry of the square (of 8 rotations/flips) and one random shift of at most ``max_shift``
+    pixels per axis, the projection and its map moved together (so the path keeps its place on
+    the map). A shift never takes a pixel of the projection off the grid (it is bounded by the
+    path's margins), so the pixel count is kept; the map is rolled, wrapping a strip of at most
+    ``max_shift`` pixels at its edge. Why the class is kept: docs/state.md (M^T's training)."""
+    pairs = torch.cat([tau, f], dim=1)
+    symmetry = torch.randint(8, (len(pairs),), generator=gen)
+    shift_draw = torch.rand(len(pairs), 2, generator=gen)
+    out = []
+    for x, k, u in zip(pairs, symmetry.tolist(), shift_draw):
+        x = torch.rot90(x, k % 4, dims=(1, 2))
+        x = torch.flip(x, dims=(2,)) if k >= 4 else x
+        out.append(torch.roll(x, _path_shift(x[0] > 0.5, u, max_shift), dims=(1, 2)))
+    out = torch.stack(out)
+    return out[:, :1], out[:, 1:]
+
+
+def _path_shift(on: torch.Tensor, u: torch.Tensor, max_shift: int) -> tuple[int, int]:
+    """(rows, cols) to move a projection ``on`` (H, W) by: uniform in ``[-max_shift, max_shift]``
+    per axis (``u`` in [0, 1) picks it) cut to the margins that keep every pixel on the grid."""
+    shift = []
+    for axis in (1, 0):  # rows: a pixel is on in a row when any of its columns is
+        lines = torch.flatnonzero(on.any(dim=axis))
+        if not len(lines):
+            shift.append(0)
+            continue
+        lo, hi = max(-max_shift, -int(lines[0])), min(max_shift, on.shape[1 - axis] - 1 - int(lines[-1]))
+        shift.append(lo + min(int(float(u[len(shift)]) * (hi - lo + 1)), hi - lo))
+    return shift[0], shift[1]
+
+
+def _train_threat(t: Trained, ctx: Context, gen: torch.Generator,
+                  val_rows: np.ndarray | None = None) -> dict[str, list[float] | int]:
+    """Pre-train ``M^T`` on ``ctx.shapes.train`` (class-weighted BCE, optionally augmented pairs,
+    feature dropout and weight decay: ``threat_*`` of the configuration). With ``val_rows``, after
+    each epoch its AUC on their real shapes is recorded and the epoch with the highest (the
+    earliest among equals) is the ``M^T`` kept; it stops ``threat_patience`` epochs after that
+    epoch (0: never). Returns the losses, the validation AUCs and the kept epoch (1-based; the
+    last when there are no validation flights)."""
+    cfg, rows, dev = t.cfg, ctx.shapes.train, t.device
     y = torch.as_tensor(ctx.shapes.label[rows], dtype=torch.float32).to(dev)
     tau = torch.as_tensor(ctx.shapes.images[rows], dtype=torch.float32)[:, None].to(dev)
     f = ctx.f_of(rows, dev)
     pos_weight = float((y == 0).sum() / max(1, (y == 1).sum()))
-    opt = torch.optim.Adam(t.threat.parameters(), lr=1e-3)
-    losses = []
+    opt = torch.optim.AdamW(t.threat.parameters(), lr=cfg.threat_lr, weight_decay=cfg.threat_weight_decay)
+    record = {"threat": [], "threat_val_auc": [], "threat_best_epoch": 0}
+    best, best_auc = None, -np.inf
+    for epoch in range(1, cfg.threat_epochs + 1):
+        record["threat"].append(_threat_epoch(t, tau, f, y, pos_weight, opt, gen))
+        if val_rows is None or not len(val_rows):
+            record["threat_best_epoch"] = epoch
+            continue
+        auc = threat_auc(t, ctx, val_rows)
+        record["threat_val_auc"].append(auc)
+        if auc > best_auc:
+            best_auc, record["threat_best_epoch"] = auc, epoch
+            best = {k: v.detach().clone() for k, v in t.threat.state_dict().items()}
+        elif cfg.threat_patience and epoch - record["threat_best_epoch"] >= cfg.threat_patience:
+            break
+    if best is None:  # no validation flights (or one class only among them): the last epoch
+        record["threat_best_epoch"] = len(record["threat"])
+    else:
+        t.threat.load_state_dict(best)
+    return record
+
+
+def _threat_epoch(t: Trained, tau, f, y, pos_weight: float, opt, gen: torch.Generator) -> float:
+    """One pass over the training shapes in random batches; the mean loss."""
+    cfg, total = t.cfg, 0.0
     t.threat.train()
-    for _ in range(t.cfg.threat_epochs):
-        total = 0.0
-        for idx in torch.randperm(len(rows), generator=gen).split(t.cfg.batch):
-            loss = threat_loss(t.threat(tau[idx], f[idx]), y[idx], pos_weight)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            total += loss.item() * len(idx)
-        losses.append(total / len(rows))
-    return losses
+    for idx in torch.randperm(len(y), generator=gen).split(cfg.batch):
+        tau_b, f_b = (augment_pairs(tau[idx].cpu(), f[idx].cpu(), gen, cfg.threat_shift) if cfg.threat_augment
+                      else (tau[idx], f[idx]))
+        keep = None
+        if cfg.threat_dropout:
+            shape = (len(idx), cfg.width * 8 * 16)
+            keep = (torch.rand(shape, generator=gen) >= cfg.threat_dropout).float() / (1 - cfg.threat_dropout)
+        loss = threat_loss(t.threat(tau_b.to(t.device), f_b.to(t.device), None if keep is None else keep.to(t.device)),
+                           y[idx], pos_weight)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        total += loss.item() * len(idx)
+    return total / len(y)
+
+
+def threat_auc(t: Trained, ctx: Context, rows: np.ndarray) -> float:
+    """``M^T``'s ROC AUC on the real shapes of ``rows`` against their labels (NaN without both classes)."""
+    from .metrics import separation_auc
+
+    p = t.threat_probability(ctx.shapes.images[rows], ctx.f_of(rows))
+    labels = ctx.shapes.label[rows]
+    return separation_auc(p[labels == 1], p[labels == 0])
 
 
 def _gan_epoch(t: Trained, ctx: Context, opts, gen: torch.Generator) -> tuple[float, float]:
@@ -301,7 +378,7 @@ def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: 
     opts = (torch.optim.Adam(t.generator.parameters(), lr=cfg.lr, betas=(0.5, 0.999)),
             torch.optim.Adam(t.validity.parameters(), lr=cfg.lr, betas=(0.5, 0.999)))
     state = {"phase": "start", "epoch": 0, "best_epoch": 0, "best_score": float("inf"), "stopped": 0,
-             "history": {"autoencoder": [], "threat": [], "g": [], "v": [],
+             "history": {"autoencoder": [], "threat": [], "threat_val_auc": [], "threat_best_epoch": 0, "g": [], "v": [],
                          **{f"val_{k}": [] for k in VALIDATION_KEYS}}}
     ckpt, best = out / "checkpoint.pt", out / "best.pt"
     if ckpt.exists():
@@ -317,7 +394,7 @@ def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: 
             state["history"]["autoencoder"] = train_autoencoder(t.encoder, _dihedral(ctx.training_tensors()),
                                                                 epochs=cfg.autoencoder_epochs, seed=cfg.seed,
                                                                 device=device)
-        state["history"]["threat"] = _train_threat(t, ctx, gen)
+        state["history"].update(_train_threat(t, ctx, gen, val_rows))
         state["phase"] = "gan"
         save()
     for p in t.threat.parameters():
