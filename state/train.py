@@ -193,7 +193,7 @@ def _path_shift(on: torch.Tensor, u: torch.Tensor, max_shift: int) -> tuple[int,
     per axis (``u`` in [0, 1) picks it) cut to the margins that keep every pixel on the grid."""
     shift = []
     for axis in (1, 0):  # rows: a pixel is on in a row when any of its columns is
-        lines = torch.flatnonzero(on.any(dim=axis))
+        lines = torch.nonzero(on.any(dim=axis)).flatten()
         if not len(lines):
             shift.append(0)
             continue
