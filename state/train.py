@@ -246,7 +246,7 @@ def _threat_epoch(t: Trained, tau, f, y, pos_weight: float, opt, gen: torch.Gene
                       else (tau[idx], f[idx]))
         keep = None
         if cfg.threat_dropout:
-            shape = (len(idx), cfg.width * 8 * 16)
+            shape = (len(idx), t.threat.head[0].in_features)  # the flattened convolutional features
             keep = (torch.rand(shape, generator=gen) >= cfg.threat_dropout).float() / (1 - cfg.threat_dropout)
         loss = threat_loss(t.threat(tau_b.to(t.device), f_b.to(t.device), None if keep is None else keep.to(t.device)),
                            y[idx], pos_weight)
