@@ -7,10 +7,11 @@ its id, on one of the city's ``k x k`` sub-regions and conditioned on that sub-r
 epoch ``checkpoint.pt`` is rewritten atomically; a rerun with the same configuration resumes.
 
 Early stopping: the latest ``val_fraction`` of the training flights (by time) train nothing; after
-each GAN epoch the generator draws one projection per validation flight (its class, its region,
-the same noise every epoch) and the epoch with the lowest validation MDE (the mean of the two
-classes' means) is kept in ``best.pt``; training stops ``patience`` epochs after it, and
-``model.pt`` is that best epoch's networks.
+each GAN epoch the generator is scored on their maps by :func:`validation_scores` (the selection
+score of docs/state.md: per-class JSD-TL against the real training lengths plus ``1 - AUC`` of
+``M^T`` between the requested classes; MDE is recorded, not selected on, as it rewards sparse
+drawings) and the epoch with the lowest score is kept in ``best.pt``; training stops
+``patience`` epochs after it, and ``model.pt`` is that best epoch's networks.
 """
 
 from __future__ import annotations
@@ -29,14 +30,18 @@ from .io import FORMAT, VERSION, load_weights, read_config, save_weights, write_
 from .model import (INSTANCE_NOISE, Generator, StateConfig, ThreatAlignment, ValidityDiscriminator, discriminator_loss,
                     generator_loss, threat_loss)
 
-__all__ = ["FALLBACK_PIXELS", "Trained", "Context", "build", "check_held_out", "east_column", "load_context",
-           "load_trained", "train", "unseen_region_context", "validation_mde", "validation_split"]
+__all__ = ["FALLBACK_PIXELS", "Trained", "Context", "augment_pairs", "build", "check_held_out", "east_column", "load_context",
+           "load_trained", "threat_auc", "train", "unseen_region_context", "validation_scores", "validation_split"]
 
 #: A sampled projection with no pixel over 1/2 keeps its this many most probable pixels: the
 #: median number of pixels on in the real projections (167).
 FALLBACK_PIXELS = 167
 #: Batch of the inference calls (sample, threat_probability): small enough to stay in cache.
 INFERENCE_CHUNK = 32
+#: Draws per validation map and requested class for the selection score (docs/state.md).
+SELECTION_DRAWS = 4
+#: What :func:`validation_scores` returns, each recorded per epoch as ``val_<key>`` in the history.
+VALIDATION_KEYS = ("score", "mde", "jsd_tl_high", "jsd_tl_low", "auc_mt")
 
 
 @dataclass
@@ -177,25 +182,102 @@ def _dihedral(tensors: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray(np.concatenate(out))
 
 
-def _train_threat(t: Trained, ctx: Context, gen: torch.Generator) -> list[float]:
-    rows, dev = ctx.shapes.train, t.device
+def augment_pairs(tau: torch.Tensor, f: torch.Tensor, gen: torch.Generator,
+                  max_shift: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """Each (projection, map) pair of ``tau`` (n, 1, H, W) and ``f`` (n, C, H, W) under one random
+    symmetry of the square (of 8 rotations/flips) and one random shift of at most ``max_shift``
+    pixels per axis, the projection and its map moved together (so the path keeps its place on
+    the map). A shift never takes a pixel of the projection off the grid (it is bounded by the
+    path's margins), so the pixel count is kept; the map is rolled, wrapping a strip of at most
+    ``max_shift`` pixels at its edge. Why the class is kept: docs/state.md (M^T's training)."""
+    pairs = torch.cat([tau, f], dim=1)
+    symmetry = torch.randint(8, (len(pairs),), generator=gen)
+    shift_draw = torch.rand(len(pairs), 2, generator=gen)
+    out = []
+    for x, k, u in zip(pairs, symmetry.tolist(), shift_draw):
+        x = torch.rot90(x, k % 4, dims=(1, 2))
+        x = torch.flip(x, dims=(2,)) if k >= 4 else x
+        out.append(torch.roll(x, _path_shift(x[0] > 0.5, u, max_shift), dims=(1, 2)))
+    out = torch.stack(out)
+    return out[:, :1], out[:, 1:]
+
+
+def _path_shift(on: torch.Tensor, u: torch.Tensor, max_shift: int) -> tuple[int, int]:
+    """(rows, cols) to move a projection ``on`` (H, W) by: uniform in ``[-max_shift, max_shift]``
+    per axis (``u`` in [0, 1) picks it) cut to the margins that keep every pixel on the grid."""
+    shift = []
+    for axis in (1, 0):  # rows: a pixel is on in a row when any of its columns is
+        lines = torch.nonzero(on.any(dim=axis)).flatten()
+        if not len(lines):
+            shift.append(0)
+            continue
+        lo, hi = max(-max_shift, -int(lines[0])), min(max_shift, on.shape[1 - axis] - 1 - int(lines[-1]))
+        shift.append(lo + min(int(float(u[len(shift)]) * (hi - lo + 1)), hi - lo))
+    return shift[0], shift[1]
+
+
+def _train_threat(t: Trained, ctx: Context, gen: torch.Generator,
+                  val_rows: np.ndarray | None = None) -> dict[str, list[float] | int]:
+    """Pre-train ``M^T`` on ``ctx.shapes.train`` (class-weighted BCE, optionally augmented pairs,
+    feature dropout and weight decay: ``threat_*`` of the configuration). With ``val_rows``, after
+    each epoch its AUC on their real shapes is recorded and the epoch with the highest (the
+    earliest among equals) is the ``M^T`` kept; it stops ``threat_patience`` epochs after that
+    epoch (0: never). Returns the losses, the validation AUCs and the kept epoch (1-based; the
+    last when there are no validation flights)."""
+    cfg, rows, dev = t.cfg, ctx.shapes.train, t.device
     y = torch.as_tensor(ctx.shapes.label[rows], dtype=torch.float32).to(dev)
     tau = torch.as_tensor(ctx.shapes.images[rows], dtype=torch.float32)[:, None].to(dev)
     f = ctx.f_of(rows, dev)
     pos_weight = float((y == 0).sum() / max(1, (y == 1).sum()))
-    opt = torch.optim.Adam(t.threat.parameters(), lr=1e-3)
-    losses = []
+    opt = torch.optim.AdamW(t.threat.parameters(), lr=cfg.threat_lr, weight_decay=cfg.threat_weight_decay)
+    record = {"threat": [], "threat_val_auc": [], "threat_best_epoch": 0}
+    best, best_auc = None, -np.inf
+    for epoch in range(1, cfg.threat_epochs + 1):
+        record["threat"].append(_threat_epoch(t, tau, f, y, pos_weight, opt, gen))
+        if val_rows is None or not len(val_rows):
+            record["threat_best_epoch"] = epoch
+            continue
+        auc = threat_auc(t, ctx, val_rows)
+        record["threat_val_auc"].append(auc)
+        if auc > best_auc:
+            best_auc, record["threat_best_epoch"] = auc, epoch
+            best = {k: v.detach().clone() for k, v in t.threat.state_dict().items()}
+        elif cfg.threat_patience and epoch - record["threat_best_epoch"] >= cfg.threat_patience:
+            break
+    if best is None:  # no validation flights (or one class only among them): the last epoch
+        record["threat_best_epoch"] = len(record["threat"])
+    else:
+        t.threat.load_state_dict(best)
+    return record
+
+
+def _threat_epoch(t: Trained, tau, f, y, pos_weight: float, opt, gen: torch.Generator) -> float:
+    """One pass over the training shapes in random batches; the mean loss."""
+    cfg, total = t.cfg, 0.0
     t.threat.train()
-    for _ in range(t.cfg.threat_epochs):
-        total = 0.0
-        for idx in torch.randperm(len(rows), generator=gen).split(t.cfg.batch):
-            loss = threat_loss(t.threat(tau[idx], f[idx]), y[idx], pos_weight)
-            opt.zero_grad()
-            loss.backward()
-            opt.step()
-            total += loss.item() * len(idx)
-        losses.append(total / len(rows))
-    return losses
+    for idx in torch.randperm(len(y), generator=gen).split(cfg.batch):
+        tau_b, f_b = (augment_pairs(tau[idx].cpu(), f[idx].cpu(), gen, cfg.threat_shift) if cfg.threat_augment
+                      else (tau[idx], f[idx]))
+        keep = None
+        if cfg.threat_dropout:
+            shape = (len(idx), t.threat.head[0].in_features)  # the flattened convolutional features
+            keep = (torch.rand(shape, generator=gen) >= cfg.threat_dropout).float() / (1 - cfg.threat_dropout)
+        loss = threat_loss(t.threat(tau_b.to(t.device), f_b.to(t.device), None if keep is None else keep.to(t.device)),
+                           y[idx], pos_weight)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        total += loss.item() * len(idx)
+    return total / len(y)
+
+
+def threat_auc(t: Trained, ctx: Context, rows: np.ndarray) -> float:
+    """``M^T``'s ROC AUC on the real shapes of ``rows`` against their labels (NaN without both classes)."""
+    from .metrics import separation_auc
+
+    p = t.threat_probability(ctx.shapes.images[rows], ctx.f_of(rows))
+    labels = ctx.shapes.label[rows]
+    return separation_auc(p[labels == 1], p[labels == 0])
 
 
 def _gan_epoch(t: Trained, ctx: Context, opts, gen: torch.Generator) -> tuple[float, float]:
@@ -253,16 +335,40 @@ def validation_split(shapes: Shapes, fraction: float) -> tuple[np.ndarray, np.nd
     return np.sort(order[:-n_val]), np.sort(order[-n_val:])
 
 
-def validation_mde(t: "Trained", ctx: Context, rows: np.ndarray) -> float:
-    """Mean MDE of one generated projection per validation flight against the real one, the two
-    classes weighted equally; the noise is the same every epoch, so epochs compare fairly."""
-    from .metrics import mde
+def validation_scores(t: "Trained", ctx: Context, rows: np.ndarray, reference: dict[int, np.ndarray]) -> dict:
+    """The selection score (lower is better) and its parts, on the maps of validation ``rows``:
+    ``SELECTION_DRAWS`` draws per map with theta = 1 and, from the same noise, as many with
+    theta = 0 (the same noise every epoch, so epochs compare fairly and the classes differ only
+    by theta). ``score = mean_c JSD-TL(reference[c], lengths of the theta = c draws) + 1 - AUC``,
+    AUC being the frozen ``M^T``'s separation of the theta = 1 from the theta = 0 draws;
+    ``reference`` holds the real training flights' lengths per class (a class without any is
+    left out of the mean). ``mde``: the first draw of each flight's own class against its real
+    projection, the classes weighted equally (recorded, not selected on)."""
+    from .metrics import jsd_lengths, mde, separation_auc, trajectory_lengths
 
+    maps = ctx.f_of(np.tile(rows, SELECTION_DRAWS))
+    draws = {c: t.sample(maps, torch.full((len(maps),), float(c)), torch.Generator().manual_seed(t.cfg.seed + 2))
+             for c in (1, 0)}
+    p_threat = {c: t.threat_probability(d, maps) for c, d in draws.items()}
+    scores = {"auc_mt": separation_auc(p_threat[1], p_threat[0])}
+    for c, name in ((1, "high"), (0, "low")):
+        ref = np.asarray(reference.get(c, ()))
+        scores[f"jsd_tl_{name}"] = jsd_lengths(ref, trajectory_lengths(draws[c])) if ref.size else float("nan")
+    jsds = [v for k, v in scores.items() if k.startswith("jsd_tl") and np.isfinite(v)]
+    scores["score"] = float(np.mean(jsds) if jsds else 0.0) + 1.0 - scores["auc_mt"]
     labels = ctx.shapes.label[rows]
-    synth = t.sample(ctx.f_of(rows), torch.as_tensor(labels, dtype=torch.float32),
-                     torch.Generator().manual_seed(t.cfg.seed + 2))
-    per_flight = mde(ctx.shapes.images[rows], synth)
-    return float(np.mean([per_flight[labels == c].mean() for c in np.unique(labels)]))
+    own = np.where(labels[:, None, None] == 1, draws[1][:len(rows)], draws[0][:len(rows)])
+    per_flight = mde(ctx.shapes.images[rows], own)
+    scores["mde"] = float(np.mean([per_flight[labels == c].mean() for c in np.unique(labels)]))
+    return scores
+
+
+def _reference_lengths(shapes: Shapes) -> dict[int, np.ndarray]:
+    """The real training flights' lengths (pixels on) per class: the selection score's reference."""
+    from .metrics import trajectory_lengths
+
+    lengths, labels = trajectory_lengths(shapes.images[shapes.train]), shapes.label[shapes.train]
+    return {int(c): lengths[labels == c] for c in np.unique(labels)}
 
 
 def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: bool = False,
@@ -278,18 +384,19 @@ def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: 
     write_json(out / "config.json", {"format": FORMAT, "version": VERSION, "config": cfg.to_dict()})
     ctx = load_context(cfg) if ctx is None else ctx
     fit_rows, val_rows = validation_split(ctx.shapes, cfg.val_fraction)
+    reference = _reference_lengths(ctx.shapes)  # fit and validation flights: no test flight
     ctx = replace(ctx, shapes=replace(ctx.shapes, train=fit_rows))
     t = build(cfg)
     gen = torch.Generator().manual_seed(cfg.seed)
     t.to(device)
     opts = (torch.optim.Adam(t.generator.parameters(), lr=cfg.lr, betas=(0.5, 0.999)),
             torch.optim.Adam(t.validity.parameters(), lr=cfg.lr, betas=(0.5, 0.999)))
-    state = {"phase": "start", "epoch": 0, "best_epoch": 0, "best_mde": float("inf"), "stopped": 0,
-             "history": {"autoencoder": [], "threat": [], "g": [], "v": [], "val_mde": []}}
+    state = {"phase": "start", "epoch": 0, "best_epoch": 0, "best_score": float("inf"), "stopped": 0,
+             "history": {"autoencoder": [], "threat": [], "threat_val_auc": [], "threat_best_epoch": 0, "g": [], "v": [],
+                         **{f"val_{k}": [] for k in VALIDATION_KEYS}}}
     ckpt, best = out / "checkpoint.pt", out / "best.pt"
     if ckpt.exists():
         state = {**state, **_restore(load_weights(ckpt), t, opts, gen)}
-        state["history"] = {"val_mde": [], **state["history"]}
 
     def save():
         save_weights(ckpt, {**_cpu_weights(t),
@@ -301,7 +408,7 @@ def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: 
             state["history"]["autoencoder"] = train_autoencoder(t.encoder, _dihedral(ctx.training_tensors()),
                                                                 epochs=cfg.autoencoder_epochs, seed=cfg.seed,
                                                                 device=device)
-        state["history"]["threat"] = _train_threat(t, ctx, gen)
+        state["history"].update(_train_threat(t, ctx, gen, val_rows))
         state["phase"] = "gan"
         save()
     for p in t.threat.parameters():
@@ -316,27 +423,35 @@ def train(cfg: StateConfig, out: Path, *, ctx: Context | None = None, progress: 
         state["history"]["v"].append(v)
         state["epoch"] = epoch + 1
         if len(val_rows):
-            _track_best(t, ctx, val_rows, state, best)
-        bar.set_postfix(loss_g=f"{g:.3f}", loss_v=f"{v:.3f}", val_mde=f"{state['best_mde']:.4f}")
+            _track_best(t, ctx, val_rows, reference, state, best)
+        bar.set_postfix(loss_g=f"{g:.3f}", loss_v=f"{v:.3f}", best_score=f"{state['best_score']:.4f}")
         save()
     if len(val_rows) and best.exists():
         _load_modules(t, load_weights(best), best)
     save_weights(out / "model.pt", _cpu_weights(t))
     write_json(out / "history.json", _plain({**state["history"], "best_epoch": state["best_epoch"],
+                                             "best_score": _finite_or_none(state["best_score"]),
                                              "stopped_after": state["epoch"]}))
     return t
 
 
-def _track_best(t: Trained, ctx: Context, val_rows: np.ndarray, state: dict, best: Path) -> None:
-    """Record this epoch's validation MDE; a new best is written to ``best`` (before the checkpoint
-    that names it, so a crash in between retrains the same epoch to the same file)."""
-    score = validation_mde(t, ctx, val_rows)
-    state["history"]["val_mde"].append(score)
-    if score < state["best_mde"]:
-        state["best_mde"], state["best_epoch"] = score, state["epoch"]
+def _track_best(t: Trained, ctx: Context, val_rows: np.ndarray, reference: dict, state: dict, best: Path) -> None:
+    """Record this epoch's selection score and its parts; a new best is written to ``best``
+    (atomically, before the checkpoint that names it, so a crash in between retrains the same
+    epoch to the same file)."""
+    scores = validation_scores(t, ctx, val_rows, reference)
+    for k in VALIDATION_KEYS:
+        state["history"][f"val_{k}"].append(scores[k])
+    if scores["score"] < state["best_score"]:
+        state["best_score"], state["best_epoch"] = scores["score"], state["epoch"]
         save_weights(best, _cpu_weights(t))
     elif t.cfg.patience and state["epoch"] - state["best_epoch"] >= t.cfg.patience:
         state["stopped"] = state["epoch"]
+
+
+def _finite_or_none(x: float) -> float | None:
+    """``x``, or None where it is infinite or NaN (no validation flights): JSON has neither."""
+    return float(x) if np.isfinite(x) else None
 
 
 def _plain(value):
@@ -349,6 +464,9 @@ def _plain(value):
 
 
 def _restore(saved: dict, t: Trained, opts, gen: torch.Generator) -> dict:
+    if "best_score" not in saved.get("state", {"best_score": None}):
+        raise StateDataError("the checkpoint chose its best epoch by validation MDE, before the selection score "
+                             "(docs/state.md); use a new --out folder")
     try:
         _load_modules(t, saved)
         opts[0].load_state_dict(saved["opt_g"])
