@@ -42,7 +42,9 @@ rule bodies (answered by search) or a clingo without its cffi layer gets ``Progr
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
+from operator import itemgetter
 from typing import TYPE_CHECKING, Any, Iterable, Mapping
 
 import clingo
@@ -231,6 +233,215 @@ class _Pruning:
         return [s.node for s, keep in zip(candidates, live) if keep]
 
 
+# ----------------------------------------------------------------- comparisons decided on the state
+
+Interval = tuple[int, int]
+_OPS = clingo.ast.ComparisonOperator
+
+
+@dataclass(frozen=True)
+class _Test:
+    """A comparison ``left op right`` in an element of a body ``#count{...} >= 1``, each side a
+    variable or an integer: decided for a whole state when the variable's values are known."""
+    where: tuple[int, int, int]  # (body literal, element, condition literal) in the rule
+    op: Any
+    left: str | int  # a variable's name or an integer
+    right: str | int
+
+
+def _integer(term: Any) -> int | None:
+    """The value of an integer constant term (``5``, ``-5``), else None."""
+    if term.ast_type == clingo.ast.ASTType.SymbolicTerm and term.symbol.type == clingo.SymbolType.Number:
+        return term.symbol.number
+    if term.ast_type == clingo.ast.ASTType.UnaryOperation \
+            and term.operator_type == clingo.ast.UnaryOperator.Minus:
+        inner = _integer(term.argument)
+        return None if inner is None else -inner
+    return None
+
+
+def _side(term: Any) -> str | int | None:
+    if term.ast_type == clingo.ast.ASTType.Variable and term.name != "_":
+        return term.name
+    return _integer(term)
+
+
+def _at_least_one(literal: Any) -> bool:
+    """Whether a body literal is ``#count{...} >= 1`` (true iff some element's condition holds)."""
+    if literal.ast_type != clingo.ast.ASTType.Literal or literal.sign != clingo.ast.Sign.NoSign:
+        return False
+    agg = literal.atom
+    if agg.ast_type != clingo.ast.ASTType.BodyAggregate or agg.function != clingo.ast.AggregateFunction.Count \
+            or agg.right_guard is not None or agg.left_guard is None:
+        return False
+    guard = agg.left_guard  # clingo writes `#count{...} >= 1` as `1 <= #count{...}`
+    return guard.comparison == _OPS.LessEqual and _integer(guard.term) == 1
+
+
+def _tests(node: Any) -> list[_Test]:
+    """The comparisons of a rule that a state's integer ranges may decide."""
+    found = []
+    for i, literal in enumerate(node.body):
+        if not _at_least_one(literal):
+            continue
+        for j, element in enumerate(literal.atom.elements):
+            for k, condition in enumerate(element.condition):
+                if condition.ast_type != clingo.ast.ASTType.Literal or condition.sign != clingo.ast.Sign.NoSign \
+                        or condition.atom.ast_type != clingo.ast.ASTType.Comparison \
+                        or len(condition.atom.guards) != 1:
+                    continue
+                left, right = _side(condition.atom.term), _side(condition.atom.guards[0].term)
+                if left is not None and right is not None and (isinstance(left, str) or isinstance(right, str)):
+                    found.append(_Test((i, j, k), condition.atom.guards[0].comparison, left, right))
+    return found
+
+
+def _columns(node: Any, state_only: frozenset[Signature]) -> dict[str, list[tuple[Signature, int]]]:
+    """Per variable, the columns of state-only predicates that a positive body atom binds it to
+    (a variable's values lie in each of those columns)."""
+    out: dict[str, list[tuple[Signature, int]]] = {}
+    for literal in node.body:
+        plain = _plain_atom(literal)
+        if plain is None or plain[0] != clingo.ast.Sign.NoSign or plain[1] not in state_only:
+            continue
+        for column, argument in enumerate(literal.atom.symbol.arguments):
+            if argument.ast_type == clingo.ast.ASTType.Variable and argument.name != "_":
+                out.setdefault(argument.name, []).append((plain[1], column))
+    return out
+
+
+def _decide(op: Any, left: Interval, right: Interval) -> bool | None:
+    """``l op r`` for every l in ``left`` and r in ``right``: True, False, or None (it depends)."""
+    (a, b), (c, d) = left, right
+    if op == _OPS.GreaterThan:
+        op, (a, b), (c, d) = _OPS.LessThan, (c, d), (a, b)
+    elif op == _OPS.GreaterEqual:
+        op, (a, b), (c, d) = _OPS.LessEqual, (c, d), (a, b)
+    if op == _OPS.LessThan:
+        return True if b < c else False if a >= d else None
+    if op == _OPS.LessEqual:
+        return True if b <= c else False if a > d else None
+    equal = True if a == b == c == d else False if b < c or d < a else None
+    if op == _OPS.Equal or equal is None:
+        return equal
+    return not equal  # NotEqual
+
+
+def _specialised(node: Any, tests: list[_Test], decisions: tuple[bool | None, ...]) -> Any | None:
+    """The rule with its decided comparisons applied: a false one drops its element, a true one
+    leaves its condition; an aggregate with no element left drops the rule (None), one with an
+    element of no condition left is true (dropped from the body), one whose only element is
+    comparisons becomes them."""
+    decided = {t.where: d for t, d in zip(tests, decisions) if d is not None}
+    body = []
+    for i, literal in enumerate(node.body):
+        if not any(w[0] == i for w in decided):
+            body.append(literal)
+            continue
+        elements = []
+        for j, element in enumerate(literal.atom.elements):
+            kept = [c for k, c in enumerate(element.condition) if decided.get((i, j, k)) is not True]
+            if all(decided.get((i, j, k)) is not False for k in range(len(element.condition))):
+                elements.append(element.update(condition=kept))
+        if not elements:
+            return None
+        if any(not e.condition for e in elements):
+            continue
+        if len(elements) == 1 and all(c.atom.ast_type == clingo.ast.ASTType.Comparison for c in elements[0].condition):
+            body.extend(elements[0].condition)
+        else:
+            body.append(literal.update(atom=literal.atom.update(elements=elements)))
+    return node.update(body=body)
+
+
+class _Comparisons:
+    """Exact comparisons decided on the state: the compiler writes a comparison that clingo's
+    32-bit arithmetic could get wrong (``W >= lambda * V``) as a body aggregate, ``#count{1:
+    V, W within a bound, 10*W >= 11*V; 1: V beyond it, @exact(V, W) = 1; ...} >= 1``, which costs
+    clingo several times the plain comparison to set up and to ground (a third of a GUARDIAN
+    step's grounding). When every value of a column of a state-only predicate is a Python int,
+    the range of the column decides the guards (``-B <= V`` true, ``V > B`` false) and the
+    aggregate becomes ``10*W >= 11*V``. Any other column (a str, a float, a bool, a
+    predicate some rule derives) decides nothing and the aggregate stays as written."""
+
+    def __init__(self, statements: list[_Statement]) -> None:
+        derived = {s for st in statements for s in st.derives}
+        self._off = UNKNOWN in derived
+        state_only = frozenset(s for st in statements for s in st.reads
+                               if s not in derived and s != UNKNOWN and not is_reserved(s[0]))
+        self._rules: dict[int, tuple[Any, list[_Test], dict[str, list[tuple[Signature, int]]]]] = {}
+        for st in statements:
+            if st.node.ast_type != clingo.ast.ASTType.Rule:
+                continue
+            tests = _tests(st.node)
+            if tests:
+                self._rules[id(st.node)] = (st.node, tests, _columns(st.node, state_only))
+        self._needed = sorted({c for _, _, columns in self._rules.values() for cs in columns.values() for c in cs})
+        self._cache: dict[tuple[int, tuple], tuple[list[Any], list[Any]]] = {}
+
+    def apply(self, statements: list[Any], state: Mapping) -> list[Any]:
+        """``statements`` with the comparisons this state decides applied."""
+        if self._off or not self._rules:
+            return statements
+        ranges = {column: _range(state.get(column[0][0]), column) for column in self._needed}
+        decisions = tuple(self._decisions(ranges))
+        key = (id(statements), decisions)
+        got = self._cache.get(key)
+        if got is None or got[0] is not statements:
+            if len(self._cache) > 256:
+                self._cache.clear()
+            got = self._cache[key] = (statements, self._rewrite(statements, decisions))
+        return got[1]
+
+    def _decisions(self, ranges: dict[tuple[Signature, int], Interval | None]) -> Iterable[bool | None]:
+        for _, tests, columns in self._rules.values():
+            for test in tests:
+                sides = [_interval(side, columns, ranges) for side in (test.left, test.right)]
+                yield None if None in sides else _decide(test.op, sides[0], sides[1])
+
+    def _rewrite(self, statements: list[Any], decisions: tuple[bool | None, ...]) -> list[Any]:
+        by_rule, start = {}, 0
+        for key, (_, tests, _) in self._rules.items():
+            by_rule[key] = decisions[start:start + len(tests)]
+            start += len(tests)
+        out = []
+        for node in statements:
+            entry = self._rules.get(id(node))
+            if entry is None:
+                out.append(node)
+                continue
+            rewritten = _specialised(node, entry[1], by_rule[id(node)])
+            if rewritten is not None:
+                out.append(rewritten)
+        return out
+
+
+def _interval(side: str | int, columns: dict[str, list[tuple[Signature, int]]],
+              ranges: dict[tuple[Signature, int], Interval | None]) -> Interval | None:
+    if isinstance(side, int):
+        return side, side
+    bounds = [ranges[c] for c in columns.get(side, ()) if ranges[c] is not None]
+    if not bounds:
+        return None
+    return max(lo for lo, _ in bounds), min(hi for _, hi in bounds)
+
+
+def _range(rows: Any, column: tuple[Signature, int]) -> Interval | None:
+    """(min, max) of a state column when every row is a tuple or list of the column's arity
+    and every value of the column a Python int; else None."""
+    (_, arity), k = column
+    if type(rows) is not list or not rows or not set(map(type, rows)) <= _ROWS \
+            or set(map(len, rows)) != {arity}:
+        return None
+    values = list(map(itemgetter(k), rows))
+    if set(map(type, values)) != _INT:  # bool, float, str, numpy ints: decided by clingo
+        return None
+    return min(values), max(values)
+
+
+_ROWS, _INT = {tuple, list}, {int}
+
+
 class Session:
     """``which_cas`` over a sequence of states; see the module docstring."""
 
@@ -247,7 +458,10 @@ class Session:
         self._atoms = _StateAtoms()
         if not self._fresh_only:
             self._read_program(solver.program_text(program._meta, self._compiled, list(PARTS), ""))
-        self._pruning = _Pruning(self._statements, answer_only=self._limits.max_ground_rules is None)
+        answer_only = self._limits.max_ground_rules is None
+        self._pruning = _Pruning(self._statements, answer_only=answer_only)
+        # with a bound, the rules are grounded (and counted) as a fresh request grounds them
+        self._comparisons = _Comparisons(self._statements) if answer_only else None
         # The state predicates that derived predicates read: only they are compared across states.
         self._inputs = {name for body in self._defines.values() for name, _ in body}
 
@@ -293,10 +507,15 @@ class Session:
         atoms, given = self._atoms.read(state)  # validated first: a bad state changes nothing
         taken, kept = self._reusable(state)
         facts, possible = _request_signatures(explicit, wanted)
-        control = self._control(self._pruning.live(given | facts, possible, taken))
-        add_symbol_facts(control, atoms)
-        add_symbol_facts(control, kept)
-        control.add("base", [], "".join(f"_want({g})." for g in wanted) + _candidate_facts(explicit, wanted))
+        statements = self._pruning.live(given | facts, possible, taken)
+        if self._comparisons is not None:
+            statements = self._comparisons.apply(statements, state)
+        control = self._control(statements)
+        if explicit is None and wanted:  # _want(g) and _single(g): symbols, no text to parse
+            add_symbol_facts(control, atoms + kept + [h for g in wanted for h in _request_atoms(g)])
+        else:
+            add_symbol_facts(control, atoms + kept)
+            control.add("base", [], "".join(f"_want({g})." for g in wanted) + _candidate_facts(explicit, wanted))
         limits_module.ground(control, [("base", []), *((p, []) for p in PARTS)],
                              Budget(self._limits), self._context)
         self._previous = ({name: _frozen(state.get(name)) for name in self._inputs}, control, taken)
@@ -334,6 +553,12 @@ class Session:
     @staticmethod
     def _control(statements: list[Any]) -> clingo.Control:
         control = solver.make_control("", project=False)
+        # Nothing is solved: the answer is read off the grounder's atoms. An observer with no
+        # callbacks that replaces clasp as the ground program's receiver spares clasp building a
+        # program it never solves (a tenth of a GUARDIAN step's grounding, and cheaper facts).
+        ffi, lib = solver._ffi, solver._lib
+        solver._check(lib.clingo_control_register_observer(
+            control._rep, ffi.new("clingo_ground_program_observer_t*"), True, ffi.NULL))
         with clingo.ast.ProgramBuilder(control) as builder:
             for node in statements:
                 builder.add(node)
@@ -354,6 +579,14 @@ def _request_signatures(explicit: dict[str, list[list[str]]] | None, wanted: lis
     if any(c for sets in explicit.values() for c in sets):
         facts.add(("_xcand_do", 3))
     return frozenset(facts), frozenset()
+
+
+@functools.lru_cache(maxsize=65536)
+def _request_atoms(agent: str) -> tuple[int, int]:
+    """The symbols of ``_want(agent)`` and ``_single(agent)`` (what ``_candidate_facts`` writes
+    for single actions), for an agent's validated text; symbols are interned for good."""
+    term = clingo.parse_term(agent)
+    return clingo.Function("_want", [term])._rep, clingo.Function("_single", [term])._rep
 
 
 class _StateAtoms:
