@@ -43,9 +43,10 @@ rule bodies (answered by search) or a clingo without its cffi layer gets ``Progr
 from __future__ import annotations
 
 import functools
+import itertools
 from dataclasses import dataclass
 from operator import itemgetter
-from typing import TYPE_CHECKING, Any, Iterable, Mapping
+from typing import TYPE_CHECKING, Any, Iterable, Iterator, Mapping
 
 import clingo
 import clingo.ast
@@ -442,6 +443,145 @@ def _range(rows: Any, column: tuple[Signature, int]) -> Interval | None:
 _ROWS, _INT = {tuple, list}, {int}
 
 
+# ----------------------------------------------------------------- one action per candidate
+
+# The meta-encoding's rules that make a candidate's Do-atoms when the request asks for single
+# actions (no explicit candidates, no done/1 atoms): candidate K of a group is the action K.
+_KV_OF_CANDIDATE = "_kv(do,G,_K,A) :- _cand_do(G,_K,A)."
+_SINGLE_CANDIDATE = "_cand_do(G,A,A) :- _cand(G,A); _act(G,A)."
+_ANY = ("any",)
+_INERT = (clingo.ast.ASTType.Program, clingo.ast.ASTType.Comment, clingo.ast.ASTType.Defined,
+          clingo.ast.ASTType.ShowSignature)
+
+
+def _shape(term: Any, fresh: Iterator[str]) -> tuple:
+    """A term for unification: ("v", name), ("f", name, arguments) or ("c", text); anything
+    else (arithmetic, a pool, an external function) a fresh variable, which unifies with all."""
+    kind = term.ast_type
+    if kind == clingo.ast.ASTType.Variable:
+        return ("v", next(fresh) if term.name == "_" else term.name)
+    if kind == clingo.ast.ASTType.SymbolicTerm:
+        return _symbol_shape(term.symbol)
+    if kind == clingo.ast.ASTType.Function and not term.external:
+        return ("f", term.name, tuple(_shape(a, fresh) for a in term.arguments))
+    return ("v", next(fresh))
+
+
+def _symbol_shape(symbol: clingo.Symbol) -> tuple:
+    if symbol.type == clingo.SymbolType.Function:
+        name = ("-" if symbol.negative else "") + symbol.name
+        return ("f", name, tuple(_symbol_shape(a) for a in symbol.arguments))
+    return ("c", str(symbol))
+
+
+def _walk(term: tuple, bound: dict[str, tuple]) -> tuple:
+    while term[0] == "v" and term[1] in bound:
+        term = bound[term[1]]
+    return term
+
+
+def _unify(a: tuple, b: tuple, bound: dict[str, tuple]) -> bool:
+    """Unify two shapes, extending ``bound``; False only when they clash (a different function
+    or constant): a binding of a variable to a term holding it is let through (as unifiable)."""
+    a, b = _walk(a, bound), _walk(b, bound)
+    if a == b:
+        return True
+    if a[0] == "v":
+        bound[a[1]] = b
+        return True
+    if b[0] == "v":
+        bound[b[1]] = a
+        return True
+    if a[0] != b[0] or a[0] == "c" or a[1] != b[1] or len(a[2]) != len(b[2]):
+        return False
+    return all(_unify(x, y, bound) for x, y in zip(a[2], b[2]))
+
+
+def _resolved(term: tuple, bound: dict[str, tuple], depth: int = 0) -> tuple:
+    term = _walk(term, bound)
+    if term[0] != "f" or depth > 50:  # a cyclic binding (let through above) stops here
+        return term
+    return ("f", term[1], tuple(_resolved(a, bound, depth + 1) for a in term[2]))
+
+
+def _functor(term: tuple) -> tuple:
+    return _ANY if term[0] == "v" else ("f", term[1], len(term[2])) if term[0] == "f" else term
+
+
+class _SingleCandidates:
+    """Rules of action constraints that cannot fire when every candidate is one action. With
+    single actions asked for (no explicit candidates) and no done/1 atoms, the only Do-atoms of
+    candidate K are ``_kv(do, G, K, K)``: a rule reading two of them for one K, with
+    ``E1 != E2`` between their actions (AC1's "at most one target"), or one of an action that
+    no domain rule can make (a follow-the-HQ constraint with no assigned action), is dead. A
+    GUARDIAN step: 5-11 of ~105 rules; clingo sets up each rule it is handed."""
+
+    def __init__(self) -> None:
+        self._cache: dict[int, tuple[list[Any], list[Any]]] = {}
+
+    def apply(self, statements: list[Any]) -> list[Any]:
+        got = self._cache.get(id(statements))
+        if got is None or got[0] is not statements:
+            if len(self._cache) > 256:
+                self._cache.clear()
+            got = self._cache[id(statements)] = (statements, self._live(statements))
+        return got[1]
+
+    @staticmethod
+    def _live(statements: list[Any]) -> list[Any]:
+        making: dict[Signature, list[Any]] = {("_kv", 4): [], ("_cand_do", 3): [], ("_act", 2): []}
+        for node in statements:
+            head = _plain_head(node)
+            if head in making:
+                making[head].append(node)
+            elif head is None and node.ast_type not in _INERT:  # any other maker: left alone
+                derives = _atoms_read([node.head] if node.ast_type == clingo.ast.ASTType.Rule else [node])
+                if UNKNOWN in derives or derives & making.keys():
+                    return statements
+        if [str(n) for n in making[("_kv", 4)]] != [_KV_OF_CANDIDATE] \
+                or [str(n) for n in making[("_cand_do", 3)]] != [_SINGLE_CANDIDATE]:
+            return statements
+        fresh = (f"_fresh{i}" for i in itertools.count())
+        actions = set()
+        for node in making[("_act", 2)]:
+            arguments = node.head.atom.symbol.arguments
+            actions.add(_functor(_shape(arguments[1], fresh)) if len(arguments) == 2 else _ANY)
+        return [n for n in statements if n.ast_type != clingo.ast.ASTType.Rule
+                or not _reads_no_candidate(n, actions, fresh)]
+
+
+def _reads_no_candidate(node: Any, actions: set[tuple], fresh: Iterator[str]) -> bool:
+    """Whether a rule needs Do-atoms ``_kv(do, G, K, A)`` that no single-action candidate has:
+    K unifies with A in each, a clash or a ``X != Y`` made ``X = Y`` by it, or an A whose
+    function no domain rule makes."""
+    bound: dict[str, tuple] = {}
+    found = False
+    for literal in node.body:
+        plain = _plain_atom(literal)
+        if plain is None or plain[0] != clingo.ast.Sign.NoSign or plain[1] != ("_kv", 4):
+            continue
+        found = True
+        _, _, candidate, action = (_shape(a, fresh) for a in literal.atom.symbol.arguments)
+        if not _unify(candidate, action, bound):
+            return True
+    if not found:
+        return False
+    for literal in node.body:
+        plain = _plain_atom(literal)
+        if plain is not None and plain[0] == clingo.ast.Sign.NoSign and plain[1] == ("_kv", 4):
+            action = _functor(_resolved(_shape(literal.atom.symbol.arguments[3], fresh), bound))
+            if _ANY not in actions and action != _ANY and action not in actions:
+                return True
+        elif literal.ast_type == clingo.ast.ASTType.Literal and literal.sign == clingo.ast.Sign.NoSign \
+                and literal.atom.ast_type == clingo.ast.ASTType.Comparison and len(literal.atom.guards) == 1 \
+                and literal.atom.guards[0].comparison == _OPS.NotEqual:
+            left = _resolved(_shape(literal.atom.term, fresh), bound)
+            right = _resolved(_shape(literal.atom.guards[0].term, fresh), bound)
+            if left == right:
+                return True
+    return False
+
+
 class Session:
     """``which_cas`` over a sequence of states; see the module docstring."""
 
@@ -462,6 +602,7 @@ class Session:
         self._pruning = _Pruning(self._statements, answer_only=answer_only)
         # with a bound, the rules are grounded (and counted) as a fresh request grounds them
         self._comparisons = _Comparisons(self._statements) if answer_only else None
+        self._single = _SingleCandidates()
         # The state predicates that derived predicates read: only they are compared across states.
         self._inputs = {name for body in self._defines.values() for name, _ in body}
 
@@ -510,6 +651,7 @@ class Session:
         statements = self._pruning.live(given | facts, possible, taken)
         if self._comparisons is not None:
             statements = self._comparisons.apply(statements, state)
+        statements = self._single.apply(statements)
         control = self._control(statements)
         if explicit is None and wanted:  # _want(g) and _single(g): symbols, no text to parse
             add_symbol_facts(control, atoms + kept + [h for g in wanted for h in _request_atoms(g)])
