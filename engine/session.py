@@ -376,16 +376,23 @@ class _Comparisons:
                 continue
             tests = _tests(st.node)
             if tests:
-                self._rules[id(st.node)] = (st.node, tests, _columns(st.node, state_only))
+                variables = {side for t in tests for side in (t.left, t.right) if isinstance(side, str)}
+                columns = {v: c for v, c in _columns(st.node, state_only).items() if v in variables}
+                self._rules[id(st.node)] = (st.node, tests, columns)
         self._needed = sorted({c for _, _, columns in self._rules.values() for cs in columns.values() for c in cs})
         self._cache: dict[tuple[int, tuple], tuple[list[Any], list[Any]]] = {}
+        self._decided: dict[tuple, tuple[bool | None, ...]] = {}  # per tuple of column ranges
 
     def apply(self, statements: list[Any], state: Mapping) -> list[Any]:
         """``statements`` with the comparisons this state decides applied."""
         if self._off or not self._rules:
             return statements
-        ranges = {column: _range(state.get(column[0][0]), column) for column in self._needed}
-        decisions = tuple(self._decisions(ranges))
+        ranges = tuple(_range(state.get(column[0][0]), column) for column in self._needed)
+        decisions = self._decided.get(ranges)
+        if decisions is None:
+            if len(self._decided) > 4096:
+                self._decided.clear()
+            decisions = self._decided[ranges] = tuple(self._decisions(dict(zip(self._needed, ranges))))
         key = (id(statements), decisions)
         got = self._cache.get(key)
         if got is None or got[0] is not statements:
@@ -603,6 +610,7 @@ class Session:
         # with a bound, the rules are grounded (and counted) as a fresh request grounds them
         self._comparisons = _Comparisons(self._statements) if answer_only else None
         self._single = _SingleCandidates()
+        self._names_read: dict[int, tuple[list[Any], set[str] | None]] = {}
         # The state predicates that derived predicates read: only they are compared across states.
         self._inputs = {name for body in self._defines.values() for name, _ in body}
 
@@ -645,13 +653,16 @@ class Session:
             return self._program.which_cas(state, agents=agents, candidates=candidates, limits=self._limits)
         explicit = _explicit_candidates(candidates)
         wanted = list(explicit) if explicit is not None else [_agent_text(a) for a in (agents or [])]
-        atoms, given = self._atoms.read(state)  # validated first: a bad state changes nothing
-        taken, kept = self._reusable(state)
+        atoms, given, spans = self._atoms.read(state)  # validated first: a bad state changes nothing
+        inputs = {name: _frozen(state.get(name)) for name in self._inputs}
+        taken, kept = self._reusable(state, inputs)
         facts, possible = _request_signatures(explicit, wanted)
         statements = self._pruning.live(given | facts, possible, taken)
         if self._comparisons is not None:
             statements = self._comparisons.apply(statements, state)
         statements = self._single.apply(statements)
+        if self._comparisons is not None:  # without a bound: no atoms of predicates no rule reads
+            atoms = self._read_only(statements, atoms, spans)
         control = self._control(statements)
         if explicit is None and wanted:  # _want(g) and _single(g): symbols, no text to parse
             add_symbol_facts(control, atoms + kept + [h for g in wanted for h in _request_atoms(g)])
@@ -660,15 +671,34 @@ class Session:
             control.add("base", [], "".join(f"_want({g})." for g in wanted) + _candidate_facts(explicit, wanted))
         limits_module.ground(control, [("base", []), *((p, []) for p in PARTS)],
                              Budget(self._limits), self._context)
-        self._previous = ({name: _frozen(state.get(name)) for name in self._inputs}, control, taken)
+        self._previous = (inputs, control, taken)
         return _cas_answer(control, explicit, wanted)
 
-    def _reusable(self, state: Mapping) -> tuple[frozenset[Signature], list[int]]:
-        """The derived predicates taken from the previous state, and their atoms (symbol handles)."""
+    def _read_only(self, statements: list[Any], atoms: list[int], spans: list[tuple[str, int, int]]) -> list[int]:
+        """The state atoms of predicates that some statement reads (a GUARDIAN step's
+        occupied/2, and comm_consistent/1 while no HQ order is given, are read by no rule)."""
+        got = self._names_read.get(id(statements))
+        if got is None or got[0] is not statements:
+            if len(self._names_read) > 256:
+                self._names_read.clear()
+            read = _atoms_read(statements)
+            got = self._names_read[id(statements)] = (statements, None if UNKNOWN in read else {n for n, _ in read})
+        names = got[1]
+        if names is None or all(name in names for name, _, _ in spans):
+            return atoms
+        out: list[int] = []
+        for name, start, stop in spans:
+            if name in names:
+                out += atoms[start:stop]
+        return out
+
+    def _reusable(self, state: Mapping, inputs: dict[str, Any]) -> tuple[frozenset[Signature], list[int]]:
+        """The derived predicates taken from the previous state, and their atoms (symbol
+        handles); ``inputs``: this state's rows of the predicates derived predicates read."""
         if self._previous is None or not self._defines:
             return frozenset(), []
         before, control, _ = self._previous
-        changed = {name for name in self._inputs if _frozen(state.get(name)) != before[name]}
+        changed = {name for name in self._inputs if inputs[name] != before[name]}
         given = set(state)  # a predicate the state gives is not only derived
         taken = {s for s in self._defines if s[0] not in given}
 
@@ -737,38 +767,64 @@ class _StateAtoms:
     making the symbol of a row costs more than the rest of adding it. A row is reused only
     with the same predicate, equal arguments and the same argument types (1, True and 1.0 are
     equal in Python but not the same term, or no term at all); anything else is validated and
-    converted by the solver's reader, which raises the StateError a fresh request raises."""
+    converted by the solver's reader, which raises the StateError a fresh request raises.
+
+    The common case goes without a Python step per row: a predicate whose rows are all tuples
+    of exact ints and strs (checked in bulk) looks them up in a table that holds only such
+    rows, where equal means the same types (an int never equals a str)."""
 
     LIMIT = 1_000_000  # rows kept; past it the cache starts afresh
 
     def __init__(self) -> None:
         self._rows: dict[tuple[str, tuple], tuple[tuple[type, ...], int, Signature]] = {}
+        self._plain: dict[str, dict[tuple, int]] = {}  # rows of exact ints and strs only
         self._names: set[str] = set()  # predicates validated before (an empty list needs no check)
 
-    def read(self, state: Mapping) -> tuple[list[int], frozenset[Signature]]:
-        """The symbol handles of the state's atoms and the signatures that have one."""
+    def read(self, state: Mapping) -> tuple[list[int], frozenset[Signature], list[tuple[str, int, int]]]:
+        """The symbol handles of the state's atoms, the signatures that have one, and per
+        predicate the span of its handles (predicate, start, stop)."""
         handles: list[int] = []
         present: set[Signature] = set()
-        known = self._rows
+        spans: list[tuple[str, int, int]] = []
         for predicate, rows in state.items():
-            if type(rows) is not list or predicate not in self._names:
-                self._convert(predicate, rows, handles, present)
+            start = len(handles)
+            if not self._plain_rows(predicate, rows, handles, present):
+                self._rows_one_by_one(predicate, rows, handles, present)
+            spans.append((predicate, start, len(handles)))
+        return handles, frozenset(present), spans
+
+    def _plain_rows(self, predicate: Any, rows: Any, handles: list[int], present: set[Signature]) -> bool:
+        """Add the rows' handles if every row is a tuple of exact ints and strs met before."""
+        plain = self._plain.get(predicate) if type(rows) is list else None
+        if plain is None or not set(map(type, rows)) <= _TUPLE \
+                or not set(map(type, itertools.chain.from_iterable(rows))) <= _SCALARS:
+            return False
+        got = list(map(plain.get, rows))
+        if None in got:
+            return False
+        handles += got
+        present.update((predicate, n) for n in set(map(len, rows)))
+        return True
+
+    def _rows_one_by_one(self, predicate: Any, rows: Any, handles: list[int], present: set[Signature]) -> None:
+        if type(rows) is not list or predicate not in self._names:
+            self._convert(predicate, rows, handles, present)
+            return
+        known = self._rows
+        missed = []
+        for row in rows:
+            try:
+                types, handle, signature = known[predicate, row]
+            except (KeyError, TypeError):  # TypeError: a row that cannot be a key (a list)
+                missed.append(row)
                 continue
-            missed = []
-            for row in rows:
-                try:
-                    types, handle, signature = known[predicate, row]
-                except (KeyError, TypeError):  # TypeError: a row that cannot be a key (a list)
-                    missed.append(row)
-                    continue
-                if types != tuple(map(type, row)):
-                    missed.append(row)
-                    continue
-                handles.append(handle)
-                present.add(signature)
-            if missed:  # validated as a fresh request would (the rows met before are valid)
-                self._convert(predicate, missed, handles, present)
-        return handles, frozenset(present)
+            if types != tuple(map(type, row)):
+                missed.append(row)
+                continue
+            handles.append(handle)
+            present.add(signature)
+        if missed:  # validated as a fresh request would (the rows met before are valid)
+            self._convert(predicate, missed, handles, present)
 
     def _convert(self, predicate: Any, rows: Any, handles: list[int], present: set[Signature]) -> None:
         arguments = solver._known_rows(predicate, rows)
@@ -777,10 +833,12 @@ class _StateAtoms:
         self._names.add(predicate)
         if len(self._rows) > self.LIMIT:
             self._rows.clear()
+            self._plain.clear()
         ffi, lib = solver._ffi, solver._lib
         name, symbol = predicate.encode(), ffi.new("clingo_symbol_t*")
         flat = ffi.new("clingo_symbol_t[]", [h for args in arguments for h in args] or 1)
         offset = 0
+        plain = self._plain.setdefault(predicate, {})
         for row, args in zip(rows if type(rows) is list else [None] * len(arguments), arguments):
             solver._check(lib.clingo_symbol_create_function(name, flat + offset, len(args), True, symbol))
             offset += len(args)
@@ -791,7 +849,12 @@ class _StateAtoms:
                 try:
                     self._rows[predicate, row] = (tuple(map(type, row)), symbol[0], signature)
                 except TypeError:  # an argument that cannot be a key
-                    pass
+                    continue
+                if set(map(type, row)) <= _SCALARS:
+                    plain[row] = symbol[0]
+
+
+_TUPLE, _SCALARS = {tuple}, {int, str}
 
 
 def _frozen(rows: Any) -> Any:
@@ -801,6 +864,8 @@ def _frozen(rows: Any) -> Any:
         return None
     if not isinstance(rows, (list, tuple)):
         return object()
+    if set(map(type, rows)) <= _TUPLE and set(map(type, itertools.chain.from_iterable(rows))) <= _SCALARS:
+        return tuple(rows)  # tuples of ints and strs: nothing in them can change
     return tuple(tuple(row) if isinstance(row, (list, tuple)) else row for row in rows)
 
 
