@@ -94,17 +94,19 @@ def _oracle(program, state: dict) -> dict:
 def test_a_session_answers_what_fresh_requests_answer(case, rng: random.Random) -> None:
     text, sequence = case
     program = load(text)
-    session = program.session()
+    # bounded (grounds what a fresh request grounds) and unbounded (specialised), as masks use it
+    sessions = [program.session(), program.session(Limits(max_ground_rules=None))]
     for step, state in enumerate(sequence):
         agents = [a for (a,) in state["ag"]] + ["zz"]  # and an agent with no actions
         where = f"step {step}\n{text}{sequence[:step + 1]}"
-        assert session.which_cas(state, agents=agents) == program.which_cas(state, agents=agents), where
-        assert session.which_cas(state) == program.which_cas(state), where
         pool = sorted(program.ground(state).actions) + ["go(a,9)"]
         candidates = {a: [rng.sample(pool, rng.randint(0, min(3, len(pool)))) for _ in range(3)]
                       for a in agents}
-        assert session.which_cas(state, candidates=candidates) == \
-            program.which_cas(state, candidates=candidates), where
+        for session in sessions:
+            assert session.which_cas(state, agents=agents) == program.which_cas(state, agents=agents), where
+            assert session.which_cas(state) == program.which_cas(state), where
+            assert session.which_cas(state, candidates=candidates) == \
+                program.which_cas(state, candidates=candidates), where
         mine = session.which_cas(state, agents=[a for (a,) in state["ag"]])
         for a, allowed in _oracle(program, state).items():
             want = [] if allowed is None else [[] if x == "" else [x] for x in allowed]
@@ -126,12 +128,13 @@ def test_a_session_agrees_on_random_programs_and_state_sequences(case, rng: rand
     without_status = dataclasses.replace(case, rules=tuple(dataclasses.replace(r, status=()) for r in case.rules))
     for variant in (case, without_status):  # with status literals the session asks which_cas itself
         program = load(variant.text)
-        session = program.session()
+        sessions = [program.session(), program.session(Limits(max_ground_rules=None))]
         agents = variant.gp.agents()
         for _ in range(3):
             state = _zero_ary(variant, rng)
             where = f"{variant.text}{state}"
-            assert session.which_cas(state, agents=agents) == program.which_cas(state, agents=agents), where
+            fresh = program.which_cas(state, agents=agents)
+            assert all(session.which_cas(state, agents=agents) == fresh for session in sessions), where
 
 
 def test_a_session_takes_over_derived_predicates_only_while_their_inputs_stay() -> None:
@@ -212,6 +215,7 @@ define no_s when ag(_), not s(_).
 define near_w(A) when ag(A), w(A).
 define w_chain(X) when near_w(A), e(A, X).
 define t_chain(X) when r5(X), t(X).
+action order(A, X) for ag(A), w(X).
 """
 SPARSE_NORMS = (
     "norm m1: oblige stay(A) when ag(A), not some_t.",
@@ -219,6 +223,11 @@ SPARSE_NORMS = (
     "norm m3: forbid mark(A, X) when ag(A), t_chain(X).",
     "norm m4: permit stay(A) when ag(A), no_s.",
     "norm m5: forbid stay(A) when near_w(A), some_t.",
+    # one Do-atom of a candidate that must bring another (kept: a single mark is such a candidate)
+    "constraint m6: do stay(A) when do mark(A, X).",
+    "constraint m7: do mark(A, 1) when do order(A, X).",  # no w/1: no order action at all
+    "constraint m8: never do order(A, X), do order(A, Y), X != Y.",
+    "constraint m9: never do order(A, X), do go(A, X).",
 )
 
 
@@ -287,3 +296,108 @@ def test_a_session_takes_a_row_it_met_before_only_with_the_same_argument_types()
         assert str(mine.value) == str(fresh.value)
     same = {**state, "e": [("a", 1.0), [1, 2]]}  # a float that is an integer, a list row: accepted
     assert session.which_cas(same, agents=["a"]) == program.which_cas(same, agents=["a"])
+
+
+# Exact comparisons (the compiler's #count aggregates over clingo's 32-bit arithmetic), which an
+# unbounded session decides on the state's integer ranges: values around the comparisons' bound
+# (715827882 for 2*W >= 3*V and 3*V > 7; 195225786 is lambda = 1.1's), clingo's extremes, and values that are no
+# Python int (a str that reads as a number, a float that is an integer, a bool, a constant).
+EXACT = """
+param k = 1.5.
+param h = 3.
+define big(X) when u(X, V), e(X, Y), u(Y, W), W >= k * V.
+define tri(X) when u(X, V), V * h > 7.
+define low(X) when u(X, V), e(X, Y), u(Y, W), W < k * V, V < 2.
+action stay(A) for ag(A).
+action go(A, X) for ag(A), e(A, X).
+norm x1: forbid go(A, X) when ag(A), big(X).
+norm x2: oblige stay(A) when ag(A), tri(A).
+norm x3: permit go(A, X) when ag(A), tri(X), not low(X).
+norm x4: forbid stay(A) when ag(A), low(A).
+"""
+EDGE_VALUES = (0, 1, -3, 5, 195225786, 195225787, -195225787, 715827882, 715827883, -715827883,
+               2147483647, -2147483647, "a", "5", 2.0, True)
+
+
+@st.composite
+def exact_states(draw, previous: dict | None) -> dict:
+    terms = _terms()
+    small = st.integers(-6, 8)
+    value = st.one_of(small, st.sampled_from(EDGE_VALUES)) if draw(st.booleans()) else small
+    row = st.sampled_from([tuple, list])
+    fresh = {
+        "ag": [(a,) for a in AGENTS if draw(st.booleans()) or a == "a"],
+        "e": sorted(set(draw(st.lists(st.tuples(st.sampled_from(terms), st.sampled_from(terms)), max_size=8))), key=str),
+        "u": [draw(row)((x, draw(value))) for x in terms if draw(st.booleans())],
+    }
+    if previous is None:
+        return fresh
+    return {name: rows if draw(st.booleans()) else previous[name] for name, rows in fresh.items()}
+
+
+def _outcome(ask):
+    try:
+        return ask()
+    except StateError as refused:
+        return ("refused", str(refused))
+
+
+@settings(max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(st.data())
+def test_an_unbounded_session_decides_exact_comparisons_as_a_fresh_request(data) -> None:
+    program = load(EXACT)
+    session = program.session(Limits(max_ground_rules=None))
+    state = data.draw(exact_states(None))
+    for step in range(data.draw(st.integers(2, 5))):
+        agents = [a for (a,) in state["ag"]]
+        for asked in ({"agents": agents}, {}):
+            assert _outcome(lambda: session.which_cas(state, **asked)) == \
+                _outcome(lambda: program.which_cas(state, **asked)), f"step {step} {asked} {state}"
+        state = data.draw(exact_states(state))
+
+
+def _grounded_rules(monkeypatch, session) -> list[list[str]]:
+    """The statements each of the session's controls is handed, as text, call after call."""
+    from engine.session import Session
+
+    seen: list[list[str]] = []
+    handed = Session._control
+
+    def spy(statements):
+        seen.append([str(node) for node in statements])
+        return handed(statements)
+
+    monkeypatch.setattr(session, "_control", spy)
+    return seen
+
+
+def test_an_unbounded_session_grounds_exact_comparisons_as_plain_ones_inside_the_bound(monkeypatch) -> None:
+    program = load(EXACT)
+    session = program.session(Limits(max_ground_rules=None))
+    seen = _grounded_rules(monkeypatch, session)
+    state = {"ag": [("a",)], "e": [("a", 1), (1, 2)], "u": [("a", 3), (1, 4), (2, 9)]}
+    assert session.which_cas(state) == program.which_cas(state)
+    assert not any("#count" in rule for rule in seen[-1])
+    assert any(rule.startswith("big(X) :- ") and "(2*W) >= (3*V)" in rule for rule in seen[-1]), seen[-1]
+    state["u"].append((2, 715827883))  # beyond the bound of 2*W >= 3*V: the aggregate as written
+    assert session.which_cas(state) == program.which_cas(state)
+    assert any(rule.startswith("big(X) :- ") and "#count" in rule for rule in seen[-1])
+    state["u"][-1] = (2, "5")  # a str: clingo decides
+    assert session.which_cas(state) == program.which_cas(state)
+    assert any(rule.startswith("big(X) :- ") and "#count" in rule for rule in seen[-1])
+
+
+def test_a_session_grounds_no_constraint_that_a_single_action_cannot_break(monkeypatch) -> None:
+    program = load(DEFINES + SPARSE + "\n".join(NORMS + SPARSE_NORMS) + "\n")
+    session = program.session(Limits(max_ground_rules=None))
+    seen = _grounded_rules(monkeypatch, session)
+    state = {"ag": [("a",)], "e": [("a", 1), ("a", 2)], "s": [], "t": [(1,)], "u": [], "zz": [(1,)]}
+    assert session.which_cas(state, agents=["a"]) == program.which_cas(state, agents=["a"])
+    constraints = {rule.split(",")[0].removeprefix("_k_acv(") for rule in seen[-1] if rule.startswith("_k_acv(")}
+    assert "m6" in constraints  # a single mark(a, X) breaks it
+    assert not constraints & {"c1", "c2", "m7", "m8", "m9"}  # two actions, or an order (no w/1)
+    atoms = session._previous[1].symbolic_atoms
+    assert not list(atoms.by_signature("zz", 1))  # no rule reads zz/1: not added
+    state["done"] = [("go(a,1)",)]  # another action done: a candidate's Do-atoms are not its own
+    assert session.which_cas(state, agents=["a"]) == program.which_cas(state, agents=["a"])
+    assert any(rule.startswith("_k_acv(c1,") for rule in seen[-1])
