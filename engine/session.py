@@ -515,18 +515,49 @@ def _functor(term: tuple) -> tuple:
     return _ANY if term[0] == "v" else ("f", term[1], len(term[2])) if term[0] == "f" else term
 
 
+@dataclass(frozen=True)
+class _CandidateUse:
+    """What the single-candidate pruning needs to know of a statement, worked out once."""
+    role: str  # "kv" / "cand_do": the single-action rule making _kv / _cand_do; "act": a rule
+    # making _act; "other": any other maker of the three; "": none of them
+    action: tuple | None = None  # "act": the functor of the action it makes
+    clash: bool = False  # its Do-atoms _kv(do, G, K, A) cannot all have K = A
+    needs: frozenset[tuple] = frozenset()  # the functors of the actions of those Do-atoms
+
+
+def _candidate_use(statement: _Statement) -> _CandidateUse:
+    node, fresh = statement.node, (f"_fresh{i}" for i in itertools.count())
+    makers = {("_kv", 4), ("_cand_do", 3), ("_act", 2)}
+    head = statement.head
+    if head == ("_kv", 4) or head == ("_cand_do", 3):
+        single = str(node) == (_KV_OF_CANDIDATE if head == ("_kv", 4) else _SINGLE_CANDIDATE)
+        return _CandidateUse("kv" if head == ("_kv", 4) else "cand_do") if single else _CandidateUse("other")
+    if head == ("_act", 2):
+        arguments = node.head.atom.symbol.arguments
+        return _CandidateUse("act", _functor(_shape(arguments[1], fresh)))
+    if head is None and node.ast_type not in _INERT and (UNKNOWN in statement.derives or statement.derives & makers):
+        return _CandidateUse("other")
+    if node.ast_type != clingo.ast.ASTType.Rule:
+        return _CandidateUse("")
+    clash, needs = _do_atoms(node, fresh)
+    return _CandidateUse("", None, clash, needs)
+
+
 class _SingleCandidates:
     """Rules of action constraints that cannot fire when every candidate is one action. With
     single actions asked for (no explicit candidates) and no done/1 atoms, the only Do-atoms of
     candidate K are ``_kv(do, G, K, K)``: a rule reading two of them for one K, with
     ``E1 != E2`` between their actions (AC1's "at most one target"), or one of an action that
     no domain rule can make (a follow-the-HQ constraint with no assigned action), is dead. A
-    GUARDIAN step: 5-11 of ~105 rules; clingo sets up each rule it is handed."""
+    GUARDIAN step: 5-11 of ~105 rules; clingo sets up each rule it is handed. Each statement
+    is analysed once (clingo's syntax tree is slow to walk); a state's statements are looked up."""
 
-    def __init__(self) -> None:
+    def __init__(self, statements: list[_Statement]) -> None:
+        self._use = {id(s.node): _candidate_use(s) for s in statements}  # the nodes live as long
         self._cache: dict[int, tuple[list[Any], list[Any]]] = {}
 
     def apply(self, statements: list[Any]) -> list[Any]:
+        """``statements`` (the session's own nodes) less the rules no single action can fire."""
         got = self._cache.get(id(statements))
         if got is None or got[0] is not statements:
             if len(self._cache) > 256:
@@ -534,59 +565,43 @@ class _SingleCandidates:
             got = self._cache[id(statements)] = (statements, self._live(statements))
         return got[1]
 
-    @staticmethod
-    def _live(statements: list[Any]) -> list[Any]:
-        making: dict[Signature, list[Any]] = {("_kv", 4): [], ("_cand_do", 3): [], ("_act", 2): []}
-        for node in statements:
-            head = _plain_head(node)
-            if head in making:
-                making[head].append(node)
-            elif head is None and node.ast_type not in _INERT:  # any other maker: left alone
-                derives = _atoms_read([node.head] if node.ast_type == clingo.ast.ASTType.Rule else [node])
-                if UNKNOWN in derives or derives & making.keys():
-                    return statements
-        if [str(n) for n in making[("_kv", 4)]] != [_KV_OF_CANDIDATE] \
-                or [str(n) for n in making[("_cand_do", 3)]] != [_SINGLE_CANDIDATE]:
+    def _live(self, statements: list[Any]) -> list[Any]:
+        uses = [self._use[id(n)] for n in statements]
+        roles = [u.role for u in uses]
+        if "other" in roles or roles.count("kv") != 1 or roles.count("cand_do") != 1:
             return statements
-        fresh = (f"_fresh{i}" for i in itertools.count())
-        actions = set()
-        for node in making[("_act", 2)]:
-            arguments = node.head.atom.symbol.arguments
-            actions.add(_functor(_shape(arguments[1], fresh)) if len(arguments) == 2 else _ANY)
-        return [n for n in statements if n.ast_type != clingo.ast.ASTType.Rule
-                or not _reads_no_candidate(n, actions, fresh)]
+        actions = {u.action for u in uses if u.role == "act"}
+        if _ANY in actions:
+            return [n for n, u in zip(statements, uses) if not u.clash]
+        return [n for n, u in zip(statements, uses) if not (u.clash or u.needs - actions)]
 
 
-def _reads_no_candidate(node: Any, actions: set[tuple], fresh: Iterator[str]) -> bool:
-    """Whether a rule needs Do-atoms ``_kv(do, G, K, A)`` that no single-action candidate has:
-    K unifies with A in each, a clash or a ``X != Y`` made ``X = Y`` by it, or an A whose
-    function no domain rule makes."""
+def _do_atoms(node: Any, fresh: Iterator[str]) -> tuple[bool, frozenset[tuple]]:
+    """Of a rule's positive Do-atoms ``_kv(do, G, K, A)`` read as ``K = A``: whether they clash
+    (a different function, or a ``X != Y`` made ``X = Y``), and the functors of their actions
+    (a variable's: none needed)."""
     bound: dict[str, tuple] = {}
-    found = False
+    actions = []
     for literal in node.body:
         plain = _plain_atom(literal)
         if plain is None or plain[0] != clingo.ast.Sign.NoSign or plain[1] != ("_kv", 4):
             continue
-        found = True
         _, _, candidate, action = (_shape(a, fresh) for a in literal.atom.symbol.arguments)
         if not _unify(candidate, action, bound):
-            return True
-    if not found:
-        return False
+            return True, frozenset()
+        actions.append(action)
+    if not actions:
+        return False, frozenset()
     for literal in node.body:
-        plain = _plain_atom(literal)
-        if plain is not None and plain[0] == clingo.ast.Sign.NoSign and plain[1] == ("_kv", 4):
-            action = _functor(_resolved(_shape(literal.atom.symbol.arguments[3], fresh), bound))
-            if _ANY not in actions and action != _ANY and action not in actions:
-                return True
-        elif literal.ast_type == clingo.ast.ASTType.Literal and literal.sign == clingo.ast.Sign.NoSign \
+        if literal.ast_type == clingo.ast.ASTType.Literal and literal.sign == clingo.ast.Sign.NoSign \
                 and literal.atom.ast_type == clingo.ast.ASTType.Comparison and len(literal.atom.guards) == 1 \
                 and literal.atom.guards[0].comparison == _OPS.NotEqual:
             left = _resolved(_shape(literal.atom.term, fresh), bound)
             right = _resolved(_shape(literal.atom.guards[0].term, fresh), bound)
             if left == right:
-                return True
-    return False
+                return True, frozenset()
+    functors = {_functor(_resolved(a, bound)) for a in actions}
+    return False, frozenset(functors - {_ANY})
 
 
 class Session:
@@ -609,7 +624,11 @@ class Session:
         self._pruning = _Pruning(self._statements, answer_only=answer_only)
         # with a bound, the rules are grounded (and counted) as a fresh request grounds them
         self._comparisons = _Comparisons(self._statements) if answer_only else None
-        self._single = _SingleCandidates()
+        self._single = _SingleCandidates(self._statements)
+        # per statement (its node's id: the nodes live as long as the session), what it reads:
+        # a non-rule statement (an #external's condition) counts as reading all its atoms
+        self._reads = {id(s.node): s.reads if s.node.ast_type == clingo.ast.ASTType.Rule else s.reads | s.derives
+                       for s in self._statements}
         self._names_read: dict[int, tuple[list[Any], set[str] | None]] = {}
         # The state predicates that derived predicates read: only they are compared across states.
         self._inputs = {name for body in self._defines.values() for name, _ in body}
@@ -657,12 +676,10 @@ class Session:
         inputs = {name: _frozen(state.get(name)) for name in self._inputs}
         taken, kept = self._reusable(state, inputs)
         facts, possible = _request_signatures(explicit, wanted)
-        statements = self._pruning.live(given | facts, possible, taken)
-        if self._comparisons is not None:
-            statements = self._comparisons.apply(statements, state)
-        statements = self._single.apply(statements)
+        statements = self._single.apply(self._pruning.live(given | facts, possible, taken))
         if self._comparisons is not None:  # without a bound: no atoms of predicates no rule reads
             atoms = self._read_only(statements, atoms, spans)
+            statements = self._comparisons.apply(statements, state)
         control = self._control(statements)
         if explicit is None and wanted:  # _want(g) and _single(g): symbols, no text to parse
             add_symbol_facts(control, atoms + kept + [h for g in wanted for h in _request_atoms(g)])
@@ -681,7 +698,7 @@ class Session:
         if got is None or got[0] is not statements:
             if len(self._names_read) > 256:
                 self._names_read.clear()
-            read = _atoms_read(statements)
+            read = {sig for node in statements for sig in self._reads[id(node)]}
             got = self._names_read[id(statements)] = (statements, None if UNKNOWN in read else {n for n, _ in read})
         names = got[1]
         if names is None or all(name in names for name, _, _ in spans):
