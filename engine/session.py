@@ -604,6 +604,62 @@ def _do_atoms(node: Any, fresh: Iterator[str]) -> tuple[bool, frozenset[tuple]]:
     return False, frozenset(functors - {_ANY})
 
 
+# ----------------------------------------------------------------- rule instances, unfolded
+
+_FIRE_TO_LSS = "_lss(O,G,A) :- _fire(_,G,O,A,_)."
+# Every statement that reads _lss/3 or _fire/5 when the answer alone is read (the _why rules of
+# explanations are not), as the meta-encoding writes them: each reads _lss(f, G, A) only beside
+# _pre(A), or where _lss(p, G, A) without _pre(A) is a bottom anyway (nopre).
+_LSS_READERS = frozenset({
+    _FIRE_TO_LSS,
+    "_lss(p,G,A) :- _lss(o,G,A).",
+    "_lss(do,G,A) :- _lss(o,G,A).",
+    "_lss(p,G,A) :- _lss(do,G,A).",
+    "_lss_bot(G,clash(A)) :- _lss(p,G,A); _lss(f,G,A).",
+    "_lss_bot(G,nopre(A)) :- _lss(p,G,A); not _pre(A).",
+    "_cand(G,A) :- _single(G); _act(G,A); _pre(A); not _lss(f,G,A); not _cbot(G).",
+    "_xbad(G,K) :- _xcand_do(G,K,A); _lss(f,G,A).",
+    "_xbad(G,K) :- _xcand_do(G,K,A); not _pre(A).",
+    "_cbad(G,K) :- _lss(do,G,A); _cand(G,K); not _cand_do(G,K,A).",
+})
+
+
+def _unfolded(statements: list[_Statement]) -> list[_Statement]:
+    """The rule instances ``_fire(R, G, O, A, V) :- B.`` written as ``_lss(O, G, A) :- B.``
+    (their only reader copies them so), and a prohibition's as ``_lss(f, G, A) :- _pre(A), B.``:
+    the answer reads ``_lss(f, G, A)`` only for an action with a precondition that holds
+    (``_LSS_READERS``; a permitted action without one is a bottom whether or not it is also
+    forbidden). GUARDIAN's norm 1 forbids firing at any of the five cells around each drone,
+    and a drone can fire only at its own: 4 of 5 of those instances are never grounded.
+    Left as they are unless every statement the answer reads that reads _lss or _fire is one
+    of ``_LSS_READERS``."""
+    relevant = [s for s, keep in zip(statements, _relevant(statements)) if keep]
+    readers = {str(s.node) for s in relevant if {("_lss", 3), ("_fire", 5), UNKNOWN} & s.reads}
+    if not readers <= _LSS_READERS or _FIRE_TO_LSS not in readers:
+        return statements
+    out = []
+    for s in statements:
+        if s.head == ("_fire", 5):
+            s = _statement(_lss_rule(s.node), ("_lss", 3))
+        elif str(s.node) == _FIRE_TO_LSS:
+            continue
+        out.append(s)
+    return out
+
+
+def _lss_rule(node: Any) -> Any:
+    """``_fire(R, G, O, A, V) :- B.`` as ``_lss(O, G, A) :- B.``, with ``_pre(A)`` for O = f."""
+    symbol = node.head.atom.symbol
+    _, group, operator, action, _ = symbol.arguments
+    body = list(node.body)
+    if operator.ast_type == clingo.ast.ASTType.SymbolicTerm and str(operator.symbol) == "f":
+        pre = clingo.ast.Function(node.location, "_pre", [action], 0)
+        # first: clingo joins in the order written, and the actions with a precondition are few
+        body.insert(0, clingo.ast.Literal(node.location, clingo.ast.Sign.NoSign, clingo.ast.SymbolicAtom(pre)))
+    head = symbol.update(name="_lss", arguments=[operator, group, action])
+    return node.update(head=node.head.update(atom=node.head.atom.update(symbol=head)), body=body)
+
+
 class Session:
     """``which_cas`` over a sequence of states; see the module docstring."""
 
@@ -621,6 +677,8 @@ class Session:
         if not self._fresh_only:
             self._read_program(solver.program_text(program._meta, self._compiled, list(PARTS), ""))
         answer_only = self._limits.max_ground_rules is None
+        if answer_only:  # with a bound, the rules are grounded (and counted) as a fresh request grounds them
+            self._statements = _unfolded(self._statements)
         self._pruning = _Pruning(self._statements, answer_only=answer_only)
         # with a bound, the rules are grounded (and counted) as a fresh request grounds them
         self._comparisons = _Comparisons(self._statements) if answer_only else None
