@@ -228,6 +228,7 @@ SPARSE_NORMS = (
     "constraint m7: do mark(A, 1) when do order(A, X).",  # no w/1: no order action at all
     "constraint m8: never do order(A, X), do order(A, Y), X != Y.",
     "constraint m9: never do order(A, X), do go(A, X).",
+    "constraint m10: never do go(A, X), X != 1.",  # one action and a `!=`: kept
 )
 
 
@@ -394,10 +395,20 @@ def test_a_session_grounds_no_constraint_that_a_single_action_cannot_break(monke
     state = {"ag": [("a",)], "e": [("a", 1), ("a", 2)], "s": [], "t": [(1,)], "u": [], "zz": [(1,)]}
     assert session.which_cas(state, agents=["a"]) == program.which_cas(state, agents=["a"])
     constraints = {rule.split(",")[0].removeprefix("_k_acv(") for rule in seen[-1] if rule.startswith("_k_acv(")}
-    assert "m6" in constraints  # a single mark(a, X) breaks it
+    assert {"m6", "m10"} <= constraints  # a single mark(a, X) or go(a, 2) breaks them
     assert not constraints & {"c1", "c2", "m7", "m8", "m9"}  # two actions, or an order (no w/1)
     atoms = session._previous[1].symbolic_atoms
     assert not list(atoms.by_signature("zz", 1))  # no rule reads zz/1: not added
     state["done"] = [("go(a,1)",)]  # another action done: a candidate's Do-atoms are not its own
     assert session.which_cas(state, agents=["a"]) == program.which_cas(state, agents=["a"])
     assert any(rule.startswith("_k_acv(c1,") for rule in seen[-1])
+
+
+def test_an_unbounded_session_agrees_on_every_pair_of_values_at_the_bounds() -> None:
+    program = load(EXACT)
+    session = program.session(Limits(max_ground_rules=None))
+    ints = [v for v in EDGE_VALUES if type(v) is int] + [-715827882, 715827881, 1073741823, 1073741824]
+    for v in ints:
+        for w in [None, *ints]:  # one row (a column of one value), or two
+            state = {"ag": [("a",)], "e": [("a", 1), (1, "a")], "u": [("a", v)] + ([(1, w)] if w is not None else [])}
+            assert session.which_cas(state) == program.which_cas(state), state
