@@ -352,12 +352,39 @@ def _fact_keys(control: clingo.Control, signatures: Iterable[tuple[str, int]], w
     if grounding left one undecided (the part would not be stratified)."""
     keys, undecided = [], []
     for name, arity in signatures:
+        if _ffi is not None:
+            _fact_keys_c(control, name, arity, keys, undecided)
+            continue
         for key, fact in _atoms_of(control, name, arity):
             (keys if fact else undecided).append(key)
     if undecided:
         raise RuntimeError(f"internal error: grounding left {len(undecided)} {what} atoms "
                            f"undecided, e.g. {_symbol(undecided[0])}")
     return keys
+
+
+def _fact_keys_c(control: clingo.Control, name: str, arity: int, keys: list, undecided: list) -> None:
+    """``_atoms_of`` in one loop with clingo's calls bound once (an RL step reads ~300 atoms)."""
+    rep = control.symbolic_atoms._rep
+    signature = _ffi.new("clingo_signature_t*")
+    iterator = _ffi.new("clingo_symbolic_atom_iterator_t*")
+    flag = _ffi.new("bool*")
+    symbol = _ffi.new("clingo_symbol_t*")
+    valid, get_symbol, is_fact, advance = (_lib.clingo_symbolic_atoms_is_valid, _lib.clingo_symbolic_atoms_symbol,
+                                           _lib.clingo_symbolic_atoms_is_fact, _lib.clingo_symbolic_atoms_next)
+    _check(_lib.clingo_signature_create(name.encode(), arity, True, signature))
+    _check(_lib.clingo_symbolic_atoms_begin(rep, signature, iterator))
+    while True:
+        if not valid(rep, iterator[0], flag):
+            _check(False)
+        if not flag[0]:
+            return
+        at = iterator[0]
+        if not (get_symbol(rep, at, symbol) and is_fact(rep, at, flag)):
+            _check(False)
+        (keys if flag[0] else undecided).append(symbol[0])
+        if not advance(rep, at, iterator):
+            _check(False)
 
 
 def groups_of(control: clingo.Control) -> list[str]:
