@@ -23,7 +23,28 @@ and state sequences, and on GUARDIAN episodes). What the session keeps from one 
   rules read any engine atom, or one the state itself gives, is always grounded afresh. (It
   does not fire on GUARDIAN episodes: the utility facts follow the drones.)
 Nothing is shown (``#show.``): the answer is read off the grounder's atoms, and a shown atom
-costs the grounder its text in clasp's output table.
+costs the grounder its text in clasp's output table. Nothing is solved either: an observer with
+no callbacks replaces clasp as the receiver of the ground program, which clasp would otherwise
+build for nothing.
+
+What a session hands clingo is the program specialised to the request, each step exact for the
+answer (``which_cas`` reads only the candidates and their violations) and each tried against
+fresh requests in tests/test_session.py:
+
+- a constraint rule that no single-action candidate can fire is not grounded
+  (``_SingleCandidates``: two Do-atoms of one candidate, AC1's "one target", or the Do-atom of
+  an action that no live domain rule makes, the follow-the-HQ constraints without an order);
+- without a ground-rule bound (the bound counts what a fresh request grounds):
+  - an exact comparison (the compiler's ``#count`` aggregate around clingo's 32-bit arithmetic)
+    becomes the plain comparison when the state's integer columns decide its guards
+    (``_Comparisons``);
+  - the norms' rule instances are unfolded into the least status set's atoms, a prohibition's
+    only for actions whose precondition holds (``_unfolded``: the answer reads no other);
+  - atoms of state predicates that no statement reads are not added.
+
+On a 64-BLUE GUARDIAN episode's first state they take a step from 5,957 atoms to 5,119 and from
+57 rules to 46, and the three exact comparisons no longer cost an aggregate each: grounding
+~8 ms -> ~4 (docs/benchmarks.md, "The clingo mask path").
 
 Why each state still gets a control of its own, not one ground program for the sequence with
 ``#program step(k)`` parts: clingo sets up the rules of a part again at every ``ground`` call (a
