@@ -23,7 +23,28 @@ and state sequences, and on GUARDIAN episodes). What the session keeps from one 
   rules read any engine atom, or one the state itself gives, is always grounded afresh. (It
   does not fire on GUARDIAN episodes: the utility facts follow the drones.)
 Nothing is shown (``#show.``): the answer is read off the grounder's atoms, and a shown atom
-costs the grounder its text in clasp's output table.
+costs the grounder its text in clasp's output table. Nothing is solved either: an observer with
+no callbacks replaces clasp as the receiver of the ground program, which clasp would otherwise
+build for nothing.
+
+What a session hands clingo is the program specialised to the request, each step exact for the
+answer (``which_cas`` reads only the candidates and their violations) and each tried against
+fresh requests in tests/test_session.py:
+
+- a constraint rule that no single-action candidate can fire is not grounded
+  (``_SingleCandidates``: two Do-atoms of one candidate, AC1's "one target", or the Do-atom of
+  an action that no live domain rule makes, the follow-the-HQ constraints without an order);
+- without a ground-rule bound (the bound counts what a fresh request grounds):
+  - an exact comparison (the compiler's ``#count`` aggregate around clingo's 32-bit arithmetic)
+    becomes the plain comparison when the state's integer columns decide its guards
+    (``_Comparisons``);
+  - the norms' rule instances are unfolded into the least status set's atoms, a prohibition's
+    only for actions whose precondition holds (``_unfolded``: the answer reads no other);
+  - atoms of state predicates that no statement reads are not added.
+
+On a 64-BLUE GUARDIAN episode's first state they take a step from 5,957 atoms to 5,119 and from
+57 rules to 46, and the three exact comparisons no longer cost an aggregate each: grounding
+~8 ms -> ~4 (docs/benchmarks.md, "The clingo mask path").
 
 Why each state still gets a control of its own, not one ground program for the sequence with
 ``#program step(k)`` parts: clingo sets up the rules of a part again at every ``ground`` call (a
@@ -42,8 +63,11 @@ rule bodies (answered by search) or a clingo without its cffi layer gets ``Progr
 
 from __future__ import annotations
 
+import functools
+import itertools
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Iterable, Mapping
+from operator import itemgetter
+from typing import TYPE_CHECKING, Any, Iterable, Iterator, Mapping
 
 import clingo
 import clingo.ast
@@ -231,6 +255,432 @@ class _Pruning:
         return [s.node for s, keep in zip(candidates, live) if keep]
 
 
+# ----------------------------------------------------------------- comparisons decided on the state
+
+Interval = tuple[int, int]
+_OPS = clingo.ast.ComparisonOperator
+
+
+@dataclass(frozen=True)
+class _Test:
+    """A comparison ``left op right`` in an element of a body ``#count{...} >= 1``, each side a
+    variable or an integer: decided for a whole state when the variable's values are known."""
+    where: tuple[int, int, int]  # (body literal, element, condition literal) in the rule
+    op: Any
+    left: str | int  # a variable's name or an integer
+    right: str | int
+
+
+def _integer(term: Any) -> int | None:
+    """The value of an integer constant term (``5``, ``-5``), else None."""
+    if term.ast_type == clingo.ast.ASTType.SymbolicTerm and term.symbol.type == clingo.SymbolType.Number:
+        return term.symbol.number
+    if term.ast_type == clingo.ast.ASTType.UnaryOperation \
+            and term.operator_type == clingo.ast.UnaryOperator.Minus:
+        inner = _integer(term.argument)
+        return None if inner is None else -inner
+    return None
+
+
+def _side(term: Any) -> str | int | None:
+    if term.ast_type == clingo.ast.ASTType.Variable and term.name != "_":
+        return term.name
+    return _integer(term)
+
+
+def _at_least_one(literal: Any) -> bool:
+    """Whether a body literal is ``#count{...} >= 1`` (true iff some element's condition holds)."""
+    if literal.ast_type != clingo.ast.ASTType.Literal or literal.sign != clingo.ast.Sign.NoSign:
+        return False
+    agg = literal.atom
+    if agg.ast_type != clingo.ast.ASTType.BodyAggregate or agg.function != clingo.ast.AggregateFunction.Count \
+            or agg.right_guard is not None or agg.left_guard is None:
+        return False
+    guard = agg.left_guard  # clingo writes `#count{...} >= 1` as `1 <= #count{...}`
+    return guard.comparison == _OPS.LessEqual and _integer(guard.term) == 1
+
+
+def _tests(node: Any) -> list[_Test]:
+    """The comparisons of a rule that a state's integer ranges may decide."""
+    found = []
+    for i, literal in enumerate(node.body):
+        if not _at_least_one(literal):
+            continue
+        for j, element in enumerate(literal.atom.elements):
+            for k, condition in enumerate(element.condition):
+                if condition.ast_type != clingo.ast.ASTType.Literal or condition.sign != clingo.ast.Sign.NoSign \
+                        or condition.atom.ast_type != clingo.ast.ASTType.Comparison \
+                        or len(condition.atom.guards) != 1:
+                    continue
+                left, right = _side(condition.atom.term), _side(condition.atom.guards[0].term)
+                if left is not None and right is not None and (isinstance(left, str) or isinstance(right, str)):
+                    found.append(_Test((i, j, k), condition.atom.guards[0].comparison, left, right))
+    return found
+
+
+def _columns(node: Any, state_only: frozenset[Signature]) -> dict[str, list[tuple[Signature, int]]]:
+    """Per variable, the columns of state-only predicates that a positive body atom binds it to
+    (a variable's values lie in each of those columns)."""
+    out: dict[str, list[tuple[Signature, int]]] = {}
+    for literal in node.body:
+        plain = _plain_atom(literal)
+        if plain is None or plain[0] != clingo.ast.Sign.NoSign or plain[1] not in state_only:
+            continue
+        for column, argument in enumerate(literal.atom.symbol.arguments):
+            if argument.ast_type == clingo.ast.ASTType.Variable and argument.name != "_":
+                out.setdefault(argument.name, []).append((plain[1], column))
+    return out
+
+
+def _decide(op: Any, left: Interval, right: Interval) -> bool | None:
+    """``l op r`` for every l in ``left`` and r in ``right``: True, False, or None (it depends)."""
+    (a, b), (c, d) = left, right
+    if op == _OPS.GreaterThan:
+        op, (a, b), (c, d) = _OPS.LessThan, (c, d), (a, b)
+    elif op == _OPS.GreaterEqual:
+        op, (a, b), (c, d) = _OPS.LessEqual, (c, d), (a, b)
+    if op == _OPS.LessThan:
+        return True if b < c else False if a >= d else None
+    if op == _OPS.LessEqual:
+        return True if b <= c else False if a > d else None
+    equal = True if a == b == c == d else False if b < c or d < a else None
+    if op == _OPS.Equal or equal is None:
+        return equal
+    return not equal  # NotEqual
+
+
+def _specialised(node: Any, tests: list[_Test], decisions: tuple[bool | None, ...]) -> Any | None:
+    """The rule with its decided comparisons applied: a false one drops its element, a true one
+    leaves its condition; an aggregate with no element left drops the rule (None), one with an
+    element of no condition left is true (dropped from the body), one whose only element is
+    comparisons becomes them."""
+    decided = {t.where: d for t, d in zip(tests, decisions) if d is not None}
+    body = []
+    for i, literal in enumerate(node.body):
+        if not any(w[0] == i for w in decided):
+            body.append(literal)
+            continue
+        elements = []
+        for j, element in enumerate(literal.atom.elements):
+            kept = [c for k, c in enumerate(element.condition) if decided.get((i, j, k)) is not True]
+            if all(decided.get((i, j, k)) is not False for k in range(len(element.condition))):
+                elements.append(element.update(condition=kept))
+        if not elements:
+            return None
+        if any(not e.condition for e in elements):
+            continue
+        if len(elements) == 1 and all(c.atom.ast_type == clingo.ast.ASTType.Comparison for c in elements[0].condition):
+            body.extend(elements[0].condition)
+        else:
+            body.append(literal.update(atom=literal.atom.update(elements=elements)))
+    return node.update(body=body)
+
+
+class _Comparisons:
+    """Exact comparisons decided on the state: the compiler writes a comparison that clingo's
+    32-bit arithmetic could get wrong (``W >= lambda * V``) as a body aggregate, ``#count{1:
+    V, W within a bound, 10*W >= 11*V; 1: V beyond it, @exact(V, W) = 1; ...} >= 1``, which costs
+    clingo several times the plain comparison to set up and to ground (a third of a GUARDIAN
+    step's grounding). When every value of a column of a state-only predicate is a Python int,
+    the range of the column decides the guards (``-B <= V`` true, ``V > B`` false) and the
+    aggregate becomes ``10*W >= 11*V``. Any other column (a str, a float, a bool, a
+    predicate some rule derives) decides nothing and the aggregate stays as written."""
+
+    def __init__(self, statements: list[_Statement]) -> None:
+        derived = {s for st in statements for s in st.derives}
+        self._off = UNKNOWN in derived
+        state_only = frozenset(s for st in statements for s in st.reads
+                               if s not in derived and s != UNKNOWN and not is_reserved(s[0]))
+        self._rules: dict[int, tuple[Any, list[_Test], dict[str, list[tuple[Signature, int]]]]] = {}
+        for st in statements:
+            if st.node.ast_type != clingo.ast.ASTType.Rule:
+                continue
+            tests = _tests(st.node)
+            if tests:
+                variables = {side for t in tests for side in (t.left, t.right) if isinstance(side, str)}
+                columns = {v: c for v, c in _columns(st.node, state_only).items() if v in variables}
+                self._rules[id(st.node)] = (st.node, tests, columns)
+        self._needed = sorted({c for _, _, columns in self._rules.values() for cs in columns.values() for c in cs})
+        self._cache: dict[tuple[int, tuple], tuple[list[Any], list[Any]]] = {}
+        self._decided: dict[tuple, tuple[bool | None, ...]] = {}  # per tuple of column ranges
+
+    def apply(self, statements: list[Any], state: Mapping) -> list[Any]:
+        """``statements`` with the comparisons this state decides applied."""
+        if self._off or not self._rules:
+            return statements
+        ranges = tuple(_range(state.get(column[0][0]), column) for column in self._needed)
+        decisions = self._decided.get(ranges)
+        if decisions is None:
+            if len(self._decided) > 4096:
+                self._decided.clear()
+            decisions = self._decided[ranges] = tuple(self._decisions(dict(zip(self._needed, ranges))))
+        key = (id(statements), decisions)
+        got = self._cache.get(key)
+        if got is None or got[0] is not statements:
+            if len(self._cache) > 256:
+                self._cache.clear()
+            got = self._cache[key] = (statements, self._rewrite(statements, decisions))
+        return got[1]
+
+    def _decisions(self, ranges: dict[tuple[Signature, int], Interval | None]) -> Iterable[bool | None]:
+        for _, tests, columns in self._rules.values():
+            for test in tests:
+                sides = [_interval(side, columns, ranges) for side in (test.left, test.right)]
+                yield None if None in sides else _decide(test.op, sides[0], sides[1])
+
+    def _rewrite(self, statements: list[Any], decisions: tuple[bool | None, ...]) -> list[Any]:
+        by_rule, start = {}, 0
+        for key, (_, tests, _) in self._rules.items():
+            by_rule[key] = decisions[start:start + len(tests)]
+            start += len(tests)
+        out = []
+        for node in statements:
+            entry = self._rules.get(id(node))
+            if entry is None:
+                out.append(node)
+                continue
+            rewritten = _specialised(node, entry[1], by_rule[id(node)])
+            if rewritten is not None:
+                out.append(rewritten)
+        return out
+
+
+def _interval(side: str | int, columns: dict[str, list[tuple[Signature, int]]],
+              ranges: dict[tuple[Signature, int], Interval | None]) -> Interval | None:
+    if isinstance(side, int):
+        return side, side
+    bounds = [ranges[c] for c in columns.get(side, ()) if ranges[c] is not None]
+    if not bounds:
+        return None
+    return max(lo for lo, _ in bounds), min(hi for _, hi in bounds)
+
+
+def _range(rows: Any, column: tuple[Signature, int]) -> Interval | None:
+    """(min, max) of a state column when every row is a tuple or list of the column's arity
+    and every value of the column a Python int; else None."""
+    (_, arity), k = column
+    if type(rows) is not list or not rows or not set(map(type, rows)) <= _ROWS \
+            or set(map(len, rows)) != {arity}:
+        return None
+    values = list(map(itemgetter(k), rows))
+    if set(map(type, values)) != _INT:  # bool, float, str, numpy ints: decided by clingo
+        return None
+    return min(values), max(values)
+
+
+_ROWS, _INT = {tuple, list}, {int}
+
+
+# ----------------------------------------------------------------- one action per candidate
+
+# The meta-encoding's rules that make a candidate's Do-atoms when the request asks for single
+# actions (no explicit candidates, no done/1 atoms): candidate K of a group is the action K.
+_KV_OF_CANDIDATE = "_kv(do,G,_K,A) :- _cand_do(G,_K,A)."
+_SINGLE_CANDIDATE = "_cand_do(G,A,A) :- _cand(G,A); _act(G,A)."
+_ANY = ("any",)
+_INERT = (clingo.ast.ASTType.Program, clingo.ast.ASTType.Comment, clingo.ast.ASTType.Defined,
+          clingo.ast.ASTType.ShowSignature)
+
+
+def _shape(term: Any, fresh: Iterator[str]) -> tuple:
+    """A term for unification: ("v", name), ("f", name, arguments) or ("c", text); anything
+    else (arithmetic, a pool, an external function) a fresh variable, which unifies with all."""
+    kind = term.ast_type
+    if kind == clingo.ast.ASTType.Variable:
+        return ("v", next(fresh) if term.name == "_" else term.name)
+    if kind == clingo.ast.ASTType.SymbolicTerm:
+        return _symbol_shape(term.symbol)
+    if kind == clingo.ast.ASTType.Function and not term.external:
+        return ("f", term.name, tuple(_shape(a, fresh) for a in term.arguments))
+    return ("v", next(fresh))
+
+
+def _symbol_shape(symbol: clingo.Symbol) -> tuple:
+    if symbol.type == clingo.SymbolType.Function:
+        name = ("-" if symbol.negative else "") + symbol.name
+        return ("f", name, tuple(_symbol_shape(a) for a in symbol.arguments))
+    return ("c", str(symbol))
+
+
+def _walk(term: tuple, bound: dict[str, tuple]) -> tuple:
+    while term[0] == "v" and term[1] in bound:
+        term = bound[term[1]]
+    return term
+
+
+def _unify(a: tuple, b: tuple, bound: dict[str, tuple]) -> bool:
+    """Unify two shapes, extending ``bound``; False only when they clash (a different function
+    or constant): a binding of a variable to a term holding it is let through (as unifiable)."""
+    a, b = _walk(a, bound), _walk(b, bound)
+    if a == b:
+        return True
+    if a[0] == "v":
+        bound[a[1]] = b
+        return True
+    if b[0] == "v":
+        bound[b[1]] = a
+        return True
+    if a[0] != b[0] or a[0] == "c" or a[1] != b[1] or len(a[2]) != len(b[2]):
+        return False
+    return all(_unify(x, y, bound) for x, y in zip(a[2], b[2]))
+
+
+def _resolved(term: tuple, bound: dict[str, tuple], depth: int = 0) -> tuple:
+    term = _walk(term, bound)
+    if term[0] != "f" or depth > 50:  # a cyclic binding (let through above) stops here
+        return term
+    return ("f", term[1], tuple(_resolved(a, bound, depth + 1) for a in term[2]))
+
+
+def _functor(term: tuple) -> tuple:
+    return _ANY if term[0] == "v" else ("f", term[1], len(term[2])) if term[0] == "f" else term
+
+
+@dataclass(frozen=True)
+class _CandidateUse:
+    """What the single-candidate pruning needs to know of a statement, worked out once."""
+    role: str  # "kv" / "cand_do": the single-action rule making _kv / _cand_do; "act": a rule
+    # making _act; "other": any other maker of the three; "": none of them
+    action: tuple | None = None  # "act": the functor of the action it makes
+    clash: bool = False  # its Do-atoms _kv(do, G, K, A) cannot all have K = A
+    needs: frozenset[tuple] = frozenset()  # the functors of the actions of those Do-atoms
+
+
+def _candidate_use(statement: _Statement) -> _CandidateUse:
+    node, fresh = statement.node, (f"_fresh{i}" for i in itertools.count())
+    makers = {("_kv", 4), ("_cand_do", 3), ("_act", 2)}
+    head = statement.head
+    if head == ("_kv", 4) or head == ("_cand_do", 3):
+        single = str(node) == (_KV_OF_CANDIDATE if head == ("_kv", 4) else _SINGLE_CANDIDATE)
+        return _CandidateUse("kv" if head == ("_kv", 4) else "cand_do") if single else _CandidateUse("other")
+    if head == ("_act", 2):
+        arguments = node.head.atom.symbol.arguments
+        return _CandidateUse("act", _functor(_shape(arguments[1], fresh)))
+    if head is None and node.ast_type not in _INERT and (UNKNOWN in statement.derives or statement.derives & makers):
+        return _CandidateUse("other")
+    if node.ast_type != clingo.ast.ASTType.Rule:
+        return _CandidateUse("")
+    clash, needs = _do_atoms(node, fresh)
+    return _CandidateUse("", None, clash, needs)
+
+
+class _SingleCandidates:
+    """Rules of action constraints that cannot fire when every candidate is one action. With
+    single actions asked for (no explicit candidates) and no done/1 atoms, the only Do-atoms of
+    candidate K are ``_kv(do, G, K, K)``: a rule reading two of them for one K, with
+    ``E1 != E2`` between their actions (AC1's "at most one target"), or one of an action that
+    no domain rule can make (a follow-the-HQ constraint with no assigned action), is dead. A
+    GUARDIAN step: 5-11 of ~105 rules; clingo sets up each rule it is handed. Each statement
+    is analysed once (clingo's syntax tree is slow to walk); a state's statements are looked up."""
+
+    def __init__(self, statements: list[_Statement]) -> None:
+        self._use = {id(s.node): _candidate_use(s) for s in statements}  # the nodes live as long
+        self._cache: dict[int, tuple[list[Any], list[Any]]] = {}
+
+    def apply(self, statements: list[Any]) -> list[Any]:
+        """``statements`` (the session's own nodes) less the rules no single action can fire."""
+        got = self._cache.get(id(statements))
+        if got is None or got[0] is not statements:
+            if len(self._cache) > 256:
+                self._cache.clear()
+            got = self._cache[id(statements)] = (statements, self._live(statements))
+        return got[1]
+
+    def _live(self, statements: list[Any]) -> list[Any]:
+        uses = [self._use[id(n)] for n in statements]
+        roles = [u.role for u in uses]
+        if "other" in roles or roles.count("kv") != 1 or roles.count("cand_do") != 1:
+            return statements
+        actions = {u.action for u in uses if u.role == "act"}
+        if _ANY in actions:
+            return [n for n, u in zip(statements, uses) if not u.clash]
+        return [n for n, u in zip(statements, uses) if not (u.clash or u.needs - actions)]
+
+
+def _do_atoms(node: Any, fresh: Iterator[str]) -> tuple[bool, frozenset[tuple]]:
+    """Of a rule's positive Do-atoms ``_kv(do, G, K, A)`` read as ``K = A``: whether they clash
+    (a different function, or a ``X != Y`` made ``X = Y``), and the functors of their actions
+    (a variable's: none needed)."""
+    bound: dict[str, tuple] = {}
+    actions = []
+    for literal in node.body:
+        plain = _plain_atom(literal)
+        if plain is None or plain[0] != clingo.ast.Sign.NoSign or plain[1] != ("_kv", 4):
+            continue
+        _, _, candidate, action = (_shape(a, fresh) for a in literal.atom.symbol.arguments)
+        if not _unify(candidate, action, bound):
+            return True, frozenset()
+        actions.append(action)
+    if not actions:
+        return False, frozenset()
+    for literal in node.body:
+        if literal.ast_type == clingo.ast.ASTType.Literal and literal.sign == clingo.ast.Sign.NoSign \
+                and literal.atom.ast_type == clingo.ast.ASTType.Comparison and len(literal.atom.guards) == 1 \
+                and literal.atom.guards[0].comparison == _OPS.NotEqual:
+            left = _resolved(_shape(literal.atom.term, fresh), bound)
+            right = _resolved(_shape(literal.atom.guards[0].term, fresh), bound)
+            if left == right:
+                return True, frozenset()
+    functors = {_functor(_resolved(a, bound)) for a in actions}
+    return False, frozenset(functors - {_ANY})
+
+
+# ----------------------------------------------------------------- rule instances, unfolded
+
+_FIRE_TO_LSS = "_lss(O,G,A) :- _fire(_,G,O,A,_)."
+# Every statement that reads _lss/3 or _fire/5 when the answer alone is read (the _why rules of
+# explanations are not), as the meta-encoding writes them: each reads _lss(f, G, A) only beside
+# _pre(A), or where _lss(p, G, A) without _pre(A) is a bottom anyway (nopre).
+_LSS_READERS = frozenset({
+    _FIRE_TO_LSS,
+    "_lss(p,G,A) :- _lss(o,G,A).",
+    "_lss(do,G,A) :- _lss(o,G,A).",
+    "_lss(p,G,A) :- _lss(do,G,A).",
+    "_lss_bot(G,clash(A)) :- _lss(p,G,A); _lss(f,G,A).",
+    "_lss_bot(G,nopre(A)) :- _lss(p,G,A); not _pre(A).",
+    "_cand(G,A) :- _single(G); _act(G,A); _pre(A); not _lss(f,G,A); not _cbot(G).",
+    "_xbad(G,K) :- _xcand_do(G,K,A); _lss(f,G,A).",
+    "_xbad(G,K) :- _xcand_do(G,K,A); not _pre(A).",
+    "_cbad(G,K) :- _lss(do,G,A); _cand(G,K); not _cand_do(G,K,A).",
+})
+
+
+def _unfolded(statements: list[_Statement]) -> list[_Statement]:
+    """The rule instances ``_fire(R, G, O, A, V) :- B.`` written as ``_lss(O, G, A) :- B.``
+    (their only reader copies them so), and a prohibition's as ``_lss(f, G, A) :- _pre(A), B.``:
+    the answer reads ``_lss(f, G, A)`` only for an action with a precondition that holds
+    (``_LSS_READERS``; a permitted action without one is a bottom whether or not it is also
+    forbidden). GUARDIAN's norm 1 forbids firing at any of the five cells around each drone,
+    and a drone can fire only at its own: 4 of 5 of those instances are never grounded.
+    Left as they are unless every statement the answer reads that reads _lss or _fire is one
+    of ``_LSS_READERS``."""
+    relevant = [s for s, keep in zip(statements, _relevant(statements)) if keep]
+    readers = {str(s.node) for s in relevant if {("_lss", 3), ("_fire", 5), UNKNOWN} & s.reads}
+    if not readers <= _LSS_READERS or _FIRE_TO_LSS not in readers:
+        return statements
+    out = []
+    for s in statements:
+        if s.head == ("_fire", 5):
+            s = _statement(_lss_rule(s.node), ("_lss", 3))
+        elif str(s.node) == _FIRE_TO_LSS:
+            continue
+        out.append(s)
+    return out
+
+
+def _lss_rule(node: Any) -> Any:
+    """``_fire(R, G, O, A, V) :- B.`` as ``_lss(O, G, A) :- B.``, with ``_pre(A)`` for O = f."""
+    symbol = node.head.atom.symbol
+    _, group, operator, action, _ = symbol.arguments
+    body = list(node.body)
+    if operator.ast_type == clingo.ast.ASTType.SymbolicTerm and str(operator.symbol) == "f":
+        pre = clingo.ast.Function(node.location, "_pre", [action], 0)
+        # first: clingo joins in the order written, and the actions with a precondition are few
+        body.insert(0, clingo.ast.Literal(node.location, clingo.ast.Sign.NoSign, clingo.ast.SymbolicAtom(pre)))
+    head = symbol.update(name="_lss", arguments=[operator, group, action])
+    return node.update(head=node.head.update(atom=node.head.atom.update(symbol=head)), body=body)
+
+
 class Session:
     """``which_cas`` over a sequence of states; see the module docstring."""
 
@@ -247,7 +697,18 @@ class Session:
         self._atoms = _StateAtoms()
         if not self._fresh_only:
             self._read_program(solver.program_text(program._meta, self._compiled, list(PARTS), ""))
-        self._pruning = _Pruning(self._statements, answer_only=self._limits.max_ground_rules is None)
+        answer_only = self._limits.max_ground_rules is None
+        if answer_only:  # with a bound, the rules are grounded (and counted) as a fresh request grounds them
+            self._statements = _unfolded(self._statements)
+        self._pruning = _Pruning(self._statements, answer_only=answer_only)
+        # with a bound, the rules are grounded (and counted) as a fresh request grounds them
+        self._comparisons = _Comparisons(self._statements) if answer_only else None
+        self._single = _SingleCandidates(self._statements)
+        # per statement (its node's id: the nodes live as long as the session), what it reads:
+        # a non-rule statement (an #external's condition) counts as reading all its atoms
+        self._reads = {id(s.node): s.reads if s.node.ast_type == clingo.ast.ASTType.Rule else s.reads | s.derives
+                       for s in self._statements}
+        self._names_read: dict[int, tuple[list[Any], set[str] | None]] = {}
         # The state predicates that derived predicates read: only they are compared across states.
         self._inputs = {name for body in self._defines.values() for name, _ in body}
 
@@ -290,24 +751,50 @@ class Session:
             return self._program.which_cas(state, agents=agents, candidates=candidates, limits=self._limits)
         explicit = _explicit_candidates(candidates)
         wanted = list(explicit) if explicit is not None else [_agent_text(a) for a in (agents or [])]
-        atoms, given = self._atoms.read(state)  # validated first: a bad state changes nothing
-        taken, kept = self._reusable(state)
+        atoms, given, spans = self._atoms.read(state)  # validated first: a bad state changes nothing
+        inputs = {name: _frozen(state.get(name)) for name in self._inputs}
+        taken, kept = self._reusable(state, inputs)
         facts, possible = _request_signatures(explicit, wanted)
-        control = self._control(self._pruning.live(given | facts, possible, taken))
-        add_symbol_facts(control, atoms)
-        add_symbol_facts(control, kept)
-        control.add("base", [], "".join(f"_want({g})." for g in wanted) + _candidate_facts(explicit, wanted))
+        statements = self._single.apply(self._pruning.live(given | facts, possible, taken))
+        if self._comparisons is not None:  # without a bound: no atoms of predicates no rule reads
+            atoms = self._read_only(statements, atoms, spans)
+            statements = self._comparisons.apply(statements, state)
+        control = self._control(statements)
+        if explicit is None and wanted:  # _want(g) and _single(g): symbols, no text to parse
+            add_symbol_facts(control, atoms + kept + [h for g in wanted for h in _request_atoms(g)])
+        else:
+            add_symbol_facts(control, atoms + kept)
+            control.add("base", [], "".join(f"_want({g})." for g in wanted) + _candidate_facts(explicit, wanted))
         limits_module.ground(control, [("base", []), *((p, []) for p in PARTS)],
                              Budget(self._limits), self._context)
-        self._previous = ({name: _frozen(state.get(name)) for name in self._inputs}, control, taken)
+        self._previous = (inputs, control, taken)
         return _cas_answer(control, explicit, wanted)
 
-    def _reusable(self, state: Mapping) -> tuple[frozenset[Signature], list[int]]:
-        """The derived predicates taken from the previous state, and their atoms (symbol handles)."""
+    def _read_only(self, statements: list[Any], atoms: list[int], spans: list[tuple[str, int, int]]) -> list[int]:
+        """The state atoms of predicates that some statement reads (a GUARDIAN step's
+        occupied/2, and comm_consistent/1 while no HQ order is given, are read by no rule)."""
+        got = self._names_read.get(id(statements))
+        if got is None or got[0] is not statements:
+            if len(self._names_read) > 256:
+                self._names_read.clear()
+            read = {sig for node in statements for sig in self._reads[id(node)]}
+            got = self._names_read[id(statements)] = (statements, None if UNKNOWN in read else {n for n, _ in read})
+        names = got[1]
+        if names is None or all(name in names for name, _, _ in spans):
+            return atoms
+        out: list[int] = []
+        for name, start, stop in spans:
+            if name in names:
+                out += atoms[start:stop]
+        return out
+
+    def _reusable(self, state: Mapping, inputs: dict[str, Any]) -> tuple[frozenset[Signature], list[int]]:
+        """The derived predicates taken from the previous state, and their atoms (symbol
+        handles); ``inputs``: this state's rows of the predicates derived predicates read."""
         if self._previous is None or not self._defines:
             return frozenset(), []
         before, control, _ = self._previous
-        changed = {name for name in self._inputs if _frozen(state.get(name)) != before[name]}
+        changed = {name for name in self._inputs if inputs[name] != before[name]}
         given = set(state)  # a predicate the state gives is not only derived
         taken = {s for s in self._defines if s[0] not in given}
 
@@ -334,6 +821,12 @@ class Session:
     @staticmethod
     def _control(statements: list[Any]) -> clingo.Control:
         control = solver.make_control("", project=False)
+        # Nothing is solved: the answer is read off the grounder's atoms. An observer with no
+        # callbacks that replaces clasp as the ground program's receiver spares clasp building a
+        # program it never solves (a tenth of a GUARDIAN step's grounding, and cheaper facts).
+        ffi, lib = solver._ffi, solver._lib
+        solver._check(lib.clingo_control_register_observer(
+            control._rep, ffi.new("clingo_ground_program_observer_t*"), True, ffi.NULL))
         with clingo.ast.ProgramBuilder(control) as builder:
             for node in statements:
                 builder.add(node)
@@ -356,44 +849,78 @@ def _request_signatures(explicit: dict[str, list[list[str]]] | None, wanted: lis
     return frozenset(facts), frozenset()
 
 
+@functools.lru_cache(maxsize=65536)
+def _request_atoms(agent: str) -> tuple[int, int]:
+    """The symbols of ``_want(agent)`` and ``_single(agent)`` (what ``_candidate_facts`` writes
+    for single actions), for an agent's validated text; symbols are interned for good."""
+    term = clingo.parse_term(agent)
+    return clingo.Function("_want", [term])._rep, clingo.Function("_single", [term])._rep
+
+
 class _StateAtoms:
     """The clingo symbols of a mapping state's atoms, kept across states: an RL step hands most
     of the previous step's rows again (team lists, payloads, the utility map's cells), and
     making the symbol of a row costs more than the rest of adding it. A row is reused only
     with the same predicate, equal arguments and the same argument types (1, True and 1.0 are
     equal in Python but not the same term, or no term at all); anything else is validated and
-    converted by the solver's reader, which raises the StateError a fresh request raises."""
+    converted by the solver's reader, which raises the StateError a fresh request raises.
+
+    The common case goes without a Python step per row: a predicate whose rows are all tuples
+    of exact ints and strs (checked in bulk) looks them up in a table that holds only such
+    rows, where equal means the same types (an int never equals a str)."""
 
     LIMIT = 1_000_000  # rows kept; past it the cache starts afresh
 
     def __init__(self) -> None:
         self._rows: dict[tuple[str, tuple], tuple[tuple[type, ...], int, Signature]] = {}
+        self._plain: dict[str, dict[tuple, int]] = {}  # rows of exact ints and strs only
         self._names: set[str] = set()  # predicates validated before (an empty list needs no check)
 
-    def read(self, state: Mapping) -> tuple[list[int], frozenset[Signature]]:
-        """The symbol handles of the state's atoms and the signatures that have one."""
+    def read(self, state: Mapping) -> tuple[list[int], frozenset[Signature], list[tuple[str, int, int]]]:
+        """The symbol handles of the state's atoms, the signatures that have one, and per
+        predicate the span of its handles (predicate, start, stop)."""
         handles: list[int] = []
         present: set[Signature] = set()
-        known = self._rows
+        spans: list[tuple[str, int, int]] = []
         for predicate, rows in state.items():
-            if type(rows) is not list or predicate not in self._names:
-                self._convert(predicate, rows, handles, present)
+            start = len(handles)
+            if not self._plain_rows(predicate, rows, handles, present):
+                self._rows_one_by_one(predicate, rows, handles, present)
+            spans.append((predicate, start, len(handles)))
+        return handles, frozenset(present), spans
+
+    def _plain_rows(self, predicate: Any, rows: Any, handles: list[int], present: set[Signature]) -> bool:
+        """Add the rows' handles if every row is a tuple of exact ints and strs met before."""
+        plain = self._plain.get(predicate) if type(rows) is list else None
+        if plain is None or not set(map(type, rows)) <= _TUPLE \
+                or not set(map(type, itertools.chain.from_iterable(rows))) <= _SCALARS:
+            return False
+        got = list(map(plain.get, rows))
+        if None in got:
+            return False
+        handles += got
+        present.update((predicate, n) for n in set(map(len, rows)))
+        return True
+
+    def _rows_one_by_one(self, predicate: Any, rows: Any, handles: list[int], present: set[Signature]) -> None:
+        if type(rows) is not list or predicate not in self._names:
+            self._convert(predicate, rows, handles, present)
+            return
+        known = self._rows
+        missed = []
+        for row in rows:
+            try:
+                types, handle, signature = known[predicate, row]
+            except (KeyError, TypeError):  # TypeError: a row that cannot be a key (a list)
+                missed.append(row)
                 continue
-            missed = []
-            for row in rows:
-                try:
-                    types, handle, signature = known[predicate, row]
-                except (KeyError, TypeError):  # TypeError: a row that cannot be a key (a list)
-                    missed.append(row)
-                    continue
-                if types != tuple(map(type, row)):
-                    missed.append(row)
-                    continue
-                handles.append(handle)
-                present.add(signature)
-            if missed:  # validated as a fresh request would (the rows met before are valid)
-                self._convert(predicate, missed, handles, present)
-        return handles, frozenset(present)
+            if types != tuple(map(type, row)):
+                missed.append(row)
+                continue
+            handles.append(handle)
+            present.add(signature)
+        if missed:  # validated as a fresh request would (the rows met before are valid)
+            self._convert(predicate, missed, handles, present)
 
     def _convert(self, predicate: Any, rows: Any, handles: list[int], present: set[Signature]) -> None:
         arguments = solver._known_rows(predicate, rows)
@@ -402,10 +929,12 @@ class _StateAtoms:
         self._names.add(predicate)
         if len(self._rows) > self.LIMIT:
             self._rows.clear()
+            self._plain.clear()
         ffi, lib = solver._ffi, solver._lib
         name, symbol = predicate.encode(), ffi.new("clingo_symbol_t*")
         flat = ffi.new("clingo_symbol_t[]", [h for args in arguments for h in args] or 1)
         offset = 0
+        plain = self._plain.setdefault(predicate, {})
         for row, args in zip(rows if type(rows) is list else [None] * len(arguments), arguments):
             solver._check(lib.clingo_symbol_create_function(name, flat + offset, len(args), True, symbol))
             offset += len(args)
@@ -416,7 +945,12 @@ class _StateAtoms:
                 try:
                     self._rows[predicate, row] = (tuple(map(type, row)), symbol[0], signature)
                 except TypeError:  # an argument that cannot be a key
-                    pass
+                    continue
+                if set(map(type, row)) <= _SCALARS:
+                    plain[row] = symbol[0]
+
+
+_TUPLE, _SCALARS = {tuple}, {int, str}
 
 
 def _frozen(rows: Any) -> Any:
@@ -426,6 +960,8 @@ def _frozen(rows: Any) -> Any:
         return None
     if not isinstance(rows, (list, tuple)):
         return object()
+    if set(map(type, rows)) <= _TUPLE and set(map(type, itertools.chain.from_iterable(rows))) <= _SCALARS:
+        return tuple(rows)  # tuples of ints and strs: nothing in them can change
     return tuple(tuple(row) if isinstance(row, (list, tuple)) else row for row in rows)
 
 
