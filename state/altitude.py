@@ -71,8 +71,6 @@ def sample_altitudes(model: AltitudeModel | AltitudeProfiles, theta: int, m: int
                      rng: np.random.Generator) -> np.ndarray:
     """``m`` altitudes (metres, > 0) for a trajectory of class ``theta`` (1 threatening, 0 safe).
     Bare profiles (no fitted model) draw each waypoint independently."""
-    from scipy.signal import lfilter
-
     if m == 0:
         return np.zeros(0)
     model = model if isinstance(model, AltitudeModel) else AltitudeModel(model, {0: 0.0, 1: 0.0})
@@ -80,7 +78,19 @@ def sample_altitudes(model: AltitudeModel | AltitudeProfiles, theta: int, m: int
     phi = lag1_correlation(model.length_scale[int(theta)], m)
     shocks = rng.standard_normal(m)
     shocks[1:] *= np.sqrt(1.0 - phi * phi)  # e_0 ~ N(0, 1), e_j = phi e_{j-1} + sqrt(1 - phi^2) eps_j
-    return np.exp(log_mean + log_std * lfilter([1.0], [1.0, -phi], shocks))
+    return np.exp(log_mean + log_std * ar1_filter(shocks, phi))
+
+
+def ar1_filter(shocks: np.ndarray, phi: float) -> np.ndarray:
+    """y_0 = e_0, y_j = e_j + phi y_{j-1}: scipy.signal.lfilter([1], [1, -phi], e) bit for bit
+    (tests/state/test_altitude.py), without scipy.signal's import (~0.75 CPU s per process) for
+    a loop over a flight's few dozen waypoints."""
+    out = np.empty(len(shocks))
+    prev = 0.0
+    for j, e in enumerate(shocks.tolist()):
+        prev = e + phi * prev
+        out[j] = prev
+    return out
 
 
 class _VarianceTerms:

@@ -4,6 +4,8 @@ flights, and the generated flights spread within a flight as the real training f
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from state import altitude as al
 from state.data import AltitudeProfiles
@@ -124,3 +126,13 @@ def test_a_class_spreading_like_independent_draws_gets_no_correlation():
     fitted = al._fit_length_scale(prof, 0, np.array([20, 30]), np.array([5.0, 5.0]))
     mean_var = np.mean([al.expected_within_variance(prof, 0, m, fitted) for m in (20, 30)])
     assert mean_var == pytest.approx(25.0, rel=1e-3)
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.floats(-1e6, 1e6), max_size=60), st.floats(-0.999, 0.999))
+def test_ar1_filter_is_lfilter_bit_for_bit(shocks, phi):
+    from scipy.signal import lfilter
+
+    shocks = np.asarray(shocks, float)
+    expected = lfilter([1.0], [1.0, -phi], shocks) if len(shocks) else np.zeros(0)
+    assert al.ar1_filter(shocks, phi).tobytes() == np.asarray(expected, float).tobytes()
