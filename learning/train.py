@@ -93,6 +93,11 @@ class TrainConfig:
     reward_scale: float = 0.01  # rewards (both heads) are multiplied by this in the update
     updates_per_episode: int = 1
     sample_window: int = 0  # steps per sampled episode in an update; 0: whole episodes
+    # Shaping the seed's 5.4.3 reward does not have (0: off, the seed's reward): each BLUE
+    # drone that downs a RED drone still armed at the start of the step (5.4's
+    # ImmediateThreat) gets this much more, split among the shooters as the kill credit is.
+    # Only what the learner is trained on changes; the CSV's return is the seed's reward.
+    armed_kill_bonus: float = 0.0
     device: str = "cpu"
     threads: int = 1
 
@@ -115,13 +120,16 @@ class TrainConfig:
                 raise BadInput(f"{f.name} is out of range (at most {MAX_INT_OPTION} in size), got {value}")
         if not 0 <= self.seed or self.epsilon_anneal_steps < 0:
             raise BadInput("seed and epsilon_anneal_steps must be at least 0")
-        for name in ("lr", "compliance_weight", "reward_scale", "gamma", "td_lambda"):
+        for name in ("lr", "compliance_weight", "reward_scale", "gamma", "td_lambda",
+                     "armed_kill_bonus"):
             if not math.isfinite(getattr(self, name)):
                 raise BadInput(f"{name} must be a finite number, got {getattr(self, name)}")
         if not 0.0 <= self.td_lambda <= 1.0 or not 0.0 < self.gamma <= 1.0:
             raise BadInput("td_lambda must be in [0, 1] and gamma in (0, 1]")
         if not self.reward_scale > 0.0 or self.sample_window < 0:
             raise BadInput("reward_scale must be positive and sample_window at least 0")
+        if self.armed_kill_bonus < 0.0:
+            raise BadInput(f"armed_kill_bonus must be at least 0, got {self.armed_kill_bonus}")
         if not 0.0 <= self.epsilon_finish <= self.epsilon_start <= 1.0:
             raise BadInput("need 0 <= epsilon_finish <= epsilon_start <= 1")
 
@@ -245,10 +253,26 @@ def load_checkpoint(run: Path, cfg: TrainConfig, mmap: bool = False) -> dict[str
     if state["format"] != FORMAT:
         raise BadInput(f"checkpoint {path} has format {state['format']}; this guardian train "
                        f"reads format {FORMAT} (format 1 kept the buffer inside; retrain)")
-    if state.get("config") != json.dumps(dataclasses.asdict(cfg), sort_keys=True):
+    if not _same_config(state.get("config"), cfg):
         raise BadInput(f"checkpoint {path} was written with another configuration than "
                        f"{run / CONFIG_NAME}")
     return state
+
+
+def _same_config(saved: Any, cfg: TrainConfig) -> bool:
+    """Whether a checkpoint's configuration (JSON) is ``cfg``; an option added after the
+    checkpoint was written counts as equal while ``cfg`` has its default (the run then
+    trained exactly as with that default)."""
+    try:
+        saved = json.loads(saved)
+    except (TypeError, ValueError):
+        return False
+    if not isinstance(saved, dict):
+        return False
+    defaults = dataclasses.asdict(TrainConfig())
+    current = {k: v for k, v in dataclasses.asdict(cfg).items()
+               if k in saved or v != defaults[k]}
+    return json.dumps(saved, sort_keys=True) == json.dumps(current, sort_keys=True)
 
 
 def restore(state: dict[str, Any], learner, cfg: TrainConfig, run: Path):
@@ -348,8 +372,11 @@ def train(cfg: TrainConfig, run: Path, resume: bool = False, progress: bool = Tr
         writer = csv.writer(fh, lineterminator="\n")
         for episode in range(start + 1, cfg.episodes + 1):
             epsilon = cfg.epsilon(env_steps)
+            armed_kills = ArmedKills(env) if cfg.armed_kill_bonus else None
             result = play_episode(env, policy, episode_seed(cfg.seed, episode), epsilon, rng,
-                                  record=True)
+                                  record=True, on_step=armed_kills)
+            if armed_kills is not None:
+                armed_kills.shape(env, result.episode["reward"], cfg.armed_kill_bonus)
             write_shard(shard_path(run, episode), result.episode)
             buffer.add(result.episode)
             env_steps += result.steps
@@ -365,6 +392,43 @@ def train(cfg: TrainConfig, run: Path, resume: bool = False, progress: bool = Tr
             bar.set_postfix(ret=f"{row['return']:.1f}", prot=f"{row['city_protection']:.2f}",
                             eps=f"{epsilon:.2f}")
     return 0
+
+
+class ArmedKills:
+    """The ``on_step`` hook that finds, step by step, the BLUE drones that downed a RED drone
+    armed at the start of the step (``armed_kill_bonus``): the world's kills of the step
+    before are read at each call, the last step's in :meth:`shape`."""
+
+    def __init__(self, env) -> None:
+        from .policies import blue_agents
+        from .world import RED
+
+        self.red = RED
+        self.row = {agent: i for i, agent in enumerate(blue_agents(env))}
+        self.armed: set[str] | None = None  # RED drones armed before the step being played
+        self.step = 0
+        self.credits: list[tuple[int, int, float]] = []  # (step, BLUE row, share of a victim)
+
+    def __call__(self, env, decision) -> None:
+        self._collect(env)
+        self.armed = {d.id for d in env.world.alive(self.red) if d.payload > 0}
+
+    def _collect(self, env) -> None:
+        if self.armed is None:  # before the first step: last_events is another episode's
+            return
+        killed = env.world.last_events.killed
+        for shooter, victims in killed.items():
+            for victim in victims:
+                if shooter in self.row and victim in self.armed:
+                    sharers = sum(1 for vs in killed.values() if victim in vs)
+                    self.credits.append((self.step, self.row[shooter], 1.0 / sharers))
+        self.step += 1
+
+    def shape(self, env, reward: np.ndarray, bonus: float) -> None:
+        """Adds ``bonus`` times each credit to ``reward`` (steps x BLUE drones), in place."""
+        self._collect(env)
+        for step, row, share in self.credits:
+            reward[step, row] += bonus * share
 
 
 def learn_step(cfg: TrainConfig, learner, buffer, episode: int,
