@@ -4,6 +4,12 @@
     guardian evaluate runs/NAME --policy random          # a baseline on the run's environment
     guardian evaluate --policy greedy --grid 64 --blue 16 --norms norms/guardian.norms
     guardian evaluate runs/NAME --audit                  # re-check every BLUE action with clingo
+    guardian evaluate runs/NAME --episodes-csv FILE      # also one row per test episode
+
+``--episodes-csv FILE`` writes one row per test episode (``episode``, its ``seed``, every
+metric; empty where it does not exist), atomically: two policies evaluated on the same seeds
+can then be compared episode by episode (``benchmarks/paired_wins.py``: McNemar's test on
+the wins, a paired test on city protection).
 
 Every metric is reported as its mean over the episodes with a 95 % interval: Student's t for
 means, Wilson's score interval for rates (``win_rate``, ``all_red_down_rate``); ``n`` is the
@@ -85,7 +91,10 @@ class Auditor:
             self.disagreements += int(not np.array_equal(truth, decision.masks[agent]))
 
 
-def evaluate(env, policy, episodes: int, seed: int, audit: bool = False) -> dict[str, Any]:
+def evaluate(env, policy, episodes: int, seed: int, audit: bool = False,
+             rows: list[dict[str, Any]] | None = None) -> dict[str, Any]:
+    """The report of ``guardian evaluate``; ``rows``, when given, receives each episode's
+    values (``episode``, ``seed`` and the metrics, None where one does not exist)."""
     from .policies import play_episode
 
     auditor = Auditor(env) if audit else None
@@ -97,6 +106,8 @@ def evaluate(env, policy, episodes: int, seed: int, audit: bool = False) -> dict
         values = _episode_values(res)
         if auditor is not None:  # what the engine says, not what the environment reports
             values["norm_violations"] = auditor.violations - violations_before
+        if rows is not None:
+            rows.append({"episode": k, "seed": episode_seed(seed, k), **values})
         for name, value in values.items():
             if value is not None:
                 per.setdefault(name, []).append(float(value))
@@ -131,6 +142,21 @@ def _episode_values(res) -> dict[str, Any]:
             "blue_alive": m["blue_alive"], "steps": res.steps}
 
 
+def episodes_csv(rows: list[dict[str, Any]]) -> bytes:
+    """The rows of :func:`evaluate` as CSV (metrics in ``METRIC_NAMES`` order, None empty)."""
+    import csv
+    import io
+
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    columns = ["episode", "seed", *METRIC_NAMES]
+    writer.writerow(columns)
+    for row in rows:
+        writer.writerow(["" if row.get(c) is None else repr(row[c]) if isinstance(row[c], float)
+                         else row[c] for c in columns])
+    return out.getvalue().encode()
+
+
 def format_table(report: dict[str, Any]) -> str:
     lines = [f"episodes: {report['episodes']}", "| metric | mean | 95 % lo | 95 % hi | n |",
              "|---|---|---|---|---|"]
@@ -157,6 +183,8 @@ def register(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=1000)
     p.add_argument("--format", choices=["json", "table"], default="table")
     p.add_argument("--audit", action="store_true", help="re-check every BLUE action with clingo")
+    p.add_argument("--episodes-csv", type=Path, metavar="FILE", default=None,
+                   help="also write one row per test episode to FILE (for paired comparisons)")
     defaults = TrainConfig()
     for name in ("grid", "blue", "ratio", "norms", "norm_subset", "mask_path", "red_policy",
                  "max_steps"):
@@ -186,6 +214,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> dict[str, Any]:
         raise BadInput(f"--episodes must be at least 1 and at most {MAX_INT_OPTION}, got {args.episodes}")
     if not 0 <= args.seed <= MAX_INT_OPTION:
         raise BadInput(f"--seed must be 0 .. {MAX_INT_OPTION}, got {args.seed}")
+    out_csv = getattr(args, "episodes_csv", None)
+    if out_csv is not None and not out_csv.parent.is_dir():
+        raise BadInput(f"--episodes-csv: no folder {out_csv.parent} to write {out_csv.name} in")
     env_options = {name: getattr(args, name) for name in ("grid", "blue", "ratio", "norms",
                                                           "norm_subset", "mask_path",
                                                           "red_policy", "max_steps")
@@ -217,7 +248,14 @@ def _cmd_evaluate(args: argparse.Namespace) -> dict[str, Any]:
         policy = LearnedPolicy(learner)
     else:
         policy = BASELINES[policy_name]()
-    return evaluate(env, policy, args.episodes, args.seed, args.audit)
+    rows: list[dict[str, Any]] | None = [] if out_csv is not None else None
+    report = evaluate(env, policy, args.episodes, args.seed, args.audit, rows)
+    if out_csv is not None:
+        try:
+            engine.write_atomically(out_csv, episodes_csv(rows or []))
+        except OSError as exc:
+            raise BadInput(f"--episodes-csv: cannot write {out_csv}: {exc}") from None
+    return report
 
 
 def _as_trained(run: Path) -> TrainConfig:
