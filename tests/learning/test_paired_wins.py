@@ -84,3 +84,12 @@ def test_bad_files_exit_2(tmp_path, capsys):
                            "not a guardian evaluate"), (tmp_path / "none.csv", "cannot read")):
         assert paired_wins.main([str(a), str(other)]) == 2
         assert message in capsys.readouterr().err
+
+
+def test_why_lost_quick_prints_its_table(tmp_path):
+    import subprocess
+
+    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "why_lost.py"), "--quick"],
+                            cwd=tmp_path, capture_output=True, text=True, timeout=600, check=False)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert "| random | " in result.stdout and "| greedy | " in result.stdout
