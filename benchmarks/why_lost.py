@@ -8,8 +8,9 @@ For each policy it prints:
 * the win rate and the win step (median and the share of wins after step 190);
 * in the lost episodes: how many RED drones were still armed at the last step before the
   time-out, and how many episodes ended with every BLUE drone down first;
-* per episode, the RED drones neutralised by BLUE fire while armed, those downed by BLUE after
-  they had spent their payload, and those that disarmed themselves (fired their last unit);
+* per episode, the RED drones BLUE downed while armed (payload left at the start of the step:
+  5.4's ImmediateThreat, as ``armed_kill_bonus`` counts them), those it downed after they had
+  spent their payload, and those that disarmed themselves (fired their last unit);
 * armed RED drones alive at steps 50 / 100 / 150 / 199, BLUE drones downed by RED, and BLUE's
   shots at armed / disarmed RED drones.
 
@@ -37,9 +38,9 @@ from learning.world import BLUE, RED  # noqa: E402
 CHECKPOINTS = (50, 100, 150, 199)
 
 
-def episode_story(env, policy, seed: int) -> dict:
-    """One test episode played greedily, with what happened to each RED drone."""
-    rng = np.random.default_rng(seed)
+def episode_story(env, policy, seed: int, rng: np.random.Generator) -> dict:
+    """One test episode played greedily, with what happened to each RED drone (``rng``: the
+    policy's draws, one generator over the episodes as in ``guardian evaluate``)."""
     obs, _ = env.reset(seed=seed)
     s = dict(killed_armed=0, killed_disarmed=0, self_disarmed=0, blue_down_by_red=0,
              shots_armed=0, shots_disarmed=0, last_blue_step=0, armed=[])
@@ -133,7 +134,8 @@ def main(argv: list[str] | None = None) -> int:
           "armed / disarmed | protection |")
     print("|" + "---|" * 13)
     for name, policy, env in chosen:
-        stories = [episode_story(env, policy, episode_seed(args.seed, k))
+        rng = np.random.default_rng(args.seed)  # guardian evaluate's: the same random BLUE
+        stories = [episode_story(env, policy, episode_seed(args.seed, k), rng)
                    for k in tqdm(range(1, episodes + 1), desc=name, file=sys.stderr)]
         r = summarise(stories)
         armed = " / ".join(f"{r['armed_at'][t]:.2f}" for t in CHECKPOINTS)
