@@ -27,37 +27,73 @@ default ``xi = 1`` (numpy's ``x ** 1.0`` is a copy) -- any other ``xi`` keeps th
 
 numba is optional: without it (or with ``GUARDIAN_NUMBA=0`` in the environment) ``ENABLED``
 is False and the callers (rewards, red, world, env) keep their numpy code, the reference
-(tests/learning/test_kernels.py checks that the two agree bit for bit).  The kernels are
-compiled on first use and cached on disk (``cache=True``: ``__pycache__`` beside this file,
-or numba's user-wide cache directory where that is read-only, or ``NUMBA_CACHE_DIR``); where
-no cache can be written they are compiled in memory each process.
+(tests/learning/test_kernels.py checks that the two agree bit for bit).  numba itself is
+imported on the first kernel call, not with this module (its import was ~0.19 s of the 0.3 s
+``import learning.world``, paid by every process that imports ``learning``, also those that
+never step a world or run with ``GUARDIAN_NUMBA=0``): until then each kernel is a stub that,
+when called, njits every kernel of the module together (they call one another in nopython
+code, so each must find the others' dispatchers among its globals) and hands over.  The
+kernels are compiled on first use and cached on disk (``cache=True``: ``__pycache__`` beside
+this file, or numba's user-wide cache directory where that is read-only, or
+``NUMBA_CACHE_DIR``); where no cache can be written they are compiled in memory each process.
 """
 
 from __future__ import annotations
 
+import functools
+import importlib.util
 import os
 import warnings
 
 import numpy as np
 
-try:  # optional: the numpy code in learning.rewards is the reference without it
-    import numba
-except ImportError:  # pragma: no cover - exercised where numba is not installed
-    numba = None
 
-ENABLED = numba is not None and os.environ.get("GUARDIAN_NUMBA", "1") != "0"
+def _numba_installed() -> bool:
+    """Whether numba can be imported, without importing it (``sys.modules["numba"] = None``,
+    the tests' way of hiding it, counts as absent)."""
+    try:
+        return importlib.util.find_spec("numba") is not None
+    except (ImportError, ValueError):
+        return False
+
+
+ENABLED = _numba_installed() and os.environ.get("GUARDIAN_NUMBA", "1") != "0"
+
+_KERNELS: dict[str, object] = {}  # name -> the Python function, njitted together on first use
 
 
 def _compiled(fn):
-    """``numba.njit(cache=True)`` where a cache can be located, else without the cache;
-    the plain function where numba is absent (never called then)."""
-    if numba is None:
-        return fn
+    """A stub for the kernel ``fn``: its first call njits every kernel (``_njit_all``) and
+    calls the compiled one; the module's attribute is the dispatcher from then on, so the
+    callers (``kernels.NAME(...)``) no longer pass through the stub."""
+    _KERNELS[fn.__name__] = fn
+
+    @functools.wraps(fn)
+    def first_call(*args):
+        return _njit_all()[fn.__name__](*args)
+
+    return first_call
+
+
+@functools.cache
+def _njit_all() -> dict[str, object]:
+    """Import numba and njit every kernel, putting the dispatchers in the module's globals
+    before any is compiled (numba compiles lazily, on a dispatcher's first call, and reads the
+    kernels a kernel calls from those globals then)."""
+    import numba
+
+    dispatchers = {name: _njit(numba, fn) for name, fn in _KERNELS.items()}
+    globals().update(dispatchers)
+    return dispatchers
+
+
+def _njit(numba, fn):
+    """``numba.njit(cache=True)`` where a cache can be located, else without the cache."""
     try:
         return numba.njit(cache=True, nogil=True)(fn)
     except RuntimeError:  # no writable cache location ("cannot cache function ...")
         warnings.warn(f"numba cannot cache {fn.__name__}; compiling it in each process",
-                      RuntimeWarning, stacklevel=2)
+                      RuntimeWarning, stacklevel=3)
         return numba.njit(nogil=True)(fn)
 
 

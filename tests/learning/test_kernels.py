@@ -203,3 +203,24 @@ def test_without_numba_the_numpy_path_runs():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                           cwd=Path(__file__).parent, check=True)
     assert done.stdout.strip().splitlines()[-1] == "False"
+
+
+def test_numba_is_imported_on_the_first_kernel_call_not_with_the_module():
+    """``import learning.world`` leaves numba unimported (it cost every importing process
+    ~0.19 s); the first kernel call imports it and njits all kernels together, after which the
+    module's names are the dispatchers themselves (no stub left in the callers' way)."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    code = ("import sys; import learning.world; from learning import kernels; "
+            "print('numba' in sys.modules, kernels.ENABLED); "
+            "import numpy as np; kernels.pairwise_sum(np.ones(3)); "
+            "print('numba' in sys.modules, type(kernels.pairwise_sum).__name__, "
+            "type(kernels._block_sum).__name__)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          cwd=Path(__file__).parent, check=True)
+    before, after = done.stdout.strip().splitlines()[-2:]
+    assert before.split()[0] == "False"
+    if before.split()[1] == "True":  # numba installed and GUARDIAN_NUMBA not 0
+        assert after.split() == ["True", "CPUDispatcher", "CPUDispatcher"]
