@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from .facts import Facts, action_term, same_state, state_facts, state_key, state_token
-from .world import BLUE, CCTV, DIRECTIONS, NOOP, Action, Drone, World, distance
+from .world import BLUE, CCTV, DIR_DELTA, DIRECTIONS, NOOP, Action, Drone, World, distance
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_NORMS = "norms/guardian.norms"
@@ -80,6 +80,7 @@ class Catalogue:
         self.fire_drone0 = 1 + len(DIRECTIONS)
         self.fire_cctv0 = self.fire_drone0 + self.k_drones
         self.fire_cell = len(self.names) - 1
+        self._term_cache: dict[tuple, str] = {}  # _cached_terms: (drone, action, cell) -> text
 
     def __len__(self) -> int:
         return len(self.names)
@@ -127,12 +128,67 @@ class Catalogue:
     def describe_all(self, world: World, drones: Sequence[Drone],
                      occ: np.ndarray | None = None
                      ) -> dict[str, tuple[list[Action | None], np.ndarray, dict[str, int]]]:
-        """``describe`` of several drones, by drone id."""
+        """``describe`` of several drones, by drone id: the fire targets from
+        ``World.target_slots`` and the physical masks on arrays (C.1.5, as
+        ``World.precondition`` reads it), the terms from a cache (a step asks them for every
+        BLUE drone, and per drone they were ~30 us of Python)."""
+        if not drones:
+            return {}
         occ = world.occupancy() if occ is None else occ
+        slots, cams = world.target_slots(drones, self.k_drones, self.k_cctv)
+        phys = self._physical_all(world, drones, slots, cams, occ)
         out = {}
-        for d, acts in zip(drones, self.actions_of(world, drones)):
-            terms = {action_term(d, a, world): k for k, a in enumerate(acts) if a is not None}
-            out[d.id] = (acts, self._physical(world, d, acts, occ), terms)
+        for k, d in enumerate(drones):
+            acts = list(_FIXED_ENTRIES)
+            acts += [Action("fire_drone", world.drones[i].id) if i >= 0 else None
+                     for i in slots[k].tolist()]
+            acts += [Action("fire_cctv", world.cctvs[i].id) if i >= 0 else None
+                     for i in cams[k].tolist()]
+            acts.append(_FIRE_CELL)
+            out[d.id] = (acts, phys[k], self._cached_terms(world, d, acts))
+        return out
+
+    def _physical_all(self, world: World, drones: Sequence[Drone], slots: np.ndarray,
+                      cams: np.ndarray, occ: np.ndarray) -> np.ndarray:
+        """(drones, entries) physical masks: ``World.precondition`` of every entry, on arrays
+        (a drone that is down may only do the no-op)."""
+        m, n = world.config.grid
+        pos = np.array([d.pos for d in drones], dtype=np.int64).reshape(-1, 2)
+        alive = np.array([d.alive for d in drones], dtype=bool)
+        armed = alive & np.array([d.payload > 0 for d in drones], dtype=bool)
+        mask = np.zeros((len(drones), len(self)), dtype=bool)
+        mask[:, 0] = True
+        if world.config.stacking == "opponents":  # only a drone of the mover's team blocks
+            teams = np.array([d.team for d in drones], dtype=np.int64)
+            blockers = world._geometry()["occ_team"]
+        for c, direction in enumerate(DIRECTIONS):
+            i, j = pos[:, 0] + DIR_DELTA[direction][0], pos[:, 1] + DIR_DELTA[direction][1]
+            inside = (i >= 0) & (i < m) & (j >= 0) & (j < n)
+            i, j = np.where(inside, i, 0), np.where(inside, j, 0)
+            if world.config.stacking == "opponents":
+                free = blockers[teams, i, j] == 0
+            else:
+                free = occ[i, j] == 0
+            mask[:, 1 + c] = alive & inside & free
+        mask[:, self.fire_drone0:self.fire_cctv0] = (slots >= 0) & armed[:, None]
+        mask[:, self.fire_cctv0:self.fire_cell] = (cams >= 0) & armed[:, None]
+        mask[:, self.fire_cell] = armed & (world.values[pos[:, 0], pos[:, 1]] > 0)
+        return mask
+
+    def _cached_terms(self, world: World, d: Drone, acts: list[Action | None]
+                      ) -> dict[str, int]:
+        """``{action_term(d, a): k}`` over the entries, the texts kept per (drone, action,
+        cell): drone ids, targets and cells recur step after step."""
+        cache = self._term_cache
+        out: dict[str, int] = {}
+        for k, a in enumerate(acts):
+            if a is None:
+                continue
+            key = (d.id, a, d.pos if a.kind == "fire_cell" else None)
+            term = cache.get(key)
+            if term is None:
+                term = cache[key] = action_term(d, a, world)
+            out[term] = k
         return out
 
     def terms(self, world: World, d: Drone) -> dict[str, int]:
@@ -262,6 +318,7 @@ class NormMasks:
             if mask_path != "clingo":
                 try:
                     self.fast = self.program.vectorised()
+                    self.fast.use_compiled_joins()  # a mask per step: numba's joins pay
                 except engine.OutsideFragment as exc:
                     if mask_path == "fast":
                         raise ValueError(f"no fast mask path for this rule set: {exc}") from None

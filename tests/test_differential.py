@@ -30,6 +30,7 @@ from engine.ground import GroundProgram, StatusAtom, format_status
 from strategies import Action, Case, Constraint, Invariant, Rule, cases
 
 from engine.program import load
+from engine.vectorised import joins
 
 EXAMPLES = 300  # CI runs at least 300 random programs through the engine
 JOINT = "joint"
@@ -379,6 +380,39 @@ def test_one_evaluation_answers_what_the_separate_calls_and_brute_force_do(
         answer = first["singles"][a]
         assert (set() if answer is None else answer) == want, f"{a} {where}"
         assert answer is not None or not projections, f"{a} {where}"
+
+
+@pytest.mark.skipif(not joins.available(), reason="numba absent or GUARDIAN_NUMBA=0")
+@engine_profile(max_examples=100)
+@given(cases(), st.randoms(use_true_random=False))
+def test_compiled_joins_answer_as_the_numpy_joins(case: Case, rng: random.Random) -> None:
+    """``Vectorised.use_compiled_joins`` (numba's key joins) changes no answer: which_cas
+    (default and random candidates), single_cas and norm_heads equal the numpy joins' ones,
+    which the tests above hold to brute force."""
+    variant = _in_the_vectorised_fragment(case)
+    prog = load(variant.text)
+    try:
+        vec = prog.vectorised()
+    except OutsideFragment:
+        return
+    agents = variant.gp.agents()
+    pool = sorted(variant.gp.actions)
+    candidates = {a: [rng.sample(pool, rng.randint(0, min(3, len(pool)))) for _ in range(3)]
+                  for a in agents}
+    singles = {a: [x for x in pool if x.endswith(f"({a})")] for a in agents}
+
+    def answers() -> tuple:
+        ev = vec.evaluate(variant.state)
+        return (ev.which_cas(agents), ev.which_cas(candidates=candidates),
+                ev.single_cas(singles), ev.norm_heads())
+
+    try:
+        assert vec.use_compiled_joins(False) is False
+        plain = answers()
+        assert vec.use_compiled_joins() is True
+        assert answers() == plain, f"{variant.text}{variant.state}"
+    finally:
+        vec.use_compiled_joins(False)
 
 
 def test_an_evaluation_asked_with_other_candidates_reads_them_not_the_first_ones() -> None:

@@ -51,6 +51,17 @@ class Vectorised:
         self._vp = VecProgram(program)
         self.norms = [n.name for n in self._vp.ref.norms]
 
+    def use_compiled_joins(self, on: bool = True) -> bool:
+        """Join keys with numba's compiled loops (:mod:`engine.vectorised.joins`: the same
+        answers, in the same order, in fewer calls) from now on, or not; returns whether they
+        are on.  They stay off where numba is absent or ``GUARDIAN_NUMBA=0``.  Worth it for a
+        consumer that evaluates many states (the first use imports numba and loads, or
+        compiles, the kernels: ~0.3 s, or seconds with an empty cache)."""
+        from . import joins
+
+        self._vp.joins = joins.kernels() if on and joins.available() else None
+        return self._vp.joins is not None
+
     def evaluate(self, state: Mapping[str, Iterable[Sequence[Any]]]) -> "Evaluation":
         """The state's facts, define rules, action domains, preconditions and norm bodies
         evaluated once; the :class:`Evaluation` answers ``single_cas``, ``norm_heads`` and

@@ -143,6 +143,18 @@ class Symbols:
                 self._args[pos][k] = a
         self._synced = n
 
+    def sig_code(self, sig: Sig) -> int | None:
+        """The code ``sig_codes`` gives the function terms of signature ``sig`` (None: no
+        term of it interned)."""
+        return self._sig_code.get(sig)
+
+    def sig_codes(self, ids: np.ndarray) -> np.ndarray:
+        """Per id, the code of its signature (``sig_code``), -1 for integers and constants."""
+        self._sync()
+        idx = ids - BASE
+        sym = idx >= 0
+        return np.where(sym, self._sig[np.where(sym, idx, 0)], -1)
+
     def of_sig(self, ids: np.ndarray, sig: Sig) -> np.ndarray:
         """Boolean mask of the ids that are function terms of signature ``sig``."""
         self._sync()
@@ -244,7 +256,7 @@ def _member(left: np.ndarray, right: np.ndarray) -> np.ndarray:
 
 def _join(left_codes: np.ndarray, right_codes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """All index pairs (i, j) with left_codes[i] == right_codes[j]."""
-    order = np.argsort(right_codes)
+    order = np.argsort(right_codes, kind="stable")  # pairs by i, then j (as joins.join)
     rs = right_codes[order]
     lo = np.searchsorted(rs, left_codes, "left")
     counts = np.searchsorted(rs, left_codes, "right") - lo
@@ -576,12 +588,34 @@ class VecEval:
                 if sub is not None:
                     self._match_col(sub, self.syms.arg(col, pos), filters, new, keys)
 
-    def _key_codes(self, T: Table, keys: list[tuple[Any, np.ndarray]]
-                   ) -> tuple[np.ndarray, np.ndarray]:
+    def _key_pairs(self, T: Table, keys: list[tuple[Any, np.ndarray]]
+                   ) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(table column, relation column) per join key."""
         try:
-            return _codes([(self.value(t, T), col) for t, col in keys])
+            return [(self.value(t, T), col) for t, col in keys]
         except _SymbolArith:
             raise Unsupported("arithmetic on symbols") from None
+
+    def _compiled(self, kernel: int, pairs: list[tuple[np.ndarray, np.ndarray]]) -> tuple | None:
+        """``joins.join`` (0) or ``joins.member`` (1) of the key pairs where the program uses
+        the compiled joins and the keys fit them, else None (the numpy code then)."""
+        compiled = self.vp.joins
+        if compiled is None or any(x.dtype != np.int64 for p in pairs for x in p):
+            return None
+        got = compiled[kernel](np.column_stack([x for x, _ in pairs]),
+                               np.column_stack([y for _, y in pairs]))
+        return got if got[-1] else None
+
+    def _join_keys(self, T: Table, keys: list[tuple[Any, np.ndarray]]
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        pairs = self._key_pairs(T, keys)
+        got = self._compiled(0, pairs)
+        return (got[0], got[1]) if got is not None else _join(*_codes(pairs))
+
+    def _member_keys(self, T: Table, keys: list[tuple[Any, np.ndarray]]) -> np.ndarray:
+        pairs = self._key_pairs(T, keys)
+        got = self._compiled(1, pairs)
+        return got[0] if got is not None else _member(*_codes(pairs))
 
     def literal(self, T: Table, R: np.ndarray, pats: Sequence[Pattern], neg: bool) -> Table:
         """Join (or anti-join) the table with relation rows ``R`` under compiled patterns."""
@@ -592,11 +626,11 @@ class VecEval:
         if not new:  # a filter: semi-join, or anti-join when negated
             if not keys:
                 return T.empty() if neg else T
-            hit = _member(*self._key_codes(T, keys))
+            hit = self._member_keys(T, keys)
             return T.mask(~hit if neg else hit)
         m = len(next(iter(new.values())))
         if keys:
-            li, rj = _join(*self._key_codes(T, keys))
+            li, rj = self._join_keys(T, keys)
             out = T.take(li)
             for name, col in new.items():
                 out.cols[name] = col[rj]
@@ -679,6 +713,7 @@ class VecProgram:
         self.ref = FastProgram(program)  # fragment checks and strata
         self.ast = self.ref.ast
         self.syms = Symbols()
+        self.joins: tuple | None = None  # joins.kernels() once use_compiled_joins turns them on
         self._plans: dict[tuple, tuple[Sequence[Any], _Plan]] = {}
         self._patterns: dict[tuple, tuple[Sequence[Any], tuple[Pattern, ...]]] = {}
         self._prefixes: dict[tuple, int] = {}
@@ -691,6 +726,10 @@ class VecProgram:
             self.strata.append((rules, recursive))
             self.stratum_of.update((s, k) for s in heads)
         self.dom_args = [(self.ast.Var("__id"), *n.action.args) for n in self.ref.norms]
+        # per action constraint, the distinct signatures of its do literals (never negated)
+        self.constraint_do_sigs = [
+            list(dict.fromkeys(_sig(x.atom) for x in c.body if isinstance(x, self.ast.StatusLiteral)))
+            for c in self.ref.constraints]
 
     def plan(self, literals: Sequence[Any], names: Iterable[str]) -> _Plan:
         key = (id(literals), frozenset(names))
@@ -814,7 +853,28 @@ class _Candidates:
         self.X = np.array(xids, dtype=np.int64)
         self.A = np.array(acts, dtype=np.int64)
         self._do: dict[Sig, np.ndarray] = {}
+        self._codes: np.ndarray | None = None  # some_has_all's signature codes of A
+        self._present: set[int] = set()
         self.shared: dict[int, Table] = {}  # VecEval.solve_shared's prefixes that read these
+
+    def some_has_all(self, sigs: Sequence[Sig], n: int) -> bool:
+        """Whether some candidate (of ``n``) holds an action of each signature of ``sigs``
+        (the ``do`` literals of a body, all on the same candidate ``__xid``): else no body
+        with those literals holds on any candidate, and its joins can be skipped."""
+        if self._codes is None:  # the signature code of every (candidate, action) pair
+            self._codes = self.syms.sig_codes(self.A)
+            self._present = set(self._codes.tolist())
+        codes = [self.syms.sig_code(sig) for sig in sigs]
+        if not all(c is not None and c in self._present for c in codes):
+            return False
+        if len(codes) == 1:
+            return True
+        held = np.ones(n, dtype=bool)
+        for c in codes:
+            has = np.zeros(n, dtype=bool)
+            has[self.X[self._codes == c]] = True
+            held &= has
+        return bool(held.any())
 
     def do_rel(self, sig: Sig) -> np.ndarray:
         """(candidate, args..) rows of the candidates' actions of signature ``sig``."""
@@ -942,7 +1002,9 @@ def _agent_candidates(syms: Symbols, acts: _Actions, status: _Status, av: int,
 def _violated(vp: VecProgram, ev: VecEval, cands: _Candidates, n: int) -> np.ndarray:
     """Per candidate: does it break an action constraint?"""
     bad = np.zeros(n, dtype=bool)
-    for c in vp.ref.constraints:
+    for c, sigs in zip(vp.ref.constraints, vp.constraint_do_sigs):
+        if not cands.some_has_all(sigs, n):
+            continue  # no candidate holds an action of every do literal: the body cannot hold
         T = ev.solve_shared(c.body, cands)
         if not T.n:
             continue

@@ -77,17 +77,25 @@ def test_batched_fire_targets_equal_single_queries(metric):
         assert w.cctv_targets(w.drones) == [w.cctvs_in_fire_range(d) for d in w.drones]
 
 
-def test_describe_all_equals_describe():
-    env = learning.parallel_env(grid=8, blue=6, red=6, norms=None, seed=3)
-    env.reset(seed=3)
-    w, cat = env.world, env.catalogue
-    drones = w.alive()
-    every = cat.describe_all(w, drones)
-    for d in drones:
-        acts, phys, terms = cat.describe(w, d)
-        assert every[d.id][0] == acts == cat.actions(w, d)
-        assert every[d.id][1].tolist() == phys.tolist() == cat.physical_mask(w, d).tolist()
-        assert every[d.id][2] == terms == cat.terms(w, d)
+@pytest.mark.parametrize("stacking", ["none", "opponents"])
+def test_describe_all_equals_describe(stacking):
+    """``describe_all`` (target slots, physical masks on arrays, cached terms) against the
+    per-drone definitions, over a played episode: drones down, out of payload, moved."""
+    env = learning.parallel_env(grid=8, blue=6, red=6, norms=None, seed=3, stacking=stacking,
+                                max_steps=30)
+    obs, _ = env.reset(seed=3)
+    rng = np.random.default_rng(3)
+    env.world.drones[1].payload = 0
+    while env.agents:
+        w, cat = env.world, env.catalogue
+        every = cat.describe_all(w, w.drones)  # those that are down too
+        for d in w.drones:
+            acts, phys, terms = cat.describe(w, d)
+            assert every[d.id][0] == acts == cat.actions(w, d)
+            assert every[d.id][1].tolist() == phys.tolist() == cat.physical_mask(w, d).tolist()
+            assert every[d.id][2] == terms == cat.terms(w, d)
+        obs, *_ = env.step({a: int(rng.choice(np.flatnonzero(obs[a]["action_mask"])))
+                            for a in env.agents})
 
 
 @pytest.mark.parametrize("text", [
