@@ -329,6 +329,9 @@ class _Plan:
                 self.steps.append(("lit", _sig(lit.atom), lit.negated, pats))
         self.prefixes = [vp.prefix_id((start, *self.steps[:k + 1]))
                          for k in range(len(self.steps))]
+        # the relations of the positive state literals: one of them empty, no binding
+        self.positive = list(dict.fromkeys(st[1] for st in self.steps
+                                           if st[0] == "lit" and not st[2]))
         # the first step that reads the request's candidates: the prefixes from it on depend
         # on them (VecEval.solve_shared keeps those with the candidates)
         self.first_do = next((k for k, st in enumerate(self.steps) if st[0] == "do"),
@@ -525,6 +528,8 @@ class VecEval:
         if not literals:
             return Table()
         plan = self.vp.plan(literals, ())
+        if any(self._known_empty(sig) for sig in plan.positive):
+            return Table({}, 0)  # a positive literal over an empty relation: no binding
         state, asked = self._shared, look.shared if look is not None else None
         T, start = Table(), 0
         for k in range(len(plan.steps) - 1, -1, -1):
@@ -538,6 +543,17 @@ class VecEval:
             T = self._step(plan.steps[k], T, look)
             (state if k < plan.first_do else asked)[plan.prefixes[k]] = T
         return Table(dict(T.cols), T.n)  # the caller may add columns
+
+    def _known_empty(self, sig: Sig) -> bool:
+        """Whether the relation ``sig`` is empty, known without evaluating anything: facts
+        (given or not), or a define stratum already evaluated."""
+        if sig in self._pending:
+            return False
+        raw = self._raw.get(sig)
+        if raw is not None:
+            return not raw
+        got = self.rels.get(sig)
+        return got is None or not len(got)
 
     def _step(self, step: tuple, T: Table, look: _Candidates | None) -> Table:
         kind = step[0]
