@@ -1,5 +1,6 @@
 """The compiled key joins (engine.vectorised.joins) against the numpy joins of the evaluator:
-the same pairs in the same order, the same membership, and the overflow case left to numpy."""
+the same pairs in the same order, the same membership and distinct rows, and the overflow
+case left to numpy."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from engine.vectorised import joins
-from engine.vectorised.evaluator import BASE, _codes, _join, _member
+from engine.vectorised.evaluator import BASE, _codes, _distinct, _join, _member
 
 pytestmark = pytest.mark.skipif(not joins.available(), reason="numba absent or GUARDIAN_NUMBA=0")
 
@@ -37,7 +38,7 @@ def _pairs(left: np.ndarray, right: np.ndarray) -> list:
 @given(key_tables())
 def test_join_and_member_equal_the_numpy_ones_in_order(tables) -> None:
     left, right = tables
-    join, member = joins.kernels()
+    join, member, distinct = joins.kernels()
     li, rj, ok = join(left, right)
     hit, ok2 = member(left, right)
     if not ok:  # mixed symbols and integers in several columns: the codes would overflow
@@ -49,12 +50,15 @@ def test_join_and_member_equal_the_numpy_ones_in_order(tables) -> None:
     brute = [(i, j) for i in range(len(left)) for j in range(len(right))
              if left[i].tolist() == right[j].tolist()]
     assert list(zip(li.tolist(), rj.tolist())) == brute
+    idx, ok3 = distinct(right)
+    assert ok3 and idx.tolist() == _distinct(list(right.T), len(right)).tolist()
 
 
 def test_overflowing_codes_are_refused_not_wrapped() -> None:
     left = np.array([[0, 0, 0], [BASE, BASE, BASE]], dtype=np.int64)
-    join, member = joins.kernels()
+    join, member, distinct = joins.kernels()
     assert join(left, left)[2] is False and member(left, left)[1] is False
+    assert distinct(left)[1] is False
 
 
 def test_guardian_numba_0_turns_them_off(monkeypatch) -> None:

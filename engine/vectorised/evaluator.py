@@ -444,9 +444,19 @@ class VecEval:
         rows = np.column_stack(cols) if cols else np.zeros((n, 0), dtype=np.int64)
         if old is not None and len(old):
             rows = np.concatenate([old, rows])
-        new = rows[_distinct([rows[:, k] for k in range(sig[1])], len(rows))]
+        new = rows[self._distinct_rows(rows)]
         self.rels[sig] = new
         return old is None or len(new) != len(old)
+
+    def _distinct_rows(self, rows: np.ndarray) -> np.ndarray:
+        """``_distinct`` of a relation's rows, compiled where the program uses the compiled
+        joins (the same indices)."""
+        compiled = self.vp.joins
+        if compiled is not None and rows.shape[1] and len(rows) and rows.dtype == np.int64:
+            idx, ok = compiled[2](np.ascontiguousarray(rows))
+            if ok:
+                return idx
+        return _distinct([rows[:, k] for k in range(rows.shape[1])], len(rows))
 
     # ------------------------------------------------------------------ terms
     def rational(self, t: Any, T: Table) -> tuple[np.ndarray, int]:

@@ -3,7 +3,7 @@
 A join or semi-join of a binding table with a relation on ``k`` key columns was some 25 small
 numpy calls (the key columns of both sides coded to one int64 per row, a sort, two binary
 searches, the index arithmetic of the pairs); the relations of a step are tiny, so those
-calls' fixed costs were the join's time.  :func:`join` and :func:`member` do the same in one
+calls' fixed costs were the join's time.  :func:`_join`, :func:`_member` and :func:`_distinct` (a relation's distinct rows) do the same in one
 compiled loop over the stacked key columns, with the same answer *and the same order* as the
 numpy functions of :mod:`engine.vectorised.evaluator` (pairs by left row, then by right row;
 the numpy code sorts stably for that), so symbols are interned in the same order either way.
@@ -101,9 +101,25 @@ def _member(left: np.ndarray, right: np.ndarray):  # pragma: no cover - compiled
     return hit, True
 
 
+def _distinct(rows: np.ndarray):  # pragma: no cover - compiled
+    """(indices, ok): the first occurrence of every distinct row, in the rows' lexicographic
+    order (as the evaluator's ``_distinct``: a stable sort of the row codes)."""
+    codes, _, ok = _row_codes(rows, rows[:0])
+    if not ok:
+        return np.zeros(0, dtype=np.int64), False
+    order = np.argsort(codes, kind="mergesort")
+    keep = np.empty(order.shape[0], dtype=np.int64)
+    kept = 0
+    for p in range(order.shape[0]):
+        if p == 0 or codes[order[p]] != codes[order[p - 1]]:
+            keep[kept] = order[p]
+            kept += 1
+    return keep[:kept], True
+
+
 @functools.cache
 def kernels():
-    """(join, member) compiled (numba imported and njitted on the first call; ``cache=True``
+    """(join, member, distinct) compiled (numba imported and njitted on the first call; ``cache=True``
     where a cache directory can be written), ``_row_codes`` among their globals first."""
     import warnings
 
@@ -118,4 +134,4 @@ def kernels():
             return numba.njit(nogil=True)(fn)
 
     globals()["_row_codes"] = njit(_row_codes)
-    return njit(_join), njit(_member)
+    return njit(_join), njit(_member), njit(_distinct)
