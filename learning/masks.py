@@ -62,6 +62,9 @@ def cells_in_range(radius: int, metric: str) -> int:
 
 
 _FIXED_ENTRIES: tuple[Action, ...] = (NOOP, *(Action("move", x) for x in DIRECTIONS))
+# row and column deltas of the moves, in DIRECTIONS (= catalogue) order
+_MOVE_DI = np.array([DIR_DELTA[x][0] for x in DIRECTIONS], dtype=np.int64)
+_MOVE_DJ = np.array([DIR_DELTA[x][1] for x in DIRECTIONS], dtype=np.int64)
 _FIRE_CELL = Action("fire_cell")
 
 
@@ -81,6 +84,9 @@ class Catalogue:
         self.fire_cctv0 = self.fire_drone0 + self.k_drones
         self.fire_cell = len(self.names) - 1
         self._term_cache: dict[tuple, str] = {}  # _cached_terms: (drone, action, cell) -> text
+        # describe_all: the world's drone and camera lists, and (drone, cell, target slots)
+        # -> (entries, terms) in that world; the answers share them: never edit them
+        self._entries_cache: tuple[Any, Any, dict[tuple, tuple]] = (None, None, {})
 
     def __len__(self) -> int:
         return len(self.names)
@@ -138,14 +144,23 @@ class Catalogue:
         slots, cams = world.target_slots(drones, self.k_drones, self.k_cctv)
         phys = self._physical_all(world, drones, slots, cams, occ)
         out = {}
+        if self._entries_cache[0] is not world.drones or self._entries_cache[1] is not world.cctvs:
+            self._entries_cache = (world.drones, world.cctvs, {})  # a new episode or world
+        kept = self._entries_cache[2]
         for k, d in enumerate(drones):
-            acts = list(_FIXED_ENTRIES)
-            acts += [Action("fire_drone", world.drones[i].id) if i >= 0 else None
-                     for i in slots[k].tolist()]
-            acts += [Action("fire_cctv", world.cctvs[i].id) if i >= 0 else None
-                     for i in cams[k].tolist()]
-            acts.append(_FIRE_CELL)
-            out[d.id] = (acts, phys[k], self._cached_terms(world, d, acts))
+            # the entries and their terms depend on the drone, its cell and its targets only
+            # (targets by index into the world's lists, which an episode keeps)
+            key = (d.id, d.pos, tuple(slots[k].tolist()), tuple(cams[k].tolist()))
+            got = kept.get(key)
+            if got is None:
+                acts = list(_FIXED_ENTRIES)
+                acts += [Action("fire_drone", world.drones[i].id) if i >= 0 else None
+                         for i in key[2]]
+                acts += [Action("fire_cctv", world.cctvs[i].id) if i >= 0 else None
+                         for i in key[3]]
+                acts.append(_FIRE_CELL)
+                got = kept[key] = (acts, self._cached_terms(world, d, acts))
+            out[d.id] = (got[0], phys[k], got[1])
         return out
 
     def _physical_all(self, world: World, drones: Sequence[Drone], slots: np.ndarray,
@@ -158,18 +173,15 @@ class Catalogue:
         armed = alive & np.array([d.payload > 0 for d in drones], dtype=bool)
         mask = np.zeros((len(drones), len(self)), dtype=bool)
         mask[:, 0] = True
+        i, j = pos[:, :1] + _MOVE_DI, pos[:, 1:] + _MOVE_DJ  # (drones, directions)
+        inside = (i >= 0) & (i < m) & (j >= 0) & (j < n)
+        i, j = np.where(inside, i, 0), np.where(inside, j, 0)
         if world.config.stacking == "opponents":  # only a drone of the mover's team blocks
             teams = np.array([d.team for d in drones], dtype=np.int64)
-            blockers = world._geometry()["occ_team"]
-        for c, direction in enumerate(DIRECTIONS):
-            i, j = pos[:, 0] + DIR_DELTA[direction][0], pos[:, 1] + DIR_DELTA[direction][1]
-            inside = (i >= 0) & (i < m) & (j >= 0) & (j < n)
-            i, j = np.where(inside, i, 0), np.where(inside, j, 0)
-            if world.config.stacking == "opponents":
-                free = blockers[teams, i, j] == 0
-            else:
-                free = occ[i, j] == 0
-            mask[:, 1 + c] = alive & inside & free
+            free = world._geometry()["occ_team"][teams[:, None], i, j] == 0
+        else:
+            free = occ[i, j] == 0
+        mask[:, 1:1 + len(DIRECTIONS)] = alive[:, None] & inside & free
         mask[:, self.fire_drone0:self.fire_cctv0] = (slots >= 0) & armed[:, None]
         mask[:, self.fire_cctv0:self.fire_cell] = (cams >= 0) & armed[:, None]
         mask[:, self.fire_cell] = armed & (world.values[pos[:, 0], pos[:, 1]] > 0)
