@@ -141,7 +141,7 @@ class Catalogue:
         if not drones:
             return {}
         occ = world.occupancy() if occ is None else occ
-        slots, cams = world.target_slots(drones, self.k_drones, self.k_cctv)
+        slots, cams = self._slots(world, drones)
         phys = self._physical_all(world, drones, slots, cams, occ)
         out = {}
         if self._entries_cache[0] is not world.drones or self._entries_cache[1] is not world.cctvs:
@@ -162,6 +162,21 @@ class Catalogue:
                 got = kept[key] = (acts, self._cached_terms(world, d, acts))
             out[d.id] = (got[0], phys[k], got[1])
         return out
+
+    def _slots(self, world: World, drones: Sequence[Drone]) -> tuple[np.ndarray, np.ndarray]:
+        """``World.target_slots`` of the catalogue's widths; from ``fire_targets`` and
+        ``cctv_targets`` for a world without it (tests/learning/oracle_v1's, the reference
+        the environment is checked against, runs this catalogue too)."""
+        if hasattr(world, "target_slots"):
+            return world.target_slots(drones, self.k_drones, self.k_cctv)
+        slots = np.full((len(drones), self.k_drones), -1, dtype=np.int64)
+        cams = np.full((len(drones), self.k_cctv), -1, dtype=np.int64)
+        cctv_index = {c.id: k for k, c in enumerate(world.cctvs)}
+        for row, (t, c) in enumerate(zip(world.fire_targets(drones), world.cctv_targets(drones))):
+            t, c = t[: self.k_drones], c[: self.k_cctv]
+            slots[row, : len(t)] = [world.index[e.id] for e in t]
+            cams[row, : len(c)] = [cctv_index[x.id] for x in c]
+        return slots, cams
 
     def _physical_all(self, world: World, drones: Sequence[Drone], slots: np.ndarray,
                       cams: np.ndarray, occ: np.ndarray) -> np.ndarray:
