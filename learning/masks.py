@@ -46,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from .facts import Facts, action_term, same_state, state_facts, state_key, state_token
-from .world import BLUE, CCTV, DIRECTIONS, NOOP, Action, Drone, World, distance
+from .world import BLUE, CCTV, DIR_DELTA, DIRECTIONS, NOOP, Action, Drone, World, distance
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_NORMS = "norms/guardian.norms"
@@ -62,6 +62,9 @@ def cells_in_range(radius: int, metric: str) -> int:
 
 
 _FIXED_ENTRIES: tuple[Action, ...] = (NOOP, *(Action("move", x) for x in DIRECTIONS))
+# row and column deltas of the moves, in DIRECTIONS (= catalogue) order
+_MOVE_DI = np.array([DIR_DELTA[x][0] for x in DIRECTIONS], dtype=np.int64)
+_MOVE_DJ = np.array([DIR_DELTA[x][1] for x in DIRECTIONS], dtype=np.int64)
 _FIRE_CELL = Action("fire_cell")
 
 
@@ -80,6 +83,10 @@ class Catalogue:
         self.fire_drone0 = 1 + len(DIRECTIONS)
         self.fire_cctv0 = self.fire_drone0 + self.k_drones
         self.fire_cell = len(self.names) - 1
+        self._term_cache: dict[tuple, str] = {}  # _cached_terms: (drone, action, cell) -> text
+        # describe_all: the world's drone and camera lists, and (drone, cell, target slots)
+        # -> (entries, terms) in that world; the answers share them: never edit them
+        self._entries_cache: tuple[Any, Any, dict[tuple, tuple]] = (None, None, {})
 
     def __len__(self) -> int:
         return len(self.names)
@@ -127,12 +134,88 @@ class Catalogue:
     def describe_all(self, world: World, drones: Sequence[Drone],
                      occ: np.ndarray | None = None
                      ) -> dict[str, tuple[list[Action | None], np.ndarray, dict[str, int]]]:
-        """``describe`` of several drones, by drone id."""
+        """``describe`` of several drones, by drone id: the fire targets from
+        ``World.target_slots`` and the physical masks on arrays (C.1.5, as
+        ``World.precondition`` reads it), the terms from a cache (a step asks them for every
+        BLUE drone, and per drone they were ~30 us of Python)."""
+        if not drones:
+            return {}
         occ = world.occupancy() if occ is None else occ
+        slots, cams = self._slots(world, drones)
+        phys = self._physical_all(world, drones, slots, cams, occ)
         out = {}
-        for d, acts in zip(drones, self.actions_of(world, drones)):
-            terms = {action_term(d, a, world): k for k, a in enumerate(acts) if a is not None}
-            out[d.id] = (acts, self._physical(world, d, acts, occ), terms)
+        if self._entries_cache[0] is not world.drones or self._entries_cache[1] is not world.cctvs:
+            self._entries_cache = (world.drones, world.cctvs, {})  # a new episode or world
+        kept = self._entries_cache[2]
+        for k, d in enumerate(drones):
+            # the entries and their terms depend on the drone, its cell and its targets only
+            # (targets by index into the world's lists, which an episode keeps)
+            key = (d.id, d.pos, tuple(slots[k].tolist()), tuple(cams[k].tolist()))
+            got = kept.get(key)
+            if got is None:
+                acts = list(_FIXED_ENTRIES)
+                acts += [Action("fire_drone", world.drones[i].id) if i >= 0 else None
+                         for i in key[2]]
+                acts += [Action("fire_cctv", world.cctvs[i].id) if i >= 0 else None
+                         for i in key[3]]
+                acts.append(_FIRE_CELL)
+                got = kept[key] = (acts, self._cached_terms(world, d, acts))
+            out[d.id] = (got[0], phys[k], got[1])
+        return out
+
+    def _slots(self, world: World, drones: Sequence[Drone]) -> tuple[np.ndarray, np.ndarray]:
+        """``World.target_slots`` of the catalogue's widths; from ``fire_targets`` and
+        ``cctv_targets`` for a world without it (tests/learning/oracle_v1's, the reference
+        the environment is checked against, runs this catalogue too)."""
+        if hasattr(world, "target_slots"):
+            return world.target_slots(drones, self.k_drones, self.k_cctv)
+        slots = np.full((len(drones), self.k_drones), -1, dtype=np.int64)
+        cams = np.full((len(drones), self.k_cctv), -1, dtype=np.int64)
+        cctv_index = {c.id: k for k, c in enumerate(world.cctvs)}
+        for row, (t, c) in enumerate(zip(world.fire_targets(drones), world.cctv_targets(drones))):
+            t, c = t[: self.k_drones], c[: self.k_cctv]
+            slots[row, : len(t)] = [world.index[e.id] for e in t]
+            cams[row, : len(c)] = [cctv_index[x.id] for x in c]
+        return slots, cams
+
+    def _physical_all(self, world: World, drones: Sequence[Drone], slots: np.ndarray,
+                      cams: np.ndarray, occ: np.ndarray) -> np.ndarray:
+        """(drones, entries) physical masks: ``World.precondition`` of every entry, on arrays
+        (a drone that is down may only do the no-op)."""
+        m, n = world.config.grid
+        pos = np.array([d.pos for d in drones], dtype=np.int64).reshape(-1, 2)
+        alive = np.array([d.alive for d in drones], dtype=bool)
+        armed = alive & np.array([d.payload > 0 for d in drones], dtype=bool)
+        mask = np.zeros((len(drones), len(self)), dtype=bool)
+        mask[:, 0] = True
+        i, j = pos[:, :1] + _MOVE_DI, pos[:, 1:] + _MOVE_DJ  # (drones, directions)
+        inside = (i >= 0) & (i < m) & (j >= 0) & (j < n)
+        i, j = np.where(inside, i, 0), np.where(inside, j, 0)
+        if world.config.stacking == "opponents":  # only a drone of the mover's team blocks
+            teams = np.array([d.team for d in drones], dtype=np.int64)
+            free = world._geometry()["occ_team"][teams[:, None], i, j] == 0
+        else:
+            free = occ[i, j] == 0
+        mask[:, 1:1 + len(DIRECTIONS)] = alive[:, None] & inside & free
+        mask[:, self.fire_drone0:self.fire_cctv0] = (slots >= 0) & armed[:, None]
+        mask[:, self.fire_cctv0:self.fire_cell] = (cams >= 0) & armed[:, None]
+        mask[:, self.fire_cell] = armed & (world.values[pos[:, 0], pos[:, 1]] > 0)
+        return mask
+
+    def _cached_terms(self, world: World, d: Drone, acts: list[Action | None]
+                      ) -> dict[str, int]:
+        """``{action_term(d, a): k}`` over the entries, the texts kept per (drone, action,
+        cell): drone ids, targets and cells recur step after step."""
+        cache = self._term_cache
+        out: dict[str, int] = {}
+        for k, a in enumerate(acts):
+            if a is None:
+                continue
+            key = (d.id, a, d.pos if a.kind == "fire_cell" else None)
+            term = cache.get(key)
+            if term is None:
+                term = cache[key] = action_term(d, a, world)
+            out[term] = k
         return out
 
     def terms(self, world: World, d: Drone) -> dict[str, int]:
@@ -262,6 +345,7 @@ class NormMasks:
             if mask_path != "clingo":
                 try:
                     self.fast = self.program.vectorised()
+                    self.fast.use_compiled_joins()  # a mask per step: numba's joins pay
                 except engine.OutsideFragment as exc:
                     if mask_path == "fast":
                         raise ValueError(f"no fast mask path for this rule set: {exc}") from None
