@@ -340,6 +340,15 @@ def test_the_backends_agree_on_agents_named_by_numbers_and_bad_states() -> None:
             prog.which_cas({"k": [[1.5]]}, backend=backend)
 
 
+def _vectorised(case: Case):
+    """The case moved into the vectorised fragment, and the backend for it (None outside it)."""
+    variant = _in_the_vectorised_fragment(case)
+    try:
+        return variant, load(variant.text).vectorised()
+    except OutsideFragment:
+        return variant, None
+
+
 @engine_profile(max_examples=100)
 @given(cases(), st.randoms(use_true_random=False))
 def test_one_evaluation_answers_what_the_separate_calls_and_brute_force_do(
@@ -349,11 +358,8 @@ def test_one_evaluation_answers_what_the_separate_calls_and_brute_force_do(
     the state, ``single_cas`` equals brute force's single-action CASs, and asking again, in
     another order or with other candidates, changes nothing (the prefixes that read one
     request's candidates are not reused by the next)."""
-    variant = _in_the_vectorised_fragment(case)
-    prog = load(variant.text)
-    try:
-        vec = prog.vectorised()
-    except OutsideFragment:
+    variant, vec = _vectorised(case)
+    if vec is None:
         return
     agents = variant.gp.agents()
     own = {a: sorted(x for x in variant.gp.actions if x.endswith(f"({a})")) for a in agents}
@@ -389,11 +395,8 @@ def test_compiled_joins_answer_as_the_numpy_joins(case: Case, rng: random.Random
     """``Vectorised.use_compiled_joins`` (numba's key joins) changes no answer: which_cas
     (default and random candidates), single_cas and norm_heads equal the numpy joins' ones,
     which the tests above hold to brute force."""
-    variant = _in_the_vectorised_fragment(case)
-    prog = load(variant.text)
-    try:
-        vec = prog.vectorised()
-    except OutsideFragment:
+    variant, vec = _vectorised(case)
+    if vec is None:
         return
     agents = variant.gp.agents()
     pool = sorted(variant.gp.actions)

@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "benchmarks"))
 try:
     import fuzz as harness  # benchmarks/fuzz.py: the fuzz corpus's strategies
-    import norms_check_size  # noqa: F401 - its generated rule files
+    import norms_check_size  # its generated rule files
 finally:
     sys.path.remove(str(ROOT / "benchmarks"))
 
@@ -83,8 +83,6 @@ def test_the_tight_loop_drives_the_reference_parsers_tables() -> None:
 
 def test_a_generated_megabyte_scale_file_reads_the_same_both_ways() -> None:
     """benchmarks/norms_check_size.py's generated rule file (shipped rules + numbered items)."""
-    import norms_check_size
-
     text = "".join([(ROOT / "norms" / "guardian.norms").read_text(encoding="utf-8")]
                    + [norms_check_size.generated_item(k) for k in range(1, 120)])
     assert with_spans(parser._parse_inline(text, "big.norms")) == reference(text, "big.norms")
