@@ -13,7 +13,8 @@ and every step's decision is timed in two parts:
 Three mask paths, labelled: ``fast`` (the vectorised rules of ``engine.vectorised``),
 ``clingo`` (the engine's ASP path, the seed's), and ``none`` (no norms: no compliance).  The
 network is untrained (its time does not depend on the weights); the paths alternate episode by
-episode on the same seeds, so the machine's load falls on all alike.  Mean and sd are over
+episode on the same seeds, so the machine's load falls on all alike, after one untimed episode
+each (first-call loading of compiled code).  Mean and sd are over
 steps, beside the seed's (i9-10980XE, QMIX on an RTX A6000).
 
     python benchmarks/decision_time.py                       # 25 episodes x 200 steps
@@ -76,6 +77,10 @@ def measure(grid: int, blue: int, paths: list[str], episodes: int, steps: int,
     rng = np.random.default_rng(seed)
     variants = {p: _setup(grid, blue, p, steps, seed) for p in paths}
     samples = {p: ([], []) for p in paths}
+    for env, policy in variants.values():
+        # One untimed episode each first: numba's kernels and compiled joins load (or compile)
+        # on their first call, which would otherwise land on the first measured step.
+        _episode(env, policy, seed * 1_000_003, np.random.default_rng(seed))
     for episode in range(1, episodes + 1):
         for path, (env, policy) in variants.items():
             m, q = _episode(env, policy, seed * 1_000_003 + episode, rng)
