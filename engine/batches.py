@@ -141,64 +141,150 @@ def split_step(text: str, actives: dict[int, str], *, project: bool = False) -> 
     """The aspif statements of one step, cut into batches of connected components (None: a
     statement the split does not understand, a body atom the step does not define, or with
     ``project`` a projection the step declares). ``actives``: the choosable groups' externals.
-    A request's step has tens of thousands of statements: they are read as one array of numbers
-    (output statements, which carry names, one by one)."""
-    lines = text.split("\n")
-    numeric = [line for line in lines if line[:2] in ("1 ", "5 ", "3 ")]
-    outputs = [line for line in lines if line[:2] == "4 "]
-    if len(numeric) + len(outputs) + lines.count("0") + lines.count("") != len(lines):
-        return None  # a statement kind the split does not read (minimize, heuristic, theory...)
-    if project and any(line[:2] == "3 " for line in numeric):
+    A request's step has tens of thousands of statements: they are read as arrays of bytes and
+    numbers, with no Python work per statement (:func:`read_step`)."""
+    step = read_step(text)
+    if step is None:
         return None
-    numeric = [line for line in numeric if line[:2] != "3 "]  # projections link nothing: dropped
-    read = statement_atoms_of(numeric, outputs)
+    if project and (step.kinds == 3).any():
+        return None
+    step = step.without(step.kinds == 3)  # projections link nothing: dropped
+    read = statement_atoms_of(step.values, step)
     if read is None:
         return None
     atoms, owner, defines = read
-    size = int(atoms.max(initial=0)) + 1
+    size = max(int(atoms.max(initial=0)), max(actives, default=0)) + 1
     defined = np.zeros(size, dtype=bool)
     defined[atoms[defines]] = True
     if not defined[atoms[~defines]].all():
         return None  # an atom of an earlier step that is not a fact: the step is not self-contained
-    first = np.full(len(numeric) + len(outputs), -1, dtype=np.int64)
+    first = np.full(len(step.kinds), -1, dtype=np.int64)
     starts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]]) if len(owner) else owner
     first[owner[starts]] = atoms[starts]  # each statement's first atom (owners are in order)
     labels = components(first[owner], atoms, size)
-    return _pack(numeric + outputs, np.where(first >= 0, labels[np.maximum(first, 0)], -1), actives, labels, size)
+    label_of = np.where(first >= 0, labels[np.maximum(first, 0)], -1)
+    return _pack(step, label_of, actives, labels, size)
 
 
-def statement_atoms_of(numeric: list[str], outputs: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """(atom, statement index, whether the statement defines it) of every atom the statements
-    mention: rules (head atoms define; a weight body's weights are no atoms), externals (their
-    atom defines), then outputs (their condition), indexed after the numeric statements."""
-    counts = np.fromiter((line.count(" ") + 1 for line in numeric), dtype=np.int64, count=len(numeric))
-    flat = np.fromstring(" ".join(numeric), dtype=np.int64, sep=" ") if numeric else np.zeros(0, np.int64)
-    if len(flat) != counts.sum():
+@dataclass
+class Step:
+    """One step's statements (in the order written, projections included, the step's end left
+    out) as arrays: ``kinds`` (1 rule, 3 projection, 4 output, 5 external); the numbers of each
+    statement, ``values[start:start + count]``: the whole statement but for an output, whose
+    numbers are its condition (its length, literals); ``line``: its line in ``lines``."""
+
+    lines: list[str]
+    kinds: np.ndarray
+    values: np.ndarray
+    start: np.ndarray
+    count: np.ndarray
+    line: np.ndarray
+
+    def without(self, drop: np.ndarray) -> Step:
+        keep = ~drop
+        return Step(self.lines, self.kinds[keep], self.values, self.start[keep], self.count[keep], self.line[keep])
+
+
+_KINDS = np.frombuffer(b"1345", dtype=np.uint8)
+_SPACE, _NEWLINE, _ZERO = ord(" "), ord("\n"), ord("0")
+
+
+def read_step(text: str) -> Step | None:
+    """The statements of an aspif step (None: a statement kind the split does not read, such as
+    minimize, heuristic or theory statements; a name that is not ASCII, since aspif counts a
+    name's length in bytes; a shown fact, which no batch's models would show; or a malformed
+    number). Lines are found, and numbers read, on the text's bytes as arrays."""
+    if not text.isascii():
         return None
-    start = np.zeros(len(numeric), dtype=np.int64)
-    np.cumsum(counts[:-1], out=start[1:])
-    owner = np.repeat(np.arange(len(numeric)), counts)
-    pos = np.arange(len(flat)) - start[owner]
-    rule = flat[start] == 1
-    last = len(flat) - 1
-    heads = np.where(rule, flat[np.minimum(start + 2, last)], 0)  # number of head atoms
-    weighted = np.where(rule, flat[np.minimum(start + 3 + heads, last)], 0) == 1
-    h, w, r = heads[owner], weighted[owner], rule[owner]
+    raw = text if text.endswith("\n") else text + "\n"
+    buf = np.frombuffer(raw.encode() + b"\0\0", dtype=np.uint8)  # two bytes more: a line's 2nd byte
+    ends = np.flatnonzero(buf == _NEWLINE)
+    begins = np.r_[0, ends[:-1] + 1]
+    length = ends - begins
+    head, second = buf[begins], buf[begins + 1]
+    statement = (length >= 3) & np.isin(head, _KINDS) & (second == _SPACE)
+    step_end = ((length == 1) & (head == _ZERO)) | (length == 0)
+    if not (statement | step_end).all():
+        return None
+    line = np.flatnonzero(statement)
+    kinds, begin, end = (head[line] - _ZERO).astype(np.int64), begins[line], ends[line]
+    output = kinds == 4
+    condition = _output_conditions(buf, begin[output], end[output])
+    if condition is None:
+        return None
+    begin = begin.copy()
+    begin[output] = condition
+    # the numeric parts read as one array: the rest (outputs' names, the step's end) blanked
+    numeric = buf[:-2].copy()
+    blank = np.r_[begins[step_end & (length == 1)], _ranges(begins[line[output]], condition)]
+    numeric[blank] = _SPACE
+    numeric[numeric == _NEWLINE] = _SPACE
+    try:
+        values = np.fromstring(numeric.tobytes(), dtype=np.int64, sep=" ")
+    except ValueError:
+        return None
+    spaces = np.flatnonzero(buf == _SPACE)
+    count = np.searchsorted(spaces, end) - np.searchsorted(spaces, begin) + 1
+    if len(values) != count.sum():
+        return None
+    start = np.zeros(len(count), dtype=np.int64)
+    np.cumsum(count[:-1], out=start[1:])
+    if (values[start[output]] == 0).any():
+        return None  # a shown fact: which batch's models would show it?
+    return Step(raw.split("\n"), kinds, values, start, count, line)
+
+
+def _ranges(begin: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """The positions begin[k] <= p < end[k] of every range, as one array."""
+    length = end - begin
+    offset = np.zeros(len(length), dtype=np.int64)
+    np.cumsum(length[:-1], out=offset[1:])
+    return np.arange(int(length.sum())) + np.repeat(begin - offset, length)
+
+
+def _output_conditions(buf: np.ndarray, begin: np.ndarray, end: np.ndarray) -> np.ndarray | None:
+    """Where each output statement's condition begins: ``4 <name's length> <name> <condition>``
+    (a name may hold spaces, so its length is read, digit by digit for all lines at once)."""
+    spaces = np.flatnonzero(buf == _SPACE)
+    field = begin + 2
+    after = spaces[np.minimum(np.searchsorted(spaces, field), len(spaces) - 1)] if len(spaces) else field
+    digits = after - field
+    if len(begin) and ((digits < 1) | (digits > 9) | (after >= end)).any():
+        return None
+    size = np.zeros(len(begin), dtype=np.int64)
+    for k in range(int(digits.max(initial=0))):
+        digit = buf[np.minimum(field + k, len(buf) - 1)].astype(np.int64) - _ZERO
+        here = k < digits
+        if ((digit < 0) | (digit > 9))[here].any():
+            return None
+        size = np.where(here, 10 * size + digit, size)
+    condition = after + size + 2
+    if len(begin) and ((condition >= end) | (buf[np.minimum(condition - 1, len(buf) - 1)] != _SPACE)).any():
+        return None
+    return condition
+
+
+def statement_atoms_of(values: np.ndarray, step: Step) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """(atom, statement index, whether the statement defines it) of every atom the statements
+    mention, in statement order: rules (head atoms define; a weight body's weights are no atoms),
+    externals (their atom defines) and outputs (their condition's atoms)."""
+    start, count, kinds = step.start, step.count, step.kinds
+    owner = np.repeat(np.arange(len(count)), count)
+    first = np.zeros(len(count), dtype=np.int64)  # each statement's first number among these
+    np.cumsum(count[:-1], out=first[1:])
+    pos = np.arange(len(owner)) - first[owner]  # a number's place in its statement
+    last = max(len(values) - 1, 0)
+    rule = kinds == 1
+    heads = np.where(rule, values[np.minimum(start + 2, last)], 0)  # number of head atoms
+    weighted = np.where(rule, values[np.minimum(start + 3 + heads, last)], 0) == 1
+    h, w, r, k = heads[owner], weighted[owner], rule[owner], kinds[owner]
     is_head = r & (pos >= 3) & (pos < 3 + h)
     in_body = r & np.where(w, (pos >= 6 + h) & ((pos - 6 - h) % 2 == 0), pos >= 5 + h)
-    external = ~r & (pos == 1)
-    mention = is_head | in_body | external
-    out_atoms, out_owner = [], []
-    for k, line in enumerate(outputs, start=len(numeric)):
-        read = statement_atoms(line)
-        if read is None:
-            return None
-        out_atoms.extend(int(a) for a in read[2])
-        out_owner.extend([k] * len(read[2]))
-    atoms = np.concatenate([np.abs(flat[mention]), np.array(out_atoms, dtype=np.int64)])
-    owners = np.concatenate([owner[mention], np.array(out_owner, dtype=np.int64)])
-    defines = np.concatenate([(is_head | external)[mention], np.zeros(len(out_atoms), dtype=bool)])
-    return atoms, owners, defines
+    external = (k == 5) & (pos == 1)
+    condition = (k == 4) & (pos >= 1)
+    mention = is_head | in_body | external | condition
+    return np.abs(values[start[owner] + pos][mention]), owner[mention], (is_head | external)[mention]
+
 
 
 def components(u: np.ndarray, v: np.ndarray, size: int) -> np.ndarray:
@@ -219,57 +305,43 @@ def components(u: np.ndarray, v: np.ndarray, size: int) -> np.ndarray:
             labels = jumped
 
 
-def statement_atoms(line: str) -> tuple[str, list[str], list[str]] | None:
-    """(kind, atoms it defines, the other atoms it mentions) of one aspif statement, atoms as
-    written; None for a statement the split does not understand. Kinds: 1 rule, 3 projection
-    (atoms not read), 4 output, 5 external, 0 the end of a step (and an empty line)."""
-    t = line.split(" ")
-    kind = t[0]
-    if kind == "1":  # rule: head type, head atoms, body type, body (weight body: bound, pairs)
-        m = int(t[2])
-        body = t[5 + m:] if t[3 + m] == "0" else t[6 + m::2]
-        return kind, t[3:3 + m], [a[1:] if a[0] == "-" else a for a in body]
-    if kind == "4":  # output: length (in bytes), name, condition literals
-        if not line.isascii():
-            return None  # a name's length counts bytes: leave such steps to the fallback
-        size = t[1]
-        condition = line[4 + len(size) + int(size):].split(" ")
-        if condition[0] == "0":
-            return None  # a shown fact: which batch's models would show it?
-        return kind, [], [a[1:] if a[0] == "-" else a for a in condition[1:]]
-    if kind == "5":
-        return kind, [t[1]], []
-    if kind in ("0", "", "3"):
-        return "0" if kind == "" else kind, [], []
-    return None
-
-
-def _pack(statements: list[str], label_of: np.ndarray, actives: dict[int, str], labels: np.ndarray,
-          size: int) -> Split:
+def _pack(step: Step, label_of: np.ndarray, actives: dict[int, str], labels: np.ndarray, size: int) -> Split:
     """Components in order of first appearance, packed into batches; statements linked to no
     group (and those with no atom) go to the first batch, where the _nil logic accounts for them.
     The choosable groups' externals are left out (each batch defines them by its focus choice)."""
     groups_of: dict[int, list[tuple[str, int]]] = {}
     for atom, group in sorted(actives.items(), key=lambda item: item[1]):
         groups_of.setdefault(int(labels[atom]), []).append((group, atom))
-    components: dict[int, list[str]] = {}
-    shared: list[str] = []
-    for line, label in zip(statements, label_of.tolist()):
-        if label < 0 or label not in groups_of:
-            shared.append(line)
-        else:
-            components.setdefault(label, []).append(line)
-    active = {f"5 {atom} " for atom in actives}
-    split = Split(next_atom=size)
-    batch, groups = [line for line in shared if line[:2] != "5 " or line[:line.rindex(" ") + 1] not in active], []
-    for label in list(components) + [label for label in groups_of if label not in components]:
-        lines = [line for line in components.get(label, []) if line[:2] != "5 " or line[:line.rindex(" ") + 1] not in active]
-        if groups and len(batch) + len(lines) > BATCH_STATEMENTS:
-            split.batches.append(batch)
+    has_group = np.zeros(size, dtype=bool)
+    has_group[list(groups_of)] = True
+    grouped = (label_of >= 0) & has_group[np.maximum(label_of, 0)]
+    seen, first_seen = np.unique(label_of[grouped], return_index=True)
+    order = [int(label) for label in seen[np.argsort(first_seen)]]  # by first appearance
+    with_statements = set(order)
+    order += [label for label in groups_of if label not in with_statements]  # components of no statement
+    rank = np.full(size, -1, dtype=np.int64)
+    rank[order] = np.arange(len(order))
+    component = np.where(grouped, rank[np.maximum(label_of, 0)], -1)  # -1: shared
+    is_active = np.zeros(size, dtype=bool)
+    is_active[list(actives)] = True
+    atom = step.values[np.minimum(step.start + 1, max(len(step.values) - 1, 0))]
+    keep = ~((step.kinds == 5) & is_active[np.clip(atom, 0, size - 1)])
+    sizes = np.bincount(component[keep] + 1, minlength=len(order) + 1)  # [0]: shared
+    batch_of = np.zeros(len(order) + 1, dtype=np.int64)  # per component (+1), its batch
+    split, batch, filled, groups = Split(next_atom=size), 0, int(sizes[0]), []
+    for k, label in enumerate(order):
+        if groups and filled + sizes[k + 1] > BATCH_STATEMENTS:
             split.groups.append(groups)
-            batch, groups = [], []
-        batch.extend(lines)
+            batch, filled, groups = batch + 1, 0, []
+        batch_of[k + 1] = batch
+        filled += int(sizes[k + 1])
         groups.extend(groups_of[label])
-    split.batches.append(batch)
     split.groups.append(groups)
+    index = np.flatnonzero(keep)
+    in_batch = batch_of[component[index] + 1]
+    index = index[np.lexsort((index, component[index], in_batch))]  # batch, component, order written
+    bounds = np.r_[0, np.cumsum(np.bincount(in_batch, minlength=batch + 1))]
+    lines = step.lines
+    written = [lines[k] for k in step.line[index].tolist()]
+    split.batches = [written[bounds[b]:bounds[b + 1]] for b in range(batch + 1)]
     return split
