@@ -220,7 +220,7 @@ def read_step(text: str) -> Step | None:
     numeric[blank] = _SPACE
     numeric[numeric == _NEWLINE] = _SPACE
     try:
-        values = np.fromstring(numeric.tobytes(), dtype=np.int64, sep=" ")
+        values = np.fromstring(numeric.tobytes(), dtype=np.int64, sep=" ") if len(line) else np.zeros(0, np.int64)
     except ValueError:
         return None
     spaces = np.flatnonzero(buf == _SPACE)

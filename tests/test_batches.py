@@ -14,6 +14,7 @@ from unittest import mock
 import clingo
 import pytest
 from hypothesis import HealthCheck, Phase, given, settings
+from hypothesis import strategies as st
 from strategies import Case, cases
 
 import engine
@@ -228,3 +229,69 @@ def test_the_ground_rule_bound_counts_the_batched_search_step(guardian) -> None:
                 counted[split] = counted["budget"].ground_rules
     groups = len(states[0]["blue"])
     assert abs(counted[True] - counted[False]) <= 2 * groups + 2, counted
+
+
+# engine.batches.read_step reads a step's statements as arrays; each statement read on its own
+# with str.split must give the same atoms (a name may hold spaces and digits, so an output's
+# name is skipped by its length in bytes).
+_atom = st.integers(1, 60)
+_literal = st.builds(lambda a, negative: -a if negative else a, _atom, st.booleans())
+
+
+@st.composite
+def _statement(draw) -> str:
+    kind = draw(st.sampled_from("1345"))
+    if kind == "1":
+        heads = draw(st.lists(_atom, max_size=3))
+        if draw(st.booleans()):
+            body = draw(st.lists(_literal, max_size=4))
+            body_text = f"0 {len(body)}" + "".join(f" {a}" for a in body)
+        else:
+            pairs = draw(st.lists(st.tuples(_literal, st.integers(1, 9)), max_size=4))
+            body_text = f"1 {draw(st.integers(0, 9))} {len(pairs)}" + "".join(f" {a} {w}" for a, w in pairs)
+        return f"1 {draw(st.integers(0, 1))} {len(heads)}" + "".join(f" {a}" for a in heads) + f" {body_text}"
+    if kind == "3":
+        atoms = draw(st.lists(_atom, max_size=3))
+        return f"3 {len(atoms)}" + "".join(f" {a}" for a in atoms)
+    if kind == "5":
+        return f"5 {draw(_atom)} {draw(st.integers(0, 3))}"
+    name = draw(st.text(alphabet='ab_(), "0123456789-', min_size=1, max_size=12))
+    condition = draw(st.lists(_literal, min_size=1, max_size=3))
+    return f"4 {len(name)} {name} {len(condition)}" + "".join(f" {a}" for a in condition)
+
+
+def _plain_atoms(line: str) -> tuple[list[int], list[int]]:
+    """(atoms it defines, other atoms it mentions) of one statement, read with str.split."""
+    t = line.split(" ")
+    if t[0] == "1":
+        m = int(t[2])
+        body = t[5 + m:] if t[3 + m] == "0" else t[6 + m::2]
+        return [int(a) for a in t[3:3 + m]], [abs(int(a)) for a in body]
+    if t[0] == "4":
+        return [], [abs(int(a)) for a in line[4 + len(t[1]) + int(t[1]):].split(" ")[1:]]
+    if t[0] == "5":
+        return [int(t[1])], []
+    return [], []
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(st.lists(_statement(), max_size=12))
+def test_a_step_read_as_arrays_mentions_what_each_statement_read_alone_does(lines) -> None:
+    step = batches.read_step("\n".join([*lines, "0", ""]))
+    assert step is not None
+    assert [step.lines[k] for k in step.line] == lines
+    assert step.kinds.tolist() == [int(line[0]) for line in lines]
+    atoms, owners, defines = batches.statement_atoms_of(step.values, step)
+    read = [([], []) for _ in lines]
+    for atom, owner, defining in zip(atoms.tolist(), owners.tolist(), defines.tolist()):
+        read[owner][0 if defining else 1].append(atom)
+    assert read == [_plain_atoms(line) for line in lines]
+
+
+@pytest.mark.parametrize("line", ["2 0 1 5 1",  # minimize: a kind the split does not read
+                                  "4 1 a 0",  # a shown fact
+                                  '4 4 "\u00e9" 1 5',  # not ASCII: a length in bytes
+                                  "4 x a 1 5", "4 9 a 1 5",  # a length that is not one, or too long
+                                  "1 0 1 x 0 0"])  # not a number
+def test_a_step_the_arrays_cannot_read_is_refused(line) -> None:
+    assert batches.read_step(f"5 3 0\n{line}\n0\n") is None
