@@ -149,10 +149,7 @@ def split_step(text: str, actives: dict[int, str], *, project: bool = False) -> 
     if project and (step.kinds == 3).any():
         return None
     step = step.without(step.kinds == 3)  # projections link nothing: dropped
-    read = statement_atoms_of(step.values, step)
-    if read is None:
-        return None
-    atoms, owner, defines = read
+    atoms, owner, defines = statement_atoms_of(step.values, step)
     size = max(int(atoms.max(initial=0)), max(actives, default=0)) + 1
     defined = np.zeros(size, dtype=bool)
     defined[atoms[defines]] = True
@@ -264,7 +261,7 @@ def _output_conditions(buf: np.ndarray, begin: np.ndarray, end: np.ndarray) -> n
     return condition
 
 
-def statement_atoms_of(values: np.ndarray, step: Step) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+def statement_atoms_of(values: np.ndarray, step: Step) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(atom, statement index, whether the statement defines it) of every atom the statements
     mention, in statement order: rules (head atoms define; a weight body's weights are no atoms),
     externals (their atom defines) and outputs (their condition's atoms)."""
