@@ -4,7 +4,9 @@ keep them and stay interruptible.
 clingo grounds and solves in C with Python's GIL released, so neither a time limit nor Ctrl-C
 (SIGINT, which Python delivers to the main thread between bytecodes) reaches it. Hence:
 
-- grounding runs in a worker thread while the calling thread waits in short slices; a ground
+- grounding runs in a worker thread (long-lived: one kept idle per concurrent caller, since
+  starting a thread per call cost ~160 us of CPU on every mask step) while the calling thread
+  waits in short slices; a ground
   program observer counts the ground rules (facts included) as clingo produces them and raises
   as soon as the count passes the bound, or the waiting thread asks it to stop (time limit,
   Ctrl-C). A stretch of grounding that produces no rule (a join whose every instance fails a
@@ -19,6 +21,7 @@ from __future__ import annotations
 import atexit
 import math
 import os
+import queue
 import sys
 import threading
 import time
@@ -180,10 +183,8 @@ def ground(control: clingo.Control, parts: list[tuple[str, list]], budget: Budge
             control.ground(parts, context=context)
         except BaseException as err:  # noqa: BLE001 - handed to the waiting thread
             failure.append(err)
-        finally:
-            finished.set()
 
-    threading.Thread(target=work, name="guardian-ground", daemon=True).start()
+    _worker().run(work, finished)
     try:
         while not finished.wait(POLL_SECONDS):
             if budget.expired():
@@ -195,6 +196,57 @@ def ground(control: clingo.Control, parts: list[tuple[str, list]], budget: Budge
     if failure:
         _raise_ground_failure(failure[0], budget, counter)
     return counter
+
+
+class _Worker:
+    """A daemon thread that runs grounding jobs one after the other. It is idle (in ``_IDLE``)
+    from the moment a job has ended until :func:`_worker` hands it the next, so a worker given
+    up on (time limit, Ctrl-C) is not reused while it is still inside clingo."""
+
+    def __init__(self) -> None:
+        self._jobs: queue.SimpleQueue[tuple[Callable[[], None], threading.Event]] = queue.SimpleQueue()
+        self.thread = threading.Thread(target=self._serve, name="guardian-ground", daemon=True)
+        self.thread.start()
+
+    def run(self, job: Callable[[], None], finished: threading.Event) -> None:
+        """Run ``job`` (which must not raise) in this worker, then set ``finished``."""
+        self._jobs.put((job, finished))
+
+    def _serve(self) -> None:
+        while True:
+            job, finished = self._jobs.get()
+            try:
+                job()
+            finally:
+                # idle before the caller is woken, so that its next grounding finds this worker
+                with _IDLE_LOCK:
+                    _IDLE.append(self)
+                finished.set()
+            del job, finished  # an idle worker must not keep the last job's control alive
+
+
+_IDLE: list[_Worker] = []
+_IDLE_LOCK = threading.Lock()
+
+
+def _worker() -> _Worker:
+    """An idle grounding worker, or a new one when every worker is busy (another thread
+    grounds, or a grounding given up on still runs)."""
+    with _IDLE_LOCK:
+        if _IDLE:
+            return _IDLE.pop()
+    return _Worker()
+
+
+def _forget_workers() -> None:
+    """In a forked child the workers' threads do not exist: a job handed to one would wait forever."""
+    global _IDLE_LOCK
+    _IDLE_LOCK = threading.Lock()  # the parent may have held it while forking
+    _IDLE.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_forget_workers)
 
 
 def _give_up(finished: threading.Event, counter: _Counter, exit_code: int) -> None:

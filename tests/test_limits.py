@@ -236,3 +236,81 @@ def test_a_time_limit_binds_a_search_shorter_than_one_poll_slice():
     program = engine.load("action a(X) for p(X).\n", limits=Limits(time_limit=1e-6))
     with pytest.raises(LimitExceeded, match="time limit"):
         program.solve(state={"p": [(1,), (2,)]}, mode="cas")
+
+
+# ---------------------------------------------------------------- the grounding workers
+
+
+class _Where:
+    """A grounding context whose @where() records the thread that grounds."""
+
+    def __init__(self) -> None:
+        self.threads: list[int] = []
+
+    def where(self):
+        import clingo
+        import threading
+
+        self.threads.append(threading.get_ident())
+        return clingo.Number(1)
+
+
+def _ground_where(where: _Where, limits: Limits = Limits(max_ground_rules=None)) -> None:
+    import clingo
+
+    from engine import limits as bounds
+
+    control = clingo.Control()
+    control.add("base", [], "w(@where()).")
+    bounds.ground(control, [("base", [])], bounds.Budget(limits), where)
+
+
+def test_groundings_one_after_another_share_one_worker_thread():
+    """Starting a thread per grounding cost ~160 us of CPU per mask step: a worker is kept."""
+    import threading
+
+    where = _Where()
+    for _ in range(5):
+        _ground_where(where)
+    assert len(set(where.threads)) == 1 and where.threads[0] != threading.get_ident()
+
+
+def test_a_worker_given_up_on_is_not_handed_the_next_grounding():
+    """A quiet grounding past its time limit runs on in its worker: the next grounding must not
+    queue behind it (it ends while the other still runs), and the busy worker is counted until
+    it ends."""
+    from engine import limits as bounds
+
+    program = engine.load(QUIET, limits=Limits(time_limit=0.1, max_ground_rules=None))
+    with pytest.raises(LimitExceeded, match="time limit"):
+        program.solve(state=_facts("p", 250), mode="cas")
+    assert bounds.busy_workers() == 1
+    where = _Where()
+    _ground_where(where)
+    assert where.threads and bounds.busy_workers() == 1
+    deadline = time.monotonic() + 120
+    while bounds.busy_workers() and time.monotonic() < deadline:  # else the process exit code is 3
+        time.sleep(0.05)
+    assert bounds.busy_workers() == 0
+
+
+def test_a_forked_child_grounds_in_its_own_worker():
+    """After fork the parent's idle workers do not exist in the child: a job handed to one
+    would wait forever."""
+    import os
+
+    _ground_where(_Where())  # a worker idle in the parent
+    pid = os.fork()
+    if pid == 0:  # pragma: no cover - the child
+        where = _Where()
+        _ground_where(where)
+        os._exit(0 if where.threads else 1)
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            assert os.waitstatus_to_exitcode(status) == 0
+            return
+        time.sleep(0.05)
+    os.kill(pid, 9)
+    pytest.fail("the forked child's grounding never ended")
