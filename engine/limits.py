@@ -26,7 +26,7 @@ import sys
 import threading
 import time
 from contextlib import contextmanager
-from contextvars import ContextVar
+from contextvars import Context, ContextVar
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Callable, Iterator
@@ -216,7 +216,7 @@ class _Worker:
         while True:
             job, finished = self._jobs.get()
             try:
-                job()
+                Context().run(job)  # what a new thread had: no context variables of an earlier job
             finally:
                 # idle before the caller is woken, so that its next grounding finds this worker
                 with _IDLE_LOCK:

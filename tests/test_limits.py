@@ -275,6 +275,39 @@ def test_groundings_one_after_another_share_one_worker_thread():
     assert len(set(where.threads)) == 1 and where.threads[0] != threading.get_ident()
 
 
+_MARK = __import__("contextvars").ContextVar("test_limits_mark", default="unset")
+
+
+class _Marks:
+    """A grounding context whose @mark() sets a context variable and @seen() reads it."""
+
+    def mark(self):
+        import clingo
+
+        _MARK.set("set")
+        return clingo.Number(1)
+
+    def seen(self):
+        import clingo
+
+        return clingo.String(_MARK.get())
+
+
+def test_a_worker_starts_each_grounding_with_no_context_variables_of_the_last():
+    """A new thread per grounding started with an empty context; the kept worker must too."""
+    import clingo
+
+    from engine import limits as bounds
+
+    budget = bounds.Budget(Limits(max_ground_rules=None))
+    first, second = clingo.Control(), clingo.Control()
+    first.add("base", [], "m(@mark()).")
+    second.add("base", [], "s(@seen()).")
+    bounds.ground(first, [("base", [])], budget, _Marks())
+    bounds.ground(second, [("base", [])], budget, _Marks())
+    assert [str(a.symbol) for a in second.symbolic_atoms] == ['s("unset")']
+
+
 def test_a_worker_given_up_on_is_not_handed_the_next_grounding():
     """A quiet grounding past its time limit runs on in its worker: the next grounding must not
     queue behind it (it ends while the other still runs), and the busy worker is counted until
