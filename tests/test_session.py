@@ -206,6 +206,31 @@ def test_a_session_answers_what_fresh_requests_answer_on_guardian_episodes() -> 
     assert compared >= 10
 
 
+def test_the_rewrites_stay_on_for_guardians_rule_file(monkeypatch) -> None:
+    """The session's rewrites read the meta-encoding's rule text (engine.session._LSS_READERS,
+    the compiler's exact-comparison aggregate): if encodings/fss.lp or the compiler change
+    that text, they switch off silently (answers stay exact, the mask path gets slower), so
+    this fails instead: on a GUARDIAN state no rule instance is grounded as _fire/5, no exact
+    comparison as an aggregate, and fewer action constraints than the program has."""
+    learning = pytest.importorskip("learning")
+    from learning.facts import state_facts
+
+    program = load("norms/guardian.norms")
+    session = program.session(Limits(max_ground_rules=None))
+    seen = _grounded_rules(monkeypatch, session)
+    env = learning.parallel_env(grid=32, blue=12, norms=None, seed=0, max_steps=8)
+    env.reset(seed=0)
+    facts = state_facts(env.world)
+    blue = [d for (d,) in facts["blue"]]
+    assert session.which_cas(facts, agents=blue) == program.which_cas(facts, agents=blue)
+    grounded = seen[-1]
+    assert not [rule for rule in grounded if rule.startswith("_fire(")]
+    assert not [rule for rule in grounded if "#count" in rule]
+    every = [str(s.node) for s in session._statements]
+    constraints = sum(rule.startswith("_k_acv(") for rule in grounded)
+    assert 0 < constraints < sum(rule.startswith("_k_acv(") for rule in every)
+
+
 # Predicates that states give sometimes (absent, empty or not), 0-ary facts read under `not`,
 # chains through them, and done/1 (read by the meta-encoding): the session grounds only the
 # rules that can fire (engine.session._Pruning), and must answer the same whatever is absent.
