@@ -95,12 +95,6 @@ class Catalogue:
         """The world action behind every entry in the current state (None: empty slot)."""
         return self._entries(world.drones_in_fire_range(d), world.cctvs_in_fire_range(d))
 
-    def actions_of(self, world: World, drones: Sequence[Drone]) -> list[list[Action | None]]:
-        """``actions`` of several drones (their fire targets are found in one pass)."""
-        targets = world.fire_targets(drones)
-        cams = world.cctv_targets(drones)
-        return [self._entries(t, c) for t, c in zip(targets, cams)]
-
     def _entries(self, targets: list[Drone], cams: list[CCTV]) -> list[Action | None]:
         targets, cams = targets[: self.k_drones], cams[: self.k_cctv]
         out: list[Action | None] = list(_FIXED_ENTRIES)
@@ -152,13 +146,9 @@ class Catalogue:
             # (targets by index into the world's lists, which an episode keeps)
             key = (d.id, d.pos, tuple(slots[k].tolist()), tuple(cams[k].tolist()))
             got = kept.get(key)
-            if got is None:
-                acts = list(_FIXED_ENTRIES)
-                acts += [Action("fire_drone", world.drones[i].id) if i >= 0 else None
-                         for i in key[2]]
-                acts += [Action("fire_cctv", world.cctvs[i].id) if i >= 0 else None
-                         for i in key[3]]
-                acts.append(_FIRE_CELL)
+            if got is None:  # slots are filled from the first, -1 past the last
+                acts = self._entries([world.drones[i] for i in key[2] if i >= 0],
+                                     [world.cctvs[i] for i in key[3] if i >= 0])
                 got = kept[key] = (acts, self._cached_terms(world, d, acts))
             out[d.id] = (got[0], phys[k], got[1])
         return out
