@@ -127,7 +127,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"sizes are in (0, {DEFAULT_MAX_FILE_BYTES / 1e6:g}] MB (the default rule-file bound)")
     if args.baseline is not None and not (args.baseline / "engine" / "__main__.py").is_file():
         parser.error(f"--baseline {args.baseline}: no engine/__main__.py there")
-    rounds = args.rounds or (3 if args.baseline is not None else 1)
+    rounds = args.rounds if args.rounds is not None else (3 if args.baseline is not None else 1)
     if rounds < 1:
         parser.error("--rounds must be at least 1")
     roots = [ROOT] + ([args.baseline.resolve()] if args.baseline is not None else [])

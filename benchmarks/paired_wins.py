@@ -34,6 +34,8 @@ def read_episodes(path: Path) -> dict[int, dict[str, float]]:
             rows = list(csv.DictReader(fh))
     except OSError as exc:
         raise ValueError(f"cannot read {path}: {exc.strerror}") from None
+    except (UnicodeDecodeError, csv.Error):
+        raise ValueError(f"{path} is not a guardian evaluate --episodes-csv file (not CSV text)") from None
     if not rows or not {"seed", WIN, PROTECTION} <= set(rows[0]):
         raise ValueError(f"{path} is not a guardian evaluate --episodes-csv file")
     out = {}

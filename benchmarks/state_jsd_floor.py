@@ -85,6 +85,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quick", action="store_true", help="CI size: 50 draws")
     args = ap.parse_args(argv)
+    if not 1 <= args.draws <= 1_000_000:
+        ap.error("--draws must be in 1..1000000")
     draws = 50 if args.quick else args.draws
     ctx = load_context(preset("test", seed=args.seed))
     print(f"real vs real on Table 3.2's bins; {draws} draws per row (200/1000 rows: a tenth); seed {args.seed}")

@@ -118,6 +118,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=1000, help="test seed (guardian evaluate's)")
     p.add_argument("--quick", action="store_true", help="CI size: 8x8, 4 BLUE, 30 steps, 2 episodes")
     args = p.parse_args(argv)
+    if not 1 <= args.episodes <= 100_000:
+        p.error("--episodes must be between 1 and 100000")
     env_options = {"grid": 8, "blue": 4, "max_steps": 30} if args.quick else {"max_steps": 200}
     episodes = 2 if args.quick else args.episodes
     if args.quick:
