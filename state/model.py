@@ -9,7 +9,8 @@ Shapes: planar projections are (n, 1, 128, 128) in [0, 1]; region tensors ``F`` 
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, replace
+import math
+from dataclasses import asdict, dataclass, fields, replace
 
 import torch
 from torch import nn
@@ -51,6 +52,21 @@ class StateConfig:
     val_fraction: float = 0.2   # the latest training flights, held out of training to pick the GAN epoch
     patience: int = 15          # stop after this many GAN epochs without a better validation MDE (0: never)
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        # a run's config.json is read back (load_trained): a wrong type or value is a worded
+        # ValueError there, not a traceback deep inside the networks
+        for field in fields(self):
+            value, kind = getattr(self, field.name), type(field.default)
+            if not (type(value) is kind or (kind is float and type(value) is int)):
+                raise ValueError(f"{field.name} must be {kind.__name__}, got {value!r}")
+            if kind in (int, float) and not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"{field.name} must be a finite number >= 0, got {value!r}")
+        for name in ("width", "encoder_dim", "theta_dim", "noise_dim", "batch", "sub_regions"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        if not (self.threat_dropout < 1 and self.val_fraction < 1):
+            raise ValueError("threat_dropout and val_fraction must be below 1")
 
     def to_dict(self) -> dict:
         return asdict(self)

@@ -231,3 +231,20 @@ def test_the_gan_never_trains_on_the_validation_flights(ctx, early_stopped):
     fit, _ = train.validation_split(ctx.shapes, model.preset("test").val_fraction)
     for rows in early_stopped[3]:
         np.testing.assert_array_equal(rows, fit)
+
+
+@pytest.mark.parametrize("field, value", [("width", "abc"), ("width", 0), ("batch", 2.5), ("lr", float("nan")),
+                                          ("threat_epochs", -1), ("threat_dropout", 1.0), ("use_f", 1),
+                                          ("val_fraction", 1.5), ("encoder", 3)])
+def test_a_configuration_of_a_wrong_type_or_value_is_refused_in_words(field, value):
+    saved = {**model.preset("test").to_dict(), field: value}
+    with pytest.raises(ValueError, match=field.split("_")[0]):
+        model.StateConfig.from_dict(saved)
+
+
+def test_a_run_folder_with_a_tampered_configuration_is_a_worded_error(tmp_path):
+    from state.data import StateDataError
+
+    (tmp_path / "config.json").write_text('{"format": "guardian-state-model", "version": 1, "config": {"width": "abc"}}')
+    with pytest.raises(StateDataError, match="width must be int"):
+        train.load_trained(tmp_path)
