@@ -86,10 +86,11 @@ def ar1_filter(shocks: np.ndarray, phi: float) -> np.ndarray:
     (tests/state/test_altitude.py), without scipy.signal's import (~0.75 CPU s per process) for
     a loop over a flight's few dozen waypoints."""
     out = np.empty(len(shocks))
-    prev = 0.0
+    a1, state = -phi, 0.0
     for j, e in enumerate(shocks.tolist()):
-        prev = e + phi * prev
-        out[j] = prev
+        # lfilter's direct form II transposed step, term for term (signed zeros included)
+        out[j] = y = 1.0 * e + state
+        state = 0.0 * e - a1 * y
     return out
 
 
