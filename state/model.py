@@ -18,8 +18,12 @@ from torch import nn
 from .data import GRID
 from .geo import CHANNELS
 
-__all__ = ["PRESETS", "Generator", "StateConfig", "ThreatAlignment", "ValidityDiscriminator", "discriminator_loss",
+__all__ = ["PRESETS", "THREAT_KEEP", "Generator", "StateConfig", "ThreatAlignment", "ValidityDiscriminator", "discriminator_loss",
            "generator_loss", "threat_loss"]
+
+
+#: Which ``M^T`` epoch a run keeps: the one with the best validation AUC, or the last one.
+THREAT_KEEP = ("best", "last")
 
 
 @dataclass(frozen=True)
@@ -41,6 +45,7 @@ class StateConfig:
     threat_augment: bool = False      # random rotation/flip and small shift of each (tau, F) pair while M^T trains
     threat_shift: int = 8             # the largest shift in pixels (never moving a pixel off the grid)
     threat_patience: int = 0          # stop M^T this many epochs after its best validation AUC (0: never)
+    threat_keep: str = "best"         # the M^T kept: "best" validation-AUC epoch or the "last" (docs/state.md)
     gan_epochs: int = 100
     batch: int = 32
     lr: float = 2e-4
@@ -67,6 +72,8 @@ class StateConfig:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
         if not (self.threat_dropout < 1 and self.val_fraction < 1):
             raise ValueError("threat_dropout and val_fraction must be below 1")
+        if self.threat_keep not in THREAT_KEEP:
+            raise ValueError(f"threat_keep must be one of {', '.join(THREAT_KEEP)}, got {self.threat_keep!r}")
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -77,7 +84,8 @@ class StateConfig:
         unknown = set(d) - names
         if unknown:
             raise ValueError(f"unknown configuration fields {sorted(unknown)}")
-        return cls(**d)
+        # a run saved before threat_keep existed kept its best validation epoch
+        return cls(**{"threat_keep": "best", **d})
 
 
 #: test: CI-sized (seconds); default: the demo (<= 20 min on 2 uncontended cores, docs/state.md);

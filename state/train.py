@@ -222,7 +222,8 @@ def _train_threat(t: Trained, ctx: Context, gen: torch.Generator,
     feature dropout and weight decay: ``threat_*`` of the configuration). With ``val_rows``, after
     each epoch its AUC on their real shapes is recorded and the epoch with the highest (the
     earliest among equals) is the ``M^T`` kept; it stops ``threat_patience`` epochs after that
-    epoch (0: never). Returns the losses, the validation AUCs and the kept epoch (1-based; the
+    epoch (0: never). With ``threat_keep`` "last" the AUCs are only recorded and the last epoch
+    is kept. Returns the losses, the validation AUCs and the kept epoch (1-based; the
     last when there are no validation flights)."""
     cfg, rows, dev = t.cfg, ctx.shapes.train, t.device
     y = torch.as_tensor(ctx.shapes.label[rows], dtype=torch.float32).to(dev)
@@ -239,12 +240,14 @@ def _train_threat(t: Trained, ctx: Context, gen: torch.Generator,
             continue
         auc = threat_auc(t, ctx, val_rows)
         record["threat_val_auc"].append(auc)
+        if cfg.threat_keep == "last":  # recorded only; the last epoch is kept (docs/state.md)
+            continue
         if auc > best_auc:
             best_auc, record["threat_best_epoch"] = auc, epoch
             best = {k: v.detach().clone() for k, v in t.threat.state_dict().items()}
         elif cfg.threat_patience and epoch - record["threat_best_epoch"] >= cfg.threat_patience:
             break
-    if best is None:  # no validation flights (or one class only among them): the last epoch
+    if best is None:  # kept "last", no validation flights or one class only among them: the last epoch
         record["threat_best_epoch"] = len(record["threat"])
     else:
         t.threat.load_state_dict(best)

@@ -13,6 +13,7 @@ ROOT = Path(__file__).resolve().parents[2]
     ("state_generate.py", "| what | seconds | flights per second | CPU seconds | flights per CPU second | target |"),
     ("state_augment.py", "| + synthetic (train-folds, real-class, real) | 201 (28) |"),
     ("state_jsd_floor.py", "| threatening | JSD-TL | disjoint, 10 vs 10 of 35 |"),
+    ("state_select_threat.py", "| candidate | fold 1 (46 -> 45) | fold 2 (91 -> 45) | fold 3 (136 -> 45) |"),
 ])
 def test_benchmark_quick_run_prints_its_table(script, header, tmp_path):
     result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script), "--quick"], cwd=tmp_path,

@@ -146,3 +146,25 @@ def test_a_run_keeps_and_records_the_best_validation_m_t(ctx, tmp_path):
     # model.pt's M^T, rescored from its file on the validation flights, has the kept epoch's AUC
     _, val = train.validation_split(ctx.shapes, cfg.val_fraction)
     assert train.threat_auc(train.load_trained(tmp_path), ctx, val) == pytest.approx(max(aucs), abs=1e-12)
+
+
+def test_kept_last_the_m_t_is_the_last_epoch_its_validation_aucs_recorded(split, monkeypatch):
+    fit_ctx, val = split
+    monkeypatch.setattr(train, "threat_auc", lambda *a: iter_aucs.pop(0))
+    iter_aucs = [0.9, 0.5, 0.6]  # the best epoch (1) is not the one kept
+    t = train.build(model.preset("test", threat_epochs=3, threat_keep="last", threat_patience=1))
+    record = train._train_threat(t, fit_ctx, torch.Generator().manual_seed(0), val)
+    # patience counts from the best epoch, which "last" does not track: all 3 epochs run
+    assert record["threat_val_auc"] == [0.9, 0.5, 0.6] and record["threat_best_epoch"] == 3
+    again = train.build(model.preset("test", threat_epochs=3, threat_keep="last"))
+    train._train_threat(again, fit_ctx, torch.Generator().manual_seed(0), np.zeros(0, int))
+    for k, v in t.threat.state_dict().items():  # the same weights as a run without validation flights
+        assert torch.equal(v, again.threat.state_dict()[k])
+
+
+def test_threat_keep_is_checked_and_a_config_saved_before_it_reads_as_best():
+    with pytest.raises(ValueError, match="threat_keep must be one of best, last"):
+        model.StateConfig(threat_keep="first")
+    old = model.preset("default").to_dict()
+    del old["threat_keep"]
+    assert model.StateConfig.from_dict(old).threat_keep == "best"
