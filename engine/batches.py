@@ -34,7 +34,7 @@ import clingo
 import numpy as np
 
 from engine import limits
-from engine.solver import NIL, Grounded, StatusAtom, _silent, focus_taker
+from engine.solver import NIL, Grounded, StatusAtom, _check, _ffi, _lib, _silent, focus_taker
 
 # From this many groups on a request is split: below it one solver costs less than the split
 # (benchmarks/fss_scaling.py, CPU, contended: at 128 drones 689-733 us per drone in one solver
@@ -43,6 +43,13 @@ SPLIT_GROUPS = 256
 # Ground statements per batch: small enough that clasp's cost per model stays that of a small
 # program, large enough that a solver's fixed cost is spread over many models (fss_scaling.py).
 BATCH_STATEMENTS = 3000
+
+# clasp options of a batch's solver. A batch is many small independent components, and every
+# model of it is enumerated: "None" (the first free atom) costs less per decision than clasp's
+# default heuristic and changes no model, only their order (answers are sorted); "trans-ext=no"
+# keeps the focus choice and its at-most-one weight rule native instead of translated. Batch
+# solving at 512 drones: 105-109 -> 81-83 us per drone (fss_scaling.py, CPU, contended).
+BATCH_SOLVER_OPTIONS = ("--heuristic=None", "--trans-ext=no")
 
 _SHOW_FOCUS = "_batches_show"  # a part that declares _focus/1 shown: the step then shows no other atoms
 
@@ -86,9 +93,41 @@ def solve(grounded: Grounded, parts: list[str], cap: int | None) -> bool:
 
 
 def active_atoms(control: clingo.Control) -> list[tuple[str, int]]:
-    """(group, program atom) of every ``_active`` external of the step (the groups solved)."""
-    return [(str(atom.symbol.arguments[0]), atom.literal)
-            for atom in control.symbolic_atoms.by_signature("_active", 1)]
+    """(group, program atom) of every ``_active`` external of the step (the groups solved).
+    Through clingo's C API where the wrapper exposes it: the wrapper builds a SymbolicAtom, a
+    Symbol and its argument list per atom, 10 us per group at 512 groups (fss_scaling.py)."""
+    if _ffi is None:
+        return [(str(atom.symbol.arguments[0]), atom.literal)
+                for atom in control.symbolic_atoms.by_signature("_active", 1)]
+    rep = control.symbolic_atoms._rep
+    signature = _ffi.new("clingo_signature_t*")
+    iterator = _ffi.new("clingo_symbolic_atom_iterator_t*")
+    flag = _ffi.new("bool*")
+    symbol = _ffi.new("clingo_symbol_t*")
+    literal = _ffi.new("clingo_literal_t*")
+    valid, get_symbol, get_literal, advance = (_lib.clingo_symbolic_atoms_is_valid, _lib.clingo_symbolic_atoms_symbol,
+                                               _lib.clingo_symbolic_atoms_literal, _lib.clingo_symbolic_atoms_next)
+    _check(_lib.clingo_signature_create(b"_active", 1, True, signature))
+    _check(_lib.clingo_symbolic_atoms_begin(rep, signature, iterator))
+    out = []
+    while _check(valid(rep, iterator[0], flag)) and flag[0]:
+        at = iterator[0]
+        _check(get_symbol(rep, at, symbol) and get_literal(rep, at, literal))
+        out.append((_group_of_active(symbol[0]), literal[0]))
+        _check(advance(rep, at, iterator))
+    return out
+
+
+_GROUPS: dict[int, str] = {}  # _active(G)'s symbol handle -> G's text (symbols are interned for good)
+
+
+def _group_of_active(handle: int) -> str:
+    group = _GROUPS.get(handle)
+    if group is None:
+        group = str(clingo.Symbol(handle))[len("_active("):-1]
+        if len(_GROUPS) < 1_000_000:
+            _GROUPS[handle] = group
+    return group
 
 
 def _solve_batches(grounded: Grounded, split: Split, folder: str, cap: int | None) -> bool:
@@ -100,7 +139,8 @@ def _solve_batches(grounded: Grounded, split: Split, folder: str, cap: int | Non
         path = os.path.join(folder, f"batch{k}.aspif")
         with open(path, "w", encoding="utf-8") as handle:
             handle.write(batch_program(statements, groups, split.next_atom, project=project))
-        control = clingo.Control(["0", *(["--project=project"] if project else [])], logger=_silent)
+        control = clingo.Control(["0", *(["--project=project"] if project else []), *BATCH_SOLVER_OPTIONS],
+                                 logger=_silent)
         control.load_aspif([path])
         limits.each_model(control, grounded.budget, "enumerating action sets", take)
         per_batch.append(found)

@@ -295,3 +295,28 @@ def test_a_step_read_as_arrays_mentions_what_each_statement_read_alone_does(line
                                   "1 0 1 x 0 0"])  # not a number
 def test_a_step_the_arrays_cannot_read_is_refused(line) -> None:
     assert batches.read_step(f"5 3 0\n{line}\n0\n") is None
+
+
+def test_the_active_atoms_read_through_the_c_api_are_the_wrappers() -> None:
+    """batches.active_atoms reads (group, literal) through clingo's C API; the wrapper's
+    SymbolicAtom must give the same, for every kind of group term (string, tuple, nesting)."""
+    control = _control('#external _active(a). #external _active("x, y"). #external _active((1,b)).'
+                       "#external _active(f(g(-1),\"q\")). #external _activex(z). { _active(c) }.")
+    control.ground([("step", [])])
+    wrapped = [(str(atom.symbol.arguments[0]), atom.literal)
+               for atom in control.symbolic_atoms.by_signature("_active", 1)]
+    assert sorted(batches.active_atoms(control)) == sorted(wrapped)
+    assert {group for group, _ in wrapped} == {"a", '"x, y"', "(1,b)", 'f(g(-1),"q")', "c"}
+    with mock.patch.object(batches, "_ffi", None):
+        assert batches.active_atoms(control) == wrapped
+
+
+def test_the_batch_solvers_options_change_no_answer(guardian) -> None:
+    """Batch solvers run with BATCH_SOLVER_OPTIONS (a cheaper decision heuristic): the answers,
+    which are sorted, are clasp's defaults' on GUARDIAN states split down to small batches."""
+    prog, states = guardian
+    for state in states[:2]:
+        with _split_at(1, 60):
+            tuned = _answers(prog, state, mode="cas")
+            with mock.patch.object(batches, "BATCH_SOLVER_OPTIONS", ()):
+                assert _answers(prog, state, mode="cas") == tuned
