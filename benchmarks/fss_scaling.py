@@ -13,18 +13,27 @@ as the swarm grows: one grounding answers every drone, a drone's part of the gro
 depends on its neighbourhood, not on the number of drones, and from ``engine.batches.SPLIT_GROUPS``
 drones on the search runs in batches of drones, one solver each (in one solver for all, clasp's
 cost per model grows with the whole ground program). The last line is the cost per drone at the
-largest size over that at 64 drones. Grounding the state for the reference (clingo) is
+largest size over that at 64 drones.
+
+On one grid the swarm gets denser as it grows, and so does each drone's part of the problem: on
+64x64 a BLUE drone has 0.45 drones in fire range at 64 BLUE and 3.9 at 512, and the state has
+28.5 rows per BLUE drone at 64 against 36.5 at 512 (the column "state rows per drone").
+``--constant-density`` grows the grid with the swarm instead (side ``--grid`` x sqrt(BLUE / 64)),
+so that every size has the density of 64 BLUE on ``--grid``: the engine's own scaling, apart
+from the workload's. Grounding the state for the reference (clingo) is
 *not* counted in its time, which favours the reference. Both must give the same CASs: the
 script checks it on every state. The seed's Table 5.2 reports 215.6 / 446.8 / 554.9 ms of CAS
 computation per step.
 
     python benchmarks/fss_scaling.py            # the full table (16 to 512 drones, 9 states each)
     python benchmarks/fss_scaling.py --quick    # CI size
+    python benchmarks/fss_scaling.py --sizes 64 128 256 512 --clock cpu --constant-density
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import sys
 import time
@@ -82,14 +91,23 @@ def best_of(repeats: int, job, clock=time.perf_counter):
     return result, best
 
 
-def run(sizes: list[int], states: int, grid: int, repeats: int = 3, clock=time.perf_counter) -> list[dict]:
+def grid_for(n_blue: int, grid: int, constant_density: bool) -> int:
+    """The grid side for this many BLUE drones: ``grid``, or with ``constant_density`` the side
+    that keeps the drones per cell of 64 BLUE (and 64 RED) on ``grid`` x ``grid``."""
+    return max(grid, round(grid * math.sqrt(n_blue / 64))) if constant_density else grid
+
+
+def run(sizes: list[int], states: int, grid: int, repeats: int = 3, clock=time.perf_counter,
+        constant_density: bool = False) -> list[dict]:
     program = engine.load(ROOT / "norms" / "guardian.norms")
     rows = []
     for n in sizes:
-        t_engine, t_ref = [], []
+        t_engine, t_ref, state_rows = [], [], []
+        side = grid_for(n, grid, constant_density)
         for k in range(states):
-            world = dense_world(n, grid, seed=1000 * n + k)
+            world = dense_world(n, side, seed=1000 * n + k)
             facts = state_facts(world)
+            state_rows.append(sum(len(rows_of) for rows_of in facts.values()))
             ours, seconds = best_of(repeats, lambda: engine_answer(program, facts), clock)
             t_engine.append(seconds)
             ground = program.ground(facts)
@@ -99,18 +117,20 @@ def run(sizes: list[int], states: int, grid: int, repeats: int = 3, clock=time.p
             if mismatch:
                 raise SystemExit(f"CAS mismatch for {mismatch[:3]} at n={n}, state {k}: a bug to report")
         e, r = statistics.median(t_engine) * 1000, statistics.median(t_ref) * 1000
-        rows.append({"blue": n, "engine_ms": e, "reference_ms": r, "ratio": r / e, "seed_ms": SEED_TABLE_5_2.get(n),
+        rows.append({"blue": n, "grid": side, "rows_per_drone": statistics.mean(state_rows) / n,
+                     "engine_ms": e, "reference_ms": r, "ratio": r / e, "seed_ms": SEED_TABLE_5_2.get(n),
                      "engine_us_per_drone": 1000 * e / n, "reference_us_per_drone": 1000 * r / n})
     return rows
 
 
 def table(rows: list[dict]) -> str:
-    lines = ["| BLUE drones | engine (clingo) ms | engine us per drone | reference Alg. 11-12 ms "
-             "| reference us per drone | reference / engine | seed Table 5.2 ms |",
-             "| ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    lines = ["| BLUE drones | grid | state rows per drone | engine (clingo) ms | engine us per drone "
+             "| reference Alg. 11-12 ms | reference us per drone | reference / engine | seed Table 5.2 ms |",
+             "| ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for row in rows:
         seed = f"{row['seed_ms']:.1f}" if row["seed_ms"] else "-"
-        lines.append(f"| {row['blue']} | {row['engine_ms']:.1f} | {row['engine_us_per_drone']:.0f} "
+        lines.append(f"| {row['blue']} | {row['grid']}x{row['grid']} | {row['rows_per_drone']:.1f} "
+                     f"| {row['engine_ms']:.1f} | {row['engine_us_per_drone']:.0f} "
                      f"| {row['reference_ms']:.1f} | {row['reference_us_per_drone']:.0f} | {row['ratio']:.1f}x | {seed} |")
     return "\n".join(lines)
 
@@ -132,12 +152,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3, help="timed runs per state (the fastest counts)")
     parser.add_argument("--clock", choices=sorted(CLOCKS), default="wall",
                         help="wall time, or this process's CPU time (less disturbed by other jobs)")
+    parser.add_argument("--constant-density", action="store_true",
+                        help="grow the grid with the swarm (side --grid x sqrt(BLUE / 64)): every size at "
+                             "the density of 64 BLUE on --grid")
     args = parser.parse_args(argv)
-    if any(n < 1 or 2 * n > args.grid * args.grid for n in args.sizes) or args.states < 1 or args.repeats < 1:
+    if args.grid < 1 or args.grid > 1000:
+        parser.error("--grid must be 1 to 1000 cells a side")
+    cells = {n: grid_for(n, args.grid, args.constant_density) ** 2 for n in args.sizes}
+    if any(n < 1 or 2 * n > cells[n] for n in args.sizes) or args.states < 1 or args.repeats < 1:
         parser.error("sizes need 1 <= 2 x BLUE <= grid cells (1:1 RED); --states and --repeats at least 1")
     sizes, states, repeats = ([16, 256], 2, 1) if args.quick else (args.sizes, args.states, args.repeats)
-    print(f"({args.clock} clock)")
-    rows = run(sizes, states, args.grid, repeats, CLOCKS[args.clock])
+    density = ", constant density" if args.constant_density else ""
+    print(f"({args.clock} clock{density})")
+    rows = run(sizes, states, args.grid, repeats, CLOCKS[args.clock], args.constant_density)
     print(table(rows))
     print(flatness(rows))
     return 0
