@@ -37,9 +37,11 @@ from engine import limits
 from engine.solver import NIL, Grounded, StatusAtom, _check, _ffi, _lib, _silent, focus_taker
 
 # From this many groups on a request is split: below it one solver costs less than the split
-# (benchmarks/fss_scaling.py, CPU, contended: at 128 drones 689-733 us per drone in one solver
-# against 816-859 split; at 256 about even; at 512 1057-1120 against 897-914).
-SPLIT_GROUPS = 256
+# (benchmarks/fss_scaling.py's states, CPU, contended, the two alternating in one process: at 64
+# drones 630-661 us per drone in one solver against 669-705 split; at 128 617-621 against
+# 587-614; at 256 702-731 against 597-620). It was 256 while the split read the step in Python
+# and the batches ran clasp's default heuristic (then 128 drones cost 689-733 against 816-859).
+SPLIT_GROUPS = 128
 # Ground statements per batch: small enough that clasp's cost per model stays that of a small
 # program, large enough that a solver's fixed cost is spread over many models (fss_scaling.py).
 BATCH_STATEMENTS = 3000
