@@ -65,6 +65,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+import re
 from dataclasses import dataclass
 from operator import itemgetter
 from typing import TYPE_CHECKING, Any, Iterable, Iterator, Mapping
@@ -750,7 +751,7 @@ class Session:
             self._previous = None
             return self._program.which_cas(state, agents=agents, candidates=candidates, limits=self._limits)
         explicit = _explicit_candidates(candidates)
-        wanted = list(explicit) if explicit is not None else [_agent_text(a) for a in (agents or [])]
+        wanted = list(explicit) if explicit is not None else [_agent_name(a, _agent_text) for a in (agents or [])]
         atoms, given, spans = self._atoms.read(state)  # validated first: a bad state changes nothing
         inputs = {name: _frozen(state.get(name)) for name in self._inputs}
         taken, kept = self._reusable(state, inputs)
@@ -833,6 +834,18 @@ class Session:
         return control
 
 
+_PLAIN_NAME = re.compile(r"[a-z][A-Za-z0-9_']*")  # the facts grammar's NAME: a constant
+
+
+def _agent_name(agent: Any, agent_text: Any) -> str:
+    """``agent_text(agent)`` (the program's check and normal form of an agent name), with a
+    plain constant taken as it is: that is what the facts grammar reads it as, and reading a
+    first name would otherwise build its parser (~60 ms on the first step of a process)."""
+    if type(agent) is str and _PLAIN_NAME.fullmatch(agent):
+        return agent
+    return agent_text(agent)
+
+
 def _request_signatures(explicit: dict[str, list[list[str]]] | None, wanted: list[str]
                         ) -> tuple[frozenset[Signature], frozenset[Signature]]:
     """What the request's own text (``_want`` and ``_candidate_facts``) gives: the signatures
@@ -875,6 +888,7 @@ class _StateAtoms:
         self._rows: dict[tuple[str, tuple], tuple[tuple[type, ...], int, Signature]] = {}
         self._plain: dict[str, dict[tuple, int]] = {}  # rows of exact ints and strs only
         self._names: set[str] = set()  # predicates validated before (an empty list needs no check)
+        self._plain_count = 0  # rows added to ``_plain`` since it was last cleared
 
     def read(self, state: Mapping) -> tuple[list[int], frozenset[Signature], list[tuple[str, int, int]]]:
         """The symbol handles of the state's atoms, the signatures that have one, and per
@@ -890,17 +904,48 @@ class _StateAtoms:
         return handles, frozenset(present), spans
 
     def _plain_rows(self, predicate: Any, rows: Any, handles: list[int], present: set[Signature]) -> bool:
-        """Add the rows' handles if every row is a tuple of exact ints and strs met before."""
+        """Add the rows' handles if every row is a tuple of exact ints and strs and some rows
+        were met before (False: the rows go one by one)."""
         plain = self._plain.get(predicate) if type(rows) is list else None
         if plain is None or not set(map(type, rows)) <= _TUPLE \
                 or not set(map(type, itertools.chain.from_iterable(rows))) <= _SCALARS:
             return False
         got = list(map(plain.get, rows))
-        if None in got:
-            return False
-        handles += got
+        if None not in got:
+            handles += got
+            present.update((predicate, n) for n in set(map(len, rows)))
+            return True
+        # An RL step moves a few drones: the rows met before are looked up, only the new ones
+        # validated and converted (each new row is a tuple of exact ints and strs too).
+        missed = [row for row, handle in zip(rows, got) if handle is None]
+        self._convert_plain(predicate, missed, plain, handles)  # validated first: raises before adding
+        handles += [handle for handle in got if handle is not None]
         present.update((predicate, n) for n in set(map(len, rows)))
         return True
+
+    def _convert_plain(self, predicate: str, rows: list[tuple], plain: dict[tuple, int], handles: list[int]) -> None:
+        """New rows of a predicate in ``_plain`` (tuples of exact ints and strs, checked by the
+        caller), validated as a fresh request validates and kept in ``plain`` only: ~200 of a
+        64-BLUE step's rows are new (the drones move), and a Python step per row is most of it."""
+        arguments = solver._known_rows(predicate, rows)
+        if arguments is None:
+            arguments = solver._validated_rows(predicate, rows)
+        self._plain_count += len(rows)
+        if self._plain_count > self.LIMIT:  # the cache starts afresh
+            self._plain_count = len(rows)
+            for table in self._plain.values():
+                table.clear()
+        ffi, lib = solver._ffi, solver._lib
+        name, symbol = predicate.encode(), ffi.new("clingo_symbol_t*")
+        flat = ffi.new("clingo_symbol_t[]", [h for args in arguments for h in args] or 1)
+        create, offset, new = lib.clingo_symbol_create_function, 0, []
+        for args in arguments:
+            if not create(name, flat + offset, len(args), True, symbol):
+                solver._check(False)  # raises with clingo's message
+            offset += len(args)
+            new.append(symbol[0])
+        plain.update(zip(rows, new))
+        handles += new
 
     def _rows_one_by_one(self, predicate: Any, rows: Any, handles: list[int], present: set[Signature]) -> None:
         if type(rows) is not list or predicate not in self._names:

@@ -18,6 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from engine import Limits, StateError, load
+from engine.diagnostics import GuardianError
 from engine.vectorised.fragment import FastProgram
 from plain_cas import cas_entries
 from strategies import cases
@@ -173,6 +174,38 @@ def test_a_session_refuses_bad_states_like_a_fresh_request_and_goes_on() -> None
             session.which_cas(rows)
     else:
         assert session.which_cas(rows) == fresh
+
+
+def test_a_session_validates_the_new_rows_among_rows_it_met_before() -> None:
+    """An RL step hands mostly rows met before and a few new ones: only the new ones are
+    converted, each validated as a fresh request validates (a bad one refused with the same
+    words, the session going on), the rows met before kept."""
+    program = load(DEFINES + "\n".join(NORMS) + "\n")
+    for limits in (None, Limits(max_ground_rules=None)):
+        session = program.session(limits)
+        state = {"ag": [("a",), ("b",)], "e": [("a", 1), (1, 2), ("b", 2)], "s": [(2,)], "t": [(1,)],
+                 "u": [(1, 1), (2, 3)]}
+        assert session.which_cas(state) == program.which_cas(state)
+        for new_rows in ([(2, 1)], [(1, 2**40)], [("b", "x\x00")], [(3, "a"), ("a", 3)], [(1, -2147483647)]):
+            later = {**state, "e": state["e"] + new_rows, "u": [(1, 1), (3, 2)] + new_rows}
+            assert _outcome(lambda: session.which_cas(later)) == _outcome(lambda: program.which_cas(later)), new_rows
+            assert session.which_cas(state) == program.which_cas(state)
+
+
+@pytest.mark.parametrize("agent", ["a", "b_1", "a'", "zZ9", " a", "a\n", "A", "_a", "1", '"a"', "f(a)", "a b",
+                                   "-a", ""])  # "not": a fresh request fails in clingo (left as it was)
+def test_a_session_reads_agent_names_as_a_fresh_request_reads_them(agent: str) -> None:
+    program = load(DEFINES + NORMS[0] + "\n")
+    session = program.session(Limits(max_ground_rules=None))
+    state = {"ag": [("a",)], "e": [("a", 1)], "s": [], "t": [], "u": []}
+    def outcome(ask):
+        try:
+            return ask()
+        except GuardianError as refused:
+            return (type(refused).__name__, str(refused))
+
+    assert outcome(lambda: session.which_cas(state, agents=[agent, "a"])) == \
+        outcome(lambda: program.which_cas(state, agents=[agent, "a"]))
 
 
 def test_a_session_keeps_the_ground_rule_bound() -> None:
