@@ -40,11 +40,15 @@ fresh requests in tests/test_session.py:
     (``_Comparisons``);
   - the norms' rule instances are unfolded into the least status set's atoms, a prohibition's
     only for actions whose precondition holds (``_unfolded``: the answer reads no other);
-  - atoms of state predicates that no statement reads are not added.
+  - atoms of state predicates that no statement reads are not added;
+  - when the request names its agents and asks for single actions, an action's precondition
+    is joined into its domain rules (``_PreconditionsInDomain``): the answer reads ``_act(G, A)``
+    only beside ``_pre(A)``, so a drone's four fire cells that are not its own get no atom.
 
-On a 64-BLUE GUARDIAN episode's first state they take a step from 5,957 atoms to 5,119 and from
-57 rules to 46, and the three exact comparisons no longer cost an aggregate each: grounding
-~8 ms -> ~4 (docs/benchmarks.md, "The clingo mask path").
+On a 64-BLUE GUARDIAN episode's first state the first four take a step from 5,957 atoms to 5,119
+and from 57 rules to 46, and the three exact comparisons no longer cost an aggregate each:
+grounding ~8 ms -> ~4; the join takes another ~0.4 ms of ~3.2 (docs/benchmarks.md, "The clingo
+mask path").
 
 Why each state still gets a control of its own, not one ground program for the sequence with
 ``#program step(k)`` parts: clingo sets up the rules of a part again at every ``ground`` call (a
@@ -682,6 +686,215 @@ def _lss_rule(node: Any) -> Any:
     return node.update(head=node.head.update(atom=node.head.atom.update(symbol=head)), body=body)
 
 
+# ----------------------------------------------------------------- preconditions in the domain
+
+# The meta-encoding's readers of _act/2 that read _act(G, A) only beside _pre(A) (directly, or
+# through _cand(G, A), which requires it), and the group rule, which the answer reads only when
+# no agent is named (``solver.groups_of``).
+_GROUP_RULE = "_grp(G) :- _act(G,_)."
+_ACT_BESIDE_PRE = frozenset({
+    "_cand(G,A) :- _single(G); _act(G,A); _pre(A); not _lss(f,G,A); not _cbot(G).",
+    "_cand_do(G,A,A) :- _cand(G,A); _act(G,A).",
+})
+
+
+class _PreconditionsInDomain:
+    """An action's precondition joined into its domain rules, for a request that names its
+    agents and asks for single actions: ``_act(D, fire_at_cell(D, I, J)) :- blue(D);
+    fire_cell_option(D, I, J); _want(D).`` gets ``position(D, I, J); has_payload(D)`` (what
+    ``_pre(fire_at_cell(D, I, J))`` requires), so that the four of a drone's five fire cells
+    that are not its own get no _act atom (a seventh of a 64-BLUE step's grounding). Exact for
+    the answer: ``_pre`` is the same set (its rule reads ``_act(_, A)`` and the precondition,
+    and every _act atom dropped fails the precondition), and every other live reader of _act
+    reads ``_act(G, A)`` only beside ``_pre(A)`` (``_ACT_BESIDE_PRE``, or a rule with the same
+    term in a positive ``_pre`` literal), except ``_grp(G) :- _act(G,_).``, which the answer
+    does not read when agents are named. Done per action for which the domain rules' and the
+    one precondition rule's action terms are distinct variables, the precondition is plain
+    literals and comparisons over predicates that no engine atom reaches (so that nothing
+    becomes recursive), and nothing else derives _act; any other live reader of _act (an
+    explicit candidate's ``not _act(G, A)``, a done/1 atom's) or a reader of _grp: left as is."""
+
+    def __init__(self, statements: list[_Statement]) -> None:
+        closed = _closed_signatures(statements)
+        self._reader: dict[int, str] = {}  # node id -> "act" (a domain rule), "pre", "ok", "group", "other"
+        self._domain: dict[int, tuple] = {}  # node id of a domain rule -> its action's functor
+        self._pre: dict[tuple, list[tuple[Any, Any]]] = {}  # functor -> (its rule, the precondition literals)
+        for st in statements:
+            self._reader[id(st.node)] = self._role(st, closed)
+        self._cache: dict[int, tuple[list[Any], list[Any]]] = {}
+        self._joined: dict[tuple[int, int], Any] = {}  # (domain rule, precondition rule) -> the joined rule
+
+    def _role(self, st: _Statement, closed: frozenset[Signature]) -> str:
+        node = st.node
+        reads_act = ("_act", 2) in st.reads or UNKNOWN in st.reads
+        if st.head == ("_act", 2):
+            functor = _variables_term(node.head.atom.symbol.arguments[1])
+            if functor is None or reads_act:
+                return "other"
+            self._domain[id(node)] = functor
+            return "act"
+        if ("_act", 2) in st.derives or UNKNOWN in st.derives:
+            return "other"
+        if str(node) == _GROUP_RULE:
+            return "group"
+        if ("_grp", 1) in st.reads:
+            return "other"
+        if not reads_act:
+            return "ok"
+        if str(node) in _ACT_BESIDE_PRE or _act_beside_pre(node):
+            return "ok"
+        if st.head == ("_pre", 1):  # reads the _act atoms of its own action only
+            precondition = _precondition(node, closed)
+            if precondition is not None:
+                self._pre.setdefault(precondition[0][:2], []).append((node, precondition[1]))
+                return "pre"
+        return "other"
+
+    def apply(self, statements: list[Any]) -> list[Any]:
+        """``statements`` (the session's own nodes) with the preconditions joined in."""
+        got = self._cache.get(id(statements))
+        if got is None or got[0] is not statements:
+            if len(self._cache) > 256:
+                self._cache.clear()
+            got = self._cache[id(statements)] = (statements, self._join(statements))
+        return got[1]
+
+    def _join(self, statements: list[Any]) -> list[Any]:
+        roles = [self._reader.get(id(n), "other") for n in statements]
+        if "other" in roles:
+            return statements
+        live = {id(n) for n in statements}
+        # an action with one precondition rule (several: a disjunction), that has literals
+        pre = {f: rules[0] for f, rules in self._pre.items() if len(rules) == 1 and rules[0][1]
+               and id(rules[0][0]) in live}
+        out = []
+        for node, role in zip(statements, roles):
+            functor = self._domain.get(id(node)) if role == "act" else None
+            if functor is None or functor[:2] not in pre:
+                out.append(node)
+                continue
+            rule, literals = pre[functor[:2]]
+            key = (id(node), id(rule))
+            if key not in self._joined:
+                self._joined[key] = _joined(node, functor[2], rule, literals)
+            out.append(self._joined[key])
+        return out
+
+
+def _variables_term(term: Any) -> tuple[str, int, list[str]] | None:
+    """(name, arity, variable names) of a term ``f(X1, ..., Xn)`` of distinct named variables."""
+    if term.ast_type != clingo.ast.ASTType.Function or term.external or not term.arguments:
+        return None
+    names = [a.name if a.ast_type == clingo.ast.ASTType.Variable else "_" for a in term.arguments]
+    if "_" in names or len(set(names)) != len(names):
+        return None
+    return term.name, len(names), names
+
+
+def _act_beside_pre(node: Any) -> bool:
+    """Whether every _act atom of a rule is a positive ``_act(_, T)`` (plain, not in an
+    aggregate or condition) with a positive ``_pre(T)`` of the same term beside it."""
+    pres, acts = set(), []
+    for literal in node.body:
+        plain = _plain_atom(literal)
+        if plain is None:
+            if ("_act", 2) in _atoms_read([literal]) or UNKNOWN in _atoms_read([literal]):
+                return False
+            continue
+        sign, signature = plain
+        arguments = literal.atom.symbol.arguments
+        if signature == ("_pre", 1) and sign == clingo.ast.Sign.NoSign:
+            pres.add(str(arguments[0]))
+        elif signature == ("_act", 2):
+            if sign != clingo.ast.Sign.NoSign:
+                return False
+            acts.append(str(arguments[1]))
+    return bool(acts) and all(a in pres for a in acts) and ("_act", 2) not in _atoms_read([node.head])
+
+
+def _precondition(node: Any, closed: frozenset[Signature]) -> tuple[tuple, list[Any]] | None:
+    """Of ``_pre(f(X1..Xn)) :- _act(_, f(X1..Xn)); B.``: ((f, n, variables), B), when B is plain
+    literals and comparisons over closed predicates (maybe none); else None."""
+    term = _variables_term(node.head.atom.symbol.arguments[0])
+    if term is None:
+        return None
+    act, rest = 0, []
+    for literal in node.body:
+        plain = _plain_atom(literal)
+        if plain is not None and plain[1] == ("_act", 2):
+            group, action = literal.atom.symbol.arguments
+            if plain[0] != clingo.ast.Sign.NoSign or str(action) != str(node.head.atom.symbol.arguments[0]) \
+                    or group.ast_type != clingo.ast.ASTType.Variable or group.name != "_":
+                return None
+            act += 1
+        elif plain is not None and plain[1] in closed:
+            rest.append(literal)
+        elif literal.ast_type == clingo.ast.ASTType.Literal and literal.sign == clingo.ast.Sign.NoSign \
+                and literal.atom.ast_type == clingo.ast.ASTType.Comparison:
+            rest.append(literal)
+        else:
+            return None
+    return (term, rest) if act == 1 else None
+
+
+def _closed_signatures(statements: list[_Statement]) -> frozenset[Signature]:
+    """The predicates that no engine atom reaches: not reserved, and derived (if at all) only
+    by rules that read closed predicates."""
+    derived: dict[Signature, list[_Statement]] = {}
+    for st in statements:
+        for signature in st.derives:
+            derived.setdefault(signature, []).append(st)
+    signatures = {s for st in statements for s in st.reads | st.derives}
+    closed = {s for s in signatures if s != UNKNOWN and not is_reserved(s[0])}
+    while True:
+        drop = {s for s in closed if any(st.node.ast_type != clingo.ast.ASTType.Rule or not st.reads <= closed
+                                         for st in derived.get(s, ()))}
+        if not drop:
+            return frozenset(closed)
+        closed -= drop
+
+
+class _Renamed(clingo.ast.Transformer):
+    def __init__(self, names: dict[str, str]) -> None:
+        self.names = names
+
+    def visit_Variable(self, node: Any) -> Any:  # noqa: N802 - clingo's visitor naming
+        return node.update(name=self.names[node.name]) if node.name in self.names else node
+
+
+def _joined(domain: Any, variables: list[str], rule: Any, literals: list[Any]) -> Any:
+    """The domain rule with the precondition's literals added, their variables renamed: the
+    action's to the domain rule's, the others to names the domain rule does not use."""
+    (_, _, own) = _variables_term(rule.head.atom.symbol.arguments[0])
+    taken = _variable_names([domain])
+    names = dict(zip(own, variables))
+    for name in sorted(_variable_names(literals) - set(own) - {"_"}):
+        fresh, k = f"_Pre{name}", 0
+        while fresh in taken:
+            k += 1
+            fresh = f"_Pre{k}{name}"
+        names[name] = fresh
+        taken.add(fresh)
+    renamed = _Renamed(names)
+    return domain.update(body=list(domain.body) + [renamed.visit(literal) for literal in literals])
+
+
+class _Variables(clingo.ast.Transformer):
+    def __init__(self) -> None:
+        self.found: set[str] = set()
+
+    def visit_Variable(self, node: Any) -> Any:  # noqa: N802 - clingo's visitor naming
+        self.found.add(node.name)
+        return node
+
+
+def _variable_names(nodes: Iterable[Any]) -> set[str]:
+    visitor = _Variables()
+    for node in nodes:
+        visitor.visit(node)
+    return visitor.found
+
+
 class Session:
     """``which_cas`` over a sequence of states; see the module docstring."""
 
@@ -705,6 +918,7 @@ class Session:
         # with a bound, the rules are grounded (and counted) as a fresh request grounds them
         self._comparisons = _Comparisons(self._statements) if answer_only else None
         self._single = _SingleCandidates(self._statements)
+        self._domains = _PreconditionsInDomain(self._statements) if answer_only else None
         # per statement (its node's id: the nodes live as long as the session), what it reads:
         # a non-rule statement (an #external's condition) counts as reading all its atoms
         self._reads = {id(s.node): s.reads if s.node.ast_type == clingo.ast.ASTType.Rule else s.reads | s.derives
@@ -759,6 +973,8 @@ class Session:
         statements = self._single.apply(self._pruning.live(given | facts, possible, taken))
         if self._comparisons is not None:  # without a bound: no atoms of predicates no rule reads
             atoms = self._read_only(statements, atoms, spans)
+            if explicit is None and wanted:  # no groups read off _grp (solver.groups_of)
+                statements = self._domains.apply(statements)
             statements = self._comparisons.apply(statements, state)
         control = self._control(statements)
         if explicit is None and wanted:  # _want(g) and _single(g): symbols, no text to parse

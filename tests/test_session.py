@@ -244,7 +244,8 @@ def test_the_rewrites_stay_on_for_guardians_rule_file(monkeypatch) -> None:
     the compiler's exact-comparison aggregate): if encodings/fss.lp or the compiler change
     that text, they switch off silently (answers stay exact, the mask path gets slower), so
     this fails instead: on a GUARDIAN state no rule instance is grounded as _fire/5, no exact
-    comparison as an aggregate, and fewer action constraints than the program has."""
+    comparison as an aggregate, fewer action constraints than the program has, and the
+    fire-cell and move domains with their preconditions."""
     learning = pytest.importorskip("learning")
     from learning.facts import state_facts
 
@@ -262,6 +263,71 @@ def test_the_rewrites_stay_on_for_guardians_rule_file(monkeypatch) -> None:
     every = [str(s.node) for s in session._statements]
     constraints = sum(rule.startswith("_k_acv(") for rule in grounded)
     assert 0 < constraints < sum(rule.startswith("_k_acv(") for rule in every)
+    # the preconditions joined into the domains (_PreconditionsInDomain): a drone's fire cells
+    # other than its own and its blocked moves get no _act atom
+    (cell,) = [rule for rule in grounded if rule.startswith("_act(D,fire_at_cell(")]
+    (move,) = [rule for rule in grounded if rule.startswith("_act(D,move_to(")]
+    assert "position(D,I,J); has_payload(D)" in cell and "not move_blocked(" in move
+
+
+# Preconditions joined into action domains (engine.session._PreconditionsInDomain): local
+# variables of a precondition named like the domain's own (hop's Y), comparisons, a predicate
+# derived from the state, an action without one, and done/1 atoms (whose rule reads
+# `not _act(G, A)`: no joining then).
+DOMAINS = """
+define r1(X) when e(X, Y), s(Y).
+define far(A, Y) when e(A, X), e(X, Y).
+action stay(A) for ag(A) requires not s(A).
+action go(A, X) for ag(A), e(A, X) requires e(X, Y), s(Y), Y != A.
+action hop(A, X) for ag(A), e(A, X), u(X, Y) requires e(X, Y), not s(Y).
+action jump(A, Y) for far(A, Y) requires u(Y, V), V > 1, r1(Y).
+action mark(A, X) for ag(A), t(X).
+"""
+DOMAIN_NORMS = (
+    "norm d1: forbid go(A, X) when ag(A), r1(X).",
+    "norm d2: oblige stay(A) when ag(A), t(A).",
+    "norm d3: permit jump(A, Y) when ag(A), s(Y).",
+    "norm d4: forbid hop(A, X) when ag(A), t(X).",
+    "norm d5: oblige hop(A, X) when ag(A), e(A, X), s(X).",
+    "constraint d6: never do go(A, X), do go(A, Y), X != Y.",
+    "constraint d7: never do stay(A), t(A).",  # with done(stay(a)) outside a's domain
+)
+
+
+@settings(max_examples=40, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(st.data())
+def test_an_unbounded_session_joins_preconditions_into_domains_as_a_fresh_request_answers(data) -> None:
+    norms = [n for n in DOMAIN_NORMS if data.draw(st.booleans())]
+    text = DOMAINS + "\n".join(norms) + "\n"
+    program = load(text)
+    session = program.session(Limits(max_ground_rules=None))
+    state = data.draw(states(None))
+    for step in range(data.draw(st.integers(2, 5))):
+        if data.draw(st.integers(0, 2)) == 0:  # done/1 atoms: the join is off for that state
+            state = {**state, "done": [("stay(a)",)], "s": state["s"] + [("a",)]}
+        agents = [a for (a,) in state["ag"]] + ["zz"]
+        where = f"step {step}\n{text}{state}"
+        assert session.which_cas(state, agents=agents) == program.which_cas(state, agents=agents), where
+        assert session.which_cas(state) == program.which_cas(state), where
+        state = data.draw(states({k: v for k, v in state.items() if k != "done"}))
+
+
+def test_an_unbounded_session_joins_a_precondition_with_its_own_local_variables(monkeypatch) -> None:
+    program = load(DOMAINS)
+    session = program.session(Limits(max_ground_rules=None))
+    seen = _grounded_rules(monkeypatch, session)
+    state = {"ag": [("a",), ("b",)], "e": [("a", 1), (1, 2), (1, 3), ("b", 1)], "s": [(2,)], "t": [],
+             "u": [(1, 3), (2, 2), (3, 1)]}
+    assert session.which_cas(state, agents=["a", "b"]) == program.which_cas(state, agents=["a", "b"])
+    (hop,) = [rule for rule in seen[-1] if rule.startswith("_act(A,hop(")]
+    assert "u(X,Y)" in hop and "e(X,_PreY); not s(_PreY)" in hop
+    # done(stay(a)) with stay(a)'s precondition false: `_kv(do,G,_K,A) :- _given(do,A); _cand(G,_K);
+    # not _act(G,A).` reads the domain without the precondition, so nothing is joined
+    program = load(DOMAINS + DOMAIN_NORMS[-1] + "\n")
+    session = program.session(Limits(max_ground_rules=None))
+    done = {**state, "s": [("a",), (2,)], "t": [("a",)], "done": [("stay(a)",)]}
+    assert session.which_cas(done, agents=["a"]) == program.which_cas(done, agents=["a"])
+    assert session.which_cas(state, agents=["a"]) == program.which_cas(state, agents=["a"])
 
 
 # Predicates that states give sometimes (absent, empty or not), 0-ary facts read under `not`,
