@@ -722,7 +722,15 @@ class _PreconditionsInDomain:
         for st in statements:
             self._reader[id(st.node)] = self._role(st, closed)
         self._cache: dict[int, tuple[list[Any], list[Any]]] = {}
-        self._joined: dict[tuple[int, int], Any] = {}  # (domain rule, precondition rule) -> the joined rule
+        # per domain rule, its rule joined with its action's one precondition rule (several: a
+        # disjunction, left as is), made once (clingo's syntax tree is slow to walk), and that rule
+        self._joined: dict[int, tuple[Any, Any]] = {}
+        for st in statements:
+            functor = self._domain.get(id(st.node))
+            rules = self._pre.get(functor[:2], []) if functor is not None else []
+            if len(rules) == 1 and rules[0][1]:
+                rule, literals = rules[0]
+                self._joined[id(st.node)] = (_joined(st.node, functor[2], rule, literals), rule)
 
     def _role(self, st: _Statement, closed: frozenset[Signature]) -> str:
         node = st.node
@@ -760,24 +768,13 @@ class _PreconditionsInDomain:
         return got[1]
 
     def _join(self, statements: list[Any]) -> list[Any]:
-        roles = [self._reader.get(id(n), "other") for n in statements]
-        if "other" in roles:
+        if any(self._reader.get(id(n), "other") == "other" for n in statements):
             return statements
         live = {id(n) for n in statements}
-        # an action with one precondition rule (several: a disjunction), that has literals
-        pre = {f: rules[0] for f, rules in self._pre.items() if len(rules) == 1 and rules[0][1]
-               and id(rules[0][0]) in live}
         out = []
-        for node, role in zip(statements, roles):
-            functor = self._domain.get(id(node)) if role == "act" else None
-            if functor is None or functor[:2] not in pre:
-                out.append(node)
-                continue
-            rule, literals = pre[functor[:2]]
-            key = (id(node), id(rule))
-            if key not in self._joined:
-                self._joined[key] = _joined(node, functor[2], rule, literals)
-            out.append(self._joined[key])
+        for node in statements:
+            joined = self._joined.get(id(node))
+            out.append(joined[0] if joined is not None and id(joined[1]) in live else node)
         return out
 
 
