@@ -1117,12 +1117,18 @@ class _StateAtoms:
         return handles, frozenset(present), spans
 
     def _plain_rows(self, predicate: Any, rows: Any, handles: list[int], present: set[Signature]) -> bool:
-        """Add the rows' handles if every row is a tuple of exact ints and strs and some rows
-        were met before (False: the rows go one by one)."""
-        plain = self._plain.get(predicate) if type(rows) is list else None
-        if plain is None or not set(map(type, rows)) <= _TUPLE \
+        """Add the rows' handles if every row is a tuple of exact ints and strs (False: the
+        rows go one by one)."""
+        if type(rows) is not list or not set(map(type, rows)) <= _TUPLE \
                 or not set(map(type, itertools.chain.from_iterable(rows))) <= _SCALARS:
             return False
+        plain = self._plain.get(predicate)
+        if plain is None:  # a predicate met for the first time: its table once its rows are valid
+            plain = {}
+            self._convert_plain(predicate, rows, plain, handles)
+            self._plain[predicate] = plain
+            present.update((predicate, n) for n in set(map(len, rows)))
+            return True
         got = list(map(plain.get, rows))
         if None not in got:
             handles += got
@@ -1143,6 +1149,7 @@ class _StateAtoms:
         arguments = solver._known_rows(predicate, rows)
         if arguments is None:
             arguments = solver._validated_rows(predicate, rows)
+        self._names.add(predicate)
         self._plain_count += len(rows)
         if self._plain_count > self.LIMIT:  # the cache starts afresh
             self._plain_count = len(rows)
