@@ -964,7 +964,8 @@ class Session:
         explicit = _explicit_candidates(candidates)
         wanted = list(explicit) if explicit is not None else [_agent_name(a, _agent_text) for a in (agents or [])]
         atoms, given, spans = self._atoms.read(state)  # validated first: a bad state changes nothing
-        inputs = {name: _frozen(state.get(name)) for name in self._inputs}
+        plain = self._atoms.plain_rows  # rows the read found immutable: no second look
+        inputs = {name: tuple(plain[name]) if name in plain else _frozen(state.get(name)) for name in self._inputs}
         taken, kept = self._reusable(state, inputs)
         facts, possible = _request_signatures(explicit, wanted)
         statements = self._single.apply(self._pruning.live(given | facts, possible, taken))
@@ -1102,6 +1103,7 @@ class _StateAtoms:
         self._plain: dict[str, dict[tuple, int]] = {}  # rows of exact ints and strs only
         self._names: set[str] = set()  # predicates validated before (an empty list needs no check)
         self._plain_count = 0  # rows added to ``_plain`` since it was last cleared
+        self.plain_rows: dict[Any, list[tuple]] = {}  # the last state's rows that are such rows only
 
     def read(self, state: Mapping) -> tuple[list[int], frozenset[Signature], list[tuple[str, int, int]]]:
         """The symbol handles of the state's atoms, the signatures that have one, and per
@@ -1109,9 +1111,12 @@ class _StateAtoms:
         handles: list[int] = []
         present: set[Signature] = set()
         spans: list[tuple[str, int, int]] = []
+        self.plain_rows = {}
         for predicate, rows in state.items():
             start = len(handles)
-            if not self._plain_rows(predicate, rows, handles, present):
+            if self._plain_rows(predicate, rows, handles, present):
+                self.plain_rows[predicate] = rows
+            else:
                 self._rows_one_by_one(predicate, rows, handles, present)
             spans.append((predicate, start, len(handles)))
         return handles, frozenset(present), spans
