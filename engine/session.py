@@ -732,7 +732,7 @@ class _PreconditionsInDomain:
                 rule, literals = rules[0]
                 self._joined[id(st.node)] = (_joined(st.node, functor[2], rule, literals), rule)
 
-    def _role(self, st: _Statement, closed: frozenset[Signature]) -> str:
+    def _reading_role(self, st: _Statement, closed: frozenset[Signature]) -> str:
         node = st.node
         reads_act = ("_act", 2) in st.reads or UNKNOWN in st.reads
         if st.head == ("_act", 2):
@@ -757,6 +757,13 @@ class _PreconditionsInDomain:
                 self._pre.setdefault(precondition[0][:2], []).append((node, precondition[1]))
                 return "pre"
         return "other"
+
+    def _role(self, st: _Statement, closed: frozenset[Signature]) -> str:
+        role = self._reading_role(st, closed)
+        # any other maker of _pre atoms would let _pre(A) hold where the precondition does not
+        if role != "pre" and (("_pre", 1) in st.derives or UNKNOWN in st.derives):
+            return "other"
+        return role
 
     def apply(self, statements: list[Any]) -> list[Any]:
         """``statements`` (the session's own nodes) with the preconditions joined in."""
