@@ -26,6 +26,10 @@ from engine.diagnostics import StateError
 from engine.vocabulary import RESERVED_PREFIX, is_user_predicate
 
 _CONSTANT = re.compile(r"^[a-z][A-Za-z0-9_']*$")
+# Names clingo reads as a keyword wherever a name could stand (`not` is negation), so no program
+# text can hold them as a constant, a function or a predicate: a state's "not" is the string "not",
+# and an agent, action or fact named by one is refused in words instead of failing clingo's parse.
+RESERVED_NAMES = frozenset({"not"})
 
 State = Mapping[str, Sequence[Sequence[Any]]] | str | Path
 
@@ -115,7 +119,7 @@ def _string_term(value: str, predicate: str, where: str) -> str:
     """A string that reads as a clingo term becomes that term, anything else a quoted string."""
     if "\x00" in value:
         raise StateError(f"{where}: a NUL character in a string of '{predicate}': clingo would cut the string there")
-    if _CONSTANT.match(value):
+    if _CONSTANT.match(value) and value not in RESERVED_NAMES:
         return value
     term = read_term(value, f"{where}: '{predicate}'")
     if term is not None and term.type != clingo.SymbolType.String:
@@ -133,9 +137,15 @@ def read_term(value: str, where: str = "term") -> clingo.Symbol | None:
 
     try:
         tree = _facts_parser().parse(value, start="term")
-    except UnexpectedInput:
+        return _symbol(tree, where, 1)
+    except (UnexpectedInput, _ReservedName):
         return None
-    return _symbol(tree, where, 1)
+
+
+def reserved_hint(text: str) -> str:
+    """A clause naming the reserved word a refused name contains, or ''."""
+    words = set(re.findall(r"[a-z][A-Za-z0-9_']*", text)) & RESERVED_NAMES
+    return f" ({', '.join(f'`{w}`' for w in sorted(words))}: a keyword of the rule language)" if words else ""
 
 
 def _is_iterable(value: Any) -> bool:
@@ -271,7 +281,19 @@ def read_facts(text: str, where: str = "<facts>") -> list[clingo.Symbol]:
 def _fact_symbol(fact, where: str) -> clingo.Symbol:
     name, *args = fact.children
     args = [a for a in args if a is not None]
-    return clingo.Function(str(name), [_symbol(a, where, 1) for a in args])
+    return clingo.Function(_name(name, where), [_symbol(a, where, 1) for a in args])
+
+
+class _ReservedName(StateError):
+    """A keyword where a name stands (a StateError for a facts text, None from read_term)."""
+
+
+def _name(token, where: str) -> str:
+    name = str(token)
+    if name in RESERVED_NAMES:
+        raise _ReservedName(f"{where}:{token.line}:{token.column}: `{name}` is a keyword of the rule language, "
+                            f"not a name; write \"{name}\" for the string")
+    return name
 
 
 def _symbol(tree, where: str, depth: int) -> clingo.Symbol:
@@ -289,9 +311,9 @@ def _symbol(tree, where: str, depth: int) -> clingo.Symbol:
     if kind == "string":
         return clingo.String(_unescape(str(children[0])[1:-1]))
     if kind == "constant":
-        return clingo.Function(str(children[0]))
+        return clingo.Function(_name(children[0], where))
     if kind == "function":
-        return clingo.Function(str(children[0]), [_symbol(c, where, depth + 1) for c in children[1:]])
+        return clingo.Function(_name(children[0], where), [_symbol(c, where, depth + 1) for c in children[1:]])
     return clingo.Tuple_([_symbol(c, where, depth + 1) for c in children])
 
 

@@ -28,7 +28,7 @@ from engine.compiler import (
 from engine.diagnostics import (DEFAULT_MAX_FRONT, DEFAULT_MAX_STATUS_SETS, LimitExceeded, OutsideFragment,
                                 RequestError, SolveLimitError, StatusSetError, UnknownAgentError)
 from engine.exceptions import compile_exceptions
-from engine.facts import State, read_term, state_to_text
+from engine.facts import State, read_term, reserved_hint, state_to_text
 from engine.limits import Budget, Limits, check_rule_text_size, file_bound
 from engine.ground import (
     GroundActionConstraint,
@@ -781,14 +781,14 @@ def _cas_answer(control: clingo.Control, explicit: dict[str, list[list[str]]] | 
 def _agent_text(agent: str) -> str:  # cached: an RL step names the same agents every time
     symbol = read_term(str(agent), "agent")
     if symbol is None or symbol.type == clingo.SymbolType.String:
-        raise StatusSetError(f"not an agent name: {agent!r}")
+        raise StatusSetError(f"not an agent name: {agent!r}{reserved_hint(str(agent))}")
     return str(symbol)
 
 
 def _action_text(action: str) -> str:
     symbol = read_term(str(action), "action")
     if symbol is None or symbol.type != clingo.SymbolType.Function or not symbol.name:
-        raise StatusSetError(f"not an action term: {action!r}")
+        raise StatusSetError(f"not an action term: {action!r}{reserved_hint(str(action))}")
     return str(symbol)
 
 

@@ -79,6 +79,7 @@ import clingo.ast
 
 from engine import limits as limits_module
 from engine import solver
+from engine.facts import RESERVED_NAMES
 from engine.limits import Budget, Limits
 from engine.vocabulary import is_reserved
 
@@ -1062,7 +1063,7 @@ def _agent_name(agent: Any, agent_text: Any) -> str:
     """``agent_text(agent)`` (the program's check and normal form of an agent name), with a
     plain constant taken as it is: that is what the facts grammar reads it as, and reading a
     first name would otherwise build its parser (~60 ms on the first step of a process)."""
-    if type(agent) is str and _PLAIN_NAME.fullmatch(agent):
+    if type(agent) is str and _PLAIN_NAME.fullmatch(agent) and agent not in RESERVED_NAMES:
         return agent
     return agent_text(agent)
 

@@ -474,3 +474,35 @@ def test_cli_json_output_is_strict_json(capsys, tmp_path):
                          ROOT / "norms" / "scenarios" / "example_4_2.lp", "--mode", "front", "--format", "json")
     assert code == 0, err
     json.loads(out, parse_constant=lambda c: pytest.fail(f"{c} in JSON output"))
+
+
+# ---------------------------------------------------------------- the keyword `not` where a name stands
+
+@pytest.mark.parametrize("ask", [
+    lambda p: p.which_cas({"p": [["x"]]}, agents=["not"]),
+    lambda p: p.which_cas({"p": [["x"]]}, agents=["f(not)"]),
+    lambda p: p.which_cas({"p": [["x"]]}, candidates={"x": [["a(not)"]]}),
+    lambda p: p.check({"p": [["x"]]}, ["Do a(not)"], agent="x"),
+    lambda p: p.session().which_cas({"p": [["x"]]}, agents=["not"]),
+])
+def test_not_as_an_agent_or_action_name_is_refused_in_words(program, ask):
+    # clingo reads `not` as negation wherever a name could stand: the engine's program text
+    # failed to parse (a bare RuntimeError) before these were refused.
+    with pytest.raises(engine.GuardianError, match="not"):
+        ask(program)
+
+
+@pytest.mark.parametrize("text", ["p(not).", "not(1).", "p(f(not)).", "p(x). q(x, not)."])
+def test_not_as_a_name_in_an_lp_state_is_refused_with_its_place(program, text):
+    with pytest.raises(engine.StateError, match=r":1:\d+: `not` is a keyword"):
+        program.solve(text)
+
+
+def test_a_json_string_not_is_the_string_and_every_path_reads_it_alike(program):
+    # check() writes the state as program text, which_cas() adds it as symbols: both must read
+    # "not" as the string "not" (the text path failed clingo's parse before).
+    state = {"p": [["x"], ["not"]]}
+    assert state_to_text(state) == 'p(x).\np("not").'
+    assert program.which_cas(state) == program.which_cas('p(x). p("not").')
+    assert program.check(state, ["F b(x)", "P a(x)", "Do a(x)"], agent="x").feasible
+    assert program.which_cas({"p": [["not_a"]]}, agents=["not_a"]) == {"not_a": [[], ["a(not_a)"]]}

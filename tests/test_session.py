@@ -193,7 +193,7 @@ def test_a_session_validates_the_new_rows_among_rows_it_met_before() -> None:
 
 
 @pytest.mark.parametrize("agent", ["a", "b_1", "a'", "zZ9", " a", "a\n", "A", "_a", "1", '"a"', "f(a)", "a b",
-                                   "-a", ""])  # "not": a fresh request fails in clingo (left as it was)
+                                   "-a", "", "not", "f(not)", "not_a"])
 def test_a_session_reads_agent_names_as_a_fresh_request_reads_them(agent: str) -> None:
     program = load(DEFINES + NORMS[0] + "\n")
     session = program.session(Limits(max_ground_rules=None))
