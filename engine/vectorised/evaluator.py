@@ -390,7 +390,7 @@ class VecEval:
                 return flat.reshape(len(rows), arity)
             except (TypeError, ValueError):
                 pass
-        return np.column_stack([self._column(col) for col in zip(*rows)])
+        return _stacked([self._column(col) for col in zip(*rows)])
 
     def _column(self, col: tuple) -> np.ndarray:
         if type(col[0]) is str:
@@ -441,7 +441,7 @@ class VecEval:
     def add(self, sig: Sig, cols: list[np.ndarray], n: int) -> bool:
         self._convert(sig)  # facts of a defined predicate come first
         old = self.rels.get(sig)
-        rows = np.column_stack(cols) if cols else np.zeros((n, 0), dtype=np.int64)
+        rows = _stacked(cols) if cols else np.zeros((n, 0), dtype=np.int64)
         if old is not None and len(old):
             rows = np.concatenate([old, rows])
         new = rows[self._distinct_rows(rows)]
@@ -628,8 +628,8 @@ class VecEval:
         compiled = self.vp.joins
         if compiled is None or any(x.dtype != np.int64 for p in pairs for x in p):
             return None
-        got = compiled[kernel](np.column_stack([x for x, _ in pairs]),
-                               np.column_stack([y for _, y in pairs]))
+        got = compiled[kernel](_stacked([x for x, _ in pairs]),
+                               _stacked([y for _, y in pairs]))
         return got if got[-1] else None
 
     def _join_keys(self, T: Table, keys: list[tuple[Any, np.ndarray]]
@@ -694,6 +694,18 @@ class VecEval:
         lx, ry = exact_mul(x, dy), exact_mul(y, dx)
         m = {"<": lx < ry, "<=": lx <= ry, ">": lx > ry, ">=": lx >= ry}[lit.op]
         return T.mask(m.astype(bool))
+
+
+def _stacked(cols: Sequence[np.ndarray]) -> np.ndarray:
+    """Int64 columns side by side as one C-contiguous (n, k) array, k >= 1: what
+    ``np.column_stack`` gives, in a few cheap calls (the arrays are tiny, and column_stack's
+    own overhead was a tenth of an evaluation)."""
+    if len(cols) == 1:
+        return np.ascontiguousarray(cols[0]).reshape(-1, 1)
+    out = np.empty((len(cols[0]), len(cols)), dtype=np.int64)
+    for k, col in enumerate(cols):
+        out[:, k] = col
+    return out
 
 
 class _SymbolArith(Exception):
@@ -817,7 +829,7 @@ class _Actions:
         ids = vp.syms.intern_rows(head.name, args)
         T.cols["__act"] = ids
         self.domain.update(ids.tolist())
-        self.dom_rel[_sig(head)].append(np.column_stack([ids, *args]))
+        self.dom_rel[_sig(head)].append(_stacked([ids, *args]))
         P = ev.solve(item.requires, T) if item.requires else T
         if P.n:
             self.pre.update(P.cols["__act"].tolist())
@@ -908,7 +920,7 @@ class _Candidates:
         if got is None:
             sel = np.flatnonzero(self.syms.of_sig(self.A, sig))
             ids = self.A[sel]
-            got = np.column_stack([self.X[sel]] + [self.syms.arg(ids, k) for k in range(sig[1])])
+            got = _stacked([self.X[sel]] + [self.syms.arg(ids, k) for k in range(sig[1])])
             self._do[sig] = got
         return got
 
