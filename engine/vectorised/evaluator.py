@@ -20,7 +20,7 @@ bodies that begin with the same literals share the evaluation of that beginning.
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from fractions import Fraction
 from functools import partial
 from itertools import chain
@@ -369,6 +369,7 @@ class VecEval:
         self._raw: dict[Sig, list[Sequence[Any]]] = {}  # facts not read yet: converted then
         self._pending = dict(vp.stratum_of)  # define heads whose stratum has not run yet
         self._shared: dict[int, Table] = {}  # prefix number -> its table (solve_shared)
+        self.given: dict[Sig, list[Sequence[Any]]] = {}  # the rows as loaded, kept (carried)
         self._load(facts)
 
     # ------------------------------------------------------------------ relations
@@ -379,7 +380,7 @@ class VecEval:
             arities = set(map(len, rows))
             for arity in arities:
                 group = rows if len(arities) == 1 else [r for r in rows if len(r) == arity]
-                self._raw[(pred, arity)] = group
+                self._raw[(pred, arity)] = self.given[(pred, arity)] = group
 
     def _array(self, rows: list[Sequence[Any]], arity: int) -> np.ndarray:
         if arity == 0:
@@ -409,6 +410,26 @@ class VecEval:
         rows = self._raw.pop(sig, None)
         if rows is not None:
             self.rels[sig] = self._array(rows, sig[1])
+
+    def carried(self, key: Any, reads: tuple[Sig, ...] | None, compute: Callable[[], Any]) -> Any:
+        """``compute()``, or its value from an earlier state of this program whose fact rows
+        of the relations ``reads`` (``VecProgram.reads``) were equal (==) to this state's: the
+        value is a function of those rows alone (ids are stable across states), and in
+        consecutive states of a simulation most relations keep their rows (teams, cameras,
+        payloads), so action domains and norm bodies over them need not be evaluated
+        again.  ``reads`` None: never carried.  Only the last state's value is kept per key.
+        Rows compare with ``==`` (1 and True alike): a carried value's relations are not
+        converted again, so their argument types are checked as those of any relation that
+        this state's evaluation does not read, not at all."""
+        if reads is None:
+            return compute()
+        rows = tuple(self.given.get(sig, _NO_ROWS) for sig in reads)
+        kept = self.vp.carry.get(key)
+        if kept is not None and kept[0] == rows:
+            return kept[1]
+        value = compute()
+        self.vp.carry[key] = (rows, value)
+        return value
 
     def rel(self, sig: Sig) -> np.ndarray:
         self._convert(sig)
@@ -708,6 +729,9 @@ def _stacked(cols: Sequence[np.ndarray]) -> np.ndarray:
     return out
 
 
+_NO_ROWS: list = []  # the rows of a relation the state does not give (VecEval.carried)
+
+
 class _SymbolArith(Exception):
     pass
 
@@ -755,6 +779,8 @@ class VecProgram:
         self._plans: dict[tuple, tuple[Sequence[Any], _Plan]] = {}
         self._patterns: dict[tuple, tuple[Sequence[Any], tuple[Pattern, ...]]] = {}
         self._prefixes: dict[tuple, int] = {}
+        self.carry: dict[Any, tuple[tuple, Any]] = {}  # VecEval.carried: key -> (rows, value)
+        self._reads: dict[tuple, tuple[tuple, tuple[Sig, ...] | None]] = {}
         self.strata: list[tuple[list[Any], bool]] = []
         self.stratum_of: dict[Sig, int] = {}
         for k, rules in enumerate(self.ref._strata):
@@ -764,6 +790,7 @@ class VecProgram:
             self.strata.append((rules, recursive))
             self.stratum_of.update((s, k) for s in heads)
         self.dom_args = [(self.ast.Var("__id"), *n.action.args) for n in self.ref.norms]
+        self.norm_reads = [_norm_reads(self, n) for n in self.ref.norms]
         # per action constraint, the distinct signatures of its do literals (never negated)
         self.constraint_do_sigs = [
             list(dict.fromkeys(_sig(x.atom) for x in c.body if isinstance(x, self.ast.StatusLiteral)))
@@ -776,6 +803,36 @@ class VecProgram:
             got = (literals, _Plan(self, literals, key[1]))
             self._plans[key] = got
         return got[1]
+
+    def reads(self, *bodies: Sequence[Any]) -> tuple[Sig, ...] | None:
+        """The relations whose given rows decide the bindings of ``bodies`` (literal
+        sequences that live as long as the program): their state literals' predicates and,
+        through the define rules of those that are defined, the predicates of those rules'
+        bodies, in a fixed order; None where a body has a status literal (the candidates',
+        not the state's)."""
+        key = tuple(map(id, bodies))
+        if key not in self._reads:
+            found: dict[Sig, None] = {}
+            ok = all(self._collect_reads(body, found) for body in bodies)
+            self._reads[key] = (bodies, tuple(found) if ok else None)  # bodies kept: ids stay theirs
+        return self._reads[key][1]
+
+    def _collect_reads(self, body: Sequence[Any], found: dict[Sig, None]) -> bool:
+        ast = self.ast
+        for lit in body:
+            if isinstance(lit, ast.Comparison):
+                continue
+            if not isinstance(lit, ast.StateLiteral):
+                return False
+            sig = _sig(lit.atom)
+            if sig in found:
+                continue
+            found[sig] = None  # given facts of a defined predicate count too
+            k = self.stratum_of.get(sig)
+            if k is not None and not all(self._collect_reads(d.body, found)
+                                         for d in self.strata[k][0]):
+                return False
+        return True
 
     def prefix_id(self, steps: tuple) -> int:
         return self._prefixes.setdefault(steps, len(self._prefixes))
@@ -815,24 +872,31 @@ class _Actions:
         self.domain: set[int] = set()
         self.pre: set[int] = set()
         self.dom_rel: dict[Sig, list[np.ndarray]] = defaultdict(list)  # sig -> [id, args..]
-        for item in vp.ref.actions:
-            self._action(vp, ev, item)
+        for k, item in enumerate(vp.ref.actions):
+            got = ev.carried(("action", k), vp.reads(item.domain, item.requires),
+                             partial(self._action, vp, ev, item))
+            if got is not None:
+                domain, rows, pre = got
+                self.domain.update(domain)
+                self.dom_rel[_sig(item.head)].append(rows)
+                self.pre.update(pre)
 
-    def _action(self, vp: VecProgram, ev: VecEval, item: Any) -> None:
+    @staticmethod
+    def _action(vp: VecProgram, ev: VecEval, item: Any
+                ) -> tuple[list[int], np.ndarray, list[int]] | None:
+        """One action's (domain ids, domain rows [id, args..], ids with their precondition),
+        None for an empty domain."""
         head = item.head
         T = ev.solve_shared(item.domain)
         if not T.n:
-            return
+            return None
         if not term_bound(vp.ast, head, set(T.cols)):
             raise Unsupported(f"action {head.name}: head variables not bound by 'for'")
         args = [ev.value(x, T) for x in head.args]
         ids = vp.syms.intern_rows(head.name, args)
         T.cols["__act"] = ids
-        self.domain.update(ids.tolist())
-        self.dom_rel[_sig(head)].append(_stacked([ids, *args]))
         P = ev.solve(item.requires, T) if item.requires else T
-        if P.n:
-            self.pre.update(P.cols["__act"].tolist())
+        return ids.tolist(), _stacked([ids, *args]), P.cols["__act"].tolist() if P.n else []
 
     def rel(self, sig: Sig) -> np.ndarray | None:
         rows = self.dom_rel.get(sig)
@@ -945,8 +1009,10 @@ class StateEvaluation:
         """Per norm (in program order): the ids of its ground head actions."""
         if self._heads is None:
             vp = self.vp
-            self._heads = [_norm_head_ids(vp, self.ev, self.acts, n, dom_args)
-                           for n, dom_args in zip(vp.ref.norms, vp.dom_args)]
+            self._heads = [
+                self.ev.carried(("norm", k), vp.norm_reads[k],
+                                partial(_norm_head_ids, vp, self.ev, self.acts, n, dom_args))
+                for k, (n, dom_args) in enumerate(zip(vp.ref.norms, vp.dom_args))]
         return self._heads
 
     def done_outside(self, agent: int) -> list[int]:
@@ -1052,6 +1118,15 @@ def _violated(vp: VecProgram, ev: VecEval, cands: _Candidates, n: int) -> np.nda
             xids = xids[~_member(*_codes([(xids, cands.X), (heads, cands.A)]))]
         bad[xids] = True
     return bad
+
+
+def _norm_reads(vp: VecProgram, n: Any) -> tuple[Sig, ...] | None:
+    """What a norm's ground heads read (``VecEval.carried``): its body and, for a head the
+    body leaves free, the domains of the actions it may range over."""
+    sig = _sig(n.action)
+    domains = [b for item in vp.ref.actions if _sig(item.head) == sig
+               for b in (item.domain, item.requires)]
+    return vp.reads(n.body, *domains)
 
 
 def _norm_head_ids(vp: VecProgram, ev: VecEval, acts: _Actions, n: Any, dom_args: tuple
