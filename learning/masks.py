@@ -408,15 +408,19 @@ class NormMasks:
         got = evaluation.single_cas(singles, ignore=(HQ_ACTION,))
         if keep is not None:
             self._own_answers = _OwnAnswer(facts, singles, got, evaluation, keep)
-        out: dict[str, np.ndarray | None] = {}
-        for d in drones:
-            allowed = got.get(d.id)
-            mask = np.zeros(len(cat), dtype=bool)
-            for term in allowed or ():
-                mask[0 if term == "" else terms_of[d.id][term]] = True
-            mask &= phys[d.id]
-            out[d.id] = mask if mask.any() else None
-        return out
+        # all drones' masks as the rows of one array: per-drone numpy calls (zeros, &=, any)
+        # were ~0.1 ms of a 16-BLUE step
+        size = len(cat)
+        entries: list[int] = []
+        for row, d in enumerate(drones):
+            terms = terms_of[d.id]
+            entries += [row * size + (0 if term == "" else terms[term])
+                        for term in got.get(d.id) or ()]
+        masks = np.zeros((len(drones), size), dtype=bool)
+        masks.reshape(-1)[entries] = True
+        masks &= np.array([phys[d.id] for d in drones], dtype=bool).reshape(masks.shape)
+        feasible = masks.any(axis=1).tolist()
+        return {d.id: masks[row] if feasible[row] else None for row, d in enumerate(drones)}
 
     def _derived_suggestion_masks(self, world: World, cat: Catalogue, terms: Mapping[str, str],
                                   sugg: Mapping[str, int]) -> dict[str, np.ndarray | None] | None:
@@ -439,9 +443,12 @@ class NormMasks:
             if allowed is None:
                 out[did] = None
                 continue
+            if term not in allowed:
+                out[did] = None  # the one-hot would be empty
+                continue
             mask = np.zeros(len(cat), dtype=bool)
-            mask[sugg[did]] = term in allowed
-            out[did] = mask if mask.any() else None
+            mask[sugg[did]] = True
+            out[did] = mask
         return out
 
     def _derived_norm_heads(self, facts: Facts) -> dict[str, dict[str, set[str]]] | None:
@@ -519,7 +526,7 @@ class NormMasks:
             own = {}
             for d in drones:
                 m = own_m[d.id]
-                if m is None or not m.any():
+                if m is None or not (m[0] or m.any()):  # m[0]: the no-op, mostly allowed
                     res.empty.add(d.id)
                     m = np.zeros(len(cat), dtype=bool)
                     m[0] = True

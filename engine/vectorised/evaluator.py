@@ -954,29 +954,40 @@ class _Candidates:
         self.syms = syms
         self.X = np.array(xids, dtype=np.int64)
         self.A = np.array(acts, dtype=np.int64)
+        self._bit: dict[int, int] | None = None  # some_has_all: signature code -> its bit
+        self._held: set[int] = set()  # some_has_all: the distinct bit sets of the candidates
         self._do: dict[Sig, np.ndarray] = {}
-        self._codes: np.ndarray | None = None  # some_has_all's signature codes of A
-        self._present: set[int] = set()
         self.shared: dict[int, Table] = {}  # VecEval.solve_shared's prefixes that read these
 
     def some_has_all(self, sigs: Sequence[Sig], n: int) -> bool:
         """Whether some candidate (of ``n``) holds an action of each signature of ``sigs``
         (the ``do`` literals of a body, all on the same candidate ``__xid``): else no body
-        with those literals holds on any candidate, and its joins can be skipped."""
-        if self._codes is None:  # the signature code of every (candidate, action) pair
-            self._codes = self.syms.sig_codes(self.A)
-            self._present = set(self._codes.tolist())
-        codes = [self.syms.sig_code(sig) for sig in sigs]
-        if not all(c is not None and c in self._present for c in codes):
-            return False
-        if len(codes) == 1:
-            return True
-        held = np.ones(n, dtype=bool)
-        for c in codes:
-            has = np.zeros(n, dtype=bool)
-            has[self.X[self._codes == c]] = True
-            held &= has
-        return bool(held.any())
+        with those literals holds on any candidate, and its joins can be skipped.  Each
+        candidate's signatures are worked out once, as a bit set; a state's candidates have
+        only a few distinct ones, so each body's question is a few integer tests."""
+        if self._bit is None:
+            self._signature_sets(n)
+        want = 0
+        for sig in sigs:
+            bit = self._bit.get(self.syms.sig_code(sig))
+            if bit is None:  # no candidate's action has this signature
+                return False
+            want |= bit
+        return any(held & want == want for held in self._held)
+
+    def _signature_sets(self, n: int) -> None:
+        """``_bit`` and ``_held`` (candidates with no action hold the empty set, 0)."""
+        codes, bit_of = np.unique(self.syms.sig_codes(self.A), return_inverse=True)
+        self._bit = {c: 1 << k for k, c in enumerate(codes.tolist())}
+        if len(codes) < 63:  # the bit sets fit an int64: OR-ed per candidate by numpy
+            held = np.zeros(n, dtype=np.int64)
+            np.bitwise_or.at(held, self.X, np.left_shift(1, bit_of.reshape(-1)))
+            self._held = set(held.tolist())
+            return
+        per = [0] * n
+        for x, k in zip(self.X.tolist(), bit_of.reshape(-1).tolist()):
+            per[x] |= 1 << k
+        self._held = set(per)
 
     def do_rel(self, sig: Sig) -> np.ndarray:
         """(candidate, args..) rows of the candidates' actions of signature ``sig``."""
