@@ -14,7 +14,9 @@ and kept across steps: the literal order of every body and how each argument is 
 *plan*), and the interned ids of constants and terms.  Within a step, ``define`` strata (and
 fact relations) are evaluated when a literal first asks for one of their predicates, so a rule
 whose body fails early never pays for the helpers it would have used, and norm and constraint
-bodies that begin with the same literals share the evaluation of that beginning.
+bodies that begin with the same literals share the evaluation of that beginning.  Across
+states, an action's domain and precondition and a norm's ground heads are carried over while
+the rows of every relation they read are those of the last state (``VecEval.carried``).
 """
 
 from __future__ import annotations
