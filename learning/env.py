@@ -262,7 +262,9 @@ class raw_env(ParallelEnv):
             self.timings["mask_s"] += time.perf_counter() - t0
             empty: set[str] = set()  # no-op is always possible: a physical mask is never empty
         else:
-            res = self.norm_masks.masks(w, self.catalogue, blue)
+            # BLUE's rows of the slots _fill_slots has just found (blue come first)
+            slots = (self._slots[0][:len(blue)], self._slots[1][:len(blue)])
+            res = self.norm_masks.masks(w, self.catalogue, blue, slots=slots)
             self.timings["mask_s"] += res.seconds
             masks = dict(res.masks)
             masks.update(self._physical_masks(red))

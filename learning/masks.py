@@ -126,16 +126,19 @@ class Catalogue:
         return self.describe_all(world, [d], occ)[d.id]
 
     def describe_all(self, world: World, drones: Sequence[Drone],
-                     occ: np.ndarray | None = None
+                     occ: np.ndarray | None = None,
+                     slots: tuple[np.ndarray, np.ndarray] | None = None
                      ) -> dict[str, tuple[list[Action | None], np.ndarray, dict[str, int]]]:
         """``describe`` of several drones, by drone id: the fire targets from
         ``World.target_slots`` and the physical masks on arrays (C.1.5, as
         ``World.precondition`` reads it), the terms from a cache (a step asks them for every
-        BLUE drone, and per drone they were ~30 us of Python)."""
+        BLUE drone, and per drone they were ~30 us of Python).  ``slots``: the
+        ``World.target_slots`` of ``drones`` in this state at this catalogue's widths, when the
+        caller has them already (the environment works them out for every drone)."""
         if not drones:
             return {}
         occ = world.occupancy() if occ is None else occ
-        slots, cams = self._slots(world, drones)
+        slots, cams = self._slots(world, drones) if slots is None else slots
         phys = self._physical_all(world, drones, slots, cams, occ)
         out = {}
         if self._entries_cache[0] is not world.drones or self._entries_cache[1] is not world.cctvs:
@@ -479,7 +482,8 @@ class NormMasks:
             heads[name] = {did: set(acts) for did, acts in orders.items()}
         return heads
 
-    def _describe(self, world: World, cat: Catalogue, drones: list[Drone]) -> dict:
+    def _describe(self, world: World, cat: Catalogue, drones: list[Drone],
+                  slots: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
         """``cat.describe_all`` of ``drones`` now, kept for the next call in the same state
         (the HQ's suggestions are masked in the state of the drones' own masks): the state is
         the same while the world's per-step geometry (``World._geometry``, which
@@ -491,17 +495,19 @@ class NormMasks:
         kept = self._described
         if kept is not None and all(a is b for a, b in zip(kept[0], objects)) and kept[1] == key:
             return kept[2]
-        described = cat.describe_all(world, drones, world.occupancy())
+        described = cat.describe_all(world, drones, world.occupancy(), slots)
         self._described = (objects, key, described)
         return described
 
     def masks(self, world: World, cat: Catalogue, drones: list[Drone] | None = None,
               suggestions: Mapping[str, int] | None = None,
-              own: dict[str, np.ndarray] | None = None) -> MaskResult:
+              own: dict[str, np.ndarray] | None = None,
+              slots: tuple[np.ndarray, np.ndarray] | None = None) -> MaskResult:
         """Masks of ``drones`` (default: alive BLUE drones) in the current state.
 
         ``own`` are the drones' masks without suggestions when already known (saves the
-        first solve); ``suggestions`` maps drone ids to catalogue indices.
+        first solve); ``suggestions`` maps drone ids to catalogue indices; ``slots`` the
+        drones' ``World.target_slots`` now, if known (``Catalogue.describe_all``).
         """
         import time
 
@@ -515,7 +521,7 @@ class NormMasks:
             res.advised = {did for did in suggestions or {} if _hears_hq(world, did, asked)}
             res.seconds = time.perf_counter() - t0
             return res
-        described = self._describe(world, cat, drones)
+        described = self._describe(world, cat, drones, slots)
         phys = {k: v[1] for k, v in described.items()}
         terms_of = {k: v[2] for k, v in described.items()}
         if own is None:
