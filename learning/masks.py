@@ -126,16 +126,19 @@ class Catalogue:
         return self.describe_all(world, [d], occ)[d.id]
 
     def describe_all(self, world: World, drones: Sequence[Drone],
-                     occ: np.ndarray | None = None
+                     occ: np.ndarray | None = None,
+                     slots: tuple[np.ndarray, np.ndarray] | None = None
                      ) -> dict[str, tuple[list[Action | None], np.ndarray, dict[str, int]]]:
         """``describe`` of several drones, by drone id: the fire targets from
         ``World.target_slots`` and the physical masks on arrays (C.1.5, as
         ``World.precondition`` reads it), the terms from a cache (a step asks them for every
-        BLUE drone, and per drone they were ~30 us of Python)."""
+        BLUE drone, and per drone they were ~30 us of Python).  ``slots``: the
+        ``World.target_slots`` of ``drones`` in this state at this catalogue's widths, when the
+        caller has them already (the environment works them out for every drone)."""
         if not drones:
             return {}
         occ = world.occupancy() if occ is None else occ
-        slots, cams = self._slots(world, drones)
+        slots, cams = self._slots(world, drones) if slots is None else slots
         phys = self._physical_all(world, drones, slots, cams, occ)
         out = {}
         if self._entries_cache[0] is not world.drones or self._entries_cache[1] is not world.cctvs:
@@ -408,15 +411,19 @@ class NormMasks:
         got = evaluation.single_cas(singles, ignore=(HQ_ACTION,))
         if keep is not None:
             self._own_answers = _OwnAnswer(facts, singles, got, evaluation, keep)
-        out: dict[str, np.ndarray | None] = {}
-        for d in drones:
-            allowed = got.get(d.id)
-            mask = np.zeros(len(cat), dtype=bool)
-            for term in allowed or ():
-                mask[0 if term == "" else terms_of[d.id][term]] = True
-            mask &= phys[d.id]
-            out[d.id] = mask if mask.any() else None
-        return out
+        # all drones' masks as the rows of one array: per-drone numpy calls (zeros, &=, any)
+        # were ~0.1 ms of a 16-BLUE step
+        size = len(cat)
+        entries: list[int] = []
+        for row, d in enumerate(drones):
+            terms = terms_of[d.id]
+            entries += [row * size + (0 if term == "" else terms[term])
+                        for term in got.get(d.id) or ()]
+        masks = np.zeros((len(drones), size), dtype=bool)
+        masks.reshape(-1)[entries] = True
+        masks &= np.array([phys[d.id] for d in drones], dtype=bool).reshape(masks.shape)
+        feasible = masks.any(axis=1).tolist()
+        return {d.id: masks[row] if feasible[row] else None for row, d in enumerate(drones)}
 
     def _derived_suggestion_masks(self, world: World, cat: Catalogue, terms: Mapping[str, str],
                                   sugg: Mapping[str, int]) -> dict[str, np.ndarray | None] | None:
@@ -439,9 +446,12 @@ class NormMasks:
             if allowed is None:
                 out[did] = None
                 continue
+            if term not in allowed:
+                out[did] = None  # the one-hot would be empty
+                continue
             mask = np.zeros(len(cat), dtype=bool)
-            mask[sugg[did]] = term in allowed
-            out[did] = mask if mask.any() else None
+            mask[sugg[did]] = True
+            out[did] = mask
         return out
 
     def _derived_norm_heads(self, facts: Facts) -> dict[str, dict[str, set[str]]] | None:
@@ -472,7 +482,8 @@ class NormMasks:
             heads[name] = {did: set(acts) for did, acts in orders.items()}
         return heads
 
-    def _describe(self, world: World, cat: Catalogue, drones: list[Drone]) -> dict:
+    def _describe(self, world: World, cat: Catalogue, drones: list[Drone],
+                  slots: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
         """``cat.describe_all`` of ``drones`` now, kept for the next call in the same state
         (the HQ's suggestions are masked in the state of the drones' own masks): the state is
         the same while the world's per-step geometry (``World._geometry``, which
@@ -484,17 +495,19 @@ class NormMasks:
         kept = self._described
         if kept is not None and all(a is b for a, b in zip(kept[0], objects)) and kept[1] == key:
             return kept[2]
-        described = cat.describe_all(world, drones, world.occupancy())
+        described = cat.describe_all(world, drones, world.occupancy(), slots)
         self._described = (objects, key, described)
         return described
 
     def masks(self, world: World, cat: Catalogue, drones: list[Drone] | None = None,
               suggestions: Mapping[str, int] | None = None,
-              own: dict[str, np.ndarray] | None = None) -> MaskResult:
+              own: dict[str, np.ndarray] | None = None,
+              slots: tuple[np.ndarray, np.ndarray] | None = None) -> MaskResult:
         """Masks of ``drones`` (default: alive BLUE drones) in the current state.
 
         ``own`` are the drones' masks without suggestions when already known (saves the
-        first solve); ``suggestions`` maps drone ids to catalogue indices.
+        first solve); ``suggestions`` maps drone ids to catalogue indices; ``slots`` the
+        drones' ``World.target_slots`` now, if known (``Catalogue.describe_all``).
         """
         import time
 
@@ -508,7 +521,7 @@ class NormMasks:
             res.advised = {did for did in suggestions or {} if _hears_hq(world, did, asked)}
             res.seconds = time.perf_counter() - t0
             return res
-        described = self._describe(world, cat, drones)
+        described = self._describe(world, cat, drones, slots)
         phys = {k: v[1] for k, v in described.items()}
         terms_of = {k: v[2] for k, v in described.items()}
         if own is None:
@@ -519,7 +532,7 @@ class NormMasks:
             own = {}
             for d in drones:
                 m = own_m[d.id]
-                if m is None or not m.any():
+                if m is None or not (m[0] or m.any()):  # m[0]: the no-op, mostly allowed
                     res.empty.add(d.id)
                     m = np.zeros(len(cat), dtype=bool)
                     m[0] = True

@@ -14,13 +14,15 @@ and kept across steps: the literal order of every body and how each argument is 
 *plan*), and the interned ids of constants and terms.  Within a step, ``define`` strata (and
 fact relations) are evaluated when a literal first asks for one of their predicates, so a rule
 whose body fails early never pays for the helpers it would have used, and norm and constraint
-bodies that begin with the same literals share the evaluation of that beginning.
+bodies that begin with the same literals share the evaluation of that beginning.  Across
+states, an action's domain and precondition and a norm's ground heads are carried over while
+the rows of every relation they read are those of the last state (``VecEval.carried``).
 """
 
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from fractions import Fraction
 from functools import partial
 from itertools import chain
@@ -369,6 +371,7 @@ class VecEval:
         self._raw: dict[Sig, list[Sequence[Any]]] = {}  # facts not read yet: converted then
         self._pending = dict(vp.stratum_of)  # define heads whose stratum has not run yet
         self._shared: dict[int, Table] = {}  # prefix number -> its table (solve_shared)
+        self.given: dict[Sig, list[Sequence[Any]]] = {}  # the rows as loaded, kept (carried)
         self._load(facts)
 
     # ------------------------------------------------------------------ relations
@@ -379,7 +382,7 @@ class VecEval:
             arities = set(map(len, rows))
             for arity in arities:
                 group = rows if len(arities) == 1 else [r for r in rows if len(r) == arity]
-                self._raw[(pred, arity)] = group
+                self._raw[(pred, arity)] = self.given[(pred, arity)] = group
 
     def _array(self, rows: list[Sequence[Any]], arity: int) -> np.ndarray:
         if arity == 0:
@@ -390,7 +393,7 @@ class VecEval:
                 return flat.reshape(len(rows), arity)
             except (TypeError, ValueError):
                 pass
-        return np.column_stack([self._column(col) for col in zip(*rows)])
+        return _stacked([self._column(col) for col in zip(*rows)])
 
     def _column(self, col: tuple) -> np.ndarray:
         if type(col[0]) is str:
@@ -409,6 +412,26 @@ class VecEval:
         rows = self._raw.pop(sig, None)
         if rows is not None:
             self.rels[sig] = self._array(rows, sig[1])
+
+    def carried(self, key: Any, reads: tuple[Sig, ...] | None, compute: Callable[[], Any]) -> Any:
+        """``compute()``, or its value from an earlier state of this program whose fact rows
+        of the relations ``reads`` (``VecProgram.reads``) were equal (==) to this state's: the
+        value is a function of those rows alone (ids are stable across states), and in
+        consecutive states of a simulation most relations keep their rows (teams, cameras,
+        payloads), so action domains and norm bodies over them need not be evaluated
+        again.  ``reads`` None: never carried.  Only the last state's value is kept per key.
+        Rows compare with ``==`` (1 and True alike): a carried value's relations are not
+        converted again, so their argument types are checked as those of any relation that
+        this state's evaluation does not read, not at all."""
+        if reads is None:
+            return compute()
+        rows = tuple(self.given.get(sig, _NO_ROWS) for sig in reads)
+        kept = self.vp.carry.get(key)
+        if kept is not None and kept[0] == rows:
+            return kept[1]
+        value = compute()
+        self.vp.carry[key] = (rows, value)
+        return value
 
     def rel(self, sig: Sig) -> np.ndarray:
         self._convert(sig)
@@ -441,7 +464,7 @@ class VecEval:
     def add(self, sig: Sig, cols: list[np.ndarray], n: int) -> bool:
         self._convert(sig)  # facts of a defined predicate come first
         old = self.rels.get(sig)
-        rows = np.column_stack(cols) if cols else np.zeros((n, 0), dtype=np.int64)
+        rows = _stacked(cols) if cols else np.zeros((n, 0), dtype=np.int64)
         if old is not None and len(old):
             rows = np.concatenate([old, rows])
         new = rows[self._distinct_rows(rows)]
@@ -628,8 +651,8 @@ class VecEval:
         compiled = self.vp.joins
         if compiled is None or any(x.dtype != np.int64 for p in pairs for x in p):
             return None
-        got = compiled[kernel](np.column_stack([x for x, _ in pairs]),
-                               np.column_stack([y for _, y in pairs]))
+        got = compiled[kernel](_stacked([x for x, _ in pairs]),
+                               _stacked([y for _, y in pairs]))
         return got if got[-1] else None
 
     def _join_keys(self, T: Table, keys: list[tuple[Any, np.ndarray]]
@@ -696,6 +719,21 @@ class VecEval:
         return T.mask(m.astype(bool))
 
 
+def _stacked(cols: Sequence[np.ndarray]) -> np.ndarray:
+    """Int64 columns side by side as one C-contiguous (n, k) array, k >= 1: what
+    ``np.column_stack`` gives, in a few cheap calls (the arrays are tiny, and column_stack's
+    own overhead was a tenth of an evaluation)."""
+    if len(cols) == 1:
+        return np.ascontiguousarray(cols[0]).reshape(-1, 1)
+    out = np.empty((len(cols[0]), len(cols)), dtype=np.int64)
+    for k, col in enumerate(cols):
+        out[:, k] = col
+    return out
+
+
+_NO_ROWS: list = []  # the rows of a relation the state does not give (VecEval.carried)
+
+
 class _SymbolArith(Exception):
     pass
 
@@ -743,6 +781,8 @@ class VecProgram:
         self._plans: dict[tuple, tuple[Sequence[Any], _Plan]] = {}
         self._patterns: dict[tuple, tuple[Sequence[Any], tuple[Pattern, ...]]] = {}
         self._prefixes: dict[tuple, int] = {}
+        self.carry: dict[Any, tuple[tuple, Any]] = {}  # VecEval.carried: key -> (rows, value)
+        self._reads: dict[tuple, tuple[tuple, tuple[Sig, ...] | None]] = {}
         self.strata: list[tuple[list[Any], bool]] = []
         self.stratum_of: dict[Sig, int] = {}
         for k, rules in enumerate(self.ref._strata):
@@ -752,6 +792,7 @@ class VecProgram:
             self.strata.append((rules, recursive))
             self.stratum_of.update((s, k) for s in heads)
         self.dom_args = [(self.ast.Var("__id"), *n.action.args) for n in self.ref.norms]
+        self.norm_reads = [_norm_reads(self, n) for n in self.ref.norms]
         # per action constraint, the distinct signatures of its do literals (never negated)
         self.constraint_do_sigs = [
             list(dict.fromkeys(_sig(x.atom) for x in c.body if isinstance(x, self.ast.StatusLiteral)))
@@ -764,6 +805,36 @@ class VecProgram:
             got = (literals, _Plan(self, literals, key[1]))
             self._plans[key] = got
         return got[1]
+
+    def reads(self, *bodies: Sequence[Any]) -> tuple[Sig, ...] | None:
+        """The relations whose given rows decide the bindings of ``bodies`` (literal
+        sequences that live as long as the program): their state literals' predicates and,
+        through the define rules of those that are defined, the predicates of those rules'
+        bodies, in a fixed order; None where a body has a status literal (the candidates',
+        not the state's)."""
+        key = tuple(map(id, bodies))
+        if key not in self._reads:
+            found: dict[Sig, None] = {}
+            ok = all(self._collect_reads(body, found) for body in bodies)
+            self._reads[key] = (bodies, tuple(found) if ok else None)  # bodies kept: ids stay theirs
+        return self._reads[key][1]
+
+    def _collect_reads(self, body: Sequence[Any], found: dict[Sig, None]) -> bool:
+        ast = self.ast
+        for lit in body:
+            if isinstance(lit, ast.Comparison):
+                continue
+            if not isinstance(lit, ast.StateLiteral):
+                return False
+            sig = _sig(lit.atom)
+            if sig in found:
+                continue
+            found[sig] = None  # given facts of a defined predicate count too
+            k = self.stratum_of.get(sig)
+            if k is not None and not all(self._collect_reads(d.body, found)
+                                         for d in self.strata[k][0]):
+                return False
+        return True
 
     def prefix_id(self, steps: tuple) -> int:
         return self._prefixes.setdefault(steps, len(self._prefixes))
@@ -803,24 +874,31 @@ class _Actions:
         self.domain: set[int] = set()
         self.pre: set[int] = set()
         self.dom_rel: dict[Sig, list[np.ndarray]] = defaultdict(list)  # sig -> [id, args..]
-        for item in vp.ref.actions:
-            self._action(vp, ev, item)
+        for k, item in enumerate(vp.ref.actions):
+            got = ev.carried(("action", k), vp.reads(item.domain, item.requires),
+                             partial(self._action, vp, ev, item))
+            if got is not None:
+                domain, rows, pre = got
+                self.domain.update(domain)
+                self.dom_rel[_sig(item.head)].append(rows)
+                self.pre.update(pre)
 
-    def _action(self, vp: VecProgram, ev: VecEval, item: Any) -> None:
+    @staticmethod
+    def _action(vp: VecProgram, ev: VecEval, item: Any
+                ) -> tuple[list[int], np.ndarray, list[int]] | None:
+        """One action's (domain ids, domain rows [id, args..], ids with their precondition),
+        None for an empty domain."""
         head = item.head
         T = ev.solve_shared(item.domain)
         if not T.n:
-            return
+            return None
         if not term_bound(vp.ast, head, set(T.cols)):
             raise Unsupported(f"action {head.name}: head variables not bound by 'for'")
         args = [ev.value(x, T) for x in head.args]
         ids = vp.syms.intern_rows(head.name, args)
         T.cols["__act"] = ids
-        self.domain.update(ids.tolist())
-        self.dom_rel[_sig(head)].append(np.column_stack([ids, *args]))
         P = ev.solve(item.requires, T) if item.requires else T
-        if P.n:
-            self.pre.update(P.cols["__act"].tolist())
+        return ids.tolist(), _stacked([ids, *args]), P.cols["__act"].tolist() if P.n else []
 
     def rel(self, sig: Sig) -> np.ndarray | None:
         rows = self.dom_rel.get(sig)
@@ -878,29 +956,40 @@ class _Candidates:
         self.syms = syms
         self.X = np.array(xids, dtype=np.int64)
         self.A = np.array(acts, dtype=np.int64)
+        self._bit: dict[int, int] | None = None  # some_has_all: signature code -> its bit
+        self._held: set[int] = set()  # some_has_all: the distinct bit sets of the candidates
         self._do: dict[Sig, np.ndarray] = {}
-        self._codes: np.ndarray | None = None  # some_has_all's signature codes of A
-        self._present: set[int] = set()
         self.shared: dict[int, Table] = {}  # VecEval.solve_shared's prefixes that read these
 
     def some_has_all(self, sigs: Sequence[Sig], n: int) -> bool:
         """Whether some candidate (of ``n``) holds an action of each signature of ``sigs``
         (the ``do`` literals of a body, all on the same candidate ``__xid``): else no body
-        with those literals holds on any candidate, and its joins can be skipped."""
-        if self._codes is None:  # the signature code of every (candidate, action) pair
-            self._codes = self.syms.sig_codes(self.A)
-            self._present = set(self._codes.tolist())
-        codes = [self.syms.sig_code(sig) for sig in sigs]
-        if not all(c is not None and c in self._present for c in codes):
-            return False
-        if len(codes) == 1:
-            return True
-        held = np.ones(n, dtype=bool)
-        for c in codes:
-            has = np.zeros(n, dtype=bool)
-            has[self.X[self._codes == c]] = True
-            held &= has
-        return bool(held.any())
+        with those literals holds on any candidate, and its joins can be skipped.  Each
+        candidate's signatures are worked out once, as a bit set; a state's candidates have
+        only a few distinct ones, so each body's question is a few integer tests."""
+        if self._bit is None:
+            self._signature_sets(n)
+        want = 0
+        for sig in sigs:
+            bit = self._bit.get(self.syms.sig_code(sig))
+            if bit is None:  # no candidate's action has this signature
+                return False
+            want |= bit
+        return any(held & want == want for held in self._held)
+
+    def _signature_sets(self, n: int) -> None:
+        """``_bit`` and ``_held`` (candidates with no action hold the empty set, 0)."""
+        codes, bit_of = np.unique(self.syms.sig_codes(self.A), return_inverse=True)
+        self._bit = {c: 1 << k for k, c in enumerate(codes.tolist())}
+        if len(codes) < 63:  # the bit sets fit an int64: OR-ed per candidate by numpy
+            held = np.zeros(n, dtype=np.int64)
+            np.bitwise_or.at(held, self.X, np.left_shift(1, bit_of.reshape(-1)))
+            self._held = set(held.tolist())
+            return
+        per = [0] * n
+        for x, k in zip(self.X.tolist(), bit_of.reshape(-1).tolist()):
+            per[x] |= 1 << k
+        self._held = set(per)
 
     def do_rel(self, sig: Sig) -> np.ndarray:
         """(candidate, args..) rows of the candidates' actions of signature ``sig``."""
@@ -908,7 +997,7 @@ class _Candidates:
         if got is None:
             sel = np.flatnonzero(self.syms.of_sig(self.A, sig))
             ids = self.A[sel]
-            got = np.column_stack([self.X[sel]] + [self.syms.arg(ids, k) for k in range(sig[1])])
+            got = _stacked([self.X[sel]] + [self.syms.arg(ids, k) for k in range(sig[1])])
             self._do[sig] = got
         return got
 
@@ -933,8 +1022,10 @@ class StateEvaluation:
         """Per norm (in program order): the ids of its ground head actions."""
         if self._heads is None:
             vp = self.vp
-            self._heads = [_norm_head_ids(vp, self.ev, self.acts, n, dom_args)
-                           for n, dom_args in zip(vp.ref.norms, vp.dom_args)]
+            self._heads = [
+                self.ev.carried(("norm", k), vp.norm_reads[k],
+                                partial(_norm_head_ids, vp, self.ev, self.acts, n, dom_args))
+                for k, (n, dom_args) in enumerate(zip(vp.ref.norms, vp.dom_args))]
         return self._heads
 
     def done_outside(self, agent: int) -> list[int]:
@@ -1040,6 +1131,15 @@ def _violated(vp: VecProgram, ev: VecEval, cands: _Candidates, n: int) -> np.nda
             xids = xids[~_member(*_codes([(xids, cands.X), (heads, cands.A)]))]
         bad[xids] = True
     return bad
+
+
+def _norm_reads(vp: VecProgram, n: Any) -> tuple[Sig, ...] | None:
+    """What a norm's ground heads read (``VecEval.carried``): its body and, for a head the
+    body leaves free, the domains of the actions it may range over."""
+    sig = _sig(n.action)
+    domains = [b for item in vp.ref.actions if _sig(item.head) == sig
+               for b in (item.domain, item.requires)]
+    return vp.reads(n.body, *domains)
 
 
 def _norm_head_ids(vp: VecProgram, ev: VecEval, acts: _Actions, n: Any, dom_args: tuple
