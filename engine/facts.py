@@ -69,7 +69,7 @@ def mapping_rows(state: Mapping[str, Sequence[Sequence[Any]]], where: str = "sta
             if type(row) is tuple or type(row) is list:
                 # The hot path (an RL step): ints and constants seen before, no checks repeated.
                 try:
-                    args = [known[x] if type(x) is str else (str(x) if type(x) is int and _MIN_INT <= x <= _MAX_INT
+                    args = [known[x] if type(x) is str else (str(x) if type(x) is int and MIN_INT <= x <= MAX_INT
                                                              else None) for x in row]
                 except KeyError:
                     args = [None]
@@ -87,16 +87,16 @@ def _args(predicate: str, row: Any, where: str) -> list[str]:
 
 
 _KNOWN: dict[str, str] = {}
-_MIN_INT, _MAX_INT = -(2**31), 2**31 - 1
+MIN_INT, MAX_INT = -(2**31), 2**31 - 1  # clingo's integers: it wraps the rest silently
 
 
 def _term(value: Any, predicate: str, where: str) -> str:
     if isinstance(value, bool):
         raise StateError(f"{where}: booleans are not terms (in '{predicate}'): use a constant such as true/false")
     if isinstance(value, int):
-        if not _MIN_INT <= value <= _MAX_INT:
+        if not MIN_INT <= value <= MAX_INT:
             raise StateError(f"{where}: {value} in '{predicate}' is outside clingo's integers "
-                             f"({_MIN_INT}..{_MAX_INT}); clingo would wrap it silently")
+                             f"({MIN_INT}..{MAX_INT}); clingo would wrap it silently")
         return str(value)
     if hasattr(value, "item") and not isinstance(value, (str, bytes)):  # numpy scalar
         return _term(value.item(), predicate, where)
@@ -117,14 +117,30 @@ def _term(value: Any, predicate: str, where: str) -> str:
 
 def _string_term(value: str, predicate: str, where: str) -> str:
     """A string that reads as a clingo term becomes that term, anything else a quoted string."""
-    if "\x00" in value:
-        raise StateError(f"{where}: a NUL character in a string of '{predicate}': clingo would cut the string there")
     if _CONSTANT.match(value) and value not in RESERVED_NAMES:
         return value
+    return str(string_symbol(value, predicate, where))  # clingo's own quoting (JSON's \u escapes are not clingo's)
+
+
+def value_symbol(value: Any, predicate: str = "", where: str = "state") -> clingo.Symbol:
+    """The symbol a state's argument stands for, validated as its facts text is (:func:`_term`):
+    what a backend that does not go through the text reads a state with."""
+    if isinstance(value, str):
+        return string_symbol(value, predicate, where)
+    if isinstance(value, clingo.Symbol):
+        return value
+    return clingo.Number(int(_term(value, predicate, where)))
+
+
+def string_symbol(value: str, predicate: str = "", where: str = "state") -> clingo.Symbol:
+    """The symbol a state's string argument stands for: the term it reads as, else the string.
+    Every backend reads a state's strings through this, so they all see one state."""
+    if "\x00" in value:
+        raise StateError(f"{where}: a NUL character in a string of '{predicate}': clingo would cut the string there")
     term = read_term(value, f"{where}: '{predicate}'")
     if term is not None and term.type != clingo.SymbolType.String:
-        return str(term)
-    return str(clingo.String(value))  # clingo's own quoting (JSON's \u escapes are not clingo's)
+        return term
+    return clingo.String(value)
 
 
 def read_term(value: str, where: str = "term") -> clingo.Symbol | None:
@@ -304,9 +320,9 @@ def _symbol(tree, where: str, depth: int) -> clingo.Symbol:
     if kind in ("number", "negative"):
         token = children[0]
         value = int(token) if kind == "number" else -int(token)
-        if not _MIN_INT <= value <= _MAX_INT:
+        if not MIN_INT <= value <= MAX_INT:
             raise StateError(f"{where}:{token.line}:{token.column}: {value} is outside clingo's integers "
-                             f"({_MIN_INT}..{_MAX_INT}); clingo would wrap it silently")
+                             f"({MIN_INT}..{MAX_INT}); clingo would wrap it silently")
         return clingo.Number(value)
     if kind == "string":
         return clingo.String(_unescape(str(children[0])[1:-1]))

@@ -30,9 +30,9 @@ from typing import Any
 
 import numpy as np
 
-from engine.diagnostics import StateError
+from engine.facts import MAX_INT, MIN_INT, value_symbol
 
-from .fragment import FastProgram, Unsupported, fmt, next_literal, parse_value, term_bound
+from .fragment import FastProgram, Unsupported, _from_symbol, fmt, next_literal, parse_value, term_bound
 
 BASE = 1 << 40
 Sig = tuple[str, int]
@@ -64,9 +64,11 @@ class Symbols:
                 got = self.intern(parse_value(x))
                 self.raw[x] = got
             return got
-        if isinstance(x, (int, np.integer)) and not isinstance(x, bool):
-            return int(x)
-        raise StateError(f"a fact argument must be an integer or a term's text, not {x!r}")
+        if type(x) is int and MIN_INT <= x <= MAX_INT:
+            return x
+        # anything else as the clingo backend reads it: a worded StateError for booleans,
+        # fractions and integers clingo would wrap, 2.0 and numpy scalars as their integers
+        return self.intern(_from_symbol(value_symbol(x)))
 
     def intern(self, v: Any) -> int:
         if isinstance(v, bool):
@@ -400,11 +402,10 @@ class VecEval:
             ids = list(map(self.syms.raw.get, col))
             if None not in ids:
                 return np.array(ids, dtype=np.int64)
-        elif type(col[0]) is int:
-            try:
-                return np.fromiter(col, np.int64, len(col))
-            except (TypeError, ValueError):
-                pass
+        elif set(map(type, col)) == {int}:  # numpy would read "+1", 1.5 and True as 1
+            ints = np.fromiter(col, np.int64, len(col))
+            if len(ints) and MIN_INT <= ints.min() and ints.max() <= MAX_INT:
+                return ints
         raw = self.syms.intern_raw
         return np.array([raw(x) for x in col], dtype=np.int64)
 

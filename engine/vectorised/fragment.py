@@ -27,7 +27,8 @@ from typing import Any
 
 import clingo
 
-from engine.diagnostics import OutsideFragment, StateError
+from engine.diagnostics import OutsideFragment
+from engine.facts import RESERVED_NAMES, string_symbol
 from engine.language import ast
 
 Value = Any  # int | Fraction | str | tuple (function term: (name, *args))
@@ -42,35 +43,36 @@ def _from_symbol(sym: clingo.Symbol) -> Value:
     if sym.type == clingo.SymbolType.Number:
         return sym.number
     if sym.type == clingo.SymbolType.String:
-        return '"' + sym.string + '"'
+        return str(sym)  # clingo's quoting: a string's quotes and backslashes escaped
+    if not sym.name:  # a tuple: its text is not the function form fmt writes
+        raise Unsupported(f"the tuple {sym} is outside the vectorised fragment")
     if not sym.arguments:
         return sym.name if sym.positive else "-" + sym.name
     return (sym.name, *(_from_symbol(a) for a in sym.arguments))
 
 
-# A flat term such as ``move(a1,4,7)``: identifiers and integers as arguments.  Callers
-# produce such terms anew at every state, and clingo's parser costs ~20 us
-# a term; anything else (nesting, strings, spaces) still goes to clingo.
-_ATOM = r"(?:_*[a-z][A-Za-z0-9_']*|0|-?[1-9][0-9]*)"
+# A flat term such as ``move(a1,4,7)``: constants and integers as arguments.  Callers
+# produce such terms anew at every state, and the facts grammar costs ~20 us a term; anything
+# else (nesting, strings, spaces, a name the grammar refuses) is read as the clingo backend
+# reads it (engine.facts.string_symbol), so that both backends see one state.
+_ATOM = r"(?:[a-z][A-Za-z0-9_']*|0|-?[1-9][0-9]*)"
 _INTEGER = re.compile(r"-?(?:0|[1-9][0-9]*)")
-_CONSTANT = re.compile(r"_*[a-z][A-Za-z0-9_']*")
-_FLAT_TERM = re.compile(rf"(_*[a-z][A-Za-z0-9_']*)\(({_ATOM}(?:,{_ATOM})*)\)")
+_CONSTANT = re.compile(r"[a-z][A-Za-z0-9_']*")
+_FLAT_TERM = re.compile(rf"([a-z][A-Za-z0-9_']*)\(({_ATOM}(?:,{_ATOM})*)\)")
 
 
 @lru_cache(maxsize=1 << 16)
 def parse_value(text: str) -> Value:
     if _INTEGER.fullmatch(text):  # "4" is the number, as in clingo
         return int(text)
-    if _CONSTANT.fullmatch(text):
+    if _CONSTANT.fullmatch(text) and text not in RESERVED_NAMES:
         return text
     flat = _FLAT_TERM.fullmatch(text)
     if flat is not None:
         args = flat.group(2).split(",")
-        return (flat.group(1), *(int(a) if a[0] in "-0123456789" else a for a in args))
-    try:
-        return _from_symbol(clingo.parse_term(text))
-    except RuntimeError:  # clingo's word for a syntax error
-        raise StateError(f"not a term: {text!r}") from None
+        if flat.group(1) not in RESERVED_NAMES and not RESERVED_NAMES.intersection(args):
+            return (flat.group(1), *(int(a) if a[0] in "-0123456789" else a for a in args))
+    return _from_symbol(string_symbol(text))
 
 
 def fmt(v: Value) -> str:

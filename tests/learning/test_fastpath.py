@@ -6,13 +6,12 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-import clingo
 import numpy as np
 import pytest
 
-import engine
 import learning
 from learning.facts import state_facts
+from engine.facts import value_symbol
 from engine.vectorised.fragment import _from_symbol, parse_value
 from learning.masks import HQ_ACTION, NormMasks
 from learning.world import World, WorldConfig, distance
@@ -103,15 +102,12 @@ def test_describe_all_equals_describe(stacking):
     "f(-0)", "f(007)", "f(a, b)", 'f("s")', "f(-a)", "f(A)", "f(_)", "f(a,)", "f()",
     "execute_assigned_action(b1,move_to(b1,up))", "b1", "-3", "0", "-0", "007", "12"])
 def test_flat_terms_parse_like_clingo(text):
-    """On main a bare number's text ("-3") stayed a symbol, so the vectorised which_cas of an
-    agent named by a number found no agent."""
-    try:
-        want = _from_symbol(clingo.parse_term(text))
-    except RuntimeError:
-        with pytest.raises(engine.StateError):
-            parse_value.__wrapped__(text)
-        return
-    assert parse_value.__wrapped__(text) == want
+    """The vectorised backend's fast reading of a state's text (flat terms, constants, numbers)
+    is the clingo backend's (engine.facts: the term the text reads as, else the string). On
+    main a bare number's text ("-3") stayed a symbol, so the vectorised which_cas of an agent
+    named by a number found no agent; later "g(_a,10)" and "f(not)" were terms there and
+    strings in the clingo backend."""
+    assert parse_value.__wrapped__(text) == _from_symbol(value_symbol(text))
 
 
 def test_plans_are_compiled_once_per_program():
