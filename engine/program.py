@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import numbers
 import re
 import time
 from dataclasses import asdict, dataclass, field, replace
@@ -28,7 +29,7 @@ from engine.compiler import (
 from engine.diagnostics import (DEFAULT_MAX_FRONT, DEFAULT_MAX_STATUS_SETS, LimitExceeded, OutsideFragment,
                                 RequestError, SolveLimitError, StatusSetError, UnknownAgentError)
 from engine.exceptions import compile_exceptions
-from engine.facts import State, read_term, reserved_hint, state_to_text
+from engine.facts import State, _is_iterable, read_term, reserved_hint, state_to_text
 from engine.limits import Budget, Limits, check_rule_text_size, file_bound
 from engine.ground import (
     GroundActionConstraint,
@@ -225,7 +226,7 @@ class Program:
         agent, with ``complete`` False when more exist."""
         limits = self._limits(limits, time_limit)
         if mode not in MODES:
-            raise ValueError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")
+            raise RequestError(f"unknown mode {mode!r}; choose one of {', '.join(MODES)}")
         _check_count("limit", limit)
         _check_count("max_status_sets", max_status_sets)
         if choose is not None:
@@ -236,7 +237,7 @@ class Program:
             return self._pareto(state, mode, agents, joint, explain, choose, limits, all_front,
                                 max_front, max_status_sets)
         compiled = self.compiled(joint)
-        wanted = [] if joint else [_agent_text(a) for a in (agents or [])]
+        wanted = [] if joint else [_agent_text(a) for a in _listed(agents, "agents")]
         one_at_a_time = mode == "full" or limit is not None
         parts = _parts(mode, one_at_a_time, compiled.has_status_rules)
         # One enumeration for all: the least status sets first, the rest by solve_focus (which
@@ -284,7 +285,7 @@ class Program:
         if backend not in BACKENDS:
             raise RequestError(f"backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
         explicit = _explicit_candidates(candidates)
-        wanted = list(explicit) if explicit is not None else [_agent_text(a) for a in (agents or [])]
+        wanted = list(explicit) if explicit is not None else [_agent_text(a) for a in _listed(agents, "agents")]
         if backend != "clingo":
             try:
                 return self.vectorised().which_cas(state, wanted or None, explicit)
@@ -373,6 +374,8 @@ class Program:
 
     def _limits(self, limits: Limits | None, time_limit: float | None = None) -> Limits:
         """The bounds of one request: its own, else the program's; ``time_limit`` overrides."""
+        if limits is not None and not isinstance(limits, Limits):
+            raise RequestError(f"limits must be an engine.Limits, not {type(limits).__name__}")
         return (limits or self.limits).with_time_limit(time_limit)
 
     # ------------------------------------------------------------ Pareto
@@ -383,7 +386,7 @@ class Program:
         compiled = self.compiled(joint)
         if not compiled.objectives:
             raise SolveLimitError(f"mode {mode} needs objectives, and {self.origin} declares none")
-        wanted = [] if joint else [_agent_text(a) for a in (agents or [])]
+        wanted = [] if joint else [_agent_text(a) for a in _listed(agents, "agents")]
         budget = Budget(limits)
         grounded = solver.ground(self._meta, compiled, state, ["lss", "fss", "one", "pareto"], wanted,
                                  budget=budget)
@@ -448,7 +451,7 @@ class Program:
         return a dominating FSS."""
         from engine import pareto
 
-        status_set = list(status_set)
+        status_set = _listed(status_set, "the status set", StatusSetError)
         limits = self._limits(limits, time_limit)
         time_limit = limits.time_limit
         feasibility = self.check(state, status_set, agent=agent, joint=joint, limits=limits)
@@ -482,7 +485,7 @@ class Program:
     def check(self, state: State | None, status_set: Iterable[str], agent: str | None = None,
               joint: bool = False, limits: Limits | None = None) -> CheckResult:
         """Is ``status_set`` feasible (Definition 4.1)? If not, which conditions fail, and why."""
-        atoms = [_parse_status_atom(text) for text in status_set]
+        atoms = [_parse_status_atom(text) for text in _listed(status_set, "the status set", StatusSetError)]
         group = JOINT if joint else (agent and _agent_text(agent)) or _single_agent(atoms)
         if not joint:
             foreign = [a for a in atoms if _agent_of(a[1]) != group]
@@ -750,9 +753,29 @@ def _collect_terms(symbol: clingo.Symbol, into: set[str]) -> None:
 def _explicit_candidates(candidates: Mapping[str, Iterable[Iterable[str]]] | None
                          ) -> dict[str, list[list[str]]] | None:
     """``which_cas``'s candidates normalised: agent -> sorted action texts per candidate."""
-    return None if candidates is None else {
-        _agent_text(agent): [sorted({_action_text(a) for a in c}) for c in sets]
-        for agent, sets in candidates.items()}
+    if candidates is None:
+        return None
+    if not isinstance(candidates, Mapping):
+        raise RequestError("candidates= maps agents to lists of action sets, "
+                           f"not {type(candidates).__name__}")
+    return {_agent_text(agent): [sorted({_action_text(a) for a in _listed(c, f"a candidate of {agent}")})
+                                 for c in _listed(sets, f"the candidates of {agent}")]
+            for agent, sets in candidates.items()}
+
+
+def _listed(values: Any, what: str, error: type[Exception] = RequestError) -> list:
+    """An iterable argument of the API as a list (None: empty); a string or a non-iterable is
+    refused, since iterating a string would read "ab" as the names a and b."""
+    if values is None:
+        return []
+    if isinstance(values, (str, bytes)) or not _is_iterable(values):
+        raise error(f"{what} must be a list, not {type(values).__name__} {_short(values)}")
+    return list(values)
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _candidate_facts(explicit: dict[str, list[list[str]]] | None, wanted: list[str]) -> str:
@@ -777,8 +800,16 @@ def _cas_answer(control: clingo.Control, explicit: dict[str, list[list[str]]] | 
             for g in groups}
 
 
+def _agent_text(agent: Any) -> str:
+    """An agent name (a string or an integer) in clingo's normal form; StatusSetError otherwise."""
+    if isinstance(agent, bool) or not isinstance(agent, (str, numbers.Integral)):
+        raise StatusSetError(f"not an agent name: {_short(agent)} (a {type(agent).__name__}; "
+                             "an agent is a string or an integer)")
+    return _agent_term_text(agent)
+
+
 @functools.lru_cache(maxsize=65536)
-def _agent_text(agent: str) -> str:  # cached: an RL step names the same agents every time
+def _agent_term_text(agent: str | int) -> str:  # cached: an RL step names the same agents every time
     symbol = read_term(str(agent), "agent")
     if symbol is None or symbol.type == clingo.SymbolType.String:
         raise StatusSetError(f"not an agent name: {agent!r}{reserved_hint(str(agent))}")
@@ -786,6 +817,8 @@ def _agent_text(agent: str) -> str:  # cached: an RL step names the same agents 
 
 
 def _action_text(action: str) -> str:
+    if not isinstance(action, str):
+        raise StatusSetError(f"not an action term: {_short(action)} (a {type(action).__name__}; an action is a string)")
     symbol = read_term(str(action), "action")
     if symbol is None or symbol.type != clingo.SymbolType.Function or not symbol.name:
         raise StatusSetError(f"not an action term: {action!r}{reserved_hint(str(action))}")
@@ -803,6 +836,9 @@ def _agent_of(action: str) -> str:
 
 
 def _parse_status_atom(text: str) -> tuple[str, str]:
+    if not isinstance(text, str):
+        raise StatusSetError(f"not a status atom: {_short(text)} (a {type(text).__name__}; "
+                             "a status atom is a string such as 'Do a(x)')")
     try:
         return parse_status(text)
     except (ValueError, RuntimeError) as err:
@@ -832,7 +868,12 @@ def load(source: str | Path, params: Mapping[str, Any] | None = None,
     limits = limits if limits is not None else Limits()
     if not isinstance(limits, Limits):
         raise RequestError(f"limits must be an engine.Limits, not {type(limits).__name__}")
+    if params is not None and not isinstance(params, Mapping):
+        raise RequestError(f"params= maps param names to numbers, not {type(params).__name__}")
     overrides = {k: _fraction(k, v) for k, v in (params or {}).items()}
+    include_roots = _listed(include_roots, "include_roots=")
+    if not all(isinstance(root, (str, Path)) for root in include_roots):
+        raise RequestError(f"include_roots= lists folders (str or Path), got {_short(include_roots)}")
     if not isinstance(source, (str, Path)):
         raise RequestError(f"load() takes a path or a norm text, not {type(source).__name__}")
     with file_bound(limits.max_file_bytes):
@@ -867,7 +908,7 @@ def _only_norms(normfile: ast.NormFile, only: Iterable[str]) -> ast.NormFile:
     name on the line after ``norm`` or a norm from an include is found like any other)."""
     if isinstance(only, str):  # "dr12" would read as the names d, r, 1, 2
         raise RequestError(f"only= takes a list of norm names, not the string {only!r}")
-    wanted = list(only)
+    wanted = _listed(only, "only=")
     known = [n.name for n in normfile.of_type(ast.Norm)]
     unknown = [w for w in wanted if w not in known]
     if unknown:

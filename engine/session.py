@@ -964,13 +964,14 @@ class Session:
                   candidates: Mapping[str, Iterable[Iterable[str]]] | None = None) -> dict[str, list[list[str]]]:
         """What ``Program.which_cas(state, agents, candidates)`` answers (the clingo backend,
         with the session's limits)."""
-        from engine.program import _agent_text, _candidate_facts, _cas_answer, _explicit_candidates
+        from engine.program import _agent_text, _candidate_facts, _cas_answer, _explicit_candidates, _listed
 
         if self._fresh_only or not isinstance(state, Mapping):
             self._previous = None
             return self._program.which_cas(state, agents=agents, candidates=candidates, limits=self._limits)
         explicit = _explicit_candidates(candidates)
-        wanted = list(explicit) if explicit is not None else [_agent_name(a, _agent_text) for a in (agents or [])]
+        wanted = (list(explicit) if explicit is not None
+                  else [_agent_name(a, _agent_text) for a in _listed(agents, "agents")])
         atoms, given, spans = self._atoms.read(state)  # validated first: a bad state changes nothing
         plain = self._atoms.plain_rows  # rows the read found immutable: no second look
         inputs = {name: tuple(plain[name]) if name in plain else _frozen(state.get(name)) for name in self._inputs}

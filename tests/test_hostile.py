@@ -506,3 +506,49 @@ def test_a_json_string_not_is_the_string_and_every_path_reads_it_alike(program):
     assert program.which_cas(state) == program.which_cas('p(x). p("not").')
     assert program.check(state, ["F b(x)", "P a(x)", "Do a(x)"], agent="x").feasible
     assert program.which_cas({"p": [["not_a"]]}, agents=["not_a"]) == {"not_a": [[], ["a(not_a)"]]}
+
+
+# ---------------------------------------------------------------- arguments of the wrong shape or type
+
+@pytest.mark.parametrize("ask", [
+    lambda p: p.which_cas({"p": [["x"]]}, agents="xy"),  # was the agents x and y
+    lambda p: p.which_cas({"p": [["x"]]}, agents=3),
+    lambda p: p.which_cas({"p": [["x"]]}, agents=[["x"]]),  # an unhashable agent: was a TypeError
+    lambda p: p.which_cas({"p": [["x"]]}, agents=[1.5]),
+    lambda p: p.which_cas({"p": [["x"]]}, agents=[True]),
+    lambda p: p.which_cas({"p": [["x"]]}, agents=["x"], backend="vectorised") and
+    p.which_cas({"p": [["x"]]}, agents=[None], backend="vectorised"),
+    lambda p: p.which_cas({"p": [["x"]]}, candidates="x"),
+    lambda p: p.which_cas({"p": [["x"]]}, candidates={"x": "a(x)"}),
+    lambda p: p.which_cas({"p": [["x"]]}, candidates={"x": ["a(x)"]}),  # a set that is a string
+    lambda p: p.which_cas({"p": [["x"]]}, candidates={"x": [[1]]}),
+    lambda p: p.which_cas({"p": [["x"]]}, candidates={"x": 3}),
+    lambda p: p.session().which_cas({"p": [["x"]]}, agents="x"),
+    lambda p: p.session().which_cas({"p": [["x"]]}, candidates=["x"]),
+    lambda p: p.session("fast"),
+    lambda p: p.which_cas({"p": [["x"]]}, limits={"max_answers": 3}),
+    lambda p: p.solve({"p": [["x"]]}, limits=3),
+    lambda p: p.solve({"p": [["x"]]}, mode=3),
+    lambda p: p.solve({"p": [["x"]]}, agents=[{"a": 1}]),
+    lambda p: p.check({"p": [["x"]]}, "Do a(x)", agent="x"),  # was read letter by letter
+    lambda p: p.check({"p": [["x"]]}, [1], agent="x"),
+    lambda p: p.check({"p": [["x"]]}, [None], agent="x"),
+    lambda p: p.check({"p": [["x"]]}, 5, agent="x"),
+    lambda p: p.check({"p": [["x"]]}, ["Do a(x)"], agent=["x"]),
+    lambda p: p.check_poss({"p": [["x"]]}, [("Do", "a(x)")], agent="x"),
+    lambda p: engine.load(NORMS, params="k=1"),
+    lambda p: engine.load(NORMS, only=5),
+    lambda p: engine.load(NORMS, include_roots="norms"),  # was the folders n, o, r, m, s
+    lambda p: engine.load(NORMS, include_roots=[1]),
+])
+def test_api_arguments_of_the_wrong_shape_are_refused_in_words(program, ask):
+    # each raised a TypeError or AttributeError ('str' object has no attribute 'items', unhashable
+    # type: 'list'), or iterated a string as its letters, before
+    with pytest.raises(engine.GuardianError) as refused:
+        ask(program)
+    assert "object" not in str(refused.value) and "unhashable" not in str(refused.value)
+
+
+def test_api_an_agent_given_as_an_integer_is_its_number(program):
+    state = {"p": [[1], ["x"]]}
+    assert program.which_cas(state, agents=[1]) == program.which_cas(state, agents=["1"]) == {"1": [[], ["a(1)"]]}
