@@ -277,7 +277,11 @@ def why_infeasible(program, state, agent: str, joint: bool = False,
     unsatisfiable cores, :func:`engine.clash.minimal_clashes`), then (unless ``repairs`` is
     false) the smallest changes to the state that make the agent feasible
     (:func:`engine.clash.smallest_repairs`)."""
-    agent = "joint" if joint else agent
+    from engine.program import _agent_text
+
+    # validated and in normal form before it becomes program text: a non-ASCII name such as
+    # "é" made clingo's parser abort the process (PANIC in its logger callback)
+    agent = "joint" if joint else _agent_text(agent)
     question = "why infeasible"
     budget = Budget(program.limits)  # one clock for the whole answer
     guarded = clash.guarded_program(program, state, agent, joint, budget)

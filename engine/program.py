@@ -811,8 +811,9 @@ def _agent_text(agent: Any) -> str:
 @functools.lru_cache(maxsize=65536)
 def _agent_term_text(agent: str | int) -> str:  # cached: an RL step names the same agents every time
     symbol = read_term(str(agent), "agent")
-    if symbol is None or symbol.type == clingo.SymbolType.String:
-        raise StatusSetError(f"not an agent name: {agent!r}{reserved_hint(str(agent))}")
+    if symbol is None:
+        raise StatusSetError(f"not an agent name: {agent!r}{reserved_hint(str(agent))} (a term: x, f(1), 3, "
+                             "or a quoted string as the answers name it, \"a b\")")
     return str(symbol)
 
 

@@ -51,3 +51,23 @@ def test_the_vectorised_backend_reads_state_values_as_clingo_does(values):
 def test_each_odd_value_alone():
     for value in ODD:
         test_the_vectorised_backend_reads_state_values_as_clingo_does.hypothesis.inner_test([value])
+
+
+STRING_AGENTS = {"p": [["a b", 1], ["a b", 3], ['"q"', 4], ["", 0], ["x", 1], ["é", 2]]}
+
+
+def test_every_agent_an_answer_lists_can_be_asked_for_by_that_name():
+    # An agent whose name is a string ("a b" in a state) was listed by which_cas() as '"a b"'
+    # but refused by which_cas(agents=['"a b"']), solve and check ("not an agent name").
+    listed = PROGRAM.which_cas(STRING_AGENTS)
+    assert {'"a b"', '""', '"\\"q\\""', '"é"', "x"} == set(listed)
+    for agent, sets in listed.items():
+        want = {agent: sets}
+        assert PROGRAM.which_cas(STRING_AGENTS, agents=[agent]) == want
+        assert PROGRAM.which_cas(STRING_AGENTS, agents=[agent], backend="auto") == want
+        for session in (PROGRAM.session(), PROGRAM.session(engine.Limits(max_ground_rules=None))):
+            assert session.which_cas(STRING_AGENTS, agents=[agent]) == want
+            assert session.which_cas(STRING_AGENTS, candidates=want) == want
+        assert [c for c in PROGRAM.solve(STRING_AGENTS, mode="cas", agents=[agent])[agent].cas if len(c) <= 1] == sets
+        for fss in PROGRAM.solve(STRING_AGENTS, mode="full", agents=[agent])[agent].status_sets:
+            assert PROGRAM.check(STRING_AGENTS, fss, agent=agent).feasible, (agent, fss)

@@ -552,3 +552,22 @@ def test_api_arguments_of_the_wrong_shape_are_refused_in_words(program, ask):
 def test_api_an_agent_given_as_an_integer_is_its_number(program):
     state = {"p": [[1], ["x"]]}
     assert program.which_cas(state, agents=[1]) == program.which_cas(state, agents=["1"]) == {"1": [[], ["a(1)"]]}
+
+
+@pytest.mark.parametrize("agent", ["é", "a b", "not", "f(", "x. y"])
+def test_cli_explain_why_infeasible_refuses_a_bad_agent_name_without_crashing_clingo(tmp_path, agent):
+    # the agent went into program text unchecked: "é" aborted the process (clingo PANIC), so
+    # this runs in a subprocess
+    norms, state = tmp_path / "t.norms", tmp_path / "s.lp"
+    norms.write_text(NORMS)
+    state.write_text("p(x).\n")
+    done = subprocess.run([sys.executable, "-m", "engine", "explain", str(norms), "--state", str(state),
+                           "--why-infeasible", "--agent", agent], capture_output=True, text=True, timeout=60)
+    assert_bad_input((done.returncode, done.stdout, done.stderr), "not an agent name")
+
+
+def test_api_explain_why_infeasible_reads_the_agent_in_normal_form(program):
+    from engine.explain import why_infeasible
+
+    assert why_infeasible(program, {"p": [["a b"]]}, '"a b"').holds
+    assert why_infeasible(program, {"p": [["x"]]}, "x ").agent == "x"
