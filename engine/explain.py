@@ -46,13 +46,20 @@ class Explanation:
 def _ground_term(text: str, what: str):
     from engine.facts import read_term
 
+    _require_text(text, what)
     symbol = read_term(text.strip(), what)
     if symbol is None or symbol.type.name != "Function" or not symbol.arguments:
         raise RequestError(f"{what}: {text.strip()!r} is not a ground action such as fire_at_drone(b1,r1)")
     return symbol
 
 
+def _require_text(text: Any, what: str) -> None:
+    if not isinstance(text, str):
+        raise RequestError(f"{what}: a text such as \"F fire_at_drone(b1,r1)\", not a {type(text).__name__}")
+
+
 def _status(text: str) -> tuple[str, Any]:
+    _require_text(text, "--why")
     op, _, rest = text.strip().partition(" ")
     if op not in ("F", "P", "O", "Do"):
         raise RequestError(f"--why: a status atom starts with F, P, O or Do, e.g. \"F fire_at_drone(b1,r1)\", "

@@ -571,3 +571,12 @@ def test_api_explain_why_infeasible_reads_the_agent_in_normal_form(program):
 
     assert why_infeasible(program, {"p": [["a b"]]}, '"a b"').holds
     assert why_infeasible(program, {"p": [["x"]]}, "x ").agent == "x"
+
+
+@pytest.mark.parametrize("ask", ["why", "why_not"])
+@pytest.mark.parametrize("value", [1, None, ["F b(x)"], b"F b(x)"])
+def test_api_explain_questions_that_are_no_text_are_refused_in_words(program, ask, value):
+    from engine import explain
+
+    with pytest.raises(engine.RequestError, match="a text such as"):  # was an AttributeError
+        getattr(explain, ask)(program, {"p": [["x"]]}, value)
