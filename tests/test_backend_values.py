@@ -71,3 +71,68 @@ def test_every_agent_an_answer_lists_can_be_asked_for_by_that_name():
         assert [c for c in PROGRAM.solve(STRING_AGENTS, mode="cas", agents=[agent])[agent].cas if len(c) <= 1] == sets
         for fss in PROGRAM.solve(STRING_AGENTS, mode="full", agents=[agent])[agent].status_sets:
             assert PROGRAM.check(STRING_AGENTS, fss, agent=agent).feasible, (agent, fss)
+
+
+# Sessions rewrite the program per state (comparisons decided on the state's values, derived
+# predicates carried over from the previous state, candidates pruned): over a sequence of states
+# with odd values each must answer what a fresh request answers, as must the vectorised backend
+# (where inside its fragment) and "auto", with explicit candidates too.
+SEQUENCE_PROGRAMS = [engine.load(text) for text in (
+    """action a(X, V) for p(X, V).
+action b(X, V) for p(X, V).
+define big(V) when q(V), V > 2.
+norm n1: forbid b(X, V) when p(X, V), big(V).
+norm n2: forbid a(X, V) when q(V), V != "a b".
+""",
+    """action a(X, V) for p(X, V).
+action c(X) for p(X, _).
+define r(X) when p(X, V), q(V).
+norm n1: forbid a(X, V) when r(X), V <= 0.
+norm n2: oblige c(X) when p(X, V), V = "a b".
+""",
+    """action mv(X, V) for p(X, V) requires q(V).
+norm n1: forbid mv(X, V) when p(X, V), V < 3.
+norm n2: permit mv(X, V) when q(V), V >= -3.
+""")]
+AGENT_VALUES = st.sampled_from(["x", "y", 1, -2, "f(1)", "a b", "(x,y)", "é"])
+ROWS = st.lists(st.tuples(AGENT_VALUES, VALUES) | st.lists(st.one_of(AGENT_VALUES, VALUES), min_size=2, max_size=2),
+                min_size=1, max_size=3)
+SEQUENCE_STATES = st.lists(st.fixed_dictionaries({"p": ROWS, "q": st.lists(st.tuples(VALUES), max_size=2)}),
+                           min_size=1, max_size=4)
+
+
+def _asked(ask):
+    try:
+        return ask()
+    except OutsideFragment:
+        return "outside"
+    except GuardianError as refused:
+        return type(refused).__name__
+
+
+def _alike(want, answers: dict) -> None:
+    for name, got in answers.items():
+        assert got == want or (name == "vectorised" and got == "outside"), (name, want, got)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.sampled_from(SEQUENCE_PROGRAMS), SEQUENCE_STATES, st.data())
+def test_sessions_and_backends_answer_a_sequence_of_odd_states_as_a_fresh_request(program, states, data):
+    sessions = [program.session(), program.session(engine.Limits(max_ground_rules=None, max_answers=3))]
+    for state in states:
+        want = _asked(lambda: program.which_cas(state))
+        answers = {backend: _asked(lambda: program.which_cas(state, backend=backend))
+                   for backend in ("vectorised", "auto")}
+        answers.update({f"session {i}": _asked(lambda: s.which_cas(state)) for i, s in enumerate(sessions)})
+        _alike(want, answers)
+        if not isinstance(want, dict) or not want:
+            continue
+        pool = sorted({a for sets in want.values() for cas in sets for a in cas}) + ['a(x,"a b")', "c(x)"]
+        candidates = {agent: data.draw(st.lists(st.lists(st.sampled_from(pool), max_size=2), max_size=3))
+                      for agent in want}
+        want = _asked(lambda: program.which_cas(state, candidates=candidates))
+        answers = {backend: _asked(lambda: program.which_cas(state, candidates=candidates, backend=backend))
+                   for backend in ("vectorised", "auto")}
+        answers.update({f"session {i}": _asked(lambda: s.which_cas(state, candidates=candidates))
+                        for i, s in enumerate(sessions)})
+        _alike(want, answers)
