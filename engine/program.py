@@ -7,7 +7,7 @@ import numbers
 import re
 import time
 from dataclasses import asdict, dataclass, field, replace
-from datetime import date
+from datetime import date, datetime
 from fractions import Fraction
 from functools import cached_property
 from pathlib import Path
@@ -895,13 +895,28 @@ def program_of(normfile: ast.NormFile, origin: str, overrides: Mapping[str, Frac
     parse themselves, as the studio, whose editor texts resolve includes in its folder)."""
     if only is not None:
         normfile = _only_norms(normfile, only)
-    normfile = compile_exceptions(metadata.valid_on(normfile, valid_on))  # then as plain items
+    normfile = compile_exceptions(metadata.valid_on(normfile, _day(valid_on)))  # then as plain items
     table = check(normfile, dict(overrides or {}))
     check_numbers(normfile, table)
     program = Program(normfile, table, origin)
     if limits is not None:
         program.limits = limits
     return program
+
+
+def _day(valid_on: Any) -> date | None:
+    """``valid_on=`` as a date: a date, a datetime's day or a text YYYY-MM-DD (compared with a
+    norm's valid_from, anything else was a TypeError, and only when some norm had one)."""
+    if valid_on is None or type(valid_on) is date:
+        return valid_on
+    if isinstance(valid_on, datetime):
+        return valid_on.date()
+    if isinstance(valid_on, str):
+        try:
+            return date.fromisoformat(valid_on.strip())
+        except ValueError:
+            pass
+    raise RequestError(f"valid_on= takes a date (or a text YYYY-MM-DD), not {_short(valid_on)}")
 
 
 def _only_norms(normfile: ast.NormFile, only: Iterable[str]) -> ast.NormFile:

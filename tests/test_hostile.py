@@ -580,3 +580,26 @@ def test_api_explain_questions_that_are_no_text_are_refused_in_words(program, as
 
     with pytest.raises(engine.RequestError, match="a text such as"):  # was an AttributeError
         getattr(explain, ask)(program, {"p": [["x"]]}, value)
+
+
+DATED = 'norm n with valid_from "2027-01-01": forbid a(x).\naction a(x).'
+
+
+@pytest.mark.parametrize("day", [1, "x", "2027-13-01", 2027.5, ["2027-01-01"]])
+def test_api_valid_on_that_is_no_date_is_refused_in_words(day):
+    # compared with a norm's valid_from it was a TypeError ('<=' not supported between
+    # instances of 'datetime.date' and 'str'), and silently ignored on a file without dates
+    with pytest.raises(engine.RequestError, match="valid_on= takes a date"):
+        engine.load(DATED, valid_on=day)
+    with pytest.raises(engine.RequestError, match="valid_on= takes a date"):
+        engine.load("action a(x).", valid_on=day)
+
+
+def test_api_valid_on_reads_a_datetime_and_an_iso_text_as_their_day():
+    from datetime import date, datetime
+
+    before = engine.load(DATED, valid_on=date(2026, 12, 31)).solve()["x"].cas
+    after = engine.load(DATED, valid_on=date(2027, 1, 1)).solve()["x"].cas
+    assert before == [[], ["a(x)"]] and after == [[]]
+    assert engine.load(DATED, valid_on="2026-12-31").solve()["x"].cas == before
+    assert engine.load(DATED, valid_on=datetime(2027, 1, 1, 23, 59)).solve()["x"].cas == after
