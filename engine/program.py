@@ -309,8 +309,16 @@ class Program:
     def _which_cas_by_search(self, state: State | None, wanted: list[str],
                              explicit: dict[str, list[list[str]]] | None,
                              limits: Limits) -> dict[str, list[list[str]]]:
-        answer = self.solve(state, mode="cas", agents=wanted or None, limits=limits)
-        out = {}
+        try:
+            answer = self.solve(state, mode="cas", agents=wanted or None, limits=limits)
+            unknown: list[str] = []
+        except UnknownAgentError as refused:
+            # The grounding path (no status literals in bodies) answers an agent nothing names,
+            # a drone gone from the state, as one with no action: the empty set alone. So here.
+            unknown = refused.agents
+            known = [g for g in wanted if g not in unknown]
+            answer = self.solve(state, mode="cas", agents=known, limits=limits) if known else Answer("cas", {})
+        out = {g: [[]] if explicit is None else [c for c in explicit[g] if not c] for g in unknown}
         for group, a in answer.agents.items():
             if not a.complete:  # a CAS beyond the cap could be one of the candidates
                 raise LimitExceeded(f"agent {group} has more than {limits.max_answers:,} CASs; "
@@ -321,7 +329,7 @@ class Program:
             else:
                 have = {tuple(c) for c in a.cas}
                 out[group] = [c for c in explicit[group] if tuple(c) in have]
-        return out
+        return {g: out[g] for g in wanted} if unknown else out
 
     def _check_infeasible(self, grounded: solver.Grounded, compiled: Compiled,
                           targets: list[str]) -> dict[str, list[clingo.Symbol]]:
@@ -737,8 +745,10 @@ def _refuse_unknown_agents(control: clingo.Control, wanted: list[str], declared:
             _collect_terms(atom.symbol, named)
     unknown = [g for g in missing if g not in named]
     if unknown:
-        raise UnknownAgentError(f"unknown agent {', '.join(unknown)}: no action of it and no fact names it "
-                                "in this state")
+        refused = UnknownAgentError(f"unknown agent {', '.join(unknown)}: no action of it and no fact names it "
+                                    "in this state")
+        refused.agents = unknown
+        raise refused
 
 
 def _collect_terms(symbol: clingo.Symbol, into: set[str]) -> None:

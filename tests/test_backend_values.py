@@ -7,6 +7,7 @@ parser, and a column starting with an integer through numpy ("+1" -> 1, 1.5 -> 1
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -136,3 +137,22 @@ def test_sessions_and_backends_answer_a_sequence_of_odd_states_as_a_fresh_reques
         answers.update({f"session {i}": _asked(lambda: s.which_cas(state, candidates=candidates))
                         for i, s in enumerate(sessions)})
         _alike(want, answers)
+
+
+@pytest.mark.parametrize("text", ["action a(X) for p(X).\nnorm n: forbid a(X) when p(X), q.",
+                                  "action a(X) for p(X).\nnorm n: forbid a(X) when done a(X).",  # status body
+                                  "action a(X) for p(X).\nnorm n: oblige a(X) when p(X), permitted a(X)."])
+@pytest.mark.parametrize("ask", [dict(agents=["zz"]), dict(agents=["x", "zz"]), dict(agents=["zz", "x"]),
+                                 dict(candidates={"zz": [[], ["a(zz)"]], "x": [[], ["a(x)"]]})])
+def test_an_agent_nothing_names_gets_the_empty_set_whatever_the_program(text, ask):
+    # which_cas answers an agent with no action and no fact (a drone gone from the state) with
+    # the empty set alone; with a status literal in a rule body it went through solve(), which
+    # refused it (UnknownAgentError), so the answer depended on the program's form
+    program, state = engine.load(text), {"p": [["x"]]}
+    want = program.which_cas(state, **ask)
+    assert want["zz"] == [[]]
+    assert list(want) == list(ask.get("agents") or ask.get("candidates"))
+    assert program.which_cas(state, backend="auto", **ask) == want
+    assert program.session().which_cas(state, **ask) == want
+    with pytest.raises(engine.UnknownAgentError, match="zz"):  # solve still refuses the typo
+        program.solve(state, agents=["zz"])
