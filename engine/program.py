@@ -811,7 +811,10 @@ def _cas_answer(control: clingo.Control, explicit: dict[str, list[list[str]]] | 
 
 
 def _agent_text(agent: Any) -> str:
-    """An agent name (a string or an integer) in clingo's normal form; StatusSetError otherwise."""
+    """An agent name (a string, an integer or a clingo symbol) in clingo's normal form;
+    StatusSetError otherwise."""
+    if isinstance(agent, clingo.Symbol):
+        agent = str(agent)
     if isinstance(agent, bool) or not isinstance(agent, (str, numbers.Integral)):
         raise StatusSetError(f"not an agent name: {_short(agent)} (a {type(agent).__name__}; "
                              "an agent is a string or an integer)")

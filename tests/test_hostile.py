@@ -603,3 +603,12 @@ def test_api_valid_on_reads_a_datetime_and_an_iso_text_as_their_day():
     assert before == [[], ["a(x)"]] and after == [[]]
     assert engine.load(DATED, valid_on="2026-12-31").solve()["x"].cas == before
     assert engine.load(DATED, valid_on=datetime(2027, 1, 1, 23, 59)).solve()["x"].cas == after
+
+
+def test_api_an_agent_given_as_a_clingo_symbol_or_a_numpy_integer_is_read_as_its_text(program):
+    import clingo
+    import numpy as np
+
+    state = {"p": [["x"], [3]]}
+    assert program.which_cas(state, agents=[clingo.Function("x"), np.int64(3)]) == \
+        program.which_cas(state, agents=["x", "3"])
