@@ -506,3 +506,109 @@ def test_a_json_string_not_is_the_string_and_every_path_reads_it_alike(program):
     assert program.which_cas(state) == program.which_cas('p(x). p("not").')
     assert program.check(state, ["F b(x)", "P a(x)", "Do a(x)"], agent="x").feasible
     assert program.which_cas({"p": [["not_a"]]}, agents=["not_a"]) == {"not_a": [[], ["a(not_a)"]]}
+
+
+# ---------------------------------------------------------------- arguments of the wrong shape or type
+
+@pytest.mark.parametrize("ask", [
+    lambda p: p.which_cas({"p": [["x"]]}, agents="xy"),  # was the agents x and y
+    lambda p: p.which_cas({"p": [["x"]]}, agents=3),
+    lambda p: p.which_cas({"p": [["x"]]}, agents=[["x"]]),  # an unhashable agent: was a TypeError
+    lambda p: p.which_cas({"p": [["x"]]}, agents=[1.5]),
+    lambda p: p.which_cas({"p": [["x"]]}, agents=[True]),
+    lambda p: p.which_cas({"p": [["x"]]}, agents=["x"], backend="vectorised") and
+    p.which_cas({"p": [["x"]]}, agents=[None], backend="vectorised"),
+    lambda p: p.which_cas({"p": [["x"]]}, candidates="x"),
+    lambda p: p.which_cas({"p": [["x"]]}, candidates={"x": "a(x)"}),
+    lambda p: p.which_cas({"p": [["x"]]}, candidates={"x": ["a(x)"]}),  # a set that is a string
+    lambda p: p.which_cas({"p": [["x"]]}, candidates={"x": [[1]]}),
+    lambda p: p.which_cas({"p": [["x"]]}, candidates={"x": 3}),
+    lambda p: p.session().which_cas({"p": [["x"]]}, agents="x"),
+    lambda p: p.session().which_cas({"p": [["x"]]}, candidates=["x"]),
+    lambda p: p.session("fast"),
+    lambda p: p.which_cas({"p": [["x"]]}, limits={"max_answers": 3}),
+    lambda p: p.solve({"p": [["x"]]}, limits=3),
+    lambda p: p.solve({"p": [["x"]]}, mode=3),
+    lambda p: p.solve({"p": [["x"]]}, agents=[{"a": 1}]),
+    lambda p: p.check({"p": [["x"]]}, "Do a(x)", agent="x"),  # was read letter by letter
+    lambda p: p.check({"p": [["x"]]}, [1], agent="x"),
+    lambda p: p.check({"p": [["x"]]}, [None], agent="x"),
+    lambda p: p.check({"p": [["x"]]}, 5, agent="x"),
+    lambda p: p.check({"p": [["x"]]}, ["Do a(x)"], agent=["x"]),
+    lambda p: p.check_poss({"p": [["x"]]}, [("Do", "a(x)")], agent="x"),
+    lambda p: engine.load(NORMS, params="k=1"),
+    lambda p: engine.load(NORMS, only=5),
+    lambda p: engine.load(NORMS, include_roots="norms"),  # was the folders n, o, r, m, s
+    lambda p: engine.load(NORMS, include_roots=[1]),
+])
+def test_api_arguments_of_the_wrong_shape_are_refused_in_words(program, ask):
+    # each raised a TypeError or AttributeError ('str' object has no attribute 'items', unhashable
+    # type: 'list'), or iterated a string as its letters, before
+    with pytest.raises(engine.GuardianError) as refused:
+        ask(program)
+    assert "object" not in str(refused.value) and "unhashable" not in str(refused.value)
+
+
+def test_api_an_agent_given_as_an_integer_is_its_number(program):
+    state = {"p": [[1], ["x"]]}
+    assert program.which_cas(state, agents=[1]) == program.which_cas(state, agents=["1"]) == {"1": [[], ["a(1)"]]}
+
+
+@pytest.mark.parametrize("agent", ["é", "a b", "not", "f(", "x. y"])
+def test_cli_explain_why_infeasible_refuses_a_bad_agent_name_without_crashing_clingo(tmp_path, agent):
+    # the agent went into program text unchecked: "é" aborted the process (clingo PANIC), so
+    # this runs in a subprocess
+    norms, state = tmp_path / "t.norms", tmp_path / "s.lp"
+    norms.write_text(NORMS)
+    state.write_text("p(x).\n")
+    done = subprocess.run([sys.executable, "-m", "engine", "explain", str(norms), "--state", str(state),
+                           "--why-infeasible", "--agent", agent], capture_output=True, text=True, timeout=60)
+    assert_bad_input((done.returncode, done.stdout, done.stderr), "not an agent name")
+
+
+def test_api_explain_why_infeasible_reads_the_agent_in_normal_form(program):
+    from engine.explain import why_infeasible
+
+    assert why_infeasible(program, {"p": [["a b"]]}, '"a b"').holds
+    assert why_infeasible(program, {"p": [["x"]]}, "x ").agent == "x"
+
+
+@pytest.mark.parametrize("ask", ["why", "why_not"])
+@pytest.mark.parametrize("value", [1, None, ["F b(x)"], b"F b(x)"])
+def test_api_explain_questions_that_are_no_text_are_refused_in_words(program, ask, value):
+    from engine import explain
+
+    with pytest.raises(engine.RequestError, match="a text such as"):  # was an AttributeError
+        getattr(explain, ask)(program, {"p": [["x"]]}, value)
+
+
+DATED = 'norm n with valid_from "2027-01-01": forbid a(x).\naction a(x).'
+
+
+@pytest.mark.parametrize("day", [1, "x", "2027-13-01", 2027.5, ["2027-01-01"]])
+def test_api_valid_on_that_is_no_date_is_refused_in_words(day):
+    # compared with a norm's valid_from it was a TypeError ('<=' not supported between
+    # instances of 'datetime.date' and 'str'), and silently ignored on a file without dates
+    with pytest.raises(engine.RequestError, match="valid_on= takes a date"):
+        engine.load(DATED, valid_on=day)
+    with pytest.raises(engine.RequestError, match="valid_on= takes a date"):
+        engine.load("action a(x).", valid_on=day)
+
+
+def test_api_valid_on_reads_a_datetime_and_an_iso_text_as_their_day():
+    from datetime import date, datetime
+
+    before = engine.load(DATED, valid_on=date(2026, 12, 31)).solve()["x"].cas
+    after = engine.load(DATED, valid_on=date(2027, 1, 1)).solve()["x"].cas
+    assert before == [[], ["a(x)"]] and after == [[]]
+    assert engine.load(DATED, valid_on="2026-12-31").solve()["x"].cas == before
+    assert engine.load(DATED, valid_on=datetime(2027, 1, 1, 23, 59)).solve()["x"].cas == after
+
+
+def test_api_an_agent_given_as_a_clingo_symbol_or_a_numpy_integer_is_read_as_its_text(program):
+    import clingo
+    import numpy as np
+
+    state = {"p": [["x"], [3]]}
+    assert program.which_cas(state, agents=[clingo.Function("x"), np.int64(3)]) == \
+        program.which_cas(state, agents=["x", "3"])
