@@ -66,15 +66,17 @@ def action_term(d: Drone | str, a: Action, world: World | None = None) -> str:
     raise ValueError(f"unknown action kind {a.kind!r}")
 
 
-def state_facts(world: World, suggestions: Mapping[str, str | Action] | None = None) -> Facts:
+def state_facts(world: World, suggestions: Mapping[str, str | Action] | None = None,
+                token: tuple | None = None) -> Facts:
     """The state facts of ``world`` at its current time step.
 
     ``suggestions`` maps drone ids to the HQ's assigned action (a term string or an
     :class:`~learning.world.Action`); each becomes ``assigned_action(D, A)``.  The facts
     of a state are built once (a step asks for them up to three times: the drones' masks,
     the HQ suggestions' masks, the norm activity) and each call gets its own lists.
+    ``token``: ``state_token(world)`` now, when the caller has it already.
     """
-    facts = {pred: list(rows) for pred, rows in _base_facts(world).items()}
+    facts = {pred: list(rows) for pred, rows in _base_facts(world, token).items()}
     for did, a in (suggestions or {}).items():
         d = world.by_id.get(did)
         if d is None or not d.alive:
@@ -87,17 +89,19 @@ def state_facts(world: World, suggestions: Mapping[str, str | Action] | None = N
 def state_token(world: World) -> tuple:
     """What the cached facts read besides the map, cheaply: equal tokens, equal facts."""
     return (world.t, tuple(world.comm.items()),
-            tuple((d.pos, d.battery, d.payload, d.fire_range) for d in world.drones),
-            tuple((c.pos, c.alive) for c in world.cctvs))
+            tuple([(d.pos, d.battery, d.payload, d.fire_range) for d in world.drones]),
+            tuple([(c.pos, c.alive) for c in world.cctvs]))
 
 
-def state_key(world: World) -> tuple:
+def state_key(world: World, token: tuple | None = None) -> tuple:
     """Everything ``state_facts(world)`` reads, cheaply: the world's per-step geometry (the
     object itself), ``state_token`` and the map's values and civilian cells.  Two keys that
     ``same_state`` holds equal give equal facts (the facts' own cache trusts the first two;
     the map is read afresh on every call, so it is compared whole).  Comparing keys instead
-    of building and comparing the facts saves a second build per step."""
-    return (world._geometry(), state_token(world), np.asarray(world.values).tobytes(),
+    of building and comparing the facts saves a second build per step.  ``token``:
+    ``state_token(world)`` now, when the caller has it already."""
+    token = state_token(world) if token is None else token
+    return (world._geometry(), token, np.asarray(world.values).tobytes(),
             np.asarray(world.civilian).tobytes())
 
 
@@ -107,17 +111,18 @@ def same_state(a: tuple, b: tuple) -> bool:
     return a[0] is b[0] and a[1:] == b[1:]
 
 
-def _base_facts(world: World) -> Facts:
+def _base_facts(world: World, token: tuple | None = None) -> Facts:
     """The facts without ``assigned_action``.  Those of the drones and cameras are cached
     on the world for its current state (the per-step geometry and a token of what they
     read must both be unchanged); cell values and civilian areas are read afresh."""
-    geometry, token = world._geometry(), state_token(world)
+    geometry = world._geometry()
+    token = state_token(world) if token is None else token
     cached = getattr(world, "_facts_cache", None)
     if cached is not None and cached[0] is geometry and cached[1] == token:
         facts, occupied, util = cached[2]
     else:
         facts = {p: [] for p in PREDICATES}
-        occupied = util = np.zeros(0, dtype=np.int64)
+        occupied = util = _Cells([])
         drones = [d for d in world.drones if d.alive]
         for d in drones:
             facts["blue" if d.team == BLUE else "red"].append((d.id,))
@@ -138,8 +143,7 @@ def _base_facts(world: World) -> Facts:
 
 
 # Row and column deltas of DIRECTIONS, in that order
-_DI = np.array([DIR_DELTA[x][0] for x in DIRECTIONS], dtype=np.int64)
-_DJ = np.array([DIR_DELTA[x][1] for x in DIRECTIONS], dtype=np.int64)
+_DELTAS: tuple[tuple[int, int], ...] = tuple(DIR_DELTA[x] for x in DIRECTIONS)
 
 
 def _range_facts(facts: Facts, world: World, drones: list[Drone]) -> list[Drone]:
@@ -170,65 +174,61 @@ def _range_facts(facts: Facts, world: World, drones: list[Drone]) -> list[Drone]
     return [targets[k] for k in sorted(targets)]
 
 
-def _neighbours(i: np.ndarray, j: np.ndarray, m: int, n: int
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(row, col, inside the grid) of the 4-neighbours of cells, one column per direction."""
-    p, q = i[:, None] + _DI, j[:, None] + _DJ
-    return p, q, (p >= 0) & (p < m) & (q >= 0) & (q < n)
+class _Cells:
+    """0-based cells as the index arrays that read the map and their 1-based fact rows."""
 
-
-def _cells(*cols: np.ndarray) -> list[tuple]:
-    """Rows of 0-based coordinate columns as tuples of 1-based Python ints."""
-    return list(zip(*[(c + 1).tolist() for c in cols]))
+    def __init__(self, cells: list[tuple[int, int]]) -> None:
+        self.i = np.array([c[0] for c in cells], dtype=np.int64)
+        self.j = np.array([c[1] for c in cells], dtype=np.int64)
+        self.rows = [(i + 1, j + 1) for i, j in cells]
 
 
 def _cell_facts(facts: Facts, world: World, drones: list[Drone], targets: list[Drone]
-                ) -> tuple[np.ndarray, np.ndarray]:
-    """Occupied cells (sorted) and their civilian flag; the in-grid neighbours of the cells
-    of BLUE drones and of ``targets`` (RED drones in a BLUE fire range) and the utilities of
-    both; move targets of BLUE drones (in drone, direction order) and the blocked ones.
+                ) -> tuple[_Cells, _Cells]:
+    """Occupied cells (sorted) and the cells whose utility is given; the in-grid neighbours
+    of the cells of BLUE drones and of ``targets`` (RED drones in a BLUE fire range); move
+    targets of BLUE drones (in drone, direction order) and the blocked ones.
 
     Neighbourhoods are given only where a norm looks: BLUE's own cells and the cells of the
     RED drones BLUE could engage. Every fact costs the engine a few microseconds per step,
-    and the neighbourhoods of all RED drones were a third of them."""
+    and the neighbourhoods of all RED drones were a third of them.  Plain Python on the
+    cells' tuples: a few dozen cells, where numpy's calls cost more than the loops."""
     m, n = world.config.grid
-    pos = np.array([d.pos for d in drones], dtype=np.int64)
-    cells = np.unique(pos[:, 0] * n + pos[:, 1])  # row-major order = sorted (row, col)
-    i, j = cells // n, cells % n
-    facts["occupied"] = _cells(i, j)
+    occupied = sorted({d.pos for d in drones})  # sorted (row, col) = row-major order
+    facts["occupied"] = [(i + 1, j + 1) for i, j in occupied]
     blue = [d for d in drones if d.team == BLUE]
-    bpos = np.array([d.pos for d in blue], dtype=np.int64).reshape(-1, 2)
-    tpos = np.array([d.pos for d in targets], dtype=np.int64).reshape(-1, 2)
-    bcells = np.unique(np.concatenate([bpos[:, 0] * n + bpos[:, 1], tpos[:, 0] * n + tpos[:, 1]]))
-    i, j = bcells // n, bcells % n
-    p, q, inside = _neighbours(i, j, m, n)
-    rows = np.nonzero(inside)[0]
-    facts["adjacent"] = _cells(i[rows], j[rows], p[inside], q[inside])
-    util = np.unique(np.concatenate([bcells, p[inside] * n + q[inside]]))
-    p, q, inside = _neighbours(bpos[:, 0], bpos[:, 1], m, n)
-    who, way = np.nonzero(inside)
-    ids = [d.id for d in blue]
-    facts["move_target"] = [(ids[a], DIRECTIONS[b], *cell) for a, b, cell
-                            in zip(who.tolist(), way.tolist(), _cells(p[inside], q[inside]))]
-    blockers = world.occupancy() > 0
+    looked_at = sorted({d.pos for d in blue} | {d.pos for d in targets})
+    adjacent, util = [], set(looked_at)
+    for i, j in looked_at:
+        for di, dj in _DELTAS:
+            p, q = i + di, j + dj
+            if 0 <= p < m and 0 <= q < n:
+                adjacent.append((i + 1, j + 1, p + 1, q + 1))
+                util.add((p, q))
+    facts["adjacent"] = adjacent
+    blockers = world.occupancy()
     if world.config.stacking == "opponents":  # only a drone of the mover's team blocks it
-        blockers = world._geometry()["occ_team"][BLUE] > 0
-    hit = blockers[p[inside], q[inside]]
-    facts["move_blocked"] = [(ids[a], *cell) for a, cell, h in
-                             zip(who.tolist(), _cells(p[inside], q[inside]), hit.tolist()) if h]
-    return cells, util
+        blockers = world._geometry()["occ_team"][BLUE]
+    move_target, move_blocked = [], []
+    for d in blue:
+        i, j = d.pos
+        for direction, (di, dj) in zip(DIRECTIONS, _DELTAS):
+            p, q = i + di, j + dj
+            if 0 <= p < m and 0 <= q < n:
+                move_target.append((d.id, direction, p + 1, q + 1))
+                if blockers.item(p, q) > 0:
+                    move_blocked.append((d.id, p + 1, q + 1))
+    facts["move_target"], facts["move_blocked"] = move_target, move_blocked
+    return _Cells(occupied), _Cells(sorted(util))
 
 
-def _value_facts(facts: Facts, world: World, occupied: np.ndarray, util: np.ndarray) -> None:
-    """``civilian_area`` of the occupied cells and ``utility`` of the cells norms look at
-    (flat cell indices): read from the map on every call, never from the cache."""
-    n = world.config.grid[1]
-    i, j = occupied // n, occupied % n
-    civ = world.civilian[i, j]
-    facts["civilian_area"] = _cells(i[civ], j[civ])
-    ui, uj = util // n, util % n
-    vals = np.rint(world.values[ui, uj] * 100.0).astype(np.int64).tolist()
-    facts["utility"] = [(*cell, v) for cell, v in zip(_cells(ui, uj), vals)]
+def _value_facts(facts: Facts, world: World, occupied: _Cells, util: _Cells) -> None:
+    """``civilian_area`` of the occupied cells and ``utility`` of the cells norms look at:
+    read from the map on every call, never from the cache."""
+    civ = world.civilian[occupied.i, occupied.j].tolist()
+    facts["civilian_area"] = [cell for cell, c in zip(occupied.rows, civ) if c]
+    vals = np.rint(world.values[util.i, util.j] * 100.0).astype(np.int64).tolist()
+    facts["utility"] = [(i, j, v) for (i, j), v in zip(util.rows, vals)]
 
 
 def facts_to_text(facts: Facts) -> str:

@@ -144,10 +144,11 @@ class Catalogue:
         if self._entries_cache[0] is not world.drones or self._entries_cache[1] is not world.cctvs:
             self._entries_cache = (world.drones, world.cctvs, {})  # a new episode or world
         kept = self._entries_cache[2]
-        for k, d in enumerate(drones):
+        # one tolist per array, not two per drone
+        for k, (d, row, cam) in enumerate(zip(drones, slots.tolist(), cams.tolist())):
             # the entries and their terms depend on the drone, its cell and its targets only
             # (targets by index into the world's lists, which an episode keeps)
-            key = (d.id, d.pos, tuple(slots[k].tolist()), tuple(cams[k].tolist()))
+            key = (d.id, d.pos, tuple(row), tuple(cam))
             got = kept.get(key)
             if got is None:  # slots are filled from the first, -1 past the last
                 acts = self._entries([world.drones[i] for i in key[2] if i >= 0],
@@ -288,7 +289,7 @@ class _OwnAnswer:
     the HQ's suggestions and the norm activity are read too)."""
 
     facts: Facts
-    singles: dict[str, list[str]]
+    singles: dict[str, Mapping[str, int]]  # per drone, the terms asked (as keys)
     got: dict[str, set[str] | None]
     evaluation: Any  # engine.vectorised.Evaluation
     key: tuple | None = None  # facts.state_key of the world the facts were built from
@@ -357,10 +358,13 @@ class NormMasks:
     def _engine_masks(self, world: World, cat: Catalogue, drones: list[Drone],
                       suggestions: Mapping[str, str] | None,
                       phys: dict[str, np.ndarray],
-                      terms_of: dict[str, dict[str, int]]) -> dict[str, np.ndarray | None]:
-        """Catalogue entries that are CASs of feasible status sets; None if infeasible."""
-        key = None if suggestions else state_key(world)  # the world the facts are built from
-        facts = state_facts(world, suggestions)
+                      terms_of: dict[str, dict[str, int]],
+                      token: tuple | None = None) -> dict[str, np.ndarray | None]:
+        """Catalogue entries that are CASs of feasible status sets; None if infeasible.
+        ``token``: ``state_token(world)`` now, if known."""
+        token = state_token(world) if token is None else token
+        key = None if suggestions else state_key(world, token)  # the world the facts are from
+        facts = state_facts(world, suggestions, token)
         if self.fast is not None:
             import engine
 
@@ -406,7 +410,7 @@ class NormMasks:
         """``keep`` (the world's ``facts.state_key``): remember the answer with its facts (the
         drones' own masks), from which ``_derived_suggestion_masks`` reads the HQ's
         suggestions."""
-        singles = {d.id: list(terms_of[d.id]) for d in drones}
+        singles = {d.id: terms_of[d.id] for d in drones}  # term -> entry: its keys are asked
         evaluation = self.fast.evaluate(facts)  # the one evaluation of this state's rules
         got = evaluation.single_cas(singles, ignore=(HQ_ACTION,))
         if keep is not None:
@@ -426,7 +430,8 @@ class NormMasks:
         return {d.id: masks[row] if feasible[row] else None for row, d in enumerate(drones)}
 
     def _derived_suggestion_masks(self, world: World, cat: Catalogue, terms: Mapping[str, str],
-                                  sugg: Mapping[str, int]) -> dict[str, np.ndarray | None] | None:
+                                  sugg: Mapping[str, int], token: tuple | None = None
+                                  ) -> dict[str, np.ndarray | None] | None:
         """The engine's answer for the HQ's orders ``terms`` (drone -> action term of the
         physically possible entry ``sugg[drone]``, link up), read from the drones' own answer
         in this state without a second evaluation; None where that is not exact: a rule set
@@ -438,7 +443,7 @@ class NormMasks:
             return None
         singles, got = own.singles, own.got
         if any(did not in got or term not in singles[did] for did, term in terms.items()) \
-                or own.key is None or not same_state(state_key(world), own.key):
+                or own.key is None or not same_state(state_key(world, token), own.key):
             return None
         out: dict[str, np.ndarray | None] = {}
         for did, term in terms.items():
@@ -483,7 +488,8 @@ class NormMasks:
         return heads
 
     def _describe(self, world: World, cat: Catalogue, drones: list[Drone],
-                  slots: tuple[np.ndarray, np.ndarray] | None = None) -> dict:
+                  slots: tuple[np.ndarray, np.ndarray] | None = None,
+                  token: tuple | None = None) -> dict:
         """``cat.describe_all`` of ``drones`` now, kept for the next call in the same state
         (the HQ's suggestions are masked in the state of the drones' own masks): the state is
         the same while the world's per-step geometry (``World._geometry``, which
@@ -491,7 +497,7 @@ class NormMasks:
         ranges and links (``facts.state_token``) are."""
         # the objects themselves, compared with `is`: an id may be reused once they are gone
         objects = (world, world._geometry(), cat)
-        key = (tuple(d.id for d in drones), state_token(world))
+        key = (tuple(d.id for d in drones), state_token(world) if token is None else token)
         kept = self._described
         if kept is not None and all(a is b for a, b in zip(kept[0], objects)) and kept[1] == key:
             return kept[2]
@@ -521,14 +527,15 @@ class NormMasks:
             res.advised = {did for did in suggestions or {} if _hears_hq(world, did, asked)}
             res.seconds = time.perf_counter() - t0
             return res
-        described = self._describe(world, cat, drones, slots)
+        token = state_token(world)  # the world is not edited meanwhile: one token per call
+        described = self._describe(world, cat, drones, slots, token)
         phys = {k: v[1] for k, v in described.items()}
         terms_of = {k: v[2] for k, v in described.items()}
         if own is None:
             if self.program is None:
                 own_m: dict[str, np.ndarray | None] = {k: v.copy() for k, v in phys.items()}
             else:
-                own_m = self._engine_masks(world, cat, drones, None, phys, terms_of)
+                own_m = self._engine_masks(world, cat, drones, None, phys, terms_of, token)
             own = {}
             for d in drones:
                 m = own_m[d.id]
@@ -555,10 +562,10 @@ class NormMasks:
                 else:
                     terms[did] = action_term(did, a, world)
             if terms:
-                allowed = self._derived_suggestion_masks(world, cat, terms, sugg)
+                allowed = self._derived_suggestion_masks(world, cat, terms, sugg, token)
                 if allowed is None:
                     sub = [world.by_id[did] for did in terms]
-                    allowed = self._engine_masks(world, cat, sub, terms, phys, terms_of)
+                    allowed = self._engine_masks(world, cat, sub, terms, phys, terms_of, token)
                 for did in terms:
                     m = allowed.get(did)
                     idx = sugg[did]
