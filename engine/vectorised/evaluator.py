@@ -1069,14 +1069,25 @@ def evaluation_cas_entries(se: StateEvaluation, agents: Sequence[str],
     xids: list[int] = []
     pairs: list[int] = []
     owner: list[tuple[str, str]] = []
+    syms = vp.syms
     for agent in agents:
-        av = vp.syms.intern_raw(agent)
+        av = syms.intern_raw(agent)
         if av in status.bottom:
             result[agent] = None
             continue
         result[agent] = set()
         done = se.done_outside(av)
-        for term, x in _agent_candidates(vp.syms, acts, status, av, singles.get(agent, ()),
+        if not done and av not in status.do_by_agent and not status.ignored.get(av):
+            # the common case, written out (a step asks it for every drone): Do(LSS) holds
+            # nothing of the agent, so its candidates are {} ("") and {a} per single a that
+            # _agent_candidates keeps, in that order
+            owner.append((agent, ""))
+            for term, a in _possible_singles(syms, acts, status, av, singles.get(agent, ())):
+                xids.append(len(owner))
+                pairs.append(a)
+                owner.append((agent, term))
+            continue
+        for term, x in _agent_candidates(syms, acts, status, av, singles.get(agent, ()),
                                          ignored):
             xids += [len(owner)] * (len(x) + len(done))
             pairs += x
@@ -1096,14 +1107,8 @@ def _agent_candidates(syms: Symbols, acts: _Actions, status: _Status, av: int,
     """(single action term, CAS) candidates of one agent: Do(LSS), possibly with one ignorable
     action, plus at most one of the single actions that has its precondition and is not
     forbidden (``""`` is the CAS with no single action)."""
-    parts, pre, forbidden, known = syms.parts, acts.pre, status.F, syms.raw
-    ok = []
-    for term in singles:
-        a = known.get(term)
-        if a is None:
-            a = syms.intern_raw(term)
-        if a in pre and a not in forbidden and parts[a][1][0] == av:
-            ok.append((term, a))
+    parts = syms.parts
+    ok = _possible_singles(syms, acts, status, av, singles)
     do0 = tuple(status.do_by_agent.get(av, ()))
     out: list[tuple[str, tuple[int, ...]]] = []
     for base in [do0] + [(*do0, e) for e in status.ignored.get(av, ()) if e not in do0]:
@@ -1115,6 +1120,21 @@ def _agent_candidates(syms: Symbols, acts: _Actions, status: _Status, av: int,
         out += [(term, base if a in base else (*base, a))
                 for term, a in ok if not rest or rest[0] == a]
     return out
+
+
+def _possible_singles(syms: Symbols, acts: _Actions, status: _Status, av: int,
+                      singles: Sequence[str]) -> list[tuple[str, int]]:
+    """(term, id) of the single actions of agent ``av`` that have their precondition and
+    are not forbidden."""
+    parts, pre, forbidden, known = syms.parts, acts.pre, status.F, syms.raw
+    ok = []
+    for term in singles:
+        a = known.get(term)
+        if a is None:
+            a = syms.intern_raw(term)
+        if a in pre and a not in forbidden and parts[a][1][0] == av:
+            ok.append((term, a))
+    return ok
 
 
 def _violated(vp: VecProgram, ev: VecEval, cands: _Candidates, n: int) -> np.ndarray:
