@@ -497,7 +497,7 @@ class NormMasks:
         ranges and links (``facts.state_token``) are."""
         # the objects themselves, compared with `is`: an id may be reused once they are gone
         objects = (world, world._geometry(), cat)
-        key = (tuple(d.id for d in drones), state_token(world) if token is None else token)
+        key = (tuple([d.id for d in drones]), state_token(world) if token is None else token)
         kept = self._described
         if kept is not None and all(a is b for a, b in zip(kept[0], objects)) and kept[1] == key:
             return kept[2]
@@ -531,6 +531,7 @@ class NormMasks:
         described = self._describe(world, cat, drones, slots, token)
         phys = {k: v[1] for k, v in described.items()}
         terms_of = {k: v[2] for k, v in described.items()}
+        fresh = own is None  # masks made here are no one else's: no copies of them
         if own is None:
             if self.program is None:
                 own_m: dict[str, np.ndarray | None] = {k: v.copy() for k, v in phys.items()}
@@ -544,7 +545,7 @@ class NormMasks:
                     m = np.zeros(len(cat), dtype=bool)
                     m[0] = True
                 own[d.id] = m
-        res.masks = {k: v.copy() for k, v in own.items()}
+        res.masks = dict(own) if fresh else {k: v.copy() for k, v in own.items()}
         sugg: dict[str, int] = {}
         for did, idx in (suggestions or {}).items():
             if not _hears_hq(world, did, phys):
