@@ -798,6 +798,8 @@ class VecProgram:
         self.constraint_do_sigs = [
             list(dict.fromkeys(_sig(x.atom) for x in c.body if isinstance(x, self.ast.StatusLiteral)))
             for c in self.ref.constraints]
+        self.constraint_two_sigs = [_distinct_do_sigs(self.ast, c.body)
+                                    for c in self.ref.constraints]
 
     def plan(self, literals: Sequence[Any], names: Iterable[str]) -> _Plan:
         key = (id(literals), frozenset(names))
@@ -958,6 +960,7 @@ class _Candidates:
         self.X = np.array(xids, dtype=np.int64)
         self.A = np.array(acts, dtype=np.int64)
         self._bit: dict[int, int] | None = None  # some_has_all: signature code -> its bit
+        self._two: set[int] | None = None  # some_has_two: codes some candidate holds twice
         self._held: set[int] = set()  # some_has_all: the distinct bit sets of the candidates
         self._do: dict[Sig, np.ndarray] = {}
         self.shared: dict[int, Table] = {}  # VecEval.solve_shared's prefixes that read these
@@ -977,6 +980,18 @@ class _Candidates:
                 return False
             want |= bit
         return any(held & want == want for held in self._held)
+
+    def some_has_two(self, sig: Sig) -> bool:
+        """Whether some candidate holds two distinct actions of signature ``sig``: else a body
+        whose ``do`` literals must bind two of them (``_distinct_do_sigs``) holds on none."""
+        if self._two is None:
+            codes = self.syms.sig_codes(self.A)
+            order = np.lexsort((self.A, codes, self.X))  # by candidate, signature, action
+            x, c, a = self.X[order], codes[order], self.A[order]
+            two = (x[1:] == x[:-1]) & (c[1:] == c[:-1]) & (a[1:] != a[:-1])
+            self._two = set(c[1:][two].tolist())
+        code = self.syms.sig_code(sig)
+        return code is not None and code in self._two
 
     def _signature_sets(self, n: int) -> None:
         """``_bit`` and ``_held`` (candidates with no action hold the empty set, 0)."""
@@ -1140,9 +1155,12 @@ def _possible_singles(syms: Symbols, acts: _Actions, status: _Status, av: int,
 def _violated(vp: VecProgram, ev: VecEval, cands: _Candidates, n: int) -> np.ndarray:
     """Per candidate: does it break an action constraint?"""
     bad = np.zeros(n, dtype=bool)
-    for c, sigs in zip(vp.ref.constraints, vp.constraint_do_sigs):
+    for c, sigs, twice in zip(vp.ref.constraints, vp.constraint_do_sigs,
+                              vp.constraint_two_sigs):
         if not cands.some_has_all(sigs, n):
             continue  # no candidate holds an action of every do literal: the body cannot hold
+        if not all(cands.some_has_two(sig) for sig in twice):
+            continue  # nor when it needs two distinct actions of a signature no candidate has
         T = ev.solve_shared(c.body, cands)
         if not T.n:
             continue
@@ -1152,6 +1170,23 @@ def _violated(vp: VecProgram, ev: VecEval, cands: _Candidates, n: int) -> np.nda
             xids = xids[~_member(*_codes([(xids, cands.X), (heads, cands.A)]))]
         bad[xids] = True
     return bad
+
+
+def _distinct_do_sigs(ast: Any, body: Sequence[Any]) -> tuple[Sig, ...]:
+    """Signatures of which ``body`` can only hold on two distinct actions of one candidate:
+    two ``do`` literals of that signature with variables at one argument position that a
+    ``!=`` of the body tells apart (``do move_to(D, X), do move_to(D, Y), X != Y``): bound
+    to one action, those arguments would be equal."""
+    apart = {frozenset((x.left.name, x.right.name)) for x in body
+             if isinstance(x, ast.Comparison) and x.op == "!="
+             and isinstance(x.left, ast.Var) and isinstance(x.right, ast.Var)}
+    dos = [x.atom for x in body if isinstance(x, ast.StatusLiteral) and x.op == "Do"]
+    out = [_sig(a) for k, a in enumerate(dos) for b in dos[k + 1:]
+           if _sig(a) == _sig(b) and any(
+               isinstance(s, ast.Var) and isinstance(t, ast.Var)
+               and frozenset((s.name, t.name)) in apart and s.name != t.name
+               for s, t in zip(a.args, b.args))]
+    return tuple(dict.fromkeys(out))
 
 
 def _norm_reads(vp: VecProgram, n: Any) -> tuple[Sig, ...] | None:
