@@ -25,11 +25,18 @@ import clingo
 from engine.diagnostics import StateError
 from engine.vocabulary import RESERVED_PREFIX, is_user_predicate
 
-_CONSTANT = re.compile(r"^[a-z][A-Za-z0-9_']*$")
+NAME = r"[a-z][A-Za-z0-9_']*"  # the facts grammar's NAME: a constant's, a function's, a predicate's
+_NAME = re.compile(NAME)
 # Names clingo reads as a keyword wherever a name could stand (`not` is negation), so no program
 # text can hold them as a constant, a function or a predicate: a state's "not" is the string "not",
 # and an agent, action or fact named by one is refused in words instead of failing clingo's parse.
 RESERVED_NAMES = frozenset({"not"})
+
+
+def is_constant(text: str) -> bool:
+    """Whether ``text`` reads as a plain constant, a NAME that is no keyword: the one test of
+    every fast path that takes such a text as it is (the backends, sessions)."""
+    return _NAME.fullmatch(text) is not None and text not in RESERVED_NAMES
 
 State = Mapping[str, Sequence[Sequence[Any]]] | str | Path
 
@@ -117,7 +124,7 @@ def _term(value: Any, predicate: str, where: str) -> str:
 
 def _string_term(value: str, predicate: str, where: str) -> str:
     """A string that reads as a clingo term becomes that term, anything else a quoted string."""
-    if _CONSTANT.match(value) and value not in RESERVED_NAMES:
+    if is_constant(value):
         return value
     return str(string_symbol(value, predicate, where))  # clingo's own quoting (JSON's \u escapes are not clingo's)
 
@@ -160,7 +167,7 @@ def read_term(value: str, where: str = "term") -> clingo.Symbol | None:
 
 def reserved_hint(text: str) -> str:
     """A clause naming the reserved word a refused name contains, or ''."""
-    words = set(re.findall(r"[a-z][A-Za-z0-9_']*", text)) & RESERVED_NAMES
+    words = set(_NAME.findall(text)) & RESERVED_NAMES
     return f" ({', '.join(f'`{w}`' for w in sorted(words))}: a keyword of the rule language)" if words else ""
 
 

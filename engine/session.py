@@ -69,7 +69,6 @@ from __future__ import annotations
 
 import functools
 import itertools
-import re
 from dataclasses import dataclass
 from operator import itemgetter
 from typing import TYPE_CHECKING, Any, Iterable, Iterator, Mapping
@@ -79,7 +78,7 @@ import clingo.ast
 
 from engine import limits as limits_module
 from engine import solver
-from engine.facts import RESERVED_NAMES
+from engine.facts import is_constant
 from engine.limits import Budget, Limits
 from engine.vocabulary import is_reserved
 
@@ -1057,14 +1056,11 @@ class Session:
         return control
 
 
-_PLAIN_NAME = re.compile(r"[a-z][A-Za-z0-9_']*")  # the facts grammar's NAME: a constant
-
-
 def _agent_name(agent: Any, agent_text: Any) -> str:
     """``agent_text(agent)`` (the program's check and normal form of an agent name), with a
     plain constant taken as it is: that is what the facts grammar reads it as, and reading a
     first name would otherwise build its parser (~60 ms on the first step of a process)."""
-    if type(agent) is str and _PLAIN_NAME.fullmatch(agent) and agent not in RESERVED_NAMES:
+    if type(agent) is str and is_constant(agent):
         return agent
     return agent_text(agent)
 

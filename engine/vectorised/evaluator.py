@@ -404,7 +404,7 @@ class VecEval:
                 return np.array(ids, dtype=np.int64)
         elif set(map(type, col)) == {int}:  # numpy would read "+1", 1.5 and True as 1
             ints = np.fromiter(col, np.int64, len(col))
-            if len(ints) and MIN_INT <= ints.min() and ints.max() <= MAX_INT:
+            if MIN_INT <= ints.min() and ints.max() <= MAX_INT:
                 return ints
         raw = self.syms.intern_raw
         return np.array([raw(x) for x in col], dtype=np.int64)

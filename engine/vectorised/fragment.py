@@ -28,7 +28,7 @@ from typing import Any
 import clingo
 
 from engine.diagnostics import OutsideFragment
-from engine.facts import RESERVED_NAMES, string_symbol
+from engine.facts import NAME, RESERVED_NAMES, is_constant, string_symbol
 from engine.language import ast
 
 Value = Any  # int | Fraction | str | tuple (function term: (name, *args))
@@ -55,17 +55,16 @@ def _from_symbol(sym: clingo.Symbol) -> Value:
 # produce such terms anew at every state, and the facts grammar costs ~20 us a term; anything
 # else (nesting, strings, spaces, a name the grammar refuses) is read as the clingo backend
 # reads it (engine.facts.string_symbol), so that both backends see one state.
-_ATOM = r"(?:[a-z][A-Za-z0-9_']*|0|-?[1-9][0-9]*)"
+_ATOM = rf"(?:{NAME}|0|-?[1-9][0-9]*)"
 _INTEGER = re.compile(r"-?(?:0|[1-9][0-9]*)")
-_CONSTANT = re.compile(r"[a-z][A-Za-z0-9_']*")
-_FLAT_TERM = re.compile(rf"([a-z][A-Za-z0-9_']*)\(({_ATOM}(?:,{_ATOM})*)\)")
+_FLAT_TERM = re.compile(rf"({NAME})\(({_ATOM}(?:,{_ATOM})*)\)")
 
 
 @lru_cache(maxsize=1 << 16)
 def parse_value(text: str) -> Value:
     if _INTEGER.fullmatch(text):  # "4" is the number, as in clingo
         return int(text)
-    if _CONSTANT.fullmatch(text) and text not in RESERVED_NAMES:
+    if is_constant(text):
         return text
     flat = _FLAT_TERM.fullmatch(text)
     if flat is not None:
