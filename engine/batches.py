@@ -34,7 +34,7 @@ import clingo
 import numpy as np
 
 from engine import limits
-from engine.solver import NIL, Grounded, StatusAtom, _check, _ffi, _lib, _silent, focus_taker
+from engine.solver import NIL, Grounded, StatusAtom, _check, _ffi, _lib, _silent, atom_iterator, focus_taker
 
 # From this many groups on a request is split: below it one solver costs less than the split
 # (benchmarks/fss_scaling.py's states, CPU, contended, the two alternating in one process: at 64
@@ -101,16 +101,10 @@ def active_atoms(control: clingo.Control) -> list[tuple[str, int]]:
     if _ffi is None:
         return [(str(atom.symbol.arguments[0]), atom.literal)
                 for atom in control.symbolic_atoms.by_signature("_active", 1)]
-    rep = control.symbolic_atoms._rep
-    signature = _ffi.new("clingo_signature_t*")
-    iterator = _ffi.new("clingo_symbolic_atom_iterator_t*")
-    flag = _ffi.new("bool*")
-    symbol = _ffi.new("clingo_symbol_t*")
+    rep, iterator, flag, symbol = atom_iterator(control, "_active", 1)
     literal = _ffi.new("clingo_literal_t*")
     valid, get_symbol, get_literal, advance = (_lib.clingo_symbolic_atoms_is_valid, _lib.clingo_symbolic_atoms_symbol,
                                                _lib.clingo_symbolic_atoms_literal, _lib.clingo_symbolic_atoms_next)
-    _check(_lib.clingo_signature_create(b"_active", 1, True, signature))
-    _check(_lib.clingo_symbolic_atoms_begin(rep, signature, iterator))
     out = []
     while _check(valid(rep, iterator[0], flag)) and flag[0]:
         at = iterator[0]

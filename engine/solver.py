@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from contextlib import closing
 from dataclasses import dataclass, field
-from typing import Iterable, Iterator, Mapping
+from typing import Any, Iterable, Iterator, Mapping
 
 import clingo
 
@@ -365,15 +365,9 @@ def _fact_keys(control: clingo.Control, signatures: Iterable[tuple[str, int]], w
 
 def _fact_keys_c(control: clingo.Control, name: str, arity: int, keys: list, undecided: list) -> None:
     """``_atoms_of`` in one loop with clingo's calls bound once (an RL step reads ~300 atoms)."""
-    rep = control.symbolic_atoms._rep
-    signature = _ffi.new("clingo_signature_t*")
-    iterator = _ffi.new("clingo_symbolic_atom_iterator_t*")
-    flag = _ffi.new("bool*")
-    symbol = _ffi.new("clingo_symbol_t*")
+    rep, iterator, flag, symbol = atom_iterator(control, name, arity)
     valid, get_symbol, is_fact, advance = (_lib.clingo_symbolic_atoms_is_valid, _lib.clingo_symbolic_atoms_symbol,
                                            _lib.clingo_symbolic_atoms_is_fact, _lib.clingo_symbolic_atoms_next)
-    _check(_lib.clingo_signature_create(name.encode(), arity, True, signature))
-    _check(_lib.clingo_symbolic_atoms_begin(rep, signature, iterator))
     while True:
         if not valid(rep, iterator[0], flag):
             _check(False)
@@ -399,19 +393,25 @@ def _atoms_of(control: clingo.Control, name: str, arity: int) -> Iterator[tuple[
         for atom in control.symbolic_atoms.by_signature(name, arity):
             yield atom.symbol, atom.is_fact
         return
-    rep = control.symbolic_atoms._rep
-    signature = _ffi.new("clingo_signature_t*")
-    iterator = _ffi.new("clingo_symbolic_atom_iterator_t*")
-    flag = _ffi.new("bool*")
-    symbol = _ffi.new("clingo_symbol_t*")
-    _check(_lib.clingo_signature_create(name.encode(), arity, True, signature))
-    _check(_lib.clingo_symbolic_atoms_begin(rep, signature, iterator))
+    rep, iterator, flag, symbol = atom_iterator(control, name, arity)
     while _check(_lib.clingo_symbolic_atoms_is_valid(rep, iterator[0], flag)) and flag[0]:
         _check(_lib.clingo_symbolic_atoms_symbol(rep, iterator[0], symbol))
         key = symbol[0]
         _check(_lib.clingo_symbolic_atoms_is_fact(rep, iterator[0], flag))
         yield key, bool(flag[0])
         _check(_lib.clingo_symbolic_atoms_next(rep, iterator[0], iterator))
+
+
+def atom_iterator(control: clingo.Control, name: str, arity: int) -> tuple[Any, Any, Any, Any]:
+    """clingo's C iterator over the symbolic atoms ``name/arity`` (needs ``_ffi``): the atoms'
+    handle, the iterator cell (at the first atom), and a bool and a symbol cell for the loop's
+    reads, so that each loop binds clingo's calls once and builds no wrapper object per atom."""
+    rep = control.symbolic_atoms._rep
+    signature = _ffi.new("clingo_signature_t*")
+    iterator = _ffi.new("clingo_symbolic_atom_iterator_t*")
+    _check(_lib.clingo_signature_create(name.encode(), arity, True, signature))
+    _check(_lib.clingo_symbolic_atoms_begin(rep, signature, iterator))
+    return rep, iterator, _ffi.new("bool*"), _ffi.new("clingo_symbol_t*")
 
 
 def _check(ok: bool) -> bool:
