@@ -11,8 +11,8 @@ and the choice. No test flight is read.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -45,6 +45,10 @@ def main(argv=None) -> int:
     parser.add_argument("--quick", action="store_true", help="CI size: the test preset, seed 0 only")
     parser.add_argument("--out", type=Path, help="write the per-epoch AUC curves here (JSON)")
     args = parser.parse_args(argv)
+    if args.out is not None:  # refused before minutes of training, not after
+        folder = args.out.parent
+        if args.out.is_dir() or not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
+            parser.error(f"--out {args.out}: give a file name in an existing folder this user can write")
     torch.set_num_threads(1)
     cfg = preset("test", threat_epochs=2) if args.quick else preset("default")
     first = 1 if args.quick else FIRST_SCORED_EPOCH
@@ -56,9 +60,13 @@ def main(argv=None) -> int:
           f"flights {positives}; choice: {result['choice']}\n")
     print("\n".join(table(result, first)))
     if args.out:
-        write_json(args.out, {"choice": result["choice"], "scores": result["scores"],
-                              "curves": {k: np.asarray(v).tolist() for k, v in result["curves"].items()},
-                              "folds": [[fit.tolist(), val.tolist()] for fit, val in result["folds"]]})
+        try:
+            write_json(args.out, {"choice": result["choice"], "scores": result["scores"],
+                                  "curves": {k: np.asarray(v).tolist() for k, v in result["curves"].items()},
+                                  "folds": [[fit.tolist(), val.tolist()] for fit, val in result["folds"]]})
+        except OSError as exc:  # the folder went away or filled up meanwhile
+            print(f"state_select_threat.py: --out {args.out}: {exc.strerror or exc}", file=sys.stderr)
+            return 2
     return 0
 
 

@@ -27,3 +27,12 @@ def test_state_augment_refuses_bad_arguments_with_exit_2(args, tmp_path):
     result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "state_augment.py"), *args], cwd=tmp_path,
                             capture_output=True, text=True, timeout=600, check=False)
     assert result.returncode == 2 and "error:" in result.stderr and "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize("out", ["no-such-folder/curves.json", "."])
+def test_state_select_threat_refuses_an_out_path_it_cannot_write_before_training(out, tmp_path):
+    # before, the curves' writer raised a traceback after minutes of fold training
+    result = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "state_select_threat.py"), "--quick",
+                             "--out", out], cwd=tmp_path, capture_output=True, text=True, timeout=600, check=False)
+    assert result.returncode == 2 and "--out" in result.stderr and "Traceback" not in result.stderr
+    assert "fold" not in result.stdout  # refused before any fold was trained
